@@ -1,0 +1,24 @@
+# phasmid: `make demo` (the robot walks, recorded and evaluated) and `make test`.
+# Each target first installs what is missing (scripts/setup.sh is idempotent and quiet).
+VENV := .venv
+BIN := $(VENV)/bin
+
+.PHONY: setup demo test bench lint clean
+
+setup:
+	@scripts/setup.sh
+
+demo: setup
+	$(BIN)/phasmid demo
+
+test: setup
+	$(BIN)/python -m pytest -q $(PYTEST_ARGS)
+
+bench: setup
+	$(BIN)/python benchmarks/run.py
+
+lint: setup
+	$(BIN)/ruff check .
+
+clean:
+	rm -rf runs .pytest_cache .ruff_cache

@@ -1,0 +1,109 @@
+"""Bus tools for people: ``phasmid status``, ``phasmid echo``, ``phasmid cmd``."""
+
+from __future__ import annotations
+
+import json
+import signal
+import sys
+import threading
+import time
+
+import msgspec
+import zenoh
+from phasmid.shared import messages as m
+from phasmid.shared.bus import TypedPublisher, open_session
+from phasmid.shared.config import Config
+from phasmid.shared.keys import ROOT, Keys
+
+from .launcher import alive_names
+
+CMD_REPEAT = 0.2  # s between repeats of a held command (the control deadman is longer)
+CMD_KEEPALIVE_HOLD = 1.0  # s each repeated command stays valid: Ctrl-C stops the robot within it
+
+
+def full_key(keys: Keys, expr: str) -> str:
+    """``sim/**`` -> ``phasmid/<robot>/sim/**``; keys starting with ``phasmid/`` are kept."""
+    return expr if expr.startswith(ROOT + "/") else keys.key(expr)
+
+
+def status(cfg: Config, timeout: float = 1.0) -> int:
+    """Print the live processes of this robot and their status."""
+    keys = Keys(cfg.bus.robot)
+    with open_session(cfg.bus) as s:
+        names = sorted(alive_names(s, keys, timeout=timeout))
+        if not names:
+            print(f"no phasmid process of robot {cfg.bus.robot!r} is alive on {', '.join(cfg.bus.connect)}")
+            return 1
+        print(f"{'process':<18} {'pid':>7} {'host':<16} {'uptime':>8}  details")
+        for name in names:
+            info: dict = {}
+            for r in s.get(keys.status(name), timeout=timeout):
+                if r.ok is not None:
+                    info = json.loads(r.ok.payload.to_string())
+            details = {k: v for k, v in info.items() if k not in ("process", "pid", "host", "uptime")}
+            print(f"{name:<18} {info.get('pid', '?'):>7} {str(info.get('host', '?'))[:16]:<16} "
+                  f"{info.get('uptime', 0):>7.1f}s  {json.dumps(details)}")
+    return 0
+
+
+def echo(cfg: Config, expr: str, count: int = 0, timeout: float = 0.0) -> int:
+    """Print every sample on ``expr`` as one JSON line: {"key": ..., "value": ...}."""
+    keys = Keys(cfg.bus.robot)
+    key = full_key(keys, expr)
+    done = threading.Event()
+    seen = [0]
+    lock = threading.Lock()
+
+    def on_sample(sample: zenoh.Sample) -> None:
+        data = sample.payload.to_bytes()
+        try:
+            value = msgspec.json.decode(data)
+        except msgspec.DecodeError:
+            value = data.decode("utf-8", errors="replace")
+        line = json.dumps({"key": str(sample.key_expr), "value": value}, separators=(",", ":"))
+        with lock:
+            if done.is_set():
+                return
+            print(line, flush=True)
+            seen[0] += 1
+            if count and seen[0] >= count:
+                done.set()
+
+    signal.signal(signal.SIGINT, lambda *_: done.set())
+    signal.signal(signal.SIGTERM, lambda *_: done.set())
+    with open_session(cfg.bus) as s:
+        sub = s.declare_subscriber(key, on_sample)
+        done.wait(timeout if timeout > 0 else None)
+        sub.undeclare()
+    return 0 if (not count or seen[0] >= count) else 1
+
+
+def cmd(cfg: Config, command: m.ControlCommand, source: str = "cli") -> int:
+    """Publish a command on control/cmd/<source>.
+
+    With ``command.hold`` set (and for ``stop``) it is one message, valid for that long. Without,
+    the command is repeated until Ctrl-C, each copy valid for CMD_KEEPALIVE_HOLD seconds, so the
+    source stays alive while this runs and the control deadman stops the robot when it ends.
+    """
+    keys = Keys(cfg.bus.robot)
+    stop = threading.Event()
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    one_shot = command.hold is not None or command.direction == "stop"
+    with open_session(cfg.bus) as s:
+        pub = TypedPublisher(s, keys.control_cmd(source))
+        time.sleep(0.3)  # let the publisher's declaration reach the subscribers before the first put
+        if one_shot:
+            if command.hold is None:
+                command = msgspec.structs.replace(command, hold=CMD_KEEPALIVE_HOLD * 5)
+            pub.put(command)
+            print(f"sent {msgspec.json.encode(command).decode()} on {keys.control_cmd(source)}")
+            time.sleep(0.2)
+            return 0
+        held = msgspec.structs.replace(command, hold=CMD_KEEPALIVE_HOLD)
+        print(f"sending {msgspec.json.encode(held).decode()} on {keys.control_cmd(source)} until Ctrl-C",
+              file=sys.stderr)
+        while not stop.is_set():
+            pub.put(held)
+            stop.wait(CMD_REPEAT)
+    return 0

@@ -1,0 +1,43 @@
+"""A headless lockstep run: router + services + recorder until the sim has run its ticks."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import msgspec
+from phasmid.shared.config import Config
+
+from .launcher import Launcher, ServiceSpec, tail
+
+
+class RunFailed(Exception):
+    """A process did not come up or died during the run."""
+
+
+def run_headless(cfg: Config, run_dir: Path, services: list[ServiceSpec], ticks: int,
+                 extra_finished: set[str] | None = None) -> tuple[Path, float]:
+    """Run ``ticks`` control ticks in lockstep and return (recording path, wall seconds)."""
+    import time
+
+    cfg = msgspec.structs.replace(cfg, time=msgspec.structs.replace(cfg.time, mode="lockstep", max_ticks=ticks))
+    out = run_dir / "run.mcap"
+    specs = [s if s.name != "recorder" else ServiceSpec(s.name, s.module, [*s.args, "--out", str(out)], s.stop_order)
+             for s in services]
+    launcher = Launcher(cfg, run_dir, out=lambda s: print(s, file=sys.stderr))
+    t0 = time.monotonic()
+    try:
+        if not launcher.start_router():
+            raise RunFailed("the router did not start")
+        if not launcher.start(specs):
+            raise RunFailed("not every service came up")
+        t0 = time.monotonic()
+        reason = launcher.wait(lambda: False, finished={"sim", *(extra_finished or set())})
+        wall = time.monotonic() - t0
+        if reason != "finished":
+            name = reason.split()[0]
+            child = next(c for c in launcher.children if c.spec.name == name)
+            raise RunFailed(f"{reason}; end of its log:\n{tail(child.log_path)}")
+    finally:
+        launcher.shutdown()
+    return out, wall

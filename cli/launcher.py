@@ -1,0 +1,204 @@
+"""Start a set of phasmid processes, watch them, and stop them in order (``phasmid up``).
+
+Every child runs in its own session (so a terminal's Ctrl-C reaches only the launcher, which
+then shuts down in order) with PR_SET_PDEATHSIG = SIGKILL (so no child outlives a launcher that
+is itself killed). Each child writes one log file. Readiness is the child's liveliness token.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO
+
+import zenoh
+from phasmid.shared.bus import open_session
+from phasmid.shared.config import Config, config_to_json
+from phasmid.shared.keys import Keys
+
+_PR_SET_PDEATHSIG = 1
+LOG_TAIL_LINES = 15
+
+
+def _die_with_parent() -> None:
+    """In the child, before exec: get SIGKILL when the launcher dies, however it dies."""
+    libc = ctypes.CDLL("libc.so.6", use_errno=True)
+    libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+
+
+@dataclass
+class ServiceSpec:
+    """One process to launch: its liveliness name, module and extra arguments."""
+
+    name: str
+    module: str
+    args: list[str] = field(default_factory=list)
+    stop_order: int = 50  # lower stops first; the recorder stops after what it records
+
+
+@dataclass
+class Child:
+    spec: ServiceSpec
+    proc: subprocess.Popen
+    log_path: Path
+    log_file: IO[bytes]
+
+
+def tail(path: Path, lines: int = LOG_TAIL_LINES) -> str:
+    """The last lines of a log file."""
+    try:
+        text = path.read_text(errors="replace").splitlines()
+    except OSError:
+        return "(no log)"
+    return "\n".join(text[-lines:]) or "(empty log)"
+
+
+def endpoint_port(endpoint: str) -> tuple[str, int] | None:
+    """(host, port) of a tcp/host:port endpoint, else None."""
+    if not endpoint.startswith("tcp/"):
+        return None
+    host, _, port = endpoint[4:].rpartition(":")
+    try:
+        return host.strip("[]") or "127.0.0.1", int(port)
+    except ValueError:
+        return None
+
+
+def wait_listening(endpoint: str, timeout: float) -> bool:
+    """True once something accepts TCP connections on the endpoint."""
+    hp = endpoint_port(endpoint)
+    if hp is None:
+        return True
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        with contextlib.suppress(OSError), socket.create_connection(hp, timeout=0.2):
+            return True
+        time.sleep(0.05)
+    return False
+
+
+def alive_names(session: zenoh.Session, keys: Keys, timeout: float = 0.5) -> set[str]:
+    """Names of the processes whose liveliness tokens are present now."""
+    names = set()
+    for r in session.liveliness().get(keys.alive_all, timeout=timeout):
+        if r.ok is not None:
+            names.add(str(r.ok.key_expr).rsplit("/", 1)[-1])
+    return names
+
+
+class Launcher:
+    """Owns the child processes of one ``phasmid up`` (or ``run``/``demo``)."""
+
+    def __init__(self, cfg: Config, run_dir: Path, *, out: Callable[[str], None] = print) -> None:
+        self.cfg = cfg
+        self.keys = Keys(cfg.bus.robot)
+        self.run_dir = run_dir
+        self.log_dir = run_dir / "logs"
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        self.children: list[Child] = []
+        self.out = out
+        self.command_line = " ".join(sys.argv)
+
+    # --- starting ----------------------------------------------------------------------------
+
+    def spawn(self, spec: ServiceSpec) -> Child:
+        """Start one child process with the run's configuration."""
+        log_path = self.log_dir / f"{spec.name}.log"
+        log_file = open(log_path, "ab")  # noqa: SIM115 - closed in _reap
+        cmd = [sys.executable, "-u", "-m", spec.module, "--config-json", config_to_json(self.cfg), *spec.args]
+        if spec.module != "phasmid.cli.router":
+            cmd += ["--name", spec.name]
+        env = dict(os.environ, PHASMID_COMMAND_LINE=self.command_line)
+        proc = subprocess.Popen(cmd, stdout=log_file, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                start_new_session=True, preexec_fn=_die_with_parent, env=env)
+        child = Child(spec, proc, log_path, log_file)
+        self.children.append(child)
+        return child
+
+    def start_router(self) -> bool:
+        """Start ``phasmid router`` on the first configured endpoint; False if it did not listen."""
+        child = self.spawn(ServiceSpec("router", "phasmid.cli.router", stop_order=100))
+        ep = self.cfg.bus.connect[0]
+        if wait_listening(ep, 10.0) and child.proc.poll() is None:
+            return True
+        self.out(f"router did not start listening on {ep}:\n{tail(child.log_path)}")
+        return False
+
+    def start(self, specs: list[ServiceSpec], timeout: float = 60.0) -> bool:
+        """Start the services and wait for their liveliness tokens; False (after saying which one
+        failed and showing the end of its log) if any did not come up."""
+        for spec in specs:
+            self.spawn(spec)
+        wanted = {s.name for s in specs}
+        deadline = time.monotonic() + timeout
+        with open_session(self.cfg.bus) as session:
+            while True:
+                up = alive_names(session, self.keys, timeout=0.3)
+                if wanted <= up:
+                    return True
+                dead = [c for c in self.children if c.spec.name in wanted - up and c.proc.poll() is not None]
+                if dead or time.monotonic() > deadline:
+                    for c in dead or [c for c in self.children if c.spec.name in wanted - up]:
+                        state = f"exited with {c.proc.returncode}" if c.proc.poll() is not None else "never came up"
+                        self.out(f"{c.spec.name} {state}; end of {c.log_path}:\n{tail(c.log_path)}")
+                    return False
+                time.sleep(0.1)
+
+    # --- watching ----------------------------------------------------------------------------
+
+    def status_table(self) -> str:
+        """One line per child: name, pid, state, log file."""
+        rows = [f"{'process':<16} {'pid':>7}  {'state':<12} log"]
+        for c in self.children:
+            rc = c.proc.poll()
+            state = "running" if rc is None else f"exited {rc}"
+            rows.append(f"{c.spec.name:<16} {c.proc.pid:>7}  {state:<12} {c.log_path}")
+        return "\n".join(rows)
+
+    def wait(self, stop: Callable[[], bool], finished: set[str] | None = None) -> str:
+        """Block until ``stop()`` is true, a child dies, or all of ``finished`` have exited.
+
+        Returns why it returned: "stopped", "finished" or "<name> exited with <rc>"."""
+        finished = finished or set()
+        while not stop():
+            for c in self.children:
+                rc = c.proc.poll()
+                if rc is not None and c.spec.name not in finished:
+                    return f"{c.spec.name} exited with {rc}"
+            if finished and all(c.proc.poll() is not None for c in self.children if c.spec.name in finished):
+                return "finished"
+            time.sleep(0.1)
+        return "stopped"
+
+    # --- stopping ----------------------------------------------------------------------------
+
+    def shutdown(self, deadline: float = 10.0) -> None:
+        """SIGTERM the children in stop order, each group given time to exit; SIGKILL the rest."""
+        end = time.monotonic() + deadline
+        for order in sorted({c.spec.stop_order for c in self.children}):
+            group = [c for c in self.children if c.spec.stop_order == order and c.proc.poll() is None]
+            for c in group:
+                with contextlib.suppress(ProcessLookupError):
+                    c.proc.send_signal(signal.SIGTERM)
+            share = max(0.5, (end - time.monotonic()) / 2)
+            for c in group:
+                try:
+                    c.proc.wait(timeout=max(0.1, min(share, end - time.monotonic())))
+                except subprocess.TimeoutExpired:
+                    self.out(f"{c.spec.name} did not stop in time: killing it")
+                    c.proc.kill()
+                    c.proc.wait()
+        for c in self.children:
+            if c.proc.poll() is None:
+                c.proc.kill()
+                c.proc.wait()
+            c.log_file.close()

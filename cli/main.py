@@ -1,0 +1,180 @@
+"""The ``phasmid`` command line (DESIGN §6)."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import threading
+from datetime import datetime
+from pathlib import Path
+
+import msgspec
+from phasmid.shared import messages as m
+from phasmid.shared.config import Config, ConfigError
+from phasmid.shared.process_args import add_config_arguments, config_from_args
+
+from . import bus_tools
+from .launcher import Launcher, tail
+from .services import DEFAULT_UP, specs
+
+
+def _new_run_dir(base: str | None) -> Path:
+    return Path(base) if base else Path("runs") / datetime.now().strftime("%Y%m%d-%H%M%S")
+
+
+def _install_stop() -> threading.Event:
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, lambda *_: stop.set())
+    return stop
+
+
+def cmd_up(cfg: Config, a: argparse.Namespace) -> int:
+    names = [n.strip() for n in a.services.split(",")] if a.services else list(DEFAULT_UP)
+    if a.no_record and "recorder" in names:
+        names.remove("recorder")
+    run_dir = _new_run_dir(a.run_dir)
+    out = a.out or str(run_dir / "run.mcap")
+    try:
+        service_specs = specs(names, out)
+    except ValueError as e:
+        print(f"phasmid up: {e}", file=sys.stderr)
+        return 2
+    stop = _install_stop()
+    launcher = Launcher(cfg, run_dir)
+    try:
+        if not a.no_router and not launcher.start_router():
+            return 1
+        if not launcher.start(service_specs, timeout=a.timeout):
+            print("phasmid up: not every service came up; stopping", file=sys.stderr)
+            return 1
+        print(launcher.status_table(), flush=True)
+        print(f"{cfg.time.mode} on {', '.join(cfg.bus.connect)}; recording to {out if 'recorder' in names else '(off)'};"
+              " Ctrl-C stops", flush=True)
+        reason = launcher.wait(stop.is_set, finished={"sim"} if cfg.time.max_ticks else None)
+        if reason not in ("stopped", "finished"):
+            print(f"phasmid up: {reason}; end of its log:", file=sys.stderr)
+            name = reason.split()[0]
+            child = next(c for c in launcher.children if c.spec.name == name)
+            print(tail(child.log_path), file=sys.stderr)
+    finally:
+        launcher.shutdown()
+    for c in launcher.children:
+        if c.spec.name == "recorder":
+            print(tail(c.log_path, 60))
+    return 0
+
+
+def cmd_router(cfg: Config, a: argparse.Namespace) -> int:
+    from . import router
+
+    argv = ["--config-json", msgspec.json.encode(cfg).decode()]
+    for ep in a.listen or []:
+        argv += ["--listen", ep]
+    return router.main(argv)
+
+
+def cmd_cmd(cfg: Config, a: argparse.Namespace) -> int:
+    try:
+        command = m.ControlCommand(direction=a.direction, pattern=a.pattern, speed=a.speed, turn=a.turn, hold=a.hold)
+        command = msgspec.convert(msgspec.to_builtins(command), m.ControlCommand)  # validates ranges
+    except msgspec.ValidationError as e:
+        print(f"phasmid cmd: {e}", file=sys.stderr)
+        return 2
+    return bus_tools.cmd(cfg, command, a.source)
+
+
+def cmd_recover(cfg: Config, a: argparse.Namespace) -> int:
+    from phasmid.services.recorder.recover import RecoverError, recover
+
+    src = Path(a.file)
+    dst = Path(a.output) if a.output else src.with_suffix(".recovered.mcap")
+    try:
+        res = recover(src, dst)
+    except (OSError, RecoverError) as e:
+        print(f"phasmid recover: {e}", file=sys.stderr)
+        return 1
+    print(f"recovered {res.messages} messages in {res.channels} channels ({res.metadata} metadata, "
+          f"{res.attachments} attachments) into {dst}" + (f"; the tail was cut: {res.stopped_by}" if res.stopped_by else ""))
+    return 0
+
+
+def cmd_demo(cfg: Config, a: argparse.Namespace) -> int:
+    from .demo import demo
+
+    return demo(cfg, _new_run_dir(a.run_dir))
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="phasmid", description="phasmid: spiking hexapod locomotion over Zenoh")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    def with_config(sp: argparse.ArgumentParser) -> argparse.ArgumentParser:
+        add_config_arguments(sp)
+        return sp
+
+    up = with_config(sub.add_parser("up", help="launch the services, wait for them, stop them cleanly"))
+    up.add_argument("--services", help=f"comma-separated (default: {','.join(DEFAULT_UP)})")
+    up.add_argument("--lockstep", action="store_true", help="lockstep time (default for up: realtime)")
+    up.add_argument("--world", help="world file or name")
+    up.add_argument("--out", help="MCAP file to record to")
+    up.add_argument("--no-record", action="store_true", help="do not start the recorder")
+    up.add_argument("--no-router", action="store_true", help="use a router that is already running")
+    up.add_argument("--run-dir", help="folder for logs and the recording (default runs/<time>)")
+    up.add_argument("--timeout", type=float, default=60.0, help="seconds to wait for liveliness")
+    up.set_defaults(func=cmd_up)
+
+    r = with_config(sub.add_parser("router", help="run the zenoh router"))
+    r.add_argument("--listen", action="append", metavar="ENDPOINT")
+    r.set_defaults(func=cmd_router)
+
+    st = with_config(sub.add_parser("status", help="list the live processes"))
+    st.set_defaults(func=lambda cfg, a: bus_tools.status(cfg))
+
+    e = with_config(sub.add_parser("echo", help="print the messages on a key expression as JSON lines"))
+    e.add_argument("keyexpr", help="e.g. sim/pose, legs/*/command, '**' (relative to phasmid/<robot>/)")
+    e.add_argument("--count", type=int, default=0, help="exit after N messages")
+    e.add_argument("--timeout", type=float, default=0.0, help="exit after S seconds")
+    e.set_defaults(func=lambda cfg, a: bus_tools.echo(cfg, a.keyexpr, a.count, a.timeout))
+
+    c = with_config(sub.add_parser("cmd", help="send a motion command (source cli)"))
+    c.add_argument("direction", choices=["forward", "backward", "left", "right", "stop"])
+    c.add_argument("--pattern", choices=["cpg", "cpg-local", "cruse"])
+    c.add_argument("--speed", type=float, default=1.0)
+    c.add_argument("--turn", type=float, default=1.0, help="1: turn on the spot; less: an arc")
+    c.add_argument("--hold", type=float, help="send once, valid for S seconds (default: repeat until Ctrl-C)")
+    c.add_argument("--source", default="cli")
+    c.set_defaults(func=cmd_cmd)
+
+    rc = with_config(sub.add_parser("recover", help="repair an MCAP file whose recorder was killed"))
+    rc.add_argument("file")
+    rc.add_argument("-o", "--output")
+    rc.set_defaults(func=cmd_recover)
+
+    d = with_config(sub.add_parser("demo", help="the main job: run, record and evaluate"))
+    d.add_argument("--run-dir")
+    d.set_defaults(func=cmd_demo)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    a = build_parser().parse_args(argv)
+    extra = []
+    if getattr(a, "lockstep", False):
+        extra.append("time.mode=lockstep")
+    elif a.command == "up":
+        extra.append("time.mode=realtime")
+    if getattr(a, "world", None):
+        extra.append(f"sim.world={a.world}")
+    a.overrides = extra + a.overrides
+    try:
+        cfg = config_from_args(a)
+    except ConfigError as e:
+        print(f"phasmid: {e}", file=sys.stderr)
+        return 2
+    return a.func(cfg, a)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,38 @@
+"""``phasmid router``: a zenoh session in router mode, the rendezvous of every phasmid process.
+
+There is no zenohd binary on the registries here (DESIGN §7); a Python session in router mode
+does the same job for phasmid (no storage or REST plugins). Listens on ``bus.connect`` (or
+``--listen``) with the admin space readable, until SIGINT/SIGTERM.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+
+from phasmid.shared.bus import open_session
+from phasmid.shared.process_args import parse_service_args
+
+
+def main(argv: list[str] | None = None) -> int:
+    def extra(p):
+        p.add_argument("--listen", action="append", metavar="ENDPOINT", help="endpoint(s) to listen on")
+
+    cfg, args = parse_service_args("router", argv, extra)
+    bus = cfg.bus
+    if args.listen:
+        import msgspec
+
+        bus = msgspec.structs.replace(bus, connect=args.listen)
+    stop = threading.Event()
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    with open_session(bus, mode="router"):
+        print(f"router listening on {', '.join(bus.connect)}", flush=True)
+        stop.wait()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,28 @@
+"""The processes ``phasmid up`` knows how to start, and the sets it starts by default."""
+
+from __future__ import annotations
+
+from .launcher import ServiceSpec
+
+# stop_order: producers of sim time first, so every consumer sees the last tick; recorder last.
+KNOWN: dict[str, ServiceSpec] = {
+    "sim": ServiceSpec("sim", "phasmid.services.sim", stop_order=10),
+    "sweep": ServiceSpec("sweep", "phasmid.services.sweep", stop_order=20),
+    "recorder": ServiceSpec("recorder", "phasmid.services.recorder", stop_order=90),
+}
+
+DEFAULT_UP = ["sim", "sweep", "recorder"]
+
+
+def specs(names: list[str], recorder_out: str | None = None) -> list[ServiceSpec]:
+    """Service specs for these names (ValueError for an unknown one)."""
+    out = []
+    for n in names:
+        if n not in KNOWN:
+            raise ValueError(f"unknown service {n!r}; known: {', '.join(KNOWN)}")
+        base = KNOWN[n]
+        args = list(base.args)
+        if n == "recorder" and recorder_out:
+            args += ["--out", recorder_out]
+        out.append(ServiceSpec(base.name, base.module, args, base.stop_order))
+    return out

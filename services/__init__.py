@@ -1,0 +1,1 @@
+"""phasmid's processes, one folder each: sim -> legs -> patterns -> control, and back."""

@@ -1,0 +1,139 @@
+"""recorder: every topic under phasmid/<robot>/ into one MCAP file (DESIGN §5).
+
+Consumes ``phasmid/<robot>/**``; publishes only its own log events. The zenoh callback only
+queues (key, bytes, receive time); the main thread validates, writes and flushes every
+``recorder.flush_interval`` seconds, so a SIGKILL loses at most that much. At stop it drains the
+queue, writes the per-channel report as metadata and prints it.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import queue
+import socket
+import subprocess
+import sys
+import threading
+import time
+from datetime import UTC, datetime
+from pathlib import Path
+
+import zenoh
+from phasmid.shared import robot as R
+from phasmid.shared.config import config_to_json
+from phasmid.shared.process_args import parse_service_args
+from phasmid.shared.service import Service
+
+from .recording import Recording, format_report
+
+DRAIN_QUIET = 0.3  # s without a new sample after a stop request before the file is closed
+DRAIN_MAX = 3.0  # s after a stop request at most, even while samples keep coming
+URDF_QUERY_EVERY = 0.5  # s between attempts to fetch the URDF from the sim
+URDF_QUERY_FOR = 30.0  # s before falling back to the URDF this process generates itself
+
+
+def git_revision() -> str:
+    """The source revision of this installation ("<sha>[-dirty]"), or "unknown"."""
+    here = Path(__file__).resolve().parent
+    try:
+        sha = subprocess.run(["git", "-C", str(here), "rev-parse", "HEAD"], capture_output=True, text=True,
+                             timeout=5, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(here), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=5).stdout.strip()
+        return sha + ("-dirty" if dirty else "")
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def default_out_path() -> Path:
+    return Path("runs") / datetime.now().strftime("%Y%m%d-%H%M%S") / "run.mcap"
+
+
+def fetch_urdf(svc: Service, give_up: threading.Event) -> bytes | None:
+    """Ask the sim for its URDF until it answers (the sim may come up after the recorder)."""
+    deadline = time.monotonic() + URDF_QUERY_FOR
+    while not give_up.is_set() and time.monotonic() < deadline:
+        for reply in svc.session.get(svc.keys.sim_urdf, timeout=1.0):
+            if reply.ok is not None:
+                return reply.ok.payload.to_bytes()
+        give_up.wait(URDF_QUERY_EVERY)
+    return None
+
+
+def run(svc: Service, out: Path, command_line: str) -> int:
+    cfg = svc.config
+    out.parent.mkdir(parents=True, exist_ok=True)
+    samples: queue.SimpleQueue[tuple[str, bytes, int]] = queue.SimpleQueue()
+
+    def on_sample(s: zenoh.Sample) -> None:
+        samples.put((str(s.key_expr), s.payload.to_bytes(), time.time_ns()))
+
+    with open(out, "wb") as f:
+        rec = Recording(f, cfg.bus.robot, compression=cfg.recorder.compression, chunk_size=cfg.recorder.chunk_size,
+                        max_payload=cfg.bus.max_payload, on_reject=svc.reject)
+        rec.metadata("run", {
+            "config": config_to_json(cfg),
+            "git_revision": git_revision(),
+            "command_line": command_line,
+            "seed": str(cfg.run.seed),
+            "robot": cfg.bus.robot,
+            "host": socket.gethostname(),
+            "started": datetime.now(UTC).isoformat(),
+        })
+        rec.flush()
+        svc.raw_subscribe(svc.keys.key(cfg.recorder.keyexpr), on_sample)
+        urdf: dict[str, bytes | None] = {}
+        urdf_thread = threading.Thread(target=lambda: urdf.update(data=fetch_urdf(svc, svc.stop_event)), daemon=True)
+        urdf_thread.start()
+        svc.status.update(out=str(out))
+        svc.announce()
+        svc.log("info", "recording", f"recording {svc.keys.key(cfg.recorder.keyexpr)} to {out}")
+        last_flush = time.monotonic()
+        last_sample = time.monotonic()
+        attached = False
+        stop_by: float | None = None
+        while True:
+            try:
+                key, data, t_ns = samples.get(timeout=0.05)
+                rec.add(key, data, t_ns)
+                last_sample = time.monotonic()
+            except queue.Empty:
+                if svc.stopping and time.monotonic() - last_sample > DRAIN_QUIET:
+                    break
+            if svc.stopping:
+                stop_by = stop_by or time.monotonic() + DRAIN_MAX
+                if time.monotonic() > stop_by:
+                    break
+            if not attached and urdf.get("data"):
+                rec.attach("robot.urdf", "application/xml", urdf["data"])  # type: ignore[arg-type]
+                attached = True
+            now = time.monotonic()
+            if now - last_flush >= cfg.recorder.flush_interval:
+                rec.flush()
+                last_flush = now
+                svc.status["messages"] = rec.messages
+        if not attached:
+            rec.attach("robot.urdf", "application/xml", R.urdf().encode())
+            rec.metadata("urdf", {"source": "recorder (the sim did not answer sim/urdf)"})
+        report = rec.finish()
+    print(format_report(report), flush=True)
+    svc.log("info", "recording_report", json.dumps(report)[:4000])
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point: ``python -m phasmid.services.recorder [--out FILE]``."""
+    def extra(p):
+        p.add_argument("--out", help="MCAP file to write (default: recorder.out or runs/<time>/run.mcap)")
+        p.add_argument("--command-line", default=os.environ.get("PHASMID_COMMAND_LINE", " ".join(sys.argv)),
+                       help="the command line to store as metadata")
+
+    cfg, args = parse_service_args("recorder", argv, extra)
+    out = Path(args.out or cfg.recorder.out or default_out_path())
+    with Service(args.name, cfg) as svc:
+        return run(svc, out, args.command_line)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,187 @@
+"""An MCAP recording of a phasmid bus: one channel per key, one JSON Schema per message type.
+
+Payloads are written exactly as they came over the wire (JSON by msgspec): the recorder never
+re-encodes. Each payload is validated against its topic's type first; an invalid one is not
+written to the typed channel (Foxglove could not parse it) but reported through ``on_reject``.
+Per-tick topics are checked for duplicates (lockstep re-sends) and tick gaps.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import IO, Any
+
+import msgspec
+from mcap.well_known import MessageEncoding, SchemaEncoding
+from mcap.writer import CompressionType, Writer
+from phasmid.shared import messages as m
+from phasmid.shared.codec import Decoder, Rejection
+from phasmid.shared.keys import ROOT, topic_for
+
+_COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
+RECENT_TICKS = 16  # per-channel window for dropping duplicate (key, tick) re-sends
+
+
+class _TickOnly(msgspec.Struct):
+    tick: int | None = None
+    stamp: float | None = None
+
+
+_tick_decoder = msgspec.json.Decoder(_TickOnly)
+
+
+@dataclass
+class ChannelStats:
+    """What one channel received."""
+
+    channel_id: int
+    per_tick: bool
+    count: int = 0
+    first_tick: int | None = None
+    last_tick: int | None = None
+    missing_ticks: int = 0
+    gaps: list[tuple[int, int]] = field(default_factory=list)  # (first missing, last missing), first 20
+    duplicates: int = 0
+    rejected: int = 0
+    recent: set[int] = field(default_factory=set)
+
+    def see_tick(self, tick: int) -> bool:
+        """Account for a tick; False if it is a duplicate to drop (per-tick channels only: other
+        channels, such as log events, may carry several messages of one tick)."""
+        if not self.per_tick:
+            if self.first_tick is None:
+                self.first_tick = tick
+            self.last_tick = tick if self.last_tick is None else max(self.last_tick, tick)
+            return True
+        if tick in self.recent:
+            self.duplicates += 1
+            return False
+        if self.last_tick is not None and tick <= self.last_tick - RECENT_TICKS:
+            self.duplicates += 1
+            return False
+        self.recent.add(tick)
+        if len(self.recent) > RECENT_TICKS:
+            self.recent.discard(min(self.recent))
+        if self.first_tick is None:
+            self.first_tick = tick
+        if self.last_tick is not None and tick > self.last_tick + 1:
+            self.missing_ticks += tick - self.last_tick - 1
+            if len(self.gaps) < 20:
+                self.gaps.append((self.last_tick + 1, tick - 1))
+        if self.last_tick is None or tick > self.last_tick:
+            self.last_tick = tick
+        return True
+
+
+class Recording:
+    """Writes one MCAP file; call ``add`` per received sample, ``finish`` at the end."""
+
+    def __init__(self, stream: IO[bytes], robot: str, *, compression: str = "zstd", chunk_size: int = 256 * 1024,
+                 max_payload: int = 4_000_000, on_reject: Callable[[str, Rejection], None] | None = None) -> None:
+        self.stream = stream
+        self.prefix = f"{ROOT}/{robot}/"
+        self.writer = Writer(stream, chunk_size=chunk_size, compression=_COMPRESSION[compression])
+        self.writer.start(profile="", library="phasmid-recorder")
+        self.max_payload = max_payload
+        self.on_reject = on_reject or (lambda key, r: None)
+        self.channels: dict[str, ChannelStats] = {}
+        self._schemas: dict[str, int] = {}
+        self._decoders: dict[type, Decoder] = {}
+        self.last_stamp_ns = 0
+        self.started = time.time()
+        self.messages = 0
+
+    def _schema_id(self, t: type[m.Message]) -> int:
+        name = m.schema_name(t)
+        if name not in self._schemas:
+            self._schemas[name] = self.writer.register_schema(
+                name=name, encoding=SchemaEncoding.JSONSchema, data=json.dumps(m.json_schema(t)).encode())
+        return self._schemas[name]
+
+    def _channel(self, key: str) -> tuple[ChannelStats, type[m.Message] | None]:
+        topic = topic_for(key[len(self.prefix):]) if key.startswith(self.prefix) else None
+        stats = self.channels.get(key)
+        if stats is None:
+            schema_id = self._schema_id(topic.type) if topic else 0
+            cid = self.writer.register_channel(topic=key, message_encoding=MessageEncoding.JSON, schema_id=schema_id,
+                                               metadata={"publisher": topic.publisher if topic else "unknown"})
+            stats = ChannelStats(channel_id=cid, per_tick=bool(topic and topic.per_tick))
+            self.channels[key] = stats
+        return stats, topic.type if topic else None
+
+    def _decoder(self, t: type) -> Decoder:
+        if t not in self._decoders:
+            self._decoders[t] = Decoder(t, self.max_payload)
+        return self._decoders[t]
+
+    def add(self, key: str, data: bytes, receive_ns: int) -> bool:
+        """Record one sample; returns False when it was dropped (invalid or duplicate)."""
+        stats, t = self._channel(key)
+        if t is not None:
+            _, rejection = self._decoder(t).decode(data)
+        else:  # an undeclared key: keep it if it is at least JSON
+            rejection = None
+            try:
+                msgspec.json.decode(data)
+            except msgspec.DecodeError as e:
+                rejection = Rejection(f"malformed JSON: {e}", "", repr(data[:80]))
+        if rejection is not None:
+            stats.rejected += 1
+            self.on_reject(key, rejection)
+            return False
+        head = _tick_decoder.decode(data) if t is not None else _TickOnly()
+        if head.tick is not None and not stats.see_tick(head.tick):
+            return False
+        if head.stamp is not None:
+            publish_ns = round(head.stamp * 1e9)
+            self.last_stamp_ns = max(self.last_stamp_ns, publish_ns)
+        else:
+            publish_ns = self.last_stamp_ns
+        self.writer.add_message(stats.channel_id, log_time=receive_ns, publish_time=publish_ns, data=data,
+                                sequence=stats.count)
+        stats.count += 1
+        self.messages += 1
+        return True
+
+    def metadata(self, name: str, values: dict[str, str]) -> None:
+        self.writer.add_metadata(name, values)
+
+    def attach(self, name: str, media_type: str, data: bytes) -> None:
+        now = time.time_ns()
+        self.writer.add_attachment(create_time=now, log_time=now, name=name, media_type=media_type, data=data)
+
+    def flush(self) -> None:
+        """Close the open chunk and push it to the file: a SIGKILL loses only what follows."""
+        self.writer.flush()
+
+    def report(self) -> dict[str, Any]:
+        """Per-channel counts, tick ranges, gaps, duplicates and rejections."""
+        return {
+            "messages": self.messages,
+            "channels": {
+                key: {"count": s.count, "first_tick": s.first_tick, "last_tick": s.last_tick,
+                      "missing_ticks": s.missing_ticks, "gaps": s.gaps, "duplicates": s.duplicates,
+                      "rejected": s.rejected, "per_tick": s.per_tick}
+                for key, s in sorted(self.channels.items())
+            },
+        }
+
+    def finish(self) -> dict[str, Any]:
+        """Write the report as metadata, the summary and the footer; returns the report."""
+        rep = self.report()
+        self.metadata("recording_report", {"json": json.dumps(rep)})
+        self.writer.finish()
+        return rep
+
+
+def format_report(rep: dict[str, Any]) -> str:
+    """The stop report as a table."""
+    lines = [f"{'channel':<44} {'count':>7} {'ticks':>13} {'gaps':>5} {'dup':>5} {'bad':>4}"]
+    for key, c in rep["channels"].items():
+        ticks = f"{c['first_tick']}..{c['last_tick']}" if c["first_tick"] is not None else "-"
+        lines.append(f"{key:<44} {c['count']:>7} {ticks:>13} {c['missing_ticks']:>5} {c['duplicates']:>5} {c['rejected']:>4}")
+    lines.append(f"{rep['messages']} messages in {len(rep['channels'])} channels")
+    return "\n".join(lines)

@@ -1,0 +1,73 @@
+"""Repair an MCAP file whose writer died before ``finish()`` (DESIGN §5, ``phasmid recover``).
+
+The seeking reader refuses such a file (no footer). Read it linearly instead and copy every
+intact record (schemas, channels, messages, metadata, attachments) into a new, finished file.
+The open chunk at the moment of the kill is what is lost; the recorder flushes every 0.25 s.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from mcap.records import Attachment, Channel, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader
+from mcap.writer import CompressionType, Writer
+
+
+@dataclass
+class RecoverResult:
+    messages: int = 0
+    channels: int = 0
+    schemas: int = 0
+    metadata: int = 0
+    attachments: int = 0
+    stopped_by: str = ""  # what ended the salvage ("" = the file was complete)
+    per_channel: dict[str, int] = field(default_factory=dict)
+
+
+class RecoverError(Exception):
+    """The input is not an MCAP file at all."""
+
+
+def recover(src: Path, dst: Path) -> RecoverResult:
+    """Copy every intact record of ``src`` into a finished MCAP file ``dst``."""
+    res = RecoverResult()
+    with open(src, "rb") as f:
+        if f.read(8) != b"\x89MCAP0\r\n":
+            raise RecoverError(f"{src} is not an MCAP file (bad magic)")
+        f.seek(0)
+        with open(dst, "wb") as out:
+            w = Writer(out, compression=CompressionType.ZSTD)
+            w.start(profile="", library="phasmid-recover")
+            schema_ids: dict[int, int] = {0: 0}
+            channel_ids: dict[int, int] = {}
+            topics: dict[int, str] = {}
+            try:
+                for rec in StreamReader(f, skip_magic=False, emit_chunks=False).records:
+                    if isinstance(rec, Schema) and rec.id not in schema_ids:
+                        schema_ids[rec.id] = w.register_schema(rec.name, rec.encoding, rec.data)
+                        res.schemas += 1
+                    elif isinstance(rec, Channel) and rec.id not in channel_ids:
+                        channel_ids[rec.id] = w.register_channel(rec.topic, rec.message_encoding,
+                                                                 schema_ids.get(rec.schema_id, 0), rec.metadata)
+                        topics[rec.id] = rec.topic
+                        res.channels += 1
+                    elif isinstance(rec, Message) and rec.channel_id in channel_ids:
+                        w.add_message(channel_ids[rec.channel_id], rec.log_time, rec.data, rec.publish_time,
+                                      rec.sequence)
+                        res.messages += 1
+                        topic = topics[rec.channel_id]
+                        res.per_channel[topic] = res.per_channel.get(topic, 0) + 1
+                    elif isinstance(rec, Metadata):
+                        w.add_metadata(rec.name, rec.metadata)
+                        res.metadata += 1
+                    elif isinstance(rec, Attachment):
+                        w.add_attachment(rec.create_time, rec.log_time, rec.name, rec.media_type, rec.data)
+                        res.attachments += 1
+            except Exception as e:  # whatever the truncated tail breaks (framing, zstd, lengths) ends the salvage
+                res.stopped_by = f"{type(e).__name__}: {e}"[:200]
+            w.add_metadata("recovered", {"from": str(src), "messages": str(res.messages),
+                                         "stopped_by": res.stopped_by or "complete"})
+            w.finish()
+    return res

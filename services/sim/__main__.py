@@ -1,0 +1,158 @@
+"""sim: SAPIEN physics and camera, the only owner of the world and of simulation time.
+
+Publishes sim/clock, sim/joints, sim/contacts, sim/pose every tick, sim/camera every N ticks,
+sim/world at start and on change. Consumes legs/<i>/command.
+Delay: the commands of tick k are applied between tick k and k + 1 (lag 1).
+Queryables: sim/world (list, add, remove, reset) and sim/urdf.
+"""
+
+from __future__ import annotations
+
+import queue
+import sys
+import time
+from dataclasses import dataclass, field
+from threading import Event
+
+import zenoh
+from phasmid.shared import messages as m
+from phasmid.shared.codec import Decoder, encode
+from phasmid.shared.lockstep import Input, Participant
+from phasmid.shared.process_args import ensure_runtime_dir, parse_service_args
+from phasmid.shared.service import Service
+from phasmid.shared.world import WorldError, load_world
+
+from .simulation import Simulation, urdf_text
+
+WORLD_QUERY_TIMEOUT = 5.0  # s a world query waits for the main loop to reach a tick boundary
+
+
+@dataclass
+class _Pending:
+    request: m.WorldRequest
+    done: Event = field(default_factory=Event)
+    reply: m.WorldReply | None = None
+
+
+class WorldRequests:
+    """World changes asked over the ``sim/world`` queryable, executed on the sim's own thread
+    between ticks (SAPIEN is not thread-safe)."""
+
+    def __init__(self, svc: Service) -> None:
+        self.svc = svc
+        self.pending: queue.SimpleQueue[_Pending] = queue.SimpleQueue()
+        self.decoder = Decoder(m.WorldRequest, svc.config.bus.max_payload)
+
+    def on_query(self, q: zenoh.Query) -> None:
+        payload = q.payload.to_bytes() if q.payload is not None else b'{"op": "list"}'
+        req, rejection = self.decoder.decode(payload)
+        if rejection is not None:
+            self.svc.reject(str(q.key_expr), rejection)
+            q.reply(q.key_expr, encode(m.WorldReply(ok=False, error=rejection.describe()[:256])))
+            return
+        p = _Pending(req)  # type: ignore[arg-type]
+        self.pending.put(p)
+        if not p.done.wait(WORLD_QUERY_TIMEOUT):
+            q.reply(q.key_expr, encode(m.WorldReply(ok=False, error="the sim did not reach a tick boundary in time")))
+            return
+        q.reply(q.key_expr, encode(p.reply))
+
+    def process(self, sim: Simulation) -> str:
+        """Run the queued requests; returns why the world changed ("" if it did not)."""
+        changed = ""
+        while True:
+            try:
+                p = self.pending.get_nowait()
+            except queue.Empty:
+                return changed
+            r = p.request
+            try:
+                if r.op == "add":
+                    if r.object is None:
+                        raise ValueError("op 'add' needs an object")
+                    sim.scene.add(r.object)
+                    changed = f"added {r.object.name}"
+                elif r.op == "remove":
+                    sim.scene.remove(r.name)
+                    changed = f"removed {r.name}"
+                elif r.op == "reset":
+                    sim.reset()
+                    changed = "reset"
+                p.reply = m.WorldReply(ok=True, objects=sim.scene.objects)
+            except (ValueError, KeyError) as e:
+                msg = str(e).strip("'\"")
+                self.svc.log("warning", "world_request_failed", f"{r.op}: {msg}", key=self.svc.keys.sim_world)
+                p.reply = m.WorldReply(ok=False, error=msg[:256], objects=sim.scene.objects)
+            p.done.set()
+
+
+def run(svc: Service) -> int:
+    """The sim's main loop."""
+    cfg, keys = svc.config, svc.keys
+    try:
+        world = load_world(cfg.sim.world)
+    except WorldError as e:
+        svc.log("error", "bad_world", str(e))
+        return 2
+    sim = Simulation(cfg, world, lambda level, event, msg: svc.log(level, event, msg))
+    part = Participant(svc, [Input(keys.leg_command(i), m.LegCommand, lag=1) for i in range(6)])
+    outputs = [keys.sim_clock, keys.sim_joints, keys.sim_contacts, keys.sim_pose]
+    for k in outputs:
+        part.output(k)
+    camera_pub = svc.publisher(keys.sim_camera)
+    world_pub = svc.publisher(keys.sim_world)
+    requests = WorldRequests(svc)
+    svc.queryable(keys.sim_world, requests.on_query)
+    urdf = urdf_text()
+    svc.queryable(keys.sim_urdf, lambda q: q.reply(q.key_expr, urdf))
+    svc.status.update(mode=cfg.time.mode, camera=sim.camera is not None, tick=0)
+
+    every = cfg.sim.camera.every
+    max_ticks = cfg.time.max_ticks
+    realtime = cfg.time.mode == "realtime"
+
+    def publish_tick() -> None:
+        t = sim.tick
+        part.publish(t, keys.sim_clock, sim.clock(part.late_inputs))
+        part.publish(t, keys.sim_joints, sim.joints())
+        part.publish(t, keys.sim_contacts, sim.foot_contacts())
+        part.publish(t, keys.sim_pose, sim.pose())
+        if sim.camera is not None and t % every == 0:
+            camera_pub.put(sim.image())
+        svc.status["tick"] = t
+
+    svc.announce()
+    world_pub.put(sim.world("start"))
+    publish_tick()
+    wall0 = time.monotonic()
+    while not svc.stopping and (max_ticks == 0 or sim.tick < max_ticks):
+        if realtime:
+            delay = wall0 + (sim.tick + 1) * sim.control_dt - time.monotonic()
+            if delay > 0:
+                svc.stop_event.wait(delay)
+        inputs = part.wait(sim.tick + 1)
+        if inputs is None:
+            break
+        sim.apply([inputs[keys.leg_command(i)] for i in range(6)])
+        sim.step()
+        changed = requests.process(sim)
+        if changed:
+            world_pub.put(sim.world(changed))
+        publish_tick()
+    wall = time.monotonic() - wall0
+    rtf = sim.tick * sim.control_dt / wall if wall > 0 else 0.0
+    svc.log("info", "finished", f"{sim.tick} ticks ({sim.stamp:.2f} s simulated) in {wall:.2f} s wall: "
+            f"real-time factor {rtf:.2f}; {part.stalls} stall events, {part.late_inputs} late inputs")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point: ``python -m phasmid.services.sim``."""
+    ensure_runtime_dir()
+    cfg, args = parse_service_args("sim", argv)
+    with Service(args.name, cfg) as svc:
+        return run(svc)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,95 @@
+"""Zenoh sessions, typed publishers and validating subscribers.
+
+``open_session`` builds a session from ``BusConfig`` (router endpoints from configuration, no
+multicast scouting, so two runs on one machine never mix). Publishers block rather than drop
+(a recorder must get every message); subscribers decode with validation and hand bad input to a
+rejection callback instead of raising.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+import zenoh
+
+from .codec import Decoder, Rejection, encode
+from .config import BusConfig
+
+T = TypeVar("T")
+RejectFn = Callable[[str, Rejection], None]
+
+_log_initialised = False
+
+
+def zenoh_config(bus: BusConfig, mode: str | None = None, listen: list[str] | None = None) -> zenoh.Config:
+    """A zenoh configuration for this bus (``mode``/``listen`` override the bus's own)."""
+    global _log_initialised
+    if not _log_initialised:
+        zenoh.init_log_from_env_or("error")
+        _log_initialised = True
+    conf = zenoh.Config()
+    conf.insert_json5("mode", json.dumps(mode or bus.mode))
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    eps = bus.listen if listen is None else listen
+    if (mode or bus.mode) == "router":
+        conf.insert_json5("listen/endpoints", json.dumps(eps or bus.connect))
+        conf.insert_json5("adminspace", json.dumps({"enabled": True, "permissions": {"read": True, "write": False}}))
+    else:
+        conf.insert_json5("connect/endpoints", json.dumps(bus.connect))
+        if eps:
+            conf.insert_json5("listen/endpoints", json.dumps(eps))
+        elif (mode or bus.mode) == "peer":
+            # Peers listen on an ephemeral loopback-or-any port so others can reach them directly.
+            conf.insert_json5("listen/endpoints", json.dumps(["tcp/0.0.0.0:0"]))
+    # A router that is not up yet must not make the process fail: keep trying to connect.
+    conf.insert_json5("connect/timeout_ms", "-1")
+    conf.insert_json5("connect/exit_on_failure", "false")
+    return conf
+
+
+def open_session(bus: BusConfig, mode: str | None = None) -> zenoh.Session:
+    """Open a zenoh session on this bus. Always close it (``with`` or ``close()``)."""
+    return zenoh.open(zenoh_config(bus, mode))
+
+
+class TypedPublisher:
+    """Publishes msgspec messages as JSON on one key."""
+
+    def __init__(self, session: zenoh.Session, key: str) -> None:
+        self.key = key
+        self._pub = session.declare_publisher(
+            key,
+            encoding=zenoh.Encoding.APPLICATION_JSON,
+            congestion_control=zenoh.CongestionControl.BLOCK,
+        )
+
+    def put(self, msg: Any) -> bytes:
+        """Encode and publish; returns the bytes sent."""
+        data = encode(msg)
+        self._pub.put(data)
+        return data
+
+    def put_bytes(self, data: bytes) -> None:
+        """Publish already-encoded bytes (a re-send)."""
+        self._pub.put(data)
+
+    def undeclare(self) -> None:
+        self._pub.undeclare()
+
+
+def subscribe(session: zenoh.Session, key: str, t: type[T], on_message: Callable[[str, T], None],
+              on_reject: RejectFn, max_payload: int) -> zenoh.Subscriber:
+    """Subscribe to ``key`` (may be a wildcard); valid messages go to ``on_message(key, msg)``."""
+    decoder = Decoder(t, max_payload)
+
+    def callback(sample: zenoh.Sample) -> None:
+        k = str(sample.key_expr)
+        msg, rejection = decoder.decode(sample.payload.to_bytes())
+        if rejection is not None:
+            on_reject(k, rejection)
+        else:
+            on_message(k, msg)  # type: ignore[arg-type]
+
+    return session.declare_subscriber(key, callback)

@@ -1,0 +1,185 @@
+"""Typed configuration of a phasmid run: every tunable number, with its default, in one place.
+
+A run's configuration is one ``Config`` value. It is built from the defaults below, then an
+optional TOML file, then ``--set section.key=value`` overrides, and validated by msgspec. The
+launcher hands the resolved configuration to every child process as JSON, so all processes of a
+run agree, and the recorder stores it as MCAP metadata.
+"""
+
+from __future__ import annotations
+
+import json
+import tomllib
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import msgspec
+from msgspec import Meta, Struct
+
+PositiveFloat = Annotated[float, Meta(gt=0)]
+NonNegFloat = Annotated[float, Meta(ge=0)]
+Fraction = Annotated[float, Meta(ge=0, le=1)]
+PositiveInt = Annotated[int, Meta(gt=0)]
+
+DEFAULT_ROUTER = "tcp/127.0.0.1:7447"
+
+
+class BusConfig(Struct, kw_only=True, forbid_unknown_fields=True):
+    """Where the Zenoh bus is: every process connects to the router's endpoints."""
+
+    robot: Annotated[str, Meta(pattern=r"^[A-Za-z0-9_\-]+$")] = "lauron"
+    connect: list[str] = msgspec.field(default_factory=lambda: [DEFAULT_ROUTER])
+    # "peer": processes talk directly after meeting at the router (~70 us per hop here);
+    # "client": everything goes through the router (~130 us per hop, measured in notes §B).
+    mode: Literal["peer", "client"] = "peer"
+    listen: list[str] = msgspec.field(default_factory=list)
+    # Largest payload a subscriber accepts; larger ones are rejected with a log event.
+    max_payload: PositiveInt = 4_000_000
+
+
+class TimeConfig(Struct, kw_only=True, forbid_unknown_fields=True):
+    """The time model of DESIGN §4."""
+
+    mode: Literal["lockstep", "realtime"] = "lockstep"
+    physics_dt: PositiveFloat = 0.002  # guide value (DESIGN §4)
+    control_dt: PositiveFloat = 0.01  # guide value (DESIGN §4)
+    snn_dt: PositiveFloat = 0.001  # SPEC §2
+    # A lockstep participant missing an input this long names it in a stall log event.
+    stall_timeout: PositiveFloat = 2.0
+    # ...and re-publishes its last outputs this often while it waits, so a participant that
+    # joined late (or restarted) gets the tick it needs; receivers drop the duplicates.
+    resend_after: PositiveFloat = 0.25
+    # Stop the sim after this many ticks (0 = run until stopped).
+    max_ticks: Annotated[int, Meta(ge=0)] = 0
+
+
+class DriveConfig(Struct, kw_only=True, forbid_unknown_fields=True):
+    """PhysX joint position drives.
+
+    Tuned: 2000 N·m/rad holds the 42.5 kg body at the standing height within 6 mrad of the
+    target (t_stand, 2 s); damping 50 N·m·s/rad removes the bounce of a touch-down without
+    slowing a 0.3 s swing.
+    """
+
+    stiffness: PositiveFloat = 2000.0
+    damping: NonNegFloat = 50.0
+    force_limit: PositiveFloat = 1000.0
+
+
+class CameraConfig(Struct, kw_only=True, forbid_unknown_fields=True):
+    """The head camera. 64x48 with the minimal shader costs ~0.8 ms per frame here."""
+
+    enabled: bool = True
+    width: PositiveInt = 64
+    height: PositiveInt = 48
+    every: PositiveInt = 10  # publish a frame every N control ticks (10 Hz at 10 ms ticks)
+    hfov: PositiveFloat = 1.047  # SPEC §1
+    shader: Literal["minimal", "default"] = "minimal"
+
+
+class SimConfig(Struct, kw_only=True, forbid_unknown_fields=True):
+    """The SAPIEN world and its robot."""
+
+    world: str = "flat"  # a world file name under experiments/worlds/ or a path to a TOML file
+    start_position: list[float] = msgspec.field(default_factory=lambda: [0.0, 0.0])
+    start_yaw: float = 0.0
+    drives: DriveConfig = msgspec.field(default_factory=DriveConfig)
+    camera: CameraConfig = msgspec.field(default_factory=CameraConfig)
+    solver_position_iterations: PositiveInt = 8
+    solver_velocity_iterations: PositiveInt = 2
+
+
+class RecorderConfig(Struct, kw_only=True, forbid_unknown_fields=True):
+    """MCAP recording (DESIGN §5)."""
+
+    out: str = ""  # file path; empty: runs/<timestamp>/run.mcap
+    keyexpr: str = "**"  # below phasmid/<robot>/
+    # DESIGN §5 asks for at least every 0.5 s; half that keeps the loss of a SIGKILL well under.
+    flush_interval: PositiveFloat = 0.25
+    compression: Literal["zstd", "lz4", "none"] = "zstd"
+    chunk_size: PositiveInt = 256 * 1024
+
+
+class RunConfig(Struct, kw_only=True, forbid_unknown_fields=True):
+    """What identifies a run."""
+
+    seed: int = 0
+    name: str = ""
+
+
+class Config(Struct, kw_only=True, forbid_unknown_fields=True):
+    """The whole configuration of a phasmid run."""
+
+    bus: BusConfig = msgspec.field(default_factory=BusConfig)
+    time: TimeConfig = msgspec.field(default_factory=TimeConfig)
+    sim: SimConfig = msgspec.field(default_factory=SimConfig)
+    recorder: RecorderConfig = msgspec.field(default_factory=RecorderConfig)
+    run: RunConfig = msgspec.field(default_factory=RunConfig)
+
+    @property
+    def substeps(self) -> int:
+        """Physics steps per control tick."""
+        return max(1, round(self.time.control_dt / self.time.physics_dt))
+
+
+class ConfigError(ValueError):
+    """A configuration value, file or override is not valid."""
+
+
+def _parse_value(text: str) -> Any:
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        return text
+
+
+def _set_path(tree: dict[str, Any], dotted: str, value: Any) -> None:
+    parts = dotted.split(".")
+    node = tree
+    for p in parts[:-1]:
+        node = node.setdefault(p, {})
+        if not isinstance(node, dict):
+            raise ConfigError(f"cannot set {dotted}: {p} is not a section")
+    node[parts[-1]] = value
+
+
+def _merge(base: dict[str, Any], extra: dict[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for k, v in extra.items():
+        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def build_config(file: str | Path | None = None, overrides: list[str] | None = None,
+                 base: dict[str, Any] | None = None) -> Config:
+    """Defaults, then ``base``, then a TOML file, then ``key=value`` overrides; validated."""
+    tree: dict[str, Any] = msgspec.to_builtins(Config())
+    if base:
+        tree = _merge(tree, base)
+    if file:
+        try:
+            tree = _merge(tree, tomllib.loads(Path(file).read_text()))
+        except (OSError, tomllib.TOMLDecodeError) as e:
+            raise ConfigError(f"config file {file}: {e}") from e
+    for item in overrides or []:
+        if "=" not in item:
+            raise ConfigError(f"override {item!r} is not section.key=value")
+        k, v = item.split("=", 1)
+        _set_path(tree, k.strip(), _parse_value(v.strip()))
+    try:
+        return msgspec.convert(tree, Config)
+    except msgspec.ValidationError as e:
+        raise ConfigError(f"invalid configuration: {e}") from e
+
+
+def config_to_json(cfg: Config) -> str:
+    """The configuration as one JSON line (for child processes and recording metadata)."""
+    return msgspec.json.encode(cfg).decode()
+
+
+def config_from_json(text: str) -> Config:
+    """Inverse of ``config_to_json``, validated."""
+    try:
+        return msgspec.json.decode(text, type=Config)
+    except msgspec.ValidationError as e:
+        raise ConfigError(f"invalid configuration: {e}") from e

@@ -1,0 +1,160 @@
+"""Key expressions of phasmid: ``phasmid/<robot>/<topic>``, and which type and process own each.
+
+The table ``TOPICS`` is the one place that says what flows where (DESIGN §2): the recorder uses it
+to pick a channel's schema, lockstep stall events use it to name the missing publisher, and the
+services use the key builders instead of spelling keys by hand.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Final
+
+from . import messages as m
+
+ROOT: Final = "phasmid"
+
+
+@dataclass(frozen=True)
+class Topic:
+    """A topic pattern below ``phasmid/<robot>/`` (``*`` = exactly one chunk)."""
+
+    pattern: str
+    type: type[m.Message]
+    publisher: str  # the process that publishes it
+    per_tick: bool  # exactly one message per control tick (lockstep)
+
+    def matches(self, suffix: str) -> bool:
+        """True when the key suffix (after ``phasmid/<robot>/``) is an instance of this pattern."""
+        a, b = self.pattern.split("/"), suffix.split("/")
+        return len(a) == len(b) and all(x == "*" or x == y for x, y in zip(a, b, strict=True))
+
+
+TOPICS: Final = (
+    Topic("sim/clock", m.SimClock, "sim", True),
+    Topic("sim/joints", m.JointState, "sim", True),
+    Topic("sim/contacts", m.FootContacts, "sim", True),
+    Topic("sim/pose", m.BodyPose, "sim", True),
+    Topic("sim/camera", m.CameraImage, "sim", False),
+    Topic("sim/world", m.WorldState, "sim", False),
+    Topic("legs/*/command", m.LegCommand, "legs-motor", True),
+    Topic("legs/*/spikes", m.LegSpikes, "legs-motor", True),
+    Topic("legs/*/behaviour", m.LegBehaviour, "legs-local", True),
+    Topic("patterns/motivation", m.PatternMotivation, "patterns", True),
+    Topic("patterns/state", m.PatternState, "patterns", True),
+    Topic("control/drive", m.Drive, "control", True),
+    Topic("control/cmd/*", m.ControlCommand, "a command source", False),
+    Topic("braitenberg/neurons", m.BraitenbergNeurons, "braitenberg", False),
+    Topic("experiment/events", m.ExperimentEvent, "experiment", False),
+    Topic("log/*", m.LogEvent, "any process", False),
+)
+
+
+def topic_for(suffix: str) -> Topic | None:
+    """The topic a key suffix belongs to, or None for a key no one declared."""
+    for t in TOPICS:
+        if t.matches(suffix):
+            return t
+    return None
+
+
+class Keys:
+    """Key builders for one robot."""
+
+    def __init__(self, robot: str) -> None:
+        self.robot = robot
+        self.prefix = f"{ROOT}/{robot}"
+
+    def key(self, suffix: str) -> str:
+        """Full key of a topic suffix, e.g. ``sim/clock`` -> ``phasmid/lauron/sim/clock``."""
+        return f"{self.prefix}/{suffix}"
+
+    def suffix(self, key: str) -> str:
+        """Inverse of ``key``; raises ValueError for a key of another robot."""
+        head = self.prefix + "/"
+        if not key.startswith(head):
+            raise ValueError(f"{key} is not below {self.prefix}")
+        return key[len(head):]
+
+    # sim
+    @property
+    def sim_clock(self) -> str:
+        return self.key("sim/clock")
+
+    @property
+    def sim_joints(self) -> str:
+        return self.key("sim/joints")
+
+    @property
+    def sim_contacts(self) -> str:
+        return self.key("sim/contacts")
+
+    @property
+    def sim_pose(self) -> str:
+        return self.key("sim/pose")
+
+    @property
+    def sim_camera(self) -> str:
+        return self.key("sim/camera")
+
+    @property
+    def sim_world(self) -> str:
+        return self.key("sim/world")
+
+    @property
+    def sim_urdf(self) -> str:
+        """Queryable: the robot's URDF."""
+        return self.key("sim/urdf")
+
+    # legs
+    def leg_command(self, leg: int) -> str:
+        return self.key(f"legs/{leg}/command")
+
+    def leg_spikes(self, leg: int) -> str:
+        return self.key(f"legs/{leg}/spikes")
+
+    def leg_behaviour(self, leg: int) -> str:
+        return self.key(f"legs/{leg}/behaviour")
+
+    # patterns, control
+    @property
+    def pattern_motivation(self) -> str:
+        return self.key("patterns/motivation")
+
+    @property
+    def pattern_state(self) -> str:
+        return self.key("patterns/state")
+
+    @property
+    def control_drive(self) -> str:
+        return self.key("control/drive")
+
+    def control_cmd(self, source: str) -> str:
+        return self.key(f"control/cmd/{source}")
+
+    @property
+    def braitenberg_neurons(self) -> str:
+        return self.key("braitenberg/neurons")
+
+    @property
+    def experiment_events(self) -> str:
+        return self.key("experiment/events")
+
+    # process infrastructure
+    def log(self, process: str) -> str:
+        return self.key(f"log/{process}")
+
+    def alive(self, process: str) -> str:
+        return self.key(f"alive/{process}")
+
+    @property
+    def alive_all(self) -> str:
+        return self.key("alive/*")
+
+    def status(self, process: str) -> str:
+        """Queryable: a process's status (JSON)."""
+        return self.key(f"status/{process}")
+
+    @property
+    def all(self) -> str:
+        return self.key("**")

@@ -1,0 +1,220 @@
+"""Lockstep participation: per tick, wait for the declared inputs, then publish one output per topic.
+
+DESIGN §4. A participant declares each input with a *lag*: at tick k it needs that input's
+message of tick k - lag (nothing when that is negative). ``wait(k)`` blocks until all of them
+are there. While it waits it
+  * re-publishes its own outputs of the last few ticks every ``resend_after`` seconds, so a
+    participant that joined late or restarted finds the ticks it needs (receivers keep the first
+    copy of each (key, tick) and drop the rest), and
+  * after ``stall_timeout`` publishes a ``stall`` log event naming each missing input, its tick
+    and the process that should publish it, and repeats that while the stall lasts.
+
+In realtime mode nobody waits: ``wait`` returns the newest message of each input at once and
+counts the inputs that were late for their tick.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections import deque
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from typing import Any
+
+from .bus import TypedPublisher
+from .keys import topic_for
+from .service import Service
+
+RESEND_TICKS = 3  # ticks of outputs kept for re-sending: covers the one-tick lags between layers
+KEEP_TICKS = 8  # received ticks kept per input
+
+
+@dataclass(frozen=True)
+class Input:
+    """An input of a lockstep participant."""
+
+    key: str
+    type: type
+    lag: int = 0
+    publisher: str = ""  # who should publish it; default: from the topic table
+
+
+@dataclass
+class _Received:
+    by_tick: dict[int, Any] = field(default_factory=dict)
+    newest: int = -1
+    duplicates: int = 0
+
+
+class Participant:
+    """One process's place in the lockstep dataflow."""
+
+    def __init__(self, svc: Service, inputs: list[Input]) -> None:
+        self.svc = svc
+        self.inputs = inputs
+        self.mode = svc.config.time.mode
+        self.stall_timeout = svc.config.time.stall_timeout
+        self.resend_after = svc.config.time.resend_after
+        self._cond = threading.Condition()
+        self._received: dict[str, _Received] = {i.key: _Received() for i in inputs}
+        self._outputs: dict[str, TypedPublisher] = {}
+        self._sent: deque[tuple[int, str, bytes]] = deque()
+        self._next_tick: int | None = None
+        self.late_inputs = 0
+        self.stalls = 0
+        prefix = svc.keys.prefix + "/"
+        self._publisher_of = {}
+        for i in inputs:
+            t = topic_for(i.key[len(prefix):]) if i.key.startswith(prefix) else None
+            self._publisher_of[i.key] = i.publisher or (t.publisher if t else "unknown")
+            svc.subscribe(i.key, i.type, self._on_input)
+
+    # --- inputs ------------------------------------------------------------------------------
+
+    def _on_input(self, key: str, msg: Any) -> None:
+        tick = msg.tick
+        with self._cond:
+            rec = self._received[key]
+            if tick in rec.by_tick or tick < rec.newest - KEEP_TICKS:
+                rec.duplicates += 1
+                return
+            rec.by_tick[tick] = msg
+            if tick > rec.newest:
+                rec.newest = tick
+            for old in [t for t in rec.by_tick if t < rec.newest - KEEP_TICKS]:
+                del rec.by_tick[old]
+            self._cond.notify_all()
+
+    def _missing(self, tick: int) -> list[tuple[Input, int]]:
+        out = []
+        for i in self.inputs:
+            t = tick - i.lag
+            if t >= 0 and t not in self._received[i.key].by_tick:
+                out.append((i, t))
+        return out
+
+    def _collect(self, tick: int) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for i in self.inputs:
+            t = tick - i.lag
+            out[i.key] = self._received[i.key].by_tick.get(t) if t >= 0 else None
+        return out
+
+    def wait(self, tick: int) -> dict[str, Any] | None:
+        """The inputs for ``tick`` (None for inputs whose tick would be negative).
+
+        Lockstep: blocks until every input is there; returns None when the service stops.
+        Realtime: returns at once with each input's newest message.
+        """
+        if self.mode == "realtime":
+            return self._latest(tick)
+        start = time.monotonic()
+        next_resend = start + self.resend_after
+        next_stall = start + self.stall_timeout
+        while True:
+            with self._cond:
+                missing = self._missing(tick)
+                if not missing:
+                    return self._collect(tick)
+                if self.svc.stopping:
+                    return None
+                now = time.monotonic()
+                timeout = min(next_resend, next_stall) - now
+                if timeout > 0:
+                    self._cond.wait(min(timeout, 0.1))
+                    continue
+            now = time.monotonic()
+            if now >= next_resend:
+                self.resend()
+                next_resend = now + self.resend_after
+            if now >= next_stall:
+                self._report_stall(tick, missing, now - start)
+                next_stall = now + self.stall_timeout
+
+    def _latest(self, tick: int) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        with self._cond:
+            for i in self.inputs:
+                rec = self._received[i.key]
+                want = tick - i.lag
+                if want >= 0 and rec.newest < want:
+                    self.late_inputs += 1
+                out[i.key] = rec.by_tick.get(rec.newest) if rec.newest >= 0 else None
+        return out
+
+    def _report_stall(self, tick: int, missing: list[tuple[Input, int]], waited: float) -> None:
+        self.stalls += 1
+        names = ", ".join(f"{i.key} (tick {t}) from {self._publisher_of[i.key]}" for i, t in missing)
+        publishers = sorted({self._publisher_of[i.key] for i, _ in missing})
+        self.svc.log("warning", "stall", f"waited {waited:.1f} s at tick {tick} for {names}",
+                     key=missing[0][0].key, value=",".join(publishers), tick=tick)
+
+    # --- ticks for followers -------------------------------------------------------------------
+
+    def first_tick(self) -> int | None:
+        """For a participant that follows the sim: block until any lag-0 input arrives and return
+        the oldest tick it has (where this participant starts). None when stopping."""
+        triggers = [i for i in self.inputs if i.lag == 0] or self.inputs
+        while not self.svc.stopping:
+            with self._cond:
+                ticks = [t for i in triggers for t in self._received[i.key].by_tick]
+                if ticks:
+                    return min(ticks)
+                self._cond.wait(0.1)
+        return None
+
+    def ticks(self) -> Iterator[tuple[int, dict[str, Any]]]:
+        """Consecutive ticks with their inputs, from the first one seen, until the service stops.
+
+        In realtime mode a participant that falls behind skips to the newest tick.
+        """
+        tick = self.first_tick()
+        if tick is None:
+            return
+        while not self.svc.stopping:
+            if self.mode == "realtime":
+                tick = self._wait_newer(tick)
+                if tick is None:
+                    return
+                yield tick, self._latest(tick)
+                tick += 1
+                continue
+            inputs = self.wait(tick)
+            if inputs is None:
+                return
+            yield tick, inputs
+            tick += 1
+
+    def _wait_newer(self, tick: int) -> int | None:
+        triggers = [i for i in self.inputs if i.lag == 0] or self.inputs
+        with self._cond:
+            while not self.svc.stopping:
+                newest = max(self._received[i.key].newest for i in triggers)
+                if newest >= tick:
+                    return newest
+                self._cond.wait(0.1)
+        return None
+
+    # --- outputs -------------------------------------------------------------------------------
+
+    def output(self, key: str) -> None:
+        """Declare an output key (one message per tick)."""
+        self._outputs[key] = self.svc.publisher(key)
+
+    def publish(self, tick: int, key: str, msg: Any) -> None:
+        """Publish this tick's message on ``key`` and keep it for re-sending."""
+        data = self._outputs[key].put(msg)
+        self._sent.append((tick, key, data))
+        while self._sent and self._sent[0][0] < tick - RESEND_TICKS + 1:
+            self._sent.popleft()
+
+    def resend(self) -> None:
+        """Re-publish the outputs of the last few ticks (receivers drop duplicates)."""
+        for _tick, key, data in list(self._sent):
+            self._outputs[key].put_bytes(data)
+
+    def duplicates(self) -> int:
+        """Copies of already-received (key, tick) pairs that were dropped."""
+        with self._cond:
+            return sum(r.duplicates for r in self._received.values())

@@ -1,0 +1,354 @@
+"""The schema of every phasmid topic: one msgspec Struct per message type.
+
+The Struct is the type: it validates on decode (types, ranges, enums, unknown fields), it is the
+JSON wire format, and ``json_schema`` turns it into the JSON Schema the recorder writes to MCAP.
+Where Foxglove has a well-known schema (RawImage, PoseInFrame) the Struct uses its field layout
+and ``schema_name`` gives the Foxglove name, so Foxglove shows the channel natively.
+
+Every message published by a lockstep participant carries ``tick`` (the control tick it belongs
+to) and ``stamp`` (simulation time in seconds, tick * control_dt).
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, ClassVar, Literal
+
+import msgspec
+from msgspec import Meta, Struct
+
+Tick = Annotated[int, Meta(ge=0)]
+Stamp = Annotated[float, Meta(ge=0)]
+Unit = Annotated[float, Meta(ge=0, le=1)]
+Signed = Annotated[float, Meta(ge=-1, le=1)]
+LegIndex = Annotated[int, Meta(ge=0, le=5)]
+Angle = Annotated[float, Meta(ge=-6.3, le=6.3)]
+Finite = Annotated[float, Meta(ge=-1e9, le=1e9)]
+Vec3 = Annotated[list[Finite], Meta(min_length=3, max_length=3)]
+LegJoints = Annotated[list[Angle], Meta(min_length=4, max_length=4)]
+Six = Meta(min_length=6, max_length=6)
+ShortText = Annotated[str, Meta(max_length=256)]
+
+Direction = Literal["forward", "backward", "left", "right", "stop"]
+PatternName = Literal["cpg", "cpg-local", "cruse"]
+Phase = Literal["swing", "stance"]
+
+
+class Message(Struct, kw_only=True, forbid_unknown_fields=True):
+    """Base of all messages: unknown fields are errors, never silently dropped."""
+
+    schema_name: ClassVar[str] = ""
+
+
+class Stamped(Message, kw_only=True):
+    """A message that belongs to one control tick."""
+
+    tick: Tick
+    stamp: Stamp
+
+
+# --- Foxglove well-known layouts ---------------------------------------------------------------
+
+
+class Time(Struct, forbid_unknown_fields=True):
+    """Foxglove ``Time``."""
+
+    sec: Annotated[int, Meta(ge=0)]
+    nsec: Annotated[int, Meta(ge=0, lt=1_000_000_000)]
+
+    @classmethod
+    def from_seconds(cls, t: float) -> Time:
+        """Split seconds into sec and nsec."""
+        ns = round(t * 1e9)
+        return cls(sec=ns // 1_000_000_000, nsec=ns % 1_000_000_000)
+
+
+class Vector3(Struct, forbid_unknown_fields=True):
+    """Foxglove ``Vector3``."""
+
+    x: Finite
+    y: Finite
+    z: Finite
+
+
+class Quaternion(Struct, forbid_unknown_fields=True):
+    """Foxglove ``Quaternion`` (x, y, z, w)."""
+
+    x: Finite
+    y: Finite
+    z: Finite
+    w: Finite
+
+
+class Pose(Struct, forbid_unknown_fields=True):
+    """Foxglove ``Pose``."""
+
+    position: Vector3
+    orientation: Quaternion
+
+
+# --- sim ----------------------------------------------------------------------------------------
+
+
+class SimClock(Stamped, kw_only=True):
+    """``sim/clock``: the tick the sim has just reached."""
+
+    physics_dt: Annotated[float, Meta(gt=0)]
+    control_dt: Annotated[float, Meta(gt=0)]
+    mode: Literal["lockstep", "realtime"]
+    late_inputs: Annotated[int, Meta(ge=0)] = 0  # realtime only: commands that missed their tick
+
+
+class JointState(Stamped, kw_only=True):
+    """``sim/joints``: measured joint angles (rad), velocities (rad/s) and drive torques (N·m).
+
+    Legs are rows 0-5 (SPEC §1 numbering); columns are delta, alpha, beta, gamma.
+    """
+
+    position: Annotated[list[LegJoints], Six]
+    velocity: Annotated[list[Annotated[list[Finite], Meta(min_length=4, max_length=4)]], Six]
+    effort: Annotated[list[Annotated[list[Finite], Meta(min_length=4, max_length=4)]], Six]
+    target: Annotated[list[LegJoints], Six]
+    head: Annotated[list[Angle], Meta(min_length=2, max_length=2)]
+
+
+class FootContacts(Stamped, kw_only=True):
+    """``sim/contacts``: the foot bumpers and any other contact of the robot."""
+
+    contact: Annotated[list[bool], Six]
+    force: Annotated[list[Annotated[float, Meta(ge=0)]], Six]  # normal force per foot (N)
+    body_contact: bool  # the body box touches something
+    touching: list[ShortText] = msgspec.field(default_factory=list)  # "robot link:other object" pairs, non-foot
+
+
+class BodyPose(Stamped, kw_only=True):
+    """``sim/pose``: the base link in the world (Foxglove ``PoseInFrame`` plus the twist)."""
+
+    schema_name: ClassVar[str] = "foxglove.PoseInFrame"
+    timestamp: Time
+    frame_id: ShortText = "world"
+    pose: Pose
+    linear_velocity: Vector3
+    angular_velocity: Vector3
+
+
+class CameraImage(Stamped, kw_only=True):
+    """``sim/camera``: Foxglove ``RawImage`` (rgb8, row-major, top row first)."""
+
+    schema_name: ClassVar[str] = "foxglove.RawImage"
+    timestamp: Time
+    frame_id: ShortText = "head_camera"
+    width: Annotated[int, Meta(gt=0, le=4096)]
+    height: Annotated[int, Meta(gt=0, le=4096)]
+    encoding: Literal["rgb8"] = "rgb8"
+    step: Annotated[int, Meta(gt=0)]
+    data: bytes
+
+
+Shape = Literal["box", "cylinder", "sphere"]
+Color = Annotated[list[Unit], Meta(min_length=4, max_length=4)]
+
+
+class WorldObject(Struct, kw_only=True, forbid_unknown_fields=True):
+    """A static object in the world. ``size``: box full extents (x, y, z); cylinder (radius,
+    radius, height), upright; sphere (radius, radius, radius). ``position`` is its centre."""
+
+    name: Annotated[str, Meta(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_\-]+$")]
+    shape: Shape
+    size: Annotated[list[Annotated[float, Meta(gt=0, le=100)]], Meta(min_length=3, max_length=3)]
+    position: Vec3
+    yaw: Angle = 0.0
+    color: Color = msgspec.field(default_factory=lambda: [0.5, 0.5, 0.5, 1.0])
+
+
+class WorldState(Stamped, kw_only=True):
+    """``sim/world``: the world's description, sent at tick 0 and whenever it changes."""
+
+    ground_friction: Annotated[float, Meta(gt=0)]
+    objects: list[WorldObject]
+    reason: ShortText = "start"
+
+
+class WorldRequest(Message, kw_only=True):
+    """Payload of a query to ``sim/world``: change or list the world."""
+
+    op: Literal["list", "add", "remove", "reset"]
+    object: WorldObject | None = None
+    name: ShortText = ""
+
+
+class WorldReply(Message, kw_only=True):
+    """Answer to a ``WorldRequest``."""
+
+    ok: bool
+    error: ShortText = ""
+    objects: list[WorldObject] = msgspec.field(default_factory=list)
+
+
+# --- legs ---------------------------------------------------------------------------------------
+
+
+class LegCommand(Stamped, kw_only=True):
+    """``legs/<i>/command``: joint targets (rad) of one leg, decoded from its motor primitives."""
+
+    leg: LegIndex
+    q: LegJoints
+    walking: bool = False  # False: the legs hold the standing pose
+    primitive: Literal["swing", "stance", "none"] = "none"
+
+
+class BehaviourTrace(Struct, forbid_unknown_fields=True):
+    """Motivation, activity and reflection of one behaviour (SPEC §3)."""
+
+    motivation: Unit
+    activity: Unit
+    reflection: Unit
+
+
+class LegBehaviour(Stamped, kw_only=True):
+    """``legs/<i>/behaviour``: the leg-local behaviours and the input u of the active primitive."""
+
+    leg: LegIndex
+    swing: BehaviourTrace
+    stance: BehaviourTrace
+    phase: Phase
+    u: Unit
+    step_width: Signed = 1.0
+    walking: bool = False
+    contact: bool = False
+    foot: Vec3 = msgspec.field(default_factory=lambda: [0.0, 0.0, 0.0])  # body frame (m)
+
+
+class PopulationActivity(Struct, forbid_unknown_fields=True):
+    """Spiking activity of one neuron population over one tick."""
+
+    name: ShortText
+    rate: Annotated[float, Meta(ge=0)]  # mean firing rate (Hz)
+    counts: list[Annotated[int, Meta(ge=0)]] | None = None  # per-neuron spike counts (behind a switch)
+
+
+class LegSpikes(Stamped, kw_only=True):
+    """``legs/<i>/spikes``: population activity of the leg's motor primitives."""
+
+    leg: LegIndex
+    populations: list[PopulationActivity]
+
+
+# --- patterns and control ------------------------------------------------------------------------
+
+
+class LegMotivation(Struct, forbid_unknown_fields=True):
+    """What a pattern asks of one leg."""
+
+    swing: Unit
+    stance: Unit
+    step_width: Signed  # fore-aft amplitude; negative = min and max swapped (backwards)
+    pep_shift: Annotated[float, Meta(ge=-1, le=1)] = 0.0  # Cruse: shift of the stance end (stroke units)
+
+
+class PatternMotivation(Stamped, kw_only=True):
+    """``patterns/motivation``: motivation per leg from the active pattern."""
+
+    walking: bool
+    direction: Direction
+    pattern: PatternName
+    speed: Annotated[float, Meta(ge=0, le=2)] = 1.0
+    legs: Annotated[list[LegMotivation], Six]
+
+
+class PatternState(Stamped, kw_only=True):
+    """``patterns/state``: the patterns as complementary behaviours."""
+
+    active: PatternName | None
+    walking: bool
+    patterns: dict[PatternName, BehaviourTrace]
+
+
+class ControlCommand(Message, kw_only=True):
+    """``control/cmd/<source>``: a desired motion. Tiny on purpose: ``{"direction": "left"}``."""
+
+    direction: Direction = "stop"
+    pattern: PatternName | None = None
+    speed: Annotated[float, Meta(ge=0, le=2)] = 1.0
+    turn: Unit = 1.0  # how strongly left/right turn: 1 on the spot, smaller for an arc
+    hold: Annotated[float, Meta(gt=0, le=86400)] | None = None  # seconds the command stays valid
+    tick: Tick | None = None
+    stamp: Stamp | None = None
+
+
+class Drive(Stamped, kw_only=True):
+    """``control/drive``: the resolved command and the source that won."""
+
+    direction: Direction
+    pattern: PatternName
+    speed: Annotated[float, Meta(ge=0, le=2)] = 1.0
+    turn: Unit = 1.0
+    source: ShortText = "none"
+
+
+# --- braitenberg, experiment, log ------------------------------------------------------------------
+
+
+class BraitenbergNeurons(Stamped, kw_only=True):
+    """``braitenberg/neurons``: the 8 neurons and their camera inputs."""
+
+    rate: Annotated[list[Annotated[float, Meta(ge=0)]], Meta(min_length=8, max_length=8)]
+    v: Annotated[list[Finite], Meta(min_length=8, max_length=8)]  # membrane potential (mV)
+    spikes: Annotated[list[Annotated[int, Meta(ge=0)]], Meta(min_length=8, max_length=8)]
+    red_left: Unit
+    red_right: Unit
+    non_red: Unit
+    forward: Finite
+    turn: Finite
+
+
+class ExperimentEvent(Stamped, kw_only=True):
+    """``experiment/events``: a step of the experiment's schedule, or its verdict."""
+
+    event: ShortText
+    detail: dict[str, Any] = msgspec.field(default_factory=dict)
+
+
+class LogEvent(Message, kw_only=True):
+    """``log/<process>``: something a user must see (rejected input, stall, restart, warning)."""
+
+    process: ShortText
+    level: Literal["debug", "info", "warning", "error"]
+    event: ShortText
+    message: Annotated[str, Meta(max_length=4096)]
+    key: ShortText = ""
+    path: ShortText = ""
+    value: Annotated[str, Meta(max_length=512)] = ""
+    tick: Tick | None = None
+    wall: float = 0.0  # unix time (log events are not part of the deterministic payloads)
+
+
+ALL_MESSAGES: tuple[type[Message], ...] = (
+    SimClock, JointState, FootContacts, BodyPose, CameraImage, WorldState, LegCommand, LegBehaviour,
+    LegSpikes, PatternMotivation, PatternState, ControlCommand, Drive, BraitenbergNeurons,
+    ExperimentEvent, LogEvent,
+)
+
+
+def schema_name(t: type[Message]) -> str:
+    """The MCAP schema name: the Foxglove well-known name where one applies, else phasmid.<Type>."""
+    return t.schema_name or f"phasmid.{t.__name__}"
+
+
+def _inline_refs(node: Any, defs: dict[str, Any]) -> Any:
+    if isinstance(node, dict):
+        if "$ref" in node and len(node) == 1:
+            name = node["$ref"].rsplit("/", 1)[-1]
+            return _inline_refs(defs[name], defs)
+        return {k: _inline_refs(v, defs) for k, v in node.items()}
+    if isinstance(node, list):
+        return [_inline_refs(v, defs) for v in node]
+    return node
+
+
+def json_schema(t: type[Message]) -> dict[str, Any]:
+    """JSON Schema of a message type with ``$defs`` inlined (Foxglove wants a top-level object)."""
+    raw = msgspec.json.schema(t)
+    defs = raw.get("$defs", {})
+    schema = _inline_refs({k: v for k, v in raw.items() if k != "$defs"}, defs)
+    schema.setdefault("type", "object")
+    return schema

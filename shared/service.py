@@ -1,0 +1,192 @@
+"""What every phasmid process is: a named zenoh participant with a liveliness token, a log
+topic, a status queryable and an orderly shutdown on SIGINT/SIGTERM.
+
+Use it as a context manager::
+
+    with Service("sim", cfg) as svc:
+        while not svc.stopping:
+            ...
+
+Bad input never raises here: a rejected message becomes a ``rejected_input`` log event (key,
+field path, value), rate-limited per key so a flood of garbage cannot drown the log or the bus.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import signal
+import socket
+import sys
+import threading
+import time
+import traceback
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+import zenoh
+
+from . import messages as m
+from .bus import TypedPublisher, open_session, subscribe
+from .codec import Rejection
+from .config import Config
+from .keys import Keys
+
+T = TypeVar("T")
+
+REJECTION_LOGS_PER_SECOND = 5  # per key; the rest are counted and summarised
+
+
+class Service:
+    """A phasmid process on the bus."""
+
+    def __init__(self, name: str, config: Config, install_signals: bool = True) -> None:
+        self.name = name
+        self.config = config
+        self.keys = Keys(config.bus.robot)
+        self.stop_event = threading.Event()
+        self.status: dict[str, Any] = {}
+        self.counters: dict[str, int] = {"rejected": 0}
+        self.started = time.time()
+        self._install_signals = install_signals
+        self._session: zenoh.Session | None = None
+        self._log_pub: TypedPublisher | None = None
+        self._token: Any = None
+        self._declared: list[Any] = []
+        self._reject_window: dict[str, tuple[float, int, int]] = {}
+        self._lock = threading.Lock()
+
+    # --- lifecycle ---------------------------------------------------------------------------
+
+    def __enter__(self) -> Service:
+        if self._install_signals and threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGINT, self._on_signal)
+            signal.signal(signal.SIGTERM, self._on_signal)
+        self._session = open_session(self.config.bus)
+        self._log_pub = TypedPublisher(self._session, self.keys.log(self.name))
+        self._declared.append(self._session.declare_queryable(self.keys.status(self.name), self._on_status_query))
+        return self
+
+    def announce(self) -> None:
+        """Declare the liveliness token: call once the service is ready to work."""
+        if self._token is None:
+            self._token = self.session.liveliness().declare_token(self.keys.alive(self.name))
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop_event.set()
+        for d in reversed(self._declared):
+            with contextlib.suppress(zenoh.ZError):
+                d.undeclare()
+        self._declared.clear()
+        if self._token is not None:
+            with contextlib.suppress(zenoh.ZError):
+                self._token.undeclare()
+        if self._session is not None:
+            self._session.close()
+            self._session = None
+
+    def _on_signal(self, signum: int, _frame: object) -> None:
+        self.stop_event.set()
+
+    @property
+    def stopping(self) -> bool:
+        """True once SIGINT/SIGTERM arrived or ``stop()`` was called."""
+        return self.stop_event.is_set()
+
+    def stop(self) -> None:
+        """Ask the main loop to finish."""
+        self.stop_event.set()
+
+    @property
+    def session(self) -> zenoh.Session:
+        if self._session is None:
+            raise RuntimeError("service is not open")
+        return self._session
+
+    # --- bus helpers -------------------------------------------------------------------------
+
+    def publisher(self, key: str) -> TypedPublisher:
+        """A JSON publisher on ``key``."""
+        pub = TypedPublisher(self.session, key)
+        self._declared.append(pub)
+        return pub
+
+    def subscribe(self, key: str, t: type[T], on_message: Callable[[str, T], None]) -> zenoh.Subscriber:
+        """A validating subscriber; bad input is logged, and errors in ``on_message`` too."""
+
+        def guarded(k: str, msg: T) -> None:
+            try:
+                on_message(k, msg)
+            except Exception as e:  # a handler bug must not kill zenoh's thread silently
+                self.log("error", "handler_failed", f"handling a message on {k} failed: {e!r}", key=k,
+                         value=traceback.format_exc(limit=3)[-400:])
+
+        sub = subscribe(self.session, key, t, guarded, self.reject, self.config.bus.max_payload)
+        self._declared.append(sub)
+        return sub
+
+    def raw_subscribe(self, key: str, callback: Callable[[zenoh.Sample], None]) -> zenoh.Subscriber:
+        """A subscriber that gets the raw samples (the recorder's, which validates by itself)."""
+        sub = self.session.declare_subscriber(key, callback)
+        self._declared.append(sub)
+        return sub
+
+    def queryable(self, key: str, handler: Callable[[zenoh.Query], None]) -> None:
+        """Declare a queryable; exceptions in ``handler`` become error replies and log events."""
+
+        def guarded(q: zenoh.Query) -> None:
+            try:
+                handler(q)
+            except Exception as e:
+                self.log("error", "query_failed", f"query on {q.key_expr} failed: {e!r}", key=str(q.key_expr))
+                q.reply_err(json.dumps({"error": repr(e)}))
+
+        self._declared.append(self.session.declare_queryable(key, guarded))
+
+    # --- logging -----------------------------------------------------------------------------
+
+    def log(self, level: str, event: str, message: str, *, key: str = "", path: str = "", value: str = "",
+            tick: int | None = None) -> None:
+        """Print to stderr (the process log file) and publish on ``log/<name>`` (recorded)."""
+        print(f"[{self.name}] {level}: {event}: {message}", file=sys.stderr, flush=True)
+        if self._log_pub is None:
+            return
+        ev = m.LogEvent(process=self.name, level=level, event=event, message=message[:4096], key=key[:256],  # type: ignore[arg-type]
+                        path=path[:256], value=value[:512], tick=tick, wall=time.time())
+        with contextlib.suppress(zenoh.ZError):
+            self._log_pub.put(ev)
+
+    def reject(self, key: str, rejection: Rejection) -> None:
+        """Log a rejected input (rate-limited per key); the message is dropped, nothing else lost."""
+        now = time.monotonic()
+        with self._lock:
+            self.counters["rejected"] += 1
+            start, logged, suppressed = self._reject_window.get(key, (now, 0, 0))
+            if now - start >= 1.0:
+                if suppressed:
+                    self.log("warning", "rejected_input", f"{suppressed} more invalid messages on {key} in the last second",
+                             key=key)
+                start, logged, suppressed = now, 0, 0
+            if logged < REJECTION_LOGS_PER_SECOND:
+                self._reject_window[key] = (start, logged + 1, suppressed)
+                emit = True
+            else:
+                self._reject_window[key] = (start, logged, suppressed + 1)
+                emit = False
+        if emit:
+            self.log("warning", "rejected_input", f"dropped invalid message on {key}: {rejection.describe()}",
+                     key=key, path=rejection.path, value=rejection.value)
+
+    # --- status ------------------------------------------------------------------------------
+
+    def _on_status_query(self, q: zenoh.Query) -> None:
+        body = {
+            "process": self.name,
+            "pid": os.getpid(),
+            "host": socket.gethostname(),
+            "uptime": round(time.time() - self.started, 3),
+            "counters": dict(self.counters),
+            **self.status,
+        }
+        q.reply(q.key_expr, json.dumps(body))
