@@ -9,6 +9,7 @@ rejection callback instead of raising.
 from __future__ import annotations
 
 import json
+import time
 from collections.abc import Callable
 from typing import Any, TypeVar
 
@@ -49,9 +50,26 @@ def zenoh_config(bus: BusConfig, mode: str | None = None, listen: list[str] | No
     return conf
 
 
-def open_session(bus: BusConfig, mode: str | None = None) -> zenoh.Session:
-    """Open a zenoh session on this bus. Always close it (``with`` or ``close()``)."""
-    return zenoh.open(zenoh_config(bus, mode))
+def open_session(bus: BusConfig, mode: str | None = None, wait_router: float = 10.0) -> zenoh.Session:
+    """Open a zenoh session on this bus. Always close it (``with`` or ``close()``).
+
+    A client or peer waits up to ``wait_router`` seconds until it is connected to a router, so
+    what it declares and publishes next reaches the others (zenoh keeps retrying after that).
+    """
+    session = zenoh.open(zenoh_config(bus, mode))
+    if (mode or bus.mode) != "router":
+        wait_connected(session, wait_router)
+    return session
+
+
+def wait_connected(session: zenoh.Session, timeout: float) -> bool:
+    """True once the session has a router (or a peer) to talk to."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if list(session.info.routers_zid()) or list(session.info.peers_zid()):
+            return True
+        time.sleep(0.02)
+    return False
 
 
 class TypedPublisher:

@@ -1,0 +1,125 @@
+"""Fixtures: a private zenoh router per test and helpers that start real phasmid processes."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+from phasmid.cli.launcher import _die_with_parent, alive_names, wait_listening
+from phasmid.shared.bus import open_session
+from phasmid.shared.config import Config, build_config
+from phasmid.shared.keys import Keys
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Processes:
+    """Real OS processes of one test, all on the test's own router; killed at teardown."""
+
+    def __init__(self, tmp: Path) -> None:
+        self.tmp = tmp
+        self.port = free_port()
+        self.endpoint = f"tcp/127.0.0.1:{self.port}"
+        self.base = [f"bus.connect={json.dumps([self.endpoint])}"]
+        self.procs: dict[str, subprocess.Popen] = {}
+        self.logs: dict[str, Path] = {}
+
+    def config(self, *overrides: str) -> Config:
+        return build_config(overrides=[*self.base, *overrides])
+
+    def start(self, name: str, module: str, *args: str, overrides: tuple[str, ...] = ()) -> subprocess.Popen:
+        log = self.tmp / f"{name}.log"
+        cmd = [sys.executable, "-u", "-m", module, "--name", name, *args]
+        for o in [*self.base, *overrides]:
+            cmd += ["--set", o]
+        f = open(log, "ab")  # noqa: SIM115 - the child owns it
+        p = subprocess.Popen(cmd, stdout=f, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                             preexec_fn=_die_with_parent)
+        self.procs[name] = p
+        self.logs[name] = log
+        return p
+
+    def router(self) -> None:
+        self.start("router", "phasmid.cli.router")
+        assert wait_listening(self.endpoint, 10), self.log("router")
+
+    def log(self, name: str) -> str:
+        return self.logs[name].read_text(errors="replace") if name in self.logs else ""
+
+    def wait_alive(self, *names: str, timeout: float = 30.0) -> None:
+        cfg = self.config()
+        deadline = time.monotonic() + timeout
+        with open_session(cfg.bus) as s:
+            while time.monotonic() < deadline:
+                up = alive_names(s, Keys(cfg.bus.robot), timeout=0.3)
+                if set(names) <= up:
+                    return
+                for n in names:
+                    p = self.procs.get(n)
+                    if p is not None and p.poll() is not None:
+                        pytest.fail(f"{n} exited with {p.returncode}:\n{self.log(n)}")
+                time.sleep(0.1)
+        pytest.fail(f"not alive after {timeout} s: {set(names)}; logs:\n" + "\n".join(self.log(n)[-2000:] for n in names))
+
+    def wait_exit(self, name: str, timeout: float = 60.0) -> int:
+        try:
+            return self.procs[name].wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            pytest.fail(f"{name} still running after {timeout} s:\n{self.log(name)[-3000:]}")
+
+    def stop(self, name: str, sig: int = signal.SIGTERM, timeout: float = 15.0) -> int:
+        p = self.procs[name]
+        if p.poll() is None:
+            p.send_signal(sig)
+        return self.wait_exit(name, timeout)
+
+    def kill_all(self) -> None:
+        for p in self.procs.values():
+            if p.poll() is None:
+                p.send_signal(signal.SIGTERM)
+        deadline = time.monotonic() + 5
+        for p in self.procs.values():
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                p.wait(timeout=max(0.1, deadline - time.monotonic()))
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+
+
+@pytest.fixture
+def procs(tmp_path: Path) -> Iterator[Processes]:
+    ps = Processes(tmp_path)
+    ps.router()
+    try:
+        yield ps
+    finally:
+        ps.kill_all()
+
+
+def processes_mentioning(text: str) -> list[int]:
+    """PIDs of live processes whose command line contains ``text`` (orphan checks)."""
+    pids = []
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit() or int(d.name) == os.getpid():
+            continue
+        try:
+            cmdline = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+            state = (d / "stat").read_text().split()[2]
+        except OSError:
+            continue
+        if text in cmdline and state != "Z":
+            pids.append(int(d.name))
+    return pids

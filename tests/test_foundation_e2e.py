@@ -1,0 +1,194 @@
+"""End to end through real processes: router, sim, recorder and a stand-still commander."""
+
+from __future__ import annotations
+
+import json
+import time
+
+import msgspec
+import pytest
+from bus_client import BusClient
+from mcap.reader import make_reader
+from phasmid.shared import messages as m
+from phasmid.shared import robot as R
+
+pytestmark = pytest.mark.e2e
+
+NO_CAMERA = ("sim.camera.enabled=false",)
+
+
+def test_robot_stands_at_spec_height_and_every_key_is_recorded_with_a_schema(procs, tmp_path):
+    out = tmp_path / "run.mcap"
+    ticks = 250  # 2.5 s at 10 ms
+    procs.start("recorder", "phasmid.services.recorder", "--out", str(out))
+    procs.start("legs-motor", "phasmid.services.sweep", "--hold")
+    procs.wait_alive("recorder", "legs-motor")
+    procs.start("sim", "phasmid.services.sim", overrides=(f"time.max_ticks={ticks}",))
+    assert procs.wait_exit("sim", timeout=90) == 0, procs.log("sim")
+    time.sleep(0.5)
+    assert procs.stop("recorder") == 0, procs.log("recorder")
+
+    with open(out, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        counts = summary.statistics.channel_message_counts
+        by_topic = {ch.topic: (cid, ch) for cid, ch in summary.channels.items()}
+        per_tick = ["sim/clock", "sim/joints", "sim/contacts", "sim/pose"] + [f"legs/{i}/command" for i in range(6)]
+        for suffix in per_tick:
+            cid, ch = by_topic[f"phasmid/lauron/{suffix}"]
+            assert counts[cid] == ticks + 1, f"{suffix}: {counts[cid]} messages for {ticks + 1} ticks"
+        for topic, (_cid, ch) in by_topic.items():
+            assert ch.schema_id != 0, f"{topic} has no schema"
+            assert summary.schemas[ch.schema_id].encoding == "jsonschema"
+        assert summary.schemas[by_topic["phasmid/lauron/sim/camera"][1].schema_id].name == "foxglove.RawImage"
+        assert summary.schemas[by_topic["phasmid/lauron/sim/pose"][1].schema_id].name == "foxglove.PoseInFrame"
+        cam_id = by_topic["phasmid/lauron/sim/camera"][0]
+        assert counts[cam_id] == ticks // 10 + 1
+
+        pose_at_2s = contacts_at_2s = None
+        for _s, ch, msg in reader.iter_messages(topics=["phasmid/lauron/sim/pose", "phasmid/lauron/sim/contacts"]):
+            if ch.topic.endswith("pose"):
+                p = msgspec.json.decode(msg.data, type=m.BodyPose)
+                if p.tick == 200:
+                    pose_at_2s = p
+            else:
+                c = msgspec.json.decode(msg.data, type=m.FootContacts)
+                if c.tick == 200:
+                    contacts_at_2s = c
+        assert pose_at_2s is not None and contacts_at_2s is not None
+        assert abs(pose_at_2s.pose.position.z - R.standing_height()) <= 0.03
+        assert abs(pose_at_2s.pose.position.z - 0.41) <= 0.03  # SPEC §1: feet ≈ 0.41 m below the base link
+        assert contacts_at_2s.contact == [True] * 6
+        assert not contacts_at_2s.body_contact
+        metadata = {md.name: md.metadata for md in reader.iter_metadata()}
+        assert json.loads(metadata["run"]["config"])["bus"]["robot"] == "lauron"
+        assert metadata["run"]["git_revision"]
+        assert "recording_report" in metadata
+        attachments = {a.name: a.data for a in reader.iter_attachments()}
+        assert attachments["robot.urdf"].startswith(b"<?xml")
+    assert "sim/clock" in procs.log("recorder")  # the per-channel report printed at stop
+
+
+def _lockstep_commander(bus: BusClient, tick: int, legs: range) -> None:
+    for i in legs:
+        bus.put(f"legs/{i}/command", m.LegCommand(tick=tick, stamp=tick * 0.01, leg=i, q=list(R.STANDING_POSE)))
+
+
+def test_sim_waits_for_a_missing_command_and_names_its_publisher(procs):
+    procs.start("sim", "phasmid.services.sim", overrides=(*NO_CAMERA, "time.stall_timeout=1.0"))
+    procs.wait_alive("sim")
+    bus = BusClient(procs.config())
+    try:
+        assert bus.wait_for(lambda: bus.count("sim/clock") >= 1)  # tick 0 (re-sent while the sim waits)
+        _lockstep_commander(bus, 0, range(5))  # leg 5 missing
+        sent = time.time()
+        assert bus.wait_for(lambda: any(e.event == "stall" and e.wall > sent for e in bus.logs("sim")), timeout=10)
+        stall = next(e for e in bus.logs("sim") if e.event == "stall" and e.wall > sent)
+        assert "legs/5/command" in stall.message and "legs-motor" in stall.message
+        assert "legs/4/command" not in stall.message  # only the missing one is named
+        assert max(msgspec.json.decode(b, type=m.SimClock).tick for b in bus.samples["sim/clock"]) == 0
+        _lockstep_commander(bus, 0, range(5, 6))
+        assert bus.wait_for(lambda: bus.last("sim/clock", m.SimClock).tick == 1, timeout=10)
+    finally:
+        bus.close()
+
+
+def _record_run(procs, tmp_path, name: str, ticks: int) -> dict[str, list[bytes]]:
+    out = tmp_path / f"{name}.mcap"
+    procs.start(f"rec-{name}", "phasmid.services.recorder", "--out", str(out))
+    procs.start("legs-motor", "phasmid.services.sweep", "--stand", "0.5", "--per-leg", "0.5", overrides=NO_CAMERA)
+    procs.wait_alive(f"rec-{name}", "legs-motor")
+    procs.start("sim", "phasmid.services.sim", overrides=(*NO_CAMERA, f"time.max_ticks={ticks}"))
+    assert procs.wait_exit("sim", 90) == 0
+    procs.stop("legs-motor")
+    time.sleep(0.3)
+    procs.stop(f"rec-{name}")
+    payloads: dict[str, list[bytes]] = {}
+    with open(out, "rb") as f:
+        for _s, ch, msg in make_reader(f).iter_messages(log_time_order=False):
+            if "/sim/" in ch.topic:
+                payloads.setdefault(ch.topic, []).append(msg.data)
+    return payloads
+
+
+def test_two_lockstep_runs_with_the_same_inputs_give_identical_sim_payloads(procs, tmp_path):
+    a = _record_run(procs, tmp_path, "a", 400)
+    b = _record_run(procs, tmp_path, "b", 400)
+    assert len(a["phasmid/lauron/sim/joints"]) == 401
+    for topic in ("sim/joints", "sim/pose", "sim/contacts", "sim/clock"):
+        key = f"phasmid/lauron/{topic}"
+        assert a[key] == b[key], f"{topic} differs between two identical runs"
+    # the sweep really moved the joints, so the comparison is not between two still robots
+    first = msgspec.json.decode(a["phasmid/lauron/sim/joints"][0], type=m.JointState)
+    later = msgspec.json.decode(a["phasmid/lauron/sim/joints"][120], type=m.JointState)
+    assert first.position != later.position
+
+
+BAD_COMMANDS = {
+    "malformed JSON": b'{"tick": 1, "stamp": ',
+    "wrong type": json.dumps({"tick": 0, "stamp": 0.0, "leg": 2, "q": [0, 0, "high", -2.0]}).encode(),
+    "out of range": json.dumps({"tick": 0, "stamp": 0.0, "leg": 9, "q": [0, 0, 1.5, -2.0]}).encode(),
+    "unknown field": json.dumps({"tick": 0, "stamp": 0.0, "leg": 1, "q": [0, 0, 1.5, -2.0], "turbo": True}).encode(),
+    "too few joints": json.dumps({"tick": 0, "stamp": 0.0, "leg": 1, "q": [0, 0, 1.5]}).encode(),
+    "oversized": b'{"tick": 0, "pad": "' + b"x" * 5_000_000 + b'"}',
+    "empty": b"",
+}
+
+
+def test_bad_leg_commands_are_logged_with_key_path_and_value_and_cost_nothing_else(procs, tmp_path):
+    out = tmp_path / "bad.mcap"
+    procs.start("recorder", "phasmid.services.recorder", "--out", str(out))
+    procs.start("sim", "phasmid.services.sim", overrides=NO_CAMERA)
+    procs.wait_alive("sim", "recorder")
+    bus = BusClient(procs.config())
+    try:
+        assert bus.wait_for(lambda: bus.count("sim/clock") >= 1)
+        for i, payload in enumerate(BAD_COMMANDS.values()):
+            bus.put(f"legs/{i % 6}/command", payload)
+        assert bus.wait_for(lambda: len([e for e in bus.logs("sim") if e.event == "rejected_input"]) >= len(BAD_COMMANDS))
+        events = [e for e in bus.logs("sim") if e.event == "rejected_input"]
+        by_path = {e.path: e for e in events}
+        assert by_path["$.q[2]"].value == '"high"' and "legs/1/command" in by_path["$.q[2]"].key
+        assert by_path["$.leg"].value == "9"
+        assert any("turbo" in e.message for e in events)
+        assert any("exceeds the limit" in e.message for e in events)
+        assert any("malformed JSON" in e.message for e in events)
+        # nothing was lost: a full set of valid commands still advances the sim
+        _lockstep_commander(bus, 0, range(6))
+        assert bus.wait_for(lambda: bus.last("sim/clock", m.SimClock).tick >= 1, timeout=10)
+        assert procs.procs["sim"].poll() is None
+        # the recorder refused the same garbage on its typed channel, and said so
+        assert bus.wait_for(lambda: len([e for e in bus.logs("recorder") if e.event == "rejected_input"]) >= 5)
+    finally:
+        bus.close()
+    procs.stop("sim")
+    time.sleep(0.3)
+    procs.stop("recorder")
+    with open(out, "rb") as f:
+        reader = make_reader(f)
+        cmds = [msg for _s, ch, msg in reader.iter_messages() if ch.topic.endswith("/command")]
+        logs = [msg for _s, ch, msg in reader.iter_messages() if "/log/" in ch.topic]
+    assert len(cmds) == 6  # only the valid ones
+    assert any(b"rejected_input" in msg.data for msg in logs)  # the log events are recorded
+
+
+def test_world_queryable_adds_lists_removes_and_rejects_bad_requests(procs):
+    procs.start("sim", "phasmid.services.sim", overrides=(*NO_CAMERA, "time.mode=realtime"))
+    procs.wait_alive("sim")
+    bus = BusClient(procs.config())
+    try:
+        box = {"op": "add", "object": {"name": "crate", "shape": "box", "size": [0.4, 0.4, 0.2], "position": [1.5, 0, 0.1]}}
+        reply = msgspec.json.decode(bus.query("sim/world", json.dumps(box))[0], type=m.WorldReply)
+        assert reply.ok and [o.name for o in reply.objects] == ["crate"]
+        again = msgspec.json.decode(bus.query("sim/world", json.dumps(box))[0], type=m.WorldReply)
+        assert not again.ok and "exists" in again.error
+        bad = msgspec.json.decode(bus.query("sim/world", '{"op": "explode"}')[0], type=m.WorldReply)
+        assert not bad.ok and "explode" in bad.error
+        assert bus.wait_for(lambda: any(w.startswith(b'{"tick"') and b"added crate" in w
+                                        for w in bus.samples.get("sim/world", [])))
+        gone = msgspec.json.decode(bus.query("sim/world", '{"op": "remove", "name": "crate"}')[0], type=m.WorldReply)
+        assert gone.ok and gone.objects == []
+        assert any(e.event == "rejected_input" for e in bus.logs("sim"))
+        assert bus.last("sim/clock", m.SimClock).mode == "realtime"
+    finally:
+        bus.close()

@@ -1,0 +1,84 @@
+"""``phasmid up`` starts everything, reports it, and leaves no process behind however it ends."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+from conftest import free_port, processes_mentioning
+
+pytestmark = pytest.mark.e2e
+
+
+def _up(tmp_path, port: int, *extra: str) -> subprocess.Popen:
+    cmd = [sys.executable, "-m", "phasmid.cli.main", "up", "--services", "sim,sweep,recorder",
+           "--run-dir", str(tmp_path / "run"), "--set", f"bus.connect={json.dumps([f'tcp/127.0.0.1:{port}'])}",
+           "--set", "sim.camera.enabled=false", *extra]
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def _wait_ready(p: subprocess.Popen, timeout: float = 60) -> str:
+    seen = []
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        line = p.stdout.readline()
+        if not line:
+            break
+        seen.append(line)
+        if "Ctrl-C stops" in line:
+            return "".join(seen)
+    p.kill()
+    pytest.fail("phasmid up did not get ready:\n" + "".join(seen))
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGKILL], ids=["SIGINT", "SIGTERM", "SIGKILL"])
+def test_up_leaves_no_process_behind(tmp_path, sig):
+    port = free_port()
+    p = _up(tmp_path, port)
+    banner = _wait_ready(p)
+    for name in ("router", "sim", "sweep", "recorder"):
+        assert name in banner
+    marker = f"127.0.0.1:{port}"
+    assert len(processes_mentioning(marker)) >= 4
+    p.send_signal(sig)
+    p.wait(timeout=30)
+    deadline = time.monotonic() + 10
+    while processes_mentioning(marker) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert processes_mentioning(marker) == [], "orphans left behind"
+    if sig != signal.SIGKILL:
+        rest = p.stdout.read()
+        assert "messages in" in rest  # the recorder's stop report
+        assert (tmp_path / "run" / "run.mcap").stat().st_size > 0
+
+
+def test_up_names_the_service_that_did_not_come_up(tmp_path):
+    port = free_port()
+    p = _up(tmp_path, port, "--set", "sim.world=/nonexistent/world.toml", "--timeout", "30")
+    out, _ = p.communicate(timeout=90)
+    assert p.returncode == 1
+    assert "sim exited with" in out and "world" in out
+    assert processes_mentioning(f"127.0.0.1:{port}") == []
+
+
+def test_status_lists_the_live_processes(tmp_path):
+    port = free_port()
+    p = _up(tmp_path, port)
+    try:
+        _wait_ready(p)
+        r = subprocess.run([sys.executable, "-m", "phasmid.cli.main", "status", "--router", f"tcp/127.0.0.1:{port}"],
+                           capture_output=True, text=True, timeout=30)
+        assert r.returncode == 0, r.stdout + r.stderr
+        for name in ("sim", "sweep", "recorder"):
+            assert name in r.stdout
+        e = subprocess.run([sys.executable, "-m", "phasmid.cli.main", "echo", "sim/clock", "--count", "3",
+                            "--router", f"tcp/127.0.0.1:{port}"], capture_output=True, text=True, timeout=30)
+        lines = [json.loads(x) for x in e.stdout.splitlines()]
+        assert len(lines) == 3 and lines[0]["key"] == "phasmid/lauron/sim/clock" and "tick" in lines[0]["value"]
+    finally:
+        p.send_signal(signal.SIGINT)
+        p.wait(timeout=30)
