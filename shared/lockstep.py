@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from .bus import TypedPublisher
+from .codec import encode
 from .keys import topic_for
 from .service import Service
 
@@ -60,6 +61,7 @@ class Participant:
         self._received: dict[str, _Received] = {i.key: _Received() for i in inputs}
         self._outputs: dict[str, TypedPublisher] = {}
         self._sent: deque[tuple[int, str, bytes]] = deque()
+        self._outbox: list[tuple[int, str, bytes]] = []
         self._next_tick: int | None = None
         self.late_inputs = 0
         self.stalls = 0
@@ -107,6 +109,7 @@ class Participant:
         Lockstep: blocks until every input is there; returns None when the service stops.
         Realtime: returns at once with each input's newest message.
         """
+        self.flush()
         if self.mode == "realtime":
             return self._latest(tick)
         start = time.monotonic()
@@ -153,14 +156,20 @@ class Participant:
     # --- ticks for followers -------------------------------------------------------------------
 
     def first_tick(self) -> int | None:
-        """For a participant that follows the sim: block until any lag-0 input arrives and return
-        the oldest tick it has (where this participant starts). None when stopping."""
+        """For a participant that follows the sim: block until an input arrives and return the
+        tick this participant starts at. None when stopping.
+
+        A run starts at tick 0, where lagged inputs do not exist yet. Joining a run later (or
+        after a restart), the oldest tick received plus the largest lag is the first one whose
+        inputs can all be there (the others re-send their last few ticks)."""
         triggers = [i for i in self.inputs if i.lag == 0] or self.inputs
+        max_lag = max(i.lag for i in self.inputs)
         while not self.svc.stopping:
             with self._cond:
                 ticks = [t for i in triggers for t in self._received[i.key].by_tick]
                 if ticks:
-                    return min(ticks)
+                    oldest = min(ticks)
+                    return 0 if oldest == 0 else oldest + max_lag
                 self._cond.wait(0.1)
         return None
 
@@ -187,6 +196,7 @@ class Participant:
             tick += 1
 
     def _wait_newer(self, tick: int) -> int | None:
+        self.flush()
         triggers = [i for i in self.inputs if i.lag == 0] or self.inputs
         with self._cond:
             while not self.svc.stopping:
@@ -203,10 +213,23 @@ class Participant:
         self._outputs[key] = self.svc.publisher(key)
 
     def publish(self, tick: int, key: str, msg: Any) -> None:
-        """Publish this tick's message on ``key`` and keep it for re-sending."""
-        data = self._outputs[key].put(msg)
-        self._sent.append((tick, key, data))
-        while self._sent and self._sent[0][0] < tick - RESEND_TICKS + 1:
+        """Queue this tick's message on ``key``; ``flush`` (or the next ``wait``) sends it.
+
+        Sending a tick's messages back to back matters here: the first put after a pause costs
+        ~20-80 µs (a loopback TCP write that wakes the receiver), the ones right after it ~1 µs
+        because zenoh batches them (measured: 18.7, 2.1, 1.1, 1.0 µs for four puts)."""
+        self._outbox.append((tick, key, encode(msg)))
+
+    def flush(self) -> None:
+        """Send the queued messages in one burst and keep them for re-sending."""
+        if not self._outbox:
+            return
+        for _tick, key, data in self._outbox:
+            self._outputs[key].put_bytes(data)
+        self._sent.extend(self._outbox)
+        newest = self._outbox[-1][0]
+        self._outbox.clear()
+        while self._sent and self._sent[0][0] < newest - RESEND_TICKS + 1:
             self._sent.popleft()
 
     def resend(self) -> None:

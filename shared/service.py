@@ -126,9 +126,9 @@ class Service:
         self._declared.append(sub)
         return sub
 
-    def raw_subscribe(self, key: str, callback: Callable[[zenoh.Sample], None]) -> zenoh.Subscriber:
-        """A subscriber that gets the raw samples (the recorder's, which validates by itself)."""
-        sub = self.session.declare_subscriber(key, callback)
+    def raw_subscribe(self, key: str, handler: Any) -> zenoh.Subscriber:
+        """A subscriber of raw samples with a callback or a zenoh handler (the recorder's)."""
+        sub = self.session.declare_subscriber(key, handler)
         self._declared.append(sub)
         return sub
 

@@ -33,10 +33,15 @@ def test_robot_stands_at_spec_height_and_every_key_is_recorded_with_a_schema(pro
         summary = reader.get_summary()
         counts = summary.statistics.channel_message_counts
         by_topic = {ch.topic: (cid, ch) for cid, ch in summary.channels.items()}
-        per_tick = ["sim/clock", "sim/joints", "sim/contacts", "sim/pose"] + [f"legs/{i}/command" for i in range(6)]
-        for suffix in per_tick:
+        for suffix in ["sim/clock", "sim/joints", "sim/contacts", "sim/pose"]:
             cid, ch = by_topic[f"phasmid/lauron/{suffix}"]
             assert counts[cid] == ticks + 1, f"{suffix}: {counts[cid]} messages for {ticks + 1} ticks"
+        for i in range(6):
+            # the commander runs one tick ahead of the sim (lag 1): ticks 0..251, each exactly once
+            cid, ch = by_topic[f"phasmid/lauron/legs/{i}/command"]
+            got = sorted(msgspec.json.decode(msg.data, type=m.LegCommand).tick
+                         for _s, _c, msg in reader.iter_messages(topics=[ch.topic]))
+            assert got == list(range(ticks + 2)), f"legs/{i}/command ticks {got[:3]}..{got[-3:]}"
         for topic, (_cid, ch) in by_topic.items():
             assert ch.schema_id != 0, f"{topic} has no schema"
             assert summary.schemas[ch.schema_id].encoding == "jsonschema"

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 import os
-import queue
 import socket
 import subprocess
 import sys
@@ -29,6 +28,9 @@ from .recording import Recording, format_report
 
 DRAIN_QUIET = 0.3  # s without a new sample after a stop request before the file is closed
 DRAIN_MAX = 3.0  # s after a stop request at most, even while samples keep coming
+FIFO_CAPACITY = 100_000  # samples zenoh may queue for us (~2 s of a walking run at full speed)
+DRAIN_BATCH = 2_000  # samples written before the loop looks at flushing and stopping again
+POLL_INTERVAL = 0.002  # s to sleep when the queue is empty
 URDF_QUERY_EVERY = 0.5  # s between attempts to fetch the URDF from the sim
 URDF_QUERY_FOR = 30.0  # s before falling back to the URDF this process generates itself
 
@@ -64,11 +66,6 @@ def fetch_urdf(svc: Service, give_up: threading.Event) -> bytes | None:
 def run(svc: Service, out: Path, command_line: str) -> int:
     cfg = svc.config
     out.parent.mkdir(parents=True, exist_ok=True)
-    samples: queue.SimpleQueue[tuple[str, bytes, int]] = queue.SimpleQueue()
-
-    def on_sample(s: zenoh.Sample) -> None:
-        samples.put((str(s.key_expr), s.payload.to_bytes(), time.time_ns()))
-
     with open(out, "wb") as f:
         rec = Recording(f, cfg.bus.robot, compression=cfg.recorder.compression, chunk_size=cfg.recorder.chunk_size,
                         max_payload=cfg.bus.max_payload, on_reject=svc.reject)
@@ -82,7 +79,10 @@ def run(svc: Service, out: Path, command_line: str) -> int:
             "started": datetime.now(UTC).isoformat(),
         })
         rec.flush()
-        svc.raw_subscribe(svc.keys.key(cfg.recorder.keyexpr), on_sample)
+        # A FIFO handler (no Python callback per sample) drained in batches by this thread: the
+        # per-sample callback and thread hand-off cost ~45 µs of CPU per message here, the
+        # drain loop ~10 µs (benchmarks: recorder_bus).
+        sub = svc.raw_subscribe(svc.keys.key(cfg.recorder.keyexpr), zenoh.handlers.FifoChannel(FIFO_CAPACITY))
         urdf: dict[str, bytes | None] = {}
         urdf_thread = threading.Thread(target=lambda: urdf.update(data=fetch_urdf(svc, svc.stop_event)), daemon=True)
         urdf_thread.start()
@@ -94,13 +94,19 @@ def run(svc: Service, out: Path, command_line: str) -> int:
         attached = False
         stop_by: float | None = None
         while True:
-            try:
-                key, data, t_ns = samples.get(timeout=0.05)
-                rec.add(key, data, t_ns)
+            got = 0
+            while got < DRAIN_BATCH:
+                sample = sub.try_recv()
+                if sample is None:
+                    break
+                rec.add(str(sample.key_expr), sample.payload.to_bytes(), time.time_ns())
+                got += 1
+            if got:
                 last_sample = time.monotonic()
-            except queue.Empty:
+            else:
                 if svc.stopping and time.monotonic() - last_sample > DRAIN_QUIET:
                     break
+                time.sleep(POLL_INTERVAL)
             if svc.stopping:
                 stop_by = stop_by or time.monotonic() + DRAIN_MAX
                 if time.monotonic() > stop_by:

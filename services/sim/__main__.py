@@ -117,6 +117,7 @@ def run(svc: Service) -> int:
         part.publish(t, keys.sim_joints, sim.joints())
         part.publish(t, keys.sim_contacts, sim.foot_contacts())
         part.publish(t, keys.sim_pose, sim.pose())
+        part.flush()
         if sim.camera is not None and t % every == 0:
             camera_pub.put(sim.image())
         svc.status["tick"] = t

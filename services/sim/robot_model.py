@@ -50,6 +50,8 @@ class RobotModel:
             j.set_drive_property(stiffness=sim.drives.stiffness, damping=sim.drives.damping,
                                  force_limit=sim.drives.force_limit, mode="force")
         self.links = {link.name: link for link in self.articulation.links}
+        limits = np.array([R.LIMITS[n] for n in R.JOINT_NAMES])
+        self._lower, self._upper = limits[:, 0], limits[:, 1]
         self.target = np.zeros(len(self.joints))
         self.start_pose = sapien.Pose()
         self.reset(sim.start_position, sim.start_yaw)
@@ -70,11 +72,10 @@ class RobotModel:
     def set_targets(self, legs: list[list[float]], head: list[float]) -> None:
         """Drive targets for the legs (6 x 4, clamped to the joint limits) and the head."""
         t = self.target
-        for i, q in enumerate(legs):
-            t[self.leg_index[i]] = R.clamp_to_limits(q)
+        t[self.leg_index] = np.clip(np.asarray(legs, dtype=np.float64), self._lower, self._upper)
         t[self.head_index] = head
-        for j, v in zip(self.joints, t, strict=True):
-            j.set_drive_target(float(v))
+        for j, v in zip(self.joints, t.tolist(), strict=True):
+            j.set_drive_target(v)
 
     def state(self) -> dict[str, list]:
         """Measured position, velocity, drive effort and target, leg-major, rounded."""

@@ -1,6 +1,7 @@
 """sweep: a joint-sweep commander that stands in for the leg layers (foundation demo and tests).
 
-Publishes legs/<i>/command every tick, consumes sim/joints (lag 0). After ``--stand`` seconds
+Publishes legs/<i>/command every tick, consumes sim/joints with lag 1: the command of tick k
+is computed while the sim steps to tick k, so the two run in parallel (it needs no feedback). After ``--stand`` seconds
 of standing it lifts and swings one leg at a time while the other five hold the standing pose,
 so the robot stays up and every joint of every leg moves once per cycle.
 """
@@ -43,14 +44,15 @@ def main(argv: list[str] | None = None) -> int:
 
     cfg, args = parse_service_args("sweep", argv, extra)
     with Service(args.name, cfg) as svc:
-        part = Participant(svc, [Input(svc.keys.sim_joints, m.JointState, lag=0)])
+        part = Participant(svc, [Input(svc.keys.sim_joints, m.JointState, lag=1)])
         keys = [svc.keys.leg_command(i) for i in range(R.LEG_COUNT)]
         for k in keys:
             part.output(k)
         svc.announce()
         stand = math.inf if args.hold else args.stand
-        for tick, inputs in part.ticks():
-            stamp = inputs[svc.keys.sim_joints].stamp
+        dt = svc.config.time.control_dt
+        for tick, _inputs in part.ticks():
+            stamp = round(tick * dt, 9)
             for i, q in enumerate(sweep_targets(stamp, stand, args.per_leg)):
                 part.publish(tick, keys[i], m.LegCommand(tick=tick, stamp=stamp, leg=i, q=q, walking=False))
             svc.status["tick"] = tick

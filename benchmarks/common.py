@@ -1,0 +1,61 @@
+"""Helpers shared by the benchmarks: a private router and child processes."""
+
+from __future__ import annotations
+
+import json
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from phasmid.cli.launcher import _die_with_parent, wait_listening
+from phasmid.shared.config import Config, build_config
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Bench:
+    """A router on a free port and the processes of one benchmark."""
+
+    def __init__(self, tmp: Path, *overrides: str) -> None:
+        self.tmp = tmp
+        tmp.mkdir(parents=True, exist_ok=True)
+        self.port = free_port()
+        self.overrides = [f"bus.connect={json.dumps([f'tcp/127.0.0.1:{self.port}'])}", *overrides]
+        self.procs: list[subprocess.Popen] = []
+        self.start("router", "phasmid.cli.router")
+        if not wait_listening(f"tcp/127.0.0.1:{self.port}", 10):
+            raise RuntimeError("router did not start")
+
+    def config(self) -> Config:
+        return build_config(overrides=self.overrides)
+
+    def start(self, name: str, module: str, *args: str) -> subprocess.Popen:
+        cmd = [sys.executable, "-u", "-m", module, "--name", name, *args]
+        for o in self.overrides:
+            cmd += ["--set", o]
+        log = open(self.tmp / f"{name}.log", "ab")  # noqa: SIM115
+        p = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, preexec_fn=_die_with_parent)
+        self.procs.append(p)
+        return p
+
+    def close(self) -> None:
+        for p in reversed(self.procs):
+            if p.poll() is None:
+                p.terminate()
+        for p in self.procs:
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+
+
+def wait_exit(p: subprocess.Popen, timeout: float) -> None:
+    deadline = time.monotonic() + timeout
+    while p.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)

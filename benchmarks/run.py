@@ -1,0 +1,184 @@
+"""``make bench``: phasmid's performance figures, printed as a table and saved to results.json.
+
+Timings here never decide a test; they are what the README reports. Each figure says what was
+run. Run on an idle machine; figures vary about ±10 % between runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import json
+import platform
+import statistics
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import msgspec
+from phasmid.evaluation.reader import Recording as RecordingReader
+from phasmid.services.recorder.recording import Recording
+from phasmid.shared import messages as m
+from phasmid.shared import robot as R
+from phasmid.shared.bus import open_session
+from phasmid.shared.keys import Keys
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import Bench, wait_exit
+
+RESULTS = Path(__file__).resolve().parent / "results.json"
+
+
+def clock_rtf(path: Path) -> tuple[float, int]:
+    """Real-time factor from the recorded sim/clock: simulated span / receive-time span."""
+    with RecordingReader(path) as rec:
+        first = last = None
+        for _s, msg, t_ns in rec.messages("sim/clock"):
+            if first is None:
+                first = (msg.stamp, t_ns)
+            last = (msg.stamp, t_ns)
+    assert first and last
+    return (last[0] - first[0]) / ((last[1] - first[1]) / 1e9), rec.channels["sim/clock"].count
+
+
+def bench_stand_loop(tmp: Path, camera: bool, ticks: int = 3000) -> dict:
+    """Lockstep sim (camera on/off) + recorder + a stand-still commander: real-time factor."""
+    b = Bench(tmp, f"sim.camera.enabled={'true' if camera else 'false'}")
+    try:
+        out = tmp / "stand.mcap"
+        b.start("recorder", "phasmid.services.recorder", "--out", str(out))
+        b.start("legs-motor", "phasmid.services.sweep", "--hold")
+        time.sleep(1.5)
+        sim = b.start("sim", "phasmid.services.sim", "--set", f"time.max_ticks={ticks}")
+        wait_exit(sim, 300)
+        time.sleep(0.5)
+    finally:
+        b.close()
+    rtf, n = clock_rtf(out)
+    return {"real_time_factor": round(rtf, 2), "ticks": n, "camera": camera}
+
+
+def bench_latency(tmp: Path, mode: str, n: int = 2000) -> dict:
+    """One-way latency per hop between two phasmid processes (half the ping-pong round trip)."""
+    b = Bench(tmp, f"bus.mode={mode}")
+    try:
+        b.start("pong", "benchmarks.pong")
+        cfg = b.config()
+        keys = Keys(cfg.bus.robot)
+        import zenoh
+
+        with open_session(cfg.bus) as s:
+            sub = s.declare_subscriber(keys.key("bench/pong"), zenoh.handlers.FifoChannel(16))
+            pub = s.declare_publisher(keys.key("bench/ping"))
+            payload = msgspec.json.encode(m.LegCommand(tick=1, stamp=0.01, leg=0, q=list(R.STANDING_POSE)))
+            deadline = time.monotonic() + 30
+            while time.monotonic() < deadline:  # wait for the pong process
+                pub.put(payload)
+                if sub.try_recv() is not None:
+                    break
+                time.sleep(0.1)
+            while sub.try_recv() is not None:
+                pass
+            rtts = []
+            for _ in range(n):
+                t0 = time.perf_counter()
+                pub.put(payload)
+                sub.recv()
+                rtts.append(time.perf_counter() - t0)
+            sub.undeclare()
+            pub.undeclare()
+    finally:
+        b.close()
+    rtts.sort()
+    return {"mode": mode, "one_way_median_us": round(statistics.median(rtts) / 2 * 1e6, 1),
+            "one_way_p99_us": round(rtts[int(0.99 * len(rtts))] / 2 * 1e6, 1), "samples": n}
+
+
+def bench_recorder_write(n: int = 60_000) -> dict:
+    """Recorder write path in-process: validate + dedupe + MCAP (zstd) per message."""
+    msgs = []
+    for tick in range(n // 10):
+        stamp = tick * 0.01
+        msgs.append(("sim/clock", m.SimClock(tick=tick, stamp=stamp, physics_dt=0.002, control_dt=0.01, mode="lockstep")))
+        msgs.append(("sim/joints", m.JointState(tick=tick, stamp=stamp, position=R.standing_targets(),
+                                                velocity=[[0.0] * 4] * 6, effort=[[1.0] * 4] * 6,
+                                                target=R.standing_targets(), head=[0.0, 0.0])))
+        msgs.append(("sim/contacts", m.FootContacts(tick=tick, stamp=stamp, contact=[True] * 6, force=[70.0] * 6,
+                                                    body_contact=False)))
+        for i in range(6):
+            msgs.append((f"legs/{i}/command", m.LegCommand(tick=tick, stamp=stamp, leg=i, q=list(R.STANDING_POSE))))
+        msgs.append(("patterns/state", m.PatternState(tick=tick, stamp=stamp, active="cpg", walking=True,
+                                                      patterns={"cpg": m.BehaviourTrace(1, 1, 0.5)})))
+    encoded = [(f"phasmid/lauron/{k}", msgspec.json.encode(v)) for k, v in msgs]
+    buf = io.BytesIO()
+    rec = Recording(buf, "lauron")
+    t0 = time.perf_counter()
+    for i, (k, data) in enumerate(encoded):
+        rec.add(k, data, i)
+        if i % 5000 == 0:
+            rec.flush()
+    rec.finish()
+    dt = time.perf_counter() - t0
+    return {"messages_per_s": round(len(encoded) / dt), "messages": len(encoded), "bytes": buf.tell()}
+
+
+def bench_recorder_bus(tmp: Path, n: int = 30_000) -> dict:
+    """Recorder through the bus: one publisher process blasts LegCommands, the recorder writes."""
+    b = Bench(tmp)
+    out = tmp / "blast.mcap"
+    try:
+        rec = b.start("recorder", "phasmid.services.recorder", "--out", str(out))
+        time.sleep(2.0)
+        cfg = b.config()
+        keys = Keys(cfg.bus.robot)
+        from phasmid.shared.bus import TypedPublisher
+
+        with open_session(cfg.bus) as s:
+            pubs = [TypedPublisher(s, keys.leg_command(i)) for i in range(6)]
+            time.sleep(0.5)
+            for tick in range(n // 6):
+                for i, p in enumerate(pubs):
+                    p.put(m.LegCommand(tick=tick, stamp=tick * 0.01, leg=i, q=list(R.STANDING_POSE)))
+            time.sleep(0.5)
+        rec.terminate()
+        wait_exit(rec, 30)
+    finally:
+        b.close()
+    with RecordingReader(out) as r:
+        times = [t for _s, _m, t in r.messages(*[f"legs/{i}/command" for i in range(6)])]
+    span = (times[-1] - times[0]) / 1e9
+    return {"messages_per_s": round(len(times) / span), "recorded": len(times), "sent": n // 6 * 6}
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description="phasmid benchmarks")
+    p.add_argument("--only", help="comma-separated benchmark names")
+    a = p.parse_args()
+    tmp = Path(tempfile.mkdtemp(prefix="phasmid-bench-"))
+    benches: dict[str, Callable[[], dict]] = {
+        "stand_loop_camera": lambda: bench_stand_loop(tmp / "stand_cam", camera=True),
+        "stand_loop_no_camera": lambda: bench_stand_loop(tmp / "stand_nocam", camera=False),
+        "zenoh_latency_peer": lambda: bench_latency(tmp / "lat_peer", "peer"),
+        "zenoh_latency_client": lambda: bench_latency(tmp / "lat_client", "client"),
+        "recorder_write": bench_recorder_write,
+        "recorder_bus": lambda: bench_recorder_bus(tmp / "rec_bus"),
+    }
+    only = set(a.only.split(",")) if a.only else set(benches)
+    results = json.loads(RESULTS.read_text()) if RESULTS.exists() and a.only else {}
+    results["machine"] = {"python": platform.python_version(), "cpu": platform.processor() or platform.machine(),
+                          "date": time.strftime("%Y-%m-%d")}
+    for name, fn in benches.items():
+        if name not in only:
+            continue
+        print(f"running {name} ...", file=sys.stderr, flush=True)
+        results[name] = fn()
+        print(f"  {name}: {json.dumps(results[name])}", flush=True)
+    RESULTS.write_text(json.dumps(results, indent=2) + "\n")
+    print(f"results written to {RESULTS}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
