@@ -100,6 +100,48 @@ class RecorderConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     chunk_size: PositiveInt = 256 * 1024
 
 
+class GaitConfig(Struct, kw_only=True, forbid_unknown_fields=True):
+    """Step timing and stroke of the leg-local behaviours and motor primitives (SPEC §2-§3).
+
+    Tuned on the open-loop tripod (t_walk, 20 s): 0.5 s phases and a 0.2 rad stroke walk the
+    robot at ~0.15 m/s with body height within 5 mm; the lift clears 0.12 m at the foot.
+    """
+
+    swing_time: PositiveFloat = 0.5  # s for u to run 0 -> 1 in swing (at speed 1)
+    stance_time: PositiveFloat = 0.5  # s in stance
+    # Yaw amplitude of the stroke, rad each way (SPEC: alpha/delta +-0.25 each = +-0.35 rad yaw;
+    # we keep +-0.2 rad yaw: ~0.16 m stroke at the middle legs, and no leg collides with its neighbour).
+    protraction: Annotated[float, Meta(gt=0, le=0.6)] = 0.2
+    lift_beta: Annotated[float, Meta(ge=0, le=0.7)] = 0.6  # rad added to beta at mid-swing (1.5 -> 2.1)
+    lift_gamma: Annotated[float, Meta(ge=0, le=0.65)] = 0.6  # rad taken from gamma at mid-swing (-2.0 -> -2.6)
+    stance_press: Annotated[float, Meta(ge=0, le=0.3)] = 0.0  # rad taken from beta at mid-stance (push down)
+    # Touch-down ends a swing once u passed this (earlier contacts are brushes, not steps).
+    touchdown_after: Fraction = 0.7
+    # A swing without touch-down is extended by at most this fraction of swing_time (a "late"
+    # touch-down), then it ends anyway, so a leg over a hole cannot stall the gait forever.
+    swing_extension: Fraction = 0.3
+    # Behaviour activity follows activation with this time constant: the smooth hand-over.
+    activity_tau: PositiveFloat = 0.02
+    # A reflection at or below this counts as "goal reached" for the patterns.
+    done_below: Fraction = 0.02
+
+
+class MotorConfig(Struct, kw_only=True, forbid_unknown_fields=True):
+    """The spiking motor primitives (SPEC §2 guide values)."""
+
+    backend: Literal["fast", "nengo"] = "fast"
+    n_u: PositiveInt = 200
+    n_f: PositiveInt = 200
+    n_fore_aft: PositiveInt = 150  # 2-D (trajectory, step width): the product needs more than 100
+    n_lift: PositiveInt = 100
+    tau_rc: PositiveFloat = 0.02
+    tau_ref: PositiveFloat = 0.002
+    max_rate_low: PositiveFloat = 200.0
+    max_rate_high: PositiveFloat = 400.0
+    synapse: PositiveFloat = 0.005
+    spike_counts: bool = False  # publish per-neuron spike counts on legs/<i>/spikes
+
+
 class RunConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     """What identifies a run."""
 
@@ -114,6 +156,8 @@ class Config(Struct, kw_only=True, forbid_unknown_fields=True):
     time: TimeConfig = msgspec.field(default_factory=TimeConfig)
     sim: SimConfig = msgspec.field(default_factory=SimConfig)
     recorder: RecorderConfig = msgspec.field(default_factory=RecorderConfig)
+    gait: GaitConfig = msgspec.field(default_factory=GaitConfig)
+    motor: MotorConfig = msgspec.field(default_factory=MotorConfig)
     run: RunConfig = msgspec.field(default_factory=RunConfig)
 
     @property

@@ -1,0 +1,266 @@
+"""How the motor network runs: fast (all primitives batched in one compiled kernel) or with
+``nengo.Simulator`` as the reference.
+
+The network is built by Nengo's own builder: encoders, gains, biases, decoders and the initial
+neuron voltages all come from ``nengo.builder.Model``. ``FastExecutor`` then steps it with the
+same equations as ``nengo.Simulator`` — the LIF update of ``nengo.LIF.step`` and the zero-order
+hold low-pass of ``nengo.Lowpass`` — in Nengo's order:
+
+  1. input current J = bias + scaled_encoders · x (- k · inhibition for the g populations),
+     where x are the synapse states written at the end of the previous step;
+  2. LIF update of every neuron -> spikes (amplitude 1/dt);
+  3. decoded values = decoders · spikes;
+  4. synapse update x <- a x + b · (decoded value or node input), seen from the next step.
+
+It differs from Nengo only in the order of floating-point additions inside the dot products, so
+the spike trains are identical until a neuron sits within ~1e-15 of its threshold; from then on
+the two are two samples of the same noisy network (tests/test_motor_executor.py bounds that).
+
+Why compiled: Nengo's reference simulator pays Python overhead per operator and step (it runs
+this 7,800-neuron network at ~0.6 ms per 1 ms step here); one numba call per control tick runs
+all ten 1 ms steps of all primitives (see ``make bench``).
+"""
+
+from __future__ import annotations
+
+import nengo
+import numpy as np
+from nengo.builder import Model
+from numba import njit
+
+from .network import MotorNetwork
+
+POPS = ("u", "f", "fore_aft", "lift")
+
+
+def build_model(mn: MotorNetwork, dt: float) -> Model:
+    """Nengo's builder on the described network (no simulator)."""
+    model = Model(dt=dt)
+    model.build(mn.net)
+    return model
+
+
+_JIT = {"cache": True, "error_model": "numpy"}  # numpy error model: no per-division checks, so loops vectorise
+
+
+@njit(**_JIT)
+def _lif(v: np.ndarray, rs: np.ndarray, q: np.ndarray, J: np.ndarray, spk: np.ndarray, cnt: np.ndarray,
+         decay_full: float, n_refractory: float) -> None:  # pragma: no cover - compiled
+    """nengo.LIF.step on one population row, branch-free and without transcendentals.
+
+    Nengo keeps the refractory time r left and integrates a partial step of dt - r with the
+    factor expm1(-(dt - r) / tau_rc). With tau_ref a whole number m of steps, a neuron that
+    spiked with q = (J - v) / (J - 1) (Nengo: t_spike = dt + tau_rc * log1p(-(v - 1) / (J - 1))
+    = dt + tau_rc ln q) is fully refractory for m - 1 steps and then integrates a partial step
+    whose factor is exactly expm1(ln q) = q - 1. So the state is a step counter ``rs`` and ``q``:
+    the same arithmetic up to rounding, without expm1/log1p (which were 3/4 of the run time)."""
+    for i in range(v.size):
+        st = rs[i]
+        d = decay_full if st == 0.0 else (q[i] - 1.0 if st == 1.0 else 0.0)
+        Ji = J[i]
+        vi = v[i] - (Ji - v[i]) * d
+        sp = vi > 1.0
+        q[i] = (Ji - vi) / (Ji - 1.0) if sp else q[i]
+        v[i] = 0.0 if sp else max(vi, 0.0)
+        rs[i] = n_refractory if sp else max(st - 1.0, 0.0)
+        x = 1.0 if sp else 0.0
+        spk[i] = x
+        cnt[i] += x
+
+
+@njit(cache=True, error_model="numpy", fastmath={"reassoc"})
+def _decode(dec: np.ndarray, spk: np.ndarray, j: int) -> float:  # pragma: no cover - compiled
+    """sum_i dec[j, i] * spk[i] (reassociated so it vectorises; the order of a sum is all that differs)."""
+    acc = 0.0
+    for i in range(spk.size):
+        acc += dec[j, i] * spk[i]
+    return acc
+
+
+@njit(**_JIT)
+def _silent(v: np.ndarray, rs: np.ndarray) -> bool:  # pragma: no cover - compiled
+    for i in range(v.size):
+        if v[i] != 0.0 or rs[i] != 0.0:
+            return False
+    return True
+
+
+@njit(**_JIT)
+def _run(steps, dt, decay_full, n_refractory, syn_a, syn_b, w_fa, w_l,
+         enc_u, bias_u, v_u, r_u, q_u, enc_f, bias_f, v_f, r_f, q_f,
+         enc_fa, bias_fa, v_fa, r_fa, q_fa, enc_l, bias_l, v_l, r_l, q_l,
+         bound_fa, bound_l, silent_fa, silent_l,
+         dec_uf, dec_ffa, dec_fl, dec_fao, dec_lo,
+         x_u, x_f, x_fa, x_l, x_inh, y_out, y_seen, u_in, inh_in, s_in,
+         cnt_u, cnt_f, cnt_fa, cnt_l, J_u, J_f, J_fa, J_l, s_u, s_f, s_fa, s_l):  # pragma: no cover - compiled
+    n_prim = v_u.shape[0]
+    inv_dt = 1.0 / dt
+    d_o = np.zeros(4)
+    for _ in range(steps):
+        for p in range(n_prim):
+            # currents from last step's synapse states, then the neurons
+            for i in range(v_u.shape[1]):
+                J_u[p, i] = bias_u[p, i] + enc_u[p, i, 0] * x_u[p, 0]
+            _lif(v_u[p], r_u[p], q_u[p], J_u[p], s_u[p], cnt_u[p], decay_full, n_refractory)
+            for i in range(v_f.shape[1]):
+                J_f[p, i] = bias_f[p, i] + (enc_f[p, i, 0] * x_f[p, 0] + enc_f[p, i, 1] * x_f[p, 1])
+            _lif(v_f[p], r_f[p], q_f[p], J_f[p], s_f[p], cnt_f[p], decay_full, n_refractory)
+            inh = x_inh[p]
+            for j in range(4):
+                d_o[j] = 0.0
+            # An inhibited population whose every neuron is at rest stays at rest while no input
+            # current can be positive: skip it (exact, Nengo would compute v = 0 again).
+            if not (silent_fa[p] and bound_fa[p, 0] + bound_fa[p, 1] * abs(x_fa[p, 0])
+                    + bound_fa[p, 2] * abs(x_fa[p, 1]) + bound_fa[p, 3] * inh < 0.0):
+                for i in range(v_fa.shape[1]):
+                    J_fa[p, i] = bias_fa[p, i] + (enc_fa[p, i, 0] * x_fa[p, 0] + enc_fa[p, i, 1] * x_fa[p, 1]) + w_fa[p, i] * inh
+                _lif(v_fa[p], r_fa[p], q_fa[p], J_fa[p], s_fa[p], cnt_fa[p], decay_full, n_refractory)
+                for j in range(4):
+                    d_o[j] += _decode(dec_fao[p], s_fa[p], j)
+                silent_fa[p] = _silent(v_fa[p], r_fa[p])
+            if not (silent_l[p] and bound_l[p, 0] + bound_l[p, 1] * abs(x_l[p, 0]) + bound_l[p, 2] * inh < 0.0):
+                for i in range(v_l.shape[1]):
+                    J_l[p, i] = bias_l[p, i] + enc_l[p, i, 0] * x_l[p, 0] + w_l[p, i] * inh
+                _lif(v_l[p], r_l[p], q_l[p], J_l[p], s_l[p], cnt_l[p], decay_full, n_refractory)
+                for j in range(4):
+                    d_o[j] += _decode(dec_lo[p], s_l[p], j)
+                silent_l[p] = _silent(v_l[p], r_l[p])
+            d_f0 = _decode(dec_uf[p], s_u[p], 0)
+            d_f1 = _decode(dec_uf[p], s_u[p], 1)
+            d_fa0 = _decode(dec_ffa[p], s_f[p], 0)
+            d_l = _decode(dec_fl[p], s_f[p], 0)
+            # synapse updates: seen by the currents of the next step
+            x_u[p, 0] = syn_a * x_u[p, 0] + syn_b * u_in[p]
+            x_f[p, 0] = syn_a * x_f[p, 0] + syn_b * (d_f0 * inv_dt)
+            x_f[p, 1] = syn_a * x_f[p, 1] + syn_b * (d_f1 * inv_dt)
+            x_fa[p, 0] = syn_a * x_fa[p, 0] + syn_b * (d_fa0 * inv_dt)
+            x_fa[p, 1] = syn_a * x_fa[p, 1] + syn_b * s_in[p]
+            x_l[p, 0] = syn_a * x_l[p, 0] + syn_b * (d_l * inv_dt)
+            x_inh[p] = syn_a * x_inh[p] + syn_b * inh_in[p]
+            for j in range(4):
+                y_seen[p, j] = y_out[p, j]  # what the goal-out node reads this step (as in Nengo)
+                y_out[p, j] = syn_a * y_out[p, j] + syn_b * (d_o[j] * inv_dt)
+
+
+class FastExecutor:
+    """Runs a ``MotorNetwork`` as built by Nengo, all primitives in one compiled kernel."""
+
+    def __init__(self, mn: MotorNetwork, dt: float, tau_rc: float, tau_ref: float, synapse: float,
+                 model: Model | None = None) -> None:
+        self.mn = mn
+        self.dt, self.tau_rc, self.tau_ref = dt, tau_rc, tau_ref
+        model = model or build_model(mn, dt)
+        prims = mn.primitives
+        self.P = len(prims)
+        a, b, c, _d = nengo.Lowpass(synapse)._get_ss(dt)
+        self.syn_a = float(a.item())
+        self.syn_b = float(c.item() * b.item())
+        m = tau_ref / dt
+        if abs(m - round(m)) > 1e-9 or round(m) < 1:
+            raise ValueError(f"the fast executor needs tau_ref a whole number of steps (tau_ref {tau_ref}, dt {dt})")
+        self.n_refractory = float(round(m))  # a spike step leaves m - 1 full steps and one partial step
+        self.decay_full = float(np.expm1(-dt / tau_rc))
+        self.enc, self.bias, self.v, self.rs, self.q, self.counts = {}, {}, {}, {}, {}, {}
+        for name in POPS:
+            ens = [p.population(name) for p in prims]
+            self.enc[name] = np.ascontiguousarray(np.stack([model.params[e].scaled_encoders for e in ens]))
+            self.bias[name] = np.ascontiguousarray(np.stack([model.params[e].bias for e in ens]))
+            self.v[name] = np.stack([model.sig[e.neurons]["voltage"].initial_value for e in ens]).astype(np.float64)
+            ref0 = np.stack([model.sig[e.neurons]["refractory_time"].initial_value for e in ens])
+            if np.any(ref0 > 0):
+                raise ValueError("the fast executor starts from neurons that are not refractory (Nengo's default)")
+            self.rs[name] = np.zeros(self.v[name].shape)  # refractory steps left (a float: the loop vectorises)
+            self.q[name] = np.ones(self.v[name].shape)
+            self.counts[name] = np.zeros(self.v[name].shape)
+        self._J = {n: np.zeros(v.shape) for n, v in self.v.items()}
+        self._spk = {n: np.zeros(v.shape) for n, v in self.v.items()}
+        # Inhibition weights per neuron: Nengo multiplies a connection into ``ens.neurons`` by
+        # the neurons' gains when it runs (they are not in the built weights).
+        self.w_inh = {n: np.ascontiguousarray(np.stack(
+            [model.params[p.connections[f"inh_{p.population(n).label}"]].weights[:, 0] * model.params[p.population(n)].gain
+             for p in prims])) for n in ("fore_aft", "lift")}
+        # Per primitive, a bound on any neuron's current: [max bias, max |encoder| per input
+        # dimension, max inhibition weight (negative)] of the gated populations.
+        self.bound = {n: np.ascontiguousarray(np.concatenate(
+            [self.bias[n].max(axis=1, keepdims=True), np.abs(self.enc[n]).max(axis=1),
+             self.w_inh[n].max(axis=1, keepdims=True)], axis=1)) for n in ("fore_aft", "lift")}
+        self.silent = {n: np.zeros(self.P, dtype=np.bool_) for n in ("fore_aft", "lift")}
+
+        def w(key: str) -> np.ndarray:
+            return np.ascontiguousarray(np.stack([model.params[p.connections[key]].weights for p in prims]))
+
+        self.dec = {k: w(k) for k in ("u_f", "f_fa", "f_lift", "fa_out", "lift_out")}
+        self.x_u = np.zeros((self.P, 1))
+        self.x_f = np.zeros((self.P, 2))
+        self.x_fa = np.zeros((self.P, 2))
+        self.x_lift = np.zeros((self.P, 1))
+        self.x_inh = np.zeros(self.P)
+        self.y_out = np.zeros((self.P, 4))
+        self.y_seen = np.zeros((self.P, 4))
+        self.leg_of = np.repeat(np.arange(len(mn.legs)), 2)
+        self._s = np.zeros(self.P)
+
+    @property
+    def n_neurons(self) -> int:
+        return sum(v.size for v in self.v.values())
+
+    def run(self, steps: int) -> np.ndarray:
+        """Run ``steps`` steps with the current inputs; the goal-out per leg (L, 4), relative to
+        the standing pose."""
+        mn = self.mn
+        np.take(mn.step_width, self.leg_of, out=self._s)
+        e, bi, v, r, q, c, d = self.enc, self.bias, self.v, self.rs, self.q, self.counts, self.dec
+        _run(steps, self.dt, self.decay_full, self.n_refractory, self.syn_a, self.syn_b,
+             self.w_inh["fore_aft"], self.w_inh["lift"],
+             e["u"], bi["u"], v["u"], r["u"], q["u"], e["f"], bi["f"], v["f"], r["f"], q["f"],
+             e["fore_aft"], bi["fore_aft"], v["fore_aft"], r["fore_aft"], q["fore_aft"],
+             e["lift"], bi["lift"], v["lift"], r["lift"], q["lift"],
+             self.bound["fore_aft"], self.bound["lift"], self.silent["fore_aft"], self.silent["lift"],
+             d["u_f"], d["f_fa"], d["f_lift"], d["fa_out"], d["lift_out"],
+             self.x_u, self.x_f, self.x_fa, self.x_lift, self.x_inh, self.y_out, self.y_seen,
+             np.ascontiguousarray(mn.u, dtype=np.float64), np.ascontiguousarray(mn.inhibition, dtype=np.float64), self._s,
+             c["u"], c["f"], c["fore_aft"], c["lift"],
+             self._J["u"], self._J["f"], self._J["fore_aft"], self._J["lift"],
+             self._spk["u"], self._spk["f"], self._spk["fore_aft"], self._spk["lift"])
+        return self.goal_out()
+
+    def goal_out(self) -> np.ndarray:
+        """Sum of both primitives' decoded commands per leg, as the goal-out node sees it."""
+        return self.y_seen.reshape(len(self.mn.legs), 2, 4).sum(axis=1)
+
+    def take_counts(self) -> dict[str, np.ndarray]:
+        """Spike counts per population since the last call, (P, n) each; resets them."""
+        out = {n: c.astype(np.int64) for n, c in self.counts.items()}
+        for c in self.counts.values():
+            c[:] = 0
+        return out
+
+
+class NengoExecutor:
+    """The reference: ``nengo.Simulator`` on the same network (``motor.backend = "nengo"``)."""
+
+    def __init__(self, mn: MotorNetwork, dt: float) -> None:
+        self.mn = mn
+        with mn.net:
+            self._probes = [nengo.Probe(n, synapse=None) for n in mn.goal_out]
+            self._spike_probes = {name: [nengo.Probe(p.population(name).neurons, synapse=None) for p in mn.primitives]
+                                  for name in POPS}
+        self.sim = nengo.Simulator(mn.net, dt=dt, progress_bar=False, optimize=True)
+        self.dt = dt
+
+    @property
+    def n_neurons(self) -> int:
+        return sum(p.population(n).n_neurons for p in self.mn.primitives for n in POPS)
+
+    def run(self, steps: int) -> np.ndarray:
+        self.sim.run_steps(steps)
+        return self.goal_out()
+
+    def goal_out(self) -> np.ndarray:
+        return np.stack([self.sim.data[p][-1] for p in self._probes])
+
+    def take_counts(self) -> dict[str, np.ndarray]:
+        out = {name: np.stack([(self.sim.data[p] > 0).sum(axis=0) for p in probes])
+               for name, probes in self._spike_probes.items()}
+        self.sim.clear_probes()
+        return out

@@ -1,0 +1,184 @@
+"""What the motor primitives are: their spiking networks, described with Nengo (NEF).
+
+Per leg there is a swing and a stance primitive (SPEC §2). Each is a chain of LIF populations
+
+    u --b(u)--> f --> g_fore_aft (with the step width s) --> goal-out
+                  --> g_lift -----------------------------> goal-out
+
+* ``u`` represents the primitive's input u = 1 - r (r: reflection of its behaviour);
+* ``f`` represents the base trajectories b(u): fore-aft (1 - cos pi u)/2 and lift
+  (1 - cos 2 pi u)/2. Joints that share a trajectory share a dimension (delta and alpha share
+  fore-aft, beta and gamma share lift): representing the same function twice only adds noise;
+* ``g_fore_aft`` represents (b_fa, s) and decodes the signed stroke s·(2 b_fa - 1) (swing) or
+  s·(1 - 2 b_fa) (stance); a negative step width swaps min and max of the fore-aft joints, which
+  is the backward primitive, and a smaller one the inner side of a turn;
+* ``g_lift`` represents b_lift.
+The decoders of the g populations carry the joint scaling (stroke amplitude, lift amplitudes)
+and the left/right mirroring from ``shared.robot``, so what reaches the goal-out node is the
+joint command relative to the standing pose, decoded from spikes.
+
+Goal-out: the node sums both primitives of a leg. Each primitive's g populations receive an
+inhibition of 1 - (its behaviour's activity): the active primitive passes, the other is silenced
+(and with both inhibited, when the robot is not walking, the leg holds the standing pose).
+
+This module only describes the network; ``executor`` runs it fast, ``nengo.Simulator`` runs it
+as the reference.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import nengo
+import numpy as np
+from phasmid.shared import robot as R
+from phasmid.shared.config import GaitConfig, MotorConfig
+
+KINDS = ("swing", "stance")
+POPULATIONS = ("u", "f", "fore_aft", "lift")
+F_RADIUS = 1.5  # f holds two values in [0, 1]: |(1, 1)| = 1.41
+FA_RADIUS = 1.5  # (b_fa in [0, 1], s in [-1, 1]): |(1, 1)| = 1.41
+EVAL_POINTS = 1500
+
+
+def base_trajectories(u: np.ndarray | float) -> np.ndarray:
+    """SPEC §2 base trajectories: [fore-aft (1 - cos pi u)/2, lift (1 - cos 2 pi u)/2]."""
+    u = np.asarray(u, dtype=float)
+    return np.stack([(1 - np.cos(np.pi * u)) / 2, (1 - np.cos(2 * np.pi * u)) / 2], axis=-1)
+
+
+def stroke(kind: str, b_fa: float, s: float) -> float:
+    """Signed fore-aft stroke in [-1, 1]: swing moves the foot from back to front, stance back."""
+    x = 2 * b_fa - 1
+    return s * (x if kind == "swing" else -x)
+
+
+# Inhibition of the g populations, in units of the represented value: Nengo scales a connection
+# into ``ens.neurons`` by each neuron's gain, so a neuron with intercept e is silenced once
+# k·inhibition > 1 + |x| / radius - ... <= 2 for our radii. k = 3 silences every neuron from an
+# inhibition of 0.67 on, and fades them gradually below it: the smooth hand-over of SPEC §2.
+INHIBITION = 3.0
+
+
+def joint_transforms(leg: R.Leg, kind: str, gait: GaitConfig) -> tuple[np.ndarray, np.ndarray]:
+    """(fore-aft 4x1, lift 4x1) transforms from decoded values to (delta, alpha, beta, gamma)."""
+    d_per_p, a_per_p = R.protraction_to_joints(leg, gait.protraction)
+    fore_aft = np.array([[d_per_p], [a_per_p], [0.0], [0.0]])
+    if kind == "swing":
+        lift = np.array([[0.0], [0.0], [gait.lift_beta], [-gait.lift_gamma]])
+    else:
+        lift = np.array([[0.0], [0.0], [-gait.stance_press], [0.0]])
+    return fore_aft, lift
+
+
+@dataclass
+class Primitive:
+    """The handles of one primitive's network."""
+
+    leg: int
+    kind: str
+    u: nengo.Ensemble
+    f: nengo.Ensemble
+    fore_aft: nengo.Ensemble
+    lift: nengo.Ensemble
+    connections: dict[str, nengo.Connection] = field(default_factory=dict)
+
+    def population(self, name: str) -> nengo.Ensemble:
+        return getattr(self, name)
+
+
+@dataclass
+class MotorNetwork:
+    """The motor network of the legs one process runs, with its input and output nodes.
+
+    Inputs are plain arrays the nodes read (set them before stepping): ``u`` and ``inhibition``
+    per primitive, ``step_width`` per leg. Primitive p belongs to leg ``legs[p // 2]``, kind
+    ``KINDS[p % 2]``."""
+
+    net: nengo.Network
+    legs: tuple[int, ...]
+    primitives: list[Primitive]
+    u: np.ndarray
+    inhibition: np.ndarray
+    step_width: np.ndarray
+    goal_out: list[nengo.Node]
+    input_nodes: dict[str, nengo.Node]
+    inhibition_gain: float
+
+
+def _ensemble(n: int, dims: int, motor: MotorConfig, radius: float = 1.0,
+              eval_points: np.ndarray | None = None, label: str = "") -> nengo.Ensemble:
+    kwargs = {}
+    if eval_points is not None:
+        kwargs["eval_points"] = eval_points
+    return nengo.Ensemble(
+        n, dims, radius=radius, label=label,
+        neuron_type=nengo.LIF(tau_rc=motor.tau_rc, tau_ref=motor.tau_ref),
+        max_rates=nengo.dists.Uniform(motor.max_rate_low, motor.max_rate_high), **kwargs)
+
+
+def describe(legs: tuple[int, ...], motor: MotorConfig, gait: GaitConfig, seed: int) -> MotorNetwork:
+    """The Nengo network of the swing and stance primitives of ``legs``.
+
+    Each leg is a sub-network seeded from (seed, leg), so a leg has the same neurons whichever
+    process (or subset of legs) runs it."""
+    n_prim = 2 * len(legs)
+    u_in = np.zeros(n_prim)
+    inh_in = np.ones(n_prim)
+    s_in = np.ones(len(legs))
+    tau = motor.synapse
+    k_inh = INHIBITION
+    rng = np.random.default_rng(seed)
+    u_samples = rng.uniform(0, 1, EVAL_POINTS)
+    f_points = base_trajectories(u_samples) + rng.normal(0, 0.03, (EVAL_POINTS, 2))
+    fa_points = np.stack([rng.uniform(0, 1, EVAL_POINTS), rng.uniform(-1, 1, EVAL_POINTS)], axis=1)
+    u_points = rng.uniform(-0.05, 1.05, (EVAL_POINTS, 1))
+    lift_points = rng.uniform(-0.05, 1.05, (EVAL_POINTS, 1))
+
+    net = nengo.Network(label="motor primitives", seed=seed)
+    primitives: list[Primitive] = []
+    goal_out: list[nengo.Node] = []
+    with net:
+        u_node = nengo.Node(lambda t: u_in, label="u input")
+        inh_node = nengo.Node(lambda t: inh_in, label="inhibition input")
+        s_node = nengo.Node(lambda t: s_in, label="step width input")
+        for li, leg_index in enumerate(legs):
+            leg = R.LEGS[leg_index]
+            with nengo.Network(label=f"leg {leg_index}", seed=seed * 1000 + leg_index):
+                out = nengo.Node(size_in=R.JOINTS_PER_LEG, label=f"goal-out leg {leg_index}")
+                goal_out.append(out)
+                for kind in KINDS:
+                    p = 2 * li + KINDS.index(kind)
+                    prim = Primitive(
+                        leg=leg_index, kind=kind,
+                        u=_ensemble(motor.n_u, 1, motor, eval_points=u_points, label=f"{kind} u"),
+                        f=_ensemble(motor.n_f, 2, motor, radius=F_RADIUS, eval_points=f_points, label=f"{kind} f(u)"),
+                        fore_aft=_ensemble(motor.n_fore_aft, 2, motor, radius=FA_RADIUS, eval_points=fa_points,
+                                           label=f"{kind} g fore-aft"),
+                        lift=_ensemble(motor.n_lift, 1, motor, eval_points=lift_points, label=f"{kind} g lift"),
+                    )
+                    t_fa, t_lift = joint_transforms(leg, kind, gait)
+                    c = prim.connections
+                    c["u_in"] = nengo.Connection(u_node[p], prim.u, synapse=tau)
+                    c["u_f"] = nengo.Connection(prim.u, prim.f, function=lambda x: base_trajectories(x[0]), synapse=tau)
+                    c["f_fa"] = nengo.Connection(prim.f[0], prim.fore_aft[0], synapse=tau)
+                    c["s_fa"] = nengo.Connection(s_node[li], prim.fore_aft[1], synapse=tau)
+                    c["f_lift"] = nengo.Connection(prim.f[1], prim.lift, synapse=tau)
+                    c["fa_out"] = nengo.Connection(prim.fore_aft, out, function=lambda x, k=kind: [stroke(k, x[0], x[1])],
+                                                   transform=t_fa, synapse=tau)
+                    c["lift_out"] = nengo.Connection(prim.lift, out, transform=t_lift, synapse=tau)
+                    for pop in (prim.fore_aft, prim.lift):
+                        c[f"inh_{pop.label}"] = nengo.Connection(
+                            inh_node[p], pop.neurons, transform=-k_inh * np.ones((pop.n_neurons, 1)), synapse=tau)
+                    primitives.append(prim)
+    return MotorNetwork(net=net, legs=legs, primitives=primitives, u=u_in, inhibition=inh_in, step_width=s_in,
+                        goal_out=goal_out, input_nodes={"u": u_node, "inhibition": inh_node, "step_width": s_node},
+                        inhibition_gain=k_inh)
+
+
+def ideal_command(leg_index: int, kind: str, u: float, s: float, gait: GaitConfig) -> np.ndarray:
+    """What the primitive approximates, computed directly (for tests and error bounds only:
+    the motor service never uses it)."""
+    b_fa, b_lift = base_trajectories(u)
+    t_fa, t_lift = joint_transforms(R.LEGS[leg_index], kind, gait)
+    return np.asarray(R.STANDING_POSE) + (t_fa[:, 0] * stroke(kind, float(b_fa), s) + t_lift[:, 0] * float(b_lift))
