@@ -79,7 +79,7 @@ def _decode(dec: np.ndarray, spk: np.ndarray, j: int) -> float:  # pragma: no co
 
 @njit(**_JIT)
 def _silent(v: np.ndarray, rs: np.ndarray) -> bool:  # pragma: no cover - compiled
-    for i in range(v.size):
+    for i in range(v.size):  # noqa: SIM110 - numba compiles loops, not generators
         if v[i] != 0.0 or rs[i] != 0.0:
             return False
     return True
