@@ -8,10 +8,15 @@ from .launcher import ServiceSpec
 KNOWN: dict[str, ServiceSpec] = {
     "sim": ServiceSpec("sim", "phasmid.services.sim", stop_order=10),
     "sweep": ServiceSpec("sweep", "phasmid.services.sweep", stop_order=20),
+    "legs-local": ServiceSpec("legs-local", "phasmid.services.legs.local", stop_order=20),
+    "legs-motor": ServiceSpec("legs-motor", "phasmid.services.legs.motor", stop_order=20),
+    "patterns": ServiceSpec("patterns", "phasmid.services.patterns", stop_order=20),
+    "control": ServiceSpec("control", "phasmid.services.control", stop_order=20),
     "recorder": ServiceSpec("recorder", "phasmid.services.recorder", stop_order=90),
 }
 
-DEFAULT_UP = ["sim", "sweep", "recorder"]
+WALKING = ["sim", "legs-local", "legs-motor", "patterns", "control"]
+DEFAULT_UP = [*WALKING, "recorder"]
 
 
 def specs(names: list[str], recorder_out: str | None = None) -> list[ServiceSpec]:

@@ -115,6 +115,10 @@ class GaitConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     lift_beta: Annotated[float, Meta(ge=0, le=0.7)] = 0.6  # rad added to beta at mid-swing (1.5 -> 2.1)
     lift_gamma: Annotated[float, Meta(ge=0, le=0.65)] = 0.6  # rad taken from gamma at mid-swing (-2.0 -> -2.6)
     stance_press: Annotated[float, Meta(ge=0, le=0.3)] = 0.0  # rad taken from beta at mid-stance (push down)
+    # The swing ends this far (in units of lift_beta) below the standing foot height, so the foot
+    # searches for the ground instead of hovering over it: 0.05 -> 1 cm at the foot. Without it
+    # the decoded lift (noise ~0.02 around 0) often left the foot a few mm short of contact.
+    touchdown_reach: Annotated[float, Meta(ge=0, le=0.3)] = 0.05
     # Touch-down ends a swing once u passed this (earlier contacts are brushes, not steps).
     touchdown_after: Fraction = 0.7
     # A swing without touch-down is extended by at most this fraction of swing_time (a "late"
@@ -132,7 +136,7 @@ class MotorConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     backend: Literal["fast", "nengo"] = "fast"
     n_u: PositiveInt = 200
     n_f: PositiveInt = 200
-    n_fore_aft: PositiveInt = 150  # 2-D (trajectory, step width): the product needs more than 100
+    n_fore_aft: PositiveInt = 100  # each of the two squares that make the fore-aft product (network.py)
     n_lift: PositiveInt = 100
     tau_rc: PositiveFloat = 0.02
     tau_ref: PositiveFloat = 0.002
@@ -140,6 +144,22 @@ class MotorConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     max_rate_high: PositiveFloat = 400.0
     synapse: PositiveFloat = 0.005
     spike_counts: bool = False  # publish per-neuron spike counts on legs/<i>/spikes
+
+
+class ControlConfig(Struct, kw_only=True, forbid_unknown_fields=True):
+    """The control interface (SPEC §5): who may command, and for how long a command lasts."""
+
+    # Higher wins. A person at the CLI overrides the Braitenberg vehicle; an experiment's
+    # schedule overrides both (it is the experiment).
+    priorities: dict[str, int] = msgspec.field(
+        default_factory=lambda: {"experiment": 30, "cli": 20, "gamepad": 20, "braitenberg": 10})
+    default_priority: int = 0
+    # Deadman: a command without "hold" stays valid this long (simulated seconds).
+    default_hold: PositiveFloat = 1.0
+    default_pattern: Literal["cpg", "cpg-local", "cruse"] = "cpg"
+    # Sources control waits for every tick in lockstep (their command of tick k - 1 acts at k);
+    # the experiment runner is one, so experiment runs repeat exactly.
+    lockstep_sources: list[str] = msgspec.field(default_factory=list)
 
 
 class RunConfig(Struct, kw_only=True, forbid_unknown_fields=True):
@@ -158,6 +178,7 @@ class Config(Struct, kw_only=True, forbid_unknown_fields=True):
     recorder: RecorderConfig = msgspec.field(default_factory=RecorderConfig)
     gait: GaitConfig = msgspec.field(default_factory=GaitConfig)
     motor: MotorConfig = msgspec.field(default_factory=MotorConfig)
+    control: ControlConfig = msgspec.field(default_factory=ControlConfig)
     run: RunConfig = msgspec.field(default_factory=RunConfig)
 
     @property

@@ -76,6 +76,9 @@ class Participant:
 
     def _on_input(self, key: str, msg: Any) -> None:
         tick = msg.tick
+        if tick is None:  # a lockstep input must say which tick it belongs to
+            self.svc.log("warning", "rejected_input", f"dropped a message without a tick on {key}", key=key, path="$.tick")
+            return
         with self._cond:
             rec = self._received[key]
             if tick in rec.by_tick or tick < rec.newest - KEEP_TICKS:

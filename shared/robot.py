@@ -75,6 +75,11 @@ HEAD_PAN_MASS: Final = 0.1
 HEAD_TILT_MASS: Final = 0.4
 BODY_BOX_SIZE: Final = (0.85, 0.37, 0.26)
 BODY_BOX_CENTRE: Final = (-0.12, 0.0, 0.025)
+# SPEC §1 gives the base's mass and collision box, not its centre of mass. At the box centre
+# (x = -0.12) the body is rear-heavy: in tripod stance the front feet then carried 10-30 N and
+# lost contact in 75 % of their stance (t_walk runs). We put it at the centroid of the six leg
+# mounts (x = -0.014), where a walking machine's designers put it: every leg shares the load.
+BASE_COM: Final = (-0.014, 0.0, 0.025)
 HEAD_PAN_ORIGIN: Final = (0.28, 0.0, 0.155)  # on top of the body box, at its front
 HEAD_TILT_OFFSET: Final = (0.0, 0.0, 0.05)
 CAMERA_OFFSET: Final = (0.05, 0.0, 0.0)  # from the tilt joint, looking along +x
@@ -147,6 +152,17 @@ def all_joint_names() -> list[str]:
 def standing_targets() -> list[list[float]]:
     """The standing pose for all six legs."""
     return [list(STANDING_POSE) for _ in LEGS]
+
+
+def parse_leg_subset(text: str) -> tuple[int, ...]:
+    """"0,3,4" -> (0, 3, 4): the legs a process runs; ValueError for anything else."""
+    try:
+        legs = tuple(sorted({int(x) for x in text.split(",") if x.strip()}))
+    except ValueError as e:
+        raise ValueError(f"legs must be a comma-separated subset of 0..5, got {text!r}") from e
+    if not legs or any(i < 0 or i >= LEG_COUNT for i in legs):
+        raise ValueError(f"legs must be a comma-separated subset of 0..5, got {text!r}")
+    return legs
 
 
 def clamp_to_limits(q: list[float]) -> list[float]:
@@ -317,7 +333,7 @@ def urdf() -> str:
     bx, by, bz = BODY_BOX_SIZE
     body_geom = f'<geometry><box size="{bx} {by} {bz}"/></geometry>'
     base = (
-        f'<link name="base">{_inertial(BASE_MASS, BODY_BOX_CENTRE, (0, 0, 0), _box_inertia(BASE_MASS, bx, by, bz))}'
+        f'<link name="base">{_inertial(BASE_MASS, BASE_COM, (0, 0, 0), _box_inertia(BASE_MASS, bx, by, bz))}'
         f'<visual><origin xyz="{_fmt(BODY_BOX_CENTRE)}"/>{body_geom}<material name="body"/></visual>'
         f'<collision name="body"><origin xyz="{_fmt(BODY_BOX_CENTRE)}"/>{body_geom}</collision></link>'
     )

@@ -28,9 +28,9 @@ import numpy as np
 from nengo.builder import Model
 from numba import njit
 
-from .network import MotorNetwork
+from .network import GATED, POPULATIONS, MotorNetwork
 
-POPS = ("u", "f", "fore_aft", "lift")
+POPS = POPULATIONS
 
 
 def build_model(mn: MotorNetwork, dt: float) -> Model:
@@ -86,13 +86,30 @@ def _silent(v: np.ndarray, rs: np.ndarray) -> bool:  # pragma: no cover - compil
 
 
 @njit(**_JIT)
-def _run(steps, dt, decay_full, n_refractory, syn_a, syn_b, w_fa, w_l,
-         enc_u, bias_u, v_u, r_u, q_u, enc_f, bias_f, v_f, r_f, q_f,
-         enc_fa, bias_fa, v_fa, r_fa, q_fa, enc_l, bias_l, v_l, r_l, q_l,
-         bound_fa, bound_l, silent_fa, silent_l,
-         dec_uf, dec_ffa, dec_fl, dec_fao, dec_lo,
-         x_u, x_f, x_fa, x_l, x_inh, y_out, y_seen, u_in, inh_in, s_in,
-         cnt_u, cnt_f, cnt_fa, cnt_l, J_u, J_f, J_fa, J_l, s_u, s_f, s_fa, s_l):  # pragma: no cover - compiled
+def _gated(v, rs, q, J, spk, cnt, enc, bias, w_inh, x, inh, dec, d_o, decay_full, n_refractory) -> bool:  # pragma: no cover
+    """One step of a gated 1-D population (row views); adds its decoded output to ``d_o``.
+    Returns whether it is silent (every neuron at rest) afterwards.
+
+    An inhibited population whose neurons are all at rest stays at rest while no input current
+    can be positive: the caller skips it then (exact: Nengo would compute v = 0 again)."""
+    for i in range(v.size):
+        J[i] = bias[i] + enc[i, 0] * x + w_inh[i] * inh
+    _lif(v, rs, q, J, spk, cnt, decay_full, n_refractory)
+    for j in range(4):
+        d_o[j] += _decode(dec, spk, j)
+    return _silent(v, rs)
+
+
+@njit(**_JIT)
+def _run(steps, dt, decay_full, n_refractory, syn_a, syn_b,
+         enc_u, bias_u, v_u, r_u, q_u, cnt_u, J_u, s_u,
+         enc_f, bias_f, v_f, r_f, q_f, cnt_f, J_f, s_f,
+         g_enc, g_bias, g_v, g_r, g_q, g_cnt, g_J, g_s, g_w, g_bound, g_silent, g_dec,
+         dec_uf, dec_fp, dec_fm, dec_fl,
+         x_u, x_f, x_g, x_inh, y_out, y_seen, u_in, inh_in, s_in):  # pragma: no cover - compiled
+    """``steps`` 1 ms steps of all primitives. The gated populations (plus, minus, lift) are
+    stacked on the leading axis of the g_* arrays; x_g holds their input states: plus from f,
+    plus from s, minus from f, minus from s, lift from f (Nengo keeps one per connection)."""
     n_prim = v_u.shape[0]
     inv_dt = 1.0 / dt
     d_o = np.zeros(4)
@@ -108,34 +125,27 @@ def _run(steps, dt, decay_full, n_refractory, syn_a, syn_b, w_fa, w_l,
             inh = x_inh[p]
             for j in range(4):
                 d_o[j] = 0.0
-            # An inhibited population whose every neuron is at rest stays at rest while no input
-            # current can be positive: skip it (exact, Nengo would compute v = 0 again).
-            if not (silent_fa[p] and bound_fa[p, 0] + bound_fa[p, 1] * abs(x_fa[p, 0])
-                    + bound_fa[p, 2] * abs(x_fa[p, 1]) + bound_fa[p, 3] * inh < 0.0):
-                for i in range(v_fa.shape[1]):
-                    J_fa[p, i] = bias_fa[p, i] + (enc_fa[p, i, 0] * x_fa[p, 0] + enc_fa[p, i, 1] * x_fa[p, 1]) + w_fa[p, i] * inh
-                _lif(v_fa[p], r_fa[p], q_fa[p], J_fa[p], s_fa[p], cnt_fa[p], decay_full, n_refractory)
-                for j in range(4):
-                    d_o[j] += _decode(dec_fao[p], s_fa[p], j)
-                silent_fa[p] = _silent(v_fa[p], r_fa[p])
-            if not (silent_l[p] and bound_l[p, 0] + bound_l[p, 1] * abs(x_l[p, 0]) + bound_l[p, 2] * inh < 0.0):
-                for i in range(v_l.shape[1]):
-                    J_l[p, i] = bias_l[p, i] + enc_l[p, i, 0] * x_l[p, 0] + w_l[p, i] * inh
-                _lif(v_l[p], r_l[p], q_l[p], J_l[p], s_l[p], cnt_l[p], decay_full, n_refractory)
-                for j in range(4):
-                    d_o[j] += _decode(dec_lo[p], s_l[p], j)
-                silent_l[p] = _silent(v_l[p], r_l[p])
+            xs = (x_g[p, 0] + x_g[p, 1], x_g[p, 2] + x_g[p, 3], x_g[p, 4])
+            for g in range(3):
+                x = xs[g]
+                if not (g_silent[g, p] and g_bound[g, p, 0] + g_bound[g, p, 1] * abs(x) + g_bound[g, p, 2] * inh < 0.0):
+                    g_silent[g, p] = _gated(g_v[g, p], g_r[g, p], g_q[g, p], g_J[g, p], g_s[g, p], g_cnt[g, p],
+                                            g_enc[g, p], g_bias[g, p], g_w[g, p], x, inh, g_dec[g, p],
+                                            d_o, decay_full, n_refractory)
             d_f0 = _decode(dec_uf[p], s_u[p], 0)
             d_f1 = _decode(dec_uf[p], s_u[p], 1)
-            d_fa0 = _decode(dec_ffa[p], s_f[p], 0)
+            d_p = _decode(dec_fp[p], s_f[p], 0)
+            d_m = _decode(dec_fm[p], s_f[p], 0)
             d_l = _decode(dec_fl[p], s_f[p], 0)
             # synapse updates: seen by the currents of the next step
             x_u[p, 0] = syn_a * x_u[p, 0] + syn_b * u_in[p]
             x_f[p, 0] = syn_a * x_f[p, 0] + syn_b * (d_f0 * inv_dt)
             x_f[p, 1] = syn_a * x_f[p, 1] + syn_b * (d_f1 * inv_dt)
-            x_fa[p, 0] = syn_a * x_fa[p, 0] + syn_b * (d_fa0 * inv_dt)
-            x_fa[p, 1] = syn_a * x_fa[p, 1] + syn_b * s_in[p]
-            x_l[p, 0] = syn_a * x_l[p, 0] + syn_b * (d_l * inv_dt)
+            x_g[p, 0] = syn_a * x_g[p, 0] + syn_b * (d_p * inv_dt)
+            x_g[p, 1] = syn_a * x_g[p, 1] + syn_b * (0.5 * s_in[p])
+            x_g[p, 2] = syn_a * x_g[p, 2] + syn_b * (d_m * inv_dt)
+            x_g[p, 3] = syn_a * x_g[p, 3] + syn_b * (-0.5 * s_in[p])
+            x_g[p, 4] = syn_a * x_g[p, 4] + syn_b * (d_l * inv_dt)
             x_inh[p] = syn_a * x_inh[p] + syn_b * inh_in[p]
             for j in range(4):
                 y_seen[p, j] = y_out[p, j]  # what the goal-out node reads this step (as in Nengo)
@@ -174,26 +184,37 @@ class FastExecutor:
             self.counts[name] = np.zeros(self.v[name].shape)
         self._J = {n: np.zeros(v.shape) for n, v in self.v.items()}
         self._spk = {n: np.zeros(v.shape) for n, v in self.v.items()}
-        # Inhibition weights per neuron: Nengo multiplies a connection into ``ens.neurons`` by
-        # the neurons' gains when it runs (they are not in the built weights).
-        self.w_inh = {n: np.ascontiguousarray(np.stack(
-            [model.params[p.connections[f"inh_{p.population(n).label}"]].weights[:, 0] * model.params[p.population(n)].gain
-             for p in prims])) for n in ("fore_aft", "lift")}
-        # Per primitive, a bound on any neuron's current: [max bias, max |encoder| per input
-        # dimension, max inhibition weight (negative)] of the gated populations.
-        self.bound = {n: np.ascontiguousarray(np.concatenate(
-            [self.bias[n].max(axis=1, keepdims=True), np.abs(self.enc[n]).max(axis=1),
-             self.w_inh[n].max(axis=1, keepdims=True)], axis=1)) for n in ("fore_aft", "lift")}
-        self.silent = {n: np.zeros(self.P, dtype=np.bool_) for n in ("fore_aft", "lift")}
 
         def w(key: str) -> np.ndarray:
             return np.ascontiguousarray(np.stack([model.params[p.connections[key]].weights for p in prims]))
 
-        self.dec = {k: w(k) for k in ("u_f", "f_fa", "f_lift", "fa_out", "lift_out")}
+        sizes = {self.v[g].shape[1] for g in GATED}
+        if len(sizes) != 1:
+            raise ValueError("the fast executor stacks the gated populations: give them one size")
+        # Inhibition weights per neuron: Nengo multiplies a connection into ``ens.neurons`` by
+        # the neurons' gains when it runs (they are not in the built weights).
+        w_inh = {n: np.stack([model.params[p.connections[f"inh_{p.population(n).label}"]].weights[:, 0]
+                              * model.params[p.population(n)].gain for p in prims]) for n in GATED}
+
+        def gated(arrs: dict[str, np.ndarray]) -> np.ndarray:
+            return np.ascontiguousarray(np.stack([arrs[g] for g in GATED]))
+
+        # The gated populations live stacked (3, P, n); the dicts above become views of them.
+        self.g_enc, self.g_bias = gated(self.enc), gated(self.bias)
+        self.g_v, self.g_rs, self.g_q, self.g_cnt = gated(self.v), gated(self.rs), gated(self.q), gated(self.counts)
+        self.g_J, self.g_spk, self.g_w = gated(self._J), gated(self._spk), gated(w_inh)
+        for k, g in enumerate(GATED):
+            self.v[g], self.rs[g], self.q[g], self.counts[g] = self.g_v[k], self.g_rs[k], self.g_q[k], self.g_cnt[k]
+        # A bound on any neuron's current per population: [max bias, max |encoder|, max inhibition weight].
+        self.g_bound = np.ascontiguousarray(np.stack([np.stack(
+            [self.bias[g].max(axis=1), np.abs(self.enc[g][:, :, 0]).max(axis=1), w_inh[g].max(axis=1)], axis=1)
+            for g in GATED]))
+        self.g_silent = np.zeros((len(GATED), self.P), dtype=np.bool_)
+        self.g_dec = np.ascontiguousarray(np.stack([w(f"{g}_out") for g in GATED]))
+        self.dec = {k: w(k) for k in ("u_f", "f_plus", "f_minus", "f_lift")}
         self.x_u = np.zeros((self.P, 1))
         self.x_f = np.zeros((self.P, 2))
-        self.x_fa = np.zeros((self.P, 2))
-        self.x_lift = np.zeros((self.P, 1))
+        self.x_g = np.zeros((self.P, 5))
         self.x_inh = np.zeros(self.P)
         self.y_out = np.zeros((self.P, 4))
         self.y_seen = np.zeros((self.P, 4))
@@ -211,17 +232,13 @@ class FastExecutor:
         np.take(mn.step_width, self.leg_of, out=self._s)
         e, bi, v, r, q, c, d = self.enc, self.bias, self.v, self.rs, self.q, self.counts, self.dec
         _run(steps, self.dt, self.decay_full, self.n_refractory, self.syn_a, self.syn_b,
-             self.w_inh["fore_aft"], self.w_inh["lift"],
-             e["u"], bi["u"], v["u"], r["u"], q["u"], e["f"], bi["f"], v["f"], r["f"], q["f"],
-             e["fore_aft"], bi["fore_aft"], v["fore_aft"], r["fore_aft"], q["fore_aft"],
-             e["lift"], bi["lift"], v["lift"], r["lift"], q["lift"],
-             self.bound["fore_aft"], self.bound["lift"], self.silent["fore_aft"], self.silent["lift"],
-             d["u_f"], d["f_fa"], d["f_lift"], d["fa_out"], d["lift_out"],
-             self.x_u, self.x_f, self.x_fa, self.x_lift, self.x_inh, self.y_out, self.y_seen,
-             np.ascontiguousarray(mn.u, dtype=np.float64), np.ascontiguousarray(mn.inhibition, dtype=np.float64), self._s,
-             c["u"], c["f"], c["fore_aft"], c["lift"],
-             self._J["u"], self._J["f"], self._J["fore_aft"], self._J["lift"],
-             self._spk["u"], self._spk["f"], self._spk["fore_aft"], self._spk["lift"])
+             e["u"], bi["u"], v["u"], r["u"], q["u"], c["u"], self._J["u"], self._spk["u"],
+             e["f"], bi["f"], v["f"], r["f"], q["f"], c["f"], self._J["f"], self._spk["f"],
+             self.g_enc, self.g_bias, self.g_v, self.g_rs, self.g_q, self.g_cnt, self.g_J, self.g_spk, self.g_w,
+             self.g_bound, self.g_silent, self.g_dec,
+             d["u_f"], d["f_plus"], d["f_minus"], d["f_lift"],
+             self.x_u, self.x_f, self.x_g, self.x_inh, self.y_out, self.y_seen,
+             np.ascontiguousarray(mn.u, dtype=np.float64), np.ascontiguousarray(mn.inhibition, dtype=np.float64), self._s)
         return self.goal_out()
 
     def goal_out(self) -> np.ndarray:

@@ -2,16 +2,20 @@
 
 Per leg there is a swing and a stance primitive (SPEC §2). Each is a chain of LIF populations
 
-    u --b(u)--> f --> g_fore_aft (with the step width s) --> goal-out
-                  --> g_lift -----------------------------> goal-out
+    u --b(u)--> f --> g_plus  = (x + s)/2 --square--> goal-out    (x = 2 b_fa - 1, s = step width)
+                  --> g_minus = (x - s)/2 --square--> goal-out
+                  --> g_lift  = b_lift -------------> goal-out
 
 * ``u`` represents the primitive's input u = 1 - r (r: reflection of its behaviour);
 * ``f`` represents the base trajectories b(u): fore-aft (1 - cos pi u)/2 and lift
   (1 - cos 2 pi u)/2. Joints that share a trajectory share a dimension (delta and alpha share
   fore-aft, beta and gamma share lift): representing the same function twice only adds noise;
-* ``g_fore_aft`` represents (b_fa, s) and decodes the signed stroke s·(2 b_fa - 1) (swing) or
-  s·(1 - 2 b_fa) (stance); a negative step width swaps min and max of the fore-aft joints, which
-  is the backward primitive, and a smaller one the inner side of a turn;
+* ``g_plus`` and ``g_minus`` together form the fore-aft joint group: the signed stroke is the
+  product x·s = ((x + s)/2)² - ((x - s)/2)², two 1-D squares (swing +x·s, stance -x·s). A
+  negative step width swaps min and max of the fore-aft joints, which is the backward primitive,
+  a smaller one the inner side of a turn. (A 2-D population decoding x·s directly was 5-8x less
+  accurate at the corners x, s = ±1, where the feet wait between phases: rmse 0.09-0.14 against
+  0.016 for the squares, measured with Nengo's rate decoders, 150 neurons.)
 * ``g_lift`` represents b_lift.
 The decoders of the g populations carry the joint scaling (stroke amplitude, lift amplitudes)
 and the left/right mirroring from ``shared.robot``, so what reaches the goal-out node is the
@@ -35,10 +39,19 @@ from phasmid.shared import robot as R
 from phasmid.shared.config import GaitConfig, MotorConfig
 
 KINDS = ("swing", "stance")
-POPULATIONS = ("u", "f", "fore_aft", "lift")
+POPULATIONS = ("u", "f", "plus", "minus", "lift")
+GATED = ("plus", "minus", "lift")  # the g populations, inhibited when their primitive is not active
 F_RADIUS = 1.5  # f holds two values in [0, 1]: |(1, 1)| = 1.41
-FA_RADIUS = 1.5  # (b_fa in [0, 1], s in [-1, 1]): |(1, 1)| = 1.41
+HALF_RADIUS = 1.1  # (x ± s)/2 lies in [-1, 1]; a little margin keeps ±1 off the tuning edge
 EVAL_POINTS = 1500
+
+
+def lift_value(kind: str, f: np.ndarray, gait: GaitConfig) -> float:
+    """What g_lift represents: the lift trajectory, and for swing the touch-down reach that
+    takes the foot a little below the standing height at the end of the swing."""
+    if kind == "swing":
+        return float(f[1] - gait.touchdown_reach * f[0])
+    return float(f[1])
 
 
 def base_trajectories(u: np.ndarray | float) -> np.ndarray:
@@ -51,6 +64,11 @@ def stroke(kind: str, b_fa: float, s: float) -> float:
     """Signed fore-aft stroke in [-1, 1]: swing moves the foot from back to front, stance back."""
     x = 2 * b_fa - 1
     return s * (x if kind == "swing" else -x)
+
+
+def kind_sign(kind: str) -> float:
+    """+1 for swing (x·s), -1 for stance (-x·s)."""
+    return 1.0 if kind == "swing" else -1.0
 
 
 # Inhibition of the g populations, in units of the represented value: Nengo scales a connection
@@ -79,7 +97,8 @@ class Primitive:
     kind: str
     u: nengo.Ensemble
     f: nengo.Ensemble
-    fore_aft: nengo.Ensemble
+    plus: nengo.Ensemble
+    minus: nengo.Ensemble
     lift: nengo.Ensemble
     connections: dict[str, nengo.Connection] = field(default_factory=dict)
 
@@ -131,9 +150,9 @@ def describe(legs: tuple[int, ...], motor: MotorConfig, gait: GaitConfig, seed: 
     rng = np.random.default_rng(seed)
     u_samples = rng.uniform(0, 1, EVAL_POINTS)
     f_points = base_trajectories(u_samples) + rng.normal(0, 0.03, (EVAL_POINTS, 2))
-    fa_points = np.stack([rng.uniform(0, 1, EVAL_POINTS), rng.uniform(-1, 1, EVAL_POINTS)], axis=1)
+    half_points = rng.uniform(-1.05, 1.05, (EVAL_POINTS, 1))
     u_points = rng.uniform(-0.05, 1.05, (EVAL_POINTS, 1))
-    lift_points = rng.uniform(-0.05, 1.05, (EVAL_POINTS, 1))
+    lift_points = rng.uniform(-0.05 - gait.touchdown_reach, 1.05, (EVAL_POINTS, 1))
 
     net = nengo.Network(label="motor primitives", seed=seed)
     primitives: list[Primitive] = []
@@ -153,21 +172,29 @@ def describe(legs: tuple[int, ...], motor: MotorConfig, gait: GaitConfig, seed: 
                         leg=leg_index, kind=kind,
                         u=_ensemble(motor.n_u, 1, motor, eval_points=u_points, label=f"{kind} u"),
                         f=_ensemble(motor.n_f, 2, motor, radius=F_RADIUS, eval_points=f_points, label=f"{kind} f(u)"),
-                        fore_aft=_ensemble(motor.n_fore_aft, 2, motor, radius=FA_RADIUS, eval_points=fa_points,
-                                           label=f"{kind} g fore-aft"),
+                        plus=_ensemble(motor.n_fore_aft, 1, motor, radius=HALF_RADIUS, eval_points=half_points,
+                                       label=f"{kind} g plus"),
+                        minus=_ensemble(motor.n_fore_aft, 1, motor, radius=HALF_RADIUS, eval_points=half_points,
+                                        label=f"{kind} g minus"),
                         lift=_ensemble(motor.n_lift, 1, motor, eval_points=lift_points, label=f"{kind} g lift"),
                     )
                     t_fa, t_lift = joint_transforms(leg, kind, gait)
                     c = prim.connections
                     c["u_in"] = nengo.Connection(u_node[p], prim.u, synapse=tau)
                     c["u_f"] = nengo.Connection(prim.u, prim.f, function=lambda x: base_trajectories(x[0]), synapse=tau)
-                    c["f_fa"] = nengo.Connection(prim.f[0], prim.fore_aft[0], synapse=tau)
-                    c["s_fa"] = nengo.Connection(s_node[li], prim.fore_aft[1], synapse=tau)
-                    c["f_lift"] = nengo.Connection(prim.f[1], prim.lift, synapse=tau)
-                    c["fa_out"] = nengo.Connection(prim.fore_aft, out, function=lambda x, k=kind: [stroke(k, x[0], x[1])],
-                                                   transform=t_fa, synapse=tau)
+                    half_x = lambda x: [x[0] - 0.5]  # noqa: E731 - (2 b - 1) / 2
+                    c["f_plus"] = nengo.Connection(prim.f[0], prim.plus, function=half_x, synapse=tau)
+                    c["s_plus"] = nengo.Connection(s_node[li], prim.plus, transform=0.5, synapse=tau)
+                    c["f_minus"] = nengo.Connection(prim.f[0], prim.minus, function=half_x, synapse=tau)
+                    c["s_minus"] = nengo.Connection(s_node[li], prim.minus, transform=-0.5, synapse=tau)
+                    c["f_lift"] = nengo.Connection(prim.f, prim.lift, function=lambda x, k=kind: [lift_value(k, x, gait)],
+                                                   synapse=tau)
+                    sign = kind_sign(kind)
+                    square = lambda x: [x[0] * x[0]]  # noqa: E731
+                    c["plus_out"] = nengo.Connection(prim.plus, out, function=square, transform=sign * t_fa, synapse=tau)
+                    c["minus_out"] = nengo.Connection(prim.minus, out, function=square, transform=-sign * t_fa, synapse=tau)
                     c["lift_out"] = nengo.Connection(prim.lift, out, transform=t_lift, synapse=tau)
-                    for pop in (prim.fore_aft, prim.lift):
+                    for pop in (prim.plus, prim.minus, prim.lift):
                         c[f"inh_{pop.label}"] = nengo.Connection(
                             inh_node[p], pop.neurons, transform=-k_inh * np.ones((pop.n_neurons, 1)), synapse=tau)
                     primitives.append(prim)
@@ -179,6 +206,6 @@ def describe(legs: tuple[int, ...], motor: MotorConfig, gait: GaitConfig, seed: 
 def ideal_command(leg_index: int, kind: str, u: float, s: float, gait: GaitConfig) -> np.ndarray:
     """What the primitive approximates, computed directly (for tests and error bounds only:
     the motor service never uses it)."""
-    b_fa, b_lift = base_trajectories(u)
+    f = base_trajectories(u)
     t_fa, t_lift = joint_transforms(R.LEGS[leg_index], kind, gait)
-    return np.asarray(R.STANDING_POSE) + (t_fa[:, 0] * stroke(kind, float(b_fa), s) + t_lift[:, 0] * float(b_lift))
+    return np.asarray(R.STANDING_POSE) + (t_fa[:, 0] * stroke(kind, float(f[0]), s) + t_lift[:, 0] * lift_value(kind, f, gait))

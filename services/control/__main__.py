@@ -1,0 +1,64 @@
+"""control: the high-level control interface (SPEC §5).
+
+Consumes control/cmd/<source> from any number of sources (validated; garbage is logged and
+ignored) and sim/clock (lag 0); publishes control/drive every tick with the winning source.
+Sources named in ``control.lockstep_sources`` are waited for in lockstep (lag 1); the others
+are taken when they arrive (their time is the tick at which control sees them).
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+
+from phasmid.shared import messages as m
+from phasmid.shared.lockstep import Input, Participant
+from phasmid.shared.process_args import parse_service_args
+from phasmid.shared.service import Service
+
+from .arbiter import Arbiter
+
+
+def main(argv: list[str] | None = None) -> int:
+    cfg, args = parse_service_args("control", argv)
+    with Service(args.name, cfg) as svc:
+        k = svc.keys
+        arbiter = Arbiter(cfg.control)
+        lock = threading.Lock()
+        inbox: list[tuple[str, m.ControlCommand]] = []
+        synced = set(cfg.control.lockstep_sources)
+
+        def on_command(key: str, cmd: m.ControlCommand) -> None:
+            source = key.rsplit("/", 1)[-1]
+            if source not in synced:
+                with lock:
+                    inbox.append((source, cmd))
+
+        svc.subscribe(k.key("control/cmd/*"), m.ControlCommand, on_command)
+        part = Participant(svc, [Input(k.sim_clock, m.SimClock, 0),
+                                 *(Input(k.control_cmd(s), m.ControlCommand, 1, publisher=s) for s in sorted(synced))])
+        part.output(k.control_drive)
+        svc.announce()
+        last_source = "none"
+        for tick, inputs in part.ticks():
+            stamp = inputs[k.sim_clock].stamp
+            with lock:
+                arrived, inbox[:] = list(inbox), []
+            for source, cmd in arrived:
+                arbiter.offer(source, cmd, stamp)
+            for s in sorted(synced):
+                cmd = inputs[k.control_cmd(s)]
+                if cmd is not None:
+                    arbiter.offer(s, cmd, stamp)
+            drive = arbiter.resolve(tick, stamp)
+            if drive.source != last_source:
+                svc.log("info", "source_changed", f"tick {tick}: {last_source} -> {drive.source} ({drive.direction})",
+                        tick=tick)
+                last_source = drive.source
+            part.publish(tick, k.control_drive, drive)
+            svc.status.update(tick=tick, source=drive.source, direction=drive.direction)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

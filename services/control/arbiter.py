@@ -1,0 +1,60 @@
+"""Arbitration between command sources (SPEC §5): priority, deadman, sticky pattern.
+
+Plain functions of simulated time, no networking."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from phasmid.shared import messages as m
+from phasmid.shared.config import ControlConfig
+
+
+@dataclass
+class _Held:
+    command: m.ControlCommand
+    received: float  # simulated time
+    order: int  # arrival order, for ties between equal priorities
+
+    def expires(self, default_hold: float) -> float:
+        return self.received + (self.command.hold if self.command.hold is not None else default_hold)
+
+
+@dataclass
+class Arbiter:
+    """Keeps the newest command per source and resolves the winner at each tick."""
+
+    cfg: ControlConfig
+    held: dict[str, _Held] = field(default_factory=dict)
+    pattern: str = ""
+    _arrivals: int = 0
+
+    def __post_init__(self) -> None:
+        self.pattern = self.pattern or self.cfg.default_pattern
+
+    def priority(self, source: str) -> int:
+        return self.cfg.priorities.get(source, self.cfg.default_priority)
+
+    def offer(self, source: str, command: m.ControlCommand, now: float) -> None:
+        """A command arrived from ``source`` at simulated time ``now``."""
+        self._arrivals += 1
+        self.held[source] = _Held(command, now, self._arrivals)
+
+    def live(self, now: float) -> list[str]:
+        """Sources whose newest command is still valid, best first."""
+        alive = [(s, h) for s, h in self.held.items() if h.expires(self.cfg.default_hold) >= now]
+        alive.sort(key=lambda sh: (-self.priority(sh[0]), -sh[1].order))
+        return [s for s, _ in alive]
+
+    def resolve(self, tick: int, stamp: float) -> m.Drive:
+        """The drive of this tick: the best live source's command, or stop."""
+        for s in [s for s, h in self.held.items() if h.expires(self.cfg.default_hold) < stamp]:
+            del self.held[s]  # the deadman: silent too long
+        live = self.live(stamp)
+        if not live:
+            return m.Drive(tick=tick, stamp=stamp, direction="stop", pattern=self.pattern, source="none")  # type: ignore[arg-type]
+        cmd = self.held[live[0]].command
+        if cmd.pattern is not None:
+            self.pattern = cmd.pattern
+        return m.Drive(tick=tick, stamp=stamp, direction=cmd.direction, pattern=self.pattern,  # type: ignore[arg-type]
+                       speed=cmd.speed, turn=cmd.turn, source=live[0])

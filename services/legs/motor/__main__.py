@@ -1,0 +1,125 @@
+"""legs-motor: the motor control layer, spiking swing and stance primitives per leg (SPEC §2).
+
+Consumes legs/<i>/behaviour with lag 1 (the behaviour of tick k - 1 drives the network during
+tick k, so the network runs in parallel with the sim's physics step); publishes
+legs/<i>/command (joint targets decoded from the goal-out nodes) and legs/<i>/spikes (mean rate
+per population; per-neuron counts with ``motor.spike_counts``) every tick.
+All legs by default; ``--legs 0,3,4`` runs a subset (a leg's neurons do not depend on the split).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+from phasmid.shared import messages as m
+from phasmid.shared import robot as R
+from phasmid.shared.config import Config
+from phasmid.shared.lockstep import Input, Participant
+from phasmid.shared.process_args import parse_service_args
+from phasmid.shared.service import Service
+
+from .executor import POPS, FastExecutor, NengoExecutor, build_model
+from .network import KINDS, describe
+
+STANDING = np.asarray(R.STANDING_POSE)
+
+
+class MotorLayer:
+    """The spiking motor primitives of some legs (no networking)."""
+
+    def __init__(self, legs: tuple[int, ...], cfg: Config) -> None:
+        self.legs = legs
+        self.cfg = cfg
+        self.net = describe(legs, cfg.motor, cfg.gait, cfg.run.seed)
+        dt = cfg.time.snn_dt
+        self.steps = max(1, round(cfg.time.control_dt / dt))
+        if cfg.motor.backend == "nengo":
+            self.executor: FastExecutor | NengoExecutor = NengoExecutor(self.net, dt)
+        else:
+            self.executor = FastExecutor(self.net, dt, cfg.motor.tau_rc, cfg.motor.tau_ref, cfg.motor.synapse,
+                                         model=build_model(self.net, dt))
+            self.executor.run(0)  # compile (or load the cached kernel) before the first tick
+        self.sizes = {name: getattr(cfg.motor, {"u": "n_u", "f": "n_f", "plus": "n_fore_aft", "minus": "n_fore_aft", "lift": "n_lift"}[name])
+                      for name in POPS}
+
+    def set_inputs(self, behaviours: dict[int, m.LegBehaviour | None]) -> None:
+        """u = 1 - r and inhibition = 1 - activity per primitive, step width per leg."""
+        n = self.net
+        for li, leg in enumerate(self.legs):
+            b = behaviours.get(leg)
+            for k, kind in enumerate(KINDS):
+                p = 2 * li + k
+                if b is None:
+                    n.u[p], n.inhibition[p] = 0.0, 1.0
+                else:
+                    trace = b.swing if kind == "swing" else b.stance
+                    n.u[p] = 1.0 - trace.reflection
+                    n.inhibition[p] = 1.0 - trace.activity if b.walking else 1.0
+            n.step_width[li] = b.step_width if b is not None else 1.0
+
+    def step(self) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """Run one control tick of the network: joint targets (L, 4) and spike counts."""
+        out = self.executor.run(self.steps)
+        return STANDING + out, self.executor.take_counts()
+
+    def spikes(self, tick: int, stamp: float, counts: dict[str, np.ndarray], with_counts: bool) -> list[m.LegSpikes]:
+        """Mean population rates (Hz) per leg over the tick."""
+        span = self.steps * self.cfg.time.snn_dt
+        msgs = []
+        for li, leg in enumerate(self.legs):
+            pops = []
+            for kind_i, kind in enumerate(KINDS):
+                p = 2 * li + kind_i
+                for name in POPS:
+                    c = counts[name][p]
+                    pops.append(m.PopulationActivity(name=f"{kind}.{name}", rate=round(float(c.sum()) / (c.size * span), 3),
+                                                     counts=c.astype(int).tolist() if with_counts else None))
+            msgs.append(m.LegSpikes(tick=tick, stamp=stamp, leg=leg, populations=pops))
+        return msgs
+
+
+def main(argv: list[str] | None = None) -> int:
+    def extra(p):
+        p.add_argument("--legs", default="0,1,2,3,4,5", help="the legs this process runs")
+        p.add_argument("--snn-backend", choices=["fast", "nengo"], help="override motor.backend")
+
+    cfg, args = parse_service_args("legs-motor", argv, extra)
+    if args.snn_backend:
+        import msgspec
+
+        cfg = msgspec.structs.replace(cfg, motor=msgspec.structs.replace(cfg.motor, backend=args.snn_backend))
+    legs = R.parse_leg_subset(args.legs)
+    with Service(args.name, cfg) as svc:
+        k = svc.keys
+        t0 = time.monotonic()
+        layer = MotorLayer(legs, cfg)
+        svc.log("info", "network_built", f"{sum(layer.sizes.values()) * 2 * len(legs)} LIF neurons for legs {list(legs)}, "
+                f"{cfg.motor.backend} executor, built in {time.monotonic() - t0:.1f} s")
+        part = Participant(svc, [Input(k.leg_behaviour(i), m.LegBehaviour, 1) for i in legs])
+        for i in legs:
+            part.output(k.leg_command(i))
+            part.output(k.leg_spikes(i))
+        svc.status.update(legs=list(legs), backend=cfg.motor.backend)
+        svc.announce()
+        dt = cfg.time.control_dt
+        for tick, inputs in part.ticks():
+            behaviours = {i: inputs[k.leg_behaviour(i)] for i in legs}
+            layer.set_inputs(behaviours)
+            q, counts = layer.step()
+            stamp = round(tick * dt, 9)
+            for li, i in enumerate(legs):
+                b = behaviours[i]
+                walking = bool(b and b.walking)
+                part.publish(tick, k.leg_command(i), m.LegCommand(
+                    tick=tick, stamp=stamp, leg=i, q=R.clamp_to_limits([round(float(x), 6) for x in q[li]]),
+                    walking=walking, primitive=(b.phase if walking else "none")))  # type: ignore[arg-type]
+            for msg in layer.spikes(tick, stamp, counts, cfg.motor.spike_counts):
+                part.publish(tick, k.leg_spikes(msg.leg), msg)
+            svc.status["tick"] = tick
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

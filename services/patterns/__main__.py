@@ -1,0 +1,42 @@
+"""patterns: the high-level control layer, multi-leg coordination patterns (SPEC §4).
+
+Consumes legs/<i>/behaviour of all six legs (lag 0) and control/drive (lag 1); publishes
+patterns/motivation and patterns/state every tick.
+Delays: a drive of tick k - 1 acts at tick k; the motivation of tick k reaches the legs at k + 1.
+"""
+
+from __future__ import annotations
+
+import sys
+
+from phasmid.shared import messages as m
+from phasmid.shared import robot as R
+from phasmid.shared.lockstep import Input, Participant
+from phasmid.shared.process_args import parse_service_args
+from phasmid.shared.service import Service
+
+from .coordinator import Coordinator
+
+
+def main(argv: list[str] | None = None) -> int:
+    cfg, args = parse_service_args("patterns", argv)
+    with Service(args.name, cfg) as svc:
+        k = svc.keys
+        part = Participant(svc, [*(Input(k.leg_behaviour(i), m.LegBehaviour, 0) for i in range(R.LEG_COUNT)),
+                                 Input(k.control_drive, m.Drive, 1)])
+        part.output(k.pattern_motivation)
+        part.output(k.pattern_state)
+        coord = Coordinator(cfg.gait, cfg.time.control_dt)
+        svc.announce()
+        for tick, inputs in part.ticks():
+            legs = [inputs[k.leg_behaviour(i)] for i in range(R.LEG_COUNT)]
+            stamp = next((b.stamp for b in legs if b is not None), round(tick * cfg.time.control_dt, 9))
+            motivation, state = coord.step(tick, stamp, inputs[k.control_drive], legs)
+            part.publish(tick, k.pattern_motivation, motivation)
+            part.publish(tick, k.pattern_state, state)
+            svc.status.update(tick=tick, walking=state.walking, pattern=state.active, flips=coord.cpg.flips)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

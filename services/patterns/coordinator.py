@@ -1,0 +1,68 @@
+"""The pattern class of SPEC §4: the coordination patterns as complementary behaviours, and the
+walking state. Plain functions of ticks, no networking.
+
+Walking = a direction is given and a pattern is active. The active pattern decides, per leg,
+the swing and stance motivation; the drive decides the step widths (direction, turn) and speed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from phasmid.shared import messages as m
+from phasmid.shared import robot as R
+from phasmid.shared.behaviour import Behaviour, step_complementary
+from phasmid.shared.config import GaitConfig
+
+from .cpg import CpgTripod
+from .steering import approach, target_step_widths
+
+PATTERNS = ("cpg", "cpg-local", "cruse")
+TRIPOD_START = [(1.0, 0.0) if i in R.TRIPOD_A else (0.0, 1.0) for i in range(R.LEG_COUNT)]
+
+
+@dataclass
+class Coordinator:
+    gait: GaitConfig
+    dt: float
+    behaviours: dict[str, Behaviour] = field(default_factory=lambda: {n: Behaviour(n) for n in PATTERNS})
+    walking: bool = False
+    step_widths: list[float] = field(default_factory=lambda: [1.0] * R.LEG_COUNT)
+
+    def __post_init__(self) -> None:
+        self.cpg = CpgTripod(self.gait.done_below)
+        self.alpha = min(1.0, self.dt / self.gait.activity_tau)
+
+    def step(self, tick: int, stamp: float, drive: m.Drive | None,
+             legs: list[m.LegBehaviour | None]) -> tuple[m.PatternMotivation, m.PatternState]:
+        direction = drive.direction if drive else "stop"
+        pattern = drive.pattern if drive else "cpg"
+        moving = direction != "stop"
+        for name, b in self.behaviours.items():
+            b.motivation = 1.0 if (moving and name == pattern) else 0.0
+        active = step_complementary(list(self.behaviours.values()), self.alpha)
+        walking = moving and active is not None
+        targets = target_step_widths(direction, drive.turn if drive else 1.0)
+        if walking and not self.walking:
+            self.cpg.reset()
+            self.step_widths = list(targets)  # the feet stand mid-stroke: any width fits them
+        elif walking:
+            self.step_widths = approach(self.step_widths, targets, self.dt)
+        self.walking = walking
+        name = active.name if active is not None else pattern
+        if not walking:
+            requests = [(0.0, 0.0)] * R.LEG_COUNT
+        elif name == "cpg":
+            requests = self.cpg.requests(legs)
+        else:
+            requests = TRIPOD_START  # cpg-local (and, until it has rules, cruse): the tripod start
+        for b in self.behaviours.values():
+            b.reflection = self.cpg.reflection(legs) if b is active else 1.0
+        motivation = m.PatternMotivation(
+            tick=tick, stamp=stamp, walking=walking, direction=direction, pattern=name,  # type: ignore[arg-type]
+            speed=drive.speed if drive else 1.0,
+            legs=[m.LegMotivation(swing=sw, stance=st, step_width=round(w, 6))
+                  for (sw, st), w in zip(requests, self.step_widths, strict=True)])
+        state = m.PatternState(tick=tick, stamp=stamp, active=name if active is not None else None,  # type: ignore[arg-type]
+                               walking=walking, patterns={n: b.trace() for n, b in self.behaviours.items()})
+        return motivation, state

@@ -1,0 +1,33 @@
+"""From a drive command to step widths per leg (SPEC §2, turning; §5)."""
+
+from __future__ import annotations
+
+from phasmid.shared import robot as R
+
+# A step width changes by at most 1 per this many seconds: a full reversal takes twice that,
+# so a direction change is smooth (SPEC §2) and no stance foot is yanked across its stroke.
+STEP_WIDTH_CHANGE_TIME = 0.5
+
+
+def target_step_widths(direction: str, turn: float) -> list[float]:
+    """Signed fore-aft amplitude per leg: forward 1, backward -1; a turn reduces the inner side
+    to 1 - 2·turn (turn = 1: the inner legs walk backwards, the robot turns on the spot)."""
+    inner = 1.0 - 2.0 * turn
+    widths = []
+    for leg in R.LEGS:
+        if direction == "backward":
+            w = -1.0
+        elif direction == "left":
+            w = inner if leg.is_left else 1.0
+        elif direction == "right":
+            w = 1.0 if leg.is_left else inner
+        else:
+            w = 1.0
+        widths.append(w)
+    return widths
+
+
+def approach(current: list[float], target: list[float], dt: float) -> list[float]:
+    """Move each step width towards its target by at most dt / STEP_WIDTH_CHANGE_TIME."""
+    limit = dt / STEP_WIDTH_CHANGE_TIME
+    return [c + max(-limit, min(limit, t - c)) for c, t in zip(current, target, strict=True)]
