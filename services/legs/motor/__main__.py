@@ -41,8 +41,8 @@ class MotorLayer:
             self.executor = FastExecutor(self.net, dt, cfg.motor.tau_rc, cfg.motor.tau_ref, cfg.motor.synapse,
                                          model=build_model(self.net, dt))
             self.executor.run(0)  # compile (or load the cached kernel) before the first tick
-        self.sizes = {name: getattr(cfg.motor, {"u": "n_u", "f": "n_f", "plus": "n_fore_aft", "minus": "n_fore_aft", "lift": "n_lift"}[name])
-                      for name in POPS}
+        per_pop = {"u": "n_u", "f": "n_f", "plus": "n_fore_aft", "minus": "n_fore_aft", "lift": "n_lift"}
+        self.sizes = {name: getattr(cfg.motor, per_pop[name]) for name in POPS}
 
     def set_inputs(self, behaviours: dict[int, m.LegBehaviour | None]) -> None:
         """u = 1 - r and inhibition = 1 - activity per primitive, step width per leg."""
