@@ -100,6 +100,18 @@ def cmd_recover(cfg: Config, a: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_run(cfg: Config, a: argparse.Namespace) -> int:
+    from .run import list_command, run_experiment
+
+    if a.list:
+        return list_command()
+    if not a.experiment:
+        print("phasmid run: name an experiment (phasmid run --list shows them)", file=sys.stderr)
+        return 2
+    return run_experiment(cfg, a.experiment, variant=a.variant, pattern=a.pattern, seed=a.seed, out=a.out,
+                          run_dir=_new_run_dir(a.run_dir), disable_leg=a.disable_leg)
+
+
 def cmd_demo(cfg: Config, a: argparse.Namespace) -> int:
     from .demo import demo
 
@@ -151,6 +163,17 @@ def build_parser() -> argparse.ArgumentParser:
     rc.add_argument("file")
     rc.add_argument("-o", "--output")
     rc.set_defaults(func=cmd_recover)
+
+    rn = with_config(sub.add_parser("run", help="run an experiment headless in lockstep, record, measure, judge"))
+    rn.add_argument("experiment", nargs="?", help="experiment name (phasmid run --list) or file")
+    rn.add_argument("--list", action="store_true", help="list the experiments")
+    rn.add_argument("--variant", help="a variant of the experiment")
+    rn.add_argument("--pattern", choices=["cpg", "cpg-local", "cruse"])
+    rn.add_argument("--seed", type=int)
+    rn.add_argument("--out", help="where to put the recording (default runs/<time>/run.mcap)")
+    rn.add_argument("--run-dir", help="folder for logs, recording and metrics.json")
+    rn.add_argument("--disable-leg", type=int, choices=range(6), metavar="LEG", help="hold this leg lifted")
+    rn.set_defaults(func=cmd_run)
 
     d = with_config(sub.add_parser("demo", help="the main job: run, record and evaluate"))
     d.add_argument("--run-dir")

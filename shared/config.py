@@ -16,6 +16,8 @@ from typing import Annotated, Any, Literal
 import msgspec
 from msgspec import Meta, Struct
 
+from .messages import WorldObject
+
 PositiveFloat = Annotated[float, Meta(gt=0)]
 NonNegFloat = Annotated[float, Meta(ge=0)]
 Fraction = Annotated[float, Meta(ge=0, le=1)]
@@ -81,6 +83,7 @@ class SimConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     """The SAPIEN world and its robot."""
 
     world: str = "flat"  # a world file name under experiments/worlds/ or a path to a TOML file
+    objects: list[WorldObject] = msgspec.field(default_factory=list)  # added to the world file's
     start_position: list[float] = msgspec.field(default_factory=lambda: [0.0, 0.0])
     start_yaw: float = 0.0
     drives: DriveConfig = msgspec.field(default_factory=DriveConfig)

@@ -24,7 +24,6 @@ class Simulation:
 
     def __init__(self, cfg: Config, world: World, log: LogFn) -> None:
         self.cfg = cfg
-        self.world_file = world
         render = None
         self.camera_problem = ""
         if cfg.sim.camera.enabled:
@@ -35,7 +34,8 @@ class Simulation:
                     f"no render device ({self.camera_problem}): running physics-only, the camera is disabled. "
                     "Install Mesa >= 24.3 Vulkan (lavapipe) to enable it.")
         self.scene = Scene(world.ground_friction, cfg.time, render)
-        for obj in world.objects:
+        self.world_file = World(ground_friction=world.ground_friction, objects=[*world.objects, *cfg.sim.objects])
+        for obj in self.world_file.objects:
             self.scene.add(obj)
         self.robot = RobotModel(self.scene.scene, cfg.sim, self.scene.render)
         self.contacts = ContactSensor(self.scene.scene, self.robot.links)

@@ -1,0 +1,98 @@
+"""``phasmid run EXPERIMENT``: a headless lockstep run, recorded, measured and judged.
+
+Exit code 0 only if every pass criterion of the experiment holds.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+import msgspec
+from phasmid.evaluation import metrics as M
+from phasmid.evaluation.reader import Recording
+from phasmid.shared.config import Config
+from phasmid.shared.experiment import Experiment, ExperimentError, list_experiments, load_experiment
+
+from .headless import RunFailed, run_headless
+from .launcher import ServiceSpec
+from .services import WALKING, specs
+
+
+def experiment_config(cfg: Config, exp: Experiment, pattern: str | None, seed: int | None) -> Config:
+    """The run's configuration: world, start pose, pattern, lockstep experiment source, seed."""
+    r = msgspec.structs.replace
+    sim = r(cfg.sim, world=exp.world, objects=[*cfg.sim.objects, *exp.objects],
+            start_position=list(exp.start.position), start_yaw=exp.start.yaw)
+    control = r(cfg.control, default_pattern=pattern or exp.pattern,
+                lockstep_sources=sorted({*cfg.control.lockstep_sources, "experiment"}))
+    run = r(cfg.run, seed=cfg.run.seed if seed is None else seed, name=exp.name)
+    return r(cfg, sim=sim, control=control, run=run)
+
+
+def experiment_services(exp: Experiment, name: str, variant: str | None, legs_args: list[str]) -> list[ServiceSpec]:
+    """The processes of an experiment run."""
+    names = [*WALKING, "recorder"] + (["braitenberg"] if exp.kind == "braitenberg" else [])
+    out = []
+    for s in specs(names):
+        if s.name == "legs-local" and legs_args:
+            s = ServiceSpec(s.name, s.module, [*s.args, *legs_args], s.stop_order)
+        out.append(s)
+    args = ["--experiment", name] + (["--variant", variant] if variant else [])
+    out.append(ServiceSpec("experiment", "phasmid.services.experiment", args, stop_order=15))
+    return out
+
+
+def print_metrics(metrics: dict[str, Any], rows: list[dict[str, Any]], ok: bool) -> None:
+    print(f"{'criterion':<24} {'value':>12}  {'bound':<16} verdict")
+    for r in rows:
+        v = r["value"]
+        shown = f"{v:.4g}" if isinstance(v, int | float) else "missing"
+        print(f"{r['metric']:<24} {shown:>12}  {r['bound']:<16} {'pass' if r['pass'] else 'FAIL'}")
+    print(f"verdict: {'PASS' if ok else 'FAIL'}")
+
+
+def run_experiment(cfg: Config, name: str, *, variant: str | None = None, pattern: str | None = None,
+                   seed: int | None = None, out: str | None = None, run_dir: Path,
+                   disable_leg: int | None = None) -> int:
+    """Run, record, measure, judge. Returns the exit code."""
+    try:
+        exp = load_experiment(name, variant)
+    except ExperimentError as e:
+        print(f"phasmid run: {e}", file=sys.stderr)
+        return 2
+    cfg = experiment_config(cfg, exp, pattern, seed)
+    legs_args = ["--disable-leg", str(disable_leg)] if disable_leg is not None else []
+    ticks = round(exp.duration / cfg.time.control_dt)
+    print(f"phasmid run {exp.name}: {exp.description} ({exp.duration:g} s, pattern {cfg.control.default_pattern}, "
+          f"seed {cfg.run.seed}) -> {run_dir}", flush=True)
+    try:
+        path, wall = run_headless(cfg, run_dir, experiment_services(exp, name, variant, legs_args), ticks)
+    except RunFailed as e:
+        print(f"phasmid run: {e}", file=sys.stderr)
+        return 1
+    if out:
+        Path(out).parent.mkdir(parents=True, exist_ok=True)
+        Path(out).write_bytes(path.read_bytes())
+        path = Path(out)
+    with Recording(path) as rec:
+        metrics = M.compute(rec)
+    ok, rows = M.judge(metrics, exp.criteria)
+    metrics["real_time_factor"] = exp.duration / wall if wall > 0 else 0.0
+    result = {"experiment": exp.name, "pattern": cfg.control.default_pattern, "seed": cfg.run.seed, "pass": ok,
+              "criteria": rows, "metrics": metrics, "recording": str(path), "wall_s": wall}
+    (run_dir / "metrics.json").write_text(json.dumps(result, indent=2) + "\n")
+    print_metrics(metrics, rows, ok)
+    print(f"real-time factor {metrics['real_time_factor']:.2f} ({wall:.1f} s wall); recording {path}; "
+          f"metrics {run_dir / 'metrics.json'}")
+    return 0 if ok else 1
+
+
+def list_command() -> int:
+    for name in list_experiments():
+        exp = load_experiment(name)
+        variants = f" (variants: {', '.join(exp.variants)})" if exp.variants else ""
+        print(f"{name:<14} {exp.description}{variants}")
+    return 0

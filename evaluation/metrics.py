@@ -1,0 +1,274 @@
+"""Metrics of a run, computed from its recording (SPEC §7): distance, speed, heading, curvature,
+zig-zag, obstacle, gait (duty factor, step frequency, inter-leg phases, tripod synchrony) and
+body attitude. ``phasmid run`` and ``phasmid eval`` both call ``compute``, so they agree.
+
+Everything is read from the recording: sim/pose, sim/contacts, legs/<i>/behaviour,
+sim/world, patterns/state. Only those topics are read (topic filtering, one pass each).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from phasmid.shared import robot as R
+
+from .reader import Recording
+
+SETTLE = 1.0  # s at the start excluded from attitude and height statistics (the robot settles)
+SYNC_WINDOW = 10.0  # s per tripod-synchrony window
+
+
+def quat_rpy(x: float, y: float, z: float, w: float) -> tuple[float, float, float]:
+    """Roll, pitch, yaw (rad) of a quaternion."""
+    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
+    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return roll, pitch, yaw
+
+
+@dataclass
+class Series:
+    """What the metrics need, as arrays."""
+
+    t: np.ndarray
+    xyz: np.ndarray
+    rpy: np.ndarray  # yaw unwrapped
+    body_contact: np.ndarray
+    touching: list[list[str]]
+    phase_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    swing: np.ndarray = field(default_factory=lambda: np.zeros((0, 6), dtype=bool))  # True = swing
+    walking: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    objects: list[dict[str, Any]] = field(default_factory=list)
+    pattern_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    pattern: list[str] = field(default_factory=list)
+
+
+def load_series(rec: Recording) -> Series:
+    """Pose, contacts, phases, world and pattern timeline from a recording."""
+    t, xyz, rpy, body, touching = [], [], [], [], []
+    for _s, msg, _ in rec.messages("sim/pose"):
+        p, q = msg.pose.position, msg.pose.orientation
+        t.append(msg.stamp)
+        xyz.append((p.x, p.y, p.z))
+        rpy.append(quat_rpy(q.x, q.y, q.z, q.w))
+    contacts: dict[int, tuple[bool, list[str]]] = {}
+    for _s, msg, _ in rec.messages("sim/contacts"):
+        contacts[msg.tick] = (msg.body_contact, msg.touching)
+    ticks = [round(x / rec_dt(rec)) for x in t] if t else []
+    for k in ticks:
+        b, touch = contacts.get(k, (False, []))
+        body.append(b)
+        touching.append(touch)
+    rpy_a = np.array(rpy) if rpy else np.zeros((0, 3))
+    if len(rpy_a):
+        rpy_a[:, 2] = np.unwrap(rpy_a[:, 2])
+    s = Series(np.array(t), np.array(xyz) if xyz else np.zeros((0, 3)), rpy_a, np.array(body, dtype=bool), touching)
+    by_tick: dict[int, list] = {}
+    for _s, msg, _ in rec.messages(*[f"legs/{i}/behaviour" for i in range(R.LEG_COUNT)]):
+        row = by_tick.setdefault(msg.tick, [msg.stamp, [False] * 6, False, 0])
+        row[1][msg.leg] = msg.phase == "swing"
+        row[2] = row[2] or msg.walking
+        row[3] += 1
+    full = sorted(k for k, v in by_tick.items() if v[3] == R.LEG_COUNT)
+    s.phase_t = np.array([by_tick[k][0] for k in full])
+    s.swing = np.array([by_tick[k][1] for k in full], dtype=bool).reshape(-1, 6)
+    s.walking = np.array([by_tick[k][2] for k in full], dtype=bool)
+    for _s, msg, _ in rec.messages("sim/world"):
+        s.objects = [{"name": o.name, "shape": o.shape, "size": list(o.size), "position": list(o.position),
+                      "color": list(o.color)} for o in msg.objects]
+    for _s, msg, _ in rec.messages("patterns/state"):
+        s.pattern_t = np.append(s.pattern_t, msg.stamp)
+        s.pattern.append(msg.active or "none")
+    return s
+
+
+def rec_dt(rec: Recording) -> float:
+    cfg = rec.run_config()
+    return float(cfg.get("time", {}).get("control_dt", 0.01))
+
+
+# --- metric families ---------------------------------------------------------------------------
+
+
+def locomotion(s: Series) -> dict[str, float]:
+    """Distance, speed, lateral drift, heading change, attitude and height."""
+    if len(s.t) < 2:
+        return {}
+    p0, p1 = s.xyz[0, :2], s.xyz[-1, :2]
+    yaw0 = s.rpy[0, 2]
+    ahead = np.array([math.cos(yaw0), math.sin(yaw0)])
+    left = np.array([-ahead[1], ahead[0]])
+    d = p1 - p0
+    along, lateral = float(d @ ahead), float(d @ left)
+    steps = np.linalg.norm(np.diff(s.xyz[:, :2], axis=0), axis=1)
+    duration = float(s.t[-1] - s.t[0])
+    last20 = s.t >= s.t[-1] - 20.0
+    i20 = int(np.argmax(last20))
+    span20 = float(s.t[-1] - s.t[i20])
+    settled = s.t >= s.t[0] + SETTLE
+    rp = np.degrees(s.rpy[settled, :2]) if settled.any() else np.zeros((1, 2))
+    z = s.xyz[settled, 2] if settled.any() else s.xyz[:, 2]
+    out = {
+        "duration": duration,
+        "distance": float(np.linalg.norm(d)),
+        "distance_along": along,
+        "lateral": lateral,
+        "lateral_ratio": abs(lateral) / max(abs(along), 1e-9),
+        "path_length": float(steps.sum()),
+        "mean_speed": float(np.linalg.norm(d) / max(duration, 1e-9)),
+        "speed_last20": float((s.xyz[-1, :2] - s.xyz[i20, :2]) @ ahead / max(span20, 1e-9)),
+        "heading_change": float(math.degrees(s.rpy[-1, 2] - yaw0)),
+        "roll_abs_max": float(np.abs(rp[:, 0]).max()),
+        "pitch_abs_max": float(np.abs(rp[:, 1]).max()),
+        "roll_mean": float(rp[:, 0].mean()),
+        "pitch_mean": float(rp[:, 1].mean()),
+        "height_mean": float(z.mean()),
+        "height_dev_max": float(np.abs(z - R.standing_height()).max()),
+        "body_contact_ticks": float(s.body_contact.sum()),
+    }
+    out["mean_speed_body_lengths"] = out["mean_speed"] / R.BODY_BOX_SIZE[0]
+    return out
+
+
+def circle(s: Series) -> dict[str, float]:
+    """Fitted circle (least squares, Kasa) of the walked path: radius, its stability, turns."""
+    walking = s.t >= s.t[0] + 2.0
+    xy = s.xyz[walking, :2]
+    if len(xy) < 20:
+        return {}
+    A = np.c_[2 * xy, np.ones(len(xy))]
+    b = (xy ** 2).sum(axis=1)
+    cx, cy, c = np.linalg.lstsq(A, b, rcond=None)[0]
+    radius = math.sqrt(max(c + cx * cx + cy * cy, 0.0))
+    r_i = np.linalg.norm(xy - [cx, cy], axis=1)
+    # radius stability: per quarter of the path, the mean distance to the centre
+    quarters = [q.mean() for q in np.array_split(r_i, 4)]
+    return {
+        "circle_radius": radius,
+        "circle_radius_spread": float((max(quarters) - min(quarters)) / max(radius, 1e-9)),
+        "circle_fit_rms": float(np.sqrt(((r_i - radius) ** 2).mean())),
+        "turns": float(abs(s.rpy[-1, 2] - s.rpy[0, 2]) / (2 * math.pi)),
+    }
+
+
+def zigzag(s: Series, min_swing_deg: float = 20.0) -> dict[str, float]:
+    """Heading reversals (turning points of the heading of at least ``min_swing_deg`` each),
+    their amplitude and period."""
+    yaw = np.degrees(s.rpy[:, 2])
+    extremes: list[tuple[float, float]] = []  # (t, yaw) of confirmed turning points
+    direction = 0
+    cand_t, cand_y = s.t[0], yaw[0]
+    for t, y in zip(s.t, yaw, strict=True):
+        if (direction >= 0 and y > cand_y) or (direction <= 0 and y < cand_y):
+            cand_t, cand_y = t, y
+        if direction >= 0 and cand_y - y >= min_swing_deg:
+            extremes.append((cand_t, cand_y))
+            direction, cand_t, cand_y = -1, t, y
+        elif direction <= 0 and y - cand_y >= min_swing_deg:
+            extremes.append((cand_t, cand_y))
+            direction, cand_t, cand_y = 1, t, y
+    amps = [abs(b[1] - a[1]) for a, b in zip(extremes, extremes[1:], strict=False)]
+    periods = [2 * (b[0] - a[0]) for a, b in zip(extremes, extremes[1:], strict=False)]
+    return {
+        "heading_reversals": float(max(0, len(extremes) - 1)),
+        "zigzag_amplitude": float(np.mean(amps)) if amps else 0.0,
+        "zigzag_period": float(np.mean(periods)) if periods else 0.0,
+    }
+
+
+def obstacle(s: Series) -> dict[str, float]:
+    """The first box in the world: how far the whole body got beyond it, and contact with it."""
+    boxes = [o for o in s.objects if o["shape"] == "box"]
+    if not boxes or not len(s.t):
+        return {}
+    box = boxes[0]
+    far_edge = box["position"][0] + box["size"][0] / 2
+    rear = R.BODY_BOX_CENTRE[0] - R.BODY_BOX_SIZE[0] / 2  # rear of the body box in the base frame
+    yaw = s.rpy[:, 2]
+    rear_x = s.xyz[:, 0] + rear * np.cos(yaw)
+    name = box["name"]
+    body_hits = sum(1 for touch in s.touching if any(tt.endswith(":" + name) and tt.startswith("base:") for tt in touch))
+    leg_hits = sum(1 for touch in s.touching if any(tt.endswith(":" + name) for tt in touch))
+    return {
+        "obstacle_height": float(box["size"][2]),
+        "obstacle_far_edge": float(far_edge),
+        "body_rear_beyond_obstacle": float(rear_x.max() - far_edge),
+        "obstacle_cleared": float(rear_x.max() > far_edge),
+        "obstacle_body_contact_ticks": float(body_hits),
+        "obstacle_leg_contact_ticks": float(leg_hits),
+    }
+
+
+def gait(s: Series) -> dict[str, Any]:
+    """Duty factor and step frequency per leg, phase of each leg relative to leg 0 (circular
+    mean and spread), and the tripod-synchrony index per window.
+
+    Tripod synchrony: with s_i = +1 in swing and -1 in stance, |s0 - s1 - s2 + s3 + s4 - s5| / 6
+    is 1 when the two tripods move in perfect antiphase and drops towards 0.3 for legs that
+    step independently; the index is its mean over a window of walking ticks."""
+    if not len(s.phase_t) or not s.walking.any():
+        return {}
+    sw, t = s.swing[s.walking], s.phase_t[s.walking]
+    out: dict[str, Any] = {}
+    duration = float(t[-1] - t[0]) if len(t) > 1 else 0.0
+    onsets: dict[int, np.ndarray] = {}
+    for i in range(R.LEG_COUNT):
+        on = np.flatnonzero(np.diff(sw[:, i].astype(int)) == 1) + 1
+        onsets[i] = t[on]
+        out[f"duty_factor_{i}"] = float(1.0 - sw[:, i].mean())
+        out[f"step_frequency_{i}"] = float(len(on) / duration) if duration else 0.0
+    ref = onsets[0]
+    if len(ref) >= 3:
+        period = float(np.median(np.diff(ref)))
+        for i in range(1, R.LEG_COUNT):
+            if not len(onsets[i]):
+                continue
+            phases = []
+            for a, b in zip(ref[:-1], ref[1:], strict=True):
+                inside = onsets[i][(onsets[i] >= a) & (onsets[i] < b)]
+                if len(inside):
+                    phases.append((inside[0] - a) / (b - a))
+            if phases:
+                z = np.exp(2j * np.pi * np.array(phases))
+                out[f"phase_{i}"] = float((np.angle(z.mean()) / (2 * np.pi)) % 1.0)
+                out[f"phase_spread_{i}"] = float(1.0 - abs(z.mean()))  # 0 = perfectly stable
+        out["cycle_period"] = period
+    signs = np.where(sw, 1.0, -1.0)
+    index = np.abs(signs[:, 0] - signs[:, 1] - signs[:, 2] + signs[:, 3] + signs[:, 4] - signs[:, 5]) / 6.0
+    windows = []
+    start = t[0]
+    while start < t[-1]:
+        sel = (t >= start) & (t < start + SYNC_WINDOW)
+        if sel.sum() > 10:
+            windows.append(float(index[sel].mean()))
+        start += SYNC_WINDOW
+    out["tripod_sync"] = float(index.mean())
+    out["tripod_sync_windows"] = windows
+    out["tripod_sync_first"] = windows[0] if windows else 0.0
+    out["tripod_sync_last"] = windows[-1] if windows else 0.0
+    return out
+
+
+def compute(rec: Recording) -> dict[str, Any]:
+    """Every metric this recording supports."""
+    s = load_series(rec)
+    out: dict[str, Any] = {}
+    out.update(locomotion(s))
+    out.update(circle(s))
+    out.update(zigzag(s))
+    out.update(obstacle(s))
+    out.update(gait(s))
+    return out
+
+
+def judge(metrics: dict[str, Any], criteria: dict[str, Any]) -> tuple[bool, list[dict[str, Any]]]:
+    """Each criterion with the metric's value and whether it passed; all must pass."""
+    rows = []
+    for name, bound in criteria.items():
+        value = metrics.get(name)
+        ok = bound.check(value) if isinstance(value, int | float) else False
+        rows.append({"metric": name, "value": value, "bound": bound.describe(), "pass": ok})
+    return all(r["pass"] for r in rows), rows

@@ -1,0 +1,63 @@
+"""experiment: runs an experiment's command schedule (SPEC §7), the state machine of the paper's
+neurorobotics-platform experiments.
+
+Consumes sim/pose (lag 0); publishes control/cmd/experiment every tick (control waits for it in
+lockstep: the command of tick k acts at k + 1) and experiment/events when a step fires.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import msgspec
+from phasmid.shared import messages as m
+from phasmid.shared.experiment import ExperimentError, load_experiment
+from phasmid.shared.lockstep import Input, Participant
+from phasmid.shared.process_args import parse_service_args
+from phasmid.shared.service import Service
+
+from .schedule import ScheduleRunner
+
+STOP = m.ControlCommand(direction="stop")
+# In realtime a command stays valid this long: if this process dies, the control deadman stops the robot.
+COMMAND_HOLD = 0.5
+
+
+def main(argv: list[str] | None = None) -> int:
+    def extra(p):
+        p.add_argument("--experiment", required=True, help="experiment name or file")
+        p.add_argument("--variant", help="a variant of the experiment")
+
+    cfg, args = parse_service_args("experiment", argv, extra)
+    with Service(args.name, cfg) as svc:
+        try:
+            exp = load_experiment(args.experiment, args.variant)
+        except ExperimentError as e:
+            svc.log("error", "bad_experiment", str(e))
+            return 2
+        k = svc.keys
+        part = Participant(svc, [Input(k.sim_pose, m.BodyPose, 0)])
+        part.output(k.control_cmd("experiment"))
+        events = svc.publisher(k.experiment_events)
+        runner = ScheduleRunner(exp.expanded_schedule())
+        svc.status.update(experiment=exp.name)
+        svc.announce()
+        started = False
+        for tick, inputs in part.ticks():
+            pose = inputs[k.sim_pose]
+            t = pose.stamp
+            cmd = runner.update(t, pose) or STOP
+            if not started:
+                events.put(m.ExperimentEvent(tick=tick, stamp=t, event="start", detail={"experiment": exp.name}))
+                started = True
+            for name, detail in runner.events:
+                events.put(m.ExperimentEvent(tick=tick, stamp=t, event=name, detail=detail))
+            runner.events.clear()
+            part.publish(tick, k.control_cmd("experiment"),
+                         msgspec.structs.replace(cmd, hold=COMMAND_HOLD, tick=tick, stamp=t))
+            svc.status["tick"] = tick
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
