@@ -8,6 +8,7 @@ sim/world, patterns/state. Only those topics are read (topic filtering, one pass
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -170,8 +171,8 @@ def zigzag(s: Series, min_swing_deg: float = 20.0) -> dict[str, float]:
         elif direction <= 0 and y - cand_y >= min_swing_deg:
             extremes.append((cand_t, cand_y))
             direction, cand_t, cand_y = 1, t, y
-    amps = [abs(b[1] - a[1]) for a, b in zip(extremes, extremes[1:], strict=False)]
-    periods = [2 * (b[0] - a[0]) for a, b in zip(extremes, extremes[1:], strict=False)]
+    amps = [abs(b[1] - a[1]) for a, b in itertools.pairwise(extremes)]
+    periods = [2 * (b[0] - a[0]) for a, b in itertools.pairwise(extremes)]
     return {
         "heading_reversals": float(max(0, len(extremes) - 1)),
         "zigzag_amplitude": float(np.mean(amps)) if amps else 0.0,
@@ -227,7 +228,7 @@ def gait(s: Series) -> dict[str, Any]:
             if not len(onsets[i]):
                 continue
             phases = []
-            for a, b in zip(ref[:-1], ref[1:], strict=True):
+            for a, b in itertools.pairwise(ref):
                 inside = onsets[i][(onsets[i] >= a) & (onsets[i] < b)]
                 if len(inside):
                     phases.append((inside[0] - a) / (b - a))

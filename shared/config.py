@@ -149,6 +149,18 @@ class MotorConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     spike_counts: bool = False  # publish per-neuron spike counts on legs/<i>/spikes
 
 
+class PatternsConfig(Struct, kw_only=True, forbid_unknown_fields=True):
+    """The coordination patterns (SPEC §4) and the heading hold of straight walking."""
+
+    # Walking forward or backward, the patterns hold the heading the robot had when the command
+    # began, by narrowing the step width on the side to turn towards (the SPEC's turning
+    # mechanism). Without it, the per-leg decoding bias of the spiking primitives (different
+    # neurons per leg) turned the robot by up to 25 degrees in 30 s, seed-dependent.
+    heading_hold: bool = True
+    heading_gain: NonNegFloat = 2.0  # step-width change per rad of heading error
+    heading_max: Fraction = 0.3  # at most this much narrower
+
+
 class ControlConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     """The control interface (SPEC §5): who may command, and for how long a command lasts."""
 
@@ -181,6 +193,7 @@ class Config(Struct, kw_only=True, forbid_unknown_fields=True):
     recorder: RecorderConfig = msgspec.field(default_factory=RecorderConfig)
     gait: GaitConfig = msgspec.field(default_factory=GaitConfig)
     motor: MotorConfig = msgspec.field(default_factory=MotorConfig)
+    patterns: PatternsConfig = msgspec.field(default_factory=PatternsConfig)
     control: ControlConfig = msgspec.field(default_factory=ControlConfig)
     run: RunConfig = msgspec.field(default_factory=RunConfig)
 

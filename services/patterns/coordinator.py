@@ -7,34 +7,47 @@ the swing and stance motivation; the drive decides the step widths (direction, t
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from phasmid.shared import messages as m
 from phasmid.shared import robot as R
 from phasmid.shared.behaviour import Behaviour, step_complementary
-from phasmid.shared.config import GaitConfig
+from phasmid.shared.config import GaitConfig, PatternsConfig
 
 from .cpg import CpgTripod
-from .steering import approach, target_step_widths
+from .steering import approach, heading_correction, target_step_widths
 
 PATTERNS = ("cpg", "cpg-local", "cruse")
 TRIPOD_START = [(1.0, 0.0) if i in R.TRIPOD_A else (0.0, 1.0) for i in range(R.LEG_COUNT)]
+
+
+def body_yaw(pose: m.BodyPose) -> float:
+    q = pose.pose.orientation
+    return math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
+
+
+def wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
 
 
 @dataclass
 class Coordinator:
     gait: GaitConfig
     dt: float
+    patterns_cfg: PatternsConfig = field(default_factory=PatternsConfig)
     behaviours: dict[str, Behaviour] = field(default_factory=lambda: {n: Behaviour(n) for n in PATTERNS})
     walking: bool = False
     step_widths: list[float] = field(default_factory=lambda: [1.0] * R.LEG_COUNT)
+    held_heading: float | None = None  # the heading straight walking holds
+    last_direction: str = "stop"
 
     def __post_init__(self) -> None:
         self.cpg = CpgTripod(self.gait.done_below)
         self.alpha = min(1.0, self.dt / self.gait.activity_tau)
 
-    def step(self, tick: int, stamp: float, drive: m.Drive | None,
-             legs: list[m.LegBehaviour | None]) -> tuple[m.PatternMotivation, m.PatternState]:
+    def step(self, tick: int, stamp: float, drive: m.Drive | None, legs: list[m.LegBehaviour | None],
+             pose: m.BodyPose | None = None) -> tuple[m.PatternMotivation, m.PatternState]:
         direction = drive.direction if drive else "stop"
         pattern = drive.pattern if drive else "cpg"
         moving = direction != "stop"
@@ -43,6 +56,13 @@ class Coordinator:
         active = step_complementary(list(self.behaviours.values()), self.alpha)
         walking = moving and active is not None
         targets = target_step_widths(direction, drive.turn if drive else 1.0)
+        straight = walking and direction in ("forward", "backward")
+        if not straight or direction != self.last_direction:
+            self.held_heading = body_yaw(pose) if (straight and pose is not None) else None
+        self.last_direction = direction
+        if straight and self.held_heading is not None and pose is not None and self.patterns_cfg.heading_hold:
+            error = wrap(body_yaw(pose) - self.held_heading)
+            targets = heading_correction(targets, -error, self.patterns_cfg.heading_gain, self.patterns_cfg.heading_max)
         if walking and not self.walking:
             self.cpg.reset()
             self.step_widths = list(targets)  # the feet stand mid-stroke: any width fits them

@@ -27,6 +27,19 @@ def target_step_widths(direction: str, turn: float) -> list[float]:
     return widths
 
 
+def heading_correction(widths: list[float], error: float, gain: float, limit: float) -> list[float]:
+    """Narrow the step width on the side to turn towards: ``error`` > 0 (rad) means the robot
+    points right of where it should, so the left legs step shorter."""
+    delta = max(-limit, min(limit, gain * error))
+    out = []
+    for w, leg in zip(widths, R.LEGS, strict=True):
+        sign = 1.0 if w >= 0 else -1.0  # walking backwards the same narrowing turns the other way
+        if (delta > 0) == (leg.is_left == (sign > 0)):
+            w = w - sign * abs(delta)
+        out.append(w)
+    return out
+
+
 def approach(current: list[float], target: list[float], dt: float) -> list[float]:
     """Move each step width towards its target by at most dt / STEP_WIDTH_CHANGE_TIME."""
     limit = dt / STEP_WIDTH_CHANGE_TIME
