@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import resource
 import sys
+import time
 from pathlib import Path
 
 import msgspec
@@ -15,16 +17,22 @@ class RunFailed(Exception):
     """A process did not come up or died during the run."""
 
 
+def children_cpu() -> float:
+    """CPU seconds (user + system) of every child process this process has reaped."""
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
 def run_headless(cfg: Config, run_dir: Path, services: list[ServiceSpec], ticks: int,
                  extra_finished: set[str] | None = None) -> tuple[Path, float]:
     """Run ``ticks`` control ticks in lockstep and return (recording path, wall seconds)."""
-    import time
 
     cfg = msgspec.structs.replace(cfg, time=msgspec.structs.replace(cfg.time, mode="lockstep", max_ticks=ticks))
     out = run_dir / "run.mcap"
     specs = [s if s.name != "recorder" else ServiceSpec(s.name, s.module, [*s.args, "--out", str(out)], s.stop_order)
              for s in services]
     launcher = Launcher(cfg, run_dir, out=lambda s: print(s, file=sys.stderr))
+    cpu0 = children_cpu()
     t0 = time.monotonic()
     try:
         if not launcher.start_router():
@@ -40,4 +48,7 @@ def run_headless(cfg: Config, run_dir: Path, services: list[ServiceSpec], ticks:
             raise RunFailed(f"{reason}; end of its log:\n{tail(child.log_path)}")
     finally:
         launcher.shutdown()
+    cpu = children_cpu() - cpu0
+    print(f"cpu: {cpu:.1f} s in all processes (start-up included), {cpu / max(ticks, 1) * 1e3:.2f} ms per tick",
+          file=sys.stderr)
     return out, wall

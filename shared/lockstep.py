@@ -67,14 +67,22 @@ class Participant:
         self.stalls = 0
         prefix = svc.keys.prefix + "/"
         self._publisher_of = {}
+        groups: dict[str, list[Input]] = {}
         for i in inputs:
             t = topic_for(i.key[len(prefix):]) if i.key.startswith(prefix) else None
             self._publisher_of[i.key] = i.publisher or (t.publisher if t else "unknown")
-            svc.subscribe(i.key, i.type, self._on_input)
+            groups.setdefault(svc.keys.key(t.pattern) if t else i.key, []).append(i)
+        # One subscriber per topic pattern, not per key: each zenoh-python callback subscriber
+        # has its own thread, and six legs' behaviours on one wildcard cost one thread hop.
+        for key, group in groups.items():
+            sub_key = key if len(group) > 1 else group[0].key
+            svc.subscribe(sub_key, group[0].type, self._on_input)
 
     # --- inputs ------------------------------------------------------------------------------
 
     def _on_input(self, key: str, msg: Any) -> None:
+        if key not in self._received:
+            return  # a key of the same pattern this participant does not need (another leg)
         tick = msg.tick
         if tick is None:  # a lockstep input must say which tick it belongs to
             self.svc.log("warning", "rejected_input", f"dropped a message without a tick on {key}", key=key, path="$.tick")

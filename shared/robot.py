@@ -227,6 +227,30 @@ def foot_in_body_frame(leg: Leg, q: tuple[float, float, float, float] | list[flo
     return np.asarray(leg.mount) + leg.mount_rotation() @ foot_in_leg_frame(q)
 
 
+def _rodrigues_batch(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
+    """Rotations about one fixed unit axis by many angles: (n, 3, 3)."""
+    k = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+    s, c = np.sin(angles)[:, None, None], np.cos(angles)[:, None, None]
+    return np.eye(3) + s * k + (1.0 - c) * (k @ k)
+
+
+_MOUNTS: Final = np.array([leg.mount for leg in LEGS])
+_MOUNT_ROT: Final = np.stack([leg.mount_rotation() for leg in LEGS])
+
+
+def feet_in_body_frame(q: np.ndarray | list[list[float]]) -> np.ndarray:
+    """Foot-sphere centres of all six legs in the base-link frame, (6, 3), for q of shape (6, 4):
+    ``foot_in_body_frame`` for every leg at once (the leg-local layer calls it every tick)."""
+    q = np.asarray(q, dtype=float)
+    r_delta = _rodrigues_batch(_DELTA_AXIS, q[:, 0])
+    r_alpha = r_delta @ _rodrigues_batch(_ALPHA_AXIS, q[:, 1])
+    r_femur = r_alpha @ _rodrigues_batch(_MINUS_Y, BETA_ZERO_ELEVATION + q[:, 2])
+    r_shank = r_femur @ _rodrigues_batch(_MINUS_Y, GAMMA_ZERO_ELEVATION + q[:, 3])
+    p = r_delta @ _CHAIN.alpha_origin + r_alpha @ _CHAIN.beta_origin + r_femur @ _CHAIN.gamma_origin \
+        + r_shank @ _CHAIN.foot_origin
+    return _MOUNTS + np.einsum("lij,lj->li", _MOUNT_ROT, p)
+
+
 def standing_height() -> float:
     """Base-link height above flat ground in the standing pose (foot sphere touching)."""
     return float(-foot_in_body_frame(LEGS[0], STANDING_POSE)[2] + FOOT_RADIUS)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import sys
 
+import numpy as np
 from phasmid.shared import messages as m
 from phasmid.shared import robot as R
 from phasmid.shared.behaviour import step_complementary
@@ -38,6 +39,7 @@ class LocalLayer:
         starting = walking and not self.walking
         self.walking = walking
         speed = motivation.speed if motivation else 1.0
+        feet = np.round(R.feet_in_body_frame(joints.position), 5).tolist()
         out = []
         for i in self.legs:
             asked = motivation.legs[i] if motivation else _IDLE
@@ -52,11 +54,10 @@ class LocalLayer:
                 want = (0.0, 0.0)
             leg = self.leg[i]
             res = leg.step(want[0], want[1], contacts.contact[i], speed, walking)
-            foot = R.foot_in_body_frame(R.LEGS[i], joints.position[i])
             out.append(m.LegBehaviour(
                 tick=tick, stamp=stamp, leg=i, swing=res.swing.trace(), stance=res.stance.trace(), phase=res.phase,  # type: ignore[arg-type]
                 u=round(min(1.0, max(0.0, res.u)), 6), step_width=asked.step_width, walking=walking,
-                contact=contacts.contact[i], foot=[round(float(x), 5) for x in foot]))
+                contact=contacts.contact[i], foot=feet[i]))
         return out
 
 
