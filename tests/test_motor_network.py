@@ -1,0 +1,109 @@
+"""The spiking motor primitives: the fast executor against nengo.Simulator, and the network
+really computing the joint commands (accuracy, noise, gating)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from phasmid.services.legs.motor.executor import POPS, FastExecutor, NengoExecutor
+from phasmid.services.legs.motor.network import base_trajectories, describe, ideal_command
+from phasmid.shared import robot as R
+from phasmid.shared.config import GaitConfig, MotorConfig
+
+GAIT = GaitConfig()
+STAND = np.asarray(R.STANDING_POSE)
+
+
+MOTOR = MotorConfig()
+
+
+def _fast(legs, motor=MOTOR, seed=1):
+    mn = describe(legs, motor, GAIT, seed)
+    return mn, FastExecutor(mn, 0.001, motor.tau_rc, motor.tau_ref, motor.synapse)
+
+
+def _drive(mn, u, active, s):
+    """Set u for both primitives, activate one ("swing"/"stance"/None), step width s."""
+    mn.u[:] = u
+    mn.inhibition[:] = [0.0 if active == "swing" else 1.0, 0.0 if active == "stance" else 1.0] * len(mn.legs)
+    mn.step_width[:] = s
+
+
+def test_fast_executor_is_spike_for_spike_the_nengo_simulator():
+    # Same built model (same seeds), same inputs: the spike trains of every population agree
+    # and so does the goal-out. The two differ only in the order of floating-point additions,
+    # which flips a spike only when a neuron lands within ~1e-15 of its threshold: over these
+    # 1,500 steps none does, so the bound is exact equality of the spike counts and 1e-9 rad.
+    legs = (0, 3)
+    mn_f, fast = _fast(legs)
+    mn_n = describe(legs, MotorConfig(), GAIT, 1)
+    ref = NengoExecutor(mn_n, 0.001)
+    rng = np.random.default_rng(7)
+    for _tick in range(150):
+        u, act, s = rng.uniform(0, 1), rng.choice(["swing", "stance", None]), rng.uniform(-1, 1)
+        for mn in (mn_f, mn_n):
+            _drive(mn, u, act, s)
+        out_f, out_n = fast.run(10), ref.run(10)
+        counts_f, counts_n = fast.take_counts(), ref.take_counts()
+        for name in POPS:
+            assert np.array_equal(counts_f[name], counts_n[name]), f"{name} spikes differ at tick {_tick}"
+        assert np.abs(out_f - out_n).max() < 1e-9
+
+
+def test_decoded_commands_follow_the_base_trajectories():
+    mn, fast = _fast((1,))
+    errs = []
+    for kind in ("swing", "stance"):
+        for u in np.linspace(0.05, 0.95, 10):
+            _drive(mn, u, kind, 1.0)
+            fast.run(60)  # let the 5 ms synapses settle
+            out = np.mean([fast.run(1)[0] for _ in range(40)], axis=0)  # average the spike noise
+            errs.append(np.abs(STAND + out - ideal_command(1, kind, u, 1.0, GAIT)).max())
+    assert max(errs) < 0.06, f"decoded command off by up to {max(errs):.3f} rad"
+    assert np.mean(errs) < 0.03
+
+
+def test_fewer_neurons_make_the_commands_noisier():
+    def noise(n):
+        motor = MotorConfig(n_u=n, n_f=n, n_fore_aft=n, n_lift=n)
+        mn, fast = _fast((2,), motor, seed=3)
+        _drive(mn, 0.4, "swing", 1.0)
+        fast.run(80)
+        outs = np.array([fast.run(10)[0] for _ in range(60)])
+        return float(np.abs(outs - (ideal_command(2, "swing", 0.4, 1.0, GAIT) - STAND)).mean())
+
+    assert noise(12) > 2 * noise(200)
+
+
+def test_goal_out_passes_the_active_primitive_and_holds_the_standing_pose_when_none_is():
+    mn, fast = _fast((4,))
+    _drive(mn, 0.5, "swing", 1.0)  # mid-swing: the lift is at its top
+    fast.run(80)
+    lifted = fast.run(10)[0]
+    assert lifted[2] > 0.4  # beta raised by most of lift_beta (0.6)
+    _drive(mn, 0.5, "stance", 1.0)  # the same u in stance: no lift, the foot on the ground
+    fast.run(80)
+    assert abs(fast.run(10)[0][2]) < 0.06
+    _drive(mn, 0.5, None, 1.0)  # neither active (not walking): both g stages silent
+    fast.run(100)
+    fast.take_counts()
+    assert np.abs(fast.run(10)[0]).max() < 1e-6
+    counts = fast.take_counts()
+    assert counts["lift"].sum() == 0 and counts["plus"].sum() == 0
+
+
+def test_negative_step_width_is_the_backward_primitive():
+    mn, fast = _fast((5,))
+    outs = {}
+    for s in (1.0, -1.0):
+        _drive(mn, 0.1, "stance", s)  # early stance: the foot is in front when walking forward
+        fast.run(80)
+        outs[s] = np.mean([fast.run(1)[0] for _ in range(30)], axis=0)
+    d_fwd, d_back = outs[1.0][0], outs[-1.0][0]
+    assert np.sign(d_fwd) == -np.sign(d_back) and abs(d_fwd) > 0.08
+
+
+def test_base_trajectories_match_the_spec():
+    f = base_trajectories(np.array([0.0, 0.25, 0.5, 1.0]))
+    assert f[:, 0] == pytest.approx([0.0, (1 - np.cos(np.pi / 4)) / 2, 0.5, 1.0])
+    assert f[:, 1] == pytest.approx([0.0, 0.5, 1.0, 0.0], abs=1e-12)
