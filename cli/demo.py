@@ -1,8 +1,9 @@
-"""``phasmid demo`` (``make demo``): the main job of this stage, run, recorded and evaluated.
+"""``phasmid demo`` (``make demo``): the main job — the robot walks, recorded and evaluated.
 
-Foundation stage: the robot stands, then a joint sweep is commanded over Zenoh (one leg at a
-time lifts and swings while five stand), all in lockstep, recorded to MCAP, and summarised
-from the recording read back with the mcap reader.
+Runs the paper's first experiment (walk forward 30 s, CPG tripod) headless in lockstep with the
+whole hierarchy (SAPIEN sim with camera, spiking motor primitives, leg behaviours, patterns,
+control interface, experiment schedule, MCAP recorder), then measures the recording and judges
+it against the experiment's criteria. ``--sweep`` runs the foundation's joint sweep instead.
 """
 
 from __future__ import annotations
@@ -14,14 +15,17 @@ from phasmid.evaluation.stand import summarise
 from phasmid.shared.config import Config
 
 from .headless import RunFailed, run_headless
+from .run import run_experiment
 from .services import specs
 
-DEMO_SECONDS = 12.0
+SWEEP_SECONDS = 12.0
 
 
-def demo(cfg: Config, run_dir: Path) -> int:
-    ticks = round(DEMO_SECONDS / cfg.time.control_dt)
-    print(f"phasmid demo: standing 2 s, then sweeping each leg in turn; {ticks} lockstep ticks -> {run_dir}",
+def demo(cfg: Config, run_dir: Path, sweep: bool = False) -> int:
+    if not sweep:
+        return run_experiment(cfg, "forward", run_dir=run_dir)
+    ticks = round(SWEEP_SECONDS / cfg.time.control_dt)
+    print(f"phasmid demo --sweep: standing 2 s, then sweeping each leg in turn; {ticks} lockstep ticks -> {run_dir}",
           flush=True)
     try:
         path, wall = run_headless(cfg, run_dir, specs(["sim", "sweep", "recorder"]), ticks)
@@ -30,6 +34,6 @@ def demo(cfg: Config, run_dir: Path) -> int:
         return 1
     summary = summarise(path)
     print(summary.text())
-    print(f"wall time {wall:.1f} s for {DEMO_SECONDS:.0f} s simulated (real-time factor {DEMO_SECONDS / wall:.1f})")
+    print(f"wall time {wall:.1f} s for {SWEEP_SECONDS:.0f} s simulated (real-time factor {SWEEP_SECONDS / wall:.1f})")
     print(f"recording: {path}")
     return 0 if summary.ok else 1

@@ -115,7 +115,7 @@ def cmd_run(cfg: Config, a: argparse.Namespace) -> int:
 def cmd_demo(cfg: Config, a: argparse.Namespace) -> int:
     from .demo import demo
 
-    return demo(cfg, _new_run_dir(a.run_dir))
+    return demo(cfg, _new_run_dir(a.run_dir), sweep=a.sweep)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -177,6 +177,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     d = with_config(sub.add_parser("demo", help="the main job: run, record and evaluate"))
     d.add_argument("--run-dir")
+    d.add_argument("--sweep", action="store_true", help="the foundation demo: stand and sweep the joints")
     d.set_defaults(func=cmd_demo)
     return p
 

@@ -110,4 +110,4 @@ def subscribe(session: zenoh.Session, key: str, t: type[T], on_message: Callable
         else:
             on_message(k, msg)  # type: ignore[arg-type]
 
-    return session.declare_subscriber(key, callback)
+    return session.declare_subscriber(key, zenoh.handlers.Callback(callback, indirect=False))

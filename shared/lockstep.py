@@ -62,6 +62,7 @@ class Participant:
         self._outputs: dict[str, TypedPublisher] = {}
         self._sent: deque[tuple[int, str, bytes]] = deque()
         self._outbox: list[tuple[int, str, bytes]] = []
+        self._waiting_for: int | None = None
         self._next_tick: int | None = None
         self.late_inputs = 0
         self.stalls = 0
@@ -97,7 +98,10 @@ class Participant:
                 rec.newest = tick
             for old in [t for t in rec.by_tick if t < rec.newest - KEEP_TICKS]:
                 del rec.by_tick[old]
-            self._cond.notify_all()
+            # Wake the waiting thread only once its tick is complete: six legs' messages would
+            # otherwise cost six wake-ups (and GIL hand-offs) for one useful one.
+            if self._waiting_for is None or not self._missing(self._waiting_for):
+                self._cond.notify_all()
 
     def _missing(self, tick: int) -> list[tuple[Input, int]]:
         out = []
@@ -136,7 +140,9 @@ class Participant:
                 now = time.monotonic()
                 timeout = min(next_resend, next_stall) - now
                 if timeout > 0:
+                    self._waiting_for = tick
                     self._cond.wait(min(timeout, 0.1))
+                    self._waiting_for = None
                     continue
             now = time.monotonic()
             if now >= next_resend:

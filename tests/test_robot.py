@@ -102,3 +102,12 @@ def test_forward_kinematics_agrees_with_sapien_link_poses():
         expect = R.foot_in_body_frame(leg, angles[leg.index])
         assert foot_world[:3] == pytest.approx(expect, abs=1e-4)
     assert math.isfinite(R.standing_height())
+
+
+def test_compiled_leg_kinematics_equal_the_robot_description():
+    from phasmid.services.legs.local.kinematics import feet_in_body_frame
+
+    q = np.random.default_rng(5).uniform(-0.4, 0.4, (6, 4)) + np.array(R.STANDING_POSE)
+    expect = np.stack([R.foot_in_body_frame(leg, q[leg.index]) for leg in R.LEGS])
+    assert feet_in_body_frame(q) == pytest.approx(expect, abs=1e-12)
+    assert R.feet_in_body_frame(q) == pytest.approx(expect, abs=1e-12)

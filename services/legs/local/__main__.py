@@ -17,6 +17,7 @@ from phasmid.shared.lockstep import Input, Participant
 from phasmid.shared.process_args import parse_service_args
 from phasmid.shared.service import Service
 
+from .kinematics import feet_in_body_frame
 from .leg import LegBehaviours
 from .pattern_behaviours import make_pattern_behaviours
 
@@ -39,7 +40,7 @@ class LocalLayer:
         starting = walking and not self.walking
         self.walking = walking
         speed = motivation.speed if motivation else 1.0
-        feet = np.round(R.feet_in_body_frame(joints.position), 5).tolist()
+        feet = np.round(feet_in_body_frame(joints.position), 5).tolist()
         out = []
         for i in self.legs:
             asked = motivation.legs[i] if motivation else _IDLE

@@ -67,15 +67,12 @@ class MotorLayer:
     def spikes(self, tick: int, stamp: float, counts: dict[str, np.ndarray], with_counts: bool) -> list[m.LegSpikes]:
         """Mean population rates (Hz) per leg over the tick."""
         span = self.steps * self.cfg.time.snn_dt
+        rates = {name: np.round(c.sum(axis=1) / (c.shape[1] * span), 3).tolist() for name, c in counts.items()}
         msgs = []
         for li, leg in enumerate(self.legs):
-            pops = []
-            for kind_i, kind in enumerate(KINDS):
-                p = 2 * li + kind_i
-                for name in POPS:
-                    c = counts[name][p]
-                    pops.append(m.PopulationActivity(name=f"{kind}.{name}", rate=round(float(c.sum()) / (c.size * span), 3),
-                                                     counts=c.astype(int).tolist() if with_counts else None))
+            pops = [m.PopulationActivity(name=f"{kind}.{name}", rate=rates[name][2 * li + k],
+                                         counts=counts[name][2 * li + k].tolist() if with_counts else None)
+                    for k, kind in enumerate(KINDS) for name in POPS]
             msgs.append(m.LegSpikes(tick=tick, stamp=stamp, leg=leg, populations=pops))
         return msgs
 

@@ -1,0 +1,56 @@
+"""Foot positions of all six legs from the measured joints, every tick: ``shared.robot``'s
+kinematics (the one description of the robot), compiled, because the leg-local layer runs it
+each 10 ms tick and numpy's small-matrix calls cost ~70 µs per tick against ~2 µs here."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+from phasmid.shared import robot as R
+
+_AXES = np.array([[R._S, 0.0, -R._S], [R._S, 0.0, R._S], [0.0, -1.0, 0.0], [0.0, -1.0, 0.0]])
+_OFFSETS = np.array([0.0, 0.0, R.BETA_ZERO_ELEVATION, R.GAMMA_ZERO_ELEVATION])
+_SEGMENTS = np.array([R._CHAIN.alpha_origin, R._CHAIN.beta_origin, R._CHAIN.gamma_origin, R._CHAIN.foot_origin])
+_MOUNTS = np.array([leg.mount for leg in R.LEGS])
+_MOUNT_ROT = np.ascontiguousarray(np.stack([leg.mount_rotation() for leg in R.LEGS]))
+
+
+@njit(cache=True)
+def _feet(q, axes, offsets, segments, mounts, mount_rot, out):  # pragma: no cover - compiled
+    rot = np.empty((3, 3))
+    nxt = np.empty((3, 3))
+    for leg in range(q.shape[0]):
+        for a in range(3):
+            for b in range(3):
+                rot[a, b] = 1.0 if a == b else 0.0
+        p0 = 0.0
+        p1 = 0.0
+        p2 = 0.0
+        for j in range(4):
+            x, y, z = axes[j, 0], axes[j, 1], axes[j, 2]
+            th = q[leg, j] + offsets[j]
+            c, s = math.cos(th), math.sin(th)
+            t = 1.0 - c
+            r00, r01, r02 = t * x * x + c, t * x * y - s * z, t * x * z + s * y
+            r10, r11, r12 = t * x * y + s * z, t * y * y + c, t * y * z - s * x
+            r20, r21, r22 = t * x * z - s * y, t * y * z + s * x, t * z * z + c
+            for a in range(3):
+                nxt[a, 0] = rot[a, 0] * r00 + rot[a, 1] * r10 + rot[a, 2] * r20
+                nxt[a, 1] = rot[a, 0] * r01 + rot[a, 1] * r11 + rot[a, 2] * r21
+                nxt[a, 2] = rot[a, 0] * r02 + rot[a, 1] * r12 + rot[a, 2] * r22
+            rot[:, :] = nxt
+            sx, sy, sz = segments[j, 0], segments[j, 1], segments[j, 2]
+            p0 += rot[0, 0] * sx + rot[0, 1] * sy + rot[0, 2] * sz
+            p1 += rot[1, 0] * sx + rot[1, 1] * sy + rot[1, 2] * sz
+            p2 += rot[2, 0] * sx + rot[2, 1] * sy + rot[2, 2] * sz
+        for a in range(3):
+            out[leg, a] = mounts[leg, a] + mount_rot[leg, a, 0] * p0 + mount_rot[leg, a, 1] * p1 + mount_rot[leg, a, 2] * p2
+
+
+def feet_in_body_frame(q: list[list[float]] | np.ndarray) -> np.ndarray:
+    """(6, 3) foot-sphere centres in the base frame: ``shared.robot.feet_in_body_frame``, compiled."""
+    out = np.empty((R.LEG_COUNT, 3))
+    _feet(np.asarray(q, dtype=np.float64), _AXES, _OFFSETS, _SEGMENTS, _MOUNTS, _MOUNT_ROT, out)
+    return out
