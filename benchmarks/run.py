@@ -152,6 +152,61 @@ def bench_recorder_bus(tmp: Path, n: int = 30_000) -> dict:
     return {"messages_per_s": round(len(times) / span), "recorded": len(times), "sent": n // 6 * 6}
 
 
+def bench_motor_network(seconds: float = 3.0) -> dict:
+    """The whole 6-leg motor network (12 primitives, 7,200 LIF neurons), 1 ms steps per second:
+    the fast executor and nengo.Simulator on the same built model, same inputs, one run."""
+    import numpy as np
+    from phasmid.services.legs.motor.executor import FastExecutor, NengoExecutor, build_model
+    from phasmid.services.legs.motor.network import describe
+    from phasmid.shared.config import GaitConfig, MotorConfig
+
+    motor, gait = MotorConfig(), GaitConfig()
+    legs = tuple(range(6))
+    rng = np.random.default_rng(0)
+    inputs = [(rng.uniform(0, 1, 12), rng.integers(0, 2, 12).astype(float), rng.uniform(-1, 1, 6)) for _ in range(400)]
+
+    def measure(make) -> tuple[float, int]:
+        mn = describe(legs, motor, gait, seed=1)
+        ex = make(mn)
+        ex.run(10)
+        steps, t0, k = 0, time.perf_counter(), 0
+        while time.perf_counter() - t0 < seconds:
+            u, inh, sw = inputs[k % len(inputs)]
+            mn.u[:], mn.inhibition[:], mn.step_width[:] = u, inh, sw
+            ex.run(10)
+            ex.take_counts()
+            steps += 10
+            k += 1
+        return steps / (time.perf_counter() - t0), sum(p.population(n).n_neurons for p in mn.primitives
+                                                      for n in ("u", "f", "plus", "minus", "lift"))
+
+    fast, neurons = measure(lambda mn: FastExecutor(mn, 0.001, motor.tau_rc, motor.tau_ref, motor.synapse,
+                                                    model=build_model(mn, 0.001)))
+    ref, _ = measure(lambda mn: NengoExecutor(mn, 0.001))
+    return {"neurons": neurons, "fast_steps_per_s": round(fast), "nengo_steps_per_s": round(ref),
+            "speedup": round(fast / ref, 1), "fast_real_time_factor": round(fast / 1000, 1),
+            "nengo_real_time_factor": round(ref / 1000, 2)}
+
+
+def bench_walking_loop(tmp: Path, camera: bool) -> dict:
+    """The full lockstep walking loop (sim, legs-local, legs-motor, patterns, control, experiment
+    runner, recorder): `phasmid run forward`, real-time factor over the recorded sim clock."""
+    import subprocess
+
+    from common import free_port
+
+    port = free_port()
+    run_dir = tmp / ("walk_cam" if camera else "walk_nocam")
+    r = subprocess.run([sys.executable, "-m", "phasmid.cli.main", "run", "forward", "--run-dir", str(run_dir),
+                        "--router", f"tcp/127.0.0.1:{port}", "--set", f"sim.camera.enabled={'true' if camera else 'false'}"],
+                       capture_output=True, text=True, timeout=900)
+    rtf, n = clock_rtf(run_dir / "run.mcap")
+    result = json.loads((run_dir / "metrics.json").read_text())
+    cpu = [line for line in r.stderr.splitlines() if line.startswith("cpu:")]
+    return {"real_time_factor": round(rtf, 2), "ticks": n, "camera": camera, "passed": result["pass"],
+            "distance_m": round(result["metrics"]["distance"], 2), "cpu": cpu[0] if cpu else ""}
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description="phasmid benchmarks")
     p.add_argument("--only", help="comma-separated benchmark names")
@@ -164,6 +219,9 @@ def main() -> int:
         "zenoh_latency_client": lambda: bench_latency(tmp / "lat_client", "client"),
         "recorder_write": bench_recorder_write,
         "recorder_bus": lambda: bench_recorder_bus(tmp / "rec_bus"),
+        "motor_network": bench_motor_network,
+        "walking_loop_camera": lambda: bench_walking_loop(tmp, camera=True),
+        "walking_loop_no_camera": lambda: bench_walking_loop(tmp, camera=False),
     }
     only = set(a.only.split(",")) if a.only else set(benches)
     results = json.loads(RESULTS.read_text()) if RESULTS.exists() and a.only else {}
