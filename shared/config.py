@@ -127,6 +127,9 @@ class GaitConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     # A swing without touch-down is extended by at most this fraction of swing_time (a "late"
     # touch-down), then it ends anyway, so a leg over a hole cannot stall the gait forever.
     swing_extension: Fraction = 0.3
+    # Loss of contact extends a stance (SPEC §3): without ground contact a stance leg carries
+    # nothing, so its goal (the body carried through its stroke) advances at this rate only.
+    stance_without_contact: Fraction = 0.8  # 0.5 slowed the CPG tripod by a third (front legs)
     # Behaviour activity follows activation with this time constant: the smooth hand-over.
     activity_tau: PositiveFloat = 0.02
     # A reflection at or below this counts as "goal reached" for the patterns.
@@ -158,7 +161,25 @@ class PatternsConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     # neurons per leg) turned the robot by up to 25 degrees in 30 s, seed-dependent.
     heading_hold: bool = True
     heading_gain: NonNegFloat = 2.0  # step-width change per rad of heading error
+    heading_integral: NonNegFloat = 0.5  # ... per rad·s of accumulated error (no steady heading offset)
     heading_max: Fraction = 0.3  # at most this much narrower
+    # Cruse rules 1-3 (SPEC §4) as shifts of the receiver's posterior extreme position (PEP),
+    # in stroke units (+1 front of the stroke, -1 rear). Walknet's shifts are in metres for a
+    # stroke of ~0.2 m on its robot; ours is ~0.16 m, i.e. 0.08 m per stroke unit: x 10 (rounded).
+    cruse_pep: Annotated[float, Meta(ge=-1, le=1)] = -0.6  # where a stance ends with no rule active
+    cruse_rule1_same: float = 2.0  # sender (posterior, same side) in swing: PEP back by this (blocks lift-off)
+    cruse_rule1_across: float = 1.3  # contralateral sender in swing (front and hind pairs)
+    cruse_rule1_across_middle: float = 0.65  # Walknet's -0.065 m for the middle pair
+    cruse_rule2_same: float = 0.8  # sender (posterior, same side) just touched down: PEP forward
+    cruse_rule2_across: float = 0.2
+    cruse_rule2_window: PositiveFloat = 0.15  # s after the sender's touch-down (a quarter of a stance here)
+    cruse_rule3_same_front: float = 0.45  # sender (anterior, same side) far back in its stance: PEP forward
+    cruse_rule3_same_hind: float = 0.6
+    cruse_rule3_across_front: float = 1.0
+    cruse_rule3_across_middle: float = 0.5
+    cruse_rule3_across_hind: float = 0.33
+    cruse_rule3_from: Annotated[float, Meta(ge=-1, le=1)] = 0.0  # rule 3 grows as the sender passes this
+    cruse_min_stance: Fraction = 0.3  # a stance lasts at least this fraction of stance_time
 
 
 class ControlConfig(Struct, kw_only=True, forbid_unknown_fields=True):

@@ -216,6 +216,8 @@ class LegBehaviour(Stamped, kw_only=True):
     walking: bool = False
     contact: bool = False
     foot: Vec3 = msgspec.field(default_factory=lambda: [0.0, 0.0, 0.0])  # body frame (m)
+    stroke: Annotated[float, Meta(ge=-1.5, le=1.5)] = 0.0  # where the primitive puts the foot (+1 front, -1 rear)
+    disabled: bool = False  # held lifted (--disable-leg): out of the gait
 
 
 class PopulationActivity(Struct, forbid_unknown_fields=True):
@@ -242,7 +244,9 @@ class LegMotivation(Struct, forbid_unknown_fields=True):
     swing: Unit
     stance: Unit
     step_width: Signed  # fore-aft amplitude; negative = min and max swapped (backwards)
-    pep_shift: Annotated[float, Meta(ge=-1, le=1)] = 0.0  # Cruse: shift of the stance end (stroke units)
+    # Cruse: the posterior extreme position where this leg's stance may end, in stroke units
+    # (+1 front of the stroke, -1 rear); below -1 the stance cannot end (rule 1 inhibits it).
+    pep: Annotated[float, Meta(ge=-10, le=1)] = -1.0
 
 
 class PatternMotivation(Stamped, kw_only=True):

@@ -16,6 +16,7 @@ from phasmid.shared.behaviour import Behaviour, step_complementary
 from phasmid.shared.config import GaitConfig, PatternsConfig
 
 from .cpg import CpgTripod
+from .cruse import CruseRules
 from .steering import approach, heading_correction, target_step_widths
 
 PATTERNS = ("cpg", "cpg-local", "cruse")
@@ -40,10 +41,12 @@ class Coordinator:
     walking: bool = False
     step_widths: list[float] = field(default_factory=lambda: [1.0] * R.LEG_COUNT)
     held_heading: float | None = None  # the heading straight walking holds
+    heading_error_sum: float = 0.0  # rad·s, the integral part of the heading hold
     last_direction: str = "stop"
 
     def __post_init__(self) -> None:
         self.cpg = CpgTripod(self.gait.done_below)
+        self.cruse = CruseRules(self.patterns_cfg, self.gait)
         self.alpha = min(1.0, self.dt / self.gait.activity_tau)
 
     def step(self, tick: int, stamp: float, drive: m.Drive | None, legs: list[m.LegBehaviour | None],
@@ -59,30 +62,39 @@ class Coordinator:
         straight = walking and direction in ("forward", "backward")
         if not straight or direction != self.last_direction:
             self.held_heading = body_yaw(pose) if (straight and pose is not None) else None
+            self.heading_error_sum = 0.0
         self.last_direction = direction
-        if straight and self.held_heading is not None and pose is not None and self.patterns_cfg.heading_hold:
-            error = wrap(body_yaw(pose) - self.held_heading)
-            targets = heading_correction(targets, -error, self.patterns_cfg.heading_gain, self.patterns_cfg.heading_max)
+        pc = self.patterns_cfg
+        if straight and self.held_heading is not None and pose is not None and pc.heading_hold:
+            error = wrap(self.held_heading - body_yaw(pose))
+            limit = pc.heading_max / max(pc.heading_integral, 1e-9)  # no wind-up beyond what it may correct
+            self.heading_error_sum = max(-limit, min(limit, self.heading_error_sum + error * self.dt))
+            correction = pc.heading_gain * error + pc.heading_integral * self.heading_error_sum
+            targets = heading_correction(targets, correction, 1.0, pc.heading_max)
         if walking and not self.walking:
             self.cpg.reset()
+            self.cruse.reset()
             self.step_widths = list(targets)  # the feet stand mid-stroke: any width fits them
         elif walking:
             self.step_widths = approach(self.step_widths, targets, self.dt)
         self.walking = walking
         name = active.name if active is not None else pattern
+        peps = [-1.0] * R.LEG_COUNT
         if not walking:
             requests = [(0.0, 0.0)] * R.LEG_COUNT
         elif name == "cpg":
             requests = self.cpg.requests(legs)
+        elif name == "cruse":
+            requests, peps = self.cruse.requests(legs, stamp)
         else:
-            requests = TRIPOD_START  # cpg-local (and, until it has rules, cruse): the tripod start
+            requests = TRIPOD_START  # cpg-local: the tripod start; the legs alternate on their own after it
         for b in self.behaviours.values():
             b.reflection = self.cpg.reflection(legs) if b is active else 1.0
         motivation = m.PatternMotivation(
             tick=tick, stamp=stamp, walking=walking, direction=direction, pattern=name,  # type: ignore[arg-type]
             speed=drive.speed if drive else 1.0,
-            legs=[m.LegMotivation(swing=sw, stance=st, step_width=round(w, 6))
-                  for (sw, st), w in zip(requests, self.step_widths, strict=True)])
+            legs=[m.LegMotivation(swing=sw, stance=st, step_width=round(w, 6), pep=round(p, 4))
+                  for (sw, st), w, p in zip(requests, self.step_widths, peps, strict=True)])
         state = m.PatternState(tick=tick, stamp=stamp, active=name if active is not None else None,  # type: ignore[arg-type]
                                walking=walking, patterns={n: b.trace() for n, b in self.behaviours.items()})
         return motivation, state

@@ -11,7 +11,10 @@ from phasmid.shared import robot as R
 
 
 def leg_done(b: m.LegBehaviour | None, phase: str, done_below: float) -> bool:
-    """The leg's behaviour for ``phase`` is active and has reached its goal."""
+    """The leg's behaviour for ``phase`` is active and has reached its goal (a disabled leg,
+    held lifted out of the gait, never holds its group up)."""
+    if b is not None and b.disabled:
+        return True
     if b is None or b.phase != phase:
         return False
     trace = b.swing if phase == "swing" else b.stance

@@ -7,6 +7,7 @@ Delays: the pattern's motivation of tick k - 1 acts at tick k.
 
 from __future__ import annotations
 
+import math
 import sys
 
 import numpy as np
@@ -22,13 +23,15 @@ from .leg import LegBehaviours
 from .pattern_behaviours import make_pattern_behaviours
 
 _IDLE = m.LegMotivation(swing=0.0, stance=0.0, step_width=1.0)
+HELD_LIFTED_U = 0.5  # a disabled leg holds its swing primitive here: the top of the lift
 
 
 class LocalLayer:
     """The behaviours of the legs one process runs (no networking)."""
 
-    def __init__(self, legs: tuple[int, ...], gait, dt: float) -> None:
+    def __init__(self, legs: tuple[int, ...], gait, dt: float, disabled: int | None = None) -> None:
         self.legs = legs
+        self.disabled = disabled
         self.leg = {i: LegBehaviours(i, gait, dt) for i in legs}
         self.patterns = {i: make_pattern_behaviours() for i in legs}
         self.alpha = min(1.0, dt / gait.activity_tau)
@@ -54,17 +57,31 @@ class LocalLayer:
             else:
                 want = (0.0, 0.0)
             leg = self.leg[i]
+            if i == self.disabled:
+                out.append(held_lifted(tick, stamp, i, contacts.contact[i], feet[i], walking))
+                continue
             res = leg.step(want[0], want[1], contacts.contact[i], speed, walking)
+            b_fa = (1.0 - math.cos(math.pi * res.u)) / 2.0
+            stroke = 2.0 * b_fa - 1.0 if res.phase == "swing" else 1.0 - 2.0 * b_fa
             out.append(m.LegBehaviour(
                 tick=tick, stamp=stamp, leg=i, swing=res.swing.trace(), stance=res.stance.trace(), phase=res.phase,  # type: ignore[arg-type]
                 u=round(min(1.0, max(0.0, res.u)), 6), step_width=asked.step_width, walking=walking,
-                contact=contacts.contact[i], foot=feet[i]))
+                contact=contacts.contact[i], foot=feet[i], stroke=round(stroke, 6)))
         return out
+
+
+def held_lifted(tick: int, stamp: float, leg: int, contact: bool, foot: list[float], walking: bool) -> m.LegBehaviour:
+    """A disabled leg (``--disable-leg``): its swing primitive held at mid-swing, the foot up."""
+    up = m.BehaviourTrace(motivation=1.0, activity=1.0, reflection=1.0 - HELD_LIFTED_U)
+    down = m.BehaviourTrace(motivation=0.0, activity=0.0, reflection=1.0)
+    return m.LegBehaviour(tick=tick, stamp=stamp, leg=leg, swing=up, stance=down, phase="swing", u=HELD_LIFTED_U,
+                          walking=walking, contact=contact, foot=foot, stroke=0.0, disabled=True)
 
 
 def main(argv: list[str] | None = None) -> int:
     def extra(p):
         p.add_argument("--legs", default="0,1,2,3,4,5", help="the legs this process runs")
+        p.add_argument("--disable-leg", type=int, choices=range(6), help="hold this leg lifted, out of the gait")
 
     cfg, args = parse_service_args("legs-local", argv, extra)
     legs = R.parse_leg_subset(args.legs)
@@ -74,7 +91,7 @@ def main(argv: list[str] | None = None) -> int:
                                  Input(k.pattern_motivation, m.PatternMotivation, 1)])
         for i in legs:
             part.output(k.leg_behaviour(i))
-        layer = LocalLayer(legs, cfg.gait, cfg.time.control_dt)
+        layer = LocalLayer(legs, cfg.gait, cfg.time.control_dt, args.disable_leg)
         svc.status.update(legs=list(legs))
         svc.announce()
         for tick, inputs in part.ticks():

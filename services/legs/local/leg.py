@@ -13,10 +13,11 @@ the three traces of both behaviours, the active phase and the primitive input u 
   it (early touch-down: r = 0 at once); a swing that reached its end without contact is
   extended (r held just above "done") for up to ``swing_extension`` of its time — the late
   touch-down — and ends anyway after that.
-* Loss of contact in stance does not cut the stance: on this robot a stance front foot carries
-  little and loses contact in ~60 % of its stance on flat ground (measured, both open loop and
-  with the SNN), so cutting stances on contact loss ended most front-leg stances half-way and
-  threw the feet back mid-air. The contact is published, and the Cruse pattern uses it.
+* Loss of contact in stance extends the stance: while the foot carries nothing its progress runs
+  at ``stance_without_contact`` of the normal rate. (Cutting the stance short instead ended most
+  front-leg stances half-way: on this robot a stance front foot carries little and is off the
+  ground in ~60 % of its stance on flat ground, measured open loop and with the SNN.) This is
+  also what lets CPG Local drift: each leg's stance now depends on its own contacts.
 """
 
 from __future__ import annotations
@@ -79,8 +80,11 @@ class LegBehaviours:
             self.touched_down = False
         if active is not None and walking:
             self.first_phase = False
-            duration = self.gait.swing_time if self.phase == "swing" else self.gait.stance_time
-            self.progress += speed * self.dt / duration
+            if self.phase == "swing":
+                self.progress += speed * self.dt / self.gait.swing_time
+            else:
+                rate = 1.0 if contact else self.gait.stance_without_contact
+                self.progress += rate * speed * self.dt / self.gait.stance_time
         self._reflect(contact)
         current = self.swing if self.phase == "swing" else self.stance
         return LegOutput(self.phase, 1.0 - current.reflection, self.swing, self.stance)

@@ -56,7 +56,7 @@ class MotorLayer:
                 else:
                     trace = b.swing if kind == "swing" else b.stance
                     n.u[p] = 1.0 - trace.reflection
-                    n.inhibition[p] = 1.0 - trace.activity if b.walking else 1.0
+                    n.inhibition[p] = 1.0 - trace.activity if (b.walking or b.disabled) else 1.0
             n.step_width[li] = b.step_width if b is not None else 1.0
 
     def step(self) -> tuple[np.ndarray, dict[str, np.ndarray]]:
