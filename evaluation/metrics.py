@@ -156,25 +156,28 @@ def circle(s: Series) -> dict[str, float]:
 
 
 def zigzag(s: Series, min_swing_deg: float = 20.0) -> dict[str, float]:
-    """Heading reversals (turning points of the heading of at least ``min_swing_deg`` each),
-    their amplitude and period."""
+    """Heading reversals: turning points of the heading confirmed by a swing of at least
+    ``min_swing_deg`` back (hysteresis), with the mean amplitude and period between them."""
     yaw = np.degrees(s.rpy[:, 2])
-    extremes: list[tuple[float, float]] = []  # (t, yaw) of confirmed turning points
-    direction = 0
-    cand_t, cand_y = s.t[0], yaw[0]
-    for t, y in zip(s.t, yaw, strict=True):
-        if (direction >= 0 and y > cand_y) or (direction <= 0 and y < cand_y):
-            cand_t, cand_y = t, y
-        if direction >= 0 and cand_y - y >= min_swing_deg:
-            extremes.append((cand_t, cand_y))
-            direction, cand_t, cand_y = -1, t, y
-        elif direction <= 0 and y - cand_y >= min_swing_deg:
-            extremes.append((cand_t, cand_y))
-            direction, cand_t, cand_y = 1, t, y
-    amps = [abs(b[1] - a[1]) for a, b in itertools.pairwise(extremes)]
-    periods = [2 * (b[0] - a[0]) for a, b in itertools.pairwise(extremes)]
+    extremes: list[tuple[float, float]] = []
+    mode = ""  # "up": heading rising towards a maximum, "down": falling towards a minimum
+    hi = lo = (float(s.t[0]), float(yaw[0])) if len(yaw) else (0.0, 0.0)
+    for t, y in zip(s.t.tolist(), yaw.tolist(), strict=True):
+        if mode != "down" and y > hi[1]:
+            hi = (t, y)
+        if mode != "up" and y < lo[1]:
+            lo = (t, y)
+        if mode != "down" and hi[1] - y >= min_swing_deg:
+            extremes.append(hi)
+            mode, lo = "down", (t, y)
+        elif mode != "up" and y - lo[1] >= min_swing_deg:
+            extremes.append(lo)
+            mode, hi = "up", (t, y)
+    pairs = list(itertools.pairwise(extremes))
+    amps = [abs(b[1] - a[1]) for a, b in pairs]
+    periods = [2 * (b[0] - a[0]) for a, b in pairs]
     return {
-        "heading_reversals": float(max(0, len(extremes) - 1)),
+        "heading_reversals": float(len(extremes)),
         "zigzag_amplitude": float(np.mean(amps)) if amps else 0.0,
         "zigzag_period": float(np.mean(periods)) if periods else 0.0,
     }

@@ -40,6 +40,7 @@ class Coordinator:
     behaviours: dict[str, Behaviour] = field(default_factory=lambda: {n: Behaviour(n) for n in PATTERNS})
     walking: bool = False
     step_widths: list[float] = field(default_factory=lambda: [1.0] * R.LEG_COUNT)
+    pattern_in_use: str = ""  # the pattern that decided the legs' motivation last tick
     held_heading: float | None = None  # the heading straight walking holds
     heading_error_sum: float = 0.0  # rad·s, the integral part of the heading hold
     last_direction: str = "stop"
@@ -55,7 +56,9 @@ class Coordinator:
         pattern = drive.pattern if drive else "cpg"
         moving = direction != "stop"
         for name, b in self.behaviours.items():
-            b.motivation = 1.0 if (moving and name == pattern) else 0.0
+            wanted = 1.0 if (moving and name == pattern) else 0.0
+            # a switch of pattern fades motivations (not activities) over; stopping is at once
+            b.motivation = wanted if not moving else b.motivation + self.alpha * (wanted - b.motivation)
         active = step_complementary(list(self.behaviours.values()), self.alpha)
         walking = moving and active is not None
         targets = target_step_widths(direction, drive.turn if drive else 1.0)
@@ -79,6 +82,11 @@ class Coordinator:
             self.step_widths = approach(self.step_widths, targets, self.dt)
         self.walking = walking
         name = active.name if active is not None else pattern
+        if walking and self.pattern_in_use and name != self.pattern_in_use:
+            # hand-over between patterns: the new one starts from the legs' present phases
+            self.cpg.adopt(legs)
+            self.cruse.adopt(legs, stamp)
+        self.pattern_in_use = name if walking else ""
         peps = [-1.0] * R.LEG_COUNT
         if not walking:
             requests = [(0.0, 0.0)] * R.LEG_COUNT

@@ -33,6 +33,11 @@ class CpgTripod:
         """Start again with group A swinging (the tripod start)."""
         self.swinging = R.TRIPOD_A
 
+    def adopt(self, behaviours: list[m.LegBehaviour | None]) -> None:
+        """Take over from another pattern: the group with more legs in swing now keeps swinging."""
+        in_swing = {i for i, b in enumerate(behaviours) if b is not None and b.phase == "swing"}
+        self.swinging = R.TRIPOD_A if len(in_swing & set(R.TRIPOD_A)) >= len(in_swing & set(R.TRIPOD_B)) else R.TRIPOD_B
+
     def requests(self, behaviours: list[m.LegBehaviour | None]) -> list[tuple[float, float]]:
         """(swing, stance) motivation per leg; flips the groups when both have finished."""
         standing = tuple(i for i in range(R.LEG_COUNT) if i not in self.swinging)

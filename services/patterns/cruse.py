@@ -47,6 +47,17 @@ class CruseRules:
         self.stance_since.clear()
         self.last_phase.clear()
 
+    def adopt(self, behaviours: list[m.LegBehaviour | None], t: float) -> None:
+        """Take over from another pattern: the legs in swing now finish their swings."""
+        self.reset()
+        for i, b in enumerate(behaviours):
+            if b is not None and not b.disabled:
+                self.last_phase[i] = b.phase
+                if b.phase == "swing":
+                    self.swinging.add(i)
+                else:
+                    self.stance_since[i] = t
+
     @staticmethod
     def _neighbour(chain: dict[int, int], r: int, legs: list[m.LegBehaviour | None]) -> int | None:
         """The next leg along ``chain`` that takes part: a disabled leg is bridged, so the front
