@@ -9,6 +9,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -23,7 +24,7 @@ pytestmark = pytest.mark.e2e
 
 def phasmid_run(tmp_path, name: str, *extra: str) -> tuple[int, dict, str]:
     port = free_port()
-    run_dir = tmp_path / name
+    run_dir = tmp_path / Path(name).stem
     r = subprocess.run([sys.executable, "-m", "phasmid.cli.main", "run", name, "--run-dir", str(run_dir),
                         "--router", f"tcp/127.0.0.1:{port}", "--set", "sim.camera.enabled=false", *extra],
                        capture_output=True, text=True, timeout=600)

@@ -1,0 +1,79 @@
+"""The paper's walking experiments 1-4 as one-command runs, with the CPG tripod and with Cruse;
+CPG Local drifting; Cruse adapting to a lifted leg; switching patterns mid-run."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+from phasmid.evaluation.reader import Recording
+from test_walking_e2e import phasmid_run
+
+pytestmark = pytest.mark.e2e
+
+
+@pytest.mark.parametrize("experiment, pattern", [
+    ("circle", "cpg"), ("zigzag", "cpg"), ("obstacle", "cpg"), ("circle", "cruse"), ("obstacle", "cruse"),
+])  # forward with cpg: test_walking_e2e; forward with cruse: below
+def test_experiment_passes_its_criteria(tmp_path, experiment, pattern):
+    rc, result, out = phasmid_run(tmp_path, experiment, "--pattern", pattern)
+    assert rc == 0, out
+    assert result["pass"] and result["pattern"] == pattern
+    assert all(row["pass"] for row in result["criteria"])
+    print(f"{experiment}/{pattern}: real-time factor {result['metrics']['real_time_factor']:.2f}")
+
+
+def test_a_run_that_misses_its_criteria_exits_nonzero(tmp_path):
+    exp = tmp_path / "short.toml"
+    exp.write_text('name = "short"\nduration = 3.0\n[[schedule]]\nat = 0.5\ncommand = { direction = "left", turn = 0.5 }\n'
+                   '[criteria]\nturns = { min = 1.0 }\nbody_contact_ticks = { max = 0 }\n')
+    rc, result, out = phasmid_run(tmp_path, str(exp))
+    assert rc == 1 and not result["pass"], out
+    assert [row["pass"] for row in result["criteria"]] == [False, True]
+    assert "FAIL" in out
+
+
+def test_cruse_walks_forward_with_stable_inter_leg_phases(tmp_path):
+    rc, result, out = phasmid_run(tmp_path, "forward", "--pattern", "cruse")
+    assert rc == 0 and result["pass"], out
+    mt = result["metrics"]
+    for i in range(1, 6):
+        assert mt[f"phase_spread_{i}"] < 0.1, f"leg {i} phase wanders: {mt[f'phase_spread_{i}']:.3f}"
+
+
+def test_cruse_still_walks_with_a_middle_leg_held_lifted(tmp_path):
+    _rc, result, out = phasmid_run(tmp_path, "forward", "--pattern", "cruse", "--disable-leg", "2")
+    mt = result["metrics"]
+    assert mt["distance"] > 1.0, out
+    assert mt["body_contact_ticks"] == 0 and mt["roll_abs_max"] < 15 and mt["pitch_abs_max"] < 15
+    assert mt["duty_factor_2"] == 0.0  # leg 2 never stood: it was held up the whole run
+    for i in (0, 1, 3, 4, 5):
+        assert mt[f"step_frequency_{i}"] > 0.5
+
+
+def test_cpg_local_drifts_out_of_sync_while_cpg_stays_locked(tmp_path):
+    _rc, local, _out_l = phasmid_run(tmp_path, "forward_long", "--pattern", "cpg-local")
+    _rc, cpg, out_c = phasmid_run(tmp_path / "cpg", "forward_long", "--pattern", "cpg")
+    lw, cw = local["metrics"]["tripod_sync_windows"], cpg["metrics"]["tripod_sync_windows"]
+    assert min(cw) > 0.9, out_c  # the tripod re-synchronises every half cycle
+    assert lw[0] > 0.6 and min(lw[-3:]) < lw[0] - 0.25, f"cpg-local synchrony per 10 s: {lw}"
+
+
+def test_switching_patterns_mid_run_keeps_the_robot_walking(tmp_path):
+    rc, result, out = phasmid_run(tmp_path, "switching")
+    assert rc == 0, out
+    with Recording(result["recording"]) as rec:
+        timeline = []
+        for _s, st, _ in rec.messages("patterns/state"):
+            if not timeline or timeline[-1] != st.active:
+                timeline.append(st.active)
+            assert st.walking or st.stamp < 0.6
+    assert timeline == [None, "cpg", "cruse", "cpg"]
+
+
+def test_run_lists_the_experiments():
+    r = subprocess.run([sys.executable, "-m", "phasmid.cli.main", "run", "--list"], capture_output=True, text=True,
+                       timeout=60)
+    for name in ("forward", "circle", "zigzag", "obstacle"):
+        assert name in r.stdout
