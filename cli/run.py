@@ -26,8 +26,9 @@ def experiment_config(cfg: Config, exp: Experiment, pattern: str | None, seed: i
     r = msgspec.structs.replace
     sim = r(cfg.sim, world=exp.world, objects=[*cfg.sim.objects, *exp.objects],
             start_position=list(exp.start.position), start_yaw=exp.start.yaw)
+    sources = {"experiment", "braitenberg"} if exp.kind == "braitenberg" else {"experiment"}
     control = r(cfg.control, default_pattern=pattern or exp.pattern,
-                lockstep_sources=sorted({*cfg.control.lockstep_sources, "experiment"}))
+                lockstep_sources=sorted({*cfg.control.lockstep_sources, *sources}))
     run = r(cfg.run, seed=cfg.run.seed if seed is None else seed, name=exp.name)
     return r(cfg, sim=sim, control=control, run=run)
 

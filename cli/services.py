@@ -12,6 +12,7 @@ KNOWN: dict[str, ServiceSpec] = {
     "legs-motor": ServiceSpec("legs-motor", "phasmid.services.legs.motor", stop_order=20),
     "patterns": ServiceSpec("patterns", "phasmid.services.patterns", stop_order=20),
     "control": ServiceSpec("control", "phasmid.services.control", stop_order=20),
+    "braitenberg": ServiceSpec("braitenberg", "phasmid.services.braitenberg", stop_order=20),
     "recorder": ServiceSpec("recorder", "phasmid.services.recorder", stop_order=90),
 }
 

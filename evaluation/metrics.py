@@ -206,6 +206,39 @@ def obstacle(s: Series) -> dict[str, float]:
     }
 
 
+def targets(s: Series, rec: Recording) -> dict[str, float]:
+    """Braitenberg: closest approach of the body's front to the target (and distractor) surface,
+    when it got within 1 m, and how far the robot had turned before it first saw red."""
+    from phasmid.shared import messages as msgs
+    from phasmid.shared.world import surface_distance
+
+    out: dict[str, float] = {}
+    if not len(s.t):
+        return out
+    fronts = [R.body_front(x, y, yaw) for (x, y, _), yaw in zip(s.xyz.tolist(), s.rpy[:, 2].tolist(), strict=True)]
+    for role in ("target", "distractor"):
+        obj = next((o for o in s.objects if o["name"] == role), None)
+        if obj is None:
+            continue
+        wo = msgs.WorldObject(name=obj["name"], shape=obj["shape"], size=obj["size"], position=obj["position"])
+        d = np.array([surface_distance(fx, fy, wo) for fx, fy in fronts])
+        out[f"{role}_surface_distance_min"] = float(d.min())
+        out[f"{role}_surface_distance_start"] = float(d[0])
+        if role == "target":
+            within = np.flatnonzero(d <= 1.0)
+            out["target_reached_at"] = float(s.t[within[0]]) if len(within) else -1.0
+    first_red = None
+    for _s, msg, _ in rec.messages("braitenberg/neurons"):
+        if msg.red_left + msg.red_right > 0.0:
+            first_red = msg.stamp
+            break
+    if first_red is not None:
+        i = int(np.searchsorted(s.t, first_red))
+        out["first_red_at"] = float(first_red)
+        out["turned_before_red_deg"] = float(abs(math.degrees(s.rpy[min(i, len(s.t) - 1), 2] - s.rpy[0, 2])))
+    return out
+
+
 def gait(s: Series) -> dict[str, Any]:
     """Duty factor and step frequency per leg, phase of each leg relative to leg 0 (circular
     mean and spread), and the tripod-synchrony index per window.
@@ -265,6 +298,7 @@ def compute(rec: Recording) -> dict[str, Any]:
     out.update(zigzag(s))
     out.update(obstacle(s))
     out.update(gait(s))
+    out.update(targets(s, rec))
     return out
 
 

@@ -198,6 +198,21 @@ class ControlConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     lockstep_sources: list[str] = msgspec.field(default_factory=list)
 
 
+class BraitenbergConfig(Struct, kw_only=True, forbid_unknown_fields=True):
+    """The spiking Braitenberg vehicle (SPEC §6: the neurorobotics platform's circuit)."""
+
+    red_rate: PositiveFloat = 1000.0  # Hz of Poisson input per unit red fraction of a half
+    non_red_rate: PositiveFloat = 1000.0  # Hz per unit non-red fraction (a vehicle variant uses 75)
+    input_weight: PositiveFloat = 0.15  # nS
+    resolution: PositiveFloat = 0.1  # ms, NEST's integration step
+    output_tau: PositiveFloat = 0.3  # s, leaky integration of the output neurons' spikes
+    # Command mapping: rates in units of this (Hz); both outputs above spin_below -> walk.
+    rate_unit: PositiveFloat = 20.0
+    walk_above: Fraction = 0.25  # min(L, R) / rate_unit above this: walk (else spin on the spot)
+    straight_below: Fraction = 0.2  # |R - L| / rate_unit below this: straight ahead, else an arc
+    max_arc_turn: Fraction = 0.5  # the arc's turn amount (inner step width 1 - 2 turn) at most
+
+
 class RunConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     """What identifies a run."""
 
@@ -216,6 +231,7 @@ class Config(Struct, kw_only=True, forbid_unknown_fields=True):
     motor: MotorConfig = msgspec.field(default_factory=MotorConfig)
     patterns: PatternsConfig = msgspec.field(default_factory=PatternsConfig)
     control: ControlConfig = msgspec.field(default_factory=ControlConfig)
+    braitenberg: BraitenbergConfig = msgspec.field(default_factory=BraitenbergConfig)
     run: RunConfig = msgspec.field(default_factory=RunConfig)
 
     @property

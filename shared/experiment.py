@@ -52,10 +52,12 @@ class Step(Struct, forbid_unknown_fields=True, kw_only=True):
     after: Annotated[float, Meta(ge=0)] | None = None  # seconds since the previous step fired
     turned: Annotated[float, Meta(gt=0)] | None = None  # degrees of heading change since the previous step fired
     beyond_x: float | None = None  # once the body's x exceeds this (m)
+    within: Annotated[float, Meta(ge=0)] | None = None  # once the body's front is this close to `target`'s surface (m)
+    target: str = "target"  # the object `within` measures to
     label: str = ""
 
     def trigger(self) -> str:
-        kinds = [k for k in ("at", "after", "turned", "beyond_x") if getattr(self, k) is not None]
+        kinds = [k for k in ("at", "after", "turned", "beyond_x", "within") if getattr(self, k) is not None]
         return kinds[0] if kinds else "after"
 
 

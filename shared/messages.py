@@ -96,6 +96,7 @@ class SimClock(Stamped, kw_only=True):
     control_dt: Annotated[float, Meta(gt=0)]
     mode: Literal["lockstep", "realtime"]
     late_inputs: Annotated[int, Meta(ge=0)] = 0  # realtime only: commands that missed their tick
+    camera: bool = True  # False: the sim runs physics-only (no render device), no frames will come
 
 
 class JointState(Stamped, kw_only=True):
@@ -275,6 +276,7 @@ class ControlCommand(Message, kw_only=True):
     speed: Annotated[float, Meta(ge=0, le=2)] = 1.0
     turn: Unit = 1.0  # how strongly left/right turn: 1 on the spot, smaller for an arc
     hold: Annotated[float, Meta(gt=0, le=86400)] | None = None  # seconds the command stays valid
+    release: bool = False  # "nothing from me now": the source gives up control (it still ticks in lockstep)
     tick: Tick | None = None
     stamp: Stamp | None = None
 

@@ -381,6 +381,12 @@ def urdf() -> str:
     return f'<?xml version="1.0"?>\n<robot name="lauron">{body}</robot>\n'
 
 
+def body_front(x: float, y: float, yaw: float) -> tuple[float, float]:
+    """The middle of the body box's front face, in the world, for a base at (x, y) with heading yaw."""
+    ahead = BODY_BOX_CENTRE[0] + BODY_BOX_SIZE[0] / 2
+    return x + ahead * math.cos(yaw), y + ahead * math.sin(yaw)
+
+
 def total_mass() -> float:
     """Sum of all link masses (kg)."""
     return BASE_MASS + LEG_COUNT * JOINTS_PER_LEG * LEG_LINK_MASS + HEAD_PAN_MASS + HEAD_TILT_MASS

@@ -13,6 +13,7 @@ color = [1.0, 0.0, 0.0, 1.0]
 
 from __future__ import annotations
 
+import math
 import tomllib
 from pathlib import Path
 
@@ -63,3 +64,14 @@ def parse_world(tree: dict, where: str = "world") -> World:
     if len(set(names)) != len(names):
         raise WorldError(f"{where}: object names must be unique, got {names}")
     return world
+
+
+def surface_distance(x: float, y: float, obj: WorldObject) -> float:
+    """Horizontal distance from (x, y) to an object's surface (0 inside it)."""
+    dx, dy = x - obj.position[0], y - obj.position[1]
+    if obj.shape in ("cylinder", "sphere"):
+        return max(0.0, math.hypot(dx, dy) - obj.size[0])
+    c, s = math.cos(-obj.yaw), math.sin(-obj.yaw)  # into the box's frame
+    lx, ly = c * dx - s * dy, s * dx + c * dy
+    ex, ey = max(0.0, abs(lx) - obj.size[0] / 2), max(0.0, abs(ly) - obj.size[1] / 2)
+    return math.hypot(ex, ey)

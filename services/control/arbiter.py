@@ -38,6 +38,9 @@ class Arbiter:
     def offer(self, source: str, command: m.ControlCommand, now: float) -> None:
         """A command arrived from ``source`` at simulated time ``now``."""
         self._arrivals += 1
+        if command.release:
+            self.held.pop(source, None)
+            return
         self.held[source] = _Held(command, now, self._arrivals)
 
     def live(self, now: float) -> list[str]:

@@ -39,7 +39,7 @@ def main(argv: list[str] | None = None) -> int:
         part = Participant(svc, [Input(k.sim_pose, m.BodyPose, 0)])
         part.output(k.control_cmd("experiment"))
         events = svc.publisher(k.experiment_events)
-        runner = ScheduleRunner(exp.expanded_schedule())
+        runner = ScheduleRunner(exp.expanded_schedule(), objects={o.name: o for o in exp.objects})
         svc.status.update(experiment=exp.name)
         svc.announce()
         started = False

@@ -6,7 +6,9 @@ import math
 from dataclasses import dataclass, field
 
 from phasmid.shared import messages as m
+from phasmid.shared import robot as R
 from phasmid.shared.experiment import Step
+from phasmid.shared.world import surface_distance
 
 
 def yaw_of(q: m.Quaternion) -> float:
@@ -19,6 +21,7 @@ class ScheduleRunner:
     """Fires the steps in order; the current step's command is what the experiment sends."""
 
     steps: list[Step]
+    objects: dict[str, m.WorldObject] = field(default_factory=dict)
     index: int = -1
     fired_at: float = 0.0
     heading: float = 0.0  # unwrapped heading (rad)
@@ -32,8 +35,14 @@ class ScheduleRunner:
             self.heading += (d + math.pi) % (2 * math.pi) - math.pi
         self._last_yaw = yaw
 
-    def _due(self, step: Step, t: float, x: float) -> bool:
+    def _due(self, step: Step, t: float, x: float, pose: m.BodyPose | None) -> bool:
         kind = step.trigger()
+        if kind == "within":
+            obj = self.objects.get(step.target)
+            if obj is None or pose is None:
+                return False
+            fx, fy = R.body_front(pose.pose.position.x, pose.pose.position.y, yaw_of(pose.pose.orientation))
+            return surface_distance(fx, fy, obj) <= step.within  # type: ignore[operator]
         if kind == "at":
             return t >= step.at  # type: ignore[operator]
         if kind == "turned":
@@ -47,7 +56,7 @@ class ScheduleRunner:
         x = pose.pose.position.x if pose else 0.0
         if pose is not None:
             self._track_heading(yaw_of(pose.pose.orientation))
-        while self.index + 1 < len(self.steps) and self._due(self.steps[self.index + 1], t, x):
+        while self.index + 1 < len(self.steps) and self._due(self.steps[self.index + 1], t, x, pose):
             self.index += 1
             step = self.steps[self.index]
             self.fired_at = t

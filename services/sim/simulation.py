@@ -74,7 +74,8 @@ class Simulation:
 
     def clock(self, late_inputs: int = 0) -> m.SimClock:
         return m.SimClock(tick=self.tick, stamp=self.stamp, physics_dt=self.cfg.time.physics_dt,
-                          control_dt=self.control_dt, mode=self.cfg.time.mode, late_inputs=late_inputs)
+                          control_dt=self.control_dt, mode=self.cfg.time.mode, late_inputs=late_inputs,
+                          camera=self.camera is not None)
 
     def joints(self) -> m.JointState:
         return m.JointState(tick=self.tick, stamp=self.stamp, **self.robot.state())

@@ -1,0 +1,105 @@
+"""The 8-neuron Braitenberg circuit of SPEC §6 in NEST: conductance-based LIF with alpha synapses.
+
+Wiring (the neurorobotics platform's reference): camera red in the left half drives neurons 0
+and 2, the right half 1 and 3, the non-red part 4, all through Poisson generators; 2 -> 7 and
+3 -> 6 excite (red on the left drives the right output, turning the robot left, towards it);
+0, 1 -> 5 inhibit; 4 -> 7 and 5 -> 7 excite. Neuron 5 fires tonically (threshold below rest):
+with no red in view it and the non-red bias 4 drive output 7 alone and the robot spins; red in
+view silences 5 and drives both outputs, and the robot walks towards it. This is the reference
+wiring (5 a tonic drive that red inhibits), not the paper's prose variant.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from phasmid.shared.config import BraitenbergConfig
+
+from .vision import Fractions
+
+# SPEC §6 neuron parameters (NEST units: pF, ms, mV, nS)
+BASE_PARAMS = {"C_m": 25.0, "g_L": 25.0 / 10.0, "E_L": -60.5, "V_th": -60.0, "V_reset": -60.5, "t_ref": 10.0,
+               "tau_syn_ex": 2.5, "tau_syn_in": 2.5, "E_ex": 0.0, "E_in": -75.0}
+GO_ON_PARAMS = {"V_th": -60.51, "V_reset": -61.6}  # neuron 5: below rest, tonic ~17 Hz
+SYNAPSES = [  # (pre, post, weight nS; negative = inhibitory)
+    (2, 7, 0.15), (3, 6, 0.15), (0, 5, -1.2), (1, 5, -1.2), (4, 7, 0.105), (5, 7, 0.14),
+]
+LEFT_OUT, RIGHT_OUT = 6, 7
+
+
+@dataclass
+class Reading:
+    rates: list[float]  # Hz per neuron over the last slice
+    v: list[float]  # mV
+    spikes: list[int]
+    left: float  # leaky-integrated output rates (Hz)
+    right: float
+
+
+class BraitenbergCircuit:
+    """The network, stepped in slices of simulated time."""
+
+    def __init__(self, cfg: BraitenbergConfig, seed: int) -> None:
+        import nest  # imported here: NEST prints a banner and takes ~1 s to load
+
+        self.nest = nest
+        self.cfg = cfg
+        nest.set_verbosity("M_ERROR")
+        nest.ResetKernel()
+        nest.SetKernelStatus({"resolution": cfg.resolution, "rng_seed": int(seed) % (2**31 - 1) + 1,
+                              "local_num_threads": 1, "print_time": False})
+        self.neurons = nest.Create("iaf_cond_alpha", 8, params=BASE_PARAMS)
+        self.neurons[5].set(GO_ON_PARAMS)
+        self.neurons.set({"V_m": BASE_PARAMS["E_L"]})
+        for pre, post, w in SYNAPSES:
+            nest.Connect(self.neurons[pre], self.neurons[post], syn_spec={"weight": w, "delay": cfg.resolution})
+        self.gen_left = nest.Create("poisson_generator")
+        self.gen_right = nest.Create("poisson_generator")
+        self.gen_non_red = nest.Create("poisson_generator")
+        w = {"weight": cfg.input_weight, "delay": cfg.resolution}
+        nest.Connect(self.gen_left, self.neurons[0] + self.neurons[2], syn_spec=w)
+        nest.Connect(self.gen_right, self.neurons[1] + self.neurons[3], syn_spec=w)
+        nest.Connect(self.gen_non_red, self.neurons[4], syn_spec=w)
+        self.recorder = nest.Create("spike_recorder")
+        nest.Connect(self.neurons, self.recorder)
+        self.left = 0.0
+        self.right = 0.0
+
+    def set_input(self, f: Fractions) -> None:
+        """Poisson rates from the camera fractions (SPEC §6)."""
+        c = self.cfg
+        self.gen_left.rate = f.red_left * c.red_rate
+        self.gen_right.rate = f.red_right * c.red_rate
+        self.gen_non_red.rate = f.non_red * c.non_red_rate
+
+    def step(self, seconds: float) -> Reading:
+        """Simulate ``seconds``; the neurons' activity over that slice."""
+        self.nest.Simulate(seconds * 1000.0)
+        senders = np.asarray(self.recorder.get("events")["senders"])
+        self.recorder.n_events = 0
+        first = self.neurons[0].global_id
+        counts = np.bincount(senders - first, minlength=8)[:8] if senders.size else np.zeros(8, dtype=int)
+        decay = math.exp(-seconds / self.cfg.output_tau)
+        # leaky integration: each spike adds 1/tau, so a steady rate r integrates to r (Hz)
+        self.left = self.left * decay + float(counts[LEFT_OUT]) / self.cfg.output_tau
+        self.right = self.right * decay + float(counts[RIGHT_OUT]) / self.cfg.output_tau
+        return Reading(rates=(counts / seconds).tolist(), v=[float(x) for x in self.neurons.get("V_m")],
+                       spikes=counts.astype(int).tolist(), left=self.left, right=self.right)
+
+
+def command(left: float, right: float, cfg: BraitenbergConfig) -> tuple[str, float, float, float]:
+    """(direction, turn, forward, turning) from the output rates: forward = min(L, R) and
+    turning = R - L, both in units of ``rate_unit`` (SPEC §6), mapped onto the control
+    interface's motions: spin on the spot while red is not in view, walk straight or in an arc
+    towards it once both outputs are active."""
+    fwd = float(min(left, right)) / cfg.rate_unit
+    turn = float(right - left) / cfg.rate_unit
+    if fwd < cfg.walk_above:
+        if abs(turn) < 1e-9:
+            return "stop", 1.0, fwd, turn
+        return ("left" if turn > 0 else "right"), 1.0, fwd, turn
+    if abs(turn) < cfg.straight_below:
+        return "forward", 0.0, fwd, turn
+    return ("left" if turn > 0 else "right"), min(cfg.max_arc_turn, abs(turn)), fwd, turn
