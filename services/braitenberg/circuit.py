@@ -6,7 +6,9 @@ and 2, the right half 1 and 3, the non-red part 4, all through Poisson generator
 0, 1 -> 5 inhibit; 4 -> 7 and 5 -> 7 excite. Neuron 5 fires tonically (threshold below rest):
 with no red in view it and the non-red bias 4 drive output 7 alone and the robot spins; red in
 view silences 5 and drives both outputs, and the robot walks towards it. This is the reference
-wiring (5 a tonic drive that red inhibits), not the paper's prose variant.
+wiring (5 a tonic drive that red inhibits), with the SPEC's variant 0, 1 -> 4 inhibitory on by
+default (``braitenberg.inhibit_bias``): red silences the bias neuron 4 too, as the paper's prose
+has it ("neuron 5 inhibits the bias when red is seen").
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ GO_ON_PARAMS = {"V_th": -60.51, "V_reset": -61.6}  # neuron 5: below rest, tonic
 SYNAPSES = [  # (pre, post, weight nS; negative = inhibitory)
     (2, 7, 0.15), (3, 6, 0.15), (0, 5, -1.2), (1, 5, -1.2), (4, 7, 0.105), (5, 7, 0.14),
 ]
+BIAS_INHIBITION = [(0, 4, -1.2), (1, 4, -1.2)]  # the SPEC's variant: red also silences the bias
 LEFT_OUT, RIGHT_OUT = 6, 7
 
 
@@ -53,7 +56,8 @@ class BraitenbergCircuit:
         self.neurons = nest.Create("iaf_cond_alpha", 8, params=BASE_PARAMS)
         self.neurons[5].set(GO_ON_PARAMS)
         self.neurons.set({"V_m": BASE_PARAMS["E_L"]})
-        for pre, post, w in SYNAPSES:
+        synapses = SYNAPSES + (BIAS_INHIBITION if cfg.inhibit_bias else [])
+        for pre, post, w in synapses:
             nest.Connect(self.neurons[pre], self.neurons[post], syn_spec={"weight": w, "delay": cfg.resolution})
         self.gen_left = nest.Create("poisson_generator")
         self.gen_right = nest.Create("poisson_generator")
@@ -102,4 +106,5 @@ def command(left: float, right: float, cfg: BraitenbergConfig) -> tuple[str, flo
         return ("left" if turn > 0 else "right"), 1.0, fwd, turn
     if abs(turn) < cfg.straight_below:
         return "forward", 0.0, fwd, turn
-    return ("left" if turn > 0 else "right"), min(cfg.max_arc_turn, abs(turn)), fwd, turn
+    arc = min(cfg.max_arc_turn, abs(right - left) / cfg.turn_unit)
+    return ("left" if turn > 0 else "right"), arc, fwd, turn
