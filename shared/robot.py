@@ -16,6 +16,7 @@ protraction ("foot forward", radians of yaw about the vertical) into delta/alpha
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 from typing import Final
 
@@ -350,6 +351,13 @@ def _leg_urdf(leg: Leg) -> list[str]:
     parts.append(_revolute(f"{p}_gamma", f"{p}_femur", f"{p}_shank", _CHAIN.gamma_origin, _rpy_from_matrix(shank_rot), _MINUS_Y,
                            LIMITS["gamma"]))
     return parts
+
+
+def physics_only(urdf_text: str) -> str:
+    """The URDF without visuals and material definitions: SAPIEN's loader makes a render
+    material for each, which fails on a machine without a render device."""
+    text = re.sub(r"<visual>.*?</visual>", "", urdf_text, flags=re.S)
+    return re.sub(r'<material name="[^"]*"><color [^>]*/></material>', "", text)
 
 
 def urdf() -> str:

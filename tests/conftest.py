@@ -40,14 +40,15 @@ class Processes:
     def config(self, *overrides: str) -> Config:
         return build_config(overrides=[*self.base, *overrides])
 
-    def start(self, name: str, module: str, *args: str, overrides: tuple[str, ...] = ()) -> subprocess.Popen:
+    def start(self, name: str, module: str, *args: str, overrides: tuple[str, ...] = (),
+              env: dict[str, str] | None = None) -> subprocess.Popen:
         log = self.tmp / f"{name}.log"
         cmd = [sys.executable, "-u", "-m", module, "--name", name, *args]
         for o in [*self.base, *overrides]:
             cmd += ["--set", o]
         f = open(log, "ab")  # noqa: SIM115 - the child owns it
         p = subprocess.Popen(cmd, stdout=f, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                             preexec_fn=_die_with_parent)
+                             preexec_fn=_die_with_parent, env={**os.environ, **(env or {})})
         self.procs[name] = p
         self.logs[name] = log
         return p

@@ -24,6 +24,7 @@ from .circuit import BraitenbergCircuit, command
 from .vision import Fractions, fractions, frame_problem
 
 COMMAND_HOLD = 0.5  # s a command stays valid (realtime): if this process dies, the deadman stops the robot
+REPEAT_PROBLEM_EVERY = 5.0  # s (simulated) between reminders that the camera is still missing
 BLIND = Fractions(red_left=0.0, red_right=0.0, non_red=0.0)
 
 
@@ -39,7 +40,7 @@ def main(argv: list[str] | None = None) -> int:
         clock_part.output(k.control_cmd("braitenberg"))
         every = cfg.sim.camera.every
         view: Fractions | None = None
-        reported = ""
+        reported, reported_at = "", -1e9
         svc.announce()
         for tick, inputs in clock_part.ticks():
             clock = inputs[k.sim_clock]
@@ -62,8 +63,9 @@ def main(argv: list[str] | None = None) -> int:
                         problem = f"unusable camera frames ({bad})"
                     else:
                         view = fractions(img)
-            if problem and problem != reported:
+            if problem and (problem != reported or clock.stamp - reported_at >= REPEAT_PROBLEM_EVERY):
                 svc.log("error", "camera_lost", problem, key=k.sim_camera, tick=tick)
+                reported_at = clock.stamp
             reported = problem
             circuit.set_input(view or BLIND)
             reading = circuit.step(clock.control_dt)

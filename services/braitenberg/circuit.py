@@ -42,14 +42,15 @@ class Reading:
 
 
 class BraitenbergCircuit:
-    """The network, stepped in slices of simulated time."""
+    """The network, stepped in slices of simulated time. NEST has one kernel per process, so a
+    process runs one circuit at a time (creating another resets the first)."""
 
     def __init__(self, cfg: BraitenbergConfig, seed: int) -> None:
         import nest  # imported here: NEST prints a banner and takes ~1 s to load
 
         self.nest = nest
         self.cfg = cfg
-        nest.set_verbosity("M_ERROR")
+        nest.verbosity = nest.VerbosityLevel.ERROR
         nest.ResetKernel()
         nest.SetKernelStatus({"resolution": cfg.resolution, "rng_seed": int(seed) % (2**31 - 1) + 1,
                               "local_num_threads": 1, "print_time": False})

@@ -22,16 +22,12 @@ class RobotModel:
         fd, path = tempfile.mkstemp(suffix=".urdf", prefix="phasmid-")
         try:
             with os.fdopen(fd, "w") as f:
-                f.write(R.urdf())
+                f.write(R.urdf() if render else R.physics_only(R.urdf()))
             loader = scene.create_urdf_loader()
             loader.set_material(1.0, 1.0, 0.0)  # feet: rubber-like (ground friction comes from the world)
             builder = loader.load_file_as_articulation_builder(path)
         finally:
             os.unlink(path)
-        if not render:
-            # Physics-only scene: any visual raises, so strip them before building (notes §A6).
-            for lb in builder.link_builders:
-                lb.visual_records = []
         self.articulation: sapien.physx.PhysxArticulation = builder.build(fix_root_link=False)
         self.articulation.set_name("lauron")
         self.articulation.set_sleep_threshold(0.0)  # continuous dynamics, no sleeping robot
