@@ -207,6 +207,47 @@ def bench_walking_loop(tmp: Path, camera: bool) -> dict:
             "distance_m": round(result["metrics"]["distance"], 2), "cpu": cpu[0] if cpu else ""}
 
 
+def bench_braitenberg(tmp: Path) -> dict:
+    """The Braitenberg service: cost per camera frame (red detection + the network for the ten
+    10 ms ticks a frame lasts), in process; and its share of the whole loop's CPU in a
+    `phasmid run braitenberg` (from the launcher's per-process CPU readings)."""
+    import subprocess
+
+    import numpy as np
+    from common import free_port
+    from phasmid.services.braitenberg.circuit import BraitenbergCircuit
+    from phasmid.services.braitenberg.vision import fractions
+    from phasmid.shared.config import BraitenbergConfig
+
+    rng = np.random.default_rng(0)
+    img = rng.integers(0, 256, (48, 64, 3), dtype=np.uint8)
+    img[10:30, 20:30] = [230, 10, 10]
+    frame = m.CameraImage(tick=0, stamp=0.0, timestamp=m.Time(sec=0, nsec=0), width=64, height=48, step=192,
+                          data=img.tobytes())
+    circuit = BraitenbergCircuit(BraitenbergConfig(), seed=1)
+    n = 100
+    t0 = time.perf_counter()
+    for _ in range(n):
+        f = fractions(frame)
+    t1 = time.perf_counter()
+    for _ in range(n):
+        circuit.set_input(f)
+        for _tick in range(10):
+            circuit.step(0.01)
+    t2 = time.perf_counter()
+    port = free_port()
+    run_dir = tmp / "brait"
+    subprocess.run([sys.executable, "-m", "phasmid.cli.main", "run", "braitenberg", "--run-dir", str(run_dir),
+                    "--router", f"tcp/127.0.0.1:{port}"], capture_output=True, text=True, timeout=900)
+    cpu = json.loads((run_dir / "cpu.json").read_text())["cpu_s_by_process"]
+    total = sum(v for k, v in cpu.items() if k != "router")
+    return {"detection_ms_per_frame": round((t1 - t0) / n * 1e3, 3),
+            "network_ms_per_frame": round((t2 - t1) / n * 1e3, 3),
+            "network_real_time_factor": round(0.1 / ((t2 - t1) / n), 1),
+            "share_of_loop_cpu": round(cpu.get("braitenberg", 0.0) / total, 3) if total else 0.0,
+            "cpu_s_by_process": cpu}
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description="phasmid benchmarks")
     p.add_argument("--only", help="comma-separated benchmark names")
@@ -222,6 +263,7 @@ def main() -> int:
         "motor_network": bench_motor_network,
         "walking_loop_camera": lambda: bench_walking_loop(tmp, camera=True),
         "walking_loop_no_camera": lambda: bench_walking_loop(tmp, camera=False),
+        "braitenberg": lambda: bench_braitenberg(tmp),
     }
     only = set(a.only.split(",")) if a.only else set(benches)
     results = json.loads(RESULTS.read_text()) if RESULTS.exists() and a.only else {}

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import resource
 import sys
 import time
@@ -40,6 +41,7 @@ def run_headless(cfg: Config, run_dir: Path, services: list[ServiceSpec], ticks:
         if not launcher.start(specs):
             raise RunFailed("not every service came up")
         t0 = time.monotonic()
+        cpu_start = launcher.cpu_seconds()
         reason = launcher.wait(lambda: False, finished={"sim", *(extra_finished or set())})
         wall = time.monotonic() - t0
         if reason != "finished":
@@ -51,4 +53,9 @@ def run_headless(cfg: Config, run_dir: Path, services: list[ServiceSpec], ticks:
     cpu = children_cpu() - cpu0
     print(f"cpu: {cpu:.1f} s in all processes (start-up included), {cpu / max(ticks, 1) * 1e3:.2f} ms per tick",
           file=sys.stderr)
+    # per process, from the start of the sim's first tick to the stop (start-up excluded); the sim
+    # has exited by then, so its share is what it used until its last /proc reading
+    per = {n: round(launcher.cpu_at_stop.get(n, cpu_start.get(n, 0.0)) - cpu_start.get(n, 0.0), 3)
+           for n in cpu_start}
+    (run_dir / "cpu.json").write_text(json.dumps({"ticks": ticks, "wall_s": wall, "cpu_s_by_process": per}, indent=2))
     return out, wall

@@ -27,6 +27,7 @@ from phasmid.shared.keys import Keys
 
 _PR_SET_PDEATHSIG = 1
 LOG_TAIL_LINES = 15
+CPU_SAMPLE_EVERY = 0.5  # s between readings of the children's CPU time while waiting
 
 
 def _die_with_parent() -> None:
@@ -114,6 +115,8 @@ class Launcher:
         self.children: list[Child] = []
         self.out = out
         self.command_line = " ".join(sys.argv)
+        self.cpu_at_stop: dict[str, float] = {}
+        self.cpu_last: dict[str, float] = {}
 
     # --- starting ----------------------------------------------------------------------------
 
@@ -176,7 +179,11 @@ class Launcher:
 
         Returns why it returned: "stopped", "finished" or "<name> exited with <rc>"."""
         finished = finished or set()
+        last_sample = 0.0
         while not stop():
+            if time.monotonic() - last_sample > CPU_SAMPLE_EVERY:
+                self.cpu_last.update(self.cpu_seconds())  # a child's /proc entry goes when it is reaped
+                last_sample = time.monotonic()
             for c in self.children:
                 rc = c.proc.poll()
                 if rc is not None and c.spec.name not in finished:
@@ -188,8 +195,21 @@ class Launcher:
 
     # --- stopping ----------------------------------------------------------------------------
 
+    def cpu_seconds(self) -> dict[str, float]:
+        """CPU seconds (user + system) each live child has used so far (from /proc)."""
+        tick = os.sysconf("SC_CLK_TCK")
+        out = {}
+        for c in self.children:
+            try:
+                fields = Path(f"/proc/{c.proc.pid}/stat").read_text().rsplit(")", 1)[1].split()
+                out[c.spec.name] = (int(fields[11]) + int(fields[12])) / tick
+            except (OSError, IndexError, ValueError):
+                continue
+        return out
+
     def shutdown(self, deadline: float = 10.0) -> None:
         """SIGTERM the children in stop order, each group given time to exit; SIGKILL the rest."""
+        self.cpu_at_stop = {**self.cpu_last, **self.cpu_seconds()}
         end = time.monotonic() + deadline
         for order in sorted({c.spec.stop_order for c in self.children}):
             group = [c for c in self.children if c.spec.stop_order == order and c.proc.poll() is None]
