@@ -11,7 +11,8 @@ setup:
 demo: setup
 	$(BIN)/phasmid demo
 
-test: setup
+test:
+	@scripts/setup.sh --test
 	$(BIN)/python -m pytest -q $(PYTEST_ARGS)
 
 bench: setup

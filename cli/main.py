@@ -109,7 +109,33 @@ def cmd_run(cfg: Config, a: argparse.Namespace) -> int:
         print("phasmid run: name an experiment (phasmid run --list shows them)", file=sys.stderr)
         return 2
     return run_experiment(cfg, a.experiment, variant=a.variant, pattern=a.pattern, seed=a.seed, out=a.out,
-                          run_dir=_new_run_dir(a.run_dir), disable_leg=a.disable_leg)
+                          run_dir=_new_run_dir(a.run_dir), disable_leg=a.disable_leg, duration=a.duration)
+
+
+def cmd_eval(cfg: Config, a: argparse.Namespace) -> int:
+    from phasmid.evaluation.report import EvalError, evaluate, write
+
+    if len(a.recordings) > 2:
+        print("phasmid eval: one recording, or two to compare", file=sys.stderr)
+        return 2
+    out = Path(a.out) if a.out else Path(a.recordings[0]).with_suffix("").parent / (Path(a.recordings[0]).stem + "_eval")
+    try:
+        evs = [evaluate(p, leg=a.leg, workdir=out) for p in a.recordings]
+        written = write(evs, out)
+    except EvalError as e:
+        print(f"phasmid eval: {e}", file=sys.stderr)
+        return 1
+    except Exception as e:  # a recording damaged in a way nobody foresaw: say so in one line
+        print(f"phasmid eval: cannot evaluate {', '.join(a.recordings)}: {type(e).__name__}: {e}", file=sys.stderr)
+        return 1
+    for path in written:
+        print(path)
+    for ev in evs:
+        for n in ev.notes:
+            print(f"note: {n}", file=sys.stderr)
+        if ev.passed is not None:
+            print(f"{ev.path.name}: {'PASS' if ev.passed else 'FAIL'}")
+    return 0
 
 
 def cmd_demo(cfg: Config, a: argparse.Namespace) -> int:
@@ -173,7 +199,14 @@ def build_parser() -> argparse.ArgumentParser:
     rn.add_argument("--out", help="where to put the recording (default runs/<time>/run.mcap)")
     rn.add_argument("--run-dir", help="folder for logs, recording and metrics.json")
     rn.add_argument("--disable-leg", type=int, choices=range(6), metavar="LEG", help="hold this leg lifted")
+    rn.add_argument("--duration", type=float, help="override the experiment's duration (s)")
     rn.set_defaults(func=cmd_run)
+
+    ev = sub.add_parser("eval", help="metrics.json and report.html from a recording (two: a comparison)")
+    ev.add_argument("recordings", nargs="+", metavar="RUN.mcap")
+    ev.add_argument("--out", help="folder for the report (default: next to the recording, <name>_eval)")
+    ev.add_argument("--leg", type=int, default=0, choices=range(6), help="the leg of the joint and spike plots")
+    ev.set_defaults(func=cmd_eval)
 
     d = with_config(sub.add_parser("demo", help="the main job: run, record and evaluate"))
     d.add_argument("--run-dir")
@@ -185,6 +218,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     a = build_parser().parse_args(argv)
     extra = []
+    if a.command == "eval":
+        return a.func(None, a)
     if getattr(a, "lockstep", False):
         extra.append("time.mode=lockstep")
     elif a.command == "up":

@@ -12,6 +12,7 @@ from typing import Any
 
 import msgspec
 from phasmid.evaluation import metrics as M
+from phasmid.evaluation.health import health
 from phasmid.evaluation.reader import Recording
 from phasmid.shared.config import Config
 from phasmid.shared.experiment import Experiment, ExperimentError, list_experiments, load_experiment
@@ -57,13 +58,15 @@ def print_metrics(metrics: dict[str, Any], rows: list[dict[str, Any]], ok: bool)
 
 def run_experiment(cfg: Config, name: str, *, variant: str | None = None, pattern: str | None = None,
                    seed: int | None = None, out: str | None = None, run_dir: Path,
-                   disable_leg: int | None = None) -> int:
+                   disable_leg: int | None = None, duration: float | None = None) -> int:
     """Run, record, measure, judge. Returns the exit code."""
     try:
         exp = load_experiment(name, variant)
     except ExperimentError as e:
         print(f"phasmid run: {e}", file=sys.stderr)
         return 2
+    if duration is not None:
+        exp = msgspec.structs.replace(exp, duration=duration)
     cfg = experiment_config(cfg, exp, pattern, seed)
     legs_args = ["--disable-leg", str(disable_leg)] if disable_leg is not None else []
     ticks = round(exp.duration / cfg.time.control_dt)
@@ -80,14 +83,14 @@ def run_experiment(cfg: Config, name: str, *, variant: str | None = None, patter
         path = Path(out)
     with Recording(path) as rec:
         metrics = M.compute(rec)
+        metrics["real_time_factor"] = health(rec).get("real_time_factor", 0.0)  # as phasmid eval computes it
     ok, rows = M.judge(metrics, exp.criteria)
-    metrics["real_time_factor"] = exp.duration / wall if wall > 0 else 0.0
     result = {"experiment": exp.name, "pattern": cfg.control.default_pattern, "seed": cfg.run.seed, "pass": ok,
               "criteria": rows, "metrics": metrics, "recording": str(path), "wall_s": wall}
     (run_dir / "metrics.json").write_text(json.dumps(result, indent=2) + "\n")
     print_metrics(metrics, rows, ok)
-    print(f"real-time factor {metrics['real_time_factor']:.2f} ({wall:.1f} s wall); recording {path}; "
-          f"metrics {run_dir / 'metrics.json'}")
+    print(f"real-time factor {metrics['real_time_factor']:.2f} over the run ({exp.duration / wall:.2f} with start-up, "
+          f"{wall:.1f} s wall); recording {path}; metrics {run_dir / 'metrics.json'}")
     return 0 if ok else 1
 
 

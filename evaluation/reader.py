@@ -9,7 +9,6 @@ from pathlib import Path
 from typing import Any
 
 import msgspec
-from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from phasmid.shared.keys import ROOT, topic_for
 
@@ -42,9 +41,9 @@ class Recording:
         try:
             self._reader = make_reader(self._f)
             summary = self._reader.get_summary()
-        except (McapError, EOFError, ValueError) as e:
+        except Exception as e:  # whatever a missing footer makes the reader trip over (lengths, CRCs, EOF)
             self._f.close()
-            raise RecordingError(f"{self.path} is truncated or damaged ({e}); try `phasmid recover`") from e
+            raise RecordingError(f"{self.path} is truncated or damaged ({type(e).__name__}); try `phasmid recover`") from e
         if summary is None:
             self._f.close()
             raise RecordingError(f"{self.path} has no summary (recorder killed?); try `phasmid recover`")

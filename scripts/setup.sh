@@ -2,6 +2,7 @@
 # Installs what phasmid needs and is missing; does nothing (and says nothing) when all is there.
 #   1. CPU Vulkan for SAPIEN's camera: Mesa >= 24.3 lavapipe (Debian 12: from bookworm-backports).
 #   2. A virtual environment in .venv with phasmid installed (editable) and its dev tools.
+#   3. With --test: Chromium, which the report test renders the evaluation report in.
 # Safe to run again and again. Environment: PYTHON (interpreter to build the venv from),
 # PHASMID_SKIP_SYSTEM=1 (skip step 1).
 set -euo pipefail
@@ -74,5 +75,24 @@ install_venv() {
     fi
 }
 
-if [ "${PHASMID_SKIP_SYSTEM:-0}" != "1" ]; then install_mesa; fi
+install_browser() {
+    if command -v chromium >/dev/null || command -v chromium-browser >/dev/null; then return 0; fi
+    if ! command -v apt-get >/dev/null; then
+        say "no chromium: the report-rendering test will fail; install Chromium to run it"; return 0
+    fi
+    say "installing chromium (the evaluation report's rendering test opens it headless)"
+    local rc=0
+    as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null 2>&1 || rc=$?
+    if [ "$rc" -eq 77 ]; then say "need root (or passwordless sudo) to install chromium: apt-get install chromium"
+    elif [ "$rc" -ne 0 ]; then
+        as_root env DEBIAN_FRONTEND=noninteractive apt-get update -qq && \
+            as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null \
+            || say "installing chromium failed (exit $rc)"
+    fi
+}
+
+if [ "${PHASMID_SKIP_SYSTEM:-0}" != "1" ]; then
+    install_mesa
+    if [ "${1:-}" = "--test" ]; then install_browser; fi
+fi
 install_venv

@@ -48,7 +48,9 @@ def main(argv: list[str] | None = None) -> int:
             t = pose.stamp
             cmd = runner.update(t, pose) or STOP
             if not started:
-                events.put(m.ExperimentEvent(tick=tick, stamp=t, event="start", detail={"experiment": exp.name}))
+                events.put(m.ExperimentEvent(tick=tick, stamp=t, event="start", detail={
+                    "experiment": exp.name, "description": exp.description, "duration": exp.duration,
+                    "criteria": msgspec.to_builtins(exp.criteria)}))
                 started = True
             for name, detail in runner.events:
                 events.put(m.ExperimentEvent(tick=tick, stamp=t, event=name, detail=detail))

@@ -73,7 +73,8 @@ class LegBehaviours:
         self.swing.motivation += a * (want_swing - self.swing.motivation)
         self.stance.motivation += a * (want_stance - self.stance.motivation)
         active = step_complementary((self.swing, self.stance), a)
-        new_phase = active.name if active is not None else self.phase
+        # standing (not walking, nothing active) counts as stance: the feet are on the ground
+        new_phase = active.name if active is not None else ("stance" if not walking else self.phase)
         if new_phase != self.phase:
             self.phase = new_phase
             self.progress = FIRST_PHASE_START if self.first_phase else 0.0

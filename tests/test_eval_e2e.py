@@ -1,0 +1,160 @@
+"""``phasmid eval``: reports from recordings of all five experiments, rendered in headless
+Chromium; the same metrics as ``phasmid run``; comparisons; bad and cut-short files."""
+
+from __future__ import annotations
+
+import base64
+import json
+import re
+import shutil
+import subprocess
+import sys
+
+import pytest
+from phasmid.evaluation import figures as F
+from phasmid.evaluation.reader import Recording
+from phasmid.evaluation.report import evaluate
+from phasmid.evaluation.rundata import load
+from test_walking_e2e import phasmid_run
+
+pytestmark = pytest.mark.e2e
+
+EXPERIMENTS = ("forward", "circle", "zigzag", "obstacle", "braitenberg")
+
+
+def phasmid_eval(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "phasmid.cli.main", "eval", *args], capture_output=True, text=True,
+                          timeout=300)
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """Short runs of the five experiments (12 s each; the Braitenberg one with its camera)."""
+    base = tmp_path_factory.mktemp("runs")
+    out = {}
+    for name in EXPERIMENTS:
+        extra = ["--duration", "12"] + (["--set", "sim.camera.enabled=true"] if name == "braitenberg" else [])
+        _rc, result, log = phasmid_run(base, name, *extra)
+        assert result, log
+        out[name] = result
+    return out
+
+
+def chromium() -> str:
+    exe = shutil.which("chromium") or shutil.which("chromium-browser")
+    assert exe, "Chromium is needed to render the report (scripts/setup.sh --test installs it)"
+    return exe
+
+
+def render(html_path, tmp_path) -> tuple[str, str]:
+    """Open the page in headless Chromium: its DOM after load and what Chromium logged."""
+    args = [chromium(), "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+            "--disable-background-networking", "--disable-component-update", "--disable-sync",
+            f"--user-data-dir={tmp_path / 'chromium'}", "--enable-logging=stderr", "--v=0", "--dump-dom",
+            html_path.as_uri()]
+    r = subprocess.run(args, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr[-2000:]
+    return r.stdout, r.stderr
+
+
+@pytest.mark.parametrize("name", EXPERIMENTS)
+def test_eval_reports_every_experiment_and_chromium_renders_it(runs, name, tmp_path):
+    rec = runs[name]["recording"]
+    out = tmp_path / "report"
+    r = phasmid_eval(rec, "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    assert "Traceback" not in r.stderr
+    dom, log = render(out / "report.html", tmp_path)
+    assert "Uncaught" not in log and "CONSOLE" not in log  # no script errors (the page has no scripts)
+    images = re.findall(r'<img alt="[^"]*" src="data:image/png;base64,([^"]+)"', dom)
+    assert len(images) >= (7 if name == "braitenberg" else 6)
+    for b64 in images:
+        assert base64.b64decode(b64)[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "Recording health" in dom and "Criteria" in dom
+
+
+def test_every_figure_has_labelled_axes_with_units(runs):
+    with Recording(runs["braitenberg"]["recording"]) as rec:
+        data = load(rec)
+    ev_metrics = runs["braitenberg"]["metrics"]
+    figs = [F.trajectory([("run", data)]), F.footfall(data), F.behaviours(data), F.pattern_timeline(data), F.joints(data),
+            F.motor_spikes(data), F.braitenberg(data), F.phases([("run", ev_metrics)])]
+    for fig in figs:
+        for ax in fig.axes:
+            if not ax.get_visible():
+                continue
+            x, y = ax.get_xlabel(), ax.get_ylabel()
+            shared_x = ax.get_shared_x_axes().get_siblings(ax)
+            assert y and "(" in y, f"{fig.axes[0].get_title()}: y label {y!r}"
+            assert (x and "(" in x) or any(o.get_xlabel() for o in shared_x if o is not ax), \
+                f"{fig.axes[0].get_title()}: x label {x!r}"
+
+
+@pytest.mark.parametrize("name", ["forward", "braitenberg"])
+def test_eval_metrics_equal_those_phasmid_run_printed(runs, name, tmp_path):
+    r = phasmid_eval(runs[name]["recording"], "--out", str(tmp_path))
+    assert r.returncode == 0, r.stderr
+    evaluated = json.loads((tmp_path / "metrics.json").read_text())
+    run = runs[name]
+    for k, v in run["metrics"].items():
+        assert evaluated["metrics"][k] == pytest.approx(v, rel=1e-9, abs=1e-12), k
+    assert evaluated["pass"] == run["pass"]
+    assert [c["pass"] for c in evaluated["criteria"]] == [c["pass"] for c in run["criteria"]]
+
+
+def test_eval_compares_two_runs_side_by_side(runs, tmp_path):
+    r = phasmid_eval(runs["forward"]["recording"], runs["circle"]["recording"], "--out", str(tmp_path))
+    assert r.returncode == 0, r.stderr
+    page = (tmp_path / "compare.html").read_text()
+    assert "forward" in page and "circle" in page and "B - A" in page
+    assert page.count("<img") == 2
+    assert (tmp_path / "A" / "report.html").exists() and (tmp_path / "B" / "metrics.json").exists()
+
+
+@pytest.mark.parametrize("content, message", [(b"", "empty file"), (b"GIF89a definitely not mcap", "not an MCAP file")])
+def test_eval_refuses_bad_files_in_one_line(tmp_path, content, message):
+    f = tmp_path / "bad.mcap"
+    f.write_bytes(content)
+    r = phasmid_eval(str(f), "--out", str(tmp_path / "out"))
+    assert r.returncode == 1
+    assert message in r.stderr and "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+    r = phasmid_eval(str(tmp_path / "missing.mcap"))
+    assert r.returncode == 1 and "no such file" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_eval_of_a_cut_short_file_says_what_is_missing(runs, tmp_path):
+    src = runs["forward"]["recording"]
+    with open(src, "rb") as f:
+        data = f.read()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) * 2 // 3])  # as if the recorder died two thirds in
+    r = phasmid_eval(str(cut), "--out", str(tmp_path / "out"))
+    assert r.returncode == 0, r.stderr
+    assert "cut short" in r.stderr
+    page = (tmp_path / "out" / "report.html").read_text()
+    assert "cut short" in page and "<img" in page
+
+
+def test_eval_of_a_recording_without_leg_channels_states_what_is_missing(tmp_path):
+    from phasmid.services.recorder.recording import Recording as Writer
+    from phasmid.shared import messages as m
+    from phasmid.shared.codec import encode
+
+    path = tmp_path / "sim_only.mcap"
+    with open(path, "wb") as f:
+        w = Writer(f, "lauron")
+        for tick in range(200):
+            st = tick * 0.01
+            w.add("phasmid/lauron/sim/clock", encode(m.SimClock(tick=tick, stamp=st, physics_dt=0.002, control_dt=0.01,
+                                                                mode="lockstep")), tick * 1_000_000)
+            w.add("phasmid/lauron/sim/pose", encode(m.BodyPose(
+                tick=tick, stamp=st, timestamp=m.Time.from_seconds(st),
+                pose=m.Pose(position=m.Vector3(x=0.001 * tick, y=0, z=0.41), orientation=m.Quaternion(x=0, y=0, z=0, w=1)),
+                linear_velocity=m.Vector3(x=0, y=0, z=0), angular_velocity=m.Vector3(x=0, y=0, z=0))), tick * 1_000_000)
+        w.finish()
+    ev = evaluate(path, workdir=tmp_path)
+    assert any("legs/0/behaviour is missing" in n for n in ev.notes)
+    r = phasmid_eval(str(path), "--out", str(tmp_path / "out"))
+    assert r.returncode == 0 and "Traceback" not in r.stderr
+    assert "legs/0/behaviour is missing" in (tmp_path / "out" / "report.html").read_text()
