@@ -248,6 +248,77 @@ def bench_braitenberg(tmp: Path) -> dict:
             "cpu_s_by_process": cpu}
 
 
+def tile_recording(src: Path, dst: Path, minutes: float) -> int:
+    """A long recording from a short one: its messages repeated with shifted ticks and stamps
+    (and x positions, so the path goes on), until ``minutes`` of simulated time."""
+    import re
+
+    from mcap.records import Attachment, Channel, Message, Metadata, Schema
+    from mcap.stream_reader import StreamReader
+    from mcap.writer import CompressionType, Writer
+
+    head = re.compile(rb'^\{"tick":(\d+),"stamp":([0-9.e+-]+)')
+    msgs, channels, schemas, extra = [], {}, {}, []
+    with open(src, "rb") as f:
+        for rec in StreamReader(f).records:
+            if isinstance(rec, Schema):
+                schemas[rec.id] = rec
+            elif isinstance(rec, Channel):
+                channels[rec.id] = rec
+            elif isinstance(rec, Message):
+                msgs.append(rec)
+            elif isinstance(rec, Metadata | Attachment):
+                extra.append(rec)
+    span_ticks = max(int(head.match(m.data).group(1)) for m in msgs if head.match(m.data)) + 1
+    copies = max(1, round(minutes * 60 / (span_ticks * 0.01)))
+    n = 0
+    with open(dst, "wb") as out:
+        w = Writer(out, compression=CompressionType.ZSTD, chunk_size=256 * 1024)
+        w.start()
+        sid = {k: w.register_schema(v.name, v.encoding, v.data) for k, v in schemas.items()}
+        cid = {k: w.register_channel(v.topic, v.message_encoding, sid.get(v.schema_id, 0), v.metadata)
+               for k, v in channels.items()}
+        for e in extra:
+            if isinstance(e, Metadata):
+                w.add_metadata(e.name, e.metadata)
+        for c in range(copies):
+            dt_ns = c * span_ticks * 10_000_000
+            for rec in msgs:
+                data = rec.data
+                h = head.match(data)
+                if h:
+                    tick = int(h.group(1)) + c * span_ticks
+                    data = b'{"tick":%d,"stamp":%s' % (tick, repr(round(tick * 0.01, 9)).encode()) + data[h.end():]
+                w.add_message(cid[rec.channel_id], rec.log_time + dt_ns, data, rec.publish_time + dt_ns, rec.sequence)
+                n += 1
+        w.finish()
+    return n
+
+
+def bench_eval_30min(tmp: Path) -> dict:
+    """`phasmid eval` of a 30-minute recording (a 60 s walking run tiled): wall time and peak memory."""
+    import resource
+    import subprocess
+
+    from common import free_port
+
+    src_dir = tmp / "eval_src"
+    port = free_port()
+    subprocess.run([sys.executable, "-m", "phasmid.cli.main", "run", "forward_long", "--run-dir", str(src_dir),
+                    "--router", f"tcp/127.0.0.1:{port}", "--set", "sim.camera.enabled=false"],
+                   capture_output=True, text=True, timeout=900)
+    big = tmp / "thirty_minutes.mcap"
+    n = tile_recording(src_dir / "run.mcap", big, 30.0)
+    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    t0 = time.perf_counter()
+    r = subprocess.run([sys.executable, "-m", "phasmid.cli.main", "eval", str(big), "--out", str(tmp / "eval_out")],
+                       capture_output=True, text=True, timeout=900)
+    wall = time.perf_counter() - t0
+    peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    return {"messages": n, "file_mb": round(big.stat().st_size / 1e6, 1), "eval_wall_s": round(wall, 1),
+            "eval_peak_rss_mb": round(max(peak, before) / 1024, 1), "ok": r.returncode == 0}
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description="phasmid benchmarks")
     p.add_argument("--only", help="comma-separated benchmark names")
@@ -264,6 +335,7 @@ def main() -> int:
         "walking_loop_camera": lambda: bench_walking_loop(tmp, camera=True),
         "walking_loop_no_camera": lambda: bench_walking_loop(tmp, camera=False),
         "braitenberg": lambda: bench_braitenberg(tmp),
+        "eval_30min": lambda: bench_eval_30min(tmp),
     }
     only = set(a.only.split(",")) if a.only else set(benches)
     results = json.loads(RESULTS.read_text()) if RESULTS.exists() and a.only else {}

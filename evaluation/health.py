@@ -22,57 +22,68 @@ HOPS = (
 )
 
 
-def _receive_times(rec: Recording, suffix: str) -> dict[int, int]:
-    out: dict[int, int] = {}
-    for _s, msg, t in rec.messages(suffix):
-        tick = getattr(msg, "tick", None)
-        if tick is not None and tick not in out:
-            out[tick] = t
-    return out
+class HealthBuilder:
+    """Collects log events and the receive times of the hop topics during one scan."""
+
+    def __init__(self, dt: float) -> None:
+        self.dt = dt
+        self.stalls: list[dict[str, Any]] = []
+        self.errors: list[dict[str, Any]] = []
+        self.rejected = 0
+        self.times: dict[str, dict[int, int]] = {}
+
+    def registrations(self) -> list[tuple[str, Any, bool]]:
+        topics = {"sim/clock", *(t for _n, up, down, _o in HOPS for t in (up, down))}
+        return [("log/*", self._log, False)] + [(t, self._time, True) for t in sorted(topics)]
+
+    def _log(self, _s: str, ev: Any, _r: Any) -> None:
+        if ev.event == "stall":
+            self.stalls.append({"process": ev.process, "tick": ev.tick, "message": ev.message})
+        elif ev.event == "rejected_input":
+            self.rejected += 1
+        elif ev.level == "error":
+            self.errors.append({"process": ev.process, "event": ev.event, "message": ev.message})
+
+    def _time(self, suffix: str, _msg: Any, record: Any) -> None:
+        # the publish time is the message's simulated stamp: its tick, without decoding it
+        tick = round(record.publish_time / 1e9 / self.dt)
+        self.times.setdefault(suffix, {}).setdefault(tick, record.log_time)
+
+    def build(self, rec: Recording) -> dict[str, Any]:
+        meta = rec.metadata()
+        report = json.loads(meta["recording_report"]["json"]) if "recording_report" in meta else None
+        channels = {}
+        for suffix, ch in sorted(rec.channels.items()):
+            row: dict[str, Any] = {"count": ch.count, "schema": ch.schema}
+            if report and ch.topic in report.get("channels", {}):
+                c = report["channels"][ch.topic]
+                row.update(missing_ticks=c["missing_ticks"], duplicates=c["duplicates"], rejected=c["rejected"])
+            channels[suffix] = row
+        out: dict[str, Any] = {"channels": channels, "stalls": self.stalls, "rejected_inputs": self.rejected,
+                               "errors": self.errors, "recorder_report": report is not None}
+        out["mode"] = rec.run_config().get("time", {}).get("mode", "unknown")
+        clock = self.times.get("sim/clock", {})
+        if len(clock) > 10:
+            ticks = sorted(clock)
+            span = (clock[ticks[-1]] - clock[ticks[0]]) / 1e9
+            out["real_time_factor"] = (ticks[-1] - ticks[0]) * self.dt / span if span > 0 else 0.0
+        latencies = {}
+        for name, up, down, offset in HOPS:
+            a, b = self.times.get(up, {}), self.times.get(down, {})
+            d = [(b[k + offset] - a[k]) / 1e6 for k in a if k + offset in b]
+            if d:
+                latencies[name] = {"median_ms": float(np.median(d)), "p95_ms": float(np.percentile(d, 95))}
+        out["hop_latency"] = latencies
+        out["legs_recorded"] = [i for i in range(R.LEG_COUNT) if rec.has(f"legs/{i}/behaviour")]
+        return out
+
+
+def control_dt(rec: Recording) -> float:
+    return float(rec.run_config().get("time", {}).get("control_dt", 0.01))
 
 
 def health(rec: Recording) -> dict[str, Any]:
-    """Channel counts, gaps, stalls, rejections, real-time factor, hop latencies."""
-    meta = rec.metadata()
-    report = json.loads(meta["recording_report"]["json"]) if "recording_report" in meta else None
-    channels = {}
-    for suffix, ch in sorted(rec.channels.items()):
-        row: dict[str, Any] = {"count": ch.count, "schema": ch.schema}
-        if report and ch.topic in report.get("channels", {}):
-            c = report["channels"][ch.topic]
-            row.update(missing_ticks=c["missing_ticks"], duplicates=c["duplicates"], rejected=c["rejected"])
-        channels[suffix] = row
-    stalls, rejected, errors = [], 0, []
-    for suffix in [s for s in rec.channels if s.startswith("log/")]:
-        for _s, ev, _ in rec.messages(suffix):
-            if ev.event == "stall":
-                stalls.append({"process": ev.process, "tick": ev.tick, "message": ev.message})
-            elif ev.event == "rejected_input":
-                rejected += 1
-            elif ev.level == "error":
-                errors.append({"process": ev.process, "event": ev.event, "message": ev.message})
-    clock = _receive_times(rec, "sim/clock")
-    out: dict[str, Any] = {"channels": channels, "stalls": stalls, "rejected_inputs": rejected, "errors": errors,
-                           "recorder_report": report is not None}
-    cfg = rec.run_config()
-    dt = float(cfg.get("time", {}).get("control_dt", 0.01))
-    out["mode"] = cfg.get("time", {}).get("mode", "unknown")
-    if len(clock) > 10:
-        ticks = sorted(clock)
-        span = (clock[ticks[-1]] - clock[ticks[0]]) / 1e9
-        out["real_time_factor"] = (ticks[-1] - ticks[0]) * dt / span if span > 0 else 0.0
-    latencies = {}
-    cache: dict[str, dict[int, int]] = {"sim/clock": clock}
-    for name, up, down, offset in HOPS:
-        if not (rec.has(up) and rec.has(down)):
-            continue
-        for s in (up, down):
-            if s not in cache:
-                cache[s] = _receive_times(rec, s)
-        a, b = cache[up], cache[down]
-        d = [(b[k + offset] - a[k]) / 1e6 for k in a if k + offset in b]
-        if d:
-            latencies[name] = {"median_ms": float(np.median(d)), "p95_ms": float(np.percentile(d, 95))}
-    out["hop_latency"] = latencies
-    out["legs_recorded"] = [i for i in range(R.LEG_COUNT) if rec.has(f"legs/{i}/behaviour")]
-    return out
+    """Channel counts, gaps, stalls, rejections, real-time factor, hop latencies (one pass)."""
+    b = HealthBuilder(control_dt(rec))
+    rec.scan(b.registrations())
+    return b.build(rec)

@@ -2,8 +2,8 @@
 zig-zag, obstacle, gait (duty factor, step frequency, inter-leg phases, tripod synchrony) and
 body attitude. ``phasmid run`` and ``phasmid eval`` both call ``compute``, so they agree.
 
-Everything is read from the recording: sim/pose, sim/contacts, legs/<i>/behaviour,
-sim/world, patterns/state. Only those topics are read (topic filtering, one pass each).
+Everything is read from the recording in one pass: sim/pose, sim/contacts, legs/<i>/behaviour,
+sim/world, patterns/state, braitenberg/neurons; other topics are skipped undecoded.
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 from phasmid.shared import robot as R
 
+from .columns import Columns
 from .reader import Recording
 
 SETTLE = 1.0  # s at the start excluded from attitude and height statistics (the robot settles)
@@ -45,50 +46,85 @@ class Series:
     objects: list[dict[str, Any]] = field(default_factory=list)
     pattern_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
     pattern: list[str] = field(default_factory=list)
+    first_red: float | None = None  # braitenberg: when red first came into view
+
+
+class SeriesBuilder:
+    """Collects a ``Series`` during one ``Recording.scan``."""
+
+    def __init__(self) -> None:
+        self.pose = Columns(8)  # tick, stamp, x, y, z, roll, pitch, yaw
+        self.body = Columns(2)  # tick, body contact
+        self.touching: dict[int, list[str]] = {}  # only the ticks with a non-foot contact
+        self.phases = [Columns(4) for _ in range(R.LEG_COUNT)]  # tick, stamp, swing, walking
+        self.objects: list[dict[str, Any]] = []
+        self.pattern_t: list[float] = []
+        self.pattern: list[str] = []
+        self.first_red: float | None = None
+
+    def registrations(self) -> list[tuple[str, Any, bool]]:
+        return [("sim/pose", self._pose, False), ("sim/contacts", self._contacts, False),
+                ("legs/*/behaviour", self._behaviour, False), ("sim/world", self._world, False),
+                ("patterns/state", self._pattern, False), ("braitenberg/neurons", self._red, False)]
+
+    def _pose(self, _s: str, msg: Any, _r: Any) -> None:
+        p, q = msg.pose.position, msg.pose.orientation
+        self.pose.add(msg.tick, msg.stamp, p.x, p.y, p.z, *quat_rpy(q.x, q.y, q.z, q.w))
+
+    def _contacts(self, _s: str, msg: Any, _r: Any) -> None:
+        self.body.add(msg.tick, msg.body_contact)
+        if msg.touching:
+            self.touching[msg.tick] = msg.touching
+
+    def _behaviour(self, _s: str, msg: Any, _r: Any) -> None:
+        self.phases[msg.leg].add(msg.tick, msg.stamp, msg.phase == "swing", msg.walking)
+
+    def _world(self, _s: str, msg: Any, _r: Any) -> None:
+        self.objects = [{"name": o.name, "shape": o.shape, "size": list(o.size), "position": list(o.position),
+                         "color": list(o.color)} for o in msg.objects]
+
+    def _pattern(self, _s: str, msg: Any, _r: Any) -> None:
+        if not self.pattern or self.pattern[-1] != (msg.active or "none"):  # the changes are enough
+            self.pattern_t.append(msg.stamp)
+            self.pattern.append(msg.active or "none")
+
+    def _red(self, _s: str, msg: Any, _r: Any) -> None:
+        if self.first_red is None and msg.red_left + msg.red_right > 0.0:
+            self.first_red = msg.stamp
+
+    def build(self) -> Series:
+        a = self.pose.numpy()
+        a = a[np.argsort(a[:, 0], kind="stable")]
+        rpy = a[:, 5:8].copy()
+        if len(rpy):
+            rpy[:, 2] = np.unwrap(rpy[:, 2])
+        ticks = a[:, 0].astype(np.int64)
+        b = self.body.numpy()
+        body_by_tick = dict(zip(b[:, 0].astype(np.int64).tolist(), b[:, 1].astype(bool).tolist(), strict=True))
+        body = np.array([body_by_tick.get(k, False) for k in ticks.tolist()], dtype=bool)
+        touching = [self.touching.get(k, []) for k in ticks.tolist()]
+        s = Series(a[:, 1], a[:, 2:5], rpy, body, touching, objects=self.objects, pattern_t=np.array(self.pattern_t),
+                   pattern=self.pattern, first_red=self.first_red)
+        legs = [c.numpy() for c in self.phases]
+        if all(len(x) for x in legs):
+            common = legs[0][:, 0]
+            for x in legs[1:]:
+                common = np.intersect1d(common, x[:, 0])
+            rows = []
+            for x in legs:
+                x = x[np.unique(x[:, 0], return_index=True)[1]]
+                rows.append(x[np.searchsorted(x[:, 0], common)])
+            s.phase_t = rows[0][:, 1]
+            s.swing = np.stack([r[:, 2] > 0.5 for r in rows], axis=1)
+            s.walking = np.any(np.stack([r[:, 3] > 0.5 for r in rows], axis=1), axis=1)
+        return s
 
 
 def load_series(rec: Recording) -> Series:
-    """Pose, contacts, phases, world and pattern timeline from a recording."""
-    t, xyz, rpy, body, touching = [], [], [], [], []
-    for _s, msg, _ in rec.messages("sim/pose"):
-        p, q = msg.pose.position, msg.pose.orientation
-        t.append(msg.stamp)
-        xyz.append((p.x, p.y, p.z))
-        rpy.append(quat_rpy(q.x, q.y, q.z, q.w))
-    contacts: dict[int, tuple[bool, list[str]]] = {}
-    for _s, msg, _ in rec.messages("sim/contacts"):
-        contacts[msg.tick] = (msg.body_contact, msg.touching)
-    ticks = [round(x / rec_dt(rec)) for x in t] if t else []
-    for k in ticks:
-        b, touch = contacts.get(k, (False, []))
-        body.append(b)
-        touching.append(touch)
-    rpy_a = np.array(rpy) if rpy else np.zeros((0, 3))
-    if len(rpy_a):
-        rpy_a[:, 2] = np.unwrap(rpy_a[:, 2])
-    s = Series(np.array(t), np.array(xyz) if xyz else np.zeros((0, 3)), rpy_a, np.array(body, dtype=bool), touching)
-    by_tick: dict[int, list] = {}
-    for _s, msg, _ in rec.messages(*[f"legs/{i}/behaviour" for i in range(R.LEG_COUNT)]):
-        row = by_tick.setdefault(msg.tick, [msg.stamp, [False] * 6, False, 0])
-        row[1][msg.leg] = msg.phase == "swing"
-        row[2] = row[2] or msg.walking
-        row[3] += 1
-    full = sorted(k for k, v in by_tick.items() if v[3] == R.LEG_COUNT)
-    s.phase_t = np.array([by_tick[k][0] for k in full])
-    s.swing = np.array([by_tick[k][1] for k in full], dtype=bool).reshape(-1, 6)
-    s.walking = np.array([by_tick[k][2] for k in full], dtype=bool)
-    for _s, msg, _ in rec.messages("sim/world"):
-        s.objects = [{"name": o.name, "shape": o.shape, "size": list(o.size), "position": list(o.position),
-                      "color": list(o.color)} for o in msg.objects]
-    for _s, msg, _ in rec.messages("patterns/state"):
-        s.pattern_t = np.append(s.pattern_t, msg.stamp)
-        s.pattern.append(msg.active or "none")
-    return s
-
-
-def rec_dt(rec: Recording) -> float:
-    cfg = rec.run_config()
-    return float(cfg.get("time", {}).get("control_dt", 0.01))
+    """Pose, contacts, phases, world and pattern timeline from a recording (one pass)."""
+    b = SeriesBuilder()
+    rec.scan(b.registrations())
+    return b.build()
 
 
 # --- metric families ---------------------------------------------------------------------------
@@ -206,7 +242,7 @@ def obstacle(s: Series) -> dict[str, float]:
     }
 
 
-def targets(s: Series, rec: Recording) -> dict[str, float]:
+def targets(s: Series) -> dict[str, float]:
     """Braitenberg: closest approach of the body's front to the target (and distractor) surface,
     when it got within 1 m, and how far the robot had turned before it first saw red."""
     from phasmid.shared import messages as msgs
@@ -227,11 +263,7 @@ def targets(s: Series, rec: Recording) -> dict[str, float]:
         if role == "target":
             within = np.flatnonzero(d <= 1.0)
             out["target_reached_at"] = float(s.t[within[0]]) if len(within) else -1.0
-    first_red = None
-    for _s, msg, _ in rec.messages("braitenberg/neurons"):
-        if msg.red_left + msg.red_right > 0.0:
-            first_red = msg.stamp
-            break
+    first_red = s.first_red
     if first_red is not None:
         i = int(np.searchsorted(s.t, first_red))
         out["first_red_at"] = float(first_red)
@@ -291,14 +323,18 @@ def gait(s: Series) -> dict[str, Any]:
 
 def compute(rec: Recording) -> dict[str, Any]:
     """Every metric this recording supports."""
-    s = load_series(rec)
+    return compute_series(load_series(rec))
+
+
+def compute_series(s: Series) -> dict[str, Any]:
+    """Every metric a ``Series`` supports."""
     out: dict[str, Any] = {}
     out.update(locomotion(s))
     out.update(circle(s))
     out.update(zigzag(s))
     out.update(obstacle(s))
     out.update(gait(s))
-    out.update(targets(s, rec))
+    out.update(targets(s))
     return out
 
 

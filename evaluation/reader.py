@@ -3,14 +3,22 @@
 from __future__ import annotations
 
 import json
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import msgspec
 from mcap.reader import make_reader
+from mcap.records import Channel as McapChannel
+from mcap.records import Message as McapMessage
+from mcap.stream_reader import StreamReader
 from phasmid.shared.keys import ROOT, topic_for
+
+
+def _matches(pattern: str, suffix: str) -> bool:
+    a, b = pattern.split("/"), suffix.split("/")
+    return len(a) == len(b) and all(x == "*" or x == y for x, y in zip(a, b, strict=True))
 
 
 class RecordingError(Exception):
@@ -81,6 +89,30 @@ class Recording:
 
     def has(self, suffix: str) -> bool:
         return suffix in self.channels
+
+    def scan(self, registrations: list[tuple[str, Callable[[str, Any, Any], None], bool]]) -> None:
+        """One linear pass over the file, for evaluations that need many topics.
+
+        Each registration is (pattern, handler, raw): a topic suffix pattern (``*`` = one key
+        chunk), called as ``handler(suffix, message, record)`` with the message decoded to its
+        type, or with None when ``raw`` (the handler reads ``record.data``/times itself). Reading
+        the stream once holds one chunk at a time and decodes only what was asked for
+        (measured on a 337,000-message file: 230,000 messages/s in 16 MB, where the indexed
+        reader took 285 MB, and filtering by topic through the index ran at 10,600/s)."""
+        by_channel: dict[int, list[tuple[str, Callable, bool, Any]]] = {}
+        with open(self.path, "rb") as f:
+            for rec in StreamReader(f, skip_magic=False, emit_chunks=False).records:
+                if isinstance(rec, McapMessage):
+                    for suffix, handler, raw, dec in by_channel.get(rec.channel_id, ()):
+                        if raw:
+                            handler(suffix, None, rec)
+                        else:
+                            handler(suffix, dec.decode(rec.data) if dec else msgspec.json.decode(rec.data), rec)
+                elif isinstance(rec, McapChannel) and rec.id not in by_channel:
+                    suffix = rec.topic.split("/", 2)[-1] if rec.topic.startswith(ROOT + "/") else rec.topic
+                    t = topic_for(suffix)
+                    by_channel[rec.id] = [(suffix, handler, raw, None if raw or t is None else msgspec.json.Decoder(t.type))
+                                          for pattern, handler, raw in registrations if _matches(pattern, suffix)]
 
     def messages(self, *suffixes: str) -> Iterator[tuple[str, Any, int]]:
         """(suffix, typed message, log_time_ns) for the given topic suffixes, in log-time order."""

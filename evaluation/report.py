@@ -22,10 +22,10 @@ from phasmid.services.recorder.recover import RecoverError, recover
 from phasmid.shared.experiment import Bound
 
 from . import figures as F
-from .health import health
-from .metrics import compute, judge
+from .health import HealthBuilder, control_dt
+from .metrics import SeriesBuilder, compute_series, judge
 from .reader import Recording, RecordingError
-from .rundata import RunData, load
+from .rundata import RunData, RunDataBuilder, spike_thinning
 
 NEEDED = ("sim/pose", "sim/clock")  # without these nothing can be measured
 
@@ -81,9 +81,13 @@ def evaluate(path: str | Path, leg: int = 0, workdir: Path | None = None) -> Eva
                             ("legs/0/command", "commanded joints"), ("patterns/state", "pattern timeline")):
             if not rec.has(group):
                 notes.append(f"channel {group} is missing: no {what}")
-        metrics = compute(rec)
-        data = load(rec, leg)
-        hl = health(rec)
+        # one pass over the file for everything: metrics, the figures' data and the health
+        sb, rb, hb = SeriesBuilder(), RunDataBuilder(leg, spike_thinning(rec, leg)), HealthBuilder(control_dt(rec))
+        rec.scan(sb.registrations() + rb.registrations() + hb.registrations())
+        series = sb.build()
+        metrics = compute_series(series)
+        data = rb.build(series)
+        hl = hb.build(rec)
         meta = rec.metadata().get("run", {})
         info = {k: meta[k] for k in ("git_revision", "command_line", "seed", "started", "host") if k in meta}
     criteria: list[dict[str, Any]] = []

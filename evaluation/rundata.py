@@ -9,10 +9,13 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+import msgspec
 import numpy as np
+from phasmid.shared import messages as m
 from phasmid.shared import robot as R
 
-from .metrics import Series, load_series
+from .columns import Columns
+from .metrics import Series, SeriesBuilder
 from .reader import Recording
 
 MAX_SPIKE_SAMPLES = 6000  # ticks of population rates kept per leg (a minute at 10 ms, thinned beyond)
@@ -52,63 +55,101 @@ class RunData:
     leg: int = 0
 
 
-def load(rec: Recording, leg: int = 0) -> RunData:
-    """Read the report's data for ``leg`` (joint and spike plots) and everything else."""
-    data = RunData(series=load_series(rec), leg=leg)
-    rows: dict[int, list] = {i: [] for i in range(R.LEG_COUNT)}
-    for _s, b, _ in rec.messages(*[f"legs/{i}/behaviour" for i in range(R.LEG_COUNT)]):
-        rows[b.leg].append((b.stamp, b.swing.motivation, b.swing.activity, b.swing.reflection,
-                            b.stance.motivation, b.stance.activity, b.stance.reflection, b.u))
-    for i, r in rows.items():
-        if r:
-            a = np.array(r)
-            data.legs[i] = LegTraces(a[:, 0], a[:, 1:4], a[:, 4:7], a[:, 7])
-    pt, pv = [], {}
-    for _s, st, _ in rec.messages("patterns/state"):
-        pt.append(st.stamp)
+class RunDataBuilder:
+    """Collects a ``RunData`` (besides its ``Series``) during one ``Recording.scan``."""
+
+    def __init__(self, leg: int, spike_every: int) -> None:
+        self.leg = leg
+        self.spike_every = max(1, spike_every)
+        self.legs = {i: Columns(8) for i in range(R.LEG_COUNT)}
+        self.pat_t = Columns(1)
+        self.pat: dict[str, Columns] = {}
+        self.joints = Columns(5)
+        self.commands = Columns(5)
+        self.spikes_seen = 0
+        self.spikes_t = Columns(1)
+        self.spikes: dict[str, Columns] = {}
+        self.brait = Columns(20)  # stamp, 8 spike counts, 8 rates, red left, red right, non-red
+        self.drive: list[tuple[float, str, str]] = []
+        self.events: list[dict[str, Any]] = []
+        self.spike_decoder = msgspec.json.Decoder(m.LegSpikes)
+
+    def registrations(self) -> list[tuple[str, Any, bool]]:
+        return [("legs/*/behaviour", self._behaviour, False), ("patterns/state", self._pattern, False),
+                ("sim/joints", self._joints, False), (f"legs/{self.leg}/command", self._command, False),
+                (f"legs/{self.leg}/spikes", self._spikes, True), ("braitenberg/neurons", self._brait, False),
+                ("control/drive", self._drive, False), ("experiment/events", self._event, False)]
+
+    def _behaviour(self, _s: str, b: Any, _r: Any) -> None:
+        self.legs[b.leg].add(b.stamp, b.swing.motivation, b.swing.activity, b.swing.reflection,
+                             b.stance.motivation, b.stance.activity, b.stance.reflection, b.u)
+
+    def _pattern(self, _s: str, st: Any, _r: Any) -> None:
+        self.pat_t.add(st.stamp)
         for name, tr in st.patterns.items():
-            pv.setdefault(name, []).append((tr.motivation, tr.activity, tr.reflection))
-    data.patterns_t = np.array(pt)
-    data.patterns = {k: np.array(v) for k, v in pv.items()}
-    jt, jv = [], []
-    for _s, j, _ in rec.messages("sim/joints"):
-        jt.append(j.stamp)
-        jv.append(j.position[leg])
-    data.joints_t, data.joints = np.array(jt), np.array(jv).reshape(-1, 4)
-    ct, cv = [], []
-    for _s, c, _ in rec.messages(f"legs/{leg}/command"):
-        ct.append(c.stamp)
-        cv.append(c.q)
-    data.commands_t, data.commands = np.array(ct), np.array(cv).reshape(-1, 4)
-    channel = f"legs/{leg}/spikes"
-    n_spk = rec.channels[channel].count if rec.has(channel) else 0
-    every = max(1, n_spk // MAX_SPIKE_SAMPLES)
-    st_, sv = [], {}
-    for k, (_s, sp, _) in enumerate(rec.messages(channel)):
-        if k % every:
-            continue
-        st_.append(sp.stamp)
+            self.pat.setdefault(name, Columns(3)).add(tr.motivation, tr.activity, tr.reflection)
+
+    def _joints(self, _s: str, j: Any, _r: Any) -> None:
+        self.joints.add(j.stamp, *j.position[self.leg])
+
+    def _command(self, _s: str, c: Any, _r: Any) -> None:
+        self.commands.add(c.stamp, *c.q)
+
+    def _spikes(self, _s: str, _msg: Any, record: Any) -> None:
+        self.spikes_seen += 1
+        if (self.spikes_seen - 1) % self.spike_every:
+            return  # thinned: only every n-th is decoded
+        sp = self.spike_decoder.decode(record.data)
+        self.spikes_t.add(sp.stamp)
         for p in sp.populations:
-            sv.setdefault(p.name, []).append(p.rate)
-    data.spikes_t, data.spikes = np.array(st_), {k: np.array(v) for k, v in sv.items()}
-    bt, bs, br, bred = [], [], [], []
-    for _s, n, _ in rec.messages("braitenberg/neurons"):
-        bt.append(n.stamp)
-        bs.append(n.spikes)
-        br.append(n.rate)
-        bred.append((n.red_left, n.red_right, n.non_red))
-    if bt:
-        data.brait_t, data.brait_spikes = np.array(bt), np.array(bs)
-        data.brait_rates, data.brait_red = np.array(br), np.array(bred)
-    last = None
-    for _s, d, _ in rec.messages("control/drive"):
-        key = (d.direction, d.source)
-        if key != last:
-            data.drive_changes.append((d.stamp, d.direction, d.source))
-            last = key
-    for _s, e, _ in rec.messages("experiment/events"):
-        data.events.append({"t": e.stamp, "event": e.event, **e.detail})
-        if e.event == "start":
-            data.criteria = e.detail.get("criteria", {}) or {}
-            data.experiment = e.detail.get("experiment", "")
-    return data
+            self.spikes.setdefault(p.name, Columns(1)).add(p.rate)
+
+    def _brait(self, _s: str, n: Any, _r: Any) -> None:
+        self.brait.add(n.stamp, *n.spikes, *n.rate, n.red_left, n.red_right, n.non_red)
+
+    def _drive(self, _s: str, d: Any, _r: Any) -> None:
+        if not self.drive or self.drive[-1][1:] != (d.direction, d.source):
+            self.drive.append((d.stamp, d.direction, d.source))
+
+    def _event(self, _s: str, e: Any, _r: Any) -> None:
+        self.events.append({"t": e.stamp, "event": e.event, **e.detail})
+
+    def build(self, series: Series) -> RunData:
+        data = RunData(series=series, leg=self.leg)
+        for i, r in self.legs.items():
+            if len(r):
+                a = r.numpy()
+                a = a[np.argsort(a[:, 0], kind="stable")]
+                data.legs[i] = LegTraces(a[:, 0], a[:, 1:4], a[:, 4:7], a[:, 7])
+        data.patterns_t = self.pat_t.numpy()[:, 0]
+        data.patterns = {k: v.numpy() for k, v in self.pat.items()}
+        j = self.joints.numpy()
+        data.joints_t, data.joints = j[:, 0], j[:, 1:5]
+        c = self.commands.numpy()
+        data.commands_t, data.commands = c[:, 0], c[:, 1:5]
+        data.spikes_t, data.spikes = self.spikes_t.numpy()[:, 0], {k: v.numpy()[:, 0] for k, v in self.spikes.items()}
+        if len(self.brait):
+            b = self.brait.numpy()
+            data.brait_t, data.brait_spikes = b[:, 0], b[:, 1:9].astype(int)
+            data.brait_rates, data.brait_red = b[:, 9:17], b[:, 17:20]
+        data.drive_changes = self.drive
+        data.events = self.events
+        for e in self.events:
+            if e["event"] == "start":
+                data.criteria = e.get("criteria", {}) or {}
+                data.experiment = e.get("experiment", "")
+        return data
+
+
+def spike_thinning(rec: Recording, leg: int) -> int:
+    """Decode every n-th spike message of a leg: at most MAX_SPIKE_SAMPLES of them."""
+    channel = f"legs/{leg}/spikes"
+    n = rec.channels[channel].count if rec.has(channel) else 0
+    return max(1, n // MAX_SPIKE_SAMPLES)
+
+
+def load(rec: Recording, leg: int = 0) -> RunData:
+    """The report's data for ``leg`` (joint and spike plots) and everything else, in one pass."""
+    sb, rb = SeriesBuilder(), RunDataBuilder(leg, spike_thinning(rec, leg))
+    rec.scan(sb.registrations() + rb.registrations())
+    return rb.build(sb.build())
