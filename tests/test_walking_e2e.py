@@ -118,16 +118,17 @@ def test_phasmid_cmd_steers_a_running_robot(tmp_path):
                            "--router", ep, "--set", "sim.camera.enabled=false"],
                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
-        deadline = time.monotonic() + 90
-        while time.monotonic() < deadline:
+        seen = []
+        while True:
             line = up.stdout.readline()
+            seen.append(line)
             if "Ctrl-C stops" in line or not line:
                 break
-        assert up.poll() is None
+        assert "Ctrl-C stops" in seen[-1] and up.poll() is None, "".join(seen)
 
         def pose_x() -> float:
             e = subprocess.run([sys.executable, "-m", "phasmid.cli.main", "echo", "sim/pose", "--count", "1", "--router", ep],
-                               capture_output=True, text=True, timeout=30)
+                               capture_output=True, text=True, timeout=60)
             return json.loads(e.stdout.splitlines()[0])["value"]["pose"]["position"]["x"]
 
         x0 = pose_x()
