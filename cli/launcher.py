@@ -103,6 +103,35 @@ def alive_names(session: zenoh.Session, keys: Keys, timeout: float = 0.5) -> set
         time.sleep(0.05)
 
 
+class LaunchLog:
+    """The launcher's own log topic (``log/launcher``): restarts are events a user must see,
+    and they are recorded with everything else."""
+
+    def __init__(self, cfg: Config) -> None:
+        self.cfg = cfg
+        self.keys = Keys(cfg.bus.robot)
+        self.session: zenoh.Session | None = None
+        self.pub = None
+
+    def __enter__(self) -> LaunchLog:
+        from phasmid.shared.bus import TypedPublisher
+
+        self.session = open_session(self.cfg.bus)
+        self.pub = TypedPublisher(self.session, self.keys.log("launcher"))
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.session is not None:
+            self.session.close()
+
+    def restart(self, name: str, rc: int, n: int) -> None:
+        from phasmid.shared import messages as m
+
+        if self.pub is not None:
+            self.pub.put(m.LogEvent(process="launcher", level="warning", event="restart",
+                                    message=f"{name} exited with {rc}; restarted ({n})", value=name, wall=time.time()))
+
+
 class Launcher:
     """Owns the child processes of one ``phasmid up`` (or ``run``/``demo``)."""
 
@@ -174,20 +203,37 @@ class Launcher:
             rows.append(f"{c.spec.name:<16} {c.proc.pid:>7}  {state:<12} {c.log_path}")
         return "\n".join(rows)
 
-    def wait(self, stop: Callable[[], bool], finished: set[str] | None = None) -> str:
+    def restart(self, child: Child) -> Child:
+        """Start a dead child again (same spec, its log file appended)."""
+        child.log_file.close()
+        self.children.remove(child)
+        return self.spawn(child.spec)
+
+    def wait(self, stop: Callable[[], bool], finished: set[str] | None = None, restarts: int = 0,
+             on_restart: Callable[[str, int, int], None] | None = None) -> str:
         """Block until ``stop()`` is true, a child dies, or all of ``finished`` have exited.
 
-        Returns why it returned: "stopped", "finished" or "<name> exited with <rc>"."""
+        A service (not the router) that dies is started again up to ``restarts`` times; the
+        lockstep re-sends let it rejoin at the tick the others are at. Returns why it returned:
+        "stopped", "finished" or "<name> exited with <rc>"."""
         finished = finished or set()
+        restarted: dict[str, int] = {}
         last_sample = 0.0
         while not stop():
             if time.monotonic() - last_sample > CPU_SAMPLE_EVERY:
                 self.cpu_last.update(self.cpu_seconds())  # a child's /proc entry goes when it is reaped
                 last_sample = time.monotonic()
-            for c in self.children:
+            for c in list(self.children):
                 rc = c.proc.poll()
                 if rc is not None and c.spec.name not in finished:
-                    return f"{c.spec.name} exited with {rc}"
+                    n = restarted.get(c.spec.name, 0)
+                    if c.spec.name == "router" or n >= restarts:
+                        return f"{c.spec.name} exited with {rc}"
+                    restarted[c.spec.name] = n + 1
+                    self.out(f"{c.spec.name} exited with {rc}; restarting it ({n + 1} of {restarts})")
+                    if on_restart:
+                        on_restart(c.spec.name, rc, n + 1)
+                    self.restart(c)
             if finished and all(c.proc.poll() is not None for c in self.children if c.spec.name in finished):
                 return "finished"
             time.sleep(0.1)

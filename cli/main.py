@@ -15,7 +15,7 @@ from phasmid.shared.config import Config, ConfigError
 from phasmid.shared.process_args import add_config_arguments, config_from_args
 
 from . import bus_tools
-from .launcher import Launcher, tail
+from .launcher import Launcher, LaunchLog, tail
 from .services import DEFAULT_UP, specs
 
 
@@ -52,7 +52,9 @@ def cmd_up(cfg: Config, a: argparse.Namespace) -> int:
         print(launcher.status_table(), flush=True)
         print(f"{cfg.time.mode} on {', '.join(cfg.bus.connect)}; recording to {out if 'recorder' in names else '(off)'};"
               " Ctrl-C stops", flush=True)
-        reason = launcher.wait(stop.is_set, finished={"sim"} if cfg.time.max_ticks else None)
+        with LaunchLog(cfg) as log:
+            reason = launcher.wait(stop.is_set, finished={"sim"} if cfg.time.max_ticks else None,
+                                   restarts=a.restarts, on_restart=log.restart)
         if reason not in ("stopped", "finished"):
             print(f"phasmid up: {reason}; end of its log:", file=sys.stderr)
             name = reason.split()[0]
@@ -161,6 +163,7 @@ def build_parser() -> argparse.ArgumentParser:
     up.add_argument("--no-router", action="store_true", help="use a router that is already running")
     up.add_argument("--run-dir", help="folder for logs and the recording (default runs/<time>)")
     up.add_argument("--timeout", type=float, default=60.0, help="seconds to wait for liveliness")
+    up.add_argument("--restarts", type=int, default=3, help="restart a service that dies up to N times (0: stop all)")
     up.set_defaults(func=cmd_up)
 
     r = with_config(sub.add_parser("router", help="run the zenoh router"))

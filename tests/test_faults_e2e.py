@@ -1,0 +1,66 @@
+"""Faults: a service that dies is restarted by ``phasmid up`` and rejoins the lockstep loop."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import msgspec
+import pytest
+from bus_client import BusClient
+from conftest import free_port, processes_mentioning
+from phasmid.shared import messages as m
+from phasmid.shared.config import build_config
+
+pytestmark = pytest.mark.e2e
+
+
+def _pid_of(name: str, marker: str) -> int:
+    for pid in processes_mentioning(marker):
+        cmd = Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()
+        if f"--name {name}" in cmd:
+            return pid
+    raise AssertionError(f"no {name} process")
+
+
+@pytest.mark.parametrize("mode", ["--lockstep", "realtime"])
+def test_a_killed_service_is_restarted_and_the_loop_goes_on(tmp_path, mode):
+    port = free_port()
+    ep = f"tcp/127.0.0.1:{port}"
+    args = [sys.executable, "-m", "phasmid.cli.main", "up", "--run-dir", str(tmp_path / "up"), "--router", ep,
+            "--set", "sim.camera.enabled=false", "--set", "time.stall_timeout=1.0"]
+    up = subprocess.Popen(args + ([mode] if mode.startswith("--") else []), stdout=subprocess.PIPE,
+                          stderr=subprocess.STDOUT, text=True)
+    bus = None
+    try:
+        seen = []
+        while True:
+            line = up.stdout.readline()
+            seen.append(line)
+            if "Ctrl-C stops" in line or not line:
+                break
+        assert "Ctrl-C stops" in seen[-1], "".join(seen)
+        bus = BusClient(build_config(overrides=[f'bus.connect=["{ep}"]']))
+        assert bus.wait_for(lambda: bus.count("legs/0/command") > 20, timeout=30)
+        os.kill(_pid_of("legs-motor", f"127.0.0.1:{port}"), signal.SIGKILL)
+        killed_at = bus.count("sim/clock")
+        assert bus.wait_for(lambda: any(e.event == "restart" and e.value == "legs-motor" for e in bus.logs("launcher")),
+                            timeout=30)
+        # the restarted motor layer commands the legs again and the clock moves on past the fault
+        before = bus.count("legs/0/command")
+        assert bus.wait_for(lambda: bus.count("legs/0/command") > before + 50, timeout=60)
+        assert bus.count("sim/clock") > killed_at + 50
+        ticks = [msgspec.json.decode(b, type=m.SimClock).tick for b in bus.samples["sim/clock"][-20:]]
+        assert ticks == sorted(ticks)
+        assert up.poll() is None
+    finally:
+        if bus is not None:
+            bus.close()
+        up.send_signal(signal.SIGINT)
+        up.wait(timeout=60)
+    time.sleep(0.5)
+    assert processes_mentioning(f"127.0.0.1:{port}") == []
