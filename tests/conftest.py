@@ -110,6 +110,23 @@ def procs(tmp_path: Path) -> Iterator[Processes]:
         ps.kill_all()
 
 
+def phasmid_up(tmp_path: Path, port: int, *extra: str) -> tuple[subprocess.Popen, str]:
+    """``phasmid up`` on its own router port (camera off), once it says it is ready: the process
+    and what it printed until then. Fails the test with that output if it never gets ready."""
+    cmd = [sys.executable, "-m", "phasmid.cli.main", "up", "--run-dir", str(tmp_path / "run"),
+           "--router", f"tcp/127.0.0.1:{port}", "--set", "sim.camera.enabled=false", *extra]
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    seen = []
+    while True:
+        line = p.stdout.readline()  # the launcher gives up by itself after its --timeout
+        seen.append(line)
+        if "Ctrl-C stops" in line:
+            return p, "".join(seen)
+        if not line:
+            p.kill()
+            pytest.fail("phasmid up did not get ready:\n" + "".join(seen))
+
+
 def processes_mentioning(text: str) -> list[int]:
     """PIDs of live processes whose command line contains ``text`` (orphan checks)."""
     pids = []

@@ -4,15 +4,13 @@ from __future__ import annotations
 
 import os
 import signal
-import subprocess
-import sys
 import time
 from pathlib import Path
 
 import msgspec
 import pytest
 from bus_client import BusClient
-from conftest import free_port, processes_mentioning
+from conftest import free_port, phasmid_up, processes_mentioning
 from phasmid.shared import messages as m
 from phasmid.shared.config import build_config
 
@@ -31,19 +29,9 @@ def _pid_of(name: str, marker: str) -> int:
 def test_a_killed_service_is_restarted_and_the_loop_goes_on(tmp_path, mode):
     port = free_port()
     ep = f"tcp/127.0.0.1:{port}"
-    args = [sys.executable, "-m", "phasmid.cli.main", "up", "--run-dir", str(tmp_path / "up"), "--router", ep,
-            "--set", "sim.camera.enabled=false", "--set", "time.stall_timeout=1.0"]
-    up = subprocess.Popen(args + ([mode] if mode.startswith("--") else []), stdout=subprocess.PIPE,
-                          stderr=subprocess.STDOUT, text=True)
+    up, _banner = phasmid_up(tmp_path, port, "--set", "time.stall_timeout=1.0", *([mode] if mode.startswith("--") else []))
     bus = None
     try:
-        seen = []
-        while True:
-            line = up.stdout.readline()
-            seen.append(line)
-            if "Ctrl-C stops" in line or not line:
-                break
-        assert "Ctrl-C stops" in seen[-1], "".join(seen)
         bus = BusClient(build_config(overrides=[f'bus.connect=["{ep}"]']))
         assert bus.wait_for(lambda: bus.count("legs/0/command") > 20, timeout=30)
         os.kill(_pid_of("legs-motor", f"127.0.0.1:{port}"), signal.SIGKILL)

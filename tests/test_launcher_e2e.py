@@ -9,7 +9,7 @@ import sys
 import time
 
 import pytest
-from conftest import free_port, processes_mentioning
+from conftest import free_port, phasmid_up, processes_mentioning
 
 pytestmark = pytest.mark.e2e
 
@@ -21,25 +21,14 @@ def _up(tmp_path, port: int, *extra: str) -> subprocess.Popen:
     return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
-def _wait_ready(p: subprocess.Popen, timeout: float = 60) -> str:
-    seen = []
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        line = p.stdout.readline()
-        if not line:
-            break
-        seen.append(line)
-        if "Ctrl-C stops" in line:
-            return "".join(seen)
-    p.kill()
-    pytest.fail("phasmid up did not get ready:\n" + "".join(seen))
+def _ready(tmp_path, port: int) -> tuple[subprocess.Popen, str]:
+    return phasmid_up(tmp_path, port, "--services", "sim,sweep,recorder")
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGKILL], ids=["SIGINT", "SIGTERM", "SIGKILL"])
 def test_up_leaves_no_process_behind(tmp_path, sig):
     port = free_port()
-    p = _up(tmp_path, port)
-    banner = _wait_ready(p)
+    p, banner = _ready(tmp_path, port)
     for name in ("router", "sim", "sweep", "recorder"):
         assert name in banner
     marker = f"127.0.0.1:{port}"
@@ -67,9 +56,8 @@ def test_up_names_the_service_that_did_not_come_up(tmp_path):
 
 def test_status_lists_the_live_processes(tmp_path):
     port = free_port()
-    p = _up(tmp_path, port)
+    p, _banner = _ready(tmp_path, port)
     try:
-        _wait_ready(p)
         r = subprocess.run([sys.executable, "-m", "phasmid.cli.main", "status", "--router", f"tcp/127.0.0.1:{port}"],
                            capture_output=True, text=True, timeout=30)
         assert r.returncode == 0, r.stdout + r.stderr

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import free_port
+from conftest import free_port, phasmid_up
 from phasmid.evaluation.metrics import load_series
 from phasmid.evaluation.reader import Recording
 from phasmid.services.legs.motor.network import base_trajectories
@@ -114,17 +114,8 @@ def test_maneuvers_forward_stop_backward_turns_in_lockstep(tmp_path):
 def test_phasmid_cmd_steers_a_running_robot(tmp_path):
     port = free_port()
     ep = f"tcp/127.0.0.1:{port}"
-    up = subprocess.Popen([sys.executable, "-m", "phasmid.cli.main", "up", "--run-dir", str(tmp_path / "up"),
-                           "--router", ep, "--set", "sim.camera.enabled=false"],
-                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    up, _banner = phasmid_up(tmp_path, port)
     try:
-        seen = []
-        while True:
-            line = up.stdout.readline()
-            seen.append(line)
-            if "Ctrl-C stops" in line or not line:
-                break
-        assert "Ctrl-C stops" in seen[-1] and up.poll() is None, "".join(seen)
 
         def pose_x() -> float:
             e = subprocess.run([sys.executable, "-m", "phasmid.cli.main", "echo", "sim/pose", "--count", "1", "--router", ep],
