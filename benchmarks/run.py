@@ -18,6 +18,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import msgspec
+
 from phasmid.evaluation.reader import Recording as RecordingReader
 from phasmid.services.recorder.recording import Recording
 from phasmid.shared import messages as m
@@ -156,6 +157,7 @@ def bench_motor_network(seconds: float = 3.0) -> dict:
     """The whole 6-leg motor network (12 primitives, 7,200 LIF neurons), 1 ms steps per second:
     the fast executor and nengo.Simulator on the same built model, same inputs, one run."""
     import numpy as np
+
     from phasmid.services.legs.motor.executor import FastExecutor, NengoExecutor, build_model
     from phasmid.services.legs.motor.network import describe
     from phasmid.shared.config import GaitConfig, MotorConfig
@@ -215,6 +217,7 @@ def bench_braitenberg(tmp: Path) -> dict:
 
     import numpy as np
     from common import free_port
+
     from phasmid.services.braitenberg.circuit import BraitenbergCircuit
     from phasmid.services.braitenberg.vision import fractions
     from phasmid.shared.config import BraitenbergConfig

@@ -10,6 +10,7 @@ import time
 
 import msgspec
 import zenoh
+
 from phasmid.shared import messages as m
 from phasmid.shared.bus import TypedPublisher, open_session
 from phasmid.shared.config import Config

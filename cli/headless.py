@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 import msgspec
+
 from phasmid.shared.config import Config
 
 from .launcher import Launcher, ServiceSpec, tail

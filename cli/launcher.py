@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import IO
 
 import zenoh
+
 from phasmid.shared.bus import open_session
 from phasmid.shared.config import Config, config_to_json
 from phasmid.shared.keys import Keys

@@ -10,6 +10,7 @@ from datetime import datetime
 from pathlib import Path
 
 import msgspec
+
 from phasmid.shared import messages as m
 from phasmid.shared.config import Config, ConfigError
 from phasmid.shared.process_args import add_config_arguments, config_from_args

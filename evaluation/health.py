@@ -7,6 +7,7 @@ import json
 from typing import Any
 
 import numpy as np
+
 from phasmid.shared import robot as R
 
 from .reader import Recording

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+
 from phasmid.shared import robot as R
 
 from .columns import Columns

@@ -13,6 +13,7 @@ from mcap.reader import make_reader
 from mcap.records import Channel as McapChannel
 from mcap.records import Message as McapMessage
 from mcap.stream_reader import StreamReader
+
 from phasmid.shared.keys import ROOT, topic_for
 
 

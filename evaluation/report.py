@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 import matplotlib.pyplot as plt
+
 from phasmid.services.recorder.recover import RecoverError, recover
 from phasmid.shared.experiment import Bound
 

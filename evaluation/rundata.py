@@ -11,6 +11,7 @@ from typing import Any
 
 import msgspec
 import numpy as np
+
 from phasmid.shared import messages as m
 from phasmid.shared import robot as R
 

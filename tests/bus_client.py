@@ -9,6 +9,7 @@ from typing import Any
 
 import msgspec
 import zenoh
+
 from phasmid.shared import messages as m
 from phasmid.shared.bus import open_session
 from phasmid.shared.config import Config

@@ -14,6 +14,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+
 from phasmid.cli.launcher import _die_with_parent, alive_names, wait_listening
 from phasmid.shared.bus import open_session
 from phasmid.shared.config import Config, build_config

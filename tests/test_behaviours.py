@@ -4,6 +4,7 @@ the control interface's arbitration: plain functions of ticks, tested without a 
 from __future__ import annotations
 
 import pytest
+
 from phasmid.services.control.arbiter import Arbiter
 from phasmid.services.legs.local.leg import WAITING_FOR_CONTACT, LegBehaviours
 from phasmid.services.patterns.cpg import CpgTripod

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pytest
+
 from phasmid.shared.config import Config, ConfigError, build_config, config_from_json, config_to_json
 
 

@@ -7,6 +7,7 @@ import time
 import msgspec
 import pytest
 from bus_client import BusClient
+
 from phasmid.shared import messages as m
 
 pytestmark = pytest.mark.e2e

@@ -11,11 +11,12 @@ import subprocess
 import sys
 
 import pytest
+from test_walking_e2e import phasmid_run
+
 from phasmid.evaluation import figures as F
 from phasmid.evaluation.reader import Recording
 from phasmid.evaluation.report import evaluate
 from phasmid.evaluation.rundata import load
-from test_walking_e2e import phasmid_run
 
 pytestmark = pytest.mark.e2e
 

@@ -7,8 +7,9 @@ import subprocess
 import sys
 
 import pytest
-from phasmid.evaluation.reader import Recording
 from test_walking_e2e import phasmid_run
+
+from phasmid.evaluation.reader import Recording
 
 pytestmark = pytest.mark.e2e
 

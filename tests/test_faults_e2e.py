@@ -11,6 +11,7 @@ import msgspec
 import pytest
 from bus_client import BusClient
 from conftest import free_port, phasmid_up, processes_mentioning
+
 from phasmid.shared import messages as m
 from phasmid.shared.config import build_config
 

@@ -9,6 +9,7 @@ import msgspec
 import pytest
 from bus_client import BusClient
 from mcap.reader import make_reader
+
 from phasmid.shared import messages as m
 from phasmid.shared import robot as R
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import pytest
+
 from phasmid.shared import messages as m
 from phasmid.shared.codec import Decoder, encode
 from phasmid.shared.keys import TOPICS, Keys, topic_for

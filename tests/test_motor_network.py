@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from phasmid.services.legs.motor.executor import POPS, FastExecutor, NengoExecutor
 from phasmid.services.legs.motor.network import base_trajectories, describe, ideal_command
 from phasmid.shared import robot as R

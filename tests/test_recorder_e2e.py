@@ -10,6 +10,7 @@ import time
 import msgspec
 import pytest
 from mcap.reader import make_reader
+
 from phasmid.shared import messages as m
 
 pytestmark = pytest.mark.e2e

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import free_port, phasmid_up
+
 from phasmid.evaluation.metrics import load_series
 from phasmid.evaluation.reader import Recording
 from phasmid.services.legs.motor.network import base_trajectories

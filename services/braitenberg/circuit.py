@@ -17,6 +17,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+
 from phasmid.shared.config import BraitenbergConfig
 
 from .vision import Fractions

@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
 from phasmid.shared import messages as m
 
 MIN_SATURATION = 30 / 255  # SPEC §6

@@ -10,6 +10,7 @@ from __future__ import annotations
 import sys
 
 import msgspec
+
 from phasmid.shared import messages as m
 from phasmid.shared.experiment import ExperimentError, load_experiment
 from phasmid.shared.lockstep import Input, Participant

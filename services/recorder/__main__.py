@@ -19,6 +19,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 import zenoh
+
 from phasmid.shared import robot as R
 from phasmid.shared.config import config_to_json
 from phasmid.shared.process_args import parse_service_args

@@ -17,6 +17,7 @@ from typing import IO, Any
 import msgspec
 from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import CompressionType, Writer
+
 from phasmid.shared import messages as m
 from phasmid.shared.codec import Decoder, Rejection
 from phasmid.shared.keys import ROOT, topic_for

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from threading import Event
 
 import zenoh
+
 from phasmid.shared import messages as m
 from phasmid.shared.codec import Decoder, encode
 from phasmid.shared.lockstep import Input, Participant

@@ -8,6 +8,7 @@ import tempfile
 
 import numpy as np
 import sapien
+
 from phasmid.shared import robot as R
 from phasmid.shared.config import SimConfig
 

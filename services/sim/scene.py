@@ -6,6 +6,7 @@ from collections.abc import Callable
 
 import numpy as np
 import sapien
+
 from phasmid.shared.config import TimeConfig
 from phasmid.shared.messages import WorldObject
 

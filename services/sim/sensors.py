@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import sapien
+
 from phasmid.shared import robot as R
 from phasmid.shared.config import CameraConfig
 

@@ -11,6 +11,7 @@ import math
 import sys
 
 import numpy as np
+
 from phasmid.shared import messages as m
 from phasmid.shared import robot as R
 from phasmid.shared.behaviour import step_complementary

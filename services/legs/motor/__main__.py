@@ -13,6 +13,7 @@ import sys
 import time
 
 import numpy as np
+
 from phasmid.shared import messages as m
 from phasmid.shared import robot as R
 from phasmid.shared.config import Config

@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 
 import nengo
 import numpy as np
+
 from phasmid.shared import robot as R
 from phasmid.shared.config import GaitConfig, MotorConfig
 
