@@ -202,8 +202,9 @@ def bench_walking_loop(tmp: Path, camera: bool) -> dict:
     r = subprocess.run([sys.executable, "-m", "phasmid.cli.main", "run", "forward", "--run-dir", str(run_dir),
                         "--router", f"tcp/127.0.0.1:{port}", "--set", f"sim.camera.enabled={'true' if camera else 'false'}"],
                        capture_output=True, text=True, timeout=900)
-    rtf, n = clock_rtf(run_dir / "run.mcap")
+    _rtf, n = clock_rtf(run_dir / "run.mcap")
     result = json.loads((run_dir / "metrics.json").read_text())
+    rtf = result["metrics"]["real_time_factor"]  # the sim's own count (the recorder's receive times lag under load)
     cpu = [line for line in r.stderr.splitlines() if line.startswith("cpu:")]
     return {"real_time_factor": round(rtf, 2), "ticks": n, "camera": camera, "passed": result["pass"],
             "distance_m": round(result["metrics"]["distance"], 2), "cpu": cpu[0] if cpu else ""}

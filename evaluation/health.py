@@ -3,6 +3,7 @@ real-time factor and the latency of each hop of the loop (from the recorder's re
 
 from __future__ import annotations
 
+import contextlib
 import json
 from typing import Any
 
@@ -32,13 +33,17 @@ class HealthBuilder:
         self.errors: list[dict[str, Any]] = []
         self.rejected = 0
         self.times: dict[str, dict[int, int]] = {}
+        self.sim_rtf: float | None = None
 
     def registrations(self) -> list[tuple[str, Any, bool]]:
         topics = {"sim/clock", *(t for _n, up, down, _o in HOPS for t in (up, down))}
         return [("log/*", self._log, False)] + [(t, self._time, True) for t in sorted(topics)]
 
     def _log(self, _s: str, ev: Any, _r: Any) -> None:
-        if ev.event == "stall":
+        if ev.event == "finished" and ev.process == "sim":
+            with contextlib.suppress(ValueError):
+                self.sim_rtf = float(ev.value)
+        elif ev.event == "stall":
             self.stalls.append({"process": ev.process, "tick": ev.tick, "message": ev.message})
         elif ev.event == "rejected_input":
             self.rejected += 1
@@ -64,7 +69,9 @@ class HealthBuilder:
                                "errors": self.errors, "recorder_report": report is not None}
         out["mode"] = rec.run_config().get("time", {}).get("mode", "unknown")
         clock = self.times.get("sim/clock", {})
-        if len(clock) > 10:
+        if self.sim_rtf is not None:
+            out["real_time_factor"] = self.sim_rtf  # the sim's own count: simulated time / its wall time
+        elif len(clock) > 10:  # a run cut short: from the recorder's receive times (late if it lagged)
             ticks = sorted(clock)
             span = (clock[ticks[-1]] - clock[ticks[0]]) / 1e9
             out["real_time_factor"] = (ticks[-1] - ticks[0]) * self.dt / span if span > 0 else 0.0

@@ -2,8 +2,9 @@
 
 Consumes control/cmd/<source> from any number of sources (validated; garbage is logged and
 ignored) and sim/clock (lag 0); publishes control/drive every tick with the winning source.
-Sources named in ``control.lockstep_sources`` are waited for in lockstep (lag 1); the others
-are taken when they arrive (their time is the tick at which control sees them).
+Sources named in ``control.lockstep_sources`` are waited for in lockstep (lag 1) and then pace
+control by themselves (no sim/clock: one link and its wake-ups less per tick); the others are
+taken when they arrive (their time is the tick at which control sees them).
 """
 
 from __future__ import annotations
@@ -35,13 +36,14 @@ def main(argv: list[str] | None = None) -> int:
                     inbox.append((source, cmd))
 
         svc.subscribe(k.key("control/cmd/*"), m.ControlCommand, on_command)
-        part = Participant(svc, [Input(k.sim_clock, m.SimClock, 0),
-                                 *(Input(k.control_cmd(s), m.ControlCommand, 1, publisher=s) for s in sorted(synced))])
+        paced = [Input(k.control_cmd(s), m.ControlCommand, 1, publisher=s) for s in sorted(synced)]
+        part = Participant(svc, paced or [Input(k.sim_clock, m.SimClock, 0)])
         part.output(k.control_drive)
         svc.announce()
         last_source = "none"
+        dt = cfg.substeps * cfg.time.physics_dt  # the sim's tick length
         for tick, inputs in part.ticks():
-            stamp = inputs[k.sim_clock].stamp
+            stamp = round(tick * dt, 9)
             with lock:
                 arrived, inbox[:] = list(inbox), []
             for source, cmd in arrived:

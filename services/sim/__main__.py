@@ -144,7 +144,8 @@ def run(svc: Service) -> int:
     wall = time.monotonic() - wall0
     rtf = sim.tick * sim.control_dt / wall if wall > 0 else 0.0
     svc.log("info", "finished", f"{sim.tick} ticks ({sim.stamp:.2f} s simulated) in {wall:.2f} s wall: "
-            f"real-time factor {rtf:.2f}; {part.stalls} stall events, {part.late_inputs} late inputs")
+            f"real-time factor {rtf:.2f}; {part.stalls} stall events, {part.late_inputs} late inputs",
+            value=f"{rtf:.4f}", tick=sim.tick)
     return 0
 
 
