@@ -9,6 +9,7 @@ import sys
 import time
 from pathlib import Path
 
+from phasmid.cli.cpu_latency import CpuLatencyHold
 from phasmid.cli.launcher import _die_with_parent, wait_listening
 from phasmid.shared.config import Config, build_config
 
@@ -23,6 +24,8 @@ class Bench:
     """A router on a free port and the processes of one benchmark."""
 
     def __init__(self, tmp: Path, *overrides: str) -> None:
+        # held like `phasmid up` holds it, so these figures are what a launched run gets
+        self.cpu_latency = CpuLatencyHold(build_config(overrides=list(overrides)).run.cpu_latency_us)
         self.tmp = tmp
         tmp.mkdir(parents=True, exist_ok=True)
         self.port = free_port()
@@ -53,6 +56,7 @@ class Bench:
                 p.wait(timeout=10)
             except subprocess.TimeoutExpired:
                 p.kill()
+        self.cpu_latency.release()
 
 
 def wait_exit(p: subprocess.Popen, timeout: float) -> None:

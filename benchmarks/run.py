@@ -7,6 +7,7 @@ run. Run on an idle machine; figures vary about ±10 % between runs.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import io
 import json
 import platform
@@ -190,17 +191,58 @@ def bench_motor_network(seconds: float = 3.0) -> dict:
             "nengo_real_time_factor": round(ref / 1000, 2)}
 
 
-def bench_walking_loop(tmp: Path, camera: bool) -> dict:
+def bench_wakeup(n: int = 5000) -> dict:
+    """What one cross-process hand-over costs: a pipe ping-pong between two processes on
+    different cores, with the launcher's CPU wake-up latency request (cli/cpu_latency.py) held
+    and not, side by side."""
+    import os
+
+    from phasmid.cli.cpu_latency import CpuLatencyHold
+
+    def ping_pong() -> tuple[float, float]:
+        r1, w1 = os.pipe()
+        r2, w2 = os.pipe()
+        pid = os.fork()
+        if pid == 0:  # the pong side, on the other core
+            with contextlib.suppress(OSError):
+                os.sched_setaffinity(0, {1})
+            for _ in range(n):
+                os.read(r1, 1)
+                os.write(w2, b"x")
+            os._exit(0)
+        with contextlib.suppress(OSError):
+            os.sched_setaffinity(0, {0})
+        c0, t0 = time.process_time(), time.perf_counter()
+        for _ in range(n):
+            os.write(w1, b"x")
+            os.read(r2, 1)
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        os.waitpid(pid, 0)
+        os.sched_setaffinity(0, set(range(os.cpu_count() or 1)))
+        for fd in (r1, w1, r2, w2):
+            os.close(fd)
+        return wall / n * 1e6, cpu / n * 1e6
+
+    plain = ping_pong()
+    with CpuLatencyHold(0) as hold:
+        held = ping_pong() if hold.held else (float("nan"), float("nan"))
+    return {"round_trip_us": round(plain[0], 1), "cpu_us_per_round_trip": round(plain[1], 1),
+            "held_round_trip_us": round(held[0], 1), "held_cpu_us_per_round_trip": round(held[1], 1),
+            "round_trip_ratio": round(plain[0] / held[0], 2), "hold": hold.status}
+
+
+def bench_walking_loop(tmp: Path, camera: bool, latency_hold: bool = True, tag: str = "") -> dict:
     """The full lockstep walking loop (sim, legs-local, legs-motor, patterns, control, experiment
-    runner, recorder): `phasmid run forward`, real-time factor over the recorded sim clock."""
+    runner, recorder): `phasmid run forward`, real-time factor from the sim's own tick count."""
     import subprocess
 
     from common import free_port
 
     port = free_port()
-    run_dir = tmp / ("walk_cam" if camera else "walk_nocam")
+    run_dir = tmp / (("walk_cam" if camera else "walk_nocam") + tag)
     r = subprocess.run([sys.executable, "-m", "phasmid.cli.main", "run", "forward", "--run-dir", str(run_dir),
-                        "--router", f"tcp/127.0.0.1:{port}", "--set", f"sim.camera.enabled={'true' if camera else 'false'}"],
+                        "--router", f"tcp/127.0.0.1:{port}", "--set", f"sim.camera.enabled={'true' if camera else 'false'}",
+                        "--set", f"run.cpu_latency_us={0 if latency_hold else -1}"],
                        capture_output=True, text=True, timeout=900)
     _rtf, n = clock_rtf(run_dir / "run.mcap")
     result = json.loads((run_dir / "metrics.json").read_text())
@@ -208,6 +250,18 @@ def bench_walking_loop(tmp: Path, camera: bool) -> dict:
     cpu = [line for line in r.stderr.splitlines() if line.startswith("cpu:")]
     return {"real_time_factor": round(rtf, 2), "ticks": n, "camera": camera, "passed": result["pass"],
             "distance_m": round(result["metrics"]["distance"], 2), "cpu": cpu[0] if cpu else ""}
+
+
+def bench_walking_latency_hold(tmp: Path, pairs: int = 2) -> dict:
+    """The walking loop with the CPU wake-up latency request held (the default) and not,
+    alternated in one run so drifting machine load hits both alike; medians and their ratio."""
+    held, plain = [], []
+    for i in range(pairs):
+        plain.append(bench_walking_loop(tmp, camera=True, latency_hold=False, tag=f"_plain{i}")["real_time_factor"])
+        held.append(bench_walking_loop(tmp, camera=True, latency_hold=True, tag=f"_held{i}")["real_time_factor"])
+    return {"held_real_time_factors": held, "not_held_real_time_factors": plain,
+            "held_median": statistics.median(held), "not_held_median": statistics.median(plain),
+            "ratio": round(statistics.median(held) / statistics.median(plain), 2)}
 
 
 def bench_braitenberg(tmp: Path) -> dict:
@@ -336,8 +390,10 @@ def main() -> int:
         "recorder_write": bench_recorder_write,
         "recorder_bus": lambda: bench_recorder_bus(tmp / "rec_bus"),
         "motor_network": bench_motor_network,
+        "wakeup": bench_wakeup,
         "walking_loop_camera": lambda: bench_walking_loop(tmp, camera=True),
         "walking_loop_no_camera": lambda: bench_walking_loop(tmp, camera=False),
+        "walking_loop_latency_hold": lambda: bench_walking_latency_hold(tmp),
         "braitenberg": lambda: bench_braitenberg(tmp),
         "eval_30min": lambda: bench_eval_30min(tmp),
     }

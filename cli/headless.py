@@ -52,8 +52,8 @@ def run_headless(cfg: Config, run_dir: Path, services: list[ServiceSpec], ticks:
     finally:
         launcher.shutdown()
     cpu = children_cpu() - cpu0
-    print(f"cpu: {cpu:.1f} s in all processes (start-up included), {cpu / max(ticks, 1) * 1e3:.2f} ms per tick",
-          file=sys.stderr)
+    print(f"cpu: {cpu:.1f} s in all processes (start-up included), {cpu / max(ticks, 1) * 1e3:.2f} ms per tick; "
+          f"wake-up latency {launcher.cpu_latency.status}", file=sys.stderr)
     # per process, from the start of the sim's first tick to the stop (start-up excluded); the sim
     # has exited by then, so its share is what it used until its last /proc reading
     per = {n: round(launcher.cpu_at_stop.get(n, cpu_start.get(n, 0.0)) - cpu_start.get(n, 0.0), 3)

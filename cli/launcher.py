@@ -26,6 +26,8 @@ from phasmid.shared.bus import open_session
 from phasmid.shared.config import Config, config_to_json
 from phasmid.shared.keys import Keys
 
+from .cpu_latency import CpuLatencyHold
+
 _PR_SET_PDEATHSIG = 1
 LOG_TAIL_LINES = 15
 CPU_SAMPLE_EVERY = 0.5  # s between readings of the children's CPU time while waiting
@@ -147,6 +149,9 @@ class Launcher:
         self.command_line = " ".join(sys.argv)
         self.cpu_at_stop: dict[str, float] = {}
         self.cpu_last: dict[str, float] = {}
+        self.cpu_latency = CpuLatencyHold(cfg.run.cpu_latency_us)
+        if cfg.run.cpu_latency_us >= 0 and not self.cpu_latency.held:
+            out(f"cpu wake-up latency {self.cpu_latency.status}")
 
     # --- starting ----------------------------------------------------------------------------
 
@@ -276,3 +281,4 @@ class Launcher:
                 c.proc.kill()
                 c.proc.wait()
             c.log_file.close()
+        self.cpu_latency.release()

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pytest
 
+from phasmid.cli.cpu_latency import CpuLatencyHold
 from phasmid.cli.launcher import _die_with_parent, alive_names, wait_listening
 from phasmid.shared.bus import open_session
 from phasmid.shared.config import Config, build_config
@@ -99,6 +100,14 @@ class Processes:
             if p.poll() is None:
                 p.kill()
                 p.wait()
+
+
+@pytest.fixture(scope="session", autouse=True)
+def cpu_latency_hold() -> Iterator[None]:
+    """The wake-up latency request `phasmid up` holds, for processes the tests start themselves:
+    the loops then run at the speed users see (no verdict depends on it)."""
+    with CpuLatencyHold(build_config().run.cpu_latency_us):
+        yield
 
 
 @pytest.fixture
