@@ -69,8 +69,9 @@ def test_no_red_spins_red_ahead_walks_red_right_turns_right():
 
 
 @pytest.mark.e2e
-def test_braitenberg_finds_the_red_target_turning_first(tmp_path):
-    rc, result, out = phasmid_run_cam(tmp_path, "braitenberg")
+@pytest.mark.parametrize("pattern", ["cpg", "cruse"])
+def test_braitenberg_finds_the_red_target_turning_first(tmp_path, pattern):
+    rc, result, out = phasmid_run_cam(tmp_path, "braitenberg", "--pattern", pattern)
     assert rc == 0, out
     mt = result["metrics"]
     assert mt["target_surface_distance_min"] <= 1.0 and mt["turned_before_red_deg"] >= 30
@@ -95,15 +96,16 @@ def phasmid_run_cam(tmp_path, name: str, *extra: str):
 
 @pytest.mark.e2e
 @pytest.mark.parametrize("variant, pattern", [("left", "cpg"), ("right", "cpg"), ("distractor", "cpg"),
-                                              ("distractor", "cruse")])
+                                              ("left", "cruse"), ("right", "cruse"), ("distractor", "cruse")])
 def test_braitenberg_variants_pass(tmp_path, variant, pattern):
     rc, result, out = phasmid_run_cam(tmp_path, "braitenberg", "--variant", variant, "--pattern", pattern)
     assert rc == 0 and result["pass"], out
 
 
 @pytest.mark.e2e
-def test_braitenberg_reaches_a_target_8_m_away(tmp_path):
-    rc, result, out = phasmid_run_cam(tmp_path, "braitenberg", "--variant", "far")
+@pytest.mark.parametrize("pattern", ["cpg", "cruse"])
+def test_braitenberg_reaches_a_target_8_m_away(tmp_path, pattern):
+    rc, result, out = phasmid_run_cam(tmp_path, "braitenberg", "--variant", "far", "--pattern", pattern)
     assert rc == 0, out
     assert result["metrics"]["target_surface_distance_start"] == pytest.approx(8.0, abs=0.05)
 
