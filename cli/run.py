@@ -90,8 +90,8 @@ def run_experiment(cfg: Config, name: str, *, variant: str | None = None, patter
               "criteria": rows, "metrics": metrics, "recording": str(path), "wall_s": wall}
     (run_dir / "metrics.json").write_text(json.dumps(result, indent=2) + "\n")
     print_metrics(metrics, rows, ok)
-    print(f"real-time factor {metrics['real_time_factor']:.2f} over the run ({exp.duration / wall:.2f} with start-up, "
-          f"{wall:.1f} s wall); recording {path}; metrics {run_dir / 'metrics.json'}")
+    print(f"real-time factor {metrics['real_time_factor']:.2f} (the sim's count from its first closed tick; "
+          f"{wall:.1f} s wall from all services up to the end); recording {path}; metrics {run_dir / 'metrics.json'}")
     return 0 if ok else 1
 
 

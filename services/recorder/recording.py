@@ -26,12 +26,9 @@ _COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none"
 RECENT_TICKS = 16  # per-channel window for dropping duplicate (key, tick) re-sends
 
 
-class _TickOnly(msgspec.Struct):
+class _TickOnly(msgspec.Struct):  # what an undeclared key's message is taken to carry
     tick: int | None = None
     stamp: float | None = None
-
-
-_tick_decoder = msgspec.json.Decoder(_TickOnly)
 
 
 @dataclass
@@ -40,6 +37,7 @@ class ChannelStats:
 
     channel_id: int
     per_tick: bool
+    type: type[m.Message] | None = None  # the topic's message type; None for an undeclared key
     count: int = 0
     first_tick: int | None = None
     last_tick: int | None = None
@@ -102,16 +100,16 @@ class Recording:
                 name=name, encoding=SchemaEncoding.JSONSchema, data=json.dumps(m.json_schema(t)).encode())
         return self._schemas[name]
 
-    def _channel(self, key: str) -> tuple[ChannelStats, type[m.Message] | None]:
-        topic = topic_for(key[len(self.prefix):]) if key.startswith(self.prefix) else None
+    def _channel(self, key: str) -> ChannelStats:
         stats = self.channels.get(key)
-        if stats is None:
+        if stats is None:  # the topic is looked up once per channel, not per message
+            topic = topic_for(key[len(self.prefix):]) if key.startswith(self.prefix) else None
             schema_id = self._schema_id(topic.type) if topic else 0
             cid = self.writer.register_channel(topic=key, message_encoding=MessageEncoding.JSON, schema_id=schema_id,
                                                metadata={"publisher": topic.publisher if topic else "unknown"})
-            stats = ChannelStats(channel_id=cid, per_tick=bool(topic and topic.per_tick))
+            stats = ChannelStats(channel_id=cid, per_tick=bool(topic and topic.per_tick), type=topic.type if topic else None)
             self.channels[key] = stats
-        return stats, topic.type if topic else None
+        return stats
 
     def _decoder(self, t: type) -> Decoder:
         if t not in self._decoders:
@@ -120,9 +118,12 @@ class Recording:
 
     def add(self, key: str, data: bytes, receive_ns: int) -> bool:
         """Record one sample; returns False when it was dropped (invalid or duplicate)."""
-        stats, t = self._channel(key)
+        stats = self._channel(key)
+        t = stats.type
+        msg: object = _TickOnly()
         if t is not None:
-            _, rejection = self._decoder(t).decode(data)
+            decoded, rejection = self._decoder(t).decode(data)
+            msg = decoded if decoded is not None else msg
         else:  # an undeclared key: keep it if it is at least JSON
             rejection = None
             try:
@@ -133,11 +134,11 @@ class Recording:
             stats.rejected += 1
             self.on_reject(key, rejection)
             return False
-        head = _tick_decoder.decode(data) if t is not None else _TickOnly()
-        if head.tick is not None and not stats.see_tick(head.tick):
+        tick, stamp = getattr(msg, "tick", None), getattr(msg, "stamp", None)
+        if tick is not None and not stats.see_tick(tick):
             return False
-        if head.stamp is not None:
-            publish_ns = round(head.stamp * 1e9)
+        if stamp is not None:
+            publish_ns = round(stamp * 1e9)
             self.last_stamp_ns = max(self.last_stamp_ns, publish_ns)
         else:
             publish_ns = self.last_stamp_ns

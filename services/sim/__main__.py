@@ -127,6 +127,9 @@ def run(svc: Service) -> int:
     world_pub.put(sim.world("start"))
     publish_tick()
     wall0 = time.monotonic()
+    # the real-time factor counts from the first tick whose inputs all arrived (the loop closed),
+    # so the other services' start-up is not charged to the loop
+    loop0: tuple[float, int] | None = None
     while not svc.stopping and (max_ticks == 0 or sim.tick < max_ticks):
         if realtime:
             delay = wall0 + (sim.tick + 1) * sim.control_dt - time.monotonic()
@@ -135,6 +138,7 @@ def run(svc: Service) -> int:
         inputs = part.wait(sim.tick + 1)
         if inputs is None:
             break
+        loop0 = loop0 or (time.monotonic(), sim.tick)
         sim.apply([inputs[keys.leg_command(i)] for i in range(6)])
         sim.step()
         changed = requests.process(sim)
@@ -142,8 +146,10 @@ def run(svc: Service) -> int:
             world_pub.put(sim.world(changed))
         publish_tick()
     wall = time.monotonic() - wall0
-    rtf = sim.tick * sim.control_dt / wall if wall > 0 else 0.0
-    svc.log("info", "finished", f"{sim.tick} ticks ({sim.stamp:.2f} s simulated) in {wall:.2f} s wall: "
+    loop_wall = time.monotonic() - loop0[0] if loop0 else 0.0
+    rtf = (sim.tick - loop0[1]) * sim.control_dt / loop_wall if loop0 and loop_wall > 0 else 0.0
+    svc.log("info", "finished", f"{sim.tick} ticks ({sim.stamp:.2f} s simulated) in {wall:.2f} s wall "
+            f"({loop_wall:.2f} s since the loop closed): "
             f"real-time factor {rtf:.2f}; {part.stalls} stall events, {part.late_inputs} late inputs",
             value=f"{rtf:.4f}", tick=sim.tick)
     return 0
