@@ -163,6 +163,10 @@ class PatternsConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     heading_gain: NonNegFloat = 2.0  # step-width change per rad of heading error
     heading_integral: NonNegFloat = 0.5  # ... per rad·s of accumulated error (no steady heading offset)
     heading_max: Fraction = 0.3  # at most this much narrower
+    # ...and aim at a point this far (m) along the line the walk began on: holding the heading
+    # alone let the robot crab sideways (0.25 m over 3.8 m with yaw within ±2°, forward, seed 0).
+    # 0 holds the heading only.
+    line_lookahead: NonNegFloat = 1.0
     # Cruse rules 1-3 (SPEC §4) as shifts of the receiver's posterior extreme position (PEP),
     # in stroke units (+1 front of the stroke, -1 rear). Walknet's shifts are in metres for a
     # stroke of ~0.2 m on its robot; ours is ~0.16 m, i.e. 0.08 m per stroke unit: x 10 (rounded).

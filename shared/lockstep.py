@@ -29,6 +29,7 @@ from .service import Service
 
 RESEND_TICKS = 3  # ticks of outputs kept for re-sending: covers the one-tick lags between layers
 KEEP_TICKS = 8  # received ticks kept per input
+REALTIME_GRACE = 0.5  # of a control tick: how long a realtime step waits for its other unlagged inputs
 
 
 @dataclass(frozen=True)
@@ -213,13 +214,27 @@ class Participant:
             tick += 1
 
     def _wait_newer(self, tick: int) -> int | None:
+        """Realtime: the newest tick once every unlagged input reached ``tick``, or once one did
+        and ``REALTIME_GRACE`` of a tick passed (a slow publisher must not stop the loop; its
+        last message stands in). Never before every unlagged input arrived at least once: the
+        messages of one burst reach their callbacks one by one, and a step must not start with
+        the first while the second has never been seen."""
         self.flush()
         triggers = [i for i in self.inputs if i.lag == 0] or self.inputs
+        grace = REALTIME_GRACE * self.svc.config.time.control_dt
+        grace_end: float | None = None
         with self._cond:
             while not self.svc.stopping:
-                newest = max(self._received[i.key].newest for i in triggers)
-                if newest >= tick:
-                    return newest
+                newest = [self._received[i.key].newest for i in triggers]
+                if min(newest) >= tick:
+                    return max(newest)
+                if max(newest) >= tick and min(newest) >= 0:
+                    now = time.monotonic()
+                    grace_end = grace_end or now + grace
+                    if now >= grace_end:
+                        return max(newest)
+                    self._cond.wait(grace_end - now)
+                    continue
                 self._cond.wait(0.1)
         return None
 

@@ -7,6 +7,7 @@ import pytest
 
 from phasmid.services.control.arbiter import Arbiter
 from phasmid.services.legs.local.leg import WAITING_FOR_CONTACT, LegBehaviours
+from phasmid.services.patterns.coordinator import Coordinator
 from phasmid.services.patterns.cpg import CpgTripod
 from phasmid.services.patterns.steering import approach, heading_correction, target_step_widths
 from phasmid.shared import messages as m
@@ -101,6 +102,21 @@ def test_heading_correction_turns_towards_the_held_heading():
     assert pointing_right[0] < 1.0 and pointing_right[1] == 1.0  # left legs shorter: turn left
     backward = heading_correction([-1.0] * 6, error=0.1, gain=2.0, limit=0.3)
     assert backward[1] > -1.0 and backward[0] == -1.0  # walking backwards the right legs shorten
+
+
+def _pose(x: float, y: float) -> m.BodyPose:
+    zero = m.Vector3(x=0.0, y=0.0, z=0.0)
+    return m.BodyPose(tick=0, stamp=0.0, timestamp=m.Time(sec=0, nsec=0),
+                      pose=m.Pose(position=m.Vector3(x=x, y=y, z=0.0), orientation=m.Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)),
+                      linear_velocity=zero, angular_velocity=zero)
+
+
+def test_straight_walking_steers_back_to_the_line_it_began_on():
+    c = Coordinator(GAIT, DT)
+    c.held_heading, c.held_origin = 0.0, (0.0, 0.0)
+    assert c.line_heading(_pose(1.0, 0.0), "forward") == 0.0  # on the line: the held heading
+    assert c.line_heading(_pose(1.0, -0.2), "forward") > 0.0  # drifted right: aim left of it
+    assert c.line_heading(_pose(-1.0, -0.2), "backward") < 0.0  # backwards the body turns the other way
 
 
 def test_arbiter_priority_handover_deadman_and_sticky_pattern():

@@ -42,6 +42,7 @@ class Coordinator:
     step_widths: list[float] = field(default_factory=lambda: [1.0] * R.LEG_COUNT)
     pattern_in_use: str = ""  # the pattern that decided the legs' motivation last tick
     held_heading: float | None = None  # the heading straight walking holds
+    held_origin: tuple[float, float] = (0.0, 0.0)  # where the held line starts (world x, y)
     heading_error_sum: float = 0.0  # rad·s, the integral part of the heading hold
     last_direction: str = "stop"
 
@@ -49,6 +50,19 @@ class Coordinator:
         self.cpg = CpgTripod(self.gait.done_below)
         self.cruse = CruseRules(self.patterns_cfg, self.gait)
         self.alpha = min(1.0, self.dt / self.gait.activity_tau)
+
+    def line_heading(self, pose: m.BodyPose, direction: str) -> float:
+        """The heading to hold now: the held one, turned towards a point ``line_lookahead`` metres
+        along the line the straight walk began on, so a sideways drift is steered back."""
+        held = self.held_heading or 0.0
+        lookahead = self.patterns_cfg.line_lookahead
+        if lookahead <= 0:
+            return held
+        dx, dy = pose.pose.position.x - self.held_origin[0], pose.pose.position.y - self.held_origin[1]
+        offset = -dx * math.sin(held) + dy * math.cos(held)  # left of the line > 0
+        # walking backwards the body's heading moves the robot the other way across the line
+        sign = 1.0 if direction == "forward" else -1.0
+        return held - sign * math.atan2(offset, lookahead)
 
     def step(self, tick: int, stamp: float, drive: m.Drive | None, legs: list[m.LegBehaviour | None],
              pose: m.BodyPose | None = None) -> tuple[m.PatternMotivation, m.PatternState]:
@@ -65,11 +79,12 @@ class Coordinator:
         straight = walking and direction in ("forward", "backward")
         if not straight or direction != self.last_direction:
             self.held_heading = body_yaw(pose) if (straight and pose is not None) else None
+            self.held_origin = (pose.pose.position.x, pose.pose.position.y) if pose is not None else (0.0, 0.0)
             self.heading_error_sum = 0.0
         self.last_direction = direction
         pc = self.patterns_cfg
         if straight and self.held_heading is not None and pose is not None and pc.heading_hold:
-            error = wrap(self.held_heading - body_yaw(pose))
+            error = wrap(self.line_heading(pose, direction) - body_yaw(pose))
             limit = pc.heading_max / max(pc.heading_integral, 1e-9)  # no wind-up beyond what it may correct
             self.heading_error_sum = max(-limit, min(limit, self.heading_error_sum + error * self.dt))
             correction = pc.heading_gain * error + pc.heading_integral * self.heading_error_sum
