@@ -12,7 +12,7 @@ import msgspec
 import zenoh
 
 from phasmid.shared import messages as m
-from phasmid.shared.bus import TypedPublisher, open_session
+from phasmid.shared.bus import TypedPublisher, open_session, query
 from phasmid.shared.config import Config
 from phasmid.shared.keys import ROOT, Keys
 
@@ -38,7 +38,7 @@ def status(cfg: Config, timeout: float = 1.0) -> int:
         print(f"{'process':<18} {'pid':>7} {'host':<16} {'uptime':>8}  details")
         for name in names:
             info: dict = {}
-            for r in s.get(keys.status(name), timeout=timeout):
+            for r in query(s, keys.status(name), timeout=timeout):
                 if r.ok is not None:
                     info = json.loads(r.ok.payload.to_string())
             details = {k: v for k, v in info.items() if k not in ("process", "pid", "host", "uptime")}

@@ -72,6 +72,27 @@ def wait_connected(session: zenoh.Session, timeout: float) -> bool:
     return False
 
 
+QUERYABLE_FIND_WITHIN = 2.0  # s a fresh session may take to hear of a queryable declared elsewhere
+
+
+def query(session: zenoh.Session, key: str, payload: bytes | str | None = None, timeout: float = 10.0,
+          find_within: float = QUERYABLE_FIND_WITHIN) -> list[zenoh.Reply]:
+    """The replies of ``key``'s queryables, asked once they are known.
+
+    A session that just opened may not have heard yet of a queryable declared by another process;
+    a get sent then goes nowhere and returns no reply. So wait (at most ``find_within`` s) until
+    the querier matches one, and ask once (a request such as adding an object is not repeated).
+    """
+    querier = session.declare_querier(key, timeout=timeout)
+    try:
+        deadline = time.monotonic() + find_within
+        while not querier.matching_status.matching and time.monotonic() < deadline:
+            time.sleep(0.01)
+        return list(querier.get(payload=payload))
+    finally:
+        querier.undeclare()
+
+
 class TypedPublisher:
     """Publishes msgspec messages as JSON on one key."""
 

@@ -11,7 +11,7 @@ import msgspec
 import zenoh
 
 from phasmid.shared import messages as m
-from phasmid.shared.bus import open_session
+from phasmid.shared.bus import open_session, query
 from phasmid.shared.config import Config
 from phasmid.shared.keys import Keys
 
@@ -71,7 +71,7 @@ class BusClient:
 
     def query(self, suffix: str, payload: bytes | str, timeout: float = 10.0) -> list[bytes]:
         return [r.ok.payload.to_bytes() if r.ok is not None else b"ERR:" + r.err.payload.to_bytes()
-                for r in self.session.get(self.keys.key(suffix), payload=payload, timeout=timeout)]
+                for r in query(self.session, self.keys.key(suffix), payload, timeout=timeout)]
 
     def close(self) -> None:
         for p in self._pubs.values():
