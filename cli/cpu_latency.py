@@ -5,7 +5,8 @@ wakes a waiting thread, often on the other core. Where an idle core halts (virtu
 the cpuidle ``haltpoll`` driver and polling off, like this project's 2-core VM), waking it costs
 an interrupt through the hypervisor: a pipe round trip between two processes pinned to different
 cores took 107 µs and 32 µs of CPU here, 7.6 µs and 3.4 µs with this request held (``make bench``,
-``wakeup``, 2026-12-14), and ``phasmid run forward`` went from 1.95x to 2.75x real time.
+``wakeup``, 2026-12-14), and ``phasmid run forward`` went from 2.47x to 3.59x real time (the
+same bench, ``walking_loop_latency_hold``, held and not alternated).
 
 The request is the kernel's standard interface for this (``cyclictest`` and tuned's
 latency-performance profile use it): it lasts while the file stays open and ends with the

@@ -231,7 +231,7 @@ class RunConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     seed: int = 0
     name: str = ""
     # CPU wake-up latency (µs) the launcher requests from the kernel while it runs (PM QoS); 0
-    # keeps idle cores polling: cross-core hand-overs cost 4x less CPU on this VM (cli/cpu_latency.py).
+    # keeps idle cores polling: a cross-core hand-over costs ~9x less CPU on this VM (cli/cpu_latency.py).
     # -1 leaves the host's setting alone.
     cpu_latency_us: int = 0
 
