@@ -159,3 +159,18 @@ def test_eval_of_a_recording_without_leg_channels_states_what_is_missing(tmp_pat
     r = phasmid_eval(str(path), "--out", str(tmp_path / "out"))
     assert r.returncode == 0 and "Traceback" not in r.stderr
     assert "legs/0/behaviour is missing" in (tmp_path / "out" / "report.html").read_text()
+
+
+def test_demo_walks_judges_and_writes_the_report(tmp_path):
+    from conftest import free_port
+
+    run_dir = tmp_path / "demo"
+    r = subprocess.run([sys.executable, "-m", "phasmid.cli.main", "demo", "--run-dir", str(run_dir),
+                        "--router", f"tcp/127.0.0.1:{free_port()}", "--set", "sim.camera.enabled=false"],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "verdict: PASS" in r.stdout
+    judged = json.loads((run_dir / "metrics.json").read_text())
+    report = json.loads((run_dir / "eval" / "metrics.json").read_text())
+    assert (run_dir / "eval" / "report.html").stat().st_size > 10_000
+    assert report["pass"] is True and report["criteria"] == judged["criteria"]
