@@ -21,6 +21,16 @@ ANNOTATION_SPACING = 2.0  # s at least between two annotated direction changes o
 MAX_ANNOTATIONS = 15
 
 
+def _finish_time_stack(fig: Figure, axes: np.ndarray, title: str, legend: bool = True) -> Figure:
+    """The common end of a stack of time plots: legend on the top one, time axis at the bottom."""
+    if legend:
+        axes[0].legend(fontsize=8, loc="upper right")
+    axes[-1].set_xlabel("time (s)")
+    axes[0].set_title(title)
+    fig.tight_layout()
+    return fig
+
+
 def _window(data: RunData) -> tuple[float, float]:
     """A few gait cycles from the start of walking."""
     s = data.series
@@ -106,11 +116,7 @@ def behaviours(data: RunData) -> Figure:
         ax.set_ylabel(f"{name} (0-1)")
         ax.set_ylim(-0.05, 1.05)
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8, loc="upper right")
-    axes[-1].set_xlabel("time (s)")
-    axes[0].set_title(f"Leg {data.leg} swing and stance behaviours")
-    fig.tight_layout()
-    return fig
+    return _finish_time_stack(fig, axes, f"Leg {data.leg} swing and stance behaviours")
 
 
 def pattern_timeline(data: RunData) -> Figure:
@@ -142,11 +148,7 @@ def joints(data: RunData) -> Figure:
             ax.plot(data.joints_t[sel], data.joints[sel, j], color="black", lw=1, ls="--", label="measured")
         ax.set_ylabel(f"{name} (rad)")
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8, loc="upper right")
-    axes[-1].set_xlabel("time (s)")
-    axes[0].set_title(f"Leg {data.leg} joints, commanded vs measured")
-    fig.tight_layout()
-    return fig
+    return _finish_time_stack(fig, axes, f"Leg {data.leg} joints, commanded vs measured")
 
 
 def motor_spikes(data: RunData) -> Figure:
@@ -161,10 +163,8 @@ def motor_spikes(data: RunData) -> Figure:
         ax.set_ylabel(f"{kind} rate (Hz)")
         ax.legend(fontsize=7, loc="upper right", ncol=5)
         ax.grid(alpha=0.3)
-    axes[-1].set_xlabel("time (s)")
-    axes[0].set_title(f"Leg {data.leg} motor primitives: mean population rates")
-    fig.tight_layout()
-    return fig
+    # each panel has its own legend (the populations differ)
+    return _finish_time_stack(fig, axes, f"Leg {data.leg} motor primitives: mean population rates", legend=False)
 
 
 def braitenberg(data: RunData) -> Figure:
