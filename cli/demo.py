@@ -14,6 +14,7 @@ from pathlib import Path
 from phasmid.evaluation.stand import summarise
 from phasmid.shared.config import Config
 
+from .evaluate import evaluate_recordings
 from .headless import RunFailed, run_headless
 from .run import run_experiment
 from .services import specs
@@ -24,7 +25,8 @@ SWEEP_SECONDS = 12.0
 def demo(cfg: Config, run_dir: Path, sweep: bool = False) -> int:
     if not sweep:
         rc = run_experiment(cfg, "forward", run_dir=run_dir)
-        return rc if rc != 0 else write_report(run_dir)
+        # then the report, as `phasmid eval` writes it, beside the recording
+        return rc if rc != 0 else evaluate_recordings([str(run_dir / "run.mcap")], run_dir / "eval")
     ticks = round(SWEEP_SECONDS / cfg.time.control_dt)
     print(f"phasmid demo --sweep: standing 2 s, then sweeping each leg in turn; {ticks} lockstep ticks -> {run_dir}",
           flush=True)
@@ -39,16 +41,3 @@ def demo(cfg: Config, run_dir: Path, sweep: bool = False) -> int:
     print(f"recording: {path}")
     return 0 if summary.ok else 1
 
-
-def write_report(run_dir: Path) -> int:
-    """``phasmid eval`` of the demo's recording: metrics.json and report.html beside it."""
-    from phasmid.evaluation.report import EvalError, evaluate, write
-
-    out = run_dir / "eval"
-    try:
-        written = write([evaluate(run_dir / "run.mcap", workdir=out)], out)
-    except EvalError as e:
-        print(f"phasmid demo: the report failed: {e}", file=sys.stderr)
-        return 1
-    print("report: " + ", ".join(str(p) for p in written))
-    return 0

@@ -116,29 +116,13 @@ def cmd_run(cfg: Config, a: argparse.Namespace) -> int:
 
 
 def cmd_eval(cfg: Config, a: argparse.Namespace) -> int:
-    from phasmid.evaluation.report import EvalError, evaluate, write
+    from .evaluate import evaluate_recordings
 
     if len(a.recordings) > 2:
         print("phasmid eval: one recording, or two to compare", file=sys.stderr)
         return 2
     out = Path(a.out) if a.out else Path(a.recordings[0]).with_suffix("").parent / (Path(a.recordings[0]).stem + "_eval")
-    try:
-        evs = [evaluate(p, leg=a.leg, workdir=out) for p in a.recordings]
-        written = write(evs, out)
-    except EvalError as e:
-        print(f"phasmid eval: {e}", file=sys.stderr)
-        return 1
-    except Exception as e:  # a recording damaged in a way nobody foresaw: say so in one line
-        print(f"phasmid eval: cannot evaluate {', '.join(a.recordings)}: {type(e).__name__}: {e}", file=sys.stderr)
-        return 1
-    for path in written:
-        print(path)
-    for ev in evs:
-        for n in ev.notes:
-            print(f"note: {n}", file=sys.stderr)
-        if ev.passed is not None:
-            print(f"{ev.path.name}: {'PASS' if ev.passed else 'FAIL'}")
-    return 0
+    return evaluate_recordings(a.recordings, out, leg=a.leg)
 
 
 def cmd_demo(cfg: Config, a: argparse.Namespace) -> int:

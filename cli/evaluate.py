@@ -1,0 +1,30 @@
+"""``phasmid eval`` (and the end of ``phasmid demo``): reports from recordings, errors in one line."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+
+def evaluate_recordings(recordings: list[str], out: Path, leg: int = 0) -> int:
+    """Write metrics.json and report.html for one recording (or a comparison of two) into
+    ``out``; print what was written, notes and verdicts. 0 when written, 1 when not."""
+    from phasmid.evaluation.report import EvalError, evaluate, write
+
+    try:
+        evs = [evaluate(p, leg=leg, workdir=out) for p in recordings]
+        written = write(evs, out)
+    except EvalError as e:
+        print(f"phasmid eval: {e}", file=sys.stderr)
+        return 1
+    except Exception as e:  # a recording damaged in a way nobody foresaw: say so in one line
+        print(f"phasmid eval: cannot evaluate {', '.join(recordings)}: {type(e).__name__}: {e}", file=sys.stderr)
+        return 1
+    for path in written:
+        print(path)
+    for ev in evs:
+        for n in ev.notes:
+            print(f"note: {n}", file=sys.stderr)
+        if ev.passed is not None:
+            print(f"{ev.path.name}: {'PASS' if ev.passed else 'FAIL'}")
+    return 0
