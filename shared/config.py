@@ -255,6 +255,11 @@ class Config(Struct, kw_only=True, forbid_unknown_fields=True):
         """Physics steps per control tick."""
         return max(1, round(self.time.control_dt / self.time.physics_dt))
 
+    @property
+    def tick_dt(self) -> float:
+        """The length of one control tick as the sim runs it (whole physics steps)."""
+        return self.substeps * self.time.physics_dt
+
 
 class ConfigError(ValueError):
     """A configuration value, file or override is not valid."""

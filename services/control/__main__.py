@@ -41,7 +41,7 @@ def main(argv: list[str] | None = None) -> int:
         part.output(k.control_drive)
         svc.announce()
         last_source = "none"
-        dt = cfg.substeps * cfg.time.physics_dt  # the sim's tick length
+        dt = cfg.tick_dt
         for tick, inputs in part.ticks():
             stamp = round(tick * dt, 9)
             with lock:

@@ -45,7 +45,7 @@ class Simulation:
             # before the sim announces itself, not inside the first tick.
             self.camera.capture(self.scene.scene)
         self.substeps = cfg.substeps
-        self.control_dt = self.substeps * cfg.time.physics_dt
+        self.control_dt = cfg.tick_dt
         self.tick = 0
 
     @property
