@@ -13,6 +13,7 @@ import msgspec
 
 from phasmid.shared import messages as m
 from phasmid.shared.config import Config, ConfigError
+from phasmid.shared.patterns import PATTERN_NAMES
 from phasmid.shared.process_args import add_config_arguments, config_from_args
 
 from . import bus_tools
@@ -112,7 +113,8 @@ def cmd_run(cfg: Config, a: argparse.Namespace) -> int:
         print("phasmid run: name an experiment (phasmid run --list shows them)", file=sys.stderr)
         return 2
     return run_experiment(cfg, a.experiment, variant=a.variant, pattern=a.pattern, seed=a.seed, out=a.out,
-                          run_dir=_new_run_dir(a.run_dir), disable_leg=a.disable_leg, duration=a.duration)
+                          run_dir=_new_run_dir(a.run_dir), disable_leg=a.disable_leg, duration=a.duration,
+                          speed=a.speed, random_start=a.random_start, split_legs=a.split_legs)
 
 
 def cmd_eval(cfg: Config, a: argparse.Namespace) -> int:
@@ -166,7 +168,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     c = with_config(sub.add_parser("cmd", help="send a motion command (source cli)"))
     c.add_argument("direction", choices=["forward", "backward", "left", "right", "stop"])
-    c.add_argument("--pattern", choices=["cpg", "cpg-local", "cruse"])
+    c.add_argument("--pattern", choices=PATTERN_NAMES)
     c.add_argument("--speed", type=float, default=1.0)
     c.add_argument("--turn", type=float, default=1.0, help="1: turn on the spot; less: an arc")
     c.add_argument("--hold", type=float, help="send once, valid for S seconds (default: repeat until Ctrl-C)")
@@ -182,12 +184,15 @@ def build_parser() -> argparse.ArgumentParser:
     rn.add_argument("experiment", nargs="?", help="experiment name (phasmid run --list) or file")
     rn.add_argument("--list", action="store_true", help="list the experiments")
     rn.add_argument("--variant", help="a variant of the experiment")
-    rn.add_argument("--pattern", choices=["cpg", "cpg-local", "cruse"])
+    rn.add_argument("--pattern", choices=PATTERN_NAMES)
     rn.add_argument("--seed", type=int)
     rn.add_argument("--out", help="where to put the recording (default runs/<time>/run.mcap)")
     rn.add_argument("--run-dir", help="folder for logs, recording and metrics.json")
     rn.add_argument("--disable-leg", type=int, choices=range(6), metavar="LEG", help="hold this leg lifted")
     rn.add_argument("--duration", type=float, help="override the experiment's duration (s)")
+    rn.add_argument("--speed", type=float, help="walking speed of every command, 0.1 to 1 (default: the schedule's)")
+    rn.add_argument("--random-start", action="store_true", help="each foot at a random (seeded) stroke position first")
+    rn.add_argument("--split-legs", action="store_true", help="legs-local and legs-motor as six processes each, one per leg")
     rn.set_defaults(func=cmd_run)
 
     ev = sub.add_parser("eval", help="metrics.json and report.html from a recording (two: a comparison)")

@@ -15,17 +15,21 @@ import msgspec
 from phasmid.evaluation import metrics as M
 from phasmid.evaluation.health import health
 from phasmid.evaluation.reader import Recording
+from phasmid.shared import robot as R
 from phasmid.shared.config import Config
-from phasmid.shared.experiment import Experiment, ExperimentError, list_experiments, load_experiment
+from phasmid.shared.experiment import Experiment, ExperimentError, list_experiments, load_experiment, with_speed
 
 from .headless import RunFailed, run_headless
 from .launcher import ServiceSpec
 from .services import WALKING, specs
 
 
-def experiment_config(cfg: Config, exp: Experiment, pattern: str | None, seed: int | None) -> Config:
+def experiment_config(cfg: Config, exp: Experiment, pattern: str | None, seed: int | None,
+                      random_start: bool = False) -> Config:
     """The run's configuration: world, start pose, pattern, lockstep experiment source, seed."""
     r = msgspec.structs.replace
+    if random_start:
+        cfg = r(cfg, gait=r(cfg.gait, random_start=True))
     sim = r(cfg.sim, world=exp.world, objects=[*cfg.sim.objects, *exp.objects],
             start_position=list(exp.start.position), start_yaw=exp.start.yaw)
     sources = {"experiment", "braitenberg"} if exp.kind == "braitenberg" else {"experiment"}
@@ -35,15 +39,23 @@ def experiment_config(cfg: Config, exp: Experiment, pattern: str | None, seed: i
     return r(cfg, sim=sim, control=control, run=run)
 
 
-def experiment_services(exp: Experiment, name: str, variant: str | None, legs_args: list[str]) -> list[ServiceSpec]:
+def split_per_leg(spec: ServiceSpec) -> list[ServiceSpec]:
+    """One process per leg instead of one for all six (``--split-legs``)."""
+    return [ServiceSpec(f"{spec.name}-{i}", spec.module, [*spec.args, "--legs", str(i)], spec.stop_order)
+            for i in range(R.LEG_COUNT)]
+
+
+def experiment_services(exp: Experiment, name: str, variant: str | None, legs_args: list[str],
+                        split_legs: bool = False, speed: float | None = None) -> list[ServiceSpec]:
     """The processes of an experiment run."""
     names = [*WALKING, "recorder"] + (["braitenberg"] if exp.kind == "braitenberg" else [])
     out = []
     for s in specs(names):
         if s.name == "legs-local" and legs_args:
             s = ServiceSpec(s.name, s.module, [*s.args, *legs_args], s.stop_order)
-        out.append(s)
-    args = ["--experiment", name] + (["--variant", variant] if variant else [])
+        out.extend(split_per_leg(s) if split_legs and s.name in ("legs-local", "legs-motor") else [s])
+    args = ["--experiment", name] + (["--variant", variant] if variant else []) + (
+        ["--speed", str(speed)] if speed is not None else [])
     out.append(ServiceSpec("experiment", "phasmid.services.experiment", args, stop_order=15))
     return out
 
@@ -59,7 +71,8 @@ def print_metrics(metrics: dict[str, Any], rows: list[dict[str, Any]], ok: bool)
 
 def run_experiment(cfg: Config, name: str, *, variant: str | None = None, pattern: str | None = None,
                    seed: int | None = None, out: str | None = None, run_dir: Path,
-                   disable_leg: int | None = None, duration: float | None = None) -> int:
+                   disable_leg: int | None = None, duration: float | None = None, speed: float | None = None,
+                   random_start: bool = False, split_legs: bool = False) -> int:
     """Run, record, measure, judge. Returns the exit code."""
     try:
         exp = load_experiment(name, variant)
@@ -68,13 +81,15 @@ def run_experiment(cfg: Config, name: str, *, variant: str | None = None, patter
         return 2
     if duration is not None:
         exp = msgspec.structs.replace(exp, duration=duration)
-    cfg = experiment_config(cfg, exp, pattern, seed)
+    if speed is not None:
+        exp = with_speed(exp, speed)
+    cfg = experiment_config(cfg, exp, pattern, seed, random_start)
     legs_args = ["--disable-leg", str(disable_leg)] if disable_leg is not None else []
     ticks = round(exp.duration / cfg.time.control_dt)
     print(f"phasmid run {exp.name}: {exp.description} ({exp.duration:g} s, pattern {cfg.control.default_pattern}, "
           f"seed {cfg.run.seed}) -> {run_dir}", flush=True)
     try:
-        path, wall = run_headless(cfg, run_dir, experiment_services(exp, name, variant, legs_args), ticks)
+        path, wall = run_headless(cfg, run_dir, experiment_services(exp, name, variant, legs_args, split_legs, speed), ticks)
     except RunFailed as e:
         print(f"phasmid run: {e}", file=sys.stderr)
         return 1

@@ -48,6 +48,7 @@ class Series:
     pattern_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
     pattern: list[str] = field(default_factory=list)
     first_red: float | None = None  # braitenberg: when red first came into view
+    disabled: list[int] = field(default_factory=list)  # legs held up out of the gait
 
 
 class SeriesBuilder:
@@ -57,7 +58,7 @@ class SeriesBuilder:
         self.pose = Columns(8)  # tick, stamp, x, y, z, roll, pitch, yaw
         self.body = Columns(2)  # tick, body contact
         self.touching: dict[int, list[str]] = {}  # only the ticks with a non-foot contact
-        self.phases = [Columns(4) for _ in range(R.LEG_COUNT)]  # tick, stamp, swing, walking
+        self.phases = [Columns(5) for _ in range(R.LEG_COUNT)]  # tick, stamp, swing, walking, disabled
         self.objects: list[dict[str, Any]] = []
         self.pattern_t: list[float] = []
         self.pattern: list[str] = []
@@ -78,7 +79,7 @@ class SeriesBuilder:
             self.touching[msg.tick] = msg.touching
 
     def _behaviour(self, _s: str, msg: Any, _r: Any) -> None:
-        self.phases[msg.leg].add(msg.tick, msg.stamp, msg.phase == "swing", msg.walking)
+        self.phases[msg.leg].add(msg.tick, msg.stamp, msg.phase == "swing", msg.walking, msg.disabled)
 
     def _world(self, _s: str, msg: Any, _r: Any) -> None:
         self.objects = [{"name": o.name, "shape": o.shape, "size": list(o.size), "position": list(o.position),
@@ -118,6 +119,7 @@ class SeriesBuilder:
             s.phase_t = rows[0][:, 1]
             s.swing = np.stack([r[:, 2] > 0.5 for r in rows], axis=1)
             s.walking = np.any(np.stack([r[:, 3] > 0.5 for r in rows], axis=1), axis=1)
+            s.disabled = [i for i, r in enumerate(rows) if (r[:, 4] > 0.5).any()]
         return s
 
 
@@ -306,6 +308,7 @@ def gait(s: Series) -> dict[str, Any]:
                 out[f"phase_{i}"] = float((np.angle(z.mean()) / (2 * np.pi)) % 1.0)
                 out[f"phase_spread_{i}"] = float(1.0 - abs(z.mean()))  # 0 = perfectly stable
         out["cycle_period"] = period
+    out.update(coordination(sw, t, s.disabled))
     signs = np.where(sw, 1.0, -1.0)
     index = np.abs(signs[:, 0] - signs[:, 1] - signs[:, 2] + signs[:, 3] + signs[:, 4] - signs[:, 5]) / 6.0
     windows = []
@@ -319,6 +322,43 @@ def gait(s: Series) -> dict[str, Any]:
     out["tripod_sync_windows"] = windows
     out["tripod_sync_first"] = windows[0] if windows else 0.0
     out["tripod_sync_last"] = windows[-1] if windows else 0.0
+    return out
+
+
+TRIPODS = (R.TRIPOD_A, R.TRIPOD_B)
+# The two mirror-image tetrapod gaits: three diagonal pairs that swing together, one after the other.
+TETRAPODS = (((0, 3), (2, 5), (4, 1)), ((1, 2), (3, 4), (5, 0)))
+
+
+def coordination_strength(sw: np.ndarray, t: np.ndarray, group: tuple[int, ...], exclusive: bool = False) -> float:
+    """How well the legs of ``group`` swing together (after Wosnitza et al. 2013): over every
+    stretch of time in which any of them swings, the time all of them swing at once, divided by
+    the stretch's length. 1: they lift off and touch down together; 0: never in swing together.
+    ``exclusive``: "together" also needs every other leg in stance (a tetrapod pair: otherwise a
+    tripod, whose groups contain such pairs, would score as a tetrapod too)."""
+    g = sw[:, list(group)]
+    any_swing, all_swing = g.any(axis=1), g.all(axis=1)
+    if exclusive:
+        others = [i for i in range(sw.shape[1]) if i not in group]
+        all_swing = all_swing & ~sw[:, others].any(axis=1)
+    dt = np.diff(t, append=t[-1] + (t[-1] - t[-2] if len(t) > 1 else 0.0))
+    union = float((dt * any_swing).sum())
+    return float((dt * all_swing).sum()) / union if union > 0 else 0.0
+
+
+def coordination(sw: np.ndarray, t: np.ndarray, disabled: list[int]) -> dict[str, float]:
+    """Mean legs in stance, mean duty factor and the tripod and tetrapod coordination strengths
+    of the walking ticks (legs held out of the gait count as not standing; groups with such a
+    leg are left out)."""
+    out = {"legs_in_stance_mean": float((~sw).sum(axis=1).mean())}
+    walking_legs = [i for i in range(R.LEG_COUNT) if i not in disabled]
+    out["duty_factor_mean"] = float(1.0 - sw[:, walking_legs].mean())
+    tri = [coordination_strength(sw, t, g) for g in TRIPODS if not set(g) & set(disabled)]
+    if tri:
+        out["tripod_coordination"] = float(np.mean(tri))
+    tetra = [np.mean([coordination_strength(sw[:, walking_legs], t, tuple(walking_legs.index(i) for i in pair), True)
+                      for pair in gait if not set(pair) & set(disabled)]) for gait in TETRAPODS]
+    out["tetrapod_coordination"] = float(max(tetra))
     return out
 
 

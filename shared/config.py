@@ -17,6 +17,7 @@ import msgspec
 from msgspec import Meta, Struct
 
 from .messages import WorldObject
+from .patterns import PatternName
 
 PositiveFloat = Annotated[float, Meta(gt=0)]
 NonNegFloat = Annotated[float, Meta(ge=0)]
@@ -79,6 +80,20 @@ class CameraConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     shader: Literal["minimal", "default"] = "minimal"
 
 
+class ImuConfig(Struct, kw_only=True, forbid_unknown_fields=True):
+    """The body's IMU (``sim/imu``): what a real robot's inertial unit reports, with its errors.
+
+    Defaults after a consumer-grade MEMS unit: gyro noise 0.005 rad/s per sample, accelerometer
+    noise 0.05 m/s^2; the orientation's heading drifts with the gyro bias (0: none by default) and
+    carries the same white noise as the gyro, scaled to one tick. All noise is seeded by the run."""
+
+    gyro_noise: NonNegFloat = 0.005  # rad/s, standard deviation per sample
+    gyro_bias: list[float] = msgspec.field(default_factory=lambda: [0.0, 0.0, 0.0])  # rad/s, constant
+    accel_noise: NonNegFloat = 0.05  # m/s^2, standard deviation per sample
+    accel_bias: list[float] = msgspec.field(default_factory=lambda: [0.0, 0.0, 0.0])  # m/s^2
+    orientation_noise: NonNegFloat = 0.001  # rad, standard deviation per sample (roll, pitch, yaw)
+
+
 class SimConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     """The SAPIEN world and its robot."""
 
@@ -88,6 +103,7 @@ class SimConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     start_yaw: float = 0.0
     drives: DriveConfig = msgspec.field(default_factory=DriveConfig)
     camera: CameraConfig = msgspec.field(default_factory=CameraConfig)
+    imu: ImuConfig = msgspec.field(default_factory=ImuConfig)
     solver_position_iterations: PositiveInt = 8
     solver_velocity_iterations: PositiveInt = 2
 
@@ -130,6 +146,25 @@ class GaitConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     # Loss of contact extends a stance (SPEC §3): without ground contact a stance leg carries
     # nothing, so its goal (the body carried through its stroke) advances at this rate only.
     stance_without_contact: Fraction = 0.8  # 0.5 slowed the CPG tripod by a third (front legs)
+    # The primitive is commanded at most this far (in u) ahead of where the sensed foot is: about
+    # the servo's tracking lag (behaviour -> motor -> sim is two ticks, plus ~40 ms of synapses and
+    # drive lag: ~0.14 of a 0.5 s swing). A foot held back cannot progress more than this.
+    sensed_lead: Annotated[float, Meta(gt=0, le=1)] = 0.25
+    # Elevator reflex: a swinging foot held back this many ticks in a row (commanded further than
+    # ``sensed_lead`` ahead of it), or touching ground past ``elevator_from`` but before
+    # ``touchdown_after``, has met an obstacle: it retracts by ``elevator_retract`` (u), lifts
+    # higher and tries again, at most ``elevator_tries`` times per swing.
+    blocked_ticks: PositiveInt = 4
+    elevator_from: Fraction = 0.2
+    elevator_retract: Fraction = 0.3
+    elevator_tries: Annotated[int, Meta(ge=0)] = 3
+    # ...lifting by this much more (units of the lift amplitude) until the last quarter of the swing,
+    # where it fades out so the foot still comes down (on or beyond the obstacle).
+    elevator_lift: Annotated[float, Meta(ge=0, le=1)] = 0.5
+    # Random start: before walking, each foot stands at a random stroke position within
+    # +-random_start_range (seeded by the run's seed); all legs start in stance.
+    random_start: bool = False
+    random_start_range: Fraction = 0.8
     # Behaviour activity follows activation with this time constant: the smooth hand-over.
     activity_tau: PositiveFloat = 0.02
     # A reflection at or below this counts as "goal reached" for the patterns.
@@ -174,6 +209,8 @@ class PatternsConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     cruse_rule1_same: float = 2.0  # sender (posterior, same side) in swing: PEP back by this (blocks lift-off)
     cruse_rule1_across: float = 1.3  # contralateral sender in swing (front and hind pairs)
     cruse_rule1_across_middle: float = 0.65  # Walknet's -0.065 m for the middle pair
+    # Not Walknet's: the anterior neighbour in swing inhibits too (services/legs/local/cruse.py says why).
+    cruse_rule1_backward: float = 2.0
     cruse_rule2_same: float = 0.8  # sender (posterior, same side) just touched down: PEP forward
     cruse_rule2_across: float = 0.2
     cruse_rule2_window: PositiveFloat = 0.15  # s after the sender's touch-down (a quarter of a stance here)
@@ -196,7 +233,7 @@ class ControlConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     default_priority: int = 0
     # Deadman: a command without "hold" stays valid this long (simulated seconds).
     default_hold: PositiveFloat = 1.0
-    default_pattern: Literal["cpg", "cpg-local", "cruse"] = "cpg"
+    default_pattern: PatternName = "cpg"
     # Sources control waits for every tick in lockstep (their command of tick k - 1 acts at k);
     # the experiment runner is one, so experiment runs repeat exactly.
     lockstep_sources: list[str] = msgspec.field(default_factory=list)

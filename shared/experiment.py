@@ -141,3 +141,9 @@ def load_experiment(name: str, variant: str | None = None) -> Experiment:
         return msgspec.convert(tree, Experiment)
     except msgspec.ValidationError as e:
         raise ExperimentError(f"experiment {path}: {e}") from e
+
+
+def with_speed(exp: Experiment, speed: float) -> Experiment:
+    """The experiment with every command of its schedule at this walking speed."""
+    r = msgspec.structs.replace
+    return r(exp, schedule=[r(step, command=r(step.command, speed=speed)) for step in exp.schedule])

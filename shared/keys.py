@@ -35,6 +35,7 @@ TOPICS: Final = (
     Topic("sim/joints", m.JointState, "sim", True),
     Topic("sim/contacts", m.FootContacts, "sim", True),
     Topic("sim/pose", m.BodyPose, "sim", True),
+    Topic("sim/imu", m.ImuReading, "sim", True),
     Topic("sim/camera", m.CameraImage, "sim", False),
     Topic("sim/world", m.WorldState, "sim", False),
     Topic("legs/*/command", m.LegCommand, "legs-motor", True),
@@ -92,6 +93,10 @@ class Keys:
     @property
     def sim_pose(self) -> str:
         return self.key("sim/pose")
+
+    @property
+    def sim_imu(self) -> str:
+        return self.key("sim/imu")
 
     @property
     def sim_camera(self) -> str:

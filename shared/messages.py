@@ -16,6 +16,8 @@ from typing import Annotated, Any, ClassVar, Literal
 import msgspec
 from msgspec import Meta, Struct
 
+from .patterns import PatternName
+
 Tick = Annotated[int, Meta(ge=0)]
 Stamp = Annotated[float, Meta(ge=0)]
 Unit = Annotated[float, Meta(ge=0, le=1)]
@@ -27,9 +29,9 @@ Vec3 = Annotated[list[Finite], Meta(min_length=3, max_length=3)]
 LegJoints = Annotated[list[Angle], Meta(min_length=4, max_length=4)]
 Six = Meta(min_length=6, max_length=6)
 ShortText = Annotated[str, Meta(max_length=256)]
+Speed = Annotated[float, Meta(ge=0.1, le=1)]  # walking speed: 1 the full stance rate, 0.1 a tenth of it
 
 Direction = Literal["forward", "backward", "left", "right", "stop"]
-PatternName = Literal["cpg", "cpg-local", "cruse"]
 Phase = Literal["swing", "stance"]
 
 
@@ -132,6 +134,17 @@ class BodyPose(Stamped, kw_only=True):
     angular_velocity: Vector3
 
 
+class ImuReading(Stamped, kw_only=True):
+    """``sim/imu``: the body's inertial unit, with its noise and bias (what controllers may use
+    for attitude and heading; the ground-truth ``sim/pose`` is for the experiment runner, the
+    recorder and the evaluation only). Body frame; orientation from the unit's own filter."""
+
+    frame_id: ShortText = "base"
+    orientation: Quaternion
+    angular_velocity: Vector3  # rad/s
+    linear_acceleration: Vector3  # m/s^2, specific force (at rest: +9.81 up)
+
+
 class CameraImage(Stamped, kw_only=True):
     """``sim/camera``: Foxglove ``RawImage`` (rgb8, row-major, top row first)."""
 
@@ -217,8 +230,12 @@ class LegBehaviour(Stamped, kw_only=True):
     walking: bool = False
     contact: bool = False
     foot: Vec3 = msgspec.field(default_factory=lambda: [0.0, 0.0, 0.0])  # body frame (m)
-    stroke: Annotated[float, Meta(ge=-1.5, le=1.5)] = 0.0  # where the primitive puts the foot (+1 front, -1 rear)
+    # where the foot is along its stroke, sensed (forward kinematics of the measured joints), in
+    # units of the step width: +1 its front end (AEP), -1 its rear end
+    stroke: Annotated[float, Meta(ge=-1.5, le=1.5)] = 0.0
     disabled: bool = False  # held lifted (--disable-leg): out of the gait
+    pep: Annotated[float, Meta(ge=-10, le=1)] = -1.0  # Cruse: where this leg's stance may end (its own rules)
+    elevate: Unit = 0.0  # elevator reflex: extra lift of the swing after meeting an obstacle
 
 
 class PopulationActivity(Struct, forbid_unknown_fields=True):
@@ -245,9 +262,6 @@ class LegMotivation(Struct, forbid_unknown_fields=True):
     swing: Unit
     stance: Unit
     step_width: Signed  # fore-aft amplitude; negative = min and max swapped (backwards)
-    # Cruse: the posterior extreme position where this leg's stance may end, in stroke units
-    # (+1 front of the stroke, -1 rear); below -1 the stance cannot end (rule 1 inhibits it).
-    pep: Annotated[float, Meta(ge=-10, le=1)] = -1.0
 
 
 class PatternMotivation(Stamped, kw_only=True):
@@ -256,7 +270,7 @@ class PatternMotivation(Stamped, kw_only=True):
     walking: bool
     direction: Direction
     pattern: PatternName
-    speed: Annotated[float, Meta(ge=0, le=2)] = 1.0
+    speed: Speed = 1.0
     legs: Annotated[list[LegMotivation], Six]
 
 
@@ -273,7 +287,7 @@ class ControlCommand(Message, kw_only=True):
 
     direction: Direction = "stop"
     pattern: PatternName | None = None
-    speed: Annotated[float, Meta(ge=0, le=2)] = 1.0
+    speed: Speed = 1.0
     turn: Unit = 1.0  # how strongly left/right turn: 1 on the spot, smaller for an arc
     hold: Annotated[float, Meta(gt=0, le=86400)] | None = None  # seconds the command stays valid
     release: bool = False  # "nothing from me now": the source gives up control (it still ticks in lockstep)
@@ -286,7 +300,7 @@ class Drive(Stamped, kw_only=True):
 
     direction: Direction
     pattern: PatternName
-    speed: Annotated[float, Meta(ge=0, le=2)] = 1.0
+    speed: Speed = 1.0
     turn: Unit = 1.0
     source: ShortText = "none"
 
@@ -329,7 +343,7 @@ class LogEvent(Message, kw_only=True):
 
 
 ALL_MESSAGES: tuple[type[Message], ...] = (
-    SimClock, JointState, FootContacts, BodyPose, CameraImage, WorldState, LegCommand, LegBehaviour,
+    SimClock, JointState, FootContacts, BodyPose, ImuReading, CameraImage, WorldState, LegCommand, LegBehaviour,
     LegSpikes, PatternMotivation, PatternState, ControlCommand, Drive, BraitenbergNeurons,
     ExperimentEvent, LogEvent,
 )

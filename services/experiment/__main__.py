@@ -1,4 +1,4 @@
-"""experiment: runs an experiment's command schedule (SPEC §7), the state machine of the paper's
+"""experiment: runs an experiment's command schedule (docs/experiments.md), the state machine of the paper's
 neurorobotics-platform experiments.
 
 Consumes sim/pose (lag 0); publishes control/cmd/experiment every tick (control waits for it in
@@ -12,7 +12,7 @@ import sys
 import msgspec
 
 from phasmid.shared import messages as m
-from phasmid.shared.experiment import ExperimentError, load_experiment
+from phasmid.shared.experiment import ExperimentError, load_experiment, with_speed
 from phasmid.shared.lockstep import Input, Participant
 from phasmid.shared.process_args import parse_service_args
 from phasmid.shared.service import Service
@@ -28,11 +28,14 @@ def main(argv: list[str] | None = None) -> int:
     def extra(p):
         p.add_argument("--experiment", required=True, help="experiment name or file")
         p.add_argument("--variant", help="a variant of the experiment")
+        p.add_argument("--speed", type=float, help="walking speed of every command (default: the schedule's)")
 
     cfg, args = parse_service_args("experiment", argv, extra)
     with Service(args.name, cfg) as svc:
         try:
             exp = load_experiment(args.experiment, args.variant)
+            if args.speed is not None:
+                exp = with_speed(exp, args.speed)
         except ExperimentError as e:
             svc.log("error", "bad_experiment", str(e))
             return 2

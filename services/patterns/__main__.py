@@ -1,6 +1,6 @@
-"""patterns: the high-level control layer, multi-leg coordination patterns (SPEC §4).
+"""patterns: the high-level control layer, multi-leg coordination patterns (docs/patterns.md).
 
-Consumes legs/<i>/behaviour of all six legs and sim/pose (lag 0), control/drive (lag 1); publishes
+Consumes legs/<i>/behaviour of all six legs and sim/imu (lag 0), control/drive (lag 1); publishes
 patterns/motivation and patterns/state every tick.
 Delays: a drive of tick k - 1 acts at tick k; the motivation of tick k reaches the legs at k + 1.
 """
@@ -23,7 +23,7 @@ def main(argv: list[str] | None = None) -> int:
     with Service(args.name, cfg) as svc:
         k = svc.keys
         part = Participant(svc, [*(Input(k.leg_behaviour(i), m.LegBehaviour, 0) for i in range(R.LEG_COUNT)),
-                                 Input(k.control_drive, m.Drive, 1), Input(k.sim_pose, m.BodyPose, 0)])
+                                 Input(k.control_drive, m.Drive, 1), Input(k.sim_imu, m.ImuReading, 0)])
         part.output(k.pattern_motivation)
         part.output(k.pattern_state)
         coord = Coordinator(cfg.gait, cfg.time.control_dt, cfg.patterns)
@@ -31,10 +31,10 @@ def main(argv: list[str] | None = None) -> int:
         for tick, inputs in part.ticks():
             legs = [inputs[k.leg_behaviour(i)] for i in range(R.LEG_COUNT)]
             stamp = next((b.stamp for b in legs if b is not None), round(tick * cfg.time.control_dt, 9))
-            motivation, state = coord.step(tick, stamp, inputs[k.control_drive], legs, inputs[k.sim_pose])
+            motivation, state = coord.step(tick, stamp, inputs[k.control_drive], legs, inputs[k.sim_imu])
             part.publish(tick, k.pattern_motivation, motivation)
             part.publish(tick, k.pattern_state, state)
-            svc.status.update(tick=tick, walking=state.walking, pattern=state.active, flips=coord.cpg.flips)
+            svc.status.update(tick=tick, walking=state.walking, pattern=state.active, flips=getattr(coord.cpg, 'flips', 0))
     return 0
 
 

@@ -48,6 +48,11 @@ class CpgTripod:
         return [(1.0, 0.0) if i in self.swinging else (0.0, 1.0) for i in range(R.LEG_COUNT)]
 
     def reflection(self, behaviours: list[m.LegBehaviour | None]) -> float:
-        """How far the current half cycle is from done: the mean reflection of the legs' active behaviours."""
-        rs = [(b.swing if b.phase == "swing" else b.stance).reflection for b in behaviours if b is not None]
-        return sum(rs) / len(rs) if rs else 1.0
+        """How far the current half cycle is from done."""
+        return mean_reflection(behaviours)
+
+
+def mean_reflection(behaviours: list[m.LegBehaviour | None]) -> float:
+    """The mean reflection of the legs' active behaviours."""
+    rs = [(b.swing if b.phase == "swing" else b.stance).reflection for b in behaviours if b is not None]
+    return sum(rs) / len(rs) if rs else 1.0

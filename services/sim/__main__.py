@@ -1,6 +1,6 @@
 """sim: SAPIEN physics and camera, the only owner of the world and of simulation time.
 
-Publishes sim/clock, sim/joints, sim/contacts, sim/pose every tick, sim/camera every N ticks,
+Publishes sim/clock, sim/joints, sim/contacts, sim/pose, sim/imu every tick, sim/camera every N ticks,
 sim/world at start and on change. Consumes legs/<i>/command.
 Delay: the commands of tick k are applied between tick k and k + 1 (lag 1).
 Queryables: sim/world (list, add, remove, reset) and sim/urdf.
@@ -97,7 +97,7 @@ def run(svc: Service) -> int:
         return 2
     sim = Simulation(cfg, world, lambda level, event, msg: svc.log(level, event, msg))
     part = Participant(svc, [Input(keys.leg_command(i), m.LegCommand, lag=1) for i in range(6)])
-    outputs = [keys.sim_clock, keys.sim_joints, keys.sim_contacts, keys.sim_pose]
+    outputs = [keys.sim_clock, keys.sim_joints, keys.sim_contacts, keys.sim_pose, keys.sim_imu]
     for k in outputs:
         part.output(k)
     camera_pub = svc.publisher(keys.sim_camera)
@@ -118,6 +118,7 @@ def run(svc: Service) -> int:
         part.publish(t, keys.sim_joints, sim.joints())
         part.publish(t, keys.sim_contacts, sim.foot_contacts())
         part.publish(t, keys.sim_pose, sim.pose())
+        part.publish(t, keys.sim_imu, sim.imu_reading())
         part.flush()
         if sim.camera is not None and t % every == 0:
             camera_pub.put(sim.image())

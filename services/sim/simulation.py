@@ -12,6 +12,7 @@ from phasmid.shared import robot as R
 from phasmid.shared.config import Config
 from phasmid.shared.world import World
 
+from .imu import Imu
 from .robot_model import RobotModel
 from .scene import Scene, configure_renderer, probe_render_system
 from .sensors import ContactSensor, HeadCamera
@@ -46,6 +47,7 @@ class Simulation:
             self.camera.capture(self.scene.scene)
         self.substeps = cfg.substeps
         self.control_dt = cfg.tick_dt
+        self.imu = Imu(cfg.sim.imu, cfg.run.seed, self.control_dt)
         self.tick = 0
 
     @property
@@ -96,6 +98,11 @@ class Simulation:
             linear_velocity=m.Vector3(*(round(float(x), 6) for x in v)),
             angular_velocity=m.Vector3(*(round(float(x), 6) for x in w)),
         )
+
+    def imu_reading(self) -> m.ImuReading:
+        p = self.robot.root_pose()
+        v, w = self.robot.root_twist()
+        return self.imu.read(self.tick, self.stamp, p.q, v, w)
 
     def image(self) -> m.CameraImage | None:
         if self.camera is None:

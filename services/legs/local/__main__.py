@@ -1,13 +1,14 @@
-"""legs-local: the low-level control layer, the leg-local behaviours of SPEC §3.
+"""legs-local: the low-level control layer, the leg-local behaviours (docs/behaviours.md).
 
-Consumes sim/joints and sim/contacts (lag 0) and patterns/motivation (lag 1); publishes
-legs/<i>/behaviour every tick for its legs (all six, or ``--legs 0,3,4``).
-Delays: the pattern's motivation of tick k - 1 acts at tick k.
+Consumes sim/joints and sim/contacts (lag 0), patterns/motivation (lag 1) and the behaviours of
+the legs other processes run (lag 1); publishes legs/<i>/behaviour every tick for its legs (all
+six, or ``--legs 0,3,4``).
+Delays: the pattern's motivation of tick k - 1 acts at tick k; a leg sees its neighbours' states
+of tick k - 1 at tick k, in one process as across several.
 """
 
 from __future__ import annotations
 
-import math
 import sys
 
 import numpy as np
@@ -15,59 +16,98 @@ import numpy as np
 from phasmid.shared import messages as m
 from phasmid.shared import robot as R
 from phasmid.shared.behaviour import step_complementary
+from phasmid.shared.config import Config
 from phasmid.shared.lockstep import Input, Participant
 from phasmid.shared.process_args import parse_service_args
 from phasmid.shared.service import Service
 
-from .kinematics import feet_in_body_frame
-from .leg import LegBehaviours
-from .pattern_behaviours import make_pattern_behaviours
+from .cruse import Neighbours
+from .kinematics import feet_in_body_frame, sensed_strokes, stroke_scales
+from .leg import LegBehaviours, LegSense, normalised, stroke_of, u_of
+from .pattern_behaviours import LegContext, make_pattern_behaviours
 
 _IDLE = m.LegMotivation(swing=0.0, stance=0.0, step_width=1.0)
 HELD_LIFTED_U = 0.5  # a disabled leg holds its swing primitive here: the top of the lift
+RANDOM_START_STREAM = 11  # the random start's own stream of the run's seed
+
+
+def random_start_positions(seed: int, legs: tuple[int, ...], spread: float) -> dict[int, float]:
+    """Each leg's normalised stroke position before walking (the random start), seeded per leg,
+    so it does not depend on which process runs the leg."""
+    return {i: float(np.random.default_rng([seed, RANDOM_START_STREAM, i]).uniform(-spread, spread)) for i in legs}
 
 
 class LocalLayer:
-    """The behaviours of the legs one process runs (no networking)."""
+    """The behaviours of the legs one process runs (no networking).
 
-    def __init__(self, legs: tuple[int, ...], gait, dt: float, disabled: int | None = None) -> None:
+    Each leg sees the other legs as their behaviour messages of the previous tick, whether they
+    run in this process or another: the one-process and the split runs see the same."""
+
+    def __init__(self, legs: tuple[int, ...], cfg: Config, disabled: int | None = None) -> None:
+        gait, dt = cfg.gait, cfg.time.control_dt
         self.legs = legs
         self.disabled = disabled
         self.leg = {i: LegBehaviours(i, gait, dt) for i in legs}
-        self.patterns = {i: make_pattern_behaviours() for i in legs}
+        self.patterns = {i: make_pattern_behaviours(i, gait, cfg.patterns) for i in legs}
         self.alpha = min(1.0, dt / gait.activity_tau)
         self.walking = False
+        self.has_walked = False
+        self.random_start = gait.random_start
+        if gait.random_start:
+            for i, x in random_start_positions(cfg.run.seed, legs, gait.random_start_range).items():
+                self.leg[i].stance_u0 = u_of("stance", x)
+        self.scales = stroke_scales(gait.protraction)
+        self.previous: dict[int, m.LegBehaviour] = {}
+        self.in_use: dict[int, str] = {}  # the pattern that drove each leg last tick
 
     def step(self, tick: int, stamp: float, joints: m.JointState, contacts: m.FootContacts,
-             motivation: m.PatternMotivation | None) -> list[m.LegBehaviour]:
+             motivation: m.PatternMotivation | None, others: Neighbours | None = None) -> list[m.LegBehaviour]:
+        """One tick of every leg of this layer; ``others``: the other processes' legs of tick - 1."""
         walking = bool(motivation and motivation.walking)
         starting = walking and not self.walking
         self.walking = walking
+        first_walk = starting and not self.has_walked
+        self.has_walked = self.has_walked or walking
         speed = motivation.speed if motivation else 1.0
-        feet = np.round(feet_in_body_frame(joints.position), 5).tolist()
+        feet_array = feet_in_body_frame(joints.position)
+        strokes = sensed_strokes(feet_array, self.scales)
+        feet = np.round(feet_array, 5).tolist()
+        neighbours: Neighbours = {**(others or {}), **self.previous}
+        placing = self.random_start and not self.has_walked  # hold the random start's posture
         out = []
         for i in self.legs:
             asked = motivation.legs[i] if motivation else _IDLE
-            pbs = self.patterns[i]
-            for name, pb in pbs.items():
-                pb.behaviour.motivation = 1.0 if (walking and motivation and motivation.pattern == name) else 0.0
-            active = step_complementary([pb.behaviour for pb in pbs.values()], self.alpha)
-            if walking and active is not None:
-                want = pbs[active.name].request(self.leg[i], asked, starting)
-                want = (want[0] * active.activity, want[1] * active.activity)
-            else:
-                want = (0.0, 0.0)
-            leg = self.leg[i]
             if i == self.disabled:
                 out.append(held_lifted(tick, stamp, i, contacts.contact[i], feet[i], walking))
                 continue
-            res = leg.step(want[0], want[1], contacts.contact[i], speed, walking)
-            b_fa = (1.0 - math.cos(math.pi * res.u)) / 2.0
-            stroke = 2.0 * b_fa - 1.0 if res.phase == "swing" else 1.0 - 2.0 * b_fa
+            leg, pbs = self.leg[i], self.patterns[i]
+            width = asked.step_width
+            sense = LegSense(stroke=float(strokes[i]), contact=contacts.contact[i])
+            for name, pb in pbs.items():
+                pb.behaviour.motivation = 1.0 if (walking and motivation and motivation.pattern == name) else 0.0
+            active = step_complementary([pb.behaviour for pb in pbs.values()], self.alpha)
+            pep = -1.0
+            if walking and active is not None:
+                pb = pbs[active.name]
+                sensed = normalised(sense.stroke, width)
+                position = sensed if sensed is not None else stroke_of(leg.phase, leg.u)
+                handover = not starting and self.in_use.get(i, active.name) != active.name
+                ctx = LegContext(t=stamp, starting=starting, position=position, neighbours=neighbours,
+                                 stance_start=self.random_start and first_walk, handover=handover)
+                self.in_use[i] = active.name
+                sw, st = pb.request(leg, asked, ctx)
+                want = (sw * active.activity, st * active.activity)
+                pep = pb.pep
+            else:
+                want = (0.0, 1.0) if placing else (0.0, 0.0)
+                self.in_use.pop(i, None)
+            res = leg.step(want[0], want[1], sense, width, speed, walking)
             out.append(m.LegBehaviour(
                 tick=tick, stamp=stamp, leg=i, swing=res.swing.trace(), stance=res.stance.trace(), phase=res.phase,  # type: ignore[arg-type]
-                u=round(min(1.0, max(0.0, res.u)), 6), step_width=asked.step_width, walking=walking,
-                contact=contacts.contact[i], foot=feet[i], stroke=round(stroke, 6)))
+                u=round(min(1.0, max(0.0, res.u)), 6), step_width=width, walking=walking,
+                contact=contacts.contact[i], foot=feet[i], stroke=round(res.position, 5),
+                pep=round(max(-10.0, min(1.0, pep)), 4), elevate=res.elevate))
+        self.previous = {b.leg: b for b in out}
         return out
 
 
@@ -86,18 +126,21 @@ def main(argv: list[str] | None = None) -> int:
 
     cfg, args = parse_service_args("legs-local", argv, extra)
     legs = R.parse_leg_subset(args.legs)
+    others = [j for j in range(R.LEG_COUNT) if j not in legs]
     with Service(args.name, cfg) as svc:
         k = svc.keys
         part = Participant(svc, [Input(k.sim_joints, m.JointState, 0), Input(k.sim_contacts, m.FootContacts, 0),
-                                 Input(k.pattern_motivation, m.PatternMotivation, 1)])
+                                 Input(k.pattern_motivation, m.PatternMotivation, 1),
+                                 *(Input(k.leg_behaviour(j), m.LegBehaviour, 1) for j in others)])
         for i in legs:
             part.output(k.leg_behaviour(i))
-        layer = LocalLayer(legs, cfg.gait, cfg.time.control_dt, args.disable_leg)
+        layer = LocalLayer(legs, cfg, args.disable_leg)
         svc.status.update(legs=list(legs))
         svc.announce()
         for tick, inputs in part.ticks():
             joints = inputs[k.sim_joints]
-            for msg in layer.step(tick, joints.stamp, joints, inputs[k.sim_contacts], inputs[k.pattern_motivation]):
+            seen = {j: inputs[k.leg_behaviour(j)] for j in others}
+            for msg in layer.step(tick, joints.stamp, joints, inputs[k.sim_contacts], inputs[k.pattern_motivation], seen):
                 part.publish(tick, k.leg_behaviour(msg.leg), msg)
             svc.status["tick"] = tick
     return 0

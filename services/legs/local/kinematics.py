@@ -55,3 +55,27 @@ def feet_in_body_frame(q: list[list[float]] | np.ndarray) -> np.ndarray:
     out = np.empty((R.LEG_COUNT, 3))
     _feet(np.asarray(q, dtype=np.float64), _AXES, _OFFSETS, _SEGMENTS, _MOUNTS, _MOUNT_ROT, out)
     return out
+
+
+_HEADINGS = np.array([leg.heading for leg in R.LEGS])
+
+
+def foot_yaws(feet: np.ndarray) -> np.ndarray:
+    """Each foot's yaw about its leg mount relative to the leg's pointing direction (rad)."""
+    rel = feet[:, :2] - _MOUNTS[:, :2]
+    yaw = np.arctan2(rel[:, 1], rel[:, 0]) - _HEADINGS
+    return (yaw + np.pi) % (2 * np.pi) - np.pi
+
+
+def stroke_scales(protraction: float) -> np.ndarray:
+    """Foot yaw (rad, signed) at stroke +1 per leg: the primitives' delta/alpha pair of a full
+    protraction, through the same kinematics. The tilted axes make it ~0.86 of the nominal
+    yaw, and left and right legs turn opposite ways, so it is measured rather than assumed."""
+    q = np.array([[*R.protraction_to_joints(leg, protraction), *R.STANDING_POSE[2:]] for leg in R.LEGS])
+    return foot_yaws(feet_in_body_frame(q))
+
+
+def sensed_strokes(feet: np.ndarray, scales: np.ndarray) -> np.ndarray:
+    """Where each foot is along its stroke (+1 front end of a full stroke, -1 rear), sensed: from
+    the feet that forward kinematics puts where the measured joint angles say."""
+    return foot_yaws(feet) / scales

@@ -1,27 +1,39 @@
-"""The leg-local behaviours of one leg (SPEC §3): swing and stance, complementary.
+"""The leg-local behaviours of one leg: swing and stance, complementary, rated from what the leg
+senses (docs/behaviours.md).
 
 Plain functions of ticks, no networking. Per tick the leg gets the motivation for swing and
-stance (from its per-pattern behaviour), its foot contact and foot position, and answers with
-the three traces of both behaviours, the active phase and the primitive input u = 1 - r.
+stance (from its per-pattern behaviour), its foot contact and its *sensed* stroke position (the
+foot's forward kinematics from the measured joint angles, ``kinematics.sensed_strokes``), and
+answers with the three traces of both behaviours, the active phase and the primitive input
+u = 1 - r.
 
-* Motivations follow their requested values with the time constant ``gait.activity_tau``, and
-  activities follow activations: the hand-over from swing to stance is a smooth cross-fade,
-  which the motor layer's goal-out turns into a smooth blend of the two primitives.
-* The active behaviour's reflection runs 1 -> 0 with its progress (duration ``swing_time`` or
-  ``stance_time`` at speed 1); u = 1 - r drives its primitive.
+* The reflection r of the active behaviour rates the sensed foot against the behaviour's goal:
+  swing, the anterior extreme position (AEP, stroke +1 of the step width); stance, the posterior
+  extreme (stroke -1). r = 1 - u, where u is the primitive input whose trajectory puts the foot
+  where it is, anticipated by at most ``gait.sensed_lead`` (the servo's tracking lag): the
+  primitive is commanded a little ahead of the foot, and a foot that does not move makes no
+  progress. The anticipation advances at the nominal rate: a swing takes ``swing_time`` at every
+  speed; a stance covers its stroke in ``stance_time / speed``, so it moves the foot back at the
+  commanded body speed and the duty factor rises as the walk slows.
+* A phase starts where the foot is: u begins at the sensed position's u, so a stance that ends
+  early (a Cruse PEP ahead of the stroke end) lifts off from there, without a jump back.
 * Ground contact modulates the phases: a touch-down after ``touchdown_after`` of the swing ends
   it (early touch-down: r = 0 at once); a swing that reached its end without contact is
   extended (r held just above "done") for up to ``swing_extension`` of its time — the late
-  touch-down — and ends anyway after that.
-* Loss of contact in stance extends the stance: while the foot carries nothing its progress runs
-  at ``stance_without_contact`` of the normal rate. (Cutting the stance short instead ended most
-  front-leg stances half-way: on this robot a stance front foot carries little and is off the
-  ground in ~60 % of its stance on flat ground, measured open loop and with the SNN.) This is
-  also what lets CPG Local drift: each leg's stance now depends on its own contacts.
+  touch-down, the foot searching lower for the ground — and ends anyway after that (a safety
+  limit, not the clock that runs the step). Loss of contact in stance slows the stance (the
+  foot carries nothing): its anticipation advances at ``stance_without_contact`` of the rate.
+* Elevator reflex: a swinging foot that meets an obstacle — ground contact before
+  ``touchdown_after``, or a foot stopped short of its commanded path for ``blocked_ticks`` —
+  retracts (u back by ``elevator_retract``), lifts higher (``elevate`` = 1 for the rest of the
+  swing: the motor network's extra lift input) and tries again, at most ``elevator_tries`` times.
+* Where the step width is too small for the stroke to say anything (turning on the spot with
+  a narrow inner side), progress runs at the nominal rate alone.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from phasmid.shared.behaviour import Behaviour, step_complementary
@@ -31,9 +43,39 @@ from phasmid.shared.config import GaitConfig
 # patterns keep waiting for the late touch-down, and low enough that the primitive (u = 0.97)
 # keeps the foot below the standing height, searching for the ground.
 WAITING_FOR_CONTACT = 0.03
-# A leg that starts walking begins its first phase half-way: the feet stand at the middle of
-# their stroke, and half-way is where both primitives put them (stroke 0).
-FIRST_PHASE_START = 0.5
+# Below this |step width| (stroke units) the stroke is too short to sense progress along it.
+MIN_SENSED_WIDTH = 0.15
+# A swing starts at most half-way: past that its lift would start on the way down.
+SWING_START_MAX = 0.5
+ELEVATE_FADE = 0.25  # of u: the elevator reflex's extra lift fades out over the swing's last quarter
+
+
+def stroke_of(phase: str, u: float) -> float:
+    """Normalised stroke position (+1 front, -1 rear) where the phase's primitive puts the foot at u."""
+    b = (1.0 - math.cos(math.pi * min(1.0, max(0.0, u)))) / 2.0
+    return 2.0 * b - 1.0 if phase == "swing" else 1.0 - 2.0 * b
+
+
+def u_of(phase: str, stroke: float) -> float:
+    """Inverse of ``stroke_of``: the primitive input that puts the foot at this stroke position."""
+    x = min(1.0, max(-1.0, stroke))
+    return math.acos(-x if phase == "swing" else x) / math.pi
+
+
+def normalised(stroke: float, width: float) -> float | None:
+    """The sensed stroke in units of the step width (+1 = the AEP end of this width), or None
+    where the width is too small to tell."""
+    if abs(width) < MIN_SENSED_WIDTH:
+        return None
+    return max(-1.5, min(1.5, stroke / width))
+
+
+@dataclass
+class LegSense:
+    """What one leg senses in one tick."""
+
+    stroke: float  # foot position along the stroke (sensed, stroke units: +1 front of a full stroke)
+    contact: bool
 
 
 @dataclass
@@ -42,6 +84,8 @@ class LegOutput:
     u: float
     swing: Behaviour
     stance: Behaviour
+    position: float  # normalised sensed stroke (the commanded one where the width is too small)
+    elevate: float
 
 
 @dataclass
@@ -54,55 +98,93 @@ class LegBehaviours:
     swing: Behaviour = field(default_factory=lambda: Behaviour("swing"))
     stance: Behaviour = field(default_factory=lambda: Behaviour("stance"))
     phase: str = "stance"
-    progress: float = 0.0  # of the active phase, 0 -> 1 (a swing may run on to 1 + extension)
+    u: float = 0.5  # input of the active primitive (its progress, anticipated)
+    swing_ticks: int = 0  # ticks in the current swing (the late touch-down's safety limit)
     touched_down: bool = False
-    was_walking: bool = False
-    first_phase: bool = True
+    blocked: int = 0  # consecutive swing ticks with the foot held back from its command
+    tries: int = 0  # elevator reflexes in this swing
+    lifted: bool = False  # the swinging foot has left the ground
+    elevate: float = 0.0
+    stance_u0: float = 0.5  # stance input while not walking (the standing posture; random start)
 
     @property
     def alpha(self) -> float:
         return min(1.0, self.dt / self.gait.activity_tau)
 
-    def step(self, want_swing: float, want_stance: float, contact: bool, speed: float, walking: bool) -> LegOutput:
+    def step(self, want_swing: float, want_stance: float, sense: LegSense, width: float, speed: float,
+             walking: bool) -> LegOutput:
         """Advance one tick."""
-        if walking and not self.was_walking:
-            self.first_phase = True
-            self.progress = FIRST_PHASE_START
-        self.was_walking = walking
         a = self.alpha
         self.swing.motivation += a * (want_swing - self.swing.motivation)
         self.stance.motivation += a * (want_stance - self.stance.motivation)
         active = step_complementary((self.swing, self.stance), a)
-        # standing (not walking, nothing active) counts as stance: the feet are on the ground
-        new_phase = active.name if active is not None else ("stance" if not walking else self.phase)
+        position = normalised(sense.stroke, width)
+        new_phase = active.name if active is not None else "stance"
         if new_phase != self.phase:
-            self.phase = new_phase
-            self.progress = FIRST_PHASE_START if self.first_phase else 0.0
-            self.touched_down = False
-        if active is not None and walking:
-            self.first_phase = False
-            if self.phase == "swing":
-                self.progress += speed * self.dt / self.gait.swing_time
-            else:
-                rate = 1.0 if contact else self.gait.stance_without_contact
-                self.progress += rate * speed * self.dt / self.gait.stance_time
-        self._reflect(contact)
+            self._begin(new_phase, position)
+        if not walking:
+            self.u = self.stance_u0 if self.phase == "stance" else self.u
+        elif active is not None:
+            self._advance(position, sense.contact, speed)
         current = self.swing if self.phase == "swing" else self.stance
-        return LegOutput(self.phase, 1.0 - current.reflection, self.swing, self.stance)
+        current.reflection = self._reflection()
+        shown = position if position is not None else stroke_of(self.phase, self.u)
+        # the extra lift fades over the last quarter of the swing, so the foot still comes down
+        elevate = self.elevate * min(1.0, max(0.0, (1.0 - self.u) / ELEVATE_FADE)) if self.phase == "swing" else 0.0
+        return LegOutput(self.phase, 1.0 - current.reflection, self.swing, self.stance, shown, round(elevate, 4))
 
-    def _reflect(self, contact: bool) -> None:
+    def _begin(self, phase: str, position: float | None) -> None:
+        self.phase = phase
+        start = u_of(phase, position) if position is not None else 0.0
+        self.u = min(start, SWING_START_MAX) if phase == "swing" else start
+        self.touched_down = self.lifted = False
+        self.swing_ticks = self.blocked = self.tries = 0
+        self.elevate = 0.0
+
+    def _advance(self, position: float | None, contact: bool, speed: float) -> None:
         g = self.gait
         if self.phase == "swing":
-            if contact and self.progress >= g.touchdown_after:
+            self.swing_ticks += 1
+            rate = 1.0 / g.swing_time  # near-constant swing duration at every speed
+            if contact and self.u >= g.touchdown_after:
                 self.touched_down = True
-            if self.touched_down or self.progress >= 1.0 + g.swing_extension:
-                self.swing.reflection = 0.0
-            elif self.progress >= 1.0:
-                self.swing.reflection = WAITING_FOR_CONTACT
-            else:
-                self.swing.reflection = 1.0 - self.progress
         else:
-            self.stance.reflection = max(0.0, 1.0 - self.progress)
+            rate = speed / g.stance_time * (1.0 if contact else g.stance_without_contact)
+        nominal = self.u + rate * self.dt
+        if position is None:
+            self.u = min(1.0, nominal)
+            return
+        sensed = u_of(self.phase, position)
+        reach = sensed + g.sensed_lead
+        if self.phase == "swing" and self._obstructed(contact, nominal > reach):
+            return
+        self.u = min(1.0, max(self.u, min(nominal, reach)))
+
+    def _obstructed(self, contact: bool, held_back: bool) -> bool:
+        """The elevator reflex: True (and u retracted) when the swinging foot met an obstacle."""
+        g = self.gait
+        self.lifted = self.lifted or not contact
+        self.blocked = self.blocked + 1 if held_back and self.u < g.touchdown_after else 0
+        # a contact counts once the foot has left the ground: at lift-off it is still down
+        early_contact = contact and self.lifted and g.elevator_from < self.u < g.touchdown_after
+        if not (early_contact or self.blocked >= g.blocked_ticks) or self.tries >= g.elevator_tries:
+            return False
+        self.tries += 1
+        self.blocked = 0
+        self.elevate = 1.0
+        self.u = max(0.0, self.u - g.elevator_retract)
+        return True
+
+    def _reflection(self) -> float:
+        g = self.gait
+        if self.phase == "stance":
+            return max(0.0, 1.0 - self.u)
+        late = self.swing_ticks * self.dt >= (1.0 + g.swing_extension) * g.swing_time + self.tries * g.swing_time
+        if self.touched_down or (self.u >= 1.0 and late):
+            return 0.0
+        if self.u >= 1.0:
+            return WAITING_FOR_CONTACT
+        return 1.0 - self.u
 
     def done(self, phase: str) -> bool:
         """This leg is in ``phase`` and has reached its goal."""

@@ -53,11 +53,12 @@ class MotorLayer:
             for k, kind in enumerate(KINDS):
                 p = 2 * li + k
                 if b is None:
-                    n.u[p], n.inhibition[p] = 0.0, 1.0
+                    n.u[p], n.inhibition[p], n.elevate[p] = 0.0, 1.0, 0.0
                 else:
                     trace = b.swing if kind == "swing" else b.stance
                     n.u[p] = 1.0 - trace.reflection
-                    n.inhibition[p] = 1.0 - trace.activity if (b.walking or b.disabled) else 1.0
+                    n.inhibition[p] = 1.0 - trace.activity  # standing: both inactive, the standing pose
+                    n.elevate[p] = b.elevate
             n.step_width[li] = b.step_width if b is not None else 1.0
 
     def step(self) -> tuple[np.ndarray, dict[str, np.ndarray]]:

@@ -106,10 +106,11 @@ def _run(steps, dt, decay_full, n_refractory, syn_a, syn_b,
          enc_f, bias_f, v_f, r_f, q_f, cnt_f, J_f, s_f,
          g_enc, g_bias, g_v, g_r, g_q, g_cnt, g_J, g_s, g_w, g_bound, g_silent, g_dec,
          dec_uf, dec_fp, dec_fm, dec_fl,
-         x_u, x_f, x_g, x_inh, y_out, y_seen, u_in, inh_in, s_in):  # pragma: no cover - compiled
+         x_u, x_f, x_g, x_inh, y_out, y_seen, u_in, inh_in, s_in, e_in, k_e):  # pragma: no cover - compiled
     """``steps`` 1 ms steps of all primitives. The gated populations (plus, minus, lift) are
     stacked on the leading axis of the g_* arrays; x_g holds their input states: plus from f,
-    plus from s, minus from f, minus from s, lift from f (Nengo keeps one per connection)."""
+    plus from s, minus from f, minus from s, lift from f, lift from the elevate input (Nengo keeps
+    one per connection)."""
     n_prim = v_u.shape[0]
     inv_dt = 1.0 / dt
     d_o = np.zeros(4)
@@ -125,7 +126,7 @@ def _run(steps, dt, decay_full, n_refractory, syn_a, syn_b,
             inh = x_inh[p]
             for j in range(4):
                 d_o[j] = 0.0
-            xs = (x_g[p, 0] + x_g[p, 1], x_g[p, 2] + x_g[p, 3], x_g[p, 4])
+            xs = (x_g[p, 0] + x_g[p, 1], x_g[p, 2] + x_g[p, 3], x_g[p, 4] + x_g[p, 5])
             for g in range(3):
                 x = xs[g]
                 if not (g_silent[g, p] and g_bound[g, p, 0] + g_bound[g, p, 1] * abs(x) + g_bound[g, p, 2] * inh < 0.0):
@@ -146,6 +147,7 @@ def _run(steps, dt, decay_full, n_refractory, syn_a, syn_b,
             x_g[p, 2] = syn_a * x_g[p, 2] + syn_b * (d_m * inv_dt)
             x_g[p, 3] = syn_a * x_g[p, 3] + syn_b * (-0.5 * s_in[p])
             x_g[p, 4] = syn_a * x_g[p, 4] + syn_b * (d_l * inv_dt)
+            x_g[p, 5] = syn_a * x_g[p, 5] + syn_b * (k_e[p] * e_in[p])
             x_inh[p] = syn_a * x_inh[p] + syn_b * inh_in[p]
             for j in range(4):
                 y_seen[p, j] = y_out[p, j]  # what the goal-out node reads this step (as in Nengo)
@@ -214,7 +216,8 @@ class FastExecutor:
         self.dec = {k: w(k) for k in ("u_f", "f_plus", "f_minus", "f_lift")}
         self.x_u = np.zeros((self.P, 1))
         self.x_f = np.zeros((self.P, 2))
-        self.x_g = np.zeros((self.P, 5))
+        self.x_g = np.zeros((self.P, 6))
+        self.k_e = np.array([float(model.params[p.connections["e_lift"]].weights.item()) for p in prims])
         self.x_inh = np.zeros(self.P)
         self.y_out = np.zeros((self.P, 4))
         self.y_seen = np.zeros((self.P, 4))
@@ -238,7 +241,8 @@ class FastExecutor:
              self.g_bound, self.g_silent, self.g_dec,
              d["u_f"], d["f_plus"], d["f_minus"], d["f_lift"],
              self.x_u, self.x_f, self.x_g, self.x_inh, self.y_out, self.y_seen,
-             np.ascontiguousarray(mn.u, dtype=np.float64), np.ascontiguousarray(mn.inhibition, dtype=np.float64), self._s)
+             np.ascontiguousarray(mn.u, dtype=np.float64), np.ascontiguousarray(mn.inhibition, dtype=np.float64), self._s,
+             np.ascontiguousarray(mn.elevate, dtype=np.float64), self.k_e)
         return self.goal_out()
 
     def goal_out(self) -> np.ndarray:

@@ -55,6 +55,11 @@ def lift_value(kind: str, f: np.ndarray, gait: GaitConfig) -> float:
     return float(f[1])
 
 
+def elevate_gain(kind: str, gait: GaitConfig) -> float:
+    """Weight of the elevate input onto a primitive's lift: extra lift for a swing, none in stance."""
+    return gait.elevator_lift if kind == "swing" else 0.0
+
+
 def base_trajectories(u: np.ndarray | float) -> np.ndarray:
     """SPEC §2 base trajectories: [fore-aft (1 - cos pi u)/2, lift (1 - cos 2 pi u)/2]."""
     u = np.asarray(u, dtype=float)
@@ -111,8 +116,8 @@ class Primitive:
 class MotorNetwork:
     """The motor network of the legs one process runs, with its input and output nodes.
 
-    Inputs are plain arrays the nodes read (set them before stepping): ``u`` and ``inhibition``
-    per primitive, ``step_width`` per leg. Primitive p belongs to leg ``legs[p // 2]``, kind
+    Inputs are plain arrays the nodes read (set them before stepping): ``u``, ``inhibition`` and
+    ``elevate`` per primitive, ``step_width`` per leg. Primitive p belongs to leg ``legs[p // 2]``, kind
     ``KINDS[p % 2]``."""
 
     net: nengo.Network
@@ -121,6 +126,7 @@ class MotorNetwork:
     u: np.ndarray
     inhibition: np.ndarray
     step_width: np.ndarray
+    elevate: np.ndarray
     goal_out: list[nengo.Node]
     input_nodes: dict[str, nengo.Node]
     inhibition_gain: float
@@ -145,6 +151,7 @@ def describe(legs: tuple[int, ...], motor: MotorConfig, gait: GaitConfig, seed: 
     n_prim = 2 * len(legs)
     u_in = np.zeros(n_prim)
     inh_in = np.ones(n_prim)
+    e_in = np.zeros(n_prim)
     s_in = np.ones(len(legs))
     tau = motor.synapse
     k_inh = INHIBITION
@@ -153,7 +160,7 @@ def describe(legs: tuple[int, ...], motor: MotorConfig, gait: GaitConfig, seed: 
     f_points = base_trajectories(u_samples) + rng.normal(0, 0.03, (EVAL_POINTS, 2))
     half_points = rng.uniform(-1.05, 1.05, (EVAL_POINTS, 1))
     u_points = rng.uniform(-0.05, 1.05, (EVAL_POINTS, 1))
-    lift_points = rng.uniform(-0.05 - gait.touchdown_reach, 1.05, (EVAL_POINTS, 1))
+    lift_points = rng.uniform(-0.05 - gait.touchdown_reach, 1.05 + gait.elevator_lift, (EVAL_POINTS, 1))
 
     net = nengo.Network(label="motor primitives", seed=seed)
     primitives: list[Primitive] = []
@@ -162,6 +169,7 @@ def describe(legs: tuple[int, ...], motor: MotorConfig, gait: GaitConfig, seed: 
         u_node = nengo.Node(lambda t: u_in, label="u input")
         inh_node = nengo.Node(lambda t: inh_in, label="inhibition input")
         s_node = nengo.Node(lambda t: s_in, label="step width input")
+        e_node = nengo.Node(lambda t: e_in, label="elevate input")
         for li, leg_index in enumerate(legs):
             leg = R.LEGS[leg_index]
             with nengo.Network(label=f"leg {leg_index}", seed=seed * 1000 + leg_index):
@@ -177,7 +185,8 @@ def describe(legs: tuple[int, ...], motor: MotorConfig, gait: GaitConfig, seed: 
                                        label=f"{kind} g plus"),
                         minus=_ensemble(motor.n_fore_aft, 1, motor, radius=HALF_RADIUS, eval_points=half_points,
                                         label=f"{kind} g minus"),
-                        lift=_ensemble(motor.n_lift, 1, motor, eval_points=lift_points, label=f"{kind} g lift"),
+                        lift=_ensemble(motor.n_lift, 1, motor, radius=1.0 + gait.elevator_lift, eval_points=lift_points,
+                                       label=f"{kind} g lift"),
                     )
                     t_fa, t_lift = joint_transforms(leg, kind, gait)
                     c = prim.connections
@@ -190,6 +199,8 @@ def describe(legs: tuple[int, ...], motor: MotorConfig, gait: GaitConfig, seed: 
                     c["s_minus"] = nengo.Connection(s_node[li], prim.minus, transform=-0.5, synapse=tau)
                     c["f_lift"] = nengo.Connection(prim.f, prim.lift, function=lambda x, k=kind: [lift_value(k, x, gait)],
                                                    synapse=tau)
+                    # the elevator reflex lifts a swing higher (a stance's input weight is 0)
+                    c["e_lift"] = nengo.Connection(e_node[p], prim.lift, transform=elevate_gain(kind, gait), synapse=tau)
                     sign = kind_sign(kind)
                     square = lambda x: [x[0] * x[0]]  # noqa: E731
                     c["plus_out"] = nengo.Connection(prim.plus, out, function=square, transform=sign * t_fa, synapse=tau)
@@ -200,7 +211,8 @@ def describe(legs: tuple[int, ...], motor: MotorConfig, gait: GaitConfig, seed: 
                             inh_node[p], pop.neurons, transform=-k_inh * np.ones((pop.n_neurons, 1)), synapse=tau)
                     primitives.append(prim)
     return MotorNetwork(net=net, legs=legs, primitives=primitives, u=u_in, inhibition=inh_in, step_width=s_in,
-                        goal_out=goal_out, input_nodes={"u": u_node, "inhibition": inh_node, "step_width": s_node},
+                        elevate=e_in, goal_out=goal_out,
+                        input_nodes={"u": u_node, "inhibition": inh_node, "step_width": s_node, "elevate": e_node},
                         inhibition_gain=k_inh)
 
 
