@@ -1,8 +1,9 @@
-"""The ``phasmid`` command line (DESIGN §6)."""
+"""The ``phasmid`` command line (docs/README.md lists the commands; README.md shows them in use)."""
 
 from __future__ import annotations
 
 import argparse
+import importlib.metadata
 import signal
 import sys
 import threading
@@ -131,9 +132,26 @@ def cmd_demo(cfg: Config, a: argparse.Namespace) -> int:
     return demo(cfg, _new_run_dir(a.run_dir), sweep=a.sweep)
 
 
+def cmd_topics(cfg: Config, a: argparse.Namespace) -> int:
+    from .topics import topics_command
+
+    return topics_command(a.keyexpr, cfg.bus.robot, a.schema)
+
+
+def version() -> str:
+    """The installed distribution's version (what pip installed, not a second copy in the source)."""
+    try:
+        return importlib.metadata.version("phasmid")
+    except importlib.metadata.PackageNotFoundError:
+        return "unknown (not installed)"
+
+
 def build_parser() -> argparse.ArgumentParser:
+    """The ``phasmid`` argument parser with every subcommand."""
     p = argparse.ArgumentParser(prog="phasmid", description="phasmid: spiking hexapod locomotion over Zenoh")
-    sub = p.add_subparsers(dest="command", required=True)
+    p.add_argument("--version", action="version", version=f"phasmid {version()}")
+    # not required: a bare `phasmid` prints the help (main) instead of an argparse error
+    sub = p.add_subparsers(dest="command", metavar="COMMAND")
 
     def with_config(sp: argparse.ArgumentParser) -> argparse.ArgumentParser:
         add_config_arguments(sp)
@@ -196,6 +214,12 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--leg", type=int, default=0, choices=range(6), help="the leg of the joint and spike plots")
     ev.set_defaults(func=cmd_eval)
 
+    tp = with_config(sub.add_parser("topics", help="list the topics: key, message type, schema, publisher"))
+    tp.add_argument("keyexpr", nargs="?", help="only the topics this key expression matches, e.g. 'sim/*' or "
+                    "phasmid/lauron/sim/pose (relative to phasmid/<robot>/ unless it starts with phasmid/)")
+    tp.add_argument("--schema", action="store_true", help="print the JSON Schemas instead (one object, key -> schema)")
+    tp.set_defaults(func=cmd_topics)
+
     d = with_config(sub.add_parser("demo", help="the main job: run, record and evaluate"))
     d.add_argument("--run-dir")
     d.add_argument("--sweep", action="store_true", help="the foundation demo: stand and sweep the joints")
@@ -204,7 +228,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    a = build_parser().parse_args(argv)
+    """Run one ``phasmid`` command; the exit status."""
+    parser = build_parser()
+    a = parser.parse_args(argv)
+    if a.command is None:
+        parser.print_help()
+        return 0
     extra = []
     if a.command == "eval":
         return a.func(None, a)

@@ -1,0 +1,235 @@
+"""The topic table for people: ``phasmid topics`` and the generated ``docs/topics.md``.
+
+Both read ``shared.keys.TOPICS`` and the message Structs of ``shared.messages``, so the list a
+user sees and the documented table cannot disagree with what the services and the recorder use.
+"""
+
+from __future__ import annotations
+
+import inspect
+import json
+import re
+import types
+from collections.abc import Iterable
+from typing import Annotated, Any, Literal, Union, get_args, get_origin
+
+import msgspec
+
+from phasmid.shared import messages as m
+from phasmid.shared.keys import ROOT, TOPICS, Topic
+
+
+def full_pattern(topic: Topic, robot: str) -> str:
+    """The topic's key expression with its prefix, e.g. ``phasmid/lauron/legs/*/command``."""
+    return f"{ROOT}/{robot}/{topic.pattern}"
+
+
+def select(expr: str | None, robot: str) -> list[Topic]:
+    """The topics whose keys a key expression can match (all of them for ``None``).
+
+    ``expr`` is relative to ``phasmid/<robot>/`` unless it starts with ``phasmid/``, as in
+    ``phasmid echo``; zenoh decides the intersection, so ``*``, ``**`` and ``$*`` mean what
+    they mean on the bus.
+    """
+    if expr is None:
+        return list(TOPICS)
+    import zenoh  # here, not at the top: the doc generator does not need it
+
+    wanted = zenoh.KeyExpr(expr if expr.startswith(ROOT + "/") else f"{ROOT}/{robot}/{expr}")
+    return [t for t in TOPICS if wanted.intersects(zenoh.KeyExpr(full_pattern(t, robot)))]
+
+
+def table_rows(topics: Iterable[Topic], robot: str) -> list[tuple[str, str, str, str, str]]:
+    """(key, message type, schema name, publisher, per tick) for each topic."""
+    return [(full_pattern(t, robot), t.type.__name__, m.schema_name(t.type), t.publisher, "yes" if t.per_tick else "no")
+            for t in topics]
+
+
+def schemas(topics: Iterable[Topic], robot: str) -> dict[str, Any]:
+    """Key -> the JSON Schema the recorder writes for that topic's channel."""
+    return {full_pattern(t, robot): m.json_schema(t.type) for t in topics}
+
+
+def format_table(rows: list[tuple[str, ...]], header: tuple[str, ...]) -> str:
+    """Plain aligned columns for a terminal."""
+    widths = [max(len(r[i]) for r in [header, *rows]) for i in range(len(header))]
+    lines = ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip() for r in [header, *rows]]
+    return "\n".join(lines)
+
+
+TABLE_HEADER = ("key", "type", "schema", "publisher", "per tick")
+
+
+def topics_command(expr: str | None, robot: str, with_schema: bool) -> int:
+    """``phasmid topics [KEYEXPR] [--schema]``: 0, or 1 when nothing matches."""
+    import sys
+
+    try:
+        chosen = select(expr, robot)
+    except (ValueError, TypeError) as e:  # zenoh rejects a malformed key expression
+        print(f"phasmid topics: {expr!r} is not a key expression: {e}", file=sys.stderr)
+        return 2
+    if not chosen:
+        print(f"phasmid topics: no topic matches {expr!r}", file=sys.stderr)
+        return 1
+    if with_schema:
+        print(json.dumps(schemas(chosen, robot), indent=2))
+    else:
+        print(format_table(table_rows(chosen, robot), TABLE_HEADER))
+    return 0
+
+
+# --- the Markdown document ----------------------------------------------------------------------
+
+
+def _number(x: float) -> str:
+    """1e+09 -> 1e9, 5.0 -> 5."""
+    return f"{x:g}".replace("e+0", "e").replace("e+", "e")
+
+
+def _constraints(base: Any, meta: msgspec.Meta) -> str:
+    """A Meta's bounds as an interval (``in [0, 1]``) and its lengths in items or characters."""
+    lo = "[" + _number(meta.ge) if meta.ge is not None else "(" + _number(meta.gt) if meta.gt is not None else None
+    hi = _number(meta.le) + "]" if meta.le is not None else _number(meta.lt) + ")" if meta.lt is not None else None
+    parts = []
+    if lo and hi:
+        parts.append(f"in {lo}, {hi}")
+    elif lo:
+        parts.append(("≥ " if lo[0] == "[" else "> ") + lo[1:])
+    elif hi:
+        parts.append(("≤ " if hi[-1] == "]" else "< ") + hi[:-1])
+    unit = "chars" if base is str else "items"
+    if meta.min_length is not None and meta.min_length == meta.max_length:
+        parts.append(f"×{meta.min_length}")
+    elif meta.min_length is not None and meta.max_length is not None:
+        parts.append(f"{meta.min_length}-{meta.max_length} {unit}")
+    elif meta.min_length is not None:
+        parts.append(f"≥ {meta.min_length} {unit}")
+    elif meta.max_length is not None:
+        parts.append(f"≤ {meta.max_length} {unit}")
+    if meta.pattern is not None:
+        parts.append(f"matching `{meta.pattern}`")
+    return " ".join(parts)
+
+
+def type_text(tp: Any) -> str:
+    """A field's annotation in words: ``list[float ≥ 0] ×6``, ``swing | stance``, ``Vector3``."""
+    origin = get_origin(tp)
+    if origin is Annotated:
+        base, *metas = get_args(tp)
+        extra = [_constraints(base, meta) for meta in metas if isinstance(meta, msgspec.Meta)]
+        return " ".join([type_text(base), *(e for e in extra if e)])
+    if origin is Literal:
+        return " \\| ".join(str(a) for a in get_args(tp))
+    if origin in (Union, types.UnionType):
+        return " \\| ".join("null" if a is type(None) else type_text(a) for a in get_args(tp))
+    if origin is list:
+        return f"list[{type_text(get_args(tp)[0])}]"
+    if origin is dict:
+        k, v = get_args(tp)
+        return f"dict[{type_text(k)}, {type_text(v)}]"
+    if tp is Any:
+        return "any"
+    return getattr(tp, "__name__", str(tp))
+
+
+def _field_notes(struct: type) -> dict[str, str]:
+    """The comment next to (or right above) each field in the Struct's source."""
+    notes: dict[str, str] = {}
+    above: list[str] = []
+    for line in inspect.getsource(struct).splitlines():
+        stripped = line.strip()
+        if stripped.startswith("#"):
+            above.append(stripped.lstrip("# "))
+            continue
+        field = re.match(r"\s+(\w+):[^#]*(?:#\s*(.*))?$", line)
+        if field and not stripped.startswith(("def ", "@", '"')):
+            note = field.group(2) or " ".join(above)
+            if note:
+                notes[field.group(1)] = note
+        above = []
+    return notes
+
+
+def _default_text(f: msgspec.structs.FieldInfo) -> str:
+    if f.required:
+        return "required"
+    value = f.default_factory() if f.default is msgspec.NODEFAULT else f.default
+    return "`" + json.dumps(msgspec.to_builtins(value), ensure_ascii=False) + "`"
+
+
+def _nested(tp: Any) -> list[type]:
+    """Struct types used inside an annotation."""
+    if isinstance(tp, type) and issubclass(tp, msgspec.Struct):
+        return [tp]
+    return [s for a in get_args(tp) for s in _nested(a)]
+
+
+def _cell(text: str) -> str:
+    """Text safe inside a Markdown table cell: every pipe escaped once."""
+    return re.sub(r"(?<!\\)\|", r"\\|", text)
+
+
+def struct_section(struct: type, level: str = "###") -> tuple[str, list[type]]:
+    """A Markdown section with one row per field, and the Struct types its fields use."""
+    doc = inspect.getdoc(struct) or ""
+    summary = " ".join(doc.split("\n\n")[0].split()).replace("``", "`")  # reST literals -> Markdown
+    notes = _field_notes(struct)
+    lines = [f"{level} {struct.__name__}", "", summary, "", "| field | type | default | note |", "|---|---|---|---|"]
+    used: list[type] = []
+    for f in msgspec.structs.fields(struct):
+        lines.append(f"| `{f.encode_name}` | {_cell(type_text(f.type))} | {_default_text(f)} | {_cell(notes.get(f.name, ''))} |")
+        used += [s for s in _nested(f.type) if s not in used]
+    return "\n".join(lines) + "\n", used
+
+
+EXTRA_MESSAGES = (m.WorldRequest, m.WorldReply)  # queryable payloads, not topics
+
+
+def render_markdown(robot: str = "lauron") -> str:
+    """The whole of ``docs/topics.md``."""
+    rows = table_rows(TOPICS, robot)
+    out = [
+        "# Topics",
+        "",
+        "<!-- Generated by scripts/gen_topics_doc.py from shared/keys.py and shared/messages.py."
+        " Do not edit by hand: change the code and run the script (tests/test_docs.py checks it). -->",
+        "",
+        f"Every key lies below `{ROOT}/<robot>/` (robot `{robot}` by default). `*` stands for exactly one chunk:",
+        "a leg index 0-5 in `legs/*/…`, a command source in `control/cmd/*`, a process name in `log/*`.",
+        "*Per tick*: in lockstep, exactly one message per control tick (receivers wait for it).",
+        "`phasmid topics` prints the same table, `phasmid topics KEYEXPR --schema` the JSON Schemas.",
+        "",
+        "| key | message | schema name | publisher | per tick |",
+        "|---|---|---|---|---|",
+        *(f"| `{k}` | [{t}](#{t.lower()}) | `{s}` | {p} | {tick} |" for k, t, s, p, tick in rows),
+        "",
+        "Besides the topics: the queryables `sim/world` (payload [WorldRequest](#worldrequest), answer",
+        "[WorldReply](#worldreply)), `sim/urdf` (the robot's URDF text) and `status/<process>` (a JSON",
+        "status object), and one liveliness token `alive/<process>` per running process.",
+        "",
+        "All messages are JSON (msgspec). Decoding validates every field: types, the ranges and lengths",
+        "below, the enumerations, and unknown fields are errors. `tick` and `stamp` (simulated seconds)",
+        "say which control tick a message belongs to.",
+        "",
+        "## Messages",
+        "",
+    ]
+    queue: list[type] = [*dict.fromkeys(t.type for t in TOPICS), *EXTRA_MESSAGES]
+    done: list[type] = []
+    nested: list[type] = []
+    for struct in queue:
+        text, used = struct_section(struct)
+        out.append(text)
+        done.append(struct)
+        nested += [s for s in used if s not in nested]
+    out += ["## Types used inside messages", ""]
+    while nested:
+        struct = nested.pop(0)
+        if struct in done:
+            continue
+        text, used = struct_section(struct)
+        out.append(text)
+        done.append(struct)
+        nested += [s for s in used if s not in done and s not in nested]
+    return "\n".join(out).rstrip("\n") + "\n"

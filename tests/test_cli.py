@@ -1,0 +1,71 @@
+"""The command line people expect: --version, a bare ``phasmid``, ``phasmid topics``."""
+
+from __future__ import annotations
+
+import importlib.metadata
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from phasmid.cli.main import main
+from phasmid.shared import messages as m
+from phasmid.shared.keys import TOPICS
+
+
+def test_version_comes_from_the_installed_package(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["--version"])
+    assert e.value.code == 0
+    assert capsys.readouterr().out.strip() == f"phasmid {importlib.metadata.version('phasmid')}"
+
+
+def test_the_console_script_answers_version():
+    exe = Path(sys.executable).with_name("phasmid")  # the entry point pip installed next to this python
+    if not exe.exists():
+        pytest.skip(f"no console script at {exe}")
+    r = subprocess.run([str(exe), "--version"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0 and r.stdout.startswith("phasmid ")
+
+
+def test_bare_phasmid_prints_the_help_and_succeeds(capsys):
+    assert main([]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("usage: phasmid")
+    for command in ("up", "run", "eval", "topics"):
+        assert command in out
+
+
+def test_topics_lists_every_topic_with_type_schema_and_publisher(capsys):
+    assert main(["topics"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].split() == ["key", "type", "schema", "publisher", "per", "tick"]
+    assert len(lines) == 1 + len(TOPICS)
+    pose = next(line for line in lines if line.startswith("phasmid/lauron/sim/pose "))
+    assert pose.split() == ["phasmid/lauron/sim/pose", "BodyPose", "foxglove.PoseInFrame", "sim", "yes"]
+
+
+@pytest.mark.parametrize(("expr", "expected"), [
+    ("sim/*", {"sim/clock", "sim/joints", "sim/contacts", "sim/pose", "sim/camera", "sim/world"}),
+    ("phasmid/lauron/sim/pose", {"sim/pose"}),
+    ("legs/3/command", {"legs/*/command"}),  # a concrete leg matches the per-leg pattern
+    ("control/**", {"control/drive", "control/cmd/*"}),
+])
+def test_a_key_expression_filters_the_topics(capsys, expr, expected):
+    assert main(["topics", expr]) == 0
+    keys = {line.split()[0].removeprefix("phasmid/lauron/") for line in capsys.readouterr().out.splitlines()[1:]}
+    assert keys == expected
+
+
+def test_topics_of_another_robot_and_no_match(capsys):
+    assert main(["topics", "sim/clock", "--robot", "r2"]) == 0
+    assert capsys.readouterr().out.splitlines()[1].startswith("phasmid/r2/sim/clock ")
+    assert main(["topics", "nothing/here"]) == 1
+    assert "no topic matches" in capsys.readouterr().err
+
+
+def test_topics_schema_is_the_recorders_json_schema(capsys):
+    assert main(["topics", "sim/pose", "--schema"]) == 0
+    assert json.loads(capsys.readouterr().out) == {"phasmid/lauron/sim/pose": m.json_schema(m.BodyPose)}
