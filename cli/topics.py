@@ -29,13 +29,16 @@ def select(expr: str | None, robot: str) -> list[Topic]:
 
     ``expr`` is relative to ``phasmid/<robot>/`` unless it starts with ``phasmid/``, as in
     ``phasmid echo``; zenoh decides the intersection, so ``*``, ``**`` and ``$*`` mean what
-    they mean on the bus.
+    they mean on the bus. ValueError for a malformed key expression.
     """
     if expr is None:
         return list(TOPICS)
     import zenoh  # here, not at the top: the doc generator does not need it
 
-    wanted = zenoh.KeyExpr(expr if expr.startswith(ROOT + "/") else f"{ROOT}/{robot}/{expr}")
+    try:
+        wanted = zenoh.KeyExpr(expr if expr.startswith(ROOT + "/") else f"{ROOT}/{robot}/{expr}")
+    except zenoh.ZError as e:
+        raise ValueError(str(e).split(" at /")[0]) from e  # zenoh appends its Rust source location
     return [t for t in TOPICS if wanted.intersects(zenoh.KeyExpr(full_pattern(t, robot)))]
 
 
@@ -66,8 +69,8 @@ def topics_command(expr: str | None, robot: str, with_schema: bool) -> int:
 
     try:
         chosen = select(expr, robot)
-    except (ValueError, TypeError) as e:  # zenoh rejects a malformed key expression
-        print(f"phasmid topics: {expr!r} is not a key expression: {e}", file=sys.stderr)
+    except ValueError as e:
+        print(f"phasmid topics: {e}", file=sys.stderr)
         return 2
     if not chosen:
         print(f"phasmid topics: no topic matches {expr!r}", file=sys.stderr)

@@ -64,6 +64,8 @@ def test_topics_of_another_robot_and_no_match(capsys):
     assert capsys.readouterr().out.splitlines()[1].startswith("phasmid/r2/sim/clock ")
     assert main(["topics", "nothing/here"]) == 1
     assert "no topic matches" in capsys.readouterr().err
+    assert main(["topics", "sim//pose"]) == 2
+    assert "Invalid Key Expr" in capsys.readouterr().err
 
 
 def test_topics_schema_is_the_recorders_json_schema(capsys):
