@@ -1,6 +1,6 @@
 """``phasmid router``: a zenoh session in router mode, the rendezvous of every phasmid process.
 
-There is no zenohd binary on the registries here (DESIGN §7); a Python session in router mode
+There is no zenohd binary on the package registries here (docs/deployment.md); a Python session in router mode
 does the same job for phasmid (no storage or REST plugins). Listens on ``bus.connect`` (or
 ``--listen``) with the admin space readable, until SIGINT/SIGTERM.
 """

@@ -1,4 +1,4 @@
-"""The behaviour formalism of SPEC §3 (after Kerscher et al.): B = (r, a, F).
+"""The behaviour formalism (after Kerscher et al.; docs/behaviours.md): B = (r, a, F).
 
 A behaviour has a motivation (from the layer above), an inhibition (the largest inhibiting
 input of its rivals), an activation ι = motivation · (1 - inhibition), an activity a that never

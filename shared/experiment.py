@@ -1,4 +1,4 @@
-"""Experiments as data (SPEC §7): world, start pose, a command schedule and pass criteria.
+"""Experiments as data (docs/experiments.md): world, start pose, a command schedule and pass criteria.
 
 ```toml
 name = "zigzag"

@@ -1,6 +1,6 @@
 """Key expressions of phasmid: ``phasmid/<robot>/<topic>``, and which type and process own each.
 
-The table ``TOPICS`` is the one place that says what flows where (DESIGN §2): the recorder uses it
+The table ``TOPICS`` is the one place that says what flows where (docs/topics.md is generated from it): the recorder uses it
 to pick a channel's schema, lockstep stall events use it to name the missing publisher, and the
 services use the key builders instead of spelling keys by hand.
 """

@@ -1,6 +1,6 @@
 """Lockstep participation: per tick, wait for the declared inputs, then publish one output per topic.
 
-DESIGN §4. A participant declares each input with a *lag*: at tick k it needs that input's
+docs/architecture.md (Time). A participant declares each input with a *lag*: at tick k it needs that input's
 message of tick k - lag (nothing when that is negative). ``wait(k)`` blocks until all of them
 are there. While it waits it
   * re-publishes its own outputs of the last few ticks every ``resend_after`` seconds, so a

@@ -1,4 +1,4 @@
-"""The LAURON V-like hexapod of SPEC §1: geometry, joints, masses, URDF and leg kinematics.
+"""The LAURON V-like hexapod (docs/robot.md): geometry, joints, masses, URDF and leg kinematics.
 
 This module is the single description of the robot. The sim builds its articulation from the
 URDF emitted here, the recorder attaches the same URDF to every recording, and the leg services
@@ -32,7 +32,7 @@ HEAD_JOINTS: Final = ("head_pan", "head_tilt")
 
 _S: Final = 1.0 / math.sqrt(2.0)
 
-# SPEC §1 segment lengths (m).
+# Segment lengths (m), docs/robot.md.
 DELTA_TO_ALPHA: Final = 0.0721  # along the delta axis
 ALPHA_TO_BETA: Final = 0.1097  # along the leg direction
 BETA_TO_GAMMA: Final = (0.195, -0.0439)  # (outward, down) in the femur frame
@@ -43,7 +43,7 @@ SHANK_RADIUS: Final = 0.03
 SHANK_LENGTH: Final = 0.22
 MOUNT_Z: Final = -0.0562
 
-# SPEC §1 limits (rad).
+# Joint limits (rad).
 LIMITS: Final = {
     "delta": (-1.2217, 1.2217),
     "alpha": (-1.2217, 1.2217),
@@ -52,14 +52,15 @@ LIMITS: Final = {
 }
 HEAD_LIMITS: Final = {"head_pan": (-1.5708, 1.5708), "head_tilt": (-0.7854, 0.7854)}
 
-# SPEC §1 standing pose: delta 0, alpha 0, beta 1.5, gamma -2.0.
+# Standing pose: delta 0, alpha 0, beta 1.5, gamma -2.0.
 STANDING_POSE: Final = (0.0, 0.0, 1.5, -2.0)
 
-# Joint zeros. SPEC gives the standing angles and the foot height (~0.41 m below the base link)
+# Joint zeros. The LAURON V model gives the standing angles and the foot height (~0.41 m below the base link)
 # but not the URDF's zero offsets. We choose them so that in the standing pose the femur vector
 # points 0.15 rad above horizontal and the shank hangs vertically: that puts the foot centre
-# 0.412 m below the base link, with the foot 0.36 m out from the mount (the lever that turns
-# the SPEC's +-0.25 rad swing into a ~0.18 m stroke).
+# 0.397 m below the base link (the base 0.417 m above the ground, ``standing_height``), with the
+# foot 0.358 m out from the mount: the lever that turns the lab's +-0.25 rad of alpha and delta
+# into a ~0.21 m stroke (our +-0.2 rad of yaw, ``gait.protraction``: ~0.12 m).
 _FEMUR_VECTOR_ELEVATION_STANDING: Final = 0.15
 _FEMUR_VECTOR_OFFSET: Final = math.atan2(BETA_TO_GAMMA[1], BETA_TO_GAMMA[0])  # -0.2215 rad
 BETA_ZERO_ELEVATION: Final = (
@@ -69,14 +70,14 @@ GAMMA_ZERO_ELEVATION: Final = (
     -math.pi / 2 - (BETA_ZERO_ELEVATION + STANDING_POSE[2]) - STANDING_POSE[3]
 )  # shank elevation relative to the femur frame at gamma = 0
 
-# Masses (kg), SPEC §1: base 18, 24 leg links ~1.0 each, head pan 0.1 + tilt 0.4 (42.5 total).
+# Masses (kg): base 18, 24 leg links ~1.0 each, head pan 0.1 + tilt 0.4 (42.5 total).
 BASE_MASS: Final = 18.0
 LEG_LINK_MASS: Final = 1.0
 HEAD_PAN_MASS: Final = 0.1
 HEAD_TILT_MASS: Final = 0.4
 BODY_BOX_SIZE: Final = (0.85, 0.37, 0.26)
 BODY_BOX_CENTRE: Final = (-0.12, 0.0, 0.025)
-# SPEC §1 gives the base's mass and collision box, not its centre of mass. At the box centre
+# The model gives the base's mass and collision box, not its centre of mass. At the box centre
 # (x = -0.12) the body is rear-heavy: in tripod stance the front feet then carried 10-30 N and
 # lost contact in 75 % of their stance (t_walk runs). We put it at the centroid of the six leg
 # mounts (x = -0.014), where a walking machine's designers put it: every leg shares the load.
@@ -84,7 +85,7 @@ BASE_COM: Final = (-0.014, 0.0, 0.025)
 HEAD_PAN_ORIGIN: Final = (0.28, 0.0, 0.155)  # on top of the body box, at its front
 HEAD_TILT_OFFSET: Final = (0.0, 0.0, 0.05)
 CAMERA_OFFSET: Final = (0.05, 0.0, 0.0)  # from the tilt joint, looking along +x
-CAMERA_HFOV: Final = 1.047  # SPEC §1 (rad)
+CAMERA_HFOV: Final = 1.047  # rad (60 degrees), horizontal
 
 
 @dataclass(frozen=True)

@@ -63,7 +63,7 @@ def test_robot_stands_at_spec_height_and_every_key_is_recorded_with_a_schema(pro
                     contacts_at_2s = c
         assert pose_at_2s is not None and contacts_at_2s is not None
         assert abs(pose_at_2s.pose.position.z - R.standing_height()) <= 0.03
-        assert abs(pose_at_2s.pose.position.z - 0.41) <= 0.03  # SPEC §1: feet ≈ 0.41 m below the base link
+        assert abs(pose_at_2s.pose.position.z - 0.41) <= 0.03  # docs/robot.md: the standing height
         assert contacts_at_2s.contact == [True] * 6
         assert not contacts_at_2s.body_contact
         metadata = {md.name: md.metadata for md in reader.iter_metadata()}

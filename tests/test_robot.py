@@ -1,4 +1,4 @@
-"""The robot description: SPEC §1 numbers, URDF, kinematics and mirroring."""
+"""The robot description (docs/robot.md): its numbers, URDF, kinematics and mirroring."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""braitenberg: camera -> spiking Braitenberg vehicle -> the control interface (SPEC §6).
+"""braitenberg: camera -> spiking Braitenberg vehicle -> the control interface (docs/braitenberg.md).
 
 Consumes sim/clock every tick and sim/camera on the ticks that carry a frame (lag 0); publishes
 braitenberg/neurons (rates, membrane potentials, spikes of the 8 neurons) and

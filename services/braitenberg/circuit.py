@@ -1,4 +1,4 @@
-"""The 8-neuron Braitenberg circuit of SPEC §6 in NEST: conductance-based LIF with alpha synapses.
+"""The 8-neuron Braitenberg circuit in NEST (docs/braitenberg.md): conductance-based LIF with alpha synapses.
 
 Wiring (the neurorobotics platform's reference): camera red in the left half drives neurons 0
 and 2, the right half 1 and 3, the non-red part 4, all through Poisson generators; 2 -> 7 and
@@ -6,7 +6,7 @@ and 2, the right half 1 and 3, the non-red part 4, all through Poisson generator
 0, 1 -> 5 inhibit; 4 -> 7 and 5 -> 7 excite. Neuron 5 fires tonically (threshold below rest):
 with no red in view it and the non-red bias 4 drive output 7 alone and the robot spins; red in
 view silences 5 and drives both outputs, and the robot walks towards it. This is the reference
-wiring (5 a tonic drive that red inhibits), with the SPEC's variant 0, 1 -> 4 inhibitory on by
+wiring (5 a tonic drive that red inhibits), with the known variant 0, 1 -> 4 inhibitory on by
 default (``braitenberg.inhibit_bias``): red silences the bias neuron 4 too, as the paper's prose
 has it ("neuron 5 inhibits the bias when red is seen").
 """
@@ -22,14 +22,14 @@ from phasmid.shared.config import BraitenbergConfig
 
 from .vision import Fractions
 
-# SPEC §6 neuron parameters (NEST units: pF, ms, mV, nS)
+# Neuron parameters of the reference circuit (NEST units: pF, ms, mV, nS), docs/braitenberg.md
 BASE_PARAMS = {"C_m": 25.0, "g_L": 25.0 / 10.0, "E_L": -60.5, "V_th": -60.0, "V_reset": -60.5, "t_ref": 10.0,
                "tau_syn_ex": 2.5, "tau_syn_in": 2.5, "E_ex": 0.0, "E_in": -75.0}
 GO_ON_PARAMS = {"V_th": -60.51, "V_reset": -61.6}  # neuron 5: below rest, tonic ~17 Hz
 SYNAPSES = [  # (pre, post, weight nS; negative = inhibitory)
     (2, 7, 0.15), (3, 6, 0.15), (0, 5, -1.2), (1, 5, -1.2), (4, 7, 0.105), (5, 7, 0.14),
 ]
-BIAS_INHIBITION = [(0, 4, -1.2), (1, 4, -1.2)]  # the SPEC's variant: red also silences the bias
+BIAS_INHIBITION = [(0, 4, -1.2), (1, 4, -1.2)]  # the variant: red also silences the bias
 LEFT_OUT, RIGHT_OUT = 6, 7
 
 
@@ -74,7 +74,7 @@ class BraitenbergCircuit:
         self.right = 0.0
 
     def set_input(self, f: Fractions) -> None:
-        """Poisson rates from the camera fractions (SPEC §6)."""
+        """Poisson rates from the camera fractions (docs/braitenberg.md)."""
         c = self.cfg
         self.gen_left.rate = f.red_left * c.red_rate
         self.gen_right.rate = f.red_right * c.red_rate
@@ -97,7 +97,7 @@ class BraitenbergCircuit:
 
 def command(left: float, right: float, cfg: BraitenbergConfig) -> tuple[str, float, float, float]:
     """(direction, turn, forward, turning) from the output rates: forward = min(L, R) and
-    turning = R - L, both in units of ``rate_unit`` (SPEC §6), mapped onto the control
+    turning = R - L, both in units of ``rate_unit`` (docs/braitenberg.md), mapped onto the control
     interface's motions: spin on the spot while red is not in view, walk straight or in an arc
     towards it once both outputs are active."""
     fwd = float(min(left, right)) / cfg.rate_unit

@@ -1,7 +1,8 @@
-"""From a camera frame to the Braitenberg inputs (SPEC §6): red mask and red / non-red fractions.
+"""From a camera frame to the Braitenberg inputs (docs/braitenberg.md): red mask and red / non-red
+fractions.
 
-Red: hue within ``HUE_TOLERANCE`` of 0°, saturation and value at least 30/255 (SPEC §6).
-``red_left`` / ``red_right``: the red fraction of each half of the image (the SPEC's "half's
+Red: hue within ``HUE_TOLERANCE`` of 0°, saturation and value at least 30/255.
+``red_left`` / ``red_right``: the red fraction of each half of the image (the reference circuit's "half's
 red fraction of the whole image x 2"); ``non_red``: the fraction of the image that is not red.
 """
 
@@ -13,8 +14,8 @@ import numpy as np
 
 from phasmid.shared import messages as m
 
-MIN_SATURATION = 30 / 255  # SPEC §6
-MIN_VALUE = 30 / 255  # SPEC §6
+MIN_SATURATION = 30 / 255  # the reference circuit's thresholds
+MIN_VALUE = 30 / 255
 HUE_TOLERANCE = 20.0  # degrees either side of 0: the red cylinder under our lights sits at 0 ± 3
 
 

@@ -1,4 +1,4 @@
-"""control: the high-level control interface (SPEC §5).
+"""control: the high-level control interface (docs/architecture.md).
 
 Consumes control/cmd/<source> from any number of sources (validated; garbage is logged and
 ignored) and sim/clock (lag 0); publishes control/drive every tick with the winning source.

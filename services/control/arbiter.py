@@ -1,4 +1,5 @@
-"""Arbitration between command sources (SPEC §5): priority, deadman, sticky pattern.
+"""Arbitration between command sources (docs/architecture.md, the control interface): priority,
+deadman, sticky pattern.
 
 Plain functions of simulated time, no networking."""
 

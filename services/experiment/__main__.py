@@ -1,4 +1,4 @@
-"""experiment: runs an experiment's command schedule (SPEC §7), the state machine of the paper's
+"""experiment: runs an experiment's command schedule (docs/experiments.md), the state machine of the paper's
 neurorobotics-platform experiments.
 
 Consumes sim/pose (lag 0); publishes control/cmd/experiment every tick (control waits for it in

@@ -1,4 +1,4 @@
-"""recorder: every topic under phasmid/<robot>/ into one MCAP file (DESIGN §5).
+"""recorder: every topic under phasmid/<robot>/ into one MCAP file (docs/recording-and-evaluation.md).
 
 Consumes ``phasmid/<robot>/**``; publishes only its own log events. The zenoh callback only
 queues (key, bytes, receive time); the main thread validates, writes and flushes every

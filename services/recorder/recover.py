@@ -1,4 +1,5 @@
-"""Repair an MCAP file whose writer died before ``finish()`` (DESIGN §5, ``phasmid recover``).
+"""Repair an MCAP file whose writer died before ``finish()`` (``phasmid recover``,
+docs/recording-and-evaluation.md).
 
 The seeking reader refuses such a file (no footer). Read it linearly instead and copy every
 intact record (schemas, channels, messages, metadata, attachments) into a new, finished file.

@@ -1,0 +1,73 @@
+"""The project's documentation stands alone: the topic table is generated from the code, and
+nothing refers to documents outside the repository."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from phasmid.cli.topics import render_markdown
+
+ROOT = Path(__file__).resolve().parent.parent
+
+# Files another change is rewriting right now; they still cite the old outside notes (the list of
+# what to replace is in that change's hand-over). Remove an entry once its file is clean: the goal
+# is an empty tuple.
+NOT_YET_CLEANED: tuple[str, ...] = (
+    "services/legs/",
+    "services/patterns/",
+    "shared/config.py",
+    "shared/messages.py",
+    "services/sim/sensors.py",
+    "evaluation/metrics.py",
+)
+
+# References to documents that are not part of the project. Built from pieces so this file does
+# not contain them itself; the all-caps words catch "the SPEC's ..." as well as "SPEC §2".
+OUTSIDE_REFERENCE = re.compile("|".join([
+    r"\bSPEC\b", r"\bDESIGN\b", "DESIGN" + r"\.md", "notes" + " §", r"\.\./shared",
+]))
+
+
+def test_topics_doc_is_generated_from_the_code():
+    committed = (ROOT / "docs" / "topics.md").read_text()
+    assert committed == render_markdown(), "docs/topics.md is stale: run .venv/bin/python scripts/gen_topics_doc.py"
+
+
+def _tracked_files() -> list[str]:
+    try:
+        out = subprocess.run(["git", "ls-files", "-z"], cwd=ROOT, capture_output=True, text=True, check=True).stdout
+    except (OSError, subprocess.CalledProcessError):
+        pytest.skip("not a git checkout")
+    return [f for f in out.split("\0") if f]
+
+
+def test_no_file_refers_to_documents_outside_the_project():
+    offenders = []
+    for name in _tracked_files():
+        if name.startswith("docs/") or name.startswith(NOT_YET_CLEANED):
+            continue
+        path = ROOT / name
+        if not path.is_file():
+            continue  # deleted in the work tree, not yet in the index
+        try:
+            text = path.read_text(encoding="utf-8")
+        except UnicodeDecodeError:
+            continue  # binary
+        offenders += [f"{name}:{n}: {line.strip()}" for n, line in enumerate(text.splitlines(), 1)
+                      if OUTSIDE_REFERENCE.search(line)]
+    assert not offenders, "point these at docs/ instead:\n" + "\n".join(offenders)
+
+
+def test_every_docs_link_to_a_project_file_exists():
+    missing = []
+    for doc in sorted((ROOT / "docs").glob("*.md")):
+        for target in re.findall(r"\]\(([^)#]+)(?:#[^)]*)?\)", doc.read_text()):
+            if "://" in target:
+                continue
+            if not (doc.parent / target).exists():
+                missing.append(f"{doc.name}: {target}")
+    assert not missing, "broken links:\n" + "\n".join(missing)
