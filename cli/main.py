@@ -133,6 +133,7 @@ def cmd_demo(cfg: Config, a: argparse.Namespace) -> int:
 
 
 def cmd_topics(cfg: Config, a: argparse.Namespace) -> int:
+    """``phasmid topics``: the topic table (or schemas) for the configured robot."""
     from .topics import topics_command
 
     return topics_command(a.keyexpr, cfg.bus.robot, a.schema)

@@ -6,9 +6,14 @@ user sees and the documented table cannot disagree with what the services and th
 
 from __future__ import annotations
 
+import ast
 import inspect
+import io
 import json
 import re
+import sys
+import textwrap
+import tokenize
 import types
 from collections.abc import Iterable
 from typing import Annotated, Any, Literal, Union, get_args, get_origin
@@ -64,9 +69,7 @@ TABLE_HEADER = ("key", "type", "schema", "publisher", "per tick")
 
 
 def topics_command(expr: str | None, robot: str, with_schema: bool) -> int:
-    """``phasmid topics [KEYEXPR] [--schema]``: 0, or 1 when nothing matches."""
-    import sys
-
+    """``phasmid topics [KEYEXPR] [--schema]``: 0, 1 when nothing matches, 2 for a bad expression."""
     try:
         chosen = select(expr, robot)
     except ValueError as e:
@@ -137,20 +140,25 @@ def type_text(tp: Any) -> str:
 
 
 def _field_notes(struct: type) -> dict[str, str]:
-    """The comment next to (or right above) each field in the Struct's source."""
+    """The comment at the end of each field's line, or else the comment lines right above it,
+    in the Struct's source: the units and meanings the code states next to the field."""
+    source = textwrap.dedent(inspect.getsource(struct))
+    comments = {tok.start[0]: tok.string.lstrip("#").strip()
+                for tok in tokenize.generate_tokens(io.StringIO(source).readline) if tok.type == tokenize.COMMENT}
+    lines = source.splitlines()
     notes: dict[str, str] = {}
-    above: list[str] = []
-    for line in inspect.getsource(struct).splitlines():
-        stripped = line.strip()
-        if stripped.startswith("#"):
-            above.append(stripped.lstrip("# "))
+    for node in ast.parse(source).body[0].body:  # type: ignore[attr-defined]
+        if not (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name)):
             continue
-        field = re.match(r"\s+(\w+):[^#]*(?:#\s*(.*))?$", line)
-        if field and not stripped.startswith(("def ", "@", '"')):
-            note = field.group(2) or " ".join(above)
-            if note:
-                notes[field.group(1)] = note
-        above = []
+        note = comments.get(node.end_lineno or node.lineno, "")
+        if not note:  # a block of whole-line comments directly above the field
+            above, n = [], node.lineno - 1
+            while n in comments and lines[n - 1].lstrip().startswith("#"):
+                above.insert(0, comments[n])
+                n -= 1
+            note = " ".join(above)
+        if note:
+            notes[node.target.id] = note
     return notes
 
 
