@@ -25,10 +25,13 @@ NOT_YET_CLEANED: tuple[str, ...] = (
     "evaluation/metrics.py",
 )
 
-# References to documents that are not part of the project. Built from pieces so this file does
-# not contain them itself; the all-caps words catch "the SPEC's ..." as well as "SPEC §2".
+# References to documents that are not part of the project: the two working notes by name (the
+# all-caps words alone, so "the <NAME>'s variant" counts as well as "<NAME> §2"), the design
+# file, the notes' sections and the folder beside the repository. Spelled in pieces so that this
+# file does not match itself.
+_SPEC, _DESIGN = "SP" + "EC", "DES" + "IGN"
 OUTSIDE_REFERENCE = re.compile("|".join([
-    r"\bSPEC\b", r"\bDESIGN\b", "DESIGN" + r"\.md", "notes" + " §", r"\.\./shared",
+    rf"\b{_SPEC}\b", rf"\b{_DESIGN}\b", rf"{_DESIGN}\.md", "notes" + " §", r"\.\./" + "shared",
 ]))
 
 
