@@ -1,4 +1,4 @@
-"""Metrics of a run, computed from its recording (SPEC §7): distance, speed, heading, curvature,
+"""Metrics of a run, computed from its recording (docs/experiments.md): distance, speed, heading, curvature,
 zig-zag, obstacle, gait (duty factor, step frequency, inter-leg phases, tripod synchrony) and
 body attitude. ``phasmid run`` and ``phasmid eval`` both call ``compute``, so they agree.
 

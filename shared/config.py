@@ -33,7 +33,7 @@ class BusConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     robot: Annotated[str, Meta(pattern=r"^[A-Za-z0-9_\-]+$")] = "lauron"
     connect: list[str] = msgspec.field(default_factory=lambda: [DEFAULT_ROUTER])
     # "peer": processes talk directly after meeting at the router (~70 us per hop here);
-    # "client": everything goes through the router (~130 us per hop, measured in notes §B).
+    # "client": everything goes through the router (more per hop: docs/deployment.md, bus modes).
     mode: Literal["peer", "client"] = "peer"
     listen: list[str] = msgspec.field(default_factory=list)
     # Largest payload a subscriber accepts; larger ones are rejected with a log event.
@@ -41,12 +41,12 @@ class BusConfig(Struct, kw_only=True, forbid_unknown_fields=True):
 
 
 class TimeConfig(Struct, kw_only=True, forbid_unknown_fields=True):
-    """The time model of DESIGN §4."""
+    """The time model (docs/architecture.md, time)."""
 
     mode: Literal["lockstep", "realtime"] = "lockstep"
-    physics_dt: PositiveFloat = 0.002  # guide value (DESIGN §4)
-    control_dt: PositiveFloat = 0.01  # guide value (DESIGN §4)
-    snn_dt: PositiveFloat = 0.001  # SPEC §2
+    physics_dt: PositiveFloat = 0.002  # guide value (docs/architecture.md)
+    control_dt: PositiveFloat = 0.01  # guide value (docs/architecture.md)
+    snn_dt: PositiveFloat = 0.001  # the spiking network's step (docs/motor-primitives.md)
     # A lockstep participant missing an input this long names it in a stall log event.
     stall_timeout: PositiveFloat = 2.0
     # ...and re-publishes its last outputs this often while it waits, so a participant that
@@ -76,7 +76,7 @@ class CameraConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     width: PositiveInt = 64
     height: PositiveInt = 48
     every: PositiveInt = 10  # publish a frame every N control ticks (10 Hz at 10 ms ticks)
-    hfov: PositiveFloat = 1.047  # SPEC §1
+    hfov: PositiveFloat = 1.047  # docs/robot.md (camera)
     shader: Literal["minimal", "default"] = "minimal"
 
 
@@ -109,18 +109,18 @@ class SimConfig(Struct, kw_only=True, forbid_unknown_fields=True):
 
 
 class RecorderConfig(Struct, kw_only=True, forbid_unknown_fields=True):
-    """MCAP recording (DESIGN §5)."""
+    """MCAP recording (docs/recording-and-evaluation.md)."""
 
     out: str = ""  # file path; empty: runs/<timestamp>/run.mcap
     keyexpr: str = "**"  # below phasmid/<robot>/
-    # DESIGN §5 asks for at least every 0.5 s; half that keeps the loss of a SIGKILL well under.
+    # At least every 0.5 s (docs/recording-and-evaluation.md); half that keeps the loss of a SIGKILL well under.
     flush_interval: PositiveFloat = 0.25
     compression: Literal["zstd", "lz4", "none"] = "zstd"
     chunk_size: PositiveInt = 256 * 1024
 
 
 class GaitConfig(Struct, kw_only=True, forbid_unknown_fields=True):
-    """Step timing and stroke of the leg-local behaviours and motor primitives (SPEC §2-§3).
+    """Step timing and stroke of the leg-local behaviours and motor primitives (docs/behaviours.md, docs/motor-primitives.md).
 
     Tuned on the open-loop tripod (t_walk, 20 s): 0.5 s phases and a 0.2 rad stroke walk the
     robot at ~0.15 m/s with body height within 5 mm; the lift clears 0.12 m at the foot.
@@ -128,7 +128,7 @@ class GaitConfig(Struct, kw_only=True, forbid_unknown_fields=True):
 
     swing_time: PositiveFloat = 0.5  # s for u to run 0 -> 1 in swing (at speed 1)
     stance_time: PositiveFloat = 0.5  # s in stance
-    # Yaw amplitude of the stroke, rad each way (SPEC: alpha/delta +-0.25 each = +-0.35 rad yaw;
+    # Yaw amplitude of the stroke, rad each way (the lab's values: alpha/delta +-0.25 each = +-0.35 rad yaw;
     # we keep +-0.2 rad yaw: ~0.16 m stroke at the middle legs, and no leg collides with its neighbour).
     protraction: Annotated[float, Meta(gt=0, le=0.6)] = 0.2
     lift_beta: Annotated[float, Meta(ge=0, le=0.7)] = 0.6  # rad added to beta at mid-swing (1.5 -> 2.1)
@@ -143,7 +143,7 @@ class GaitConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     # A swing without touch-down is extended by at most this fraction of swing_time (a "late"
     # touch-down), then it ends anyway, so a leg over a hole cannot stall the gait forever.
     swing_extension: Fraction = 0.3
-    # Loss of contact extends a stance (SPEC §3): without ground contact a stance leg carries
+    # Loss of contact extends a stance (docs/behaviours.md): without ground contact a stance leg carries
     # nothing, so its goal (the body carried through its stroke) advances at this rate only.
     stance_without_contact: Fraction = 0.8  # 0.5 slowed the CPG tripod by a third (front legs)
     # The primitive is commanded at most this far (in u) ahead of where the sensed foot is: about
@@ -172,7 +172,7 @@ class GaitConfig(Struct, kw_only=True, forbid_unknown_fields=True):
 
 
 class MotorConfig(Struct, kw_only=True, forbid_unknown_fields=True):
-    """The spiking motor primitives (SPEC §2 guide values)."""
+    """The spiking motor primitives (docs/motor-primitives.md)."""
 
     backend: Literal["fast", "nengo"] = "fast"
     n_u: PositiveInt = 200
@@ -188,10 +188,10 @@ class MotorConfig(Struct, kw_only=True, forbid_unknown_fields=True):
 
 
 class PatternsConfig(Struct, kw_only=True, forbid_unknown_fields=True):
-    """The coordination patterns (SPEC §4) and the heading hold of straight walking."""
+    """The coordination patterns (docs/patterns.md) and the heading hold of straight walking."""
 
     # Walking forward or backward, the patterns hold the heading the robot had when the command
-    # began, by narrowing the step width on the side to turn towards (the SPEC's turning
+    # began, by narrowing the step width on the side to turn towards (the primitives' turning
     # mechanism). Without it, the per-leg decoding bias of the spiking primitives (different
     # neurons per leg) turned the robot by up to 25 degrees in 30 s, seed-dependent.
     heading_hold: bool = True
@@ -202,7 +202,7 @@ class PatternsConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     # alone let the robot crab sideways (0.25 m over 3.8 m with yaw within ±2°, forward, seed 0).
     # 0 holds the heading only.
     line_lookahead: NonNegFloat = 1.0
-    # Cruse rules 1-3 (SPEC §4) as shifts of the receiver's posterior extreme position (PEP),
+    # Cruse rules 1-3 (docs/patterns.md) as shifts of the receiver's posterior extreme position (PEP),
     # in stroke units (+1 front of the stroke, -1 rear). Walknet's shifts are in metres for a
     # stroke of ~0.2 m on its robot; ours is ~0.16 m, i.e. 0.08 m per stroke unit: x 10 (rounded).
     cruse_pep: Annotated[float, Meta(ge=-1, le=1)] = -0.6  # where a stance ends with no rule active
@@ -224,7 +224,7 @@ class PatternsConfig(Struct, kw_only=True, forbid_unknown_fields=True):
 
 
 class ControlConfig(Struct, kw_only=True, forbid_unknown_fields=True):
-    """The control interface (SPEC §5): who may command, and for how long a command lasts."""
+    """The control interface (docs/architecture.md, control interface): who may command, and for how long a command lasts."""
 
     # Higher wins. A person at the CLI overrides the Braitenberg vehicle; an experiment's
     # schedule overrides both (it is the experiment).
@@ -240,13 +240,13 @@ class ControlConfig(Struct, kw_only=True, forbid_unknown_fields=True):
 
 
 class BraitenbergConfig(Struct, kw_only=True, forbid_unknown_fields=True):
-    """The spiking Braitenberg vehicle (SPEC §6: the neurorobotics platform's circuit)."""
+    """The spiking Braitenberg vehicle (docs/braitenberg.md: the neurorobotics platform's circuit)."""
 
     red_rate: PositiveFloat = 1000.0  # Hz of Poisson input per unit red fraction of a half
-    # Hz per unit non-red fraction. SPEC §6 gives 1000 and a vehicle variant with 75; at 1000 the
+    # Hz per unit non-red fraction. The reference circuit gives 1000 and a vehicle variant with 75; at 1000 the
     # bias neuron 4 runs at its refractory limit (100 Hz) and no red input can silence it.
     non_red_rate: PositiveFloat = 75.0
-    # SPEC §6's variant with 0, 1 -> 4 inhibitory too: red in view silences the bias neuron 4 as
+    # The reference circuit's variant with 0, 1 -> 4 inhibitory too: red in view silences the bias neuron 4 as
     # well as 5, so only the red detectors drive the outputs. Without it 4 -> 7 keeps turning the
     # robot left while the target is small and on the right: from 8 m it never got closer than
     # 6.2 m in 120 s, spinning round each time the target left the view (braitenberg:far).

@@ -104,7 +104,7 @@ class SimClock(Stamped, kw_only=True):
 class JointState(Stamped, kw_only=True):
     """``sim/joints``: measured joint angles (rad), velocities (rad/s) and drive torques (N·m).
 
-    Legs are rows 0-5 (SPEC §1 numbering); columns are delta, alpha, beta, gamma.
+    Legs are rows 0-5 (docs/robot.md numbering); columns are delta, alpha, beta, gamma.
     """
 
     position: Annotated[list[LegJoints], Six]
@@ -211,7 +211,7 @@ class LegCommand(Stamped, kw_only=True):
 
 
 class BehaviourTrace(Struct, forbid_unknown_fields=True):
-    """Motivation, activity and reflection of one behaviour (SPEC §3)."""
+    """Motivation, activity and reflection of one behaviour (docs/behaviours.md)."""
 
     motivation: Unit
     activity: Unit

@@ -48,7 +48,7 @@ def test_topics_lists_every_topic_with_type_schema_and_publisher(capsys):
 
 
 @pytest.mark.parametrize(("expr", "expected"), [
-    ("sim/*", {"sim/clock", "sim/joints", "sim/contacts", "sim/pose", "sim/camera", "sim/world"}),
+    ("sim/*", {"sim/clock", "sim/joints", "sim/contacts", "sim/pose", "sim/imu", "sim/camera", "sim/world"}),
     ("phasmid/lauron/sim/pose", {"sim/pose"}),
     ("legs/3/command", {"legs/*/command"}),  # a concrete leg matches the per-leg pattern
     ("control/**", {"control/drive", "control/cmd/*"}),

@@ -16,14 +16,7 @@ ROOT = Path(__file__).resolve().parent.parent
 # Files another change is rewriting right now; they still cite the old outside notes (the list of
 # what to replace is in that change's hand-over). Remove an entry once its file is clean: the goal
 # is an empty tuple.
-NOT_YET_CLEANED: tuple[str, ...] = (
-    "services/legs/",
-    "services/patterns/",
-    "shared/config.py",
-    "shared/messages.py",
-    "services/sim/sensors.py",
-    "evaluation/metrics.py",
-)
+NOT_YET_CLEANED: tuple[str, ...] = ()
 
 # References to documents that are not part of the project: the two working notes by name (the
 # all-caps words alone, so "the <NAME>'s variant" counts as well as "<NAME> §2"), the design

@@ -1,4 +1,4 @@
-"""The CPG tripod pattern (SPEC §4): groups A = {0, 3, 4} and B = {1, 2, 5} alternate swing and
+"""The CPG tripod pattern (docs/patterns.md): groups A = {0, 3, 4} and B = {1, 2, 5} alternate swing and
 stance; each group waits, through the reflections of its legs' behaviours, until the other group
 has finished its phase too. Stable by construction: the sync is re-established every half cycle."""
 

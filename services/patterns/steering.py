@@ -1,11 +1,11 @@
-"""From a drive command to step widths per leg (SPEC §2, turning; §5)."""
+"""From a drive command to step widths per leg (docs/patterns.md, step widths)."""
 
 from __future__ import annotations
 
 from phasmid.shared import robot as R
 
 # A step width changes by at most 1 per this many seconds: a full reversal takes twice that,
-# so a direction change is smooth (SPEC §2) and no stance foot is yanked across its stroke.
+# so a direction change is smooth and no stance foot is yanked across its stroke.
 STEP_WIDTH_CHANGE_TIME = 0.5
 
 

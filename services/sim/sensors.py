@@ -12,7 +12,7 @@ from phasmid.shared import robot as R
 from phasmid.shared.config import CameraConfig
 
 # A foot is "in contact" above this normal force. Physics reports pairs that are merely within
-# the contact offset with zero impulse (notes §A3); 1 N ignores those and a grazing touch.
+# the contact offset with zero impulse (docs/robot.md, sensors); 1 N ignores those and a grazing touch.
 CONTACT_THRESHOLD_N = 1.0
 
 
@@ -72,7 +72,7 @@ class HeadCamera:
     def __init__(self, cfg: CameraConfig, tilt_link: sapien.physx.PhysxArticulationLinkComponent) -> None:
         self.width, self.height = cfg.width, cfg.height
         self.camera = sapien.render.RenderCameraComponent(cfg.width, cfg.height)
-        # SPEC §1 gives the horizontal field of view; SAPIEN takes the vertical one.
+        # The robot's camera is given by its horizontal field of view; SAPIEN takes the vertical one.
         fovy = 2 * math.atan(math.tan(cfg.hfov / 2) * cfg.height / cfg.width)
         self.camera.set_fovy(fovy)
         self.camera.near, self.camera.far = 0.02, 60.0

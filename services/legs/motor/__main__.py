@@ -1,4 +1,4 @@
-"""legs-motor: the motor control layer, spiking swing and stance primitives per leg (SPEC §2).
+"""legs-motor: the motor control layer, spiking swing and stance primitives per leg (docs/motor-primitives.md).
 
 Consumes legs/<i>/behaviour with lag 1 (the behaviour of tick k - 1 drives the network during
 tick k, so the network runs in parallel with the sim's physics step); publishes

@@ -1,6 +1,6 @@
 """What the motor primitives are: their spiking networks, described with Nengo (NEF).
 
-Per leg there is a swing and a stance primitive (SPEC §2). Each is a chain of LIF populations
+Per leg there is a swing and a stance primitive (docs/motor-primitives.md). Each is a chain of LIF populations
 
     u --b(u)--> f --> g_plus  = (x + s)/2 --square--> goal-out    (x = 2 b_fa - 1, s = step width)
                   --> g_minus = (x - s)/2 --square--> goal-out
@@ -61,7 +61,7 @@ def elevate_gain(kind: str, gait: GaitConfig) -> float:
 
 
 def base_trajectories(u: np.ndarray | float) -> np.ndarray:
-    """SPEC §2 base trajectories: [fore-aft (1 - cos pi u)/2, lift (1 - cos 2 pi u)/2]."""
+    """The base trajectories: [fore-aft (1 - cos pi u)/2, lift (1 - cos 2 pi u)/2]."""
     u = np.asarray(u, dtype=float)
     return np.stack([(1 - np.cos(np.pi * u)) / 2, (1 - np.cos(2 * np.pi * u)) / 2], axis=-1)
 
@@ -80,7 +80,7 @@ def kind_sign(kind: str) -> float:
 # Inhibition of the g populations, in units of the represented value: Nengo scales a connection
 # into ``ens.neurons`` by each neuron's gain, so a neuron with intercept e is silenced once
 # k·inhibition > 1 + |x| / radius - ... <= 2 for our radii. k = 3 silences every neuron from an
-# inhibition of 0.67 on, and fades them gradually below it: the smooth hand-over of SPEC §2.
+# inhibition of 0.67 on, and fades them gradually below it: the smooth hand-over of the primitives.
 INHIBITION = 3.0
 
 
