@@ -3,17 +3,21 @@ the control interface's arbitration: plain functions of ticks, tested without a 
 
 from __future__ import annotations
 
+import math
+
 import pytest
 
 from phasmid.services.control.arbiter import Arbiter
-from phasmid.services.legs.local.leg import WAITING_FOR_CONTACT, LegBehaviours
+from phasmid.services.legs.local.cruse import CruseRules
+from phasmid.services.legs.local.leg import WAITING_FOR_CONTACT, LegBehaviours, LegSense, stroke_of, u_of
 from phasmid.services.patterns.coordinator import Coordinator
 from phasmid.services.patterns.cpg import CpgTripod
+from phasmid.services.patterns.odometry import LegOdometry
 from phasmid.services.patterns.steering import approach, heading_correction, target_step_widths
 from phasmid.shared import messages as m
 from phasmid.shared import robot as R
 from phasmid.shared.behaviour import Behaviour, complementary, step_complementary
-from phasmid.shared.config import ControlConfig, GaitConfig
+from phasmid.shared.config import ControlConfig, GaitConfig, PatternsConfig
 
 DT = 0.01
 GAIT = GaitConfig()
@@ -43,33 +47,144 @@ def test_complementary_behaviours_leave_one_active():
     assert a.inhibition == pytest.approx(b.activity)
 
 
-def _run_leg(leg: LegBehaviours, want: tuple[float, float], ticks: int, contact: bool = False) -> None:
+def _step(leg: LegBehaviours, want: tuple[float, float], stroke: float | None = None, contact: bool = False,
+          speed: float = 1.0, width: float = 1.0):
+    """One tick; the foot follows the primitive perfectly unless ``stroke`` says where it is."""
+    at = stroke if stroke is not None else stroke_of(leg.phase, leg.u) * width
+    return leg.step(*want, sense=LegSense(stroke=at, contact=contact), width=width, speed=speed, walking=True)
+
+
+def _run_leg(leg: LegBehaviours, want: tuple[float, float], ticks: int, **kw) -> None:
     for _ in range(ticks):
-        leg.step(*want, contact=contact, speed=1.0, walking=True)
+        _step(leg, want, **kw)
 
 
 def test_swing_runs_its_primitive_input_from_0_to_1_and_touchdown_ends_it():
     leg = LegBehaviours(0, GAIT, DT)
-    _run_leg(leg, (0.0, 1.0), 40, contact=True)  # first phase: stance from mid-stroke
-    assert leg.phase == "stance"
+    _run_leg(leg, (0.0, 1.0), 80, contact=True)
+    assert leg.phase == "stance" and leg.done("stance")
     us = []
     for _ in range(30):
-        out = leg.step(1.0, 0.0, contact=False, speed=1.0, walking=True)
-        us.append(out.u)
+        us.append(_step(leg, (1.0, 0.0), contact=False).u)
     assert leg.phase == "swing"
     assert us[-1] > us[5] > 0  # u rises through the swing (1 - r)
     _run_leg(leg, (1.0, 0.0), 10, contact=False)
-    out = leg.step(1.0, 0.0, contact=True, speed=1.0, walking=True)  # touch-down after 70 %
+    out = _step(leg, (1.0, 0.0), contact=True)  # touch-down after 70 %
     assert leg.swing.reflection == 0.0 and leg.done("swing") and out.u == 1.0
+
+
+def test_a_phase_starts_where_the_sensed_foot_is():
+    leg = LegBehaviours(0, GAIT, DT)
+    _run_leg(leg, (1.0, 0.0), 4, stroke=-0.4)  # lift-off with the foot 40 % back (a shifted PEP)
+    assert leg.phase == "swing" and u_of("swing", -0.4) <= leg.u <= u_of("swing", -0.4) + GAIT.sensed_lead + 1e-9
+    _run_leg(leg, (0.0, 1.0), 4, stroke=0.6, contact=True)  # an early touch-down, 60 % forward
+    assert leg.phase == "stance" and u_of("stance", 0.6) <= leg.u <= u_of("stance", 0.6) + GAIT.sensed_lead + 1e-9
+
+
+def test_a_foot_that_does_not_move_makes_no_progress():
+    leg = LegBehaviours(2, GAIT, DT)
+    _run_leg(leg, (0.0, 1.0), 200, stroke=-0.2, contact=True)  # the foot is stuck
+    assert leg.u == pytest.approx(u_of("stance", -0.2) + GAIT.sensed_lead, abs=1e-9) and not leg.done("stance")
+    _run_leg(leg, (0.0, 1.0), 200, contact=True)  # the foot follows: the stance reaches its goal
+    assert leg.done("stance")
+
+
+def test_stance_slows_with_the_speed_and_the_swing_does_not():
+    def ticks_to_done(phase: str, speed: float) -> int:
+        leg = LegBehaviours(3, GAIT, DT)
+        want = (1.0, 0.0) if phase == "swing" else (0.0, 1.0)
+        if phase == "swing":
+            _run_leg(leg, (0.0, 1.0), 100, contact=True)
+        for n in range(1, 1000):
+            _step(leg, want, contact=phase == "stance" or leg.u >= 0.95, speed=speed)
+            if leg.done(phase) and n > 3:
+                return n
+        return 1000
+
+    assert ticks_to_done("stance", 0.3) > 2.5 * ticks_to_done("stance", 1.0)
+    assert ticks_to_done("swing", 0.3) == ticks_to_done("swing", 1.0)
 
 
 def test_swing_without_touchdown_waits_then_ends_late():
     leg = LegBehaviours(1, GAIT, DT)
-    _run_leg(leg, (0.0, 1.0), 40, contact=True)
+    _run_leg(leg, (0.0, 1.0), 80, contact=True)
     _run_leg(leg, (1.0, 0.0), int(GAIT.swing_time / DT) + 5, contact=False)
     assert leg.swing.reflection == WAITING_FOR_CONTACT and not leg.done("swing")  # the late touch-down
-    _run_leg(leg, (1.0, 0.0), int(GAIT.swing_extension * GAIT.swing_time / DT) + 2, contact=False)
-    assert leg.done("swing")  # extension over: ends anyway
+    _run_leg(leg, (1.0, 0.0), int((GAIT.swing_extension + 0.5) * GAIT.swing_time / DT) + 2, contact=False)
+    assert leg.done("swing")  # extension over: ends anyway (a safety limit)
+
+
+def test_a_swing_that_meets_an_obstacle_retracts_and_lifts_higher():
+    leg = LegBehaviours(0, GAIT, DT)
+    _run_leg(leg, (0.0, 1.0), 80, contact=True)
+    _run_leg(leg, (1.0, 0.0), 25, contact=False)  # lifted, on its way forward
+    before = leg.u
+    assert GAIT.elevator_from < before < GAIT.touchdown_after
+    out = _step(leg, (1.0, 0.0), contact=True)  # the foot hits something mid-swing
+    assert leg.u == pytest.approx(before - GAIT.elevator_retract) and out.elevate == 1.0
+    assert leg.phase == "swing" and not leg.done("swing")
+    leg2 = LegBehaviours(0, GAIT, DT)
+    _run_leg(leg2, (0.0, 1.0), 80, contact=True)
+    _run_leg(leg2, (1.0, 0.0), 12, contact=False)
+    stuck = stroke_of("swing", leg2.u)
+    outs = [_step(leg2, (1.0, 0.0), stroke=stuck, contact=False) for _ in range(40)]
+    assert max(o.elevate for o in outs) == 1.0  # held back: the same reflex
+
+
+def _behaviour(leg: int, phase: str, stroke: float = 0.0, disabled: bool = False) -> m.LegBehaviour:
+    t = m.BehaviourTrace(motivation=1.0, activity=1.0, reflection=0.5)
+    return m.LegBehaviour(tick=0, stamp=0.0, leg=leg, swing=t, stance=t, phase=phase, u=0.5,  # type: ignore[arg-type]
+                          walking=True, stroke=stroke, disabled=disabled)
+
+
+PC = PatternsConfig()
+
+
+def _pep(receiver: int, *senders: m.LegBehaviour, t: float = 1.0, rules: CruseRules | None = None) -> float:
+    rules = rules or CruseRules(receiver, PC)
+    return rules.pep({b.leg: b for b in senders}, t)
+
+
+@pytest.mark.parametrize(("receiver", "sender", "drop"), [
+    (2, 4, PC.cruse_rule1_same), (0, 2, PC.cruse_rule1_same),  # posterior swing -> anterior
+    (4, 2, PC.cruse_rule1_backward), (2, 0, PC.cruse_rule1_backward),  # anterior swing -> posterior
+    (2, 3, PC.cruse_rule1_across_middle), (3, 2, PC.cruse_rule1_across_middle),  # across, both ways
+    (0, 1, PC.cruse_rule1_across), (5, 4, PC.cruse_rule1_across),
+])
+def test_rule1_a_swinging_neighbour_moves_the_pep_back(receiver, sender, drop):
+    assert _pep(receiver, _behaviour(sender, "stance", 0.5)) == pytest.approx(PC.cruse_pep)
+    assert _pep(receiver, _behaviour(sender, "swing")) == pytest.approx(PC.cruse_pep - drop)
+
+
+@pytest.mark.parametrize(("receiver", "sender", "rise"), [
+    (2, 4, PC.cruse_rule2_same), (0, 2, PC.cruse_rule2_same), (1, 0, PC.cruse_rule2_across), (0, 1, PC.cruse_rule2_across),
+])
+def test_rule2_a_touchdown_moves_the_pep_forward_for_a_window(receiver, sender, rise):
+    rules = CruseRules(receiver, PC)
+    rules.observe({sender: _behaviour(sender, "swing")}, 1.0)
+    down = _behaviour(sender, "stance", 0.9)
+    rules.observe({sender: down}, 1.01)
+    assert _pep(receiver, down, t=1.01 + PC.cruse_rule2_window / 2, rules=rules) == pytest.approx(PC.cruse_pep + rise)
+    assert _pep(receiver, down, t=1.02 + PC.cruse_rule2_window, rules=rules) == pytest.approx(PC.cruse_pep)
+
+
+@pytest.mark.parametrize(("receiver", "sender", "weight"), [
+    (2, 0, PC.cruse_rule3_same_front), (4, 2, PC.cruse_rule3_same_hind),  # anterior -> posterior
+    (1, 0, PC.cruse_rule3_across_front), (0, 1, PC.cruse_rule3_across_front),  # across, both ways
+])
+def test_rule3_a_neighbour_far_back_in_stance_moves_the_pep_forward(receiver, sender, weight):
+    assert _pep(receiver, _behaviour(sender, "stance", 0.5)) == pytest.approx(PC.cruse_pep)  # not far back yet
+    far = _pep(receiver, _behaviour(sender, "stance", -1.0))
+    half = _pep(receiver, _behaviour(sender, "stance", -0.5))
+    assert far == pytest.approx(PC.cruse_pep + weight) and PC.cruse_pep < half < far
+    assert _pep(2, _behaviour(4, "stance", -1.0)) == pytest.approx(PC.cruse_pep)  # rule 3 runs front to back only
+
+
+def test_a_disabled_leg_is_bridged_so_front_and_hind_legs_couple():
+    lost = _behaviour(2, "swing", disabled=True)
+    assert _pep(0, lost) == pytest.approx(PC.cruse_pep)  # a leg held up inhibits nobody
+    assert _pep(0, lost, _behaviour(4, "swing")) == pytest.approx(PC.cruse_pep - PC.cruse_rule1_same)
+    assert _pep(4, lost, _behaviour(0, "stance", -1.0)) == pytest.approx(PC.cruse_pep + PC.cruse_rule3_same_front)
 
 
 def test_cpg_tripod_flips_only_when_both_groups_finished():
@@ -104,19 +219,22 @@ def test_heading_correction_turns_towards_the_held_heading():
     assert backward[1] > -1.0 and backward[0] == -1.0  # walking backwards the right legs shorten
 
 
-def _pose(x: float, y: float) -> m.BodyPose:
-    zero = m.Vector3(x=0.0, y=0.0, z=0.0)
-    return m.BodyPose(tick=0, stamp=0.0, timestamp=m.Time(sec=0, nsec=0),
-                      pose=m.Pose(position=m.Vector3(x=x, y=y, z=0.0), orientation=m.Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)),
-                      linear_velocity=zero, angular_velocity=zero)
-
-
 def test_straight_walking_steers_back_to_the_line_it_began_on():
     c = Coordinator(GAIT, DT)
-    c.held_heading, c.held_origin = 0.0, (0.0, 0.0)
-    assert c.line_heading(_pose(1.0, 0.0), "forward") == 0.0  # on the line: the held heading
-    assert c.line_heading(_pose(1.0, -0.2), "forward") > 0.0  # drifted right: aim left of it
-    assert c.line_heading(_pose(-1.0, -0.2), "backward") < 0.0  # backwards the body turns the other way
+    c.held_heading = 0.0
+    assert c.line_heading((1.0, 0.0), "forward") == 0.0  # on the line: the held heading
+    assert c.line_heading((1.0, -0.2), "forward") > 0.0  # drifted right: aim left of it
+    assert c.line_heading((-1.0, -0.2), "backward") < 0.0  # backwards the body turns the other way
+
+
+def test_leg_odometry_follows_the_stance_feet():
+    odo = LegOdometry()
+    for k in range(11):
+        legs = [_behaviour(i, "stance") for i in range(6)]
+        for b in legs:
+            b.contact, b.foot = True, [0.3 - 0.01 * k, 0.1 * (b.leg - 3), -0.4]  # feet move back 1 cm a tick
+        x, y = odo.update(legs, heading=math.pi / 2)  # facing +y
+    assert x == pytest.approx(0.0, abs=1e-9) and y == pytest.approx(0.1)
 
 
 def test_arbiter_priority_handover_deadman_and_sticky_pattern():
