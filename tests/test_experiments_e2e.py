@@ -1,5 +1,5 @@
 """The paper's walking experiments 1-4 as one-command runs, with the CPG tripod and with Cruse;
-CPG Local drifting; Cruse adapting to a lifted leg; switching patterns mid-run."""
+CPG Local drifting; switching patterns mid-run."""
 
 from __future__ import annotations
 
@@ -35,22 +35,9 @@ def test_a_run_that_misses_its_criteria_exits_nonzero(tmp_path):
     assert "FAIL" in out
 
 
-def test_cruse_walks_forward_with_stable_inter_leg_phases(tmp_path):
+def test_cruse_walks_forward_within_the_criteria(tmp_path):
     rc, result, out = phasmid_run(tmp_path, "forward", "--pattern", "cruse")
-    assert rc == 0 and result["pass"], out
-    mt = result["metrics"]
-    for i in range(1, 6):
-        assert mt[f"phase_spread_{i}"] < 0.1, f"leg {i} phase wanders: {mt[f'phase_spread_{i}']:.3f}"
-
-
-def test_cruse_still_walks_with_a_middle_leg_held_lifted(tmp_path):
-    _rc, result, out = phasmid_run(tmp_path, "forward", "--pattern", "cruse", "--disable-leg", "2")
-    mt = result["metrics"]
-    assert mt["distance"] > 1.0, out
-    assert mt["body_contact_ticks"] == 0 and mt["roll_abs_max"] < 15 and mt["pitch_abs_max"] < 15
-    assert mt["duty_factor_2"] == 0.0  # leg 2 never stood: it was held up the whole run
-    for i in (0, 1, 3, 4, 5):
-        assert mt[f"step_frequency_{i}"] > 0.5
+    assert rc == 0 and result["pass"], out  # speed, five legs, random start: test_coordination_e2e
 
 
 def test_cpg_local_drifts_out_of_sync_while_cpg_stays_locked(tmp_path):

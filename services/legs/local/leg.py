@@ -47,6 +47,9 @@ WAITING_FOR_CONTACT = 0.03
 MIN_SENSED_WIDTH = 0.15
 # A swing starts at most half-way: past that its lift would start on the way down.
 SWING_START_MAX = 0.5
+# A lift-off's contact flickers for a tick or two: a foot counts as lifted after this many ticks
+# without contact (one tick let the reflex fire ~50 times in 30 s on flat ground, speed 1).
+LIFTED_TICKS = 3
 ELEVATE_FADE = 0.25  # of u: the elevator reflex's extra lift fades out over the swing's last quarter
 
 
@@ -103,7 +106,8 @@ class LegBehaviours:
     touched_down: bool = False
     blocked: int = 0  # consecutive swing ticks with the foot held back from its command
     tries: int = 0  # elevator reflexes in this swing
-    lifted: bool = False  # the swinging foot has left the ground
+    lifted: bool = False  # the swinging foot has left the ground (for LIFTED_TICKS in a row)
+    airborne: int = 0  # consecutive swing ticks without contact
     elevate: float = 0.0
     stance_u0: float = 0.5  # stance input while not walking (the standing posture; random start)
 
@@ -138,7 +142,7 @@ class LegBehaviours:
         start = u_of(phase, position) if position is not None else 0.0
         self.u = min(start, SWING_START_MAX) if phase == "swing" else start
         self.touched_down = self.lifted = False
-        self.swing_ticks = self.blocked = self.tries = 0
+        self.swing_ticks = self.blocked = self.tries = self.airborne = 0
         self.elevate = 0.0
 
     def _advance(self, position: float | None, contact: bool, speed: float) -> None:
@@ -163,7 +167,8 @@ class LegBehaviours:
     def _obstructed(self, contact: bool, held_back: bool) -> bool:
         """The elevator reflex: True (and u retracted) when the swinging foot met an obstacle."""
         g = self.gait
-        self.lifted = self.lifted or not contact
+        self.airborne = 0 if contact else self.airborne + 1
+        self.lifted = self.lifted or self.airborne >= LIFTED_TICKS
         self.blocked = self.blocked + 1 if held_back and self.u < g.touchdown_after else 0
         # a contact counts once the foot has left the ground: at lift-off it is still down
         early_contact = contact and self.lifted and g.elevator_from < self.u < g.touchdown_after
