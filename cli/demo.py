@@ -8,10 +8,12 @@ it against the experiment's criteria. ``--sweep`` runs the foundation's joint sw
 
 from __future__ import annotations
 
+import json
 import sys
 from pathlib import Path
 
 from phasmid.evaluation.stand import summarise
+from phasmid.services.recorder.segments import display_name
 from phasmid.shared.config import Config
 
 from .evaluate import evaluate_recordings
@@ -25,17 +27,21 @@ SWEEP_SECONDS = 12.0
 def demo(cfg: Config, run_dir: Path, sweep: bool = False) -> int:
     if not sweep:
         rc = run_experiment(cfg, "forward", run_dir=run_dir)
-        # then the report, as `phasmid eval` writes it, beside the recording
-        return rc if rc != 0 else evaluate_recordings([str(run_dir / "run.mcap")], run_dir / "eval")
+        if rc != 0:
+            return rc
+        # then the report, as `phasmid eval` writes it, beside the recording the run names
+        recording = json.loads((run_dir / "metrics.json").read_text())["recording"]
+        return evaluate_recordings([recording], run_dir / "eval")
     ticks = round(SWEEP_SECONDS / cfg.time.control_dt)
     print(f"phasmid demo --sweep: standing 2 s, then sweeping each leg in turn; {ticks} lockstep ticks -> {run_dir}",
           flush=True)
     try:
-        path, wall = run_headless(cfg, run_dir, specs(["sim", "sweep", "recorder"]), ticks)
+        segments, wall = run_headless(cfg, run_dir, specs(["sim", "sweep", "recorder"]), ticks)
     except RunFailed as e:
         print(f"phasmid demo: {e}", file=sys.stderr)
         return 1
-    summary = summarise(path)
+    path = display_name(segments)
+    summary = summarise(segments)
     print(summary.text())
     print(f"wall time {wall:.1f} s for {SWEEP_SECONDS:.0f} s simulated (real-time factor {SWEEP_SECONDS / wall:.1f})")
     print(f"recording: {path}")

@@ -6,9 +6,10 @@ import sys
 from pathlib import Path
 
 
-def evaluate_recordings(recordings: list[str], out: Path, leg: int = 0) -> int:
+def evaluate_recordings(recordings: list[str | Path | list[Path]], out: Path, leg: int = 0) -> int:
     """Write metrics.json and report.html for one recording (or a comparison of two) into
-    ``out``; print what was written, notes and verdicts. 0 when written, 1 when not."""
+    ``out``; print what was written, notes and verdicts. 0 when written, 1 when not. A
+    recording is a file, a run folder, or a list of its segment files."""
     from phasmid.evaluation.report import EvalError, evaluate, write
 
     try:
@@ -18,7 +19,8 @@ def evaluate_recordings(recordings: list[str], out: Path, leg: int = 0) -> int:
         print(f"phasmid eval: {e}", file=sys.stderr)
         return 1
     except Exception as e:  # a recording damaged in a way nobody foresaw: say so in one line
-        print(f"phasmid eval: cannot evaluate {', '.join(recordings)}: {type(e).__name__}: {e}", file=sys.stderr)
+        names = ", ".join(" ".join(map(str, r)) if isinstance(r, list) else str(r) for r in recordings)
+        print(f"phasmid eval: cannot evaluate {names}: {type(e).__name__}: {e}", file=sys.stderr)
         return 1
     for path in written:
         print(path)

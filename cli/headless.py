@@ -1,4 +1,9 @@
-"""A headless lockstep run: router + services + recorder until the sim has run its ticks."""
+"""A headless lockstep run: router + services + recorder until the sim has run its ticks.
+
+The run has a bus of its own: its router listens on a free 127.0.0.1 port (``run.isolated``),
+so commands on the shared bus (``phasmid up``, ``phasmid cmd``) cannot reach it and two runs can
+go side by side. With ``run.isolated`` false (``--router``) it joins ``bus.connect`` instead.
+"""
 
 from __future__ import annotations
 
@@ -10,9 +15,10 @@ from pathlib import Path
 
 import msgspec
 
+from phasmid.services.recorder.segments import base_path, segments_of
 from phasmid.shared.config import Config
 
-from .launcher import Launcher, ServiceSpec, tail
+from .launcher import Launcher, ServiceSpec, free_port, tail
 
 
 class RunFailed(Exception):
@@ -25,19 +31,31 @@ def children_cpu() -> float:
     return r.ru_utime + r.ru_stime
 
 
+def own_bus(cfg: Config) -> Config:
+    """``cfg`` on a bus of its own: a router endpoint on a free loopback port for every process
+    of the run (peers keep their default ephemeral listen ports)."""
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    return msgspec.structs.replace(cfg, bus=msgspec.structs.replace(cfg.bus, connect=[endpoint], listen=[]))
+
+
 def run_headless(cfg: Config, run_dir: Path, services: list[ServiceSpec], ticks: int,
-                 extra_finished: set[str] | None = None) -> tuple[Path, float]:
-    """Run ``ticks`` control ticks in lockstep and return (recording path, wall seconds)."""
+                 extra_finished: set[str] | None = None, out: Path | None = None) -> tuple[list[Path], float]:
+    """Run ``ticks`` control ticks in lockstep and return (the recording segments this run
+    wrote, wall seconds). ``out`` names the recording (default ``run_dir/run.mcap``)."""
 
     cfg = msgspec.structs.replace(cfg, time=msgspec.structs.replace(cfg.time, mode="lockstep", max_ticks=ticks))
-    out = run_dir / "run.mcap"
-    specs = [s if s.name != "recorder" else ServiceSpec(s.name, s.module, [*s.args, "--out", str(out)], s.stop_order)
+    if cfg.run.isolated:
+        cfg = own_bus(cfg)
+    base = base_path(out or run_dir / "run.mcap")
+    before = set(segments_of(base))  # a reused run folder keeps its older runs' segments
+    specs = [s if s.name != "recorder" else ServiceSpec(s.name, s.module, [*s.args, "--out", str(base)], s.stop_order)
              for s in services]
     launcher = Launcher(cfg, run_dir, out=lambda s: print(s, file=sys.stderr))
+    print(f"bus: {'own router on' if cfg.run.isolated else 'joining'} {', '.join(cfg.bus.connect)}", file=sys.stderr)
     cpu0 = children_cpu()
     t0 = time.monotonic()
     try:
-        if not launcher.start_router():
+        if cfg.run.isolated and not launcher.start_router():
             raise RunFailed("the router did not start")
         if not launcher.start(specs):
             raise RunFailed("not every service came up")
@@ -59,4 +77,7 @@ def run_headless(cfg: Config, run_dir: Path, services: list[ServiceSpec], ticks:
     per = {n: round(launcher.cpu_at_stop.get(n, cpu_start.get(n, 0.0)) - cpu_start.get(n, 0.0), 3)
            for n in cpu_start}
     (run_dir / "cpu.json").write_text(json.dumps({"ticks": ticks, "wall_s": wall, "cpu_s_by_process": per}, indent=2))
-    return out, wall
+    segments = [p for p in segments_of(base) if p not in before]
+    if not segments:
+        raise RunFailed(f"the recorder wrote no segment of {base}")
+    return segments, wall

@@ -66,6 +66,13 @@ def tail(path: Path, lines: int = LOG_TAIL_LINES) -> str:
     return "\n".join(text[-lines:]) or "(empty log)"
 
 
+def free_port(host: str = "127.0.0.1") -> int:
+    """A TCP port nobody listens on now (the kernel's pick for port 0)."""
+    with socket.socket() as s:
+        s.bind((host, 0))
+        return s.getsockname()[1]
+
+
 def endpoint_port(endpoint: str) -> tuple[str, int] | None:
     """(host, port) of a tcp/host:port endpoint, else None."""
     if not endpoint.startswith("tcp/"):

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import msgspec
 
+from phasmid.services.recorder.segments import SegmentError, base_path, group, resolve, segment_pattern
 from phasmid.shared import messages as m
 from phasmid.shared.config import Config, ConfigError
 from phasmid.shared.process_args import add_config_arguments, config_from_args
@@ -36,7 +37,7 @@ def cmd_up(cfg: Config, a: argparse.Namespace) -> int:
     if a.no_record and "recorder" in names:
         names.remove("recorder")
     run_dir = _new_run_dir(a.run_dir)
-    out = a.out or str(run_dir / "run.mcap")
+    out = a.out or str(run_dir / "run.mcap")  # segments run.NNN.mcap: a restarted recorder writes the next
     try:
         service_specs = specs(names, out)
     except ValueError as e:
@@ -51,7 +52,8 @@ def cmd_up(cfg: Config, a: argparse.Namespace) -> int:
             print("phasmid up: not every service came up; stopping", file=sys.stderr)
             return 1
         print(launcher.status_table(), flush=True)
-        print(f"{cfg.time.mode} on {', '.join(cfg.bus.connect)}; recording to {out if 'recorder' in names else '(off)'};"
+        recording = segment_pattern(base_path(out)) if "recorder" in names else "(off)"
+        print(f"{cfg.time.mode} on {', '.join(cfg.bus.connect)}; recording to {recording};"
               " Ctrl-C stops", flush=True)
         with LaunchLog(cfg) as log:
             reason = launcher.wait(stop.is_set, finished={"sim"} if cfg.time.max_ticks else None,
@@ -91,14 +93,23 @@ def cmd_cmd(cfg: Config, a: argparse.Namespace) -> int:
 def cmd_recover(cfg: Config, a: argparse.Namespace) -> int:
     from phasmid.services.recorder.recover import RecoverError, recover
 
-    src = Path(a.file)
-    dst = Path(a.output) if a.output else src.with_suffix(".recovered.mcap")
+    try:  # every argument is part of one recording: files, a run folder, a base with segments
+        srcs = [p for f in a.files for p in resolve(f)]
+    except SegmentError as e:
+        print(f"phasmid recover: {e}", file=sys.stderr)
+        return 1
+    if a.output:
+        dst = Path(a.output)
+    elif len(a.files) == 1 and Path(a.files[0]).is_file():
+        dst = srcs[0].with_suffix(".recovered.mcap")
+    else:  # several segments into one file beside them: runs/x/run.recovered.mcap
+        dst = base_path(srcs[0]).with_suffix(".recovered.mcap")
     try:
-        res = recover(src, dst)
+        res = recover(srcs, dst)
     except (OSError, RecoverError) as e:
         print(f"phasmid recover: {e}", file=sys.stderr)
         return 1
-    print(f"recovered {res.messages} messages in {res.channels} channels ({res.metadata} metadata, "
+    print(f"recovered {res.messages} messages from {len(srcs)} file(s) in {res.channels} channels ({res.metadata} metadata, "
           f"{res.attachments} attachments) into {dst}" + (f"; the tail was cut: {res.stopped_by}" if res.stopped_by else ""))
     return 0
 
@@ -118,11 +129,19 @@ def cmd_run(cfg: Config, a: argparse.Namespace) -> int:
 def cmd_eval(cfg: Config, a: argparse.Namespace) -> int:
     from .evaluate import evaluate_recordings
 
-    if len(a.recordings) > 2:
+    recordings = group(a.recordings)  # segment files of one base are one recording
+    if len(recordings) > 2:
         print("phasmid eval: one recording, or two to compare", file=sys.stderr)
         return 2
-    out = Path(a.out) if a.out else Path(a.recordings[0]).with_suffix("").parent / (Path(a.recordings[0]).stem + "_eval")
-    return evaluate_recordings(a.recordings, out, leg=a.leg)
+    first = recordings[0][0]
+    if a.out:
+        out = Path(a.out)
+    elif first.is_dir():
+        out = first / "eval"
+    else:
+        base = base_path(first) if len(recordings[0]) > 1 else first
+        out = base.parent / (base.stem + "_eval")
+    return evaluate_recordings([r if len(r) > 1 else r[0] for r in recordings], out, leg=a.leg)
 
 
 def cmd_demo(cfg: Config, a: argparse.Namespace) -> int:
@@ -143,7 +162,7 @@ def build_parser() -> argparse.ArgumentParser:
     up.add_argument("--services", help=f"comma-separated (default: {','.join(DEFAULT_UP)})")
     up.add_argument("--lockstep", action="store_true", help="lockstep time (default for up: realtime)")
     up.add_argument("--world", help="world file or name")
-    up.add_argument("--out", help="MCAP file to record to")
+    up.add_argument("--out", help="recording base X.mcap: segments X.000.mcap, X.001.mcap after a restart")
     up.add_argument("--no-record", action="store_true", help="do not start the recorder")
     up.add_argument("--no-router", action="store_true", help="use a router that is already running")
     up.add_argument("--run-dir", help="folder for logs and the recording (default runs/<time>)")
@@ -173,8 +192,9 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--source", default="cli")
     c.set_defaults(func=cmd_cmd)
 
-    rc = with_config(sub.add_parser("recover", help="repair an MCAP file whose recorder was killed"))
-    rc.add_argument("file")
+    rc = with_config(sub.add_parser("recover", help="repair a recording whose recorder was killed (a file, a run "
+                                                   "folder or its segments: one finished file)"))
+    rc.add_argument("files", nargs="+", metavar="RECORDING")
     rc.add_argument("-o", "--output")
     rc.set_defaults(func=cmd_recover)
 
@@ -184,15 +204,16 @@ def build_parser() -> argparse.ArgumentParser:
     rn.add_argument("--variant", help="a variant of the experiment")
     rn.add_argument("--pattern", choices=["cpg", "cpg-local", "cruse"])
     rn.add_argument("--seed", type=int)
-    rn.add_argument("--out", help="where to put the recording (default runs/<time>/run.mcap)")
+    rn.add_argument("--out", help="the recording: X.mcap gives X.000.mcap (default <run-dir>/run.mcap)")
     rn.add_argument("--run-dir", help="folder for logs, recording and metrics.json")
     rn.add_argument("--disable-leg", type=int, choices=range(6), metavar="LEG", help="hold this leg lifted")
     rn.add_argument("--duration", type=float, help="override the experiment's duration (s)")
     rn.set_defaults(func=cmd_run)
 
     ev = sub.add_parser("eval", help="metrics.json and report.html from a recording (two: a comparison)")
-    ev.add_argument("recordings", nargs="+", metavar="RUN.mcap")
-    ev.add_argument("--out", help="folder for the report (default: next to the recording, <name>_eval)")
+    ev.add_argument("recordings", nargs="+", metavar="RECORDING",
+                    help="a file, a run folder or segment files (run.000.mcap run.001.mcap: one recording)")
+    ev.add_argument("--out", help="folder for the report (default: <folder>/eval, or next to the file, <name>_eval)")
     ev.add_argument("--leg", type=int, default=0, choices=range(6), help="the leg of the joint and spike plots")
     ev.set_defaults(func=cmd_eval)
 
@@ -214,6 +235,8 @@ def main(argv: list[str] | None = None) -> int:
         extra.append("time.mode=realtime")
     if getattr(a, "world", None):
         extra.append(f"sim.world={a.world}")
+    if a.command in ("run", "demo") and a.router:
+        extra.append("run.isolated=false")  # --router joins that bus on purpose: no router of its own
     a.overrides = extra + a.overrides
     try:
         cfg = config_from_args(a)

@@ -15,6 +15,7 @@ import msgspec
 from phasmid.evaluation import metrics as M
 from phasmid.evaluation.health import health
 from phasmid.evaluation.reader import Recording
+from phasmid.services.recorder.segments import display_name
 from phasmid.shared.config import Config
 from phasmid.shared.experiment import Experiment, ExperimentError, list_experiments, load_experiment
 
@@ -74,15 +75,13 @@ def run_experiment(cfg: Config, name: str, *, variant: str | None = None, patter
     print(f"phasmid run {exp.name}: {exp.description} ({exp.duration:g} s, pattern {cfg.control.default_pattern}, "
           f"seed {cfg.run.seed}) -> {run_dir}", flush=True)
     try:
-        path, wall = run_headless(cfg, run_dir, experiment_services(exp, name, variant, legs_args), ticks)
+        segments, wall = run_headless(cfg, run_dir, experiment_services(exp, name, variant, legs_args), ticks,
+                                      out=Path(out) if out else None)
     except RunFailed as e:
         print(f"phasmid run: {e}", file=sys.stderr)
         return 1
-    if out:
-        Path(out).parent.mkdir(parents=True, exist_ok=True)
-        Path(out).write_bytes(path.read_bytes())
-        path = Path(out)
-    with Recording(path) as rec:
+    path = display_name(segments)
+    with Recording(segments) as rec:
         metrics = M.compute(rec)
         metrics["real_time_factor"] = health(rec).get("real_time_factor", 0.0)  # as phasmid eval computes it
     ok, rows = M.judge(metrics, exp.criteria)

@@ -1,5 +1,6 @@
 """Recording health: messages per channel, tick gaps, lockstep stalls, rejected inputs,
-real-time factor and the latency of each hop of the loop (from the recorder's receive times)."""
+real-time factor, the latency of each hop of the loop (from the recorder's receive times) and the
+segments with the gaps between them."""
 
 from __future__ import annotations
 
@@ -56,8 +57,7 @@ class HealthBuilder:
         self.times.setdefault(suffix, {}).setdefault(tick, record.log_time)
 
     def build(self, rec: Recording) -> dict[str, Any]:
-        meta = rec.metadata()
-        report = json.loads(meta["recording_report"]["json"]) if "recording_report" in meta else None
+        report = recorder_report(rec)
         channels = {}
         for suffix, ch in sorted(rec.channels.items()):
             row: dict[str, Any] = {"count": ch.count, "schema": ch.schema}
@@ -83,7 +83,42 @@ class HealthBuilder:
                 latencies[name] = {"median_ms": float(np.median(d)), "p95_ms": float(np.percentile(d, 95))}
         out["hop_latency"] = latencies
         out["legs_recorded"] = [i for i in range(R.LEG_COUNT) if rec.has(f"legs/{i}/behaviour")]
+        out["segments"] = segment_rows(rec)
         return out
+
+
+def recorder_report(rec: Recording) -> dict[str, Any] | None:
+    """The recorders' stop reports, summed over the segments that have one (a killed recorder
+    wrote none); None when no segment has one."""
+    reports = [json.loads(md["recording_report"]["json"]) for md in rec.segment_metadata() if "recording_report" in md]
+    if not reports:
+        return None
+    channels: dict[str, dict[str, int]] = {}
+    for r in reports:
+        for topic, c in r.get("channels", {}).items():
+            row = channels.setdefault(topic, {"missing_ticks": 0, "duplicates": 0, "rejected": 0})
+            for k in row:
+                row[k] += c.get(k, 0)
+    return {"messages": sum(r.get("messages", 0) for r in reports), "channels": channels}
+
+
+def segment_rows(rec: Recording) -> list[dict[str, Any]]:
+    """Per segment: its file, messages, first and last receive time (s after the recording's
+    first message) and the gap before it (s from the previous segment's last message to its
+    first: how long nothing was recorded, e.g. while a crashed recorder was restarted)."""
+    segs = rec.segments()
+    t0 = min((s.start_ns for s in segs if s.messages), default=0)
+    rows, prev_end = [], None
+    for s in segs:
+        row: dict[str, Any] = {"file": s.path.name, "messages": s.messages,
+                               "first_s": (s.start_ns - t0) / 1e9 if s.messages else None,
+                               "last_s": (s.end_ns - t0) / 1e9 if s.messages else None, "gap_before_s": None}
+        if s.messages:
+            if prev_end is not None:
+                row["gap_before_s"] = (s.start_ns - prev_end) / 1e9
+            prev_end = s.end_ns
+        rows.append(row)
+    return rows
 
 
 def control_dt(rec: Recording) -> float:

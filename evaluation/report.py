@@ -1,6 +1,7 @@
 """``phasmid eval``: metrics and a self-contained HTML report (figures embedded) from recordings.
 
-One recording: metrics.json + report.html. Two: the same for each, plus a comparison page with
+One recording (a file, or a run folder whose segments are read as one): metrics.json +
+report.html. Two: the same for each, plus a comparison page with
 the metrics side by side and overlaid trajectories and phases. A file cut short (recorder
 killed) is repaired into a temporary copy first and the report says so; a file that is not MCAP
 or has no usable channels gives one clear line, never a traceback.
@@ -20,6 +21,7 @@ from typing import Any
 import matplotlib.pyplot as plt
 
 from phasmid.services.recorder.recover import RecoverError, recover
+from phasmid.services.recorder.segments import SegmentError, display_name, resolve
 from phasmid.shared.experiment import Bound
 
 from . import figures as F
@@ -47,9 +49,12 @@ class EvalError(Exception):
     """The recording cannot be evaluated (the message says why, in one line)."""
 
 
-def _open(path: Path, notes: list[str], workdir: Path) -> Recording:
+def _usable(path: Path, notes: list[str], workdir: Path) -> Path:
+    """``path`` if it reads as a finished MCAP file, else its salvage (``phasmid recover``)
+    in ``workdir``, noted; EvalError when there is nothing to salvage."""
     try:
-        return Recording(path)
+        Recording(path).close()
+        return path
     except RecordingError as e:
         if not path.exists() or path.stat().st_size == 0:
             raise EvalError(f"{path}: {'empty file' if path.exists() else 'no such file'}") from e
@@ -63,15 +68,26 @@ def _open(path: Path, notes: list[str], workdir: Path) -> Recording:
             raise EvalError(str(e2)) from e2
         notes.append(f"The recording was cut short ({e}); evaluated the {res.messages} messages that "
                      f"`phasmid recover` salvaged into {fixed.name}. The report covers the run up to the cut.")
-        return Recording(fixed)
+        return fixed
 
 
-def evaluate(path: str | Path, leg: int = 0, workdir: Path | None = None) -> Evaluation:
-    """Everything the report needs for one recording."""
-    path = Path(path)
+def _open(path: Path | list[Path], notes: list[str], workdir: Path) -> Recording:
+    """The recording (a file, a run folder or segments), each cut-short segment salvaged."""
+    try:
+        files = resolve(path) if isinstance(path, Path) else path
+    except SegmentError as e:
+        raise EvalError(str(e)) from e
+    name = path if isinstance(path, Path) else display_name(path)
+    return Recording([_usable(p, notes, workdir) for p in files], name=name)
+
+
+def evaluate(path: str | Path | list[Path], leg: int = 0, workdir: Path | None = None) -> Evaluation:
+    """Everything the report needs for one recording (a file, a run folder or its segments)."""
+    path = Path(path) if isinstance(path, str | Path) else [Path(p) for p in path]
     notes: list[str] = []
     workdir = workdir or Path(tempfile.mkdtemp(prefix="phasmid-eval-"))
     with _open(path, notes, workdir) as rec:
+        path = rec.path
         missing = [s for s in NEEDED if not rec.has(s)]
         if len(missing) == len(NEEDED):
             have = ", ".join(sorted(rec.channels)) or "none"
@@ -179,6 +195,10 @@ def report_html(ev: Evaluation) -> str:
     parts.append(_table([["mode", h.get("mode")], ["real-time factor", h.get("real_time_factor", "n/a")],
                          ["lockstep stalls", len(h["stalls"])], ["rejected inputs (log events)", h["rejected_inputs"]],
                          ["errors", len(h["errors"])]], ["", ""]))
+    if len(h["segments"]) > 1:  # a restarted recorder: what each segment holds, and the gaps
+        parts.append(_table([[g["file"], g["messages"], g["first_s"], g["last_s"],
+                              "-" if g["gap_before_s"] is None else g["gap_before_s"]] for g in h["segments"]],
+                            ["segment", "messages", "first message (s)", "last message (s)", "gap before (s)"]))
     if h["hop_latency"]:
         parts.append(_table([[k, v["median_ms"], v["p95_ms"]] for k, v in h["hop_latency"].items()],
                             ["hop (receive-time difference)", "median (ms)", "p95 (ms)"]))

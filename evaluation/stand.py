@@ -45,7 +45,7 @@ class StandSummary:
         return "\n".join(lines)
 
 
-def summarise(path: Path) -> StandSummary:
+def summarise(path: Path | list[Path]) -> StandSummary:
     """Heights, contacts and joint ranges from sim/pose, sim/contacts and sim/joints."""
     with Recording(path) as rec:
         z, feet_2s, body = [], 0, 0

@@ -95,7 +95,7 @@ class SimConfig(Struct, kw_only=True, forbid_unknown_fields=True):
 class RecorderConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     """MCAP recording (DESIGN §5)."""
 
-    out: str = ""  # file path; empty: runs/<timestamp>/run.mcap
+    out: str = ""  # recording base X.mcap (segments X.NNN.mcap) or a folder; empty: runs/<timestamp>/run.mcap
     keyexpr: str = "**"  # below phasmid/<robot>/
     # DESIGN §5 asks for at least every 0.5 s; half that keeps the loss of a SIGKILL well under.
     flush_interval: PositiveFloat = 0.25
@@ -234,6 +234,10 @@ class RunConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     # keeps idle cores polling: a cross-core hand-over costs ~9x less CPU on this VM (cli/cpu_latency.py).
     # -1 leaves the host's setting alone.
     cpu_latency_us: int = 0
+    # A headless run (`phasmid run`, `phasmid demo`) starts its own router on a free 127.0.0.1
+    # port instead of bus.connect, so a command sent on the shared bus cannot steer it and two
+    # runs can go side by side. False (what `--router` sets) joins bus.connect, starting no router.
+    isolated: bool = True
 
 
 class Config(Struct, kw_only=True, forbid_unknown_fields=True):

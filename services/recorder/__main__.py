@@ -1,4 +1,8 @@
-"""recorder: every topic under phasmid/<robot>/ into one MCAP file (DESIGN §5).
+"""recorder: every topic under phasmid/<robot>/ into MCAP.
+
+``--out runs/x/run.mcap`` names the recording; this process writes its next free segment,
+``runs/x/run.NNN.mcap`` (segments.py), and never truncates a file: a recorder restarted after a
+crash leaves its predecessor's segment as it was.
 
 Consumes ``phasmid/<robot>/**``; publishes only its own log events. The zenoh callback only
 queues (key, bytes, receive time); the main thread validates, writes and flushes every
@@ -26,6 +30,7 @@ from phasmid.shared.process_args import parse_service_args
 from phasmid.shared.service import Service
 
 from .recording import Recording, format_report
+from .segments import base_path, open_next_segment
 
 DRAIN_QUIET = 0.3  # s without a new sample after a stop request before the file is closed
 DRAIN_MAX = 3.0  # s after a stop request at most, even while samples keep coming
@@ -64,10 +69,11 @@ def fetch_urdf(svc: Service, give_up: threading.Event) -> bytes | None:
     return None
 
 
-def run(svc: Service, out: Path, command_line: str) -> int:
+def run(svc: Service, base: Path, command_line: str) -> int:
+    """Record until stopped into the next segment of ``base``."""
     cfg = svc.config
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with open(out, "wb") as f:
+    out, f = open_next_segment(base)
+    with f:
         rec = Recording(f, cfg.bus.robot, compression=cfg.recorder.compression, chunk_size=cfg.recorder.chunk_size,
                         max_payload=cfg.bus.max_payload, on_reject=svc.reject)
         rec.metadata("run", {
@@ -78,6 +84,7 @@ def run(svc: Service, out: Path, command_line: str) -> int:
             "robot": cfg.bus.robot,
             "host": socket.gethostname(),
             "started": datetime.now(UTC).isoformat(),
+            "segment": out.name,
         })
         rec.flush()
         # A FIFO handler (no Python callback per sample) drained in batches by this thread: the
@@ -132,14 +139,15 @@ def run(svc: Service, out: Path, command_line: str) -> int:
 def main(argv: list[str] | None = None) -> int:
     """Entry point: ``python -m phasmid.services.recorder [--out FILE]``."""
     def extra(p):
-        p.add_argument("--out", help="MCAP file to write (default: recorder.out or runs/<time>/run.mcap)")
+        p.add_argument("--out", help="recording to write: X.mcap gives segments X.NNN.mcap, a folder DIR/run.NNN.mcap "
+                                    "(default: recorder.out or runs/<time>/run.mcap)")
         p.add_argument("--command-line", default=os.environ.get("PHASMID_COMMAND_LINE", " ".join(sys.argv)),
                        help="the command line to store as metadata")
 
     cfg, args = parse_service_args("recorder", argv, extra)
-    out = Path(args.out or cfg.recorder.out or default_out_path())
+    base = base_path(args.out or cfg.recorder.out or default_out_path())
     with Service(args.name, cfg) as svc:
-        return run(svc, out, args.command_line)
+        return run(svc, base, args.command_line)
 
 
 if __name__ == "__main__":
