@@ -3,21 +3,14 @@
 from __future__ import annotations
 
 import json
-import socket
 import subprocess
 import sys
 import time
 from pathlib import Path
 
 from phasmid.cli.cpu_latency import CpuLatencyHold
-from phasmid.cli.launcher import _die_with_parent, wait_listening
+from phasmid.cli.launcher import _die_with_parent, free_port, wait_listening
 from phasmid.shared.config import Config, build_config
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 class Bench:

@@ -236,12 +236,9 @@ def bench_walking_loop(tmp: Path, camera: bool, latency_hold: bool = True, tag: 
     runner, recorder): `phasmid run forward`, real-time factor from the sim's own tick count."""
     import subprocess
 
-    from common import free_port
-
-    port = free_port()
-    run_dir = tmp / (("walk_cam" if camera else "walk_nocam") + tag)
+    run_dir = tmp / (("walk_cam" if camera else "walk_nocam") + tag)  # the run picks its own bus port
     r = subprocess.run([sys.executable, "-m", "phasmid.cli.main", "run", "forward", "--run-dir", str(run_dir),
-                        "--router", f"tcp/127.0.0.1:{port}", "--set", f"sim.camera.enabled={'true' if camera else 'false'}",
+                        "--set", f"sim.camera.enabled={'true' if camera else 'false'}",
                         "--set", f"run.cpu_latency_us={0 if latency_hold else -1}"],
                        capture_output=True, text=True, timeout=900)
     _rtf, n = clock_rtf(run_dir / "run.mcap")
@@ -271,7 +268,6 @@ def bench_braitenberg(tmp: Path) -> dict:
     import subprocess
 
     import numpy as np
-    from common import free_port
 
     from phasmid.services.braitenberg.circuit import BraitenbergCircuit
     from phasmid.services.braitenberg.vision import fractions
@@ -293,10 +289,9 @@ def bench_braitenberg(tmp: Path) -> dict:
         for _tick in range(10):
             circuit.step(0.01)
     t2 = time.perf_counter()
-    port = free_port()
     run_dir = tmp / "brait"
-    subprocess.run([sys.executable, "-m", "phasmid.cli.main", "run", "braitenberg", "--run-dir", str(run_dir),
-                    "--router", f"tcp/127.0.0.1:{port}"], capture_output=True, text=True, timeout=900)
+    subprocess.run([sys.executable, "-m", "phasmid.cli.main", "run", "braitenberg", "--run-dir", str(run_dir)],
+                   capture_output=True, text=True, timeout=900)
     cpu = json.loads((run_dir / "cpu.json").read_text())["cpu_s_by_process"]
     total = sum(v for k, v in cpu.items() if k != "router")
     return {"detection_ms_per_frame": round((t1 - t0) / n * 1e3, 3),
@@ -358,15 +353,12 @@ def bench_eval_30min(tmp: Path) -> dict:
     import resource
     import subprocess
 
-    from common import free_port
-
     src_dir = tmp / "eval_src"
-    port = free_port()
     subprocess.run([sys.executable, "-m", "phasmid.cli.main", "run", "forward_long", "--run-dir", str(src_dir),
-                    "--router", f"tcp/127.0.0.1:{port}", "--set", "sim.camera.enabled=false"],
+                    "--set", "sim.camera.enabled=false"],
                    capture_output=True, text=True, timeout=900)
     big = tmp / "thirty_minutes.mcap"
-    n = tile_recording(src_dir / "run.mcap", big, 30.0)
+    n = tile_recording(src_dir / "run.000.mcap", big, 30.0)
     before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
     t0 = time.perf_counter()
     r = subprocess.run([sys.executable, "-m", "phasmid.cli.main", "eval", str(big), "--out", str(tmp / "eval_out")],

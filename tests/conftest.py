@@ -6,7 +6,6 @@ import contextlib
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -16,16 +15,10 @@ from pathlib import Path
 import pytest
 
 from phasmid.cli.cpu_latency import CpuLatencyHold
-from phasmid.cli.launcher import _die_with_parent, alive_names, wait_listening
+from phasmid.cli.launcher import _die_with_parent, alive_names, free_port, wait_listening
 from phasmid.shared.bus import open_session
 from phasmid.shared.config import Config, build_config
 from phasmid.shared.keys import Keys
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 class Processes:

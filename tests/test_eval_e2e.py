@@ -162,11 +162,9 @@ def test_eval_of_a_recording_without_leg_channels_states_what_is_missing(tmp_pat
 
 
 def test_demo_walks_judges_and_writes_the_report(tmp_path):
-    from conftest import free_port
-
-    run_dir = tmp_path / "demo"
+    run_dir = tmp_path / "demo"  # the demo's run has a bus of its own (a free port)
     r = subprocess.run([sys.executable, "-m", "phasmid.cli.main", "demo", "--run-dir", str(run_dir),
-                        "--router", f"tcp/127.0.0.1:{free_port()}", "--set", "sim.camera.enabled=false"],
+                        "--set", "sim.camera.enabled=false"],
                        capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "verdict: PASS" in r.stdout

@@ -10,6 +10,7 @@ import pytest
 from bus_client import BusClient
 from mcap.reader import make_reader
 
+from phasmid.services.recorder.segments import segment_path
 from phasmid.shared import messages as m
 from phasmid.shared import robot as R
 
@@ -19,7 +20,7 @@ NO_CAMERA = ("sim.camera.enabled=false",)
 
 
 def test_robot_stands_at_spec_height_and_every_key_is_recorded_with_a_schema(procs, tmp_path):
-    out = tmp_path / "run.mcap"
+    out = tmp_path / "run.mcap"  # the recorder writes its first segment, run.000.mcap
     ticks = 250  # 2.5 s at 10 ms
     procs.start("recorder", "phasmid.services.recorder", "--out", str(out))
     procs.start("legs-motor", "phasmid.services.sweep", "--hold")
@@ -29,7 +30,7 @@ def test_robot_stands_at_spec_height_and_every_key_is_recorded_with_a_schema(pro
     time.sleep(0.5)
     assert procs.stop("recorder") == 0, procs.log("recorder")
 
-    with open(out, "rb") as f:
+    with open(segment_path(out, 0), "rb") as f:
         reader = make_reader(f)
         summary = reader.get_summary()
         counts = summary.statistics.channel_message_counts
@@ -110,7 +111,7 @@ def _record_run(procs, tmp_path, name: str, ticks: int) -> dict[str, list[bytes]
     time.sleep(0.3)
     procs.stop(f"rec-{name}")
     payloads: dict[str, list[bytes]] = {}
-    with open(out, "rb") as f:
+    with open(segment_path(out, 0), "rb") as f:
         for _s, ch, msg in make_reader(f).iter_messages(log_time_order=False):
             if "/sim/" in ch.topic:
                 payloads.setdefault(ch.topic, []).append(msg.data)
@@ -170,7 +171,7 @@ def test_bad_leg_commands_are_logged_with_key_path_and_value_and_cost_nothing_el
     procs.stop("sim")
     time.sleep(0.3)
     procs.stop("recorder")
-    with open(out, "rb") as f:
+    with open(segment_path(out, 0), "rb") as f:
         reader = make_reader(f)
         cmds = [msg for _s, ch, msg in reader.iter_messages() if ch.topic.endswith("/command")]
         logs = [msg for _s, ch, msg in reader.iter_messages() if "/log/" in ch.topic]

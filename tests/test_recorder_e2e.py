@@ -11,14 +11,16 @@ import msgspec
 import pytest
 from mcap.reader import make_reader
 
+from phasmid.services.recorder.segments import segment_path
 from phasmid.shared import messages as m
 
 pytestmark = pytest.mark.e2e
 
 
 def test_killed_recorder_loses_at_most_half_a_second_after_recover(procs, tmp_path):
-    out = tmp_path / "killed.mcap"
-    procs.start("recorder", "phasmid.services.recorder", "--out", str(out))
+    base = tmp_path / "killed.mcap"
+    out = segment_path(base, 0)  # the recorder's first segment
+    procs.start("recorder", "phasmid.services.recorder", "--out", str(base))
     procs.start("legs-motor", "phasmid.services.sweep", "--hold")
     procs.wait_alive("recorder", "legs-motor")
     procs.start("sim", "phasmid.services.sim", overrides=("sim.camera.enabled=false", "time.max_ticks=0"))

@@ -24,10 +24,10 @@ pytestmark = pytest.mark.e2e
 
 
 def phasmid_run(tmp_path, name: str, *extra: str) -> tuple[int, dict, str]:
-    port = free_port()
+    """``phasmid run`` (camera off) on a bus of its own: (exit code, metrics.json, output)."""
     run_dir = tmp_path / Path(name).stem
     r = subprocess.run([sys.executable, "-m", "phasmid.cli.main", "run", name, "--run-dir", str(run_dir),
-                        "--router", f"tcp/127.0.0.1:{port}", "--set", "sim.camera.enabled=false", *extra],
+                        "--set", "sim.camera.enabled=false", *extra],
                        capture_output=True, text=True, timeout=600)
     result = json.loads((run_dir / "metrics.json").read_text()) if (run_dir / "metrics.json").exists() else {}
     return r.returncode, result, r.stdout + r.stderr

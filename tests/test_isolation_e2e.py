@@ -1,0 +1,90 @@
+"""Headless runs have a bus of their own: a command on the shared bus cannot steer them, two runs
+of the same robot go side by side without hearing each other, and ``--router`` joins on purpose.
+
+The "shared bus" here is the test's own router (the ``procs`` fixture, a free port) named in
+``bus.connect``, where the default 127.0.0.1:7447 would be: a run that honoured ``bus.connect``
+would meet the ``phasmid cmd forward`` sending there."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+from bus_client import BusClient
+
+from phasmid.evaluation.health import recorder_report
+from phasmid.evaluation.reader import Recording
+
+pytestmark = pytest.mark.e2e
+
+DURATION = 3.0  # s simulated: each run costs ~18 s here, mostly start-up
+
+EXPERIMENT = """name = "{name}"
+description = "walk forward briefly (isolation test)"
+duration = {duration}
+world = "flat"
+
+[[schedule]]
+at = 0.5
+command = {{ direction = "forward" }}
+
+[criteria]
+distance = {{ min = 0.05 }}
+body_contact_ticks = {{ max = 0 }}
+"""
+
+
+def _run(tmp_path, name: str, *extra: str) -> subprocess.Popen:
+    exp = tmp_path / f"{name}.toml"
+    exp.write_text(EXPERIMENT.format(name=name, duration=DURATION))
+    cmd = [sys.executable, "-m", "phasmid.cli.main", "run", str(exp), "--run-dir", str(tmp_path / name),
+           "--set", "sim.camera.enabled=false", *extra]
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def _experiments_in(rec: Recording) -> set[str]:
+    """The experiment names whose start events the recording holds."""
+    return {e.detail.get("experiment", "") for _s, e, _t in rec.messages("experiment/events") if e.event == "start"}
+
+
+def test_runs_do_not_join_the_shared_bus_nor_each_other_unless_told(procs, tmp_path):
+    shared = json.dumps([procs.endpoint])
+    outside = BusClient(procs.config())
+    sender = subprocess.Popen([sys.executable, "-m", "phasmid.cli.main", "cmd", "forward", "--router", procs.endpoint],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+    try:
+        assert outside.wait_for(lambda: outside.count("control/cmd/cli") > 0, timeout=30), "the sender sends nothing"
+        t0 = time.monotonic()
+        # a and b as `phasmid run` is used (the shared bus configured, isolated anyway); c joins it with --router
+        runs = {n: _run(tmp_path, n, "--set", f"bus.connect={shared}") for n in ("iso_a", "iso_b")}
+        runs["joined"] = _run(tmp_path, "joined", "--router", procs.endpoint)
+        outputs = {n: p.communicate(timeout=240)[0] for n, p in runs.items()}
+        wall = time.monotonic() - t0
+        sent = outside.count("control/cmd/cli")
+    finally:
+        sender.send_signal(signal.SIGINT)
+        sender.wait(timeout=10)
+        outside.close()
+    print(f"three concurrent {DURATION:g} s runs: {wall:.1f} s wall; {sent} commands sent on the shared bus meanwhile")
+
+    for n, p in runs.items():
+        assert p.returncode == 0, f"{n}:\n{outputs[n]}"
+        assert "verdict: PASS" in outputs[n]
+    for n in ("iso_a", "iso_b"):
+        assert "bus: own router on tcp/127.0.0.1:" in outputs[n] and procs.endpoint not in outputs[n]
+        with Recording(tmp_path / n) as rec:
+            assert not rec.has("control/cmd/cli"), f"{n} heard the shared bus"
+            assert _experiments_in(rec) == {n}, f"{n} heard another run"
+            ticks = round(DURATION / 0.01)
+            assert rec.channels["sim/clock"].count == ticks + 1  # one sim only: no second clock
+            report = recorder_report(rec)
+            assert report is not None and report["channels"][rec.channels["sim/clock"].topic]["duplicates"] == 0
+            assert {c.topic.split("/")[1] for c in rec.channels.values()} == {"lauron"}  # the same robot name
+    # the control: joined on purpose, the run hears the shared bus's command (and no isolated run)
+    with Recording(tmp_path / "joined") as rec:
+        assert rec.has("control/cmd/cli")
+        assert _experiments_in(rec) == {"joined"}

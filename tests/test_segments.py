@@ -1,0 +1,149 @@
+"""Recording segments: naming, never truncating, and reading several files as one recording."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from phasmid.evaluation.health import health
+from phasmid.evaluation.reader import Recording, RecordingError
+from phasmid.evaluation.report import evaluate
+from phasmid.services.recorder.recording import Recording as Writer
+from phasmid.services.recorder.recover import recover
+from phasmid.services.recorder.segments import (
+    SegmentError,
+    base_path,
+    group,
+    open_next_segment,
+    resolve,
+    segment_path,
+    segments_of,
+    split,
+)
+from phasmid.shared import messages as m
+from phasmid.shared.codec import encode
+
+CLOCK = "phasmid/lauron/sim/clock"
+
+
+def test_segment_names_follow_the_base():
+    assert base_path("runs/x/run.mcap") == Path("runs/x/run.mcap")
+    assert base_path("runs/x") == Path("runs/x/run.mcap")  # a folder: run.NNN.mcap inside it
+    assert base_path("runs/x/walk.004.mcap") == Path("runs/x/walk.mcap")  # a segment's own base
+    assert segment_path(Path("runs/x/run.mcap"), 7) == Path("runs/x/run.007.mcap")
+    assert split(Path("a/run.012.mcap")) == (Path("a/run.mcap"), 12)
+    assert split(Path("a/run.recovered.mcap")) is None and split(Path("a/run.mcap")) is None
+
+
+def test_a_new_segment_never_truncates_an_existing_file(tmp_path):
+    base = tmp_path / "run.mcap"
+    p0, f0 = open_next_segment(base)
+    with f0:
+        f0.write(b"first")
+    segment_path(base, 3).write_bytes(b"fourth")  # a gap: the next one follows the last, not the gap
+    p4, f4 = open_next_segment(base)
+    f4.close()
+    (tmp_path / "other.000.mcap").write_bytes(b"")  # another base's segment is not ours
+    assert (p0.name, p4.name) == ("run.000.mcap", "run.004.mcap")
+    assert p0.read_bytes() == b"first" and segment_path(base, 3).read_bytes() == b"fourth"
+    assert segments_of(base) == [p0, segment_path(base, 3), p4]
+
+
+def test_resolve_and_group_name_one_recording(tmp_path):
+    for i in (1, 0, 10):
+        segment_path(tmp_path / "run.mcap", i).write_bytes(b"")
+    expected = [segment_path(tmp_path / "run.mcap", i) for i in (0, 1, 10)]
+    assert resolve(tmp_path) == expected  # a folder
+    assert resolve(tmp_path / "run.mcap") == expected  # the base
+    assert resolve(expected[1]) == [expected[1]]  # one file is itself
+    assert group([str(expected[1]), str(expected[0]), "other/run.000.mcap"]) == [expected[:2],
+                                                                               [Path("other/run.000.mcap")]]
+    (tmp_path / "walk.000.mcap").write_bytes(b"")
+    with pytest.raises(SegmentError, match="several recordings"):
+        resolve(tmp_path)
+    (tmp_path / "logs").mkdir()
+    with pytest.raises(SegmentError, match="no recording segments"):
+        resolve(tmp_path / "logs")
+
+
+def _write_segment(path: Path, ticks: range, t0_ns: int, finish: bool = True) -> None:
+    """A recorder's file with sim/clock and sim/pose at 10 ms (receive times from t0_ns)."""
+    with open(path, "wb") as f:
+        w = Writer(f, "lauron")
+        w.metadata("run", {"config": "{}", "segment": path.name})
+        for k in ticks:
+            st = k * 0.01
+            t = t0_ns + (k - ticks[0]) * 10_000_000
+            w.add(CLOCK, encode(m.SimClock(tick=k, stamp=st, physics_dt=0.002, control_dt=0.01, mode="lockstep")), t)
+            w.add("phasmid/lauron/sim/pose", encode(m.BodyPose(
+                tick=k, stamp=st, timestamp=m.Time.from_seconds(st),
+                pose=m.Pose(position=m.Vector3(x=0.001 * k, y=0, z=0.41), orientation=m.Quaternion(x=0, y=0, z=0, w=1)),
+                linear_velocity=m.Vector3(x=0, y=0, z=0), angular_velocity=m.Vector3(x=0, y=0, z=0))), t)
+            if finish is False and k == ticks[-1] - 20:
+                w.flush()  # what a SIGKILL leaves: flushed chunks, no summary or footer
+        if finish:
+            w.finish()
+        else:
+            w.flush()
+            f.truncate(f.tell() - 100)  # the open chunk cut mid-record
+
+
+@pytest.fixture
+def two_segments(tmp_path) -> Path:
+    """run.000 (ticks 0..99) and run.001 (ticks 150..199) 2 s later: a recorder restarted."""
+    base = tmp_path / "run.mcap"
+    _write_segment(segment_path(base, 0), range(0, 100), 1_000_000_000)
+    _write_segment(segment_path(base, 1), range(150, 200), 1_000_000_000 + 99 * 10_000_000 + 2_000_000_000)
+    return tmp_path
+
+
+def test_segments_read_as_one_recording_in_order(two_segments):
+    with Recording(two_segments) as rec:
+        assert rec.channels["sim/clock"].count == 150  # summed over the segments
+        ticks = [msg.tick for _s, msg, _t in rec.messages("sim/clock")]
+        scanned: list[int] = []
+        rec.scan([("sim/clock", lambda _s, msg, _r: scanned.append(msg.tick), False)])
+        assert ticks == scanned == [*range(0, 100), *range(150, 200)]
+        assert rec.metadata()["run"]["segment"] == "run.000.mcap"  # the first segment's run metadata
+        h = health(rec)
+    assert [s["file"] for s in h["segments"]] == ["run.000.mcap", "run.001.mcap"]
+    assert h["segments"][0]["gap_before_s"] is None
+    assert h["segments"][1]["gap_before_s"] == pytest.approx(2.0)  # last of one to first of the next
+    assert h["segments"][1]["messages"] == 100
+
+
+def test_a_list_of_files_is_one_recording_and_a_missing_one_is_named(two_segments):
+    files = sorted(two_segments.glob("run.*.mcap"))
+    with Recording(files) as rec:
+        assert rec.path == two_segments / "run.mcap" and rec.channels["sim/pose"].count == 150
+    with pytest.raises(RecordingError, match=r"run\.005\.mcap"):
+        Recording([files[0], two_segments / "run.005.mcap"])
+
+
+def test_eval_salvages_a_killed_segment_and_reports_the_gap(tmp_path):
+    base = tmp_path / "run.mcap"
+    _write_segment(segment_path(base, 0), range(0, 300), 1_000_000_000, finish=False)
+    _write_segment(segment_path(base, 1), range(400, 500), 6_000_000_000)
+    with pytest.raises(RecordingError, match="recover"):
+        Recording(tmp_path)
+    ev = evaluate(tmp_path, workdir=tmp_path / "eval")
+    assert any("cut short" in n and "run.000" in n for n in ev.notes)
+    files = [s["file"] for s in ev.health["segments"]]
+    assert files == ["run.000.recovered.mcap", "run.001.mcap"]
+    assert ev.health["segments"][1]["gap_before_s"] > 2.0
+    assert ev.health["channels"]["sim/clock"]["count"] >= 100 + 250  # at most the open chunk lost
+
+
+def test_recover_merges_the_segments_of_a_folder(two_segments, tmp_path):
+    out = tmp_path / "merged.mcap"
+    res = recover(resolve(two_segments), out)
+    assert res.messages == 300 and res.channels == 2 and res.stopped_by == ""
+    with Recording(out) as rec:
+        assert rec.channels["sim/clock"].count == 150
+    r = subprocess.run([sys.executable, "-m", "phasmid.cli.main", "recover", str(two_segments)], capture_output=True,
+                       text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert "from 2 file(s)" in r.stdout and (two_segments / "run.recovered.mcap").exists()
