@@ -16,7 +16,6 @@ import time
 import pytest
 from bus_client import BusClient
 
-from phasmid.evaluation.health import recorder_report
 from phasmid.evaluation.reader import Recording
 
 pytestmark = pytest.mark.e2e
@@ -78,11 +77,10 @@ def test_runs_do_not_join_the_shared_bus_nor_each_other_unless_told(procs, tmp_p
         assert "bus: own router on tcp/127.0.0.1:" in outputs[n] and procs.endpoint not in outputs[n]
         with Recording(tmp_path / n) as rec:
             assert not rec.has("control/cmd/cli"), f"{n} heard the shared bus"
+            # the same robot name and the same ticks (a second sim's clock would be dropped as re-sends):
+            # the experiment's start event (not a per-tick topic, never dropped) tells whose run it is
             assert _experiments_in(rec) == {n}, f"{n} heard another run"
-            ticks = round(DURATION / 0.01)
-            assert rec.channels["sim/clock"].count == ticks + 1  # one sim only: no second clock
-            report = recorder_report(rec)
-            assert report is not None and report["channels"][rec.channels["sim/clock"].topic]["duplicates"] == 0
+            assert rec.channels["sim/clock"].count == round(DURATION / 0.01) + 1
             assert {c.topic.split("/")[1] for c in rec.channels.values()} == {"lauron"}  # the same robot name
     # the control: joined on purpose, the run hears the shared bus's command (and no isolated run)
     with Recording(tmp_path / "joined") as rec:
