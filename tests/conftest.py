@@ -130,6 +130,15 @@ def phasmid_up(tmp_path: Path, port: int, *extra: str) -> tuple[subprocess.Popen
             pytest.fail("phasmid up did not get ready:\n" + "".join(seen))
 
 
+def pid_of(name: str, marker: str) -> int:
+    """PID of the live process started with ``--name NAME`` whose command line contains ``marker``."""
+    for pid in processes_mentioning(marker):
+        cmd = Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()
+        if f"--name {name}" in cmd:
+            return pid
+    raise AssertionError(f"no {name} process")
+
+
 def processes_mentioning(text: str) -> list[int]:
     """PIDs of live processes whose command line contains ``text`` (orphan checks)."""
     pids = []

@@ -5,25 +5,16 @@ from __future__ import annotations
 import os
 import signal
 import time
-from pathlib import Path
 
 import msgspec
 import pytest
 from bus_client import BusClient
-from conftest import free_port, phasmid_up, processes_mentioning
+from conftest import free_port, phasmid_up, pid_of, processes_mentioning
 
 from phasmid.shared import messages as m
 from phasmid.shared.config import build_config
 
 pytestmark = pytest.mark.e2e
-
-
-def _pid_of(name: str, marker: str) -> int:
-    for pid in processes_mentioning(marker):
-        cmd = Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()
-        if f"--name {name}" in cmd:
-            return pid
-    raise AssertionError(f"no {name} process")
 
 
 @pytest.mark.parametrize("mode", ["--lockstep", "realtime"])
@@ -35,7 +26,7 @@ def test_a_killed_service_is_restarted_and_the_loop_goes_on(tmp_path, mode):
     try:
         bus = BusClient(build_config(overrides=[f'bus.connect=["{ep}"]']))
         assert bus.wait_for(lambda: bus.count("legs/0/command") > 20, timeout=30)
-        os.kill(_pid_of("legs-motor", f"127.0.0.1:{port}"), signal.SIGKILL)
+        os.kill(pid_of("legs-motor", f"127.0.0.1:{port}"), signal.SIGKILL)
         killed_at = bus.count("sim/clock")
         assert bus.wait_for(lambda: any(e.event == "restart" and e.value == "legs-motor" for e in bus.logs("launcher")),
                             timeout=30)

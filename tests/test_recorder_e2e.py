@@ -1,7 +1,10 @@
-"""The recorder survives its own death: a SIGKILLed recording is repaired by ``phasmid recover``."""
+"""The recorder survives its own death: a SIGKILLed recording is repaired by ``phasmid recover``,
+and under ``phasmid up`` the restarted recorder writes the next segment beside the intact first."""
 
 from __future__ import annotations
 
+import json
+import os
 import signal
 import subprocess
 import sys
@@ -9,10 +12,14 @@ import time
 
 import msgspec
 import pytest
+from bus_client import BusClient
+from conftest import free_port, phasmid_up, pid_of
 from mcap.reader import make_reader
 
+from phasmid.evaluation.reader import Recording, RecordingError
 from phasmid.services.recorder.segments import segment_path
 from phasmid.shared import messages as m
+from phasmid.shared.config import build_config
 
 pytestmark = pytest.mark.e2e
 
@@ -60,3 +67,56 @@ def test_recover_rejects_a_file_that_is_not_mcap(tmp_path):
     assert r.returncode == 1
     assert "not an MCAP file" in r.stderr
     assert "Traceback" not in r.stderr
+
+
+def test_a_recorder_restarted_by_up_writes_the_next_segment_and_eval_reads_both(tmp_path):
+    port = free_port()
+    up, _banner = phasmid_up(tmp_path, port, "--services", "sim,sweep,recorder")
+    run_dir = tmp_path / "run"
+    bus = BusClient(build_config(overrides=[f'bus.connect=["tcp/127.0.0.1:{port}"]']))
+    try:
+        assert bus.wait_for(lambda: bus.count("sim/clock") > 200, timeout=30)
+        killed_at = time.time_ns()
+        os.kill(pid_of("recorder", f"127.0.0.1:{port}"), signal.SIGKILL)
+        assert bus.wait_for(lambda: any(e.event == "restart" and e.value == "recorder" for e in bus.logs("launcher")),
+                            timeout=30)
+        second = segment_path(run_dir / "run.mcap", 1)
+        deadline = time.monotonic() + 30
+        while not (second.exists() and second.stat().st_size > 10_000) and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert second.exists(), "the restarted recorder wrote no second segment"
+        time.sleep(1.0)  # let it record a while
+    finally:
+        bus.close()
+        up.send_signal(signal.SIGINT)
+        out, _ = up.communicate(timeout=60)
+    assert up.returncode == 0, out
+    first = segment_path(run_dir / "run.mcap", 0)
+    assert sorted(p.name for p in run_dir.glob("*.mcap")) == ["run.000.mcap", "run.001.mcap"]
+    with pytest.raises(RecordingError, match="recover"):  # killed: no footer, but not truncated by the restart
+        Recording(first)
+    with Recording(second) as rec:  # stopped cleanly
+        assert rec.channels["sim/clock"].count > 50
+
+    r = subprocess.run([sys.executable, "-m", "phasmid.cli.main", "eval", str(run_dir)], capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert "cut short" in r.stderr and "run.000" in r.stderr  # the killed segment was salvaged
+    evaluated = json.loads((run_dir / "eval" / "metrics.json").read_text())
+    segs = evaluated["health"]["segments"]
+    assert [s["file"] for s in segs] == ["run.000.recovered.mcap", "run.001.mcap"]
+    gap = segs[1]["gap_before_s"]  # from the last message of the first segment to the first of the second
+    assert 0 < gap < 20, segs
+    assert "gap before (s)" in (run_dir / "eval" / "report.html").read_text()
+    with Recording(run_dir / "eval" / "run.000.recovered.mcap") as rec:
+        end = rec.segments()[0].end_ns
+    lost = (killed_at - end) / 1e9
+    assert lost <= 0.5, f"the first segment ends {lost:.2f} s before the kill"
+    print(f"gap between the segments {gap:.2f} s; first segment {segs[0]['messages']} messages (ends {lost:.2f} s "
+          f"before the kill), second {segs[1]['messages']}")
+
+    r = subprocess.run([sys.executable, "-m", "phasmid.cli.main", "recover", str(run_dir)], capture_output=True,
+                       text=True, timeout=60)
+    assert r.returncode == 0 and "from 2 file(s)" in r.stdout, r.stderr
+    with Recording(run_dir / "run.recovered.mcap") as rec:
+        assert rec.channels["sim/clock"].count == evaluated["health"]["channels"]["sim/clock"]["count"]
