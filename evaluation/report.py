@@ -1,10 +1,10 @@
 """``phasmid eval``: metrics and a self-contained HTML report (figures embedded) from recordings.
 
 One recording (a file, or a run folder whose segments are read as one): metrics.json +
-report.html. Two: the same for each, plus a comparison page with
-the metrics side by side and overlaid trajectories and phases. A file cut short (recorder
-killed) is repaired into a temporary copy first and the report says so; a file that is not MCAP
-or has no usable channels gives one clear line, never a traceback.
+report.html. Two: the same for each, plus a comparison page with the metrics side by side and
+overlaid trajectories and phases. A file (or segment) cut short (recorder killed) is repaired
+into a temporary copy first and the report says so; a file that is not MCAP or has no usable
+channels gives one clear line, never a traceback.
 """
 
 from __future__ import annotations
