@@ -61,7 +61,8 @@ def open_next_segment(base: Path) -> tuple[Path, IO[bytes]]:
     creation: a file that exists is never truncated, even if another recorder raced us to it."""
     base.parent.mkdir(parents=True, exist_ok=True)
     existing = segments_of(base)
-    index = split(existing[-1])[1] + 1 if existing else 0  # type: ignore[index]
+    last = split(existing[-1]) if existing else None
+    index = last[1] + 1 if last else 0  # after the last, not into a gap: segments stay in time order
     while True:
         path = segment_path(base, index)
         try:
