@@ -119,9 +119,14 @@ class Recording:
         self.close()
 
     def segments(self) -> list[Segment]:
-        """The recording's files in order, with their message counts and log-time spans."""
+        """The recording's files in order, with their message counts and log-time spans (a file
+        that ``phasmid recover`` merged from segments lists those)."""
         out = []
-        for file in self._files:
+        for file, md in zip(self._files, self.segment_metadata(), strict=True):
+            if "segments" in md:
+                out += [Segment(Path(s["file"]), s["messages"], s["start_ns"], s["end_ns"])
+                        for s in json.loads(md["segments"]["json"])]
+                continue
             st = file.summary.statistics
             out.append(Segment(file.path, st.message_count if st else 0, st.message_start_time if st else 0,
                                st.message_end_time if st else 0))

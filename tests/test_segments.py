@@ -143,6 +143,7 @@ def test_recover_merges_the_segments_of_a_folder(two_segments, tmp_path):
     assert res.messages == 300 and res.channels == 2 and res.stopped_by == ""
     with Recording(out) as rec:
         assert rec.channels["sim/clock"].count == 150
+        assert health(rec)["segments"][1]["gap_before_s"] == pytest.approx(2.0)  # kept in the merged file
     r = subprocess.run([sys.executable, "-m", "phasmid.cli.main", "recover", str(two_segments)], capture_output=True,
                        text=True, timeout=60)
     assert r.returncode == 0, r.stderr

@@ -8,6 +8,7 @@ The segments of one recording (a restarted recorder's files) are merged into one
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -25,6 +26,7 @@ class RecoverResult:
     attachments: int = 0
     stopped_by: str = ""  # what ended the salvage ("" = the file was complete)
     per_channel: dict[str, int] = field(default_factory=dict)
+    segments: list[dict[str, int | str]] = field(default_factory=list)  # per source: file, messages, log-time span
 
 
 class RecoverError(Exception):
@@ -51,6 +53,8 @@ def recover(src: Path | list[Path], dst: Path) -> RecoverResult:
             if cut:
                 stopped.append(cut if len(srcs) == 1 else f"{s.name}: {cut}")
         res.stopped_by = "; ".join(stopped)[:400]
+        if len(srcs) > 1:  # the merged file keeps where its segments began and ended (the gaps)
+            w.add_metadata("segments", {"json": json.dumps(res.segments)})
         w.add_metadata("recovered", {"from": ", ".join(map(str, srcs)), "messages": str(res.messages),
                                      "stopped_by": res.stopped_by or "complete"})
         w.finish()
@@ -61,6 +65,8 @@ def _copy(src: Path, w: Writer, res: RecoverResult, schemas: dict[tuple[str, str
           channels: dict[str, int]) -> str:
     """Copy one file's intact records into ``w``; returns what ended the salvage ("" = complete)."""
     schema_ids: dict[int, int] = {0: 0}  # ids are per file: a later segment numbers them anew
+    span = {"file": src.name, "messages": 0, "start_ns": 0, "end_ns": 0}
+    res.segments.append(span)
     channel_ids: dict[int, int] = {}
     topics: dict[int, str] = {}
     with open(src, "rb") as f:
@@ -82,6 +88,9 @@ def _copy(src: Path, w: Writer, res: RecoverResult, schemas: dict[tuple[str, str
                 elif isinstance(rec, Message) and rec.channel_id in channel_ids:
                     w.add_message(channel_ids[rec.channel_id], rec.log_time, rec.data, rec.publish_time, rec.sequence)
                     res.messages += 1
+                    span["start_ns"] = span["start_ns"] or rec.log_time
+                    span["end_ns"] = max(span["end_ns"], rec.log_time)
+                    span["messages"] += 1
                     topic = topics[rec.channel_id]
                     res.per_channel[topic] = res.per_channel.get(topic, 0) + 1
                 elif isinstance(rec, Metadata):
