@@ -6,7 +6,6 @@ import contextlib
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -16,16 +15,10 @@ from pathlib import Path
 import pytest
 
 from phasmid.cli.cpu_latency import CpuLatencyHold
-from phasmid.cli.launcher import _die_with_parent, alive_names, wait_listening
+from phasmid.cli.launcher import _die_with_parent, alive_names, free_port, wait_listening
 from phasmid.shared.bus import open_session
 from phasmid.shared.config import Config, build_config
 from phasmid.shared.keys import Keys
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 class Processes:
@@ -135,6 +128,15 @@ def phasmid_up(tmp_path: Path, port: int, *extra: str) -> tuple[subprocess.Popen
         if not line:
             p.kill()
             pytest.fail("phasmid up did not get ready:\n" + "".join(seen))
+
+
+def pid_of(name: str, marker: str) -> int:
+    """PID of the live process started with ``--name NAME`` whose command line contains ``marker``."""
+    for pid in processes_mentioning(marker):
+        cmd = Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()
+        if f"--name {name}" in cmd:
+            return pid
+    raise AssertionError(f"no {name} process")
 
 
 def processes_mentioning(text: str) -> list[int]:
