@@ -126,7 +126,7 @@ def cmd_run(cfg: Config, a: argparse.Namespace) -> int:
         return 2
     return run_experiment(cfg, a.experiment, variant=a.variant, pattern=a.pattern, seed=a.seed, out=a.out,
                           run_dir=_new_run_dir(a.run_dir), disable_leg=a.disable_leg, duration=a.duration,
-                          speed=a.speed, random_start=a.random_start, split_legs=a.split_legs)
+                          speed=a.speed, random_start=a.random_start, split_legs=a.split_legs, place=a.place)
 
 
 def cmd_eval(cfg: Config, a: argparse.Namespace) -> int:
@@ -231,6 +231,8 @@ def build_parser() -> argparse.ArgumentParser:
     rn.add_argument("--duration", type=float, help="override the experiment's duration (s)")
     rn.add_argument("--speed", type=float, help="walking speed of every command, 0.1 to 1 (default: the schedule's)")
     rn.add_argument("--random-start", action="store_true", help="each foot at a random (seeded) stroke position first")
+    rn.add_argument("--place", action="append", default=[], metavar="NAME=BEARING@RANGE",
+                    help="move an object of the experiment: bearing (deg from the start heading) and range (m)")
     rn.add_argument("--split-legs", action="store_true", help="legs-local and legs-motor as six processes each, one per leg")
     rn.set_defaults(func=cmd_run)
 

@@ -6,6 +6,7 @@ Exit code 0 only if every pass criterion of the experiment holds.
 from __future__ import annotations
 
 import json
+import math
 import sys
 from pathlib import Path
 from typing import Any
@@ -23,6 +24,26 @@ from phasmid.shared.experiment import Experiment, ExperimentError, list_experime
 from .headless import RunFailed, run_headless
 from .launcher import ServiceSpec
 from .services import WALKING, specs
+
+
+def placed(exp: Experiment, placements: list[str]) -> Experiment:
+    """The experiment with objects moved: each placement is ``NAME=BEARING@RANGE``, the bearing in
+    degrees from the robot's start heading (counter-clockwise, 180 = behind), the range in metres
+    from its start position to the object's centre."""
+    r = msgspec.structs.replace
+    objects = {o.name: o for o in exp.objects}
+    for item in placements:
+        try:
+            name, where = item.split("=", 1)
+            bearing, distance = (float(v) for v in where.split("@", 1))
+        except ValueError as e:
+            raise ExperimentError(f"placement {item!r} is not NAME=BEARING@RANGE (e.g. target=135@6)") from e
+        if name not in objects:
+            raise ExperimentError(f"placement {item!r}: the experiment has no object {name!r} ({', '.join(objects)})")
+        a = exp.start.yaw + math.radians(bearing)
+        x, y = exp.start.position[0] + distance * math.cos(a), exp.start.position[1] + distance * math.sin(a)
+        objects[name] = r(objects[name], position=[round(x, 4), round(y, 4), objects[name].position[2]])
+    return r(exp, objects=list(objects.values()))
 
 
 def experiment_config(cfg: Config, exp: Experiment, pattern: str | None, seed: int | None,
@@ -73,10 +94,10 @@ def print_metrics(metrics: dict[str, Any], rows: list[dict[str, Any]], ok: bool)
 def run_experiment(cfg: Config, name: str, *, variant: str | None = None, pattern: str | None = None,
                    seed: int | None = None, out: str | None = None, run_dir: Path,
                    disable_leg: int | None = None, duration: float | None = None, speed: float | None = None,
-                   random_start: bool = False, split_legs: bool = False) -> int:
+                   random_start: bool = False, split_legs: bool = False, place: list[str] | None = None) -> int:
     """Run, record, measure, judge. Returns the exit code."""
     try:
-        exp = load_experiment(name, variant)
+        exp = placed(load_experiment(name, variant), place or [])
     except ExperimentError as e:
         print(f"phasmid run: {e}", file=sys.stderr)
         return 2

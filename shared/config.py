@@ -150,6 +150,9 @@ class GaitConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     # the servo's tracking lag (behaviour -> motor -> sim is two ticks, plus ~40 ms of synapses and
     # drive lag: ~0.14 of a 0.5 s swing). A foot held back cannot progress more than this.
     sensed_lead: Annotated[float, Meta(gt=0, le=1)] = 0.25
+    # ...and in stance, in stroke units: the foot moves back at ~4 units/s at speed 1 and the
+    # servo trails it by ~60 ms.
+    sensed_lead_stroke: Annotated[float, Meta(gt=0, le=2)] = 0.3
     # Elevator reflex: a swinging foot held back this many ticks in a row (commanded further than
     # ``sensed_lead`` ahead of it), or touching ground past ``elevator_from`` but before
     # ``touchdown_after``, has met an obstacle: it retracts by ``elevator_retract`` (u), lifts
@@ -197,7 +200,9 @@ class PatternsConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     heading_hold: bool = True
     heading_gain: NonNegFloat = 2.0  # step-width change per rad of heading error
     heading_integral: NonNegFloat = 0.5  # ... per rad·s of accumulated error (no steady heading offset)
-    heading_max: Fraction = 0.3  # at most this much narrower
+    # at most this much narrower: 0.6 holds the heading within ±15° with a middle leg lost (0.3: -44°
+    # to +54° in 30 s); below a 9° error the cap is not reached at gain 2
+    heading_max: Fraction = 0.6
     # ...and aim at a point this far (m) along the line the walk began on: holding the heading
     # alone let the robot crab sideways (0.25 m over 3.8 m with yaw within ±2°, forward, seed 0).
     # 0 holds the heading only.

@@ -73,18 +73,23 @@ def test_swing_runs_its_primitive_input_from_0_to_1_and_touchdown_ends_it():
     assert leg.swing.reflection == 0.0 and leg.done("swing") and out.u == 1.0
 
 
-def test_a_phase_starts_where_the_sensed_foot_is():
+def test_a_phase_starts_where_the_last_one_left_the_foot():
     leg = LegBehaviours(0, GAIT, DT)
-    _run_leg(leg, (1.0, 0.0), 4, stroke=-0.4)  # lift-off with the foot 40 % back (a shifted PEP)
+    _run_leg(leg, (1.0, 0.0), 4, stroke=-0.4)  # nothing ran before: a swing starts at the sensed foot
     assert leg.phase == "swing" and u_of("swing", -0.4) <= leg.u <= u_of("swing", -0.4) + GAIT.sensed_lead + 1e-9
-    _run_leg(leg, (0.0, 1.0), 4, stroke=0.6, contact=True)  # an early touch-down, 60 % forward
-    assert leg.phase == "stance" and u_of("stance", 0.6) <= leg.u <= u_of("stance", 0.6) + GAIT.sensed_lead + 1e-9
+    leg = LegBehaviours(0, GAIT, DT)
+    while stroke_of("stance", leg.u) > -0.4:  # a stance ended early, at -0.4 (a shifted PEP)
+        _step(leg, (0.0, 1.0), contact=True)
+    left_at = stroke_of("stance", leg.u)
+    while leg.phase == "stance":  # the cross-fade's dip (sensed mid-stroke) does not move where the swing begins
+        _step(leg, (1.0, 0.0), stroke=0.0)
+    assert leg.u == pytest.approx(u_of("swing", left_at), abs=0.03)
 
 
 def test_a_foot_that_does_not_move_makes_no_progress():
     leg = LegBehaviours(2, GAIT, DT)
     _run_leg(leg, (0.0, 1.0), 200, stroke=-0.2, contact=True)  # the foot is stuck
-    assert leg.u == pytest.approx(u_of("stance", -0.2) + GAIT.sensed_lead, abs=1e-9) and not leg.done("stance")
+    assert leg.u == pytest.approx(u_of("stance", -0.2 - GAIT.sensed_lead_stroke), abs=1e-9) and not leg.done("stance")
     _run_leg(leg, (0.0, 1.0), 200, contact=True)  # the foot follows: the stance reaches its goal
     assert leg.done("stance")
 

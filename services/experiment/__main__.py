@@ -43,7 +43,8 @@ def main(argv: list[str] | None = None) -> int:
         part = Participant(svc, [Input(k.sim_pose, m.BodyPose, 0)])
         part.output(k.control_cmd("experiment"))
         events = svc.publisher(k.experiment_events)
-        runner = ScheduleRunner(exp.expanded_schedule(), objects={o.name: o for o in exp.objects})
+        # the objects as the run placed them (the configuration's: the experiment's, maybe moved)
+        runner = ScheduleRunner(exp.expanded_schedule(), objects={o.name: o for o in [*exp.objects, *cfg.sim.objects]})
         svc.status.update(experiment=exp.name)
         svc.announce()
         started = False

@@ -13,10 +13,13 @@ u = 1 - r.
   where it is, anticipated by at most ``gait.sensed_lead`` (the servo's tracking lag): the
   primitive is commanded a little ahead of the foot, and a foot that does not move makes no
   progress. The anticipation advances at the nominal rate: a swing takes ``swing_time`` at every
-  speed; a stance covers its stroke in ``stance_time / speed``, so it moves the foot back at the
-  commanded body speed and the duty factor rises as the walk slows.
-* A phase starts where the foot is: u begins at the sensed position's u, so a stance that ends
-  early (a Cruse PEP ahead of the stroke end) lifts off from there, without a jump back.
+  speed (u linear in time: the cosine trajectory lifts off and touches down gently); a stance
+  moves the foot back at a constant speed along the stroke, covering it in ``stance_time /
+  speed``, so it moves the foot back at the commanded body speed and the duty factor rises as the
+  walk slows (in stance the anticipation is ``sensed_lead_stroke``, in stroke units).
+* A phase starts where the foot is: u begins where the ending phase had commanded the foot (the
+  sensed position when nothing was running), so a stance that ends early (a Cruse PEP ahead of
+  the stroke end) lifts off from there, without a jump back.
 * Ground contact modulates the phases: a touch-down after ``touchdown_after`` of the swing ends
   it (early touch-down: r = 0 at once); a swing that reached its end without contact is
   extended (r held just above "done") for up to ``swing_extension`` of its time — the late
@@ -110,6 +113,7 @@ class LegBehaviours:
     airborne: int = 0  # consecutive swing ticks without contact
     elevate: float = 0.0
     stance_u0: float = 0.5  # stance input while not walking (the standing posture; random start)
+    was_active: bool = False  # a phase was running last tick (its command is where the next begins)
 
     @property
     def alpha(self) -> float:
@@ -130,39 +134,62 @@ class LegBehaviours:
             self.u = self.stance_u0 if self.phase == "stance" else self.u
         elif active is not None:
             self._advance(position, sense.contact, speed)
-        current = self.swing if self.phase == "swing" else self.stance
+        self.was_active = walking and active is not None
+        current, other = (self.swing, self.stance) if self.phase == "swing" else (self.stance, self.swing)
         current.reflection = self._reflection()
+        if position is not None:
+            # the inactive behaviour rates the foot too: its primitive then waits where the foot
+            # is, and takes over without first swinging the foot to where it ended last time
+            other.reflection = 1.0 - u_of(other.name, position)
         shown = position if position is not None else stroke_of(self.phase, self.u)
         # the extra lift fades over the last quarter of the swing, so the foot still comes down
         elevate = self.elevate * min(1.0, max(0.0, (1.0 - self.u) / ELEVATE_FADE)) if self.phase == "swing" else 0.0
         return LegOutput(self.phase, 1.0 - current.reflection, self.swing, self.stance, shown, round(elevate, 4))
 
     def _begin(self, phase: str, position: float | None) -> None:
+        # Start where the ending phase had commanded the foot, not where it is sensed: during the
+        # cross-fade both primitives are partly inhibited and the foot dips towards mid-stroke for
+        # a few ticks (sensed 0.96 -> 0.13 after a touch-down): a stance begun there walked a
+        # third as far with the CPG (forward, seed 0). The command is continuous this way.
+        commanded = stroke_of(self.phase, self.u) if self.was_active else position
         self.phase = phase
-        start = u_of(phase, position) if position is not None else 0.0
+        start = u_of(phase, commanded) if commanded is not None else 0.0
         self.u = min(start, SWING_START_MAX) if phase == "swing" else start
         self.touched_down = self.lifted = False
         self.swing_ticks = self.blocked = self.tries = self.airborne = 0
         self.elevate = 0.0
 
     def _advance(self, position: float | None, contact: bool, speed: float) -> None:
-        g = self.gait
         if self.phase == "swing":
-            self.swing_ticks += 1
-            rate = 1.0 / g.swing_time  # near-constant swing duration at every speed
-            if contact and self.u >= g.touchdown_after:
-                self.touched_down = True
+            self._advance_swing(position, contact)
         else:
-            rate = speed / g.stance_time * (1.0 if contact else g.stance_without_contact)
-        nominal = self.u + rate * self.dt
+            self._advance_stance(position, contact, speed)
+
+    def _advance_swing(self, position: float | None, contact: bool) -> None:
+        g = self.gait
+        self.swing_ticks += 1
+        if contact and self.u >= g.touchdown_after:
+            self.touched_down = True
+        nominal = self.u + self.dt / g.swing_time  # near-constant swing duration at every speed
         if position is None:
             self.u = min(1.0, nominal)
             return
-        sensed = u_of(self.phase, position)
-        reach = sensed + g.sensed_lead
-        if self.phase == "swing" and self._obstructed(contact, nominal > reach):
+        reach = u_of("swing", position) + g.sensed_lead
+        if self._obstructed(contact, nominal > reach):
             return
         self.u = min(1.0, max(self.u, min(nominal, reach)))
+
+    def _advance_stance(self, position: float | None, contact: bool, speed: float) -> None:
+        """The stance foot moves back at a constant speed along its stroke (the body's speed, the
+        same for every leg on the ground: feet moving back at different speeds would push against
+        each other and slip); its command stays within ``sensed_lead_stroke`` of the sensed foot."""
+        g = self.gait
+        rate = 2.0 * speed / g.stance_time * (1.0 if contact else g.stance_without_contact)  # stroke units/s
+        now = stroke_of("stance", self.u)
+        nominal = now - rate * self.dt
+        if position is not None:
+            nominal = min(now, max(nominal, position - g.sensed_lead_stroke))
+        self.u = max(self.u, u_of("stance", nominal))
 
     def _obstructed(self, contact: bool, held_back: bool) -> bool:
         """The elevator reflex: True (and u retracted) when the swinging foot met an obstacle."""
