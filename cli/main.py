@@ -129,6 +129,25 @@ def cmd_run(cfg: Config, a: argparse.Namespace) -> int:
                           speed=a.speed, random_start=a.random_start, split_legs=a.split_legs, place=a.place)
 
 
+def cmd_sweep(cfg: Config | None, a: argparse.Namespace) -> int:
+    import shlex
+
+    from .sweep import cases, split_list, sweep
+
+    places = [p.strip() for p in (a.places or "").split(";") if p.strip()]
+    try:
+        todo = cases(a.experiment, split_list(a.variants), split_list(a.patterns), split_list(a.seeds), a.sweep_sets,
+                     places, shlex.split(a.run_args))
+    except ValueError as e:
+        print(f"phasmid sweep: {e}", file=sys.stderr)
+        return 2
+    folder = Path(a.out) if a.out else Path("runs") / f"sweep-{Path(a.experiment).stem}-{datetime.now():%Y%m%d-%H%M%S}"
+    rows = sweep(todo, folder, a.workers, a.scheduler, out=lambda s: print(s, flush=True))
+    passed = sum(r["pass"] for r in rows)
+    print(f"phasmid sweep: {passed}/{len(rows)} runs pass; {folder / 'results.csv'}, {folder / 'summary.html'}")
+    return 0
+
+
 def cmd_eval(cfg: Config, a: argparse.Namespace) -> int:
     from .evaluate import evaluate_recordings
 
@@ -236,6 +255,20 @@ def build_parser() -> argparse.ArgumentParser:
     rn.add_argument("--split-legs", action="store_true", help="legs-local and legs-motor as six processes each, one per leg")
     rn.set_defaults(func=cmd_run)
 
+    sw = sub.add_parser("sweep", help="many isolated runs of an experiment as tasks on Dask (a results table)")
+    sw.add_argument("experiment")
+    sw.add_argument("--variants", help="comma-separated variants")
+    sw.add_argument("--patterns", help="comma-separated patterns")
+    sw.add_argument("--seeds", help="comma-separated seeds")
+    sw.add_argument("--set", dest="sweep_sets", action="append", default=[], metavar="KEY=V1,V2",
+                    help="a configuration value to sweep (repeatable: every combination)")
+    sw.add_argument("--places", help="semicolon-separated NAME=BEARING@RANGE placements (phasmid run --place)")
+    sw.add_argument("--run-args", default="", help="more phasmid run arguments for every case, e.g. '--speed 0.5'")
+    sw.add_argument("--workers", type=int, default=1, help="runs at once on the local cluster")
+    sw.add_argument("--scheduler", help="address of an existing Dask scheduler (default: a local cluster)")
+    sw.add_argument("--out", help="sweep folder (default runs/sweep-<experiment>-<time>); the same folder resumes")
+    sw.set_defaults(func=cmd_sweep)
+
     ev = sub.add_parser("eval", help="metrics.json and report.html from a recording (two: a comparison)")
     ev.add_argument("recordings", nargs="+", metavar="RECORDING",
                     help="a file, a run folder or segment files (run.000.mcap run.001.mcap: one recording)")
@@ -264,7 +297,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 0
     extra = []
-    if a.command == "eval":
+    if a.command in ("eval", "sweep"):
         return a.func(None, a)
     if getattr(a, "lockstep", False):
         extra.append("time.mode=lockstep")

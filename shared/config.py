@@ -127,7 +127,10 @@ class GaitConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     """
 
     swing_time: PositiveFloat = 0.5  # s for u to run 0 -> 1 in swing (at speed 1)
-    stance_time: PositiveFloat = 0.5  # s in stance
+    # s for a full stroke in stance at speed 1. 0.4: the stance foot now moves back at a constant
+    # speed and is held within reach of the sensed foot, which made 0.5 s walk the CPG tripod at
+    # 0.067 m/s (forward, seed 0); 0.4 s gives 0.12 m/s.
+    stance_time: PositiveFloat = 0.4
     # Yaw amplitude of the stroke, rad each way (the lab's values: alpha/delta +-0.25 each = +-0.35 rad yaw;
     # we keep +-0.2 rad yaw: ~0.16 m stroke at the middle legs, and no leg collides with its neighbour).
     protraction: Annotated[float, Meta(gt=0, le=0.6)] = 0.2
@@ -150,9 +153,9 @@ class GaitConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     # the servo's tracking lag (behaviour -> motor -> sim is two ticks, plus ~40 ms of synapses and
     # drive lag: ~0.14 of a 0.5 s swing). A foot held back cannot progress more than this.
     sensed_lead: Annotated[float, Meta(gt=0, le=1)] = 0.25
-    # ...and in stance, in stroke units: the foot moves back at ~4 units/s at speed 1 and the
-    # servo trails it by ~60 ms.
-    sensed_lead_stroke: Annotated[float, Meta(gt=0, le=2)] = 0.3
+    # ...and in stance, in stroke units: the foot moves back at ~5 units/s at speed 1 and the
+    # servo trails it by ~60 ms; the spiking decoders' per-leg amplitude errors add up to ~0.1.
+    sensed_lead_stroke: Annotated[float, Meta(gt=0, le=2)] = 0.4
     # Elevator reflex: a swinging foot held back this many ticks in a row (commanded further than
     # ``sensed_lead`` ahead of it), or touching ground past ``elevator_from`` but before
     # ``touchdown_after``, has met an obstacle: it retracts by ``elevator_retract`` (u), lifts
@@ -168,8 +171,11 @@ class GaitConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     # +-random_start_range (seeded by the run's seed); all legs start in stance.
     random_start: bool = False
     random_start_range: Fraction = 0.8
-    # Behaviour activity follows activation with this time constant: the smooth hand-over.
-    activity_tau: PositiveFloat = 0.02
+    # Behaviour activity follows activation with this time constant: the hand-over. One tick:
+    # the primitives' inhibition silences both while their activities cross (at 20 ms a foot
+    # dipped from stroke 0.96 to 0.13 for ~4 ticks at every touch-down); the network's synapses
+    # still smooth the switch.
+    activity_tau: PositiveFloat = 0.01
     # A reflection at or below this counts as "goal reached" for the patterns.
     done_below: Fraction = 0.02
 

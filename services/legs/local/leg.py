@@ -134,7 +134,8 @@ class LegBehaviours:
             self.u = self.stance_u0 if self.phase == "stance" else self.u
         elif active is not None:
             self._advance(position, sense.contact, speed)
-        self.was_active = walking and active is not None
+        # a tick with neither active (the hand-over's crossing) keeps the last command
+        self.was_active = walking and (active is not None or self.was_active)
         current, other = (self.swing, self.stance) if self.phase == "swing" else (self.stance, self.swing)
         current.reflection = self._reflection()
         if position is not None:

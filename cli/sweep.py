@@ -1,0 +1,209 @@
+"""``phasmid sweep EXPERIMENT``: many isolated headless runs as tasks on Dask distributed.
+
+Each case of the sweep (variant × pattern × seed × every ``--set`` value × every ``--place``) is
+one ``phasmid run`` in a process of its own, on its own bus port (runs are isolated), as a task on
+a Dask cluster: a local one by default, an existing scheduler with ``--scheduler ADDRESS``, so the
+same command scales from a laptop to a cluster (workers there need phasmid installed and the
+sweep folder on a shared file system). A failed run is a row with its exit code, not the end of
+the sweep; a sweep started again in the same folder runs only the cases without a result.
+
+Writes into the sweep folder: ``runs/<case>/`` (each run's recording, logs and metrics.json),
+``results.json`` and ``results.csv`` (one row per case) and ``summary.html`` (pass rate per case
+group and the distribution of each metric).
+"""
+
+from __future__ import annotations
+
+import csv
+import html
+import itertools
+import json
+import re
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+# The metrics shown in the table and the summary (all of metrics.json stays in each run folder).
+TABLE_METRICS = ("distance", "lateral_ratio", "heading_change", "legs_in_stance_mean", "duty_factor_mean",
+                 "tripod_coordination", "tetrapod_coordination", "obstacle_cleared", "target_surface_distance_min",
+                 "roll_abs_max", "pitch_abs_max", "real_time_factor")
+RUN_TIMEOUT = 1800.0  # s: a run that hangs this long is a failed case
+
+
+@dataclass(frozen=True)
+class Case:
+    """One run of the sweep."""
+
+    experiment: str
+    variant: str | None = None
+    pattern: str | None = None
+    seed: int | None = None
+    sets: tuple[str, ...] = ()
+    place: str | None = None
+    extra: tuple[str, ...] = field(default=())
+
+    @property
+    def id(self) -> str:
+        """A folder name that says what the case is."""
+        parts = [self.experiment, self.variant or "", self.pattern or "", "" if self.seed is None else f"seed{self.seed}",
+                 *self.sets, self.place or ""]
+        return re.sub(r"[^A-Za-z0-9_.@+-]+", "_", "-".join(p for p in parts if p)).strip("_")
+
+    def argv(self, run_dir: Path) -> list[str]:
+        """The ``phasmid run`` command line of this case."""
+        a = [sys.executable, "-m", "phasmid.cli.main", "run", self.experiment, "--run-dir", str(run_dir)]
+        if self.variant:
+            a += ["--variant", self.variant]
+        if self.pattern:
+            a += ["--pattern", self.pattern]
+        if self.seed is not None:
+            a += ["--seed", str(self.seed)]
+        for s in self.sets:
+            a += ["--set", s]
+        if self.place:
+            a += ["--place", self.place]
+        return a + list(self.extra)
+
+
+def split_list(text: str | None) -> list[str]:
+    """``a,b,c`` -> [a, b, c]; None or empty -> []."""
+    return [x.strip() for x in (text or "").split(",") if x.strip()]
+
+
+def expand_sets(sets: list[str]) -> list[list[str]]:
+    """``--set k=v1,v2`` (repeatable) -> every combination of ``k=v`` overrides. A value with a
+    comma inside brackets (a list) stays one value."""
+    axes = []
+    for item in sets:
+        if "=" not in item:
+            raise ValueError(f"--set {item!r} is not section.key=value[,value...]")
+        key, values = item.split("=", 1)
+        parts = re.split(r",(?![^\[]*\])", values)
+        axes.append([f"{key}={v}" for v in parts if v])
+    return [list(c) for c in itertools.product(*axes)] if axes else [[]]
+
+
+def cases(experiment: str, variants: list[str], patterns: list[str], seeds: list[str], sets: list[str],
+          places: list[str], extra: list[str]) -> list[Case]:
+    """Every case of the sweep, in a fixed order."""
+    out = []
+    for v, p, s, st, pl in itertools.product(variants or [None], patterns or [None], seeds or [None],
+                                             expand_sets(sets), places or [None]):
+        out.append(Case(experiment, v, p, int(s) if s is not None else None, tuple(st), pl, tuple(extra)))
+    return out
+
+
+def run_case(case: Case, run_dir: str) -> dict[str, Any]:
+    """Run one case (on a Dask worker): its row of the results table."""
+    folder = Path(run_dir)
+    folder.mkdir(parents=True, exist_ok=True)
+    t0 = time.monotonic()
+    try:
+        r = subprocess.run(case.argv(folder), capture_output=True, text=True, timeout=RUN_TIMEOUT)
+        rc, tail = r.returncode, (r.stdout + r.stderr)[-2000:]
+    except subprocess.TimeoutExpired:
+        rc, tail = 124, f"timed out after {RUN_TIMEOUT:.0f} s"
+    (folder / "run.log").write_text(tail)
+    metrics_file = folder / "metrics.json"
+    result = json.loads(metrics_file.read_text()) if metrics_file.exists() else {}
+    return row(case, rc, result, time.monotonic() - t0, tail if not result else "")
+
+
+def row(case: Case, rc: int, result: dict[str, Any], wall: float, error: str = "") -> dict[str, Any]:
+    """The table row of a finished case."""
+    mt = result.get("metrics", {})
+    out: dict[str, Any] = {"case": case.id, "experiment": case.experiment, "variant": case.variant or "",
+                           "pattern": result.get("pattern", case.pattern or ""), "seed": result.get("seed", case.seed),
+                           "set": " ".join(case.sets), "place": case.place or "", "rc": rc,
+                           "pass": bool(result.get("pass", False)), "wall_s": round(wall, 1),
+                           "recording": result.get("recording", "")}
+    for k in TABLE_METRICS:
+        if isinstance(mt.get(k), int | float):
+            out[k] = round(float(mt[k]), 4)
+    failed = [c["metric"] for c in result.get("criteria", []) if not c["pass"]]
+    out["failed_criteria"] = " ".join(failed)
+    out["error"] = error[-300:].replace("\n", " ") if error else ""
+    return out
+
+
+def group_key(r: dict[str, Any]) -> str:
+    """Rows that differ only by seed form one group of the summary."""
+    return " ".join(x for x in (r["variant"], r["pattern"], r["set"], r["place"]) if x) or r["experiment"]
+
+
+def write_results(folder: Path, rows: list[dict[str, Any]]) -> None:
+    """results.json, results.csv and summary.html."""
+    rows = sorted(rows, key=lambda r: r["case"])
+    (folder / "results.json").write_text(json.dumps(rows, indent=1) + "\n")
+    columns = list(dict.fromkeys(k for r in rows for k in r))
+    with open(folder / "results.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=columns)
+        w.writeheader()
+        w.writerows(rows)
+    (folder / "summary.html").write_text(summary_html(rows))
+
+
+def summary_html(rows: list[dict[str, Any]]) -> str:
+    """Pass rate per group and the spread of each metric, as one self-contained page."""
+    groups: dict[str, list[dict[str, Any]]] = {}
+    for r in rows:
+        groups.setdefault(group_key(r), []).append(r)
+    metrics = [k for k in TABLE_METRICS if any(k in r for r in rows)]
+    head = "".join(f"<th>{html.escape(k)}<br><small>min / median / max</small></th>" for k in metrics)
+    body = []
+    for name, rs in sorted(groups.items()):
+        passed = sum(r["pass"] for r in rs)
+        cells = []
+        for k in metrics:
+            vals = sorted(r[k] for r in rs if k in r)
+            cells.append(f"<td>{vals[0]:.3g} / {vals[len(vals) // 2]:.3g} / {vals[-1]:.3g}</td>" if vals else "<td>-</td>")
+        colour = "#d4edda" if passed == len(rs) else "#f8d7da" if passed == 0 else "#fff3cd"
+        body.append(f"<tr><td>{html.escape(name)}</td><td style='background:{colour}'>{passed}/{len(rs)}</td>{''.join(cells)}</tr>")
+    total = sum(r["pass"] for r in rows)
+    return (f"<!doctype html><html><head><meta charset='utf-8'><title>phasmid sweep</title><style>"
+            "body{font-family:sans-serif} table{border-collapse:collapse} td,th{border:1px solid #ccc;padding:3px 6px}"
+            f"</style></head><body><h1>phasmid sweep: {total}/{len(rows)} runs pass</h1>"
+            f"<table><tr><th>case</th><th>pass</th>{head}</tr>{''.join(body)}</table></body></html>\n")
+
+
+def load_done(folder: Path) -> dict[str, dict[str, Any]]:
+    """Rows of the cases finished before (the results table is rewritten after every run), so a
+    sweep started again resumes."""
+    previous = folder / "results.json"
+    return {r["case"]: r for r in json.loads(previous.read_text())} if previous.exists() else {}
+
+
+def sweep(case_list: list[Case], folder: Path, workers: int, scheduler: str | None, out=print) -> list[dict[str, Any]]:
+    """Run the cases not yet done on Dask; returns every row (old and new) and writes the results."""
+    from dask.distributed import Client, LocalCluster, as_completed
+
+    folder.mkdir(parents=True, exist_ok=True)
+    done = load_done(folder)
+    todo = [c for c in case_list if c.id not in done]
+    rows = [done[c.id] for c in case_list if c.id in done]
+    out(f"phasmid sweep: {len(case_list)} cases, {len(rows)} done before, {len(todo)} to run -> {folder}")
+    if not todo:
+        write_results(folder, rows)
+        return rows
+    # threads are enough: each task waits on a run in its own process
+    cluster = None if scheduler else LocalCluster(n_workers=workers, threads_per_worker=1, processes=False,
+                                                  dashboard_address=None)
+    with Client(scheduler or cluster) as client:
+        futures = {client.submit(run_case, c, str(folder / "runs" / c.id), key=f"run-{c.id}", pure=False): c
+                   for c in todo}
+        for fut in as_completed(futures):
+            case = futures[fut]
+            try:
+                r = fut.result()
+            except Exception as e:  # a worker that failed is one failed case, not the sweep's end
+                r = row(case, -1, {}, 0.0, f"{type(e).__name__}: {e}")
+            rows.append(r)
+            write_results(folder, rows)  # after every run: an interrupted sweep keeps what it has
+            verdict = "pass" if r["pass"] else f"FAIL (rc {r['rc']}{': ' + r['failed_criteria'] if r['failed_criteria'] else ''})"
+            out(f"[{len(rows)}/{len(case_list)}] {case.id}: {verdict} ({r['wall_s']:.0f} s)")
+    if cluster is not None:
+        cluster.close()
+    return rows
