@@ -15,8 +15,9 @@ test:
 	@scripts/setup.sh --test
 	$(BIN)/python -m pytest -q $(PYTEST_ARGS)
 
+# REFERENCE=<git revision>: also the walking loop of that revision, alternated with this one
 bench: setup
-	$(BIN)/python benchmarks/run.py
+	$(BIN)/python benchmarks/run.py $(if $(REFERENCE),--reference $(REFERENCE))
 
 lint: setup
 	$(BIN)/ruff check .

@@ -10,6 +10,7 @@ import argparse
 import contextlib
 import io
 import json
+import os
 import platform
 import statistics
 import sys
@@ -231,13 +232,15 @@ def bench_wakeup(n: int = 5000) -> dict:
             "round_trip_ratio": round(plain[0] / held[0], 2), "hold": hold.status}
 
 
-def bench_walking_loop(tmp: Path, camera: bool, latency_hold: bool = True, tag: str = "") -> dict:
+def bench_walking_loop(tmp: Path, camera: bool, latency_hold: bool = True, tag: str = "",
+                       python: str = sys.executable) -> dict:
     """The full lockstep walking loop (sim, legs-local, legs-motor, patterns, control, experiment
-    runner, recorder): `phasmid run forward`, real-time factor from the sim's own tick count."""
+    runner, recorder): `phasmid run forward`, real-time factor from the sim's own tick count.
+    ``python``: the interpreter of the installation to run (a reference revision's)."""
     import subprocess
 
     run_dir = tmp / (("walk_cam" if camera else "walk_nocam") + tag)  # the run picks its own bus port
-    r = subprocess.run([sys.executable, "-m", "phasmid.cli.main", "run", "forward", "--run-dir", str(run_dir),
+    r = subprocess.run([python, "-m", "phasmid.cli.main", "run", "forward", "--run-dir", str(run_dir),
                         "--set", f"sim.camera.enabled={'true' if camera else 'false'}",
                         "--set", f"run.cpu_latency_us={0 if latency_hold else -1}"],
                        capture_output=True, text=True, timeout=900)
@@ -259,6 +262,37 @@ def bench_walking_latency_hold(tmp: Path, pairs: int = 2) -> dict:
     return {"held_real_time_factors": held, "not_held_real_time_factors": plain,
             "held_median": statistics.median(held), "not_held_median": statistics.median(plain),
             "ratio": round(statistics.median(held) / statistics.median(plain), 2)}
+
+
+def reference_python(rev: str) -> str:
+    """An installation of revision ``rev`` beside this one (a git worktree with its own venv, made
+    once under .bench-ref/), so a comparison runs the old code on the same machine in one run."""
+    import subprocess
+
+    root = Path(__file__).resolve().parent.parent
+    sha = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", rev], capture_output=True, text=True,
+                         check=True).stdout.strip()
+    tree = root / ".bench-ref" / sha
+    if not tree.exists():
+        subprocess.run(["git", "-C", str(root), "worktree", "add", "--detach", str(tree), sha], check=True,
+                       capture_output=True)
+    python = tree / ".venv" / "bin" / "python"
+    if not python.exists():
+        subprocess.run(["bash", str(tree / "scripts" / "setup.sh")], check=True, env={**os.environ, "PHASMID_SKIP_SYSTEM": "1"})
+    return str(python)
+
+
+def bench_walking_vs_reference(tmp: Path, rev: str, rounds: int = 3) -> dict:
+    """The walking loop (camera on, latency hold on) of this revision and of ``rev``, alternated
+    ``rounds`` times in one run so drifting machine load hits both alike; medians and ratio."""
+    ref = reference_python(rev)
+    new, old = [], []
+    for i in range(rounds):
+        old.append(bench_walking_loop(tmp, camera=True, tag=f"_ref{i}", python=ref)["real_time_factor"])
+        new.append(bench_walking_loop(tmp, camera=True, tag=f"_new{i}")["real_time_factor"])
+    return {"reference": rev, "real_time_factors": new, "reference_real_time_factors": old,
+            "median": statistics.median(new), "reference_median": statistics.median(old),
+            "ratio": round(statistics.median(new) / statistics.median(old), 2)}
 
 
 def bench_braitenberg(tmp: Path) -> dict:
@@ -372,6 +406,7 @@ def bench_eval_30min(tmp: Path) -> dict:
 def main() -> int:
     p = argparse.ArgumentParser(description="phasmid benchmarks")
     p.add_argument("--only", help="comma-separated benchmark names")
+    p.add_argument("--reference", help="a git revision to compare the walking loop with, side by side")
     a = p.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="phasmid-bench-"))
     benches: dict[str, Callable[[], dict]] = {
@@ -387,9 +422,12 @@ def main() -> int:
         "walking_loop_no_camera": lambda: bench_walking_loop(tmp, camera=False),
         "walking_loop_latency_hold": lambda: bench_walking_latency_hold(tmp),
         "braitenberg": lambda: bench_braitenberg(tmp),
+        "walking_loop_vs_reference": lambda: bench_walking_vs_reference(tmp, a.reference),
         "eval_30min": lambda: bench_eval_30min(tmp),
     }
     only = set(a.only.split(",")) if a.only else set(benches)
+    if not a.reference:
+        only.discard("walking_loop_vs_reference")
     results = json.loads(RESULTS.read_text()) if RESULTS.exists() and a.only else {}
     results["machine"] = {"python": platform.python_version(), "cpu": platform.processor() or platform.machine(),
                           "date": time.strftime("%Y-%m-%d")}

@@ -137,7 +137,7 @@ def cmd_sweep(cfg: Config | None, a: argparse.Namespace) -> int:
     places = [p.strip() for p in (a.places or "").split(";") if p.strip()]
     try:
         todo = cases(a.experiment, split_list(a.variants), split_list(a.patterns), split_list(a.seeds), a.sweep_sets,
-                     places, shlex.split(a.run_args))
+                     places, shlex.split(a.run_args), split_list(a.speeds))
     except ValueError as e:
         print(f"phasmid sweep: {e}", file=sys.stderr)
         return 2
@@ -260,6 +260,7 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--variants", help="comma-separated variants")
     sw.add_argument("--patterns", help="comma-separated patterns")
     sw.add_argument("--seeds", help="comma-separated seeds")
+    sw.add_argument("--speeds", help="comma-separated walking speeds (phasmid run --speed)")
     sw.add_argument("--set", dest="sweep_sets", action="append", default=[], metavar="KEY=V1,V2",
                     help="a configuration value to sweep (repeatable: every combination)")
     sw.add_argument("--places", help="semicolon-separated NAME=BEARING@RANGE placements (phasmid run --place)")

@@ -1,6 +1,6 @@
 """``phasmid sweep EXPERIMENT``: many isolated headless runs as tasks on Dask distributed.
 
-Each case of the sweep (variant × pattern × seed × every ``--set`` value × every ``--place``) is
+Each case of the sweep (variant × pattern × speed × seed × every ``--set`` value × every ``--place``) is
 one ``phasmid run`` in a process of its own, on its own bus port (runs are isolated), as a task on
 a Dask cluster: a local one by default, an existing scheduler with ``--scheduler ADDRESS``, so the
 same command scales from a laptop to a cluster (workers there need phasmid installed and the
@@ -43,13 +43,14 @@ class Case:
     seed: int | None = None
     sets: tuple[str, ...] = ()
     place: str | None = None
+    speed: float | None = None
     extra: tuple[str, ...] = field(default=())
 
     @property
     def id(self) -> str:
         """A folder name that says what the case is."""
-        parts = [self.experiment, self.variant or "", self.pattern or "", "" if self.seed is None else f"seed{self.seed}",
-                 *self.sets, self.place or ""]
+        parts = [self.experiment, self.variant or "", self.pattern or "", "" if self.speed is None else f"speed{self.speed:g}",
+                 "" if self.seed is None else f"seed{self.seed}", *self.sets, self.place or ""]
         return re.sub(r"[^A-Za-z0-9_.@+-]+", "_", "-".join(p for p in parts if p)).strip("_")
 
     def argv(self, run_dir: Path) -> list[str]:
@@ -65,6 +66,8 @@ class Case:
             a += ["--set", s]
         if self.place:
             a += ["--place", self.place]
+        if self.speed is not None:
+            a += ["--speed", f"{self.speed:g}"]
         return a + list(self.extra)
 
 
@@ -87,12 +90,13 @@ def expand_sets(sets: list[str]) -> list[list[str]]:
 
 
 def cases(experiment: str, variants: list[str], patterns: list[str], seeds: list[str], sets: list[str],
-          places: list[str], extra: list[str]) -> list[Case]:
+          places: list[str], extra: list[str], speeds: list[str] | None = None) -> list[Case]:
     """Every case of the sweep, in a fixed order."""
     out = []
-    for v, p, s, st, pl in itertools.product(variants or [None], patterns or [None], seeds or [None],
-                                             expand_sets(sets), places or [None]):
-        out.append(Case(experiment, v, p, int(s) if s is not None else None, tuple(st), pl, tuple(extra)))
+    for v, p, sp, s, st, pl in itertools.product(variants or [None], patterns or [None], speeds or [None],
+                                                 seeds or [None], expand_sets(sets), places or [None]):
+        out.append(Case(experiment, v, p, int(s) if s is not None else None, tuple(st), pl,
+                        float(sp) if sp is not None else None, tuple(extra)))
     return out
 
 
@@ -116,7 +120,8 @@ def row(case: Case, rc: int, result: dict[str, Any], wall: float, error: str = "
     """The table row of a finished case."""
     mt = result.get("metrics", {})
     out: dict[str, Any] = {"case": case.id, "experiment": case.experiment, "variant": case.variant or "",
-                           "pattern": result.get("pattern", case.pattern or ""), "seed": result.get("seed", case.seed),
+                           "pattern": result.get("pattern", case.pattern or ""), "speed": case.speed or "",
+                           "seed": result.get("seed", case.seed),
                            "set": " ".join(case.sets), "place": case.place or "", "rc": rc,
                            "pass": bool(result.get("pass", False)), "wall_s": round(wall, 1),
                            "recording": result.get("recording", "")}
@@ -131,7 +136,8 @@ def row(case: Case, rc: int, result: dict[str, Any], wall: float, error: str = "
 
 def group_key(r: dict[str, Any]) -> str:
     """Rows that differ only by seed form one group of the summary."""
-    return " ".join(x for x in (r["variant"], r["pattern"], r["set"], r["place"]) if x) or r["experiment"]
+    speed = f"speed {r['speed']:g}" if r.get("speed") else ""
+    return " ".join(x for x in (r["variant"], r["pattern"], speed, r["set"], r["place"]) if x) or r["experiment"]
 
 
 def write_results(folder: Path, rows: list[dict[str, Any]]) -> None:
