@@ -20,6 +20,10 @@ from phasmid.shared.config import Config
 
 from .launcher import Launcher, ServiceSpec, free_port, tail
 
+# s for every service to come up: a cold start builds the motor network and compiles kernels, and
+# runs of a sweep start side by side (a sim took over 60 s to come up beside two other runs).
+STARTUP_TIMEOUT = 180.0
+
 
 class RunFailed(Exception):
     """A process did not come up or died during the run."""
@@ -57,7 +61,7 @@ def run_headless(cfg: Config, run_dir: Path, services: list[ServiceSpec], ticks:
     try:
         if cfg.run.isolated and not launcher.start_router():
             raise RunFailed("the router did not start")
-        if not launcher.start(specs):
+        if not launcher.start(specs, timeout=STARTUP_TIMEOUT):
             raise RunFailed("not every service came up")
         t0 = time.monotonic()
         cpu_start = launcher.cpu_seconds()

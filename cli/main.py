@@ -257,7 +257,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     sw = sub.add_parser("sweep", help="many isolated runs of an experiment as tasks on Dask (a results table)")
     sw.add_argument("experiment")
-    sw.add_argument("--variants", help="comma-separated variants")
+    sw.add_argument("--variants", help="comma-separated variants ('default': the experiment without one)")
     sw.add_argument("--patterns", help="comma-separated patterns")
     sw.add_argument("--seeds", help="comma-separated seeds")
     sw.add_argument("--speeds", help="comma-separated walking speeds (phasmid run --speed)")

@@ -30,6 +30,7 @@ from typing import Any
 TABLE_METRICS = ("distance", "lateral_ratio", "heading_change", "legs_in_stance_mean", "duty_factor_mean",
                  "tripod_coordination", "tetrapod_coordination", "obstacle_cleared", "target_surface_distance_min",
                  "roll_abs_max", "pitch_abs_max", "real_time_factor")
+DEFAULT_VARIANT = "default"  # in --variants: the experiment as it is, no variant
 RUN_TIMEOUT = 1800.0  # s: a run that hangs this long is a failed case
 
 
@@ -93,6 +94,7 @@ def cases(experiment: str, variants: list[str], patterns: list[str], seeds: list
           places: list[str], extra: list[str], speeds: list[str] | None = None) -> list[Case]:
     """Every case of the sweep, in a fixed order."""
     out = []
+    variants = [None if v == DEFAULT_VARIANT else v for v in variants]
     for v, p, sp, s, st, pl in itertools.product(variants or [None], patterns or [None], speeds or [None],
                                                  seeds or [None], expand_sets(sets), places or [None]):
         out.append(Case(experiment, v, p, int(s) if s is not None else None, tuple(st), pl,
@@ -175,11 +177,15 @@ def summary_html(rows: list[dict[str, Any]]) -> str:
             f"<table><tr><th>case</th><th>pass</th>{head}</tr>{''.join(body)}</table></body></html>\n")
 
 
+FINISHED = (0, 1)  # phasmid run's exit codes with a verdict (pass, fail); others are errors, run again
+
+
 def load_done(folder: Path) -> dict[str, dict[str, Any]]:
     """Rows of the cases finished before (the results table is rewritten after every run), so a
-    sweep started again resumes."""
+    sweep started again resumes; a case that ended in an error (no verdict) runs again."""
     previous = folder / "results.json"
-    return {r["case"]: r for r in json.loads(previous.read_text())} if previous.exists() else {}
+    rows = json.loads(previous.read_text()) if previous.exists() else []
+    return {r["case"]: r for r in rows if r["rc"] in FINISHED}
 
 
 def sweep(case_list: list[Case], folder: Path, workers: int, scheduler: str | None, out=print) -> list[dict[str, Any]]:

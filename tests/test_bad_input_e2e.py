@@ -10,9 +10,10 @@ pytestmark = pytest.mark.e2e
 
 # process -> (module, topics it consumes)
 CONSUMERS = {
-    "legs-local": ("phasmid.services.legs.local", ["sim/joints", "sim/contacts", "patterns/motivation"]),
+    # one leg in this process: the others' behaviours are inputs too
+    "legs-local": ("phasmid.services.legs.local", ["sim/joints", "sim/contacts", "patterns/motivation", "legs/4/behaviour"]),
     "legs-motor": ("phasmid.services.legs.motor", [f"legs/{i}/behaviour" for i in range(6)]),
-    "patterns": ("phasmid.services.patterns", ["legs/3/behaviour", "control/drive", "sim/pose"]),
+    "patterns": ("phasmid.services.patterns", ["legs/3/behaviour", "control/drive", "sim/imu"]),
     "control": ("phasmid.services.control", ["sim/clock", "control/cmd/gamepad"]),
     "experiment": ("phasmid.services.experiment", ["sim/pose"]),
     "braitenberg": ("phasmid.services.braitenberg", ["sim/clock", "sim/camera"]),
@@ -22,7 +23,7 @@ GARBAGE = [b'{"tick": "soon"}', b"\xff\xfe not json", b'{"tick": 1, "stamp": 0.0
 
 def test_every_consumed_topic_rejects_garbage_and_the_service_survives(procs):
     for name, (module, _topics) in CONSUMERS.items():
-        extra = ("--experiment", "forward") if name == "experiment" else ()
+        extra = {"experiment": ("--experiment", "forward"), "legs-local": ("--legs", "0")}.get(name, ())
         procs.start(name, module, *extra, overrides=("time.mode=realtime",))
     procs.wait_alive(*CONSUMERS, timeout=60)
     bus = BusClient(procs.config())

@@ -21,7 +21,13 @@ UPRIGHT_DEG = 20.0  # |roll| and |pitch| at most this: the robot stays up
 @pytest.fixture(scope="module")
 def speed_runs(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("speeds")
-    return {s: phasmid_run(tmp / str(s), "forward", "--pattern", "cruse", "--speed", str(s)) for s in (0.3, 1.0)}
+    slow = phasmid_run(tmp / "slow", "forward", "--pattern", "cruse", "--speed", "0.3")
+    return {0.3: slow, 1.0: phasmid_run(tmp / "fast", "forward", "--pattern", "cruse")}  # 1.0: the default
+
+
+def test_cruse_walks_forward_within_the_criteria(speed_runs):
+    rc, result, out = speed_runs[1.0]
+    assert rc == 0 and result["pass"], out
 
 
 def test_cruse_stands_on_more_legs_when_slow_and_walks_further_when_fast(speed_runs):

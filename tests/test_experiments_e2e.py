@@ -16,7 +16,7 @@ pytestmark = pytest.mark.e2e
 
 @pytest.mark.parametrize("experiment, pattern", [
     ("circle", "cpg"), ("zigzag", "cpg"), ("obstacle", "cpg"), ("circle", "cruse"), ("obstacle", "cruse"),
-])  # forward with cpg: test_walking_e2e; forward with cruse: below
+])  # forward with cpg: test_walking_e2e; forward with cruse: test_coordination_e2e
 def test_experiment_passes_its_criteria(tmp_path, experiment, pattern):
     rc, result, out = phasmid_run(tmp_path, experiment, "--pattern", pattern)
     assert rc == 0, out
@@ -33,11 +33,6 @@ def test_a_run_that_misses_its_criteria_exits_nonzero(tmp_path):
     assert rc == 1 and not result["pass"], out
     assert [row["pass"] for row in result["criteria"]] == [False, True]
     assert "FAIL" in out
-
-
-def test_cruse_walks_forward_within_the_criteria(tmp_path):
-    rc, result, out = phasmid_run(tmp_path, "forward", "--pattern", "cruse")
-    assert rc == 0 and result["pass"], out  # speed, five legs, random start: test_coordination_e2e
 
 
 def test_cpg_local_drifts_out_of_sync_while_cpg_stays_locked(tmp_path):
