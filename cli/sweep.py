@@ -185,7 +185,7 @@ def load_done(folder: Path) -> dict[str, dict[str, Any]]:
     sweep started again resumes; a case that ended in an error (no verdict) runs again."""
     previous = folder / "results.json"
     rows = json.loads(previous.read_text()) if previous.exists() else []
-    return {r["case"]: r for r in rows if r["rc"] in FINISHED}
+    return {r["case"]: r for r in rows if r["rc"] in FINISHED and r.get("recording")}  # a recording: it ran
 
 
 def sweep(case_list: list[Case], folder: Path, workers: int, scheduler: str | None, out=print) -> list[dict[str, Any]]:
