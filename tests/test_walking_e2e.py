@@ -17,10 +17,12 @@ from conftest import free_port, phasmid_up
 
 from phasmid.evaluation.metrics import load_series
 from phasmid.evaluation.reader import Recording
-from phasmid.services.legs.motor.network import base_trajectories
+from phasmid.services.legs.motor.network import base_trajectories, lift_value
 from phasmid.shared import robot as R
+from phasmid.shared.config import GaitConfig
 
 pytestmark = pytest.mark.e2e
+GAIT = GaitConfig()
 
 
 def phasmid_run(tmp_path, name: str, *extra: str) -> tuple[int, dict, str]:
@@ -67,7 +69,7 @@ def test_joint_commands_come_from_spikes_that_follow_the_primitive_input(forward
     with Recording(result["recording"]) as rec:
         phase_u: dict[int, tuple[str, float, float]] = {}
         for _s, b, _ in rec.messages("legs/0/behaviour"):
-            phase_u[b.tick] = (b.phase, b.u, b.swing.activity)
+            phase_u[b.tick] = (b.phase, b.u, b.elevate)
         lift_rate, b_lift, stance_g = [], [], []
         rates_all = []
         for _s, sp, _ in rec.messages("legs/0/spikes"):
@@ -76,10 +78,10 @@ def test_joint_commands_come_from_spikes_that_follow_the_primitive_input(forward
             prev = phase_u.get(sp.tick - 1)  # the motor layer runs on the behaviour of the previous tick
             if prev is None:
                 continue
-            phase, u, _act = prev
-            if phase == "swing":
+            phase, u, elevate = prev
+            if phase == "swing":  # what g_lift represents: the lift trajectory and the reflex's extra lift
                 lift_rate.append(rates["swing.lift"])
-                b_lift.append(float(base_trajectories(u)[1]))
+                b_lift.append(lift_value("swing", base_trajectories(u), GAIT) + elevate * GAIT.elevator_lift)
             else:
                 stance_g.append(rates["swing.lift"] + rates["swing.plus"] + rates["swing.minus"])
     assert min(rates_all) > 0  # the network is always spiking

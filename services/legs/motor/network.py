@@ -43,6 +43,9 @@ KINDS = ("swing", "stance")
 POPULATIONS = ("u", "f", "plus", "minus", "lift")
 GATED = ("plus", "minus", "lift")  # the g populations, inhibited when their primitive is not active
 F_RADIUS = 1.5  # f holds two values in [0, 1]: |(1, 1)| = 1.41
+# g_lift holds the lift (0 … 1) plus the elevator reflex's extra lift; past 1.2 the joint limits
+# (beta 2.2166 = 1.5 + 1.19 · 0.6) cut the command anyway, so the population need not hold more.
+LIFT_RADIUS = 1.2
 HALF_RADIUS = 1.1  # (x ± s)/2 lies in [-1, 1]; a little margin keeps ±1 off the tuning edge
 EVAL_POINTS = 1500
 
@@ -160,7 +163,7 @@ def describe(legs: tuple[int, ...], motor: MotorConfig, gait: GaitConfig, seed: 
     f_points = base_trajectories(u_samples) + rng.normal(0, 0.03, (EVAL_POINTS, 2))
     half_points = rng.uniform(-1.05, 1.05, (EVAL_POINTS, 1))
     u_points = rng.uniform(-0.05, 1.05, (EVAL_POINTS, 1))
-    lift_points = rng.uniform(-0.05 - gait.touchdown_reach, 1.05 + gait.elevator_lift, (EVAL_POINTS, 1))
+    lift_points = rng.uniform(-0.05 - gait.touchdown_reach, LIFT_RADIUS, (EVAL_POINTS, 1))
 
     net = nengo.Network(label="motor primitives", seed=seed)
     primitives: list[Primitive] = []
@@ -185,7 +188,7 @@ def describe(legs: tuple[int, ...], motor: MotorConfig, gait: GaitConfig, seed: 
                                        label=f"{kind} g plus"),
                         minus=_ensemble(motor.n_fore_aft, 1, motor, radius=HALF_RADIUS, eval_points=half_points,
                                         label=f"{kind} g minus"),
-                        lift=_ensemble(motor.n_lift, 1, motor, radius=1.0 + gait.elevator_lift, eval_points=lift_points,
+                        lift=_ensemble(motor.n_lift, 1, motor, radius=LIFT_RADIUS, eval_points=lift_points,
                                        label=f"{kind} g lift"),
                     )
                     t_fa, t_lift = joint_transforms(leg, kind, gait)
