@@ -199,6 +199,10 @@ class MotorConfig(Struct, kw_only=True, forbid_unknown_fields=True):
 class PatternsConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     """The coordination patterns (docs/patterns.md) and the heading hold of straight walking."""
 
+    # Patterns (and their per-pattern leg behaviours) hand over with this time constant. Over two
+    # ticks or more: at one tick the complementary set has a tick with neither active (the old
+    # one's activity still inhibits the new one), and the robot would stop walking for it.
+    switch_tau: PositiveFloat = 0.02
     # Walking forward or backward, the patterns hold the heading the robot had when the command
     # began, by narrowing the step width on the side to turn towards (the primitives' turning
     # mechanism). Without it, the per-leg decoding bias of the spiking primitives (different

@@ -40,7 +40,9 @@ def test_cpg_local_drifts_out_of_sync_while_cpg_stays_locked(tmp_path):
     _rc, cpg, out_c = phasmid_run(tmp_path / "cpg", "forward_long", "--pattern", "cpg")
     lw, cw = local["metrics"]["tripod_sync_windows"], cpg["metrics"]["tripod_sync_windows"]
     assert min(cw) > 0.9, out_c  # the tripod re-synchronises every half cycle
-    assert lw[0] > 0.6 and min(lw[-3:]) < lw[0] - 0.25, f"cpg-local synchrony per 10 s: {lw}"
+    # With sensed reflections the legs' own periods differ less than they did with timers (a fall
+    # of 0.3-0.5 then, 0.13 now over 60 s, seed 0): slower, but it drifts, and the CPG does not.
+    assert lw[0] > 0.6 and min(lw[-3:]) < lw[0] - 0.1, f"cpg-local synchrony per 10 s: {lw}"
 
 
 def test_switching_patterns_mid_run_keeps_the_robot_walking(tmp_path):

@@ -50,7 +50,7 @@ class Coordinator:
     def __post_init__(self) -> None:
         self.patterns = make_patterns(self.gait.done_below)
         self.cpg = self.patterns["cpg"]
-        self.alpha = min(1.0, self.dt / self.gait.activity_tau)
+        self.alpha = min(1.0, self.dt / self.patterns_cfg.switch_tau)
 
     def line_heading(self, position: tuple[float, float], direction: str) -> float:
         """The heading to hold now: the held one, turned towards a point ``line_lookahead`` metres

@@ -49,7 +49,7 @@ class LocalLayer:
         self.disabled = disabled
         self.leg = {i: LegBehaviours(i, gait, dt) for i in legs}
         self.patterns = {i: make_pattern_behaviours(i, gait, cfg.patterns) for i in legs}
-        self.alpha = min(1.0, dt / gait.activity_tau)
+        self.alpha = min(1.0, dt / cfg.patterns.switch_tau)  # the per-pattern behaviours hand over like the patterns
         self.walking = False
         self.has_walked = False
         self.random_start = gait.random_start
