@@ -26,6 +26,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from .launcher import _die_with_parent
+
 # The metrics shown in the table and the summary (all of metrics.json stays in each run folder).
 TABLE_METRICS = ("distance", "lateral_ratio", "heading_change", "legs_in_stance_mean", "duty_factor_mean",
                  "tripod_coordination", "tetrapod_coordination", "obstacle_cleared", "target_surface_distance_min",
@@ -108,7 +110,9 @@ def run_case(case: Case, run_dir: str) -> dict[str, Any]:
     folder.mkdir(parents=True, exist_ok=True)
     t0 = time.monotonic()
     try:
-        r = subprocess.run(case.argv(folder), capture_output=True, text=True, timeout=RUN_TIMEOUT)
+        # the run dies with the sweep: a stopped sweep leaves no run behind
+        r = subprocess.run(case.argv(folder), capture_output=True, text=True, timeout=RUN_TIMEOUT,
+                           preexec_fn=_die_with_parent)
         rc, tail = r.returncode, (r.stdout + r.stderr)[-2000:]
     except subprocess.TimeoutExpired:
         rc, tail = 124, f"timed out after {RUN_TIMEOUT:.0f} s"
