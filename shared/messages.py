@@ -11,6 +11,7 @@ to) and ``stamp`` (simulation time in seconds, tick * control_dt).
 
 from __future__ import annotations
 
+import math
 from typing import Annotated, Any, ClassVar, Literal
 
 import msgspec
@@ -79,6 +80,10 @@ class Quaternion(Struct, forbid_unknown_fields=True):
     y: Finite
     z: Finite
     w: Finite
+
+    def yaw(self) -> float:
+        """The heading (rad, about +z) of this orientation."""
+        return math.atan2(2 * (self.w * self.z + self.x * self.y), 1 - 2 * (self.y * self.y + self.z * self.z))
 
 
 class Pose(Struct, forbid_unknown_fields=True):

@@ -11,11 +11,6 @@ from phasmid.shared.experiment import Step
 from phasmid.shared.world import surface_distance
 
 
-def yaw_of(q: m.Quaternion) -> float:
-    """Heading (rad) of a body orientation."""
-    return math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
-
-
 @dataclass
 class ScheduleRunner:
     """Fires the steps in order; the current step's command is what the experiment sends."""
@@ -41,7 +36,7 @@ class ScheduleRunner:
             obj = self.objects.get(step.target)
             if obj is None or pose is None:
                 return False
-            fx, fy = R.body_front(pose.pose.position.x, pose.pose.position.y, yaw_of(pose.pose.orientation))
+            fx, fy = R.body_front(pose.pose.position.x, pose.pose.position.y, pose.pose.orientation.yaw())
             return surface_distance(fx, fy, obj) <= step.within  # type: ignore[operator]
         if kind == "at":
             return t >= step.at  # type: ignore[operator]
@@ -55,7 +50,7 @@ class ScheduleRunner:
         """Advance to simulated time ``t``; the command in force (None before the first step)."""
         x = pose.pose.position.x if pose else 0.0
         if pose is not None:
-            self._track_heading(yaw_of(pose.pose.orientation))
+            self._track_heading(pose.pose.orientation.yaw())
         while self.index + 1 < len(self.steps) and self._due(self.steps[self.index + 1], t, x, pose):
             self.index += 1
             step = self.steps[self.index]

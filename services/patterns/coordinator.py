@@ -23,12 +23,6 @@ from .registry import make_patterns
 from .steering import approach, heading_correction, target_step_widths
 
 
-def imu_yaw(imu: m.ImuReading) -> float:
-    """The heading (rad) the IMU's orientation reports."""
-    q = imu.orientation
-    return math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
-
-
 def wrap(a: float) -> float:
     return (a + math.pi) % (2 * math.pi) - math.pi
 
@@ -79,7 +73,7 @@ class Coordinator:
         walking = moving and active is not None
         targets = target_step_widths(direction, drive.turn if drive else 1.0)
         straight = walking and direction in ("forward", "backward")
-        yaw = imu_yaw(imu) if imu is not None else None
+        yaw = imu.orientation.yaw() if imu is not None else None
         if not straight or direction != self.last_direction:
             self.held_heading = yaw if straight else None
             self.heading_error_sum = 0.0
