@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import matplotlib
 
 matplotlib.use("Agg")  # headless: figures are rendered to PNG for the report
@@ -202,5 +204,87 @@ def phases(runs: list[tuple[str, dict]]) -> Figure:
     ax.set_title("Inter-leg phases")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3, axis="y")
+    fig.tight_layout()
+    return fig
+
+
+def _swing_starts(sw: np.ndarray, t: np.ndarray, leg: int) -> np.ndarray:
+    """Times (s) at which ``leg`` lifts off."""
+    lifts = np.flatnonzero(np.diff(sw[:, leg].astype(int)) == 1) + 1
+    return t[lifts]
+
+
+def relative_phases(sw: np.ndarray, t: np.ndarray, reference: int, other: int) -> np.ndarray:
+    """For every step cycle of ``reference`` (one lift-off to the next), where in it (0 … 1) the
+    lift-offs of ``other`` fall."""
+    ref, oth = _swing_starts(sw, t, reference), _swing_starts(sw, t, other)
+    out = [(x - a) / (b - a) for a, b in itertools.pairwise(ref) for x in oth if a <= x < b and b > a]
+    return np.asarray(out)
+
+
+def coupled_pair(disabled: list[int]) -> tuple[int, int] | None:
+    """The two remaining legs on the side of a lost leg: front and hind around a lost middle leg
+    (the amputee's direct coupling), else the two that remain."""
+    if not disabled:
+        return None
+    lost = disabled[0]
+    side = [i for i in range(lost % 2, R.LEG_COUNT, 2) if i not in disabled]
+    return (side[0], side[1]) if len(side) == 2 else None
+
+
+def coordination(data: RunData, metrics: dict) -> Figure:
+    """Legs in stance over time, duty factor per leg, the coordination strengths, and with a leg
+    lost the phase of the two remaining legs of its side relative to each other."""
+    s = data.series
+    pair = coupled_pair(s.disabled)
+    fig, axes = plt.subplots(1, 3 if pair else 2, figsize=(12 if pair else 9, 3.2),
+                             gridspec_kw={"width_ratios": [2, 1, 1] if pair else [2, 1]})
+    ax = axes[0]
+    walking = s.walking if len(s.walking) else np.zeros(0, dtype=bool)
+    if walking.any():
+        sw, t = s.swing[walking], s.phase_t[walking]
+        legs = [i for i in range(R.LEG_COUNT) if i not in s.disabled]
+        standing = (~sw[:, legs]).sum(axis=1)
+        ax.plot(t, standing, color=STANCE_COLOUR, lw=0.8)
+        ax.axhline(float(standing.mean()), color="k", ls="--", lw=0.8, label=f"mean {standing.mean():.2f}")
+        ax.legend(fontsize=8, loc="lower right")
+    ax.set_ylim(0, R.LEG_COUNT + 0.5)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("legs in stance (count)")
+    ax.set_title(f"tripod {metrics.get('tripod_coordination', float('nan')):.2f}, "
+                 f"tetrapod {metrics.get('tetrapod_coordination', float('nan')):.2f}")
+    ax = axes[1]
+    duty = [metrics.get(f"duty_factor_{i}", np.nan) for i in range(R.LEG_COUNT)]
+    ax.bar(range(R.LEG_COUNT), duty, color=STANCE_COLOUR)
+    ax.set_xticks(range(R.LEG_COUNT))
+    ax.set_xlabel("leg (index)")
+    ax.set_ylabel("duty factor (fraction)")
+    ax.set_ylim(0, 1)
+    ax.set_title(f"mean {metrics.get('duty_factor_mean', float('nan')):.2f}")
+    if pair and walking.any():
+        ax = axes[2]
+        ph = relative_phases(s.swing[walking], s.phase_t[walking], *pair)
+        ax.hist(ph, bins=20, range=(0, 1), color=SWING_COLOUR)
+        strength = float(abs(np.exp(2j * np.pi * ph).mean())) if len(ph) else 0.0
+        ax.set_xlabel(f"lift-off of leg {pair[1]} in leg {pair[0]}'s cycle (fraction)")
+        ax.set_ylabel("steps (count)")
+        ax.set_title(f"coupling around lost leg {s.disabled[0]}: R = {strength:.2f}")
+    fig.tight_layout()
+    return fig
+
+
+def coordination_compare(runs: list[tuple[str, dict]]) -> Figure:
+    """Mean legs in stance, duty factor and coordination strengths of several runs side by side."""
+    names = ("legs_in_stance_mean", "duty_factor_mean", "tripod_coordination", "tetrapod_coordination")
+    fig, axes = plt.subplots(1, len(names), figsize=(12, 3))
+    for ax, name in zip(axes, names, strict=True):
+        values = [metrics.get(name, np.nan) for _label, metrics in runs]
+        ax.bar(range(len(runs)), values, color=[f"C{k}" for k in range(len(runs))])
+        ax.set_xticks(range(len(runs)), [label for label, _m in runs], fontsize=7)
+        ax.set_title(name.replace("_", " "), fontsize=9)
+        legs = name == "legs_in_stance_mean"
+        ax.set_ylim(0, R.LEG_COUNT if legs else 1)
+        ax.set_ylabel("legs (count)" if legs else "strength (fraction)")
+        ax.set_xlabel("run (name)")
     fig.tight_layout()
     return fig

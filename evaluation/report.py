@@ -175,6 +175,10 @@ def report_html(ev: Evaluation) -> str:
                          "objects, and the commanded direction changes with their source."))
     if len(d.series.phase_t):
         parts.append(_figure(F.footfall(d), "Footfall diagram: stance of each leg as bars."))
+        parts.append(_figure(F.coordination(d, ev.metrics), "Coordination: legs in stance over the walk, duty "
+                             "factor per leg, tripod and tetrapod coordination strengths (docs/experiments.md); "
+                             "with a leg lost, where the remaining legs of its side lift off relative to each "
+                             "other (R = 1: locked in one phase)."))
     if d.legs:
         parts.append(_figure(F.behaviours(d), f"Leg {d.leg}: motivation, activity and reflection of swing (orange) "
                              "and stance (blue), alternating."))
@@ -220,7 +224,12 @@ def compare_html(a: Evaluation, b: Evaluation) -> str:
         rows.append([k, va if va is not None else "-", vb if vb is not None else "-", diff])
     body = [_table(rows, ["metric", na, nb, "B - A"]),
             _figure(F.trajectory([(na, a.data), (nb, b.data)]), "Both trajectories, overlaid."),
-            _figure(F.phases([(na, a.metrics), (nb, b.metrics)]), "Phase of each leg relative to leg 0, per run.")]
+            _figure(F.phases([(na, a.metrics), (nb, b.metrics)]), "Phase of each leg relative to leg 0, per run."),
+            _figure(F.coordination_compare([(na, a.metrics), (nb, b.metrics)]),
+                    "Coordination of both runs side by side: legs in stance, duty factor, tripod and tetrapod.")]
+    if len(a.data.series.phase_t) and len(b.data.series.phase_t):
+        body.append('<div style="display:flex;gap:1em">' + "".join(
+            _figure(F.footfall(ev.data), f"Footfall: {html.escape(n)}") for n, ev in ((na, a), (nb, b))) + "</div>")
     for ev in (a, b):
         for n in ev.notes:
             body.insert(0, f'<p class="note">{html.escape(ev.path.name)}: {html.escape(n)}</p>')

@@ -134,6 +134,9 @@ class GaitConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     # Yaw amplitude of the stroke, rad each way (the lab's values: alpha/delta +-0.25 each = +-0.35 rad yaw;
     # we keep +-0.2 rad yaw: ~0.16 m stroke at the middle legs, and no leg collides with its neighbour).
     protraction: Annotated[float, Meta(gt=0, le=0.6)] = 0.2
+    # The feet move straight fore-aft, all alike (shared/robot.py, fore_aft_joints); false: each
+    # leg only yaws, its foot on an arc (what the paper's primitives do).
+    straight_stroke: bool = True
     lift_beta: Annotated[float, Meta(ge=0, le=0.7)] = 0.6  # rad added to beta at mid-swing (1.5 -> 2.1)
     lift_gamma: Annotated[float, Meta(ge=0, le=0.65)] = 0.6  # rad taken from gamma at mid-swing (-2.0 -> -2.6)
     stance_press: Annotated[float, Meta(ge=0, le=0.3)] = 0.0  # rad taken from beta at mid-stance (push down)
@@ -236,6 +239,17 @@ class PatternsConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     cruse_rule3_across_hind: float = 0.33
     cruse_rule3_from: Annotated[float, Meta(ge=-1, le=1)] = 0.0  # rule 3 grows as the sender passes this
     cruse_min_stance: Fraction = 0.3  # a stance lasts at least this fraction of stance_time
+    # Not a Cruse rule: the stance legs wait while one of them stands at its stroke's rear end,
+    # waiting to lift (pattern_behaviours.CruseLegBehaviour.stance_speed says why).
+    cruse_wait_for_legs: bool = False
+    # Not a Cruse rule: a lift-off waits while the other standing feet would leave the centre of
+    # mass less than this (m) inside their polygon (services/legs/local/stability.py); None: off.
+    cruse_stability_margin: float | None = -0.01
+    cruse_end_wait: NonNegFloat = 0.5  # s a stance leg may stand at its stroke's end held back, then it lifts
+    # ...and a swing is faster, up to this many times, the closer the body's centre of mass is to
+    # the edge of the other standing feet (pattern_behaviours.CruseLegBehaviour.swing_pace); 1: off.
+    cruse_swing_pace_max: Annotated[float, Meta(ge=1, le=3)] = 2.0
+    cruse_swing_margin: PositiveFloat = 0.06  # m of margin from which a swing keeps its nominal time
 
 
 class ControlConfig(Struct, kw_only=True, forbid_unknown_fields=True):

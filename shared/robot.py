@@ -399,3 +399,55 @@ def body_front(x: float, y: float, yaw: float) -> tuple[float, float]:
 def total_mass() -> float:
     """Sum of all link masses (kg)."""
     return BASE_MASS + LEG_COUNT * JOINTS_PER_LEG * LEG_LINK_MASS + HEAD_PAN_MASS + HEAD_TILT_MASS
+
+
+# The stroke's fore-aft length per unit, shared by every leg: what a pure yaw of the gait's
+# protraction gives the middle legs, so the tuned walking speed keeps its scale.
+_STROKE_REFERENCE_LEG: Final = 2
+_STROKE_FIT_POINTS: Final = 11  # stroke positions in [-1, 1] the straight line is fitted through
+_NEWTON_STEPS: Final = 8  # converges to < 1e-9 m from the standing pose for strokes of ~0.1 m
+
+
+def _yaw_direction(leg: Leg) -> np.ndarray:
+    d, a = protraction_to_joints(leg, 1.0)
+    return np.array([d, a, 0.0, 0.0])
+
+
+def stroke_length(protraction: float) -> float:
+    """Fore-aft foot travel (m) per unit of stroke: the reference leg yawed by ``protraction``."""
+    leg = LEGS[_STROKE_REFERENCE_LEG]
+    q0 = np.asarray(STANDING_POSE, dtype=float)
+    return float(foot_in_body_frame(leg, q0 + protraction * _yaw_direction(leg))[0] - foot_in_body_frame(leg, q0)[0])
+
+
+def fore_aft_joints(leg: Leg, protraction: float, straight: bool = True) -> np.ndarray:
+    """Joint offsets (delta, alpha, beta, gamma; rad) per unit of stroke, from the standing pose.
+
+    Straight: the foot moves along the body's x axis by ``stroke_length`` per unit, the same for
+    every leg: the yaw of the leg plus the extension of its beta and gamma that keeps the foot on
+    the line at the standing height (the exact inverse kinematics at a few stroke positions, fitted
+    by one line, since the primitives scale one vector by the stroke; the fit stays within 7 mm of
+    the line). A pure yaw (``straight=False``) moves each foot on an arc about its mount: the front
+    and hind feet then travel 0.078 m sideways per stroke, which a symmetric tripod cancels but five
+    legs do not (with a middle leg lost the body slid sideways by half the distance walked)."""
+    yaw = _yaw_direction(leg)
+    if not straight:
+        return protraction * yaw
+    q0 = np.asarray(STANDING_POSE, dtype=float)
+    f0 = foot_in_body_frame(leg, q0)
+    length = stroke_length(protraction)
+    basis = np.stack([yaw, [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
+    strokes = np.linspace(-1.0, 1.0, _STROKE_FIT_POINTS)
+    solutions = []
+    x = np.zeros(3)
+    h = 1e-6
+    for p in strokes:
+        goal = f0 + np.array([p * length, 0.0, 0.0])
+        for _ in range(_NEWTON_STEPS):
+            here = foot_in_body_frame(leg, q0 + x @ basis)
+            jac = np.stack([(foot_in_body_frame(leg, q0 + (x + e) @ basis) - here) / h for e in np.eye(3) * h], axis=1)
+            x = x - np.linalg.solve(jac, here - goal)
+        solutions.append(x @ basis)
+    design = np.stack([strokes, np.ones_like(strokes)], axis=1)
+    slope, _intercept = np.linalg.lstsq(design, np.asarray(solutions), rcond=None)[0]
+    return slope

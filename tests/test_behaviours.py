@@ -8,8 +8,10 @@ import math
 import pytest
 
 from phasmid.services.control.arbiter import Arbiter
-from phasmid.services.legs.local.cruse import CruseRules
+from phasmid.services.legs.local.cruse import CruseRules, across_senders, lifting_first
 from phasmid.services.legs.local.leg import WAITING_FOR_CONTACT, LegBehaviours, LegSense, stroke_of, u_of
+from phasmid.services.legs.local.pattern_behaviours import CruseLegBehaviour, LegContext
+from phasmid.services.legs.local.stability import centre_of_mass, convex_hull, standing_feet, support_margin
 from phasmid.services.patterns.coordinator import Coordinator
 from phasmid.services.patterns.cpg import CpgTripod
 from phasmid.services.patterns.odometry import LegOdometry
@@ -253,3 +255,99 @@ def test_arbiter_priority_handover_deadman_and_sticky_pattern():
     assert (d.source, d.direction, d.pattern) == ("braitenberg", "left", "cruse")  # cli silent: hands back
     d = arb.resolve(1200, 12.0)
     assert (d.source, d.direction) == ("none", "stop")  # every source silent: the deadman stops
+
+
+def test_a_lost_middle_leg_passes_its_across_coupling_to_its_front_and_hind_neighbours():
+    lost = _behaviour(2, "swing", disabled=True)
+    assert across_senders(3, {2: lost}) == [(0, True), (4, True)]  # across from the gap: both of its neighbours
+    assert across_senders(4, {2: lost}) == [(5, False), (3, True)]  # beside the gap: also the leg across from it
+    assert across_senders(3, {}) == [(2, False)]
+    # the bridged coupling inhibits with the front and hind pairs' strength, not the weak middle one
+    assert _pep(3, lost, _behaviour(4, "swing")) == pytest.approx(PC.cruse_pep - PC.cruse_rule1_across)
+
+
+def _ready(leg: int, stroke: float, pep: float) -> m.LegBehaviour:
+    b = _behaviour(leg, "stance", stroke)
+    b.pep = pep
+    return b
+
+
+def test_of_two_legs_released_in_one_tick_the_one_further_back_lifts_first():
+    back, front = _ready(4, -0.9, -0.3), _ready(3, -0.1, 0.8)  # both past their PEP
+    assert lifting_first(4, back, 3, -0.1, GAIT.done_below)
+    assert not lifting_first(3, front, 4, -0.9, GAIT.done_below)
+    rules = CruseRules(3, PC, GAIT.done_below)
+    lost = _behaviour(2, "swing", disabled=True)
+    # the middle leg counts the hind leg across the gap as swinging already: its PEP goes back
+    states = {2: lost, 4: back}
+    assert rules.pep(states, 1.0) - rules.pep(states, 1.0, stroke=-0.1) == pytest.approx(PC.cruse_rule1_across)
+    hind = CruseRules(4, PC, GAIT.done_below)
+    assert hind.pep({2: lost, 3: front}, 1.0, stroke=-0.9) == pytest.approx(hind.pep({2: lost, 3: front}, 1.0))
+
+
+def test_support_margin_is_the_distance_to_the_nearest_edge_inside_and_negative_outside():
+    square = [(1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0), (1.0, -1.0), (0.0, 0.5)]  # an inner point is ignored
+    assert convex_hull(square) == [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
+    assert support_margin(square) == pytest.approx(1.0)
+    assert support_margin(square, (0.5, 0.0)) == pytest.approx(0.5)
+    assert support_margin(square, (2.0, 0.0)) == pytest.approx(-1.0)
+    assert support_margin([(0.0, 0.0), (1.0, 0.0)]) == -math.inf  # two feet carry nothing
+
+
+def _standing(leg: int, phase: str = "stance") -> m.LegBehaviour:
+    b = _behaviour(leg, phase)
+    b.foot = [float(v) for v in R.foot_in_body_frame(R.LEGS[leg], R.STANDING_POSE)]
+    return b
+
+
+def test_the_centre_of_mass_lies_inside_a_tripod_and_on_the_edge_beside_a_lost_middle_leg():
+    legs = {i: _standing(i) for i in range(6)}
+    com = centre_of_mass(legs)
+    assert abs(com[0]) < 0.02 and abs(com[1]) < 0.01
+    tripod = standing_feet({i: b for i, b in legs.items() if i in (1, 2, 5)}, set())
+    assert support_margin(tripod, com) > 0.1
+    # middle left lost, front right and hind left in the air: front left, middle right and hind
+    # right are left, and the diagonal between front left and hind right runs through the centre
+    rest = standing_feet({i: b for i, b in legs.items() if i in (0, 3, 5)}, set())
+    assert abs(support_margin(rest, com)) < 0.02
+
+
+def _cruse(leg: int) -> CruseLegBehaviour:
+    return CruseLegBehaviour(leg, GAIT, PC)
+
+
+def _ctx(neighbours: dict[int, m.LegBehaviour], position: float = 0.0) -> LegContext:
+    return LegContext(t=1.0, starting=False, position=position, neighbours=neighbours, stance_start=False)
+
+
+def test_the_stance_legs_wait_while_one_of_them_stands_at_its_strokes_end():
+    waiting = _behaviour(3, "stance", -1.0)
+    waiting.stance = m.BehaviourTrace(motivation=1.0, activity=1.0, reflection=0.0)
+    assert _cruse(0).stance_speed(_ctx({3: waiting})) == 0.0
+    assert _cruse(0).stance_speed(_ctx({3: _behaviour(3, "stance", -0.5)})) == 1.0
+    assert _cruse(3).stance_speed(_ctx({3: waiting})) == 1.0  # its own end holds nobody but itself
+
+
+def test_a_swing_is_faster_the_less_the_others_support_the_body():
+    legs = {i: _standing(i) for i in range(6)}
+    tripod = {**legs, 0: _standing(0, "swing"), 4: _standing(4, "swing")}
+    assert _cruse(3).swing_pace(_ctx(tripod)) == pytest.approx(1.0)  # a tripod carries it well
+    lost = _standing(2, "swing")
+    lost.disabled = True
+    five = {**legs, 2: lost, 1: _standing(1, "swing")}
+    assert _cruse(4).swing_pace(_ctx(five)) > 1.5  # on the edge: nearly twice as fast
+
+
+def test_a_lift_off_waits_a_tick_and_for_support():
+    leg = LegBehaviours(3, GAIT, DT)
+    leg.phase = "stance"
+    pb = _cruse(3)
+    pb.stance_since, pb.pep = 0.0, PC.cruse_pep
+    legs = {i: _standing(i) for i in range(6)}
+    assert not pb.lift_off(leg, _ctx(legs, position=-0.9))  # ready, but the others have not seen it yet
+    assert pb.lift_off(leg, _ctx(legs, position=-0.9))
+    lost = _standing(2, "swing")
+    lost.disabled = True
+    unsupported = {**legs, 2: lost, 4: _standing(4, "swing"), 1: _standing(1, "swing")}
+    pb.was_ready = True
+    assert not pb.lift_off(leg, _ctx(unsupported, position=-0.9))  # two feet would be left

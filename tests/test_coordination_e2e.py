@@ -46,18 +46,12 @@ def test_cruse_settles_from_a_random_start(tmp_path):
     assert mt["roll_abs_max"] < UPRIGHT_DEG and mt["pitch_abs_max"] < UPRIGHT_DEG and mt["body_contact_ticks"] == 0
 
 
-# Lateral drift / distance allowed. Without a middle leg the robot slides sideways towards the
-# lost leg's side (all stance feet slip the same way; leg odometry cannot sense a slide) by
-# 0.42-0.51 of the distance: the 0.2 asked for is met with a front or hind leg lost only.
-LATERAL_LIMIT = {0: 0.2, 1: 0.2, 2: 0.6, 3: 0.6, 4: 0.2, 5: 0.2}
-
-
 @pytest.mark.parametrize("leg", range(6))
 def test_cruse_walks_straight_on_five_legs(tmp_path, leg):
     _rc, result, out = phasmid_run(tmp_path, "forward", "--pattern", "cruse", "--disable-leg", str(leg))
     mt = result["metrics"]
     assert mt["distance"] >= 1.2, out
-    assert mt["lateral_ratio"] <= LATERAL_LIMIT[leg] and abs(mt["heading_change"]) <= 20, out
+    assert mt["lateral_ratio"] <= 0.2 and abs(mt["heading_change"]) <= 20, out
     assert mt["roll_abs_max"] < UPRIGHT_DEG and mt["pitch_abs_max"] < UPRIGHT_DEG
     assert mt[f"duty_factor_{leg}"] == 0.0  # held up the whole run
 

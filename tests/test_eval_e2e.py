@@ -10,6 +10,7 @@ import shutil
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 from test_walking_e2e import phasmid_run
 
@@ -68,7 +69,7 @@ def test_eval_reports_every_experiment_and_chromium_renders_it(runs, name, tmp_p
     dom, log = render(out / "report.html", tmp_path)
     assert "Uncaught" not in log and "CONSOLE" not in log  # no script errors (the page has no scripts)
     images = re.findall(r'<img alt="[^"]*" src="data:image/png;base64,([^"]+)"', dom)
-    assert len(images) >= (7 if name == "braitenberg" else 6)
+    assert len(images) >= (8 if name == "braitenberg" else 7)
     for b64 in images:
         assert base64.b64decode(b64)[:8] == b"\x89PNG\r\n\x1a\n"
     assert "Recording health" in dom and "Criteria" in dom
@@ -79,7 +80,8 @@ def test_every_figure_has_labelled_axes_with_units(runs):
         data = load(rec)
     ev_metrics = runs["braitenberg"]["metrics"]
     figs = [F.trajectory([("run", data)]), F.footfall(data), F.behaviours(data), F.pattern_timeline(data), F.joints(data),
-            F.motor_spikes(data), F.braitenberg(data), F.phases([("run", ev_metrics)])]
+            F.motor_spikes(data), F.braitenberg(data), F.phases([("run", ev_metrics)]),
+            F.coordination(data, ev_metrics), F.coordination_compare([("a", ev_metrics), ("b", ev_metrics)])]
     for fig in figs:
         for ax in fig.axes:
             if not ax.get_visible():
@@ -108,7 +110,7 @@ def test_eval_compares_two_runs_side_by_side(runs, tmp_path):
     assert r.returncode == 0, r.stderr
     page = (tmp_path / "compare.html").read_text()
     assert "forward" in page and "circle" in page and "B - A" in page
-    assert page.count("<img") == 2
+    assert page.count("<img") == 5  # trajectories, phases, coordination, and both footfalls side by side
     assert (tmp_path / "A" / "report.html").exists() and (tmp_path / "B" / "metrics.json").exists()
 
 
@@ -172,3 +174,14 @@ def test_demo_walks_judges_and_writes_the_report(tmp_path):
     report = json.loads((run_dir / "eval" / "metrics.json").read_text())
     assert (run_dir / "eval" / "report.html").stat().st_size > 10_000
     assert report["pass"] is True and report["criteria"] == judged["criteria"]
+
+
+def test_amputee_coupling_pairs_the_legs_around_the_gap_and_measures_their_phase():
+    assert F.coupled_pair([2]) == (0, 4) and F.coupled_pair([5]) == (1, 3) and F.coupled_pair([]) is None
+    t = np.arange(0, 10, 0.01)
+    front = (t % 1.0) < 0.3  # swings 0.3 s of every second
+    hind = ((t - 0.5) % 1.0) < 0.3  # half a cycle later
+    sw = np.zeros((len(t), 6), dtype=bool)
+    sw[:, 0], sw[:, 4] = front, hind
+    ph = F.relative_phases(sw, t, 0, 4)
+    assert len(ph) >= 8 and np.allclose(ph, 0.5, atol=0.02)

@@ -112,3 +112,31 @@ def test_compiled_leg_kinematics_equal_the_robot_description():
     expect = np.stack([R.foot_in_body_frame(leg, q[leg.index]) for leg in R.LEGS])
     assert feet_in_body_frame(q) == pytest.approx(expect, abs=1e-12)
     assert R.feet_in_body_frame(q) == pytest.approx(expect, abs=1e-12)
+
+
+def test_the_straight_stroke_moves_every_foot_fore_aft_by_the_same_length():
+    length = R.stroke_length(0.2)
+    q0 = np.asarray(R.STANDING_POSE)
+    for leg in R.LEGS:
+        per_unit = R.fore_aft_joints(leg, 0.2)
+        feet = np.array([R.foot_in_body_frame(leg, q0 + p * per_unit) for p in np.linspace(-1, 1, 9)])
+        assert feet[-1, 0] - feet[0, 0] == pytest.approx(2 * length, abs=0.004)
+        assert np.ptp(feet[:, 1]) < 0.008 and np.ptp(feet[:, 2]) < 0.004, leg.name  # on a line, level
+    arc = R.fore_aft_joints(R.LEGS[0], 0.2, straight=False)
+    sideways = R.foot_in_body_frame(R.LEGS[0], q0 + arc)[1] - R.foot_in_body_frame(R.LEGS[0], q0 - arc)[1]
+    assert abs(sideways) > 0.05  # a pure yaw swings the front foot out on an arc
+
+
+def test_the_sensed_stroke_follows_the_primitives_in_swing_and_stance():
+    from phasmid.services.legs.local.kinematics import feet_in_body_frame, sensed_strokes, stroke_scales
+    from phasmid.services.legs.local.leg import stroke_of
+    from phasmid.services.legs.motor.network import ideal_command
+    from phasmid.shared.config import GaitConfig
+
+    gait = GaitConfig()
+    scales = stroke_scales(gait.protraction)
+    for kind in ("swing", "stance"):
+        for u in (0.0, 0.3, 0.5, 0.8, 1.0):
+            q = np.array([ideal_command(i, kind, u, 1.0, gait) for i in range(R.LEG_COUNT)])
+            # the lift of a swing draws the foot in: the stroke is read from its yaw, which lifting leaves
+            assert sensed_strokes(feet_in_body_frame(q), scales) == pytest.approx([stroke_of(kind, u)] * 6, abs=0.01)

@@ -56,7 +56,7 @@ class LocalLayer:
         if gait.random_start:
             for i, x in random_start_positions(cfg.run.seed, legs, gait.random_start_range).items():
                 self.leg[i].stance_u0 = u_of("stance", x)
-        self.scales = stroke_scales(gait.protraction)
+        self.scales = stroke_scales(gait.protraction, gait.straight_stroke)
         self.previous: dict[int, m.LegBehaviour] = {}
         self.in_use: dict[int, str] = {}  # the pattern that drove each leg last tick
 
@@ -98,10 +98,13 @@ class LocalLayer:
                 sw, st = pb.request(leg, asked, ctx)
                 want = (sw * active.activity, st * active.activity)
                 pep = pb.pep
+                pace = pb.stance_speed(ctx)
+                swing_pace = pb.swing_pace(ctx) if leg.phase == "swing" else 1.0
             else:
                 want = (0.0, 1.0) if placing else (0.0, 0.0)
                 self.in_use.pop(i, None)
-            res = leg.step(want[0], want[1], sense, width, speed, walking)
+                pace = swing_pace = 1.0
+            res = leg.step(want[0], want[1], sense, width, speed * pace, walking, swing_pace)
             out.append(m.LegBehaviour(
                 tick=tick, stamp=stamp, leg=i, swing=res.swing.trace(), stance=res.stance.trace(), phase=res.phase,  # type: ignore[arg-type]
                 u=round(min(1.0, max(0.0, res.u)), 6), step_width=width, walking=walking,

@@ -43,12 +43,45 @@ def neighbour(chain: dict[int, int], leg: int, states: Neighbours) -> int | None
     return s
 
 
+def across_senders(leg: int, states: Neighbours) -> list[tuple[int, bool]]:
+    """The legs whose states act on ``leg`` across the body. A disabled leg passes its couplings
+    to the legs beside it on its side: the leg across from a lost one listens to that one's
+    front and hind neighbours, and a leg beside a lost one listens to the leg across from it as
+    well. Without this, with a middle leg lost, its contralateral partner swung together with
+    the hind leg of the gap's side, leaving two feet on the ground, in every third step.
+    Returns (sender, bridged) pairs."""
+    def disabled(j: int) -> bool:
+        b = states.get(j)
+        return b is not None and b.disabled
+
+    partner = ACROSS[leg]
+    out = [(partner, False)] if not disabled(partner) else [
+        (n, True) for n in (ANTERIOR.get(partner), POSTERIOR.get(partner)) if n is not None and not disabled(n)]
+    for beside in (ANTERIOR.get(leg), POSTERIOR.get(leg)):
+        if beside is not None and disabled(beside) and not disabled(ACROSS[beside]):
+            out.append((ACROSS[beside], True))
+    return out
+
+
+def lifting_first(j: int, b: m.LegBehaviour, leg: int, stroke: float, done_below: float) -> bool:
+    """Whether neighbour ``j`` may lift off in this tick (its last message: a walking stance leg
+    past its PEP, or at its stroke's end with a PEP within reach) and goes before ``leg`` (at
+    ``stroke``): further back, or the lower index at the same place. Messages are a tick old, so
+    two legs that one touch-down releases both see the other standing: without the precedence a
+    middle leg and the hind leg across lifted together (two feet left on the ground)."""
+    if b.disabled or not b.walking or b.phase != "stance":
+        return False
+    ready = b.stroke <= b.pep or (b.stance.reflection <= done_below and b.pep >= -1.0)
+    return ready and (b.stroke, j) < (stroke, leg)
+
+
 @dataclass
 class CruseRules:
     """One receiving leg's rules: its memory of the neighbours' touch-downs, and its PEP."""
 
     leg: int
     cfg: PatternsConfig
+    done_below: float = 0.02  # the gait's "stance done" reflection (GaitConfig.done_below)
     last_phase: dict[int, str] = field(default_factory=dict)
     touchdown_at: dict[int, float] = field(default_factory=dict)
 
@@ -65,26 +98,36 @@ class CruseRules:
                 self.touchdown_at[j] = t
             self.last_phase[j] = b.phase
 
-    def pep(self, states: Neighbours, t: float) -> float:
-        """This leg's PEP now, from its neighbours' states (rules 1-3)."""
+    def pep(self, states: Neighbours, t: float, stroke: float | None = None) -> float:
+        """This leg's PEP now, from its neighbours' states (rules 1-3). ``stroke``: where this leg's
+        foot is; a rule-1 sender that may lift off in this same tick and is further back counts
+        as swinging already (``lifting_first``)."""
         c, r = self.cfg, self.leg
+
+        def swinging(j: int, b: m.LegBehaviour) -> bool:
+            return b.phase == "swing" or (stroke is not None and lifting_first(j, b, r, stroke, self.done_below))
+
         pep = c.cruse_pep
-        across = ACROSS[r]
+        senders = across_senders(r, states)
+        across = [(j, False) for j, _bridged in senders]
+        bridged = {j for j, b in senders if b}
         front = neighbour(ANTERIOR, r, states)
         b = states.get(front) if front is not None else None
-        if b is not None and not b.disabled and b.walking and b.phase == "swing":  # rule 1, backwards
+        if front is not None and b is not None and not b.disabled and b.walking and swinging(front, b):  # rule 1, backwards
             pep -= c.cruse_rule1_backward
-        for s, same in ((neighbour(POSTERIOR, r, states), True), (across, False)):  # rules 1 and 2
+        for s, same in ((neighbour(POSTERIOR, r, states), True), *across):  # rules 1 and 2
             b = states.get(s) if s is not None else None
             if b is None or b.disabled or not b.walking:
                 continue
-            if b.phase == "swing":
-                pep -= c.cruse_rule1_same if same else (
-                    c.cruse_rule1_across_middle if SEGMENT[r] == "middle" else c.cruse_rule1_across)
+            if swinging(s, b):
+                # Walknet's middle pair couples weakly; a coupling bridged over a lost leg joins a
+                # front or hind leg to a middle one and takes the front and hind pairs' strength
+                middle = SEGMENT[r] == "middle" and s not in bridged
+                pep -= c.cruse_rule1_same if same else (c.cruse_rule1_across_middle if middle else c.cruse_rule1_across)
             td = self.touchdown_at.get(s)
             if td is not None and 0.0 <= t - td <= c.cruse_rule2_window:
                 pep += c.cruse_rule2_same if same else c.cruse_rule2_across
-        for s, same in ((neighbour(ANTERIOR, r, states), True), (across, False)):  # rule 3
+        for s, same in ((neighbour(ANTERIOR, r, states), True), *across):  # rule 3
             b = states.get(s) if s is not None else None
             if b is None or b.disabled or not b.walking or b.phase != "stance":
                 continue

@@ -58,6 +58,8 @@ def feet_in_body_frame(q: list[list[float]] | np.ndarray) -> np.ndarray:
 
 
 _HEADINGS = np.array([leg.heading for leg in R.LEGS])
+_FIT_STROKES = np.linspace(-1.0, 1.0, 11)
+_FIT_DEGREE = 3  # stroke as a cubic of the foot's yaw: within 1e-3 of the exact one over [-1, 1]
 
 
 def foot_yaws(feet: np.ndarray) -> np.ndarray:
@@ -67,15 +69,23 @@ def foot_yaws(feet: np.ndarray) -> np.ndarray:
     return (yaw + np.pi) % (2 * np.pi) - np.pi
 
 
-def stroke_scales(protraction: float) -> np.ndarray:
-    """Foot yaw (rad, signed) at stroke +1 per leg: the primitives' delta/alpha pair of a full
-    protraction, through the same kinematics. The tilted axes make it ~0.86 of the nominal
-    yaw, and left and right legs turn opposite ways, so it is measured rather than assumed."""
-    q = np.array([[*R.protraction_to_joints(leg, protraction), *R.STANDING_POSE[2:]] for leg in R.LEGS])
-    return foot_yaws(feet_in_body_frame(q))
+def stroke_scales(protraction: float, straight: bool = True) -> np.ndarray:
+    """(6, 4): per leg, the stroke position as a polynomial (highest power first) of the foot's
+    yaw about its mount. The yaw, not the fore-aft position: lifting the foot in swing pulls it
+    towards the mount (beta and gamma), which moves it fore-aft as well but leaves its yaw. The
+    table comes from the primitives' joint offsets along the stroke (``shared.robot.
+    fore_aft_joints``) through the same kinematics, so it is measured rather than assumed."""
+    q0 = np.asarray(R.STANDING_POSE, dtype=float)
+    per_unit = [R.fore_aft_joints(leg, protraction, straight) for leg in R.LEGS]
+    yaws = np.stack([foot_yaws(feet_in_body_frame(np.array([q0 + p * d for d in per_unit]))) for p in _FIT_STROKES])
+    return np.stack([np.polyfit(yaws[:, i], _FIT_STROKES, _FIT_DEGREE) for i in range(R.LEG_COUNT)])
 
 
 def sensed_strokes(feet: np.ndarray, scales: np.ndarray) -> np.ndarray:
     """Where each foot is along its stroke (+1 front end of a full stroke, -1 rear), sensed: from
     the feet that forward kinematics puts where the measured joint angles say."""
-    return foot_yaws(feet) / scales
+    yaw = foot_yaws(feet)
+    out = np.zeros(R.LEG_COUNT)
+    for c in scales.T:  # Horner's rule over the six legs at once
+        out = out * yaw + c
+    return out

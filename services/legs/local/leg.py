@@ -120,8 +120,8 @@ class LegBehaviours:
         return min(1.0, self.dt / self.gait.activity_tau)
 
     def step(self, want_swing: float, want_stance: float, sense: LegSense, width: float, speed: float,
-             walking: bool) -> LegOutput:
-        """Advance one tick."""
+             walking: bool, swing_pace: float = 1.0) -> LegOutput:
+        """Advance one tick. ``swing_pace``: the swing runs this many times its nominal rate."""
         a = self.alpha
         self.swing.motivation += a * (want_swing - self.swing.motivation)
         self.stance.motivation += a * (want_stance - self.stance.motivation)
@@ -133,7 +133,7 @@ class LegBehaviours:
         if not walking:
             self.u = self.stance_u0 if self.phase == "stance" else self.u
         elif active is not None:
-            self._advance(position, sense.contact, speed)
+            self._advance(position, sense.contact, speed, swing_pace)
         # a tick with neither active (the hand-over's crossing) keeps the last command
         self.was_active = walking and (active is not None or self.was_active)
         current, other = (self.swing, self.stance) if self.phase == "swing" else (self.stance, self.swing)
@@ -160,18 +160,18 @@ class LegBehaviours:
         self.swing_ticks = self.blocked = self.tries = self.airborne = 0
         self.elevate = 0.0
 
-    def _advance(self, position: float | None, contact: bool, speed: float) -> None:
+    def _advance(self, position: float | None, contact: bool, speed: float, swing_pace: float) -> None:
         if self.phase == "swing":
-            self._advance_swing(position, contact)
+            self._advance_swing(position, contact, swing_pace)
         else:
             self._advance_stance(position, contact, speed)
 
-    def _advance_swing(self, position: float | None, contact: bool) -> None:
+    def _advance_swing(self, position: float | None, contact: bool, pace: float) -> None:
         g = self.gait
         self.swing_ticks += 1
         if contact and self.u >= g.touchdown_after:
             self.touched_down = True
-        nominal = self.u + self.dt / g.swing_time  # near-constant swing duration at every speed
+        nominal = self.u + pace * self.dt / g.swing_time  # near-constant swing duration at every speed
         if position is None:
             self.u = min(1.0, nominal)
             return

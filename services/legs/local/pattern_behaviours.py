@@ -22,8 +22,9 @@ from phasmid.shared.config import GaitConfig, PatternsConfig
 from phasmid.shared.messages import LegMotivation
 from phasmid.shared.patterns import PATTERN_NAMES
 
-from .cruse import CruseRules, Neighbours
+from .cruse import CruseRules, Neighbours, lifting_first
 from .leg import LegBehaviours
+from .stability import centre_of_mass, standing_feet, support_margin
 
 NO_PEP = -1.0  # what a pattern without a PEP of its own publishes
 
@@ -57,6 +58,14 @@ class PatternLegBehaviour:
     def request(self, leg: LegBehaviours, asked: LegMotivation, ctx: LegContext) -> tuple[float, float]:
         """(swing, stance) motivation for the leg: here, what the pattern asked."""
         return asked.swing, asked.stance
+
+    def stance_speed(self, ctx: LegContext) -> float:
+        """Factor on the stance's speed: 1, the commanded speed."""
+        return 1.0
+
+    def swing_pace(self, ctx: LegContext) -> float:
+        """Factor on the swing's rate: 1, the nominal ``swing_time``."""
+        return 1.0
 
 
 @dataclass
@@ -102,15 +111,19 @@ class CruseLegBehaviour(AlternatingLegBehaviour):
     name: ClassVar[str] = "cruse"
     rules: CruseRules = field(init=False)
     stance_since: float = 0.0
+    end_since: float | None = None  # when the stance reached its stroke's end
+    was_ready: bool = False  # ready to lift off last tick (the others have seen it since)
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        self.rules = CruseRules(self.leg, self.patterns)
+        self.rules = CruseRules(self.leg, self.patterns, self.gait.done_below)
 
     def start(self, asked: LegMotivation, ctx: LegContext) -> None:
         super().start(asked, ctx)
         self.rules.reset()
         self.stance_since = ctx.t
+        self.end_since = None
+        self.was_ready = False
 
     def adopt(self, leg: LegBehaviours, ctx: LegContext) -> None:
         super().adopt(leg, ctx)
@@ -118,18 +131,65 @@ class CruseLegBehaviour(AlternatingLegBehaviour):
 
     def request(self, leg: LegBehaviours, asked: LegMotivation, ctx: LegContext) -> tuple[float, float]:
         self.rules.observe(ctx.neighbours, ctx.t)
-        self.pep = self.rules.pep(ctx.neighbours, ctx.t)
+        self.pep = self.rules.pep(ctx.neighbours, ctx.t, ctx.position)
         was_swinging = self.wants_swing
         out = super().request(leg, asked, ctx)
         if was_swinging and not self.wants_swing:
             self.stance_since = ctx.t
         return out
 
+    def stance_speed(self, ctx: LegContext) -> float:
+        """0 while another leg stands at the rear end of its stroke waiting to lift off: the body
+        waits for it, since it cannot go further back and the others would drag it over the ground.
+        Every leg sees the same messages of the tick before, so all stance legs hold together.
+        Without it, with a middle leg lost, the rules let the three legs of the full side swing only
+        one after another; each waited at its rear end, was dragged, and the body slid sideways."""
+        if not self.patterns.cruse_wait_for_legs:
+            return 1.0
+        for j, b in ctx.neighbours.items():
+            if (j != self.leg and b is not None and not b.disabled and b.walking and b.phase == "stance"
+                    and b.stance.reflection <= self.gait.done_below):
+                return 0.0
+        return 1.0
+
+    def swing_pace(self, ctx: LegContext) -> float:
+        """Faster the less the other standing feet support the body: 1 with a margin of at least
+        ``cruse_swing_margin`` (a tripod keeps ~0.15 m), up to ``cruse_swing_pace_max`` with none.
+        A body on the edge of its support tips for as long as the swing lasts: with a middle leg
+        lost, 0.5 s swings slid it sideways by a quarter of the distance, 0.25 s by a sixth."""
+        p = self.patterns
+        if p.cruse_swing_pace_max <= 1.0:
+            return 1.0
+        margin = support_margin(standing_feet(ctx.neighbours, {self.leg}), centre_of_mass(ctx.neighbours))
+        short = 1.0 - max(0.0, min(1.0, margin / p.cruse_swing_margin))
+        return 1.0 + (p.cruse_swing_pace_max - 1.0) * short
+
     def lift_off(self, leg: LegBehaviours, ctx: LegContext) -> bool:
-        if leg.phase != "stance" or ctx.t - self.stance_since < self.patterns.cruse_min_stance * self.gait.stance_time:
+        p = self.patterns
+        if leg.phase != "stance" or ctx.t - self.stance_since < p.cruse_min_stance * self.gait.stance_time:
+            self.was_ready = False
             return False
-        # past the PEP; or at the stroke's end with no neighbour inhibiting (a PEP within reach)
-        return ctx.position <= self.pep or (leg.done("stance") and self.pep >= -1.0)
+        # past the PEP; or at the stroke's end with no neighbour inhibiting (a PEP within reach);
+        # or held at the stroke's end for longer than ``cruse_end_wait`` whatever inhibits it: the
+        # foot cannot go further back, and standing there it is dragged (with a middle leg lost,
+        # the middle leg across was inhibited by its front and hind neighbours in turn, stood for
+        # 14 s of 30 and was dragged over the ground)
+        at_end = leg.done("stance")
+        self.end_since = (self.end_since if self.end_since is not None else ctx.t) if at_end else None
+        overdue = self.end_since is not None and ctx.t - self.end_since >= p.cruse_end_wait
+        ready = ctx.position <= self.pep or (at_end and self.pep >= -1.0) or overdue
+        # a lift-off waits one tick after the leg became ready: by then its message shows it ready
+        # (foot past its PEP), so a neighbour that the same touch-down released and that goes first
+        # (``cruse.lifting_first``) has inhibited it; both would lift together otherwise
+        go, self.was_ready = ready and self.was_ready, ready
+        if go and not overdue and p.cruse_stability_margin is not None:
+            # the others' feet must carry the body without this one; the neighbours that go
+            # first (``cruse.lifting_first``) are counted as lifted already
+            first = {j for j, b in ctx.neighbours.items()
+                     if b is not None and j != self.leg and lifting_first(j, b, self.leg, ctx.position, self.gait.done_below)}
+            feet = standing_feet(ctx.neighbours, first | {self.leg})
+            go = support_margin(feet, centre_of_mass(ctx.neighbours)) >= p.cruse_stability_margin
+        return go
 
 
 # The registry: one line per pattern (docs/patterns.md, "adding a pattern").

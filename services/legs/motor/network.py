@@ -89,8 +89,7 @@ INHIBITION = 3.0
 
 def joint_transforms(leg: R.Leg, kind: str, gait: GaitConfig) -> tuple[np.ndarray, np.ndarray]:
     """(fore-aft 4x1, lift 4x1) transforms from decoded values to (delta, alpha, beta, gamma)."""
-    d_per_p, a_per_p = R.protraction_to_joints(leg, gait.protraction)
-    fore_aft = np.array([[d_per_p], [a_per_p], [0.0], [0.0]])
+    fore_aft = R.fore_aft_joints(leg, gait.protraction, gait.straight_stroke).reshape(4, 1)
     if kind == "swing":
         lift = np.array([[0.0], [0.0], [gait.lift_beta], [-gait.lift_gamma]])
     else:

@@ -1,0 +1,81 @@
+"""Static stability as a leg senses it: how far inside the other standing feet is the body's
+centre of mass?
+
+The support polygon is the convex hull of the feet in stance, each from its leg's forward
+kinematics in the body frame (the ``foot`` of its behaviour message); the centre of mass comes
+from the robot's own model and the sensed legs. On six legs a tripod keeps it ~0.15 m inside; on
+five the legs beside the gap leave it on the polygon's edge, and their swings are made faster
+(``pattern_behaviours.CruseLegBehaviour.swing_pace``).
+"""
+
+from __future__ import annotations
+
+import math
+
+from phasmid.shared import messages as m
+from phasmid.shared import robot as R
+
+Point = tuple[float, float]
+
+
+def convex_hull(points: list[Point]) -> list[Point]:
+    """The hull's corners, counter-clockwise (Andrew's monotone chain); collinear points dropped."""
+    pts = sorted(set(points))
+    if len(pts) < 3:
+        return pts
+
+    def cross(o: Point, a: Point, b: Point) -> float:
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower: list[Point] = []
+    for p in pts:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
+            lower.pop()
+        lower.append(p)
+    upper: list[Point] = []
+    for p in reversed(pts):
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
+            upper.pop()
+        upper.append(p)
+    return lower[:-1] + upper[:-1]
+
+
+def support_margin(feet: list[Point], centre: Point = (0.0, 0.0)) -> float:
+    """Signed distance (m) from ``centre`` to the edge of the feet's support polygon: > 0 inside.
+    Fewer than three feet (no area) give -inf."""
+    hull = convex_hull(feet)
+    if len(hull) < 3:
+        return -math.inf
+    margin = math.inf
+    for (x0, y0), (x1, y1) in zip(hull, hull[1:] + hull[:1], strict=True):
+        length = math.hypot(x1 - x0, y1 - y0)
+        # counter-clockwise hull: the inside is to the left of each edge
+        left = ((x1 - x0) * (centre[1] - y0) - (y1 - y0) * (centre[0] - x0)) / length
+        margin = min(margin, left)
+    return margin
+
+
+def standing_feet(states: dict[int, m.LegBehaviour | None], without: set[int]) -> list[Point]:
+    """The feet of the legs in stance, but ``without``, body frame. Contact is not asked for:
+    the bumpers of lightly loaded stance feet flicker (half the ticks of a five-legged walk had
+    fewer than three stance feet in contact), and the check is about where the feet stand."""
+    return [(b.foot[0], b.foot[1]) for j, b in states.items()
+            if j not in without and b is not None and not b.disabled and b.phase == "stance"]
+
+
+def centre_of_mass(states: dict[int, m.LegBehaviour | None]) -> Point:
+    """The robot's centre of mass in the body frame (x, y), from its own model: the base and head
+    where the model has them, each leg's mass half-way between its mount and its sensed foot
+    (the links spread evenly along it). A held-up leg moves it: the lifted middle leg's 4 kg put
+    it ~2 cm towards the gap, onto the wrong side of the diagonal that carries the body."""
+    head = R.HEAD_PAN_MASS + R.HEAD_TILT_MASS
+    leg_mass = R.JOINTS_PER_LEG * R.LEG_LINK_MASS
+    mx = R.BASE_MASS * R.BASE_COM[0] + head * R.HEAD_PAN_ORIGIN[0]
+    my = R.BASE_MASS * R.BASE_COM[1] + head * R.HEAD_PAN_ORIGIN[1]
+    for leg in R.LEGS:
+        b = states.get(leg.index)
+        fx, fy = (b.foot[0], b.foot[1]) if b is not None else (leg.mount[0], leg.mount[1])
+        mx += leg_mass * (leg.mount[0] + fx) / 2.0
+        my += leg_mass * (leg.mount[1] + fy) / 2.0
+    total = R.total_mass()
+    return mx / total, my / total
