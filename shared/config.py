@@ -134,9 +134,12 @@ class GaitConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     # Yaw amplitude of the stroke, rad each way (the lab's values: alpha/delta +-0.25 each = +-0.35 rad yaw;
     # we keep +-0.2 rad yaw: ~0.16 m stroke at the middle legs, and no leg collides with its neighbour).
     protraction: Annotated[float, Meta(gt=0, le=0.6)] = 0.2
-    # The feet move straight fore-aft, all alike (shared/robot.py, fore_aft_joints); false: each
-    # leg only yaws, its foot on an arc (what the paper's primitives do).
-    straight_stroke: bool = True
+    # 1: the feet move straight fore-aft, all alike (shared/robot.py, fore_aft_joints); 0: each
+    # leg only yaws, its foot on an arc about its mount (what the paper's primitives do); between:
+    # a blend. 0.5: with a middle leg lost Cruse drifted sideways 4-6 % of the distance (0 arc:
+    # 45-48 %), and its 60 s circle made 1.39 turns (1: 0.91, below the experiment's 1; 0: 1.74):
+    # the arc's sideways pushes of the outer legs help a turn.
+    straight_stroke: Fraction = 0.5
     lift_beta: Annotated[float, Meta(ge=0, le=0.7)] = 0.6  # rad added to beta at mid-swing (1.5 -> 2.1)
     lift_gamma: Annotated[float, Meta(ge=0, le=0.65)] = 0.6  # rad taken from gamma at mid-swing (-2.0 -> -2.6)
     stance_press: Annotated[float, Meta(ge=0, le=0.3)] = 0.0  # rad taken from beta at mid-stance (push down)

@@ -420,19 +420,22 @@ def stroke_length(protraction: float) -> float:
     return float(foot_in_body_frame(leg, q0 + protraction * _yaw_direction(leg))[0] - foot_in_body_frame(leg, q0)[0])
 
 
-def fore_aft_joints(leg: Leg, protraction: float, straight: bool = True) -> np.ndarray:
+def fore_aft_joints(leg: Leg, protraction: float, straight: float = 1.0) -> np.ndarray:
     """Joint offsets (delta, alpha, beta, gamma; rad) per unit of stroke, from the standing pose.
 
     Straight: the foot moves along the body's x axis by ``stroke_length`` per unit, the same for
     every leg: the yaw of the leg plus the extension of its beta and gamma that keeps the foot on
     the line at the standing height (the exact inverse kinematics at a few stroke positions, fitted
     by one line, since the primitives scale one vector by the stroke; the fit stays within 7 mm of
-    the line). A pure yaw (``straight=False``) moves each foot on an arc about its mount: the front
+    the line). A pure yaw (``straight=0``) moves each foot on an arc about its mount: the front
     and hind feet then travel 0.078 m sideways per stroke, which a symmetric tripod cancels but five
-    legs do not (with a middle leg lost the body slid sideways by half the distance walked)."""
+    legs do not (with a middle leg lost the body slid sideways by half the distance walked).
+    ``straight`` between 0 and 1 blends the two joint vectors: the arc's sideways pushes of the
+    outer legs help a turn (see ``GaitConfig.straight_stroke``)."""
     yaw = _yaw_direction(leg)
-    if not straight:
-        return protraction * yaw
+    arc = protraction * yaw
+    if straight <= 0.0:
+        return arc
     q0 = np.asarray(STANDING_POSE, dtype=float)
     f0 = foot_in_body_frame(leg, q0)
     length = stroke_length(protraction)
@@ -450,4 +453,4 @@ def fore_aft_joints(leg: Leg, protraction: float, straight: bool = True) -> np.n
         solutions.append(x @ basis)
     design = np.stack([strokes, np.ones_like(strokes)], axis=1)
     slope, _intercept = np.linalg.lstsq(design, np.asarray(solutions), rcond=None)[0]
-    return slope
+    return arc + min(1.0, straight) * (slope - arc)

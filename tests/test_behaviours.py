@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 
+import msgspec
 import pytest
 
 from phasmid.services.control.arbiter import Arbiter
@@ -312,20 +313,22 @@ def test_the_centre_of_mass_lies_inside_a_tripod_and_on_the_edge_beside_a_lost_m
     assert abs(support_margin(rest, com)) < 0.02
 
 
-def _cruse(leg: int) -> CruseLegBehaviour:
-    return CruseLegBehaviour(leg, GAIT, PC)
+def _cruse(leg: int, patterns: PatternsConfig = PC) -> CruseLegBehaviour:
+    return CruseLegBehaviour(leg, GAIT, patterns)
 
 
 def _ctx(neighbours: dict[int, m.LegBehaviour], position: float = 0.0) -> LegContext:
     return LegContext(t=1.0, starting=False, position=position, neighbours=neighbours, stance_start=False)
 
 
-def test_the_stance_legs_wait_while_one_of_them_stands_at_its_strokes_end():
+def test_the_stance_legs_wait_while_one_of_them_stands_at_its_strokes_end_when_asked_to():
     waiting = _behaviour(3, "stance", -1.0)
     waiting.stance = m.BehaviourTrace(motivation=1.0, activity=1.0, reflection=0.0)
-    assert _cruse(0).stance_speed(_ctx({3: waiting})) == 0.0
-    assert _cruse(0).stance_speed(_ctx({3: _behaviour(3, "stance", -0.5)})) == 1.0
-    assert _cruse(3).stance_speed(_ctx({3: waiting})) == 1.0  # its own end holds nobody but itself
+    wait = msgspec.structs.replace(PC, cruse_wait_for_legs=True)
+    assert _cruse(0, wait).stance_speed(_ctx({3: waiting})) == 0.0
+    assert _cruse(0, wait).stance_speed(_ctx({3: _behaviour(3, "stance", -0.5)})) == 1.0
+    assert _cruse(3, wait).stance_speed(_ctx({3: waiting})) == 1.0  # its own end holds nobody but itself
+    assert _cruse(0).stance_speed(_ctx({3: waiting})) == 1.0  # off by default
 
 
 def test_a_swing_is_faster_the_less_the_others_support_the_body():

@@ -58,6 +58,18 @@ def test_go_on_neuron_fires_tonically_near_17_hz_with_no_input():
     assert 12 <= spikes / 2.0 <= 22  # Hz over 2 s: V_th below rest, 10 ms refractory, reset -61.6 mV
 
 
+def test_searching_turns_from_the_tonic_neuron_without_any_noise():
+    # no camera input at all: every Poisson generator silent. The spin comes from neuron 5's
+    # intrinsic firing, the same for every seed (noise plays no part in starting the search)
+    outputs = set()
+    for seed in (1, 2):
+        c = BraitenbergCircuit(CFG, seed=seed)
+        r = _settle(c, Fractions(0.0, 0.0, 0.0), 3.0)
+        assert command(r.left, r.right, CFG)[:2] == ("left", 1.0)
+        outputs.add((round(r.left, 9), round(r.right, 9)))
+    assert len(outputs) == 1
+
+
 def test_no_red_spins_red_ahead_walks_red_right_turns_right():
     circuit = BraitenbergCircuit(CFG, seed=3)  # NEST has one kernel per process: one circuit at a time
     r = _settle(circuit, Fractions(0.0, 0.0, 1.0))

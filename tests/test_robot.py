@@ -122,7 +122,7 @@ def test_the_straight_stroke_moves_every_foot_fore_aft_by_the_same_length():
         feet = np.array([R.foot_in_body_frame(leg, q0 + p * per_unit) for p in np.linspace(-1, 1, 9)])
         assert feet[-1, 0] - feet[0, 0] == pytest.approx(2 * length, abs=0.004)
         assert np.ptp(feet[:, 1]) < 0.008 and np.ptp(feet[:, 2]) < 0.004, leg.name  # on a line, level
-    arc = R.fore_aft_joints(R.LEGS[0], 0.2, straight=False)
+    arc = R.fore_aft_joints(R.LEGS[0], 0.2, straight=0.0)
     sideways = R.foot_in_body_frame(R.LEGS[0], q0 + arc)[1] - R.foot_in_body_frame(R.LEGS[0], q0 - arc)[1]
     assert abs(sideways) > 0.05  # a pure yaw swings the front foot out on an arc
 
@@ -134,7 +134,7 @@ def test_the_sensed_stroke_follows_the_primitives_in_swing_and_stance():
     from phasmid.shared.config import GaitConfig
 
     gait = GaitConfig()
-    scales = stroke_scales(gait.protraction)
+    scales = stroke_scales(gait.protraction, gait.straight_stroke)
     for kind in ("swing", "stance"):
         for u in (0.0, 0.3, 0.5, 0.8, 1.0):
             q = np.array([ideal_command(i, kind, u, 1.0, gait) for i in range(R.LEG_COUNT)])

@@ -69,7 +69,7 @@ def foot_yaws(feet: np.ndarray) -> np.ndarray:
     return (yaw + np.pi) % (2 * np.pi) - np.pi
 
 
-def stroke_scales(protraction: float, straight: bool = True) -> np.ndarray:
+def stroke_scales(protraction: float, straight: float = 1.0) -> np.ndarray:
     """(6, 4): per leg, the stroke position as a polynomial (highest power first) of the foot's
     yaw about its mount. The yaw, not the fore-aft position: lifting the foot in swing pulls it
     towards the mount (beta and gamma), which moves it fore-aft as well but leaves its yaw. The
