@@ -139,11 +139,11 @@ class CruseLegBehaviour(AlternatingLegBehaviour):
         return out
 
     def stance_speed(self, ctx: LegContext) -> float:
-        """0 while another leg stands at the rear end of its stroke waiting to lift off: the body
-        waits for it, since it cannot go further back and the others would drag it over the ground.
-        Every leg sees the same messages of the tick before, so all stance legs hold together.
-        Without it, with a middle leg lost, the rules let the three legs of the full side swing only
-        one after another; each waited at its rear end, was dragged, and the body slid sideways."""
+        """With ``cruse_wait_for_legs``: 0 while another leg stands at the rear end of its stroke
+        waiting to lift off, so the body waits for it instead of dragging it over the ground
+        (every leg sees the same messages of the tick before, so all stance legs hold together).
+        Off by default: on five legs it slowed the walk more than it saved (hind leg lost: 0.9 m
+        instead of 1.8 m in 30 s); ``cruse_end_wait`` bounds the dragging instead."""
         if not self.patterns.cruse_wait_for_legs:
             return 1.0
         for j, b in ctx.neighbours.items():
