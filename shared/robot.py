@@ -15,6 +15,7 @@ protraction ("foot forward", radians of yaw about the vertical) into delta/alpha
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 from dataclasses import dataclass, field
@@ -421,6 +422,12 @@ def stroke_length(protraction: float) -> float:
 
 
 def fore_aft_joints(leg: Leg, protraction: float, straight: float = 1.0) -> np.ndarray:
+    """Joint offsets per unit of stroke (``_fore_aft_joints``, solved once per leg and setting)."""
+    return _fore_aft_joints(leg, protraction, straight).copy()
+
+
+@functools.lru_cache(maxsize=64)
+def _fore_aft_joints(leg: Leg, protraction: float, straight: float) -> np.ndarray:
     """Joint offsets (delta, alpha, beta, gamma; rad) per unit of stroke, from the standing pose.
 
     Straight: the foot moves along the body's x axis by ``stroke_length`` per unit, the same for
