@@ -63,6 +63,12 @@ def across_senders(leg: int, states: Neighbours) -> list[tuple[int, bool]]:
     return out
 
 
+def ready_to_lift(stroke: float, pep: float, at_end: bool) -> bool:
+    """A stance leg may lift off: its foot past its PEP, or at its stroke's end with a PEP within
+    reach (no neighbour inhibiting it)."""
+    return stroke <= pep or (at_end and pep >= -1.0)
+
+
 def lifting_first(j: int, b: m.LegBehaviour, leg: int, stroke: float, done_below: float) -> bool:
     """Whether neighbour ``j`` may lift off in this tick (its last message: a walking stance leg
     past its PEP, or at its stroke's end with a PEP within reach) and goes before ``leg`` (at
@@ -71,8 +77,7 @@ def lifting_first(j: int, b: m.LegBehaviour, leg: int, stroke: float, done_below
     middle leg and the hind leg across lifted together (two feet left on the ground)."""
     if b.disabled or not b.walking or b.phase != "stance":
         return False
-    ready = b.stroke <= b.pep or (b.stance.reflection <= done_below and b.pep >= -1.0)
-    return ready and (b.stroke, j) < (stroke, leg)
+    return ready_to_lift(b.stroke, b.pep, b.stance.reflection <= done_below) and (b.stroke, j) < (stroke, leg)
 
 
 @dataclass

@@ -22,7 +22,7 @@ from phasmid.shared.config import GaitConfig, PatternsConfig
 from phasmid.shared.messages import LegMotivation
 from phasmid.shared.patterns import PATTERN_NAMES
 
-from .cruse import CruseRules, Neighbours, lifting_first
+from .cruse import CruseRules, Neighbours, lifting_first, ready_to_lift
 from .leg import LegBehaviours
 from .stability import centre_of_mass, standing_feet, support_margin
 
@@ -177,7 +177,7 @@ class CruseLegBehaviour(AlternatingLegBehaviour):
         at_end = leg.done("stance")
         self.end_since = (self.end_since if self.end_since is not None else ctx.t) if at_end else None
         overdue = self.end_since is not None and ctx.t - self.end_since >= p.cruse_end_wait
-        ready = ctx.position <= self.pep or (at_end and self.pep >= -1.0) or overdue
+        ready = ready_to_lift(ctx.position, self.pep, at_end) or overdue
         # a lift-off waits one tick after the leg became ready: by then its message shows it ready
         # (foot past its PEP), so a neighbour that the same touch-down released and that goes first
         # (``cruse.lifting_first``) has inhibited it; both would lift together otherwise
