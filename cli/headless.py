@@ -17,6 +17,7 @@ import msgspec
 
 from phasmid.services.recorder.segments import base_path, segments_of
 from phasmid.shared.config import Config
+from phasmid.shared.run_config import FETCH_OPTIONAL_WITHIN, ConfigMismatch, fetch
 
 from .launcher import Launcher, ServiceSpec, free_port, tail
 
@@ -35,21 +36,23 @@ def children_cpu() -> float:
     return r.ru_utime + r.ru_stime
 
 
-def own_bus(cfg: Config) -> Config:
-    """``cfg`` on a bus of its own: a router endpoint on a free loopback port for every process
-    of the run (peers keep their default ephemeral listen ports)."""
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
-    return msgspec.structs.replace(cfg, bus=msgspec.structs.replace(cfg.bus, connect=[endpoint], listen=[]))
+def own_bus(cfg: Config, listen: list[str] | None = None) -> Config:
+    """``cfg`` on a bus of its own: its router on ``listen`` (for processes on other hosts) or on a
+    free loopback port, and every process of the run connecting there."""
+    endpoints = listen or [f"tcp/127.0.0.1:{free_port()}"]
+    return msgspec.structs.replace(cfg, bus=msgspec.structs.replace(cfg.bus, connect=endpoints, listen=[]))
 
 
 def run_headless(cfg: Config, run_dir: Path, services: list[ServiceSpec], ticks: int,
-                 extra_finished: set[str] | None = None, out: Path | None = None) -> tuple[list[Path], float]:
+                 extra_finished: set[str] | None = None, out: Path | None = None,
+                 listen: list[str] | None = None) -> tuple[list[Path], float]:
     """Run ``ticks`` control ticks in lockstep and return (the recording segments this run
-    wrote, wall seconds). ``out`` names the recording (default ``run_dir/run.mcap``)."""
+    wrote, wall seconds). ``out`` names the recording (default ``run_dir/run.mcap``); ``listen``
+    puts the run's own router on those endpoints (processes elsewhere join it there)."""
 
     cfg = msgspec.structs.replace(cfg, time=msgspec.structs.replace(cfg.time, mode="lockstep", max_ticks=ticks))
     if cfg.run.isolated:
-        cfg = own_bus(cfg)
+        cfg = own_bus(cfg, listen)
     base = base_path(out or run_dir / "run.mcap")
     before = set(segments_of(base))  # a reused run folder keeps its older runs' segments
     specs = [s if s.name != "recorder" else ServiceSpec(s.name, s.module, [*s.args, "--out", str(base)], s.stop_order)
@@ -61,6 +64,15 @@ def run_headless(cfg: Config, run_dir: Path, services: list[ServiceSpec], ticks:
     try:
         if cfg.run.isolated and not launcher.start_router():
             raise RunFailed("the router did not start")
+        if not cfg.run.isolated:
+            try:
+                found = fetch(cfg.bus, FETCH_OPTIONAL_WITHIN)
+            except ConfigMismatch as e:
+                raise RunFailed(str(e)) from e
+            if found is not None:
+                raise RunFailed(f"the bus on {', '.join(cfg.bus.connect)} already has a run ({found.owner}, "
+                                f"configuration {found.digest}); a headless run needs a bus of its own")
+        launcher.serve_config()
         if not launcher.start(specs, timeout=STARTUP_TIMEOUT):
             raise RunFailed("not every service came up")
         t0 = time.monotonic()

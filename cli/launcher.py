@@ -20,11 +20,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO
 
+import msgspec
 import zenoh
 
 from phasmid.shared.bus import open_session
 from phasmid.shared.config import Config, config_to_json
 from phasmid.shared.keys import Keys
+from phasmid.shared.run_config import config_digest, serve
 
 from .cpu_latency import CpuLatencyHold
 
@@ -157,6 +159,8 @@ class Launcher:
         self.cpu_at_stop: dict[str, float] = {}
         self.cpu_last: dict[str, float] = {}
         self.cpu_latency = CpuLatencyHold(cfg.run.cpu_latency_us)
+        self._serving: zenoh.Session | None = None
+        self._served: list[object] = []
         if cfg.run.cpu_latency_us >= 0 and not self.cpu_latency.held:
             out(f"cpu wake-up latency {self.cpu_latency.status}")
 
@@ -166,15 +170,24 @@ class Launcher:
         """Start one child process with the run's configuration."""
         log_path = self.log_dir / f"{spec.name}.log"
         log_file = open(log_path, "ab")  # noqa: SIM115 - closed in _reap
-        cmd = [sys.executable, "-u", "-m", spec.module, "--config-json", config_to_json(self.cfg), *spec.args]
-        if spec.module != "phasmid.cli.router":
-            cmd += ["--name", spec.name]
+        cmd = [sys.executable, "-u", "-m", spec.module]
+        if spec.module == "phasmid.cli.router":
+            cmd += ["--config-json", config_to_json(self.cfg), *spec.args]
+        else:  # a service fetches the run's configuration from the bus (shared/run_config.py)
+            cmd += ["--bus-json", msgspec.json.encode(self.cfg.bus).decode(),
+                    "--expect-digest", config_digest(self.cfg), *spec.args, "--name", spec.name]
         env = dict(os.environ, PHASMID_COMMAND_LINE=self.command_line)
         proc = subprocess.Popen(cmd, stdout=log_file, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                 start_new_session=True, preexec_fn=_die_with_parent, env=env)
         child = Child(spec, proc, log_path, log_file)
         self.children.append(child)
         return child
+
+    def serve_config(self) -> None:
+        """Own the run: serve its configuration on ``run/config`` and hold the ``run/owner`` token
+        until shutdown (call once the router is up, before starting the services)."""
+        self._serving = open_session(self.cfg.bus)
+        self._served = [serve(self._serving, self.cfg), self._serving.liveliness().declare_token(self.keys.run_owner)]
 
     def start_router(self) -> bool:
         """Start ``phasmid router`` on the first configured endpoint; False if it did not listen."""
@@ -289,3 +302,6 @@ class Launcher:
                 c.proc.wait()
             c.log_file.close()
         self.cpu_latency.release()
+        if self._serving is not None:
+            self._serving.close()
+            self._serving = None

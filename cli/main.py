@@ -7,16 +7,20 @@ import importlib.metadata
 import signal
 import sys
 import threading
+import time
 from datetime import datetime
 from pathlib import Path
 
 import msgspec
+import zenoh
 
 from phasmid.services.recorder.segments import SegmentError, base_path, group, resolve, segment_pattern
 from phasmid.shared import messages as m
 from phasmid.shared.config import Config, ConfigError
+from phasmid.shared.keys import Keys
 from phasmid.shared.patterns import PATTERN_NAMES
-from phasmid.shared.process_args import add_config_arguments, config_from_args
+from phasmid.shared.process_args import add_config_arguments, config_from_args, has_own_config
+from phasmid.shared.run_config import FETCH_EXPECTED_WITHIN, ConfigMismatch, fetch, join
 
 from . import bus_tools
 from .launcher import Launcher, LaunchLog, tail
@@ -34,8 +38,12 @@ def _install_stop() -> threading.Event:
     return stop
 
 
+def _names(text: str) -> list[str]:
+    return [n.strip() for n in text.split(",") if n.strip()]
+
+
 def cmd_up(cfg: Config, a: argparse.Namespace) -> int:
-    names = [n.strip() for n in a.services.split(",")] if a.services else list(DEFAULT_UP)
+    names = _names(a.services) if a.services else list(DEFAULT_UP)
     if a.no_record and "recorder" in names:
         names.remove("recorder")
     run_dir = _new_run_dir(a.run_dir)
@@ -45,11 +53,26 @@ def cmd_up(cfg: Config, a: argparse.Namespace) -> int:
     except ValueError as e:
         print(f"phasmid up: {e}", file=sys.stderr)
         return 2
+    if a.listen:  # the router listens there, and this host's services meet it there
+        cfg = msgspec.structs.replace(cfg, bus=msgspec.structs.replace(cfg.bus, connect=list(a.listen)))
     stop = _install_stop()
+    found = None
+    if a.no_router:  # join the run this router serves, or own one if it serves none
+        try:
+            found = fetch(cfg.bus, FETCH_EXPECTED_WITHIN)
+            cfg = join(cfg, found, explicit=a.own_config, who="phasmid up")
+        except ConfigMismatch as e:
+            print(e, file=sys.stderr)
+            return 2
+        print(f"joining the run of {found.owner} (configuration {found.digest})" if found else
+              f"no run configuration is served on {', '.join(cfg.bus.connect)}: this launcher serves its own",
+              flush=True)
     launcher = Launcher(cfg, run_dir)
     try:
         if not a.no_router and not launcher.start_router():
             return 1
+        if found is None:
+            launcher.serve_config()
         if not launcher.start(service_specs, timeout=a.timeout):
             print("phasmid up: not every service came up; stopping", file=sys.stderr)
             return 1
@@ -58,8 +81,12 @@ def cmd_up(cfg: Config, a: argparse.Namespace) -> int:
         print(f"{cfg.time.mode} on {', '.join(cfg.bus.connect)}; recording to {recording};"
               " Ctrl-C stops", flush=True)
         with LaunchLog(cfg) as log:
-            reason = launcher.wait(stop.is_set, finished={"sim"} if cfg.time.max_ticks else None,
+            owner = OwnerWatch(log.session, cfg) if found is not None and log.session else None
+            finished = {"sim"} if cfg.time.max_ticks and "sim" in names else None
+            reason = launcher.wait(lambda: stop.is_set() or (owner is not None and owner.gone()), finished=finished,
                                    restarts=a.restarts, on_restart=log.restart)
+        if reason == "stopped" and not stop.is_set():
+            print(f"phasmid up: the run's owner {found.owner if found else ''} has left; stopping", flush=True)
         if reason not in ("stopped", "finished"):
             print(f"phasmid up: {reason}; end of its log:", file=sys.stderr)
             name = reason.split()[0]
@@ -71,6 +98,30 @@ def cmd_up(cfg: Config, a: argparse.Namespace) -> int:
         if c.spec.name == "recorder":
             print(tail(c.log_path, 60))
     return 0
+
+
+class OwnerWatch:
+    """Whether the launcher that owns a joined run is still on the bus (its ``run/owner`` token).
+
+    Asked at most once a second; the owner counts as gone only after ``OWNER_GONE_AFTER`` s
+    without its token, so a router restart does not end the joined launchers."""
+
+    def __init__(self, session: zenoh.Session, cfg: Config) -> None:
+        self.session = session
+        self.key = Keys(cfg.bus.robot).run_owner
+        self.last_seen = time.monotonic()
+        self.last_asked = 0.0
+
+    def gone(self) -> bool:
+        now = time.monotonic()
+        if now - self.last_asked >= 1.0:
+            self.last_asked = now
+            if any(r.ok is not None for r in self.session.liveliness().get(self.key, timeout=0.5)):
+                self.last_seen = time.monotonic()
+        return time.monotonic() - self.last_seen > OWNER_GONE_AFTER
+
+
+OWNER_GONE_AFTER = 5.0  # s without the token: a brief loss of the router is not the end of the run
 
 
 def cmd_router(cfg: Config, a: argparse.Namespace) -> int:
@@ -126,7 +177,8 @@ def cmd_run(cfg: Config, a: argparse.Namespace) -> int:
         return 2
     return run_experiment(cfg, a.experiment, variant=a.variant, pattern=a.pattern, seed=a.seed, out=a.out,
                           run_dir=_new_run_dir(a.run_dir), disable_leg=a.disable_leg, duration=a.duration,
-                          speed=a.speed, random_start=a.random_start, split_legs=a.split_legs, place=a.place)
+                          speed=a.speed, random_start=a.random_start, split_legs=a.split_legs, place=a.place,
+                          services=_names(a.services) if a.services else None, listen=a.listen)
 
 
 def cmd_sweep(cfg: Config | None, a: argparse.Namespace) -> int:
@@ -204,7 +256,11 @@ def build_parser() -> argparse.ArgumentParser:
     up.add_argument("--world", help="world file or name")
     up.add_argument("--out", help="recording base X.mcap: segments X.000.mcap, X.001.mcap after a restart")
     up.add_argument("--no-record", action="store_true", help="do not start the recorder")
-    up.add_argument("--no-router", action="store_true", help="use a router that is already running")
+    up.add_argument("--no-router", action="store_true",
+                    help="join a router that is already running (--router ENDPOINT) and the run it serves")
+    up.add_argument("--listen", action="append", metavar="ENDPOINT",
+                    help="the router listens here and this host's services connect here, e.g. tcp/10.0.0.1:7447 "
+                    "(default bus.connect, tcp/127.0.0.1:7447)")
     up.add_argument("--run-dir", help="folder for logs and the recording (default runs/<time>)")
     up.add_argument("--timeout", type=float, default=60.0, help="seconds to wait for liveliness")
     up.add_argument("--restarts", type=int, default=3, help="restart a service that dies up to N times (0: stop all)")
@@ -252,6 +308,10 @@ def build_parser() -> argparse.ArgumentParser:
     rn.add_argument("--random-start", action="store_true", help="each foot at a random (seeded) stroke position first")
     rn.add_argument("--place", action="append", default=[], metavar="NAME=BEARING@RANGE",
                     help="move an object of the experiment: bearing (deg from the start heading) and range (m)")
+    rn.add_argument("--services", help="the run's processes to start here (sim, recorder and experiment always "
+                    "are); the others join from other hosts: phasmid up --no-router --router ENDPOINT --services …")
+    rn.add_argument("--listen", action="append", metavar="ENDPOINT",
+                    help="the run's own router listens here (default a free 127.0.0.1 port), e.g. tcp/10.0.0.1:7447")
     rn.add_argument("--split-legs", action="store_true", help="legs-local and legs-motor as six processes each, one per leg")
     rn.set_defaults(func=cmd_run)
 
@@ -298,6 +358,9 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 0
     extra = []
+    # a configuration the user asked for, which must agree with a run this process joins
+    a.own_config = bool((hasattr(a, "overrides") and has_own_config(a)) or getattr(a, "lockstep", False)
+                        or getattr(a, "world", None))
     if a.command in ("eval", "sweep"):
         return a.func(None, a)
     if getattr(a, "lockstep", False):

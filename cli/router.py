@@ -19,7 +19,7 @@ def main(argv: list[str] | None = None) -> int:
     def extra(p):
         p.add_argument("--listen", action="append", metavar="ENDPOINT", help="endpoint(s) to listen on")
 
-    cfg, args = parse_service_args("router", argv, extra)
+    cfg, args = parse_service_args("router", argv, extra, join_run=False)  # the run meets here
     bus = cfg.bus
     if args.listen:
         import msgspec

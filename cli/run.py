@@ -82,6 +82,22 @@ def experiment_services(exp: Experiment, name: str, variant: str | None, legs_ar
     return out
 
 
+# What a run's own host always runs: the run ends with the sim and is judged from the recording.
+RUN_OWNER_SERVICES = ("sim", "recorder", "experiment")
+
+
+def only_here(services: list[ServiceSpec], names: list[str] | None) -> list[ServiceSpec]:
+    """The run's processes to start on this host (``--services``; the others join from elsewhere)."""
+    if names is None:
+        return services
+    known = {s.name for s in services}
+    unknown = [n for n in names if n not in known]
+    if unknown:
+        raise ExperimentError(f"--services: {', '.join(unknown)} not among this run's processes ({', '.join(known)})")
+    keep = {*names, *RUN_OWNER_SERVICES}
+    return [s for s in services if s.name in keep or s.name.rsplit("-", 1)[0] in keep]
+
+
 def print_metrics(metrics: dict[str, Any], rows: list[dict[str, Any]], ok: bool) -> None:
     print(f"{'criterion':<24} {'value':>12}  {'bound':<16} verdict")
     for r in rows:
@@ -94,10 +110,15 @@ def print_metrics(metrics: dict[str, Any], rows: list[dict[str, Any]], ok: bool)
 def run_experiment(cfg: Config, name: str, *, variant: str | None = None, pattern: str | None = None,
                    seed: int | None = None, out: str | None = None, run_dir: Path,
                    disable_leg: int | None = None, duration: float | None = None, speed: float | None = None,
-                   random_start: bool = False, split_legs: bool = False, place: list[str] | None = None) -> int:
-    """Run, record, measure, judge. Returns the exit code."""
+                   random_start: bool = False, split_legs: bool = False, place: list[str] | None = None,
+                   services: list[str] | None = None, listen: list[str] | None = None) -> int:
+    """Run, record, measure, judge. Returns the exit code.
+
+    ``services`` limits the processes started here (the others join the run's router, on
+    ``listen``, from other hosts, and take the run's configuration from it)."""
     try:
         exp = placed(load_experiment(name, variant), place or [])
+        only_here(experiment_services(exp, name, variant, [], split_legs, speed), services)  # a bad name fails now
     except ExperimentError as e:
         print(f"phasmid run: {e}", file=sys.stderr)
         return 2
@@ -111,8 +132,8 @@ def run_experiment(cfg: Config, name: str, *, variant: str | None = None, patter
     print(f"phasmid run {exp.name}: {exp.description} ({exp.duration:g} s, pattern {cfg.control.default_pattern}, "
           f"seed {cfg.run.seed}) -> {run_dir}", flush=True)
     try:
-        segments, wall = run_headless(cfg, run_dir, experiment_services(exp, name, variant, legs_args, split_legs, speed),
-                                      ticks, out=Path(out) if out else None)
+        procs = only_here(experiment_services(exp, name, variant, legs_args, split_legs, speed), services)
+        segments, wall = run_headless(cfg, run_dir, procs, ticks, out=Path(out) if out else None, listen=listen)
     except RunFailed as e:
         print(f"phasmid run: {e}", file=sys.stderr)
         return 1

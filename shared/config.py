@@ -32,9 +32,11 @@ class BusConfig(Struct, kw_only=True, forbid_unknown_fields=True):
 
     robot: Annotated[str, Meta(pattern=r"^[A-Za-z0-9_\-]+$")] = "lauron"
     connect: list[str] = msgspec.field(default_factory=lambda: [DEFAULT_ROUTER])
-    # "peer": processes talk directly after meeting at the router (~70 us per hop here);
-    # "client": everything goes through the router (more per hop: docs/deployment.md, bus modes).
-    mode: Literal["peer", "client"] = "peer"
+    # "client" (default): every message goes through the router, so only the router's port must be
+    # reachable (hosts, containers, NAT); since zenoh 1.9 peers need direct links between every
+    # pair. Measured side by side (phasmid run forward): client 13.9 ms of CPU per tick in all
+    # processes, peer 13.5 (docs/deployment.md, bus modes; `make bench`: bus_hop).
+    mode: Literal["peer", "client"] = "client"
     listen: list[str] = msgspec.field(default_factory=list)
     # Largest payload a subscriber accepts; larger ones are rejected with a log event.
     max_payload: PositiveInt = 4_000_000

@@ -153,6 +153,16 @@ class Keys:
         return self.key(f"alive/{process}")
 
     @property
+    def run_config(self) -> str:
+        """Queryable: the run's configuration, served by the launcher that owns the run."""
+        return self.key("run/config")
+
+    @property
+    def run_owner(self) -> str:
+        """Liveliness token of the launcher that owns the run (joined launchers stop when it goes)."""
+        return self.key("run/owner")
+
+    @property
     def alive_all(self) -> str:
         return self.key("alive/*")
 

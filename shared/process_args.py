@@ -1,7 +1,9 @@
 """The command line every service process shares: configuration file, overrides, process name.
 
-The launcher passes the run's resolved configuration as ``--config-json``; a user starting a
-service by hand uses ``--config FILE`` and ``--set section.key=value``.
+A service fetches the run's configuration from the bus at start (``shared/run_config.py``):
+its launcher gives it only the way onto the bus (``--bus-json``) and the digest to expect. A
+user starting a service by hand may give ``--config FILE`` and ``--set section.key=value``;
+those must then agree with the configuration the run serves, if one is served.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from collections.abc import Callable
 import msgspec
 
 from .config import Config, ConfigError, build_config, config_from_json
+from .run_config import FETCH_EXPECTED_WITHIN, FETCH_OPTIONAL_WITHIN, ConfigMismatch, fetch, join
 
 
 def ensure_runtime_dir() -> None:
@@ -32,6 +35,7 @@ def add_config_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
                    help="override one configuration value (repeatable)")
     p.add_argument("--config-json", help=argparse.SUPPRESS)
+    p.add_argument("--bus-json", help=argparse.SUPPRESS)  # this host's bus section (a launcher's child)
     p.add_argument("--router", action="append", metavar="ENDPOINT", help="zenoh router endpoint(s) to connect to")
     p.add_argument("--robot", help="robot id (key prefix phasmid/<robot>/)")
 
@@ -39,6 +43,8 @@ def add_config_arguments(p: argparse.ArgumentParser) -> None:
 def config_from_args(a: argparse.Namespace) -> Config:
     """The configuration the parsed arguments describe."""
     extra = list(a.overrides)
+    if getattr(a, "bus_json", None):
+        extra.append("bus=" + a.bus_json)
     if a.router:
         extra.append("bus.connect=" + json.dumps(a.router))
     if a.robot:
@@ -49,19 +55,35 @@ def config_from_args(a: argparse.Namespace) -> Config:
     return build_config(a.config, extra)
 
 
+# Overrides of these say how this host reaches the bus, not what the run is (not in the digest).
+HOST_LOCAL = ("bus.connect", "bus.listen", "bus.mode")
+
+
+def has_own_config(a: argparse.Namespace) -> bool:
+    """True when the command line gives a configuration of its own (not just the way onto the bus)."""
+    run_wide = [o for o in a.overrides if o.split("=", 1)[0].strip() not in HOST_LOCAL]
+    return bool(a.config or a.config_json or run_wide)
+
+
 def parse_service_args(name: str, argv: list[str] | None = None,
-                       extra: Callable[[argparse.ArgumentParser], None] | None = None
-                       ) -> tuple[Config, argparse.Namespace]:
-    """Parse a service's command line; exits with a clear message on a bad configuration."""
+                       extra: Callable[[argparse.ArgumentParser], None] | None = None,
+                       join_run: bool = True) -> tuple[Config, argparse.Namespace]:
+    """Parse a service's command line and take the run's configuration from the bus
+    (``join_run``); exits with a one-line message on a bad or mismatching configuration."""
     p = argparse.ArgumentParser(prog=f"phasmid-{name}", description=f"phasmid {name} service")
     add_config_arguments(p)
     p.add_argument("--name", default=name, help="process name (liveliness token, log topic)")
+    p.add_argument("--expect-digest", help=argparse.SUPPRESS)  # the run configuration its launcher serves
     if extra:
         extra(p)
     a = p.parse_args(argv)
     try:
         cfg = config_from_args(a)
-    except ConfigError as e:
+        if join_run:
+            within = FETCH_EXPECTED_WITHIN if a.expect_digest else FETCH_OPTIONAL_WITHIN
+            cfg = join(cfg, fetch(cfg.bus, within), explicit=has_own_config(a), expect=a.expect_digest,
+                       who=a.name)
+    except (ConfigError, ConfigMismatch) as e:
         print(f"{name}: {e}", file=sys.stderr)
         raise SystemExit(2) from e
     return cfg, a

@@ -32,6 +32,7 @@ from .bus import TypedPublisher, open_session, subscribe
 from .codec import Rejection
 from .config import Config
 from .keys import Keys
+from .run_config import identity
 
 T = TypeVar("T")
 
@@ -187,6 +188,7 @@ class Service:
             "host": socket.gethostname(),
             "uptime": round(time.time() - self.started, 3),
             "counters": dict(self.counters),
+            **identity(self.config),
             **self.status,
         }
         q.reply(q.key_expr, json.dumps(body))

@@ -1,0 +1,129 @@
+"""Two hosts for real: the sim host (router, sim, recorder, experiment) and the brain host
+(legs-local, legs-motor, patterns, control) in two network namespaces joined by a veth pair,
+talking only through the router's address on that link (tests/netns.py)."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+from mcap.reader import make_reader
+from netns import can_make_namespaces, namespaces_left, two_hosts
+
+from phasmid.evaluation.reader import Recording
+from phasmid.services.recorder.segments import segments_of
+
+pytestmark = [pytest.mark.e2e,
+              pytest.mark.skipif(can_make_namespaces() is not None, reason=str(can_make_namespaces()))]
+
+PORT = 17447  # inside the sim host's own namespace: nothing else listens there
+BRAIN = "legs-local,legs-motor,patterns,control"
+PHASMID = [sys.executable, "-m", "phasmid.cli.main"]
+
+EXPERIMENT = """name = "two-hosts"
+description = "walk forward briefly (two-host test)"
+duration = 4.0
+world = "flat"
+
+[[schedule]]
+at = 0.3
+command = { direction = "forward" }
+
+[criteria]
+distance = { min = 0.05 }
+body_contact_ticks = { max = 0 }
+"""
+
+
+def _sim_payloads(path) -> dict[str, list[bytes]]:
+    """Payloads of the sim's topics in a recording, per topic, in the order recorded."""
+    out: dict[str, list[bytes]] = {}
+    with open(path, "rb") as f:
+        for _s, ch, msg in make_reader(f).iter_messages(log_time_order=False):
+            if "/sim/" in ch.topic and not ch.topic.endswith(("camera", "world")):
+                out.setdefault(ch.topic, []).append(msg.data)
+    return out
+
+
+def _brain_up(host, endpoint: str, run_dir) -> subprocess.Popen:
+    return subprocess.Popen(host.command(*PHASMID, "up", "--no-router", "--router", endpoint, "--services", BRAIN,
+                                         "--run-dir", str(run_dir)),
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def _read_until(p: subprocess.Popen, marker: str, seen: list[str]) -> None:
+    while True:
+        line = p.stdout.readline()
+        seen.append(line)
+        if marker in line:
+            return
+        if not line:
+            pytest.fail(f"no {marker!r} in the output:\n" + "".join(seen))
+
+
+def test_a_lockstep_run_split_over_two_hosts_gives_the_one_host_payloads(tmp_path):
+    exp = tmp_path / "two-hosts.toml"
+    exp.write_text(EXPERIMENT)
+    common = ["run", str(exp), "--seed", "3", "--set", "sim.camera.enabled=false"]
+    one = subprocess.run([*PHASMID, *common, "--run-dir", str(tmp_path / "one")], capture_output=True, text=True,
+                         timeout=300)
+    assert one.returncode == 0, one.stdout + one.stderr
+    with two_hosts() as (sim_host, brain_host):
+        endpoint = f"tcp/{sim_host.address}:{PORT}"
+        owner = subprocess.Popen(sim_host.command(*PHASMID, *common, "--run-dir", str(tmp_path / "two"),
+                                                  "--listen", endpoint, "--services", "sim,recorder"),
+                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        brain = _brain_up(brain_host, endpoint, tmp_path / "brain")
+        out, _ = owner.communicate(timeout=300)
+        assert owner.returncode == 0, out
+        brain_out, _ = brain.communicate(timeout=60)  # it stops by itself once the run's owner has left
+    assert "joining the run of" in brain_out and "owner" in brain_out and "has left" in brain_out, brain_out
+    assert namespaces_left() == []
+    a, b = _sim_payloads(segments_of(tmp_path / "one" / "run.mcap")[0]), _sim_payloads(
+        segments_of(tmp_path / "two" / "run.mcap")[0])
+    assert len(a["phasmid/lauron/sim/joints"]) == 401
+    for topic in a:
+        assert a[topic] == b[topic], f"{topic} differs between the one-host and the two-host run"
+    with Recording(segments_of(tmp_path / "two" / "run.mcap")) as rec:
+        for suffix in ("legs/0/command", "legs/5/behaviour", "patterns/state", "control/drive", "log/legs-motor"):
+            assert rec.has(suffix), f"the sim host's recording lacks {suffix} from the brain host"
+
+
+def test_a_realtime_walk_commanded_from_the_brain_host_is_recorded_on_the_sim_host(tmp_path):
+    with two_hosts() as (sim_host, brain_host):
+        endpoint = f"tcp/{sim_host.address}:{PORT}"
+        sim_up = subprocess.Popen(sim_host.command(*PHASMID, "up", "--services", "sim,recorder", "--listen", endpoint,
+                                                   "--set", "sim.camera.enabled=false", "--run-dir", str(tmp_path / "sim")),
+                                  stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        seen_sim: list[str] = []
+        _read_until(sim_up, "Ctrl-C stops", seen_sim)
+        brain = _brain_up(brain_host, endpoint, tmp_path / "brain")
+        seen_brain: list[str] = []
+        _read_until(brain, "Ctrl-C stops", seen_brain)
+        assert "joining the run of" in "".join(seen_brain)
+        # a process with a configuration of its own that is not the run's is refused, in one line
+        refused = subprocess.run(brain_host.command(sys.executable, "-m", "phasmid.services.braitenberg", "--router",
+                                                    endpoint, "--set", "gait.swing_time=0.4"),
+                                 capture_output=True, text=True, timeout=60)
+        assert refused.returncode == 2
+        message = refused.stderr.strip()
+        assert "\n" not in message and "refusing to join" in message and "digest" in message, refused.stderr
+        cmd = subprocess.Popen(brain_host.command(*PHASMID, "cmd", "forward", "--router", endpoint),
+                               stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+        time.sleep(10)
+        cmd.send_signal(signal.SIGINT)
+        cmd.wait(timeout=10)
+        sim_up.send_signal(signal.SIGINT)
+        sim_up.communicate(timeout=60)
+        brain_out, _ = brain.communicate(timeout=60)
+        assert "has left" in brain_out, brain_out
+    assert namespaces_left() == []
+    with Recording(segments_of(tmp_path / "sim" / "run.mcap")) as rec:
+        for suffix in ("sim/joints", "legs/0/command", "legs/3/behaviour", "patterns/state", "control/drive",
+                       "control/cmd/cli", "log/legs-motor"):
+            assert rec.has(suffix), f"the sim host's recording lacks {suffix}"
+        xs = [p.pose.position.x for _s, p, _t in rec.messages("sim/pose")]
+    assert xs[-1] - xs[0] > 0.2, f"the robot walked only {xs[-1] - xs[0]:.3f} m"
