@@ -233,7 +233,7 @@ def bench_wakeup(n: int = 5000) -> dict:
 
 
 def bench_walking_loop(tmp: Path, camera: bool, latency_hold: bool = True, tag: str = "",
-                       python: str = sys.executable) -> dict:
+                       python: str = sys.executable, sets: tuple[str, ...] = ()) -> dict:
     """The full lockstep walking loop (sim, legs-local, legs-motor, patterns, control, experiment
     runner, recorder): `phasmid run forward`, real-time factor from the sim's own tick count.
     ``python``: the interpreter of the installation to run (a reference revision's)."""
@@ -242,7 +242,8 @@ def bench_walking_loop(tmp: Path, camera: bool, latency_hold: bool = True, tag: 
     run_dir = tmp / (("walk_cam" if camera else "walk_nocam") + tag)  # the run picks its own bus port
     r = subprocess.run([python, "-m", "phasmid.cli.main", "run", "forward", "--run-dir", str(run_dir),
                         "--set", f"sim.camera.enabled={'true' if camera else 'false'}",
-                        "--set", f"run.cpu_latency_us={0 if latency_hold else -1}"],
+                        "--set", f"run.cpu_latency_us={0 if latency_hold else -1}",
+                        *(x for kv in sets for x in ("--set", kv))],
                        capture_output=True, text=True, timeout=900)
     _rtf, n = clock_rtf(run_dir / "run.mcap")
     result = json.loads((run_dir / "metrics.json").read_text())
@@ -262,6 +263,19 @@ def bench_walking_latency_hold(tmp: Path, pairs: int = 2) -> dict:
     return {"held_real_time_factors": held, "not_held_real_time_factors": plain,
             "held_median": statistics.median(held), "not_held_median": statistics.median(plain),
             "ratio": round(statistics.median(held) / statistics.median(plain), 2)}
+
+
+def bench_walking_bus_modes(tmp: Path, pairs: int = 2) -> dict:
+    """The walking loop in bus mode client (every message through the router, the default) and
+    peer (direct links), alternated in one run; medians and their ratio."""
+    rtf: dict[str, list[float]] = {"client": [], "peer": []}
+    for i in range(pairs):
+        for mode in rtf:
+            rtf[mode].append(bench_walking_loop(tmp, camera=True, tag=f"_{mode}{i}",
+                                                sets=(f"bus.mode={mode}",))["real_time_factor"])
+    med = {mode: statistics.median(v) for mode, v in rtf.items()}
+    return {"client_real_time_factors": rtf["client"], "peer_real_time_factors": rtf["peer"],
+            "client_median": med["client"], "peer_median": med["peer"], "ratio": round(med["client"] / med["peer"], 2)}
 
 
 def reference_python(rev: str) -> str:
@@ -421,6 +435,7 @@ def main() -> int:
         "walking_loop_camera": lambda: bench_walking_loop(tmp, camera=True),
         "walking_loop_no_camera": lambda: bench_walking_loop(tmp, camera=False),
         "walking_loop_latency_hold": lambda: bench_walking_latency_hold(tmp),
+        "walking_loop_bus_modes": lambda: bench_walking_bus_modes(tmp),
         "braitenberg": lambda: bench_braitenberg(tmp),
         "walking_loop_vs_reference": lambda: bench_walking_vs_reference(tmp, a.reference),
         "eval_30min": lambda: bench_eval_30min(tmp),

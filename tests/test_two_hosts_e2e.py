@@ -88,6 +88,8 @@ def test_a_lockstep_run_split_over_two_hosts_gives_the_one_host_payloads(tmp_pat
     for topic in a:
         assert a[topic] == b[topic], f"{topic} differs between the one-host and the two-host run"
     with Recording(segments_of(tmp_path / "two" / "run.mcap")) as rec:
+        # the recorder recorded the configuration the brain host joined
+        assert f"(configuration {rec.metadata()['run']['config_digest']})" in brain_out
         for suffix in ("legs/0/command", "legs/5/behaviour", "patterns/state", "control/drive", "log/legs-motor"):
             assert rec.has(suffix), f"the sim host's recording lacks {suffix} from the brain host"
 

@@ -27,6 +27,7 @@ import zenoh
 from phasmid.shared import robot as R
 from phasmid.shared.config import config_to_json
 from phasmid.shared.process_args import parse_service_args
+from phasmid.shared.run_config import identity
 from phasmid.shared.service import Service
 
 from .recording import Recording, format_report
@@ -77,7 +78,8 @@ def run(svc: Service, base: Path, command_line: str) -> int:
         rec = Recording(f, cfg.bus.robot, compression=cfg.recorder.compression, chunk_size=cfg.recorder.chunk_size,
                         max_payload=cfg.bus.max_payload, on_reject=svc.reject)
         rec.metadata("run", {
-            "config": config_to_json(cfg),
+            "config": config_to_json(cfg),  # the run's, as served on run/config (docs/deployment.md)
+            **identity(cfg),
             "git_revision": git_revision(),
             "command_line": command_line,
             "seed": str(cfg.run.seed),
