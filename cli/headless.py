@@ -75,6 +75,8 @@ def run_headless(cfg: Config, run_dir: Path, services: list[ServiceSpec], ticks:
         launcher.serve_config()
         if not launcher.start(specs, timeout=STARTUP_TIMEOUT):
             raise RunFailed("not every service came up")
+        print(f"all {len(specs)} processes up in {time.monotonic() - t0:.1f} s; running {ticks} ticks", file=sys.stderr,
+              flush=True)
         t0 = time.monotonic()
         cpu_start = launcher.cpu_seconds()
         reason = launcher.wait(lambda: False, finished={"sim", *(extra_finished or set())})

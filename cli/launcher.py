@@ -205,9 +205,13 @@ class Launcher:
             self.spawn(spec)
         wanted = {s.name for s in specs}
         deadline = time.monotonic() + timeout
+        t0, seen = time.monotonic(), set()
         with open_session(self.cfg.bus) as session:
             while True:
                 up = alive_names(session, self.keys, timeout=0.3)
+                for name in sorted((up & wanted) - seen):
+                    self.out(f"  {name} up after {time.monotonic() - t0:.1f} s")
+                seen |= up & wanted
                 if wanted <= up:
                     return True
                 dead = [c for c in self.children if c.spec.name in wanted - up and c.proc.poll() is not None]

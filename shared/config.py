@@ -79,7 +79,7 @@ class CameraConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     height: PositiveInt = 48
     every: PositiveInt = 10  # publish a frame every N control ticks (10 Hz at 10 ms ticks)
     hfov: PositiveFloat = 1.047  # docs/robot.md (camera)
-    shader: Literal["minimal", "default"] = "minimal"
+    shader: Literal["minimal", "default", "trivial"] = "minimal"
 
 
 class ImuConfig(Struct, kw_only=True, forbid_unknown_fields=True):
@@ -202,6 +202,9 @@ class MotorConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     max_rate_high: PositiveFloat = 400.0
     synapse: PositiveFloat = 0.005
     spike_counts: bool = False  # publish per-neuron spike counts on legs/<i>/spikes
+    # Keep the built network per leg on disk (legs/motor/model_cache.py): a warm start loads it in
+    # ~0.1 s instead of ~9 s of Nengo's builder. False builds every time.
+    cache: bool = True
 
 
 class PatternsConfig(Struct, kw_only=True, forbid_unknown_fields=True):

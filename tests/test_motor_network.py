@@ -108,3 +108,31 @@ def test_base_trajectories_match_the_spec():
     f = base_trajectories(np.array([0.0, 0.25, 0.5, 1.0]))
     assert f[:, 0] == pytest.approx([0.0, (1 - np.cos(np.pi / 4)) / 2, 0.5, 1.0])
     assert f[:, 1] == pytest.approx([0.0, 0.5, 1.0, 0.0], abs=1e-12)
+
+
+def test_a_cached_network_is_the_one_the_builder_makes_and_a_warm_start_builds_nothing(tmp_path, monkeypatch):
+    from phasmid.services.legs.motor.executor import build_model, built_parameters
+    from phasmid.services.legs.motor.model_cache import leg_parameters
+    from phasmid.shared.config import build_config
+
+    monkeypatch.setenv("PHASMID_CACHE_DIR", str(tmp_path))
+    cfg = build_config(overrides=["run.seed=5"])
+    said: list[str] = []
+    cold, built = leg_parameters((1, 4), cfg, say=said.append)
+    assert built == [1, 4] and "legs [1, 4]" in said[0]  # a cold start says what it builds
+    warm, built = leg_parameters((4,), cfg)
+    assert built == []  # leg 4 of the two-leg build serves a one-leg process too
+    mn = describe((4,), cfg.motor, cfg.gait, 5)
+    direct = built_parameters(mn, build_model(mn, cfg.time.snn_dt))
+    assert direct.keys() == warm.keys()
+    for k in direct:
+        assert np.array_equal(direct[k], warm[k]), k
+        assert np.array_equal(cold[k][2:], warm[k]), k
+    # another configuration is another file, not the stale one
+    _, built = leg_parameters((4,), build_config(overrides=["run.seed=5", "motor.synapse=0.006"]))
+    assert built == [4]
+    # an unreadable file (a process killed while writing) is built again
+    for f in tmp_path.rglob("leg1-*.npz"):
+        f.write_bytes(b"truncated")
+    _, built = leg_parameters((1,), cfg)
+    assert built == [1]

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import sys
 import time
+from collections.abc import Callable
 
 import numpy as np
 
@@ -21,7 +22,8 @@ from phasmid.shared.lockstep import Input, Participant
 from phasmid.shared.process_args import parse_service_args
 from phasmid.shared.service import Service
 
-from .executor import POPS, FastExecutor, NengoExecutor, build_model
+from .executor import POPS, FastExecutor, NengoExecutor
+from .model_cache import leg_parameters
 from .network import KINDS, describe
 
 STANDING = np.asarray(R.STANDING_POSE)
@@ -30,17 +32,20 @@ STANDING = np.asarray(R.STANDING_POSE)
 class MotorLayer:
     """The spiking motor primitives of some legs (no networking)."""
 
-    def __init__(self, legs: tuple[int, ...], cfg: Config) -> None:
+    def __init__(self, legs: tuple[int, ...], cfg: Config, say: Callable[[str], None] = lambda _s: None) -> None:
+        """``say`` hears what a cold start builds."""
         self.legs = legs
         self.cfg = cfg
         self.net = describe(legs, cfg.motor, cfg.gait, cfg.run.seed)
+        self.built: list[int] = list(legs)  # the legs Nengo's builder ran for (the rest came from the cache)
         dt = cfg.time.snn_dt
         self.steps = max(1, round(cfg.time.control_dt / dt))
         if cfg.motor.backend == "nengo":
             self.executor: FastExecutor | NengoExecutor = NengoExecutor(self.net, dt)
         else:
+            params, self.built = leg_parameters(legs, cfg, cfg.motor.cache, say)
             self.executor = FastExecutor(self.net, dt, cfg.motor.tau_rc, cfg.motor.tau_ref, cfg.motor.synapse,
-                                         model=build_model(self.net, dt))
+                                         params=params)
             self.executor.run(0)  # compile (or load the cached kernel) before the first tick
         per_pop = {"u": "n_u", "f": "n_f", "plus": "n_fore_aft", "minus": "n_fore_aft", "lift": "n_lift"}
         self.sizes = {name: getattr(cfg.motor, per_pop[name]) for name in POPS}
@@ -93,9 +98,11 @@ def main(argv: list[str] | None = None) -> int:
     with Service(args.name, cfg) as svc:
         k = svc.keys
         t0 = time.monotonic()
-        layer = MotorLayer(legs, cfg)
+        layer = MotorLayer(legs, cfg, say=lambda s: svc.log("info", "building", s))
+        cached = [i for i in legs if i not in layer.built]
         svc.log("info", "network_built", f"{sum(layer.sizes.values()) * 2 * len(legs)} LIF neurons for legs {list(legs)}, "
-                f"{cfg.motor.backend} executor, built in {time.monotonic() - t0:.1f} s")
+                f"{cfg.motor.backend} executor, ready in {time.monotonic() - t0:.1f} s"
+                + (f" (legs {cached} from the cache)" if cached else ""))
         part = Participant(svc, [Input(k.leg_behaviour(i), m.LegBehaviour, 1) for i in legs])
         for i in legs:
             part.output(k.leg_command(i))

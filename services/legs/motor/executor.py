@@ -40,6 +40,33 @@ def build_model(mn: MotorNetwork, dt: float) -> Model:
     return model
 
 
+Parameters = dict[str, np.ndarray]  # what the fast executor takes from the built model, per primitive
+
+
+def built_parameters(mn: MotorNetwork, model: Model) -> Parameters:
+    """The arrays the fast executor needs from Nengo's built model, each stacked over the
+    primitives (first axis): encoders, biases, initial voltages, decoders, weights."""
+    prims = mn.primitives
+    out: Parameters = {}
+    for name in POPS:
+        ens = [p.population(name) for p in prims]
+        out[f"enc.{name}"] = np.stack([model.params[e].scaled_encoders for e in ens])
+        out[f"bias.{name}"] = np.stack([model.params[e].bias for e in ens])
+        out[f"v0.{name}"] = np.stack([model.sig[e.neurons]["voltage"].initial_value for e in ens]).astype(np.float64)
+        ref0 = np.stack([model.sig[e.neurons]["refractory_time"].initial_value for e in ens])
+        if np.any(ref0 > 0):
+            raise ValueError("the fast executor starts from neurons that are not refractory (Nengo's default)")
+    # Inhibition weights per neuron: Nengo multiplies a connection into ``ens.neurons`` by the
+    # neurons' gains when it runs (they are not in the built weights).
+    for n in GATED:
+        out[f"w_inh.{n}"] = np.stack([model.params[p.connections[f"inh_{p.population(n).label}"]].weights[:, 0]
+                                      * model.params[p.population(n)].gain for p in prims])
+    for key in (*(f"{g}_out" for g in GATED), "u_f", "f_plus", "f_minus", "f_lift"):
+        out[f"dec.{key}"] = np.stack([model.params[p.connections[key]].weights for p in prims])
+    out["k_e"] = np.array([float(model.params[p.connections["e_lift"]].weights.item()) for p in prims])
+    return out
+
+
 _JIT = {"cache": True, "error_model": "numpy"}  # numpy error model: no per-division checks, so loops vectorise
 
 
@@ -158,12 +185,14 @@ class FastExecutor:
     """Runs a ``MotorNetwork`` as built by Nengo, all primitives in one compiled kernel."""
 
     def __init__(self, mn: MotorNetwork, dt: float, tau_rc: float, tau_ref: float, synapse: float,
-                 model: Model | None = None) -> None:
+                 model: Model | None = None, params: Parameters | None = None) -> None:
+        """``params`` (``built_parameters``, or the cache's copy of them) or ``model`` (Nengo's
+        build of ``mn``); with neither, the network is built here."""
         self.mn = mn
         self.dt, self.tau_rc, self.tau_ref = dt, tau_rc, tau_ref
-        model = model or build_model(mn, dt)
-        prims = mn.primitives
-        self.P = len(prims)
+        if params is None:
+            params = built_parameters(mn, model or build_model(mn, dt))
+        self.P = len(mn.primitives)
         a, b, c, _d = nengo.Lowpass(synapse)._get_ss(dt)
         self.syn_a = float(a.item())
         self.syn_b = float(c.item() * b.item())
@@ -174,29 +203,19 @@ class FastExecutor:
         self.decay_full = float(np.expm1(-dt / tau_rc))
         self.enc, self.bias, self.v, self.rs, self.q, self.counts = {}, {}, {}, {}, {}, {}
         for name in POPS:
-            ens = [p.population(name) for p in prims]
-            self.enc[name] = np.ascontiguousarray(np.stack([model.params[e].scaled_encoders for e in ens]))
-            self.bias[name] = np.ascontiguousarray(np.stack([model.params[e].bias for e in ens]))
-            self.v[name] = np.stack([model.sig[e.neurons]["voltage"].initial_value for e in ens]).astype(np.float64)
-            ref0 = np.stack([model.sig[e.neurons]["refractory_time"].initial_value for e in ens])
-            if np.any(ref0 > 0):
-                raise ValueError("the fast executor starts from neurons that are not refractory (Nengo's default)")
+            self.enc[name] = np.ascontiguousarray(params[f"enc.{name}"])
+            self.bias[name] = np.ascontiguousarray(params[f"bias.{name}"])
+            self.v[name] = np.array(params[f"v0.{name}"], dtype=np.float64)  # a copy: the state changes
             self.rs[name] = np.zeros(self.v[name].shape)  # refractory steps left (a float: the loop vectorises)
             self.q[name] = np.ones(self.v[name].shape)
             self.counts[name] = np.zeros(self.v[name].shape)
         self._J = {n: np.zeros(v.shape) for n, v in self.v.items()}
         self._spk = {n: np.zeros(v.shape) for n, v in self.v.items()}
 
-        def w(key: str) -> np.ndarray:
-            return np.ascontiguousarray(np.stack([model.params[p.connections[key]].weights for p in prims]))
-
         sizes = {self.v[g].shape[1] for g in GATED}
         if len(sizes) != 1:
             raise ValueError("the fast executor stacks the gated populations: give them one size")
-        # Inhibition weights per neuron: Nengo multiplies a connection into ``ens.neurons`` by
-        # the neurons' gains when it runs (they are not in the built weights).
-        w_inh = {n: np.stack([model.params[p.connections[f"inh_{p.population(n).label}"]].weights[:, 0]
-                              * model.params[p.population(n)].gain for p in prims]) for n in GATED}
+        w_inh = {n: params[f"w_inh.{n}"] for n in GATED}
 
         def gated(arrs: dict[str, np.ndarray]) -> np.ndarray:
             return np.ascontiguousarray(np.stack([arrs[g] for g in GATED]))
@@ -212,12 +231,12 @@ class FastExecutor:
             [self.bias[g].max(axis=1), np.abs(self.enc[g][:, :, 0]).max(axis=1), w_inh[g].max(axis=1)], axis=1)
             for g in GATED]))
         self.g_silent = np.zeros((len(GATED), self.P), dtype=np.bool_)
-        self.g_dec = np.ascontiguousarray(np.stack([w(f"{g}_out") for g in GATED]))
-        self.dec = {k: w(k) for k in ("u_f", "f_plus", "f_minus", "f_lift")}
+        self.g_dec = np.ascontiguousarray(np.stack([params[f"dec.{g}_out"] for g in GATED]))
+        self.dec = {k: np.ascontiguousarray(params[f"dec.{k}"]) for k in ("u_f", "f_plus", "f_minus", "f_lift")}
         self.x_u = np.zeros((self.P, 1))
         self.x_f = np.zeros((self.P, 2))
         self.x_g = np.zeros((self.P, 6))
-        self.k_e = np.array([float(model.params[p.connections["e_lift"]].weights.item()) for p in prims])
+        self.k_e = np.array(params["k_e"], dtype=np.float64)
         self.x_inh = np.zeros(self.P)
         self.y_out = np.zeros((self.P, 4))
         self.y_seen = np.zeros((self.P, 4))
