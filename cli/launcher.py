@@ -23,7 +23,7 @@ from typing import IO
 import msgspec
 import zenoh
 
-from phasmid.shared.bus import open_session
+from phasmid.shared.bus import open_session, wait_connected
 from phasmid.shared.config import Config, config_to_json
 from phasmid.shared.keys import Keys
 from phasmid.shared.run_config import config_digest, serve
@@ -32,6 +32,8 @@ from .cpu_latency import CpuLatencyHold
 
 _PR_SET_PDEATHSIG = 1
 LOG_TAIL_LINES = 15
+ROUTER_LISTEN_WITHIN = 10.0  # s for a (re)started router to accept connections
+RECONNECT_SETTLE = 1.0  # s after reconnecting for the others' subscriptions to reach the new router
 CPU_SAMPLE_EVERY = 0.5  # s between readings of the children's CPU time while waiting
 
 
@@ -139,6 +141,11 @@ class LaunchLog:
     def restart(self, name: str, rc: int, n: int) -> None:
         from phasmid.shared import messages as m
 
+        if name == "router" and self.session is not None:
+            # this session and the recorder's reconnect on their own: give them that time, or
+            # the event goes to a router nobody listens through yet
+            wait_connected(self.session, ROUTER_LISTEN_WITHIN)
+            time.sleep(RECONNECT_SETTLE)
         if self.pub is not None:
             self.pub.put(m.LogEvent(process="launcher", level="warning", event="restart",
                                     message=f"{name} exited with {rc}; restarted ({n})", value=name, wall=time.time()))
@@ -193,7 +200,7 @@ class Launcher:
         """Start ``phasmid router`` on the first configured endpoint; False if it did not listen."""
         child = self.spawn(ServiceSpec("router", "phasmid.cli.router", stop_order=100))
         ep = self.cfg.bus.connect[0]
-        if wait_listening(ep, 10.0) and child.proc.poll() is None:
+        if wait_listening(ep, ROUTER_LISTEN_WITHIN) and child.proc.poll() is None:
             return True
         self.out(f"router did not start listening on {ep}:\n{tail(child.log_path)}")
         return False
@@ -243,8 +250,9 @@ class Launcher:
              on_restart: Callable[[str, int, int], None] | None = None) -> str:
         """Block until ``stop()`` is true, a child dies, or all of ``finished`` have exited.
 
-        A service (not the router) that dies is started again up to ``restarts`` times; the
-        lockstep re-sends let it rejoin at the tick the others are at. Returns why it returned:
+        A child that dies is started again up to ``restarts`` times: a service rejoins at the tick
+        the others are at (the lockstep re-sends), and after the router's restart every session
+        reconnects to it by itself. Returns why it returned:
         "stopped", "finished" or "<name> exited with <rc>"."""
         finished = finished or set()
         restarted: dict[str, int] = {}
@@ -257,13 +265,16 @@ class Launcher:
                 rc = c.proc.poll()
                 if rc is not None and c.spec.name not in finished:
                     n = restarted.get(c.spec.name, 0)
-                    if c.spec.name == "router" or n >= restarts:
+                    if n >= restarts:
                         return f"{c.spec.name} exited with {rc}"
                     restarted[c.spec.name] = n + 1
                     self.out(f"{c.spec.name} exited with {rc}; restarting it ({n + 1} of {restarts})")
-                    if on_restart:
+                    fresh = self.restart(c)
+                    # after a router restart the services' sessions reconnect by themselves
+                    if c.spec.name == "router" and not wait_listening(self.cfg.bus.connect[0], ROUTER_LISTEN_WITHIN):
+                        return f"router did not listen again after a restart; end of its log:\n{tail(fresh.log_path)}"
+                    if on_restart:  # after the router is back, so the event reaches the recorder
                         on_restart(c.spec.name, rc, n + 1)
-                    self.restart(c)
             if finished and all(c.proc.poll() is not None for c in self.children if c.spec.name in finished):
                 return "finished"
             time.sleep(0.1)

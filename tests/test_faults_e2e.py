@@ -1,10 +1,12 @@
-"""Faults: a service that dies is restarted by ``phasmid up`` and rejoins the lockstep loop."""
+"""Faults: a service that dies is restarted by ``phasmid up`` and rejoins the lockstep loop; a router
+that dies is restarted and every session reconnects."""
 
 from __future__ import annotations
 
 import os
 import signal
 import time
+from pathlib import Path
 
 import msgspec
 import pytest
@@ -44,3 +46,35 @@ def test_a_killed_service_is_restarted_and_the_loop_goes_on(tmp_path, mode):
         up.wait(timeout=60)
     time.sleep(0.5)
     assert processes_mentioning(f"127.0.0.1:{port}") == []
+
+
+def test_a_killed_router_is_restarted_and_the_pose_reaches_an_outside_subscriber_again(tmp_path):
+    port = free_port()
+    ep = f"tcp/127.0.0.1:{port}"
+    up, _banner = phasmid_up(tmp_path, port, "--services", "sim,recorder")
+    bus = None
+    try:
+        bus = BusClient(build_config(overrides=[f'bus.connect=["{ep}"]']))
+        assert bus.wait_for(lambda: bus.count("sim/pose") > 20, timeout=30)
+        router = [p for p in processes_mentioning(f"127.0.0.1:{port}")
+                  if b"phasmid.cli.router" in Path(f"/proc/{p}/cmdline").read_bytes()]
+        assert len(router) == 1
+        os.kill(router[0], signal.SIGKILL)
+        killed = time.monotonic()
+        time.sleep(0.5)
+        before = bus.count("sim/pose")
+        # the launcher starts the router again; the sim and this outside session reconnect to it
+        assert bus.wait_for(lambda: bus.count("sim/pose") > before + 20, timeout=20), \
+            f"no pose after the router's restart; launcher output so far: {up.poll()}"
+        assert time.monotonic() - killed < 20
+        assert bus.wait_for(lambda: any(e.event == "restart" and e.value == "router" for e in bus.logs("launcher")),
+                            timeout=10)
+        assert up.poll() is None
+    finally:
+        if bus is not None:
+            bus.close()
+        up.send_signal(signal.SIGINT)
+        out, _ = up.communicate(timeout=60)
+    time.sleep(0.5)
+    assert processes_mentioning(f"127.0.0.1:{port}") == []
+    assert "router exited" in out and "restarting it" in out
