@@ -20,10 +20,15 @@ class Host:
 
     netns: str
     address: str
+    device: str  # its end of the veth pair
 
     def command(self, *argv: str) -> list[str]:
         """``argv`` run inside this namespace."""
         return ["ip", "netns", "exec", self.netns, *argv]
+
+    def link(self, up: bool) -> None:
+        """Take this host's end of the link down or up again (a network partition)."""
+        _ip("-n", self.netns, "link", "set", self.device, "up" if up else "down")
 
 
 def _ip(*args: str) -> None:
@@ -58,8 +63,8 @@ def two_hosts() -> Iterator[tuple[Host, Host]]:
     """Namespaces A and B with a veth link between them (and loopback up in each)."""
     n = 1 + os.getpid() % 250  # a subnet of its own per test process
     tag = f"{os.getpid()}"
-    a, b = Host(f"phasmid-a-{tag}", f"10.231.{n}.1"), Host(f"phasmid-b-{tag}", f"10.231.{n}.2")
     veth_a, veth_b = f"pha{tag}"[:15], f"phb{tag}"[:15]
+    a, b = Host(f"phasmid-a-{tag}", f"10.231.{n}.1", veth_a), Host(f"phasmid-b-{tag}", f"10.231.{n}.2", veth_b)
     made: list[str] = []
     try:
         for h in (a, b):

@@ -25,7 +25,7 @@ PHASMID = [sys.executable, "-m", "phasmid.cli.main"]
 
 EXPERIMENT = """name = "two-hosts"
 description = "walk forward briefly (two-host test)"
-duration = 4.0
+duration = 6.0
 world = "flat"
 
 [[schedule]]
@@ -64,7 +64,7 @@ def _read_until(p: subprocess.Popen, marker: str, seen: list[str]) -> None:
             pytest.fail(f"no {marker!r} in the output:\n" + "".join(seen))
 
 
-def test_a_lockstep_run_split_over_two_hosts_gives_the_one_host_payloads(tmp_path):
+def test_a_lockstep_run_split_over_two_hosts_gives_the_one_host_payloads_through_a_partition(tmp_path):
     exp = tmp_path / "two-hosts.toml"
     exp.write_text(EXPERIMENT)
     common = ["run", str(exp), "--seed", "3", "--set", "sim.camera.enabled=false"]
@@ -77,14 +77,21 @@ def test_a_lockstep_run_split_over_two_hosts_gives_the_one_host_payloads(tmp_pat
                                                   "--listen", endpoint, "--services", "sim,recorder"),
                                  stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         brain = _brain_up(brain_host, endpoint, tmp_path / "brain")
+        seen: list[str] = []
+        _read_until(brain, "Ctrl-C stops", seen)
+        time.sleep(1.0)  # into the run, then a partition of 3 s: lockstep waits, then goes on
+        sim_host.link(up=False)
+        time.sleep(3.0)
+        sim_host.link(up=True)
         out, _ = owner.communicate(timeout=300)
         assert owner.returncode == 0, out
-        brain_out, _ = brain.communicate(timeout=60)  # it stops by itself once the run's owner has left
+        rest, _ = brain.communicate(timeout=60)  # it stops by itself once the run's owner has left
+        brain_out = "".join(seen) + rest
     assert "joining the run of" in brain_out and "owner" in brain_out and "has left" in brain_out, brain_out
     assert namespaces_left() == []
     a, b = _sim_payloads(segments_of(tmp_path / "one" / "run.mcap")[0]), _sim_payloads(
         segments_of(tmp_path / "two" / "run.mcap")[0])
-    assert len(a["phasmid/lauron/sim/joints"]) == 401
+    assert len(a["phasmid/lauron/sim/joints"]) == 601
     for topic in a:
         assert a[topic] == b[topic], f"{topic} differs between the one-host and the two-host run"
     with Recording(segments_of(tmp_path / "two" / "run.mcap")) as rec:
@@ -92,6 +99,9 @@ def test_a_lockstep_run_split_over_two_hosts_gives_the_one_host_payloads(tmp_pat
         assert f"(configuration {rec.metadata()['run']['config_digest']})" in brain_out
         for suffix in ("legs/0/command", "legs/5/behaviour", "patterns/state", "control/drive", "log/legs-motor"):
             assert rec.has(suffix), f"the sim host's recording lacks {suffix} from the brain host"
+        # the partition was a stall of the sim, naming what it waited for and who publishes it
+        stalls = [e for _s, e, _t in rec.messages("log/sim") if e.event == "stall" and (e.tick or 0) > 20]
+    assert stalls and "legs-motor" in stalls[0].message, [e.message for e in stalls]
 
 
 def test_a_realtime_walk_commanded_from_the_brain_host_is_recorded_on_the_sim_host(tmp_path):
