@@ -108,6 +108,10 @@ class SimConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     imu: ImuConfig = msgspec.field(default_factory=ImuConfig)
     solver_position_iterations: PositiveInt = 8
     solver_velocity_iterations: PositiveInt = 2
+    # Realtime: a leg whose newest command is older than this (s of sim time) is driven to the
+    # standing pose until commands come again (a lost link must not freeze a leg mid-swing).
+    # 0.5 s: commands lagged up to 0.3 s here with a sweep of runs beside a realtime walk.
+    stale_command_after: PositiveFloat = 0.5
 
 
 class RecorderConfig(Struct, kw_only=True, forbid_unknown_fields=True):

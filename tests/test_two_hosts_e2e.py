@@ -4,6 +4,7 @@ talking only through the router's address on that link (tests/netns.py)."""
 
 from __future__ import annotations
 
+import itertools
 import signal
 import subprocess
 import sys
@@ -125,7 +126,11 @@ def test_a_realtime_walk_commanded_from_the_brain_host_is_recorded_on_the_sim_ho
         assert "\n" not in message and "refusing to join" in message and "digest" in message, refused.stderr
         cmd = subprocess.Popen(brain_host.command(*PHASMID, "cmd", "forward", "--router", endpoint),
                                stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
-        time.sleep(10)
+        time.sleep(6)
+        brain_host.link(up=False)  # a partition: the sim stands while its commands are stale
+        time.sleep(3)
+        brain_host.link(up=True)
+        time.sleep(6)
         cmd.send_signal(signal.SIGINT)
         cmd.wait(timeout=10)
         sim_up.send_signal(signal.SIGINT)
@@ -137,5 +142,17 @@ def test_a_realtime_walk_commanded_from_the_brain_host_is_recorded_on_the_sim_ho
         for suffix in ("sim/joints", "legs/0/command", "legs/3/behaviour", "patterns/state", "control/drive",
                        "control/cmd/cli", "log/legs-motor"):
             assert rec.has(suffix), f"the sim host's recording lacks {suffix}"
-        xs = [p.pose.position.x for _s, p, _t in rec.messages("sim/pose")]
-    assert xs[-1] - xs[0] > 0.2, f"the robot walked only {xs[-1] - xs[0]:.3f} m"
+        poses = [(p.tick, p.pose.position.x, p.pose.position.z) for _s, p, _t in rec.messages("sim/pose")]
+        events = [(e.event, e.tick) for _s, e, _t in rec.messages("log/sim") if e.event.startswith("commands_")]
+    assert poses[-1][1] - poses[0][1] > 0.2, f"the robot walked only {poses[-1][1] - poses[0][1]:.3f} m"
+    # the partition is the longest stretch of stale commands (a loaded machine may add short ones)
+    spans = [(a[1], b[1]) for a, b in itertools.pairwise(events)
+             if a[0] == "commands_stale" and b[0] == "commands_fresh"]
+    assert spans, events
+    stale, fresh = max(spans, key=lambda s: s[1] - s[0])
+    assert fresh - stale > 150, events  # 3 s of partition, less the 0.5 s before commands count as stale
+    z_before = [z for t, _x, z in poses if t < stale]
+    z_during = [z for t, _x, z in poses if stale <= t <= fresh]
+    assert min(z_during) > min(z_before) - 0.04, "the body sank while the commands were stale"
+    after = [x for t, x, _z in poses if t > fresh]
+    assert after[-1] - after[0] > 0.1, "the robot did not walk on after the partition"

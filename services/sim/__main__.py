@@ -23,7 +23,7 @@ from phasmid.shared.process_args import ensure_runtime_dir, parse_service_args
 from phasmid.shared.service import Service
 from phasmid.shared.world import WorldError, load_world
 
-from .simulation import Simulation, urdf_text
+from .simulation import Simulation, standing_if_stale, urdf_text
 
 WORLD_QUERY_TIMEOUT = 5.0  # s a world query waits for the main loop to reach a tick boundary
 
@@ -111,6 +111,8 @@ def run(svc: Service) -> int:
     every = cfg.sim.camera.every
     max_ticks = cfg.time.max_ticks
     realtime = cfg.time.mode == "realtime"
+    stale_ticks = round(cfg.sim.stale_command_after / sim.control_dt)
+    stale_legs: list[int] = []
 
     def publish_tick() -> None:
         t = sim.tick
@@ -140,7 +142,15 @@ def run(svc: Service) -> int:
         if inputs is None:
             break
         loop0 = loop0 or (time.monotonic(), sim.tick)
-        sim.apply([inputs[keys.leg_command(i)] for i in range(6)])
+        commands = [inputs[keys.leg_command(i)] for i in range(6)]
+        if realtime:
+            commands, stale = standing_if_stale(commands, sim.tick, stale_ticks)
+            if bool(stale) != bool(stale_legs):
+                svc.log("warning" if stale else "info", "commands_stale" if stale else "commands_fresh",
+                        f"no fresh command for legs {stale}: standing until they come" if stale else
+                        "fresh commands again: walking on", tick=sim.tick)
+            stale_legs = stale
+        sim.apply(commands)
         sim.step()
         changed = requests.process(sim)
         if changed:

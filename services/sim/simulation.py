@@ -20,6 +20,20 @@ from .sensors import ContactSensor, HeadCamera
 LogFn = Callable[[str, str, str], None]
 
 
+def standing_if_stale(commands: list[m.LegCommand | None], tick: int, max_age: int
+                      ) -> tuple[list[m.LegCommand | None], list[int]]:
+    """Commands with those older than ``max_age`` ticks replaced by the standing pose, and the
+    legs replaced. A leg that never had a command keeps its target (the standing pose at start)."""
+    out: list[m.LegCommand | None] = []
+    stale = []
+    for leg, c in enumerate(commands):
+        if c is not None and tick - c.tick > max_age:
+            stale.append(leg)
+            c = m.LegCommand(tick=tick, stamp=c.stamp, leg=leg, q=list(R.STANDING_POSE))
+        out.append(c)
+    return out, stale
+
+
 class Simulation:
     """SAPIEN physics (and camera) of one robot in one world, advanced in control ticks."""
 
