@@ -78,8 +78,8 @@ def free_port(host: str = "127.0.0.1") -> int:
 
 
 def endpoint_port(endpoint: str) -> tuple[str, int] | None:
-    """(host, port) of a tcp/host:port endpoint, else None."""
-    if not endpoint.startswith("tcp/"):
+    """(host, port) of a tcp/host:port or tls/host:port endpoint (both TCP underneath), else None."""
+    if not endpoint.startswith(("tcp/", "tls/")):
         return None
     host, _, port = endpoint[4:].rpartition(":")
     try:

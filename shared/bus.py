@@ -16,7 +16,7 @@ from typing import Any, TypeVar
 import zenoh
 
 from .codec import Decoder, Rejection, encode
-from .config import BusConfig
+from .config import BusConfig, ConfigError
 
 T = TypeVar("T")
 RejectFn = Callable[[str, Rejection], None]
@@ -30,7 +30,10 @@ def zenoh_config(bus: BusConfig, mode: str | None = None, listen: list[str] | No
     if not _log_initialised:
         zenoh.init_log_from_env_or("error")
         _log_initialised = True
-    conf = zenoh.Config()
+    try:  # the user's file first, phasmid's settings on top of it
+        conf = zenoh.Config.from_file(bus.zenoh_config) if bus.zenoh_config else zenoh.Config()
+    except (zenoh.ZError, OSError) as e:
+        raise ConfigError(f"zenoh configuration {bus.zenoh_config}: {e}") from e
     conf.insert_json5("mode", json.dumps(mode or bus.mode))
     conf.insert_json5("scouting/multicast/enabled", "false")
     eps = bus.listen if listen is None else listen

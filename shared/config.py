@@ -38,6 +38,9 @@ class BusConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     # processes, peer 13.5 (docs/deployment.md, bus modes; `make bench`: bus_hop).
     mode: Literal["peer", "client"] = "client"
     listen: list[str] = msgspec.field(default_factory=list)
+    # A zenoh configuration file (json5) under phasmid's own settings: TLS certificates, user and
+    # password, access control (docs/deployment.md, security). "" = zenoh's defaults.
+    zenoh_config: str = ""
     # Largest payload a subscriber accepts; larger ones are rejected with a log event.
     max_payload: PositiveInt = 4_000_000
 

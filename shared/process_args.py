@@ -13,6 +13,7 @@ import json
 import os
 import sys
 from collections.abc import Callable
+from pathlib import Path
 
 import msgspec
 
@@ -30,7 +31,7 @@ def ensure_runtime_dir() -> None:
 
 
 def add_config_arguments(p: argparse.ArgumentParser) -> None:
-    """``--config``, ``--set``, ``--config-json``, ``--router``, ``--robot``."""
+    """``--config``, ``--set``, ``--router`` (or ``$PHASMID_ROUTER``), ``--robot``, ``--zenoh-config``."""
     p.add_argument("--config", metavar="FILE", help="TOML configuration file")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
                    help="override one configuration value (repeatable)")
@@ -38,6 +39,8 @@ def add_config_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--bus-json", help=argparse.SUPPRESS)  # this host's bus section (a launcher's child)
     p.add_argument("--router", action="append", metavar="ENDPOINT", help="zenoh router endpoint(s) to connect to")
     p.add_argument("--robot", help="robot id (key prefix phasmid/<robot>/)")
+    p.add_argument("--zenoh-config", metavar="FILE",
+                   help="zenoh configuration file (json5) for TLS, credentials, access control ($PHASMID_ZENOH_CONFIG)")
 
 
 def config_from_args(a: argparse.Namespace) -> Config:
@@ -45,8 +48,16 @@ def config_from_args(a: argparse.Namespace) -> Config:
     extra = list(a.overrides)
     if getattr(a, "bus_json", None):
         extra.append("bus=" + a.bus_json)
-    if a.router:
-        extra.append("bus.connect=" + json.dumps(a.router))
+    # the environment (containers) counts only where no launcher gave the child its bus
+    env = {} if getattr(a, "bus_json", None) else os.environ
+    router = a.router or ([env["PHASMID_ROUTER"]] if env.get("PHASMID_ROUTER") else None)
+    if router:
+        extra.append("bus.connect=" + json.dumps(router))
+    zenoh_file = a.zenoh_config or env.get("PHASMID_ZENOH_CONFIG")
+    if zenoh_file:
+        if not Path(zenoh_file).is_file():
+            raise ConfigError(f"zenoh configuration file {zenoh_file} does not exist")
+        extra.append("bus.zenoh_config=" + json.dumps(str(Path(zenoh_file).resolve())))
     if a.robot:
         extra.append(f"bus.robot={a.robot}")
     if a.config_json:
@@ -56,7 +67,7 @@ def config_from_args(a: argparse.Namespace) -> Config:
 
 
 # Overrides of these say how this host reaches the bus, not what the run is (not in the digest).
-HOST_LOCAL = ("bus.connect", "bus.listen", "bus.mode")
+HOST_LOCAL = ("bus.connect", "bus.listen", "bus.mode", "bus.zenoh_config")
 
 
 def has_own_config(a: argparse.Namespace) -> bool:

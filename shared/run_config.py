@@ -7,7 +7,7 @@ configuration of its own (``--config``, ``--set``) must arrive at the same diges
 another phasmid version is refused: the check that keeps two hosts from running two experiments.
 
 The digest leaves out what is legitimately per host: where the process finds its router
-(``bus.connect``, ``bus.listen``) and how it talks to it (``bus.mode``).
+(``bus.connect``, ``bus.listen``) and how it talks to it (``bus.mode``, ``bus.zenoh_config``).
 """
 
 from __future__ import annotations
@@ -53,7 +53,7 @@ def phasmid_version() -> str:
 
 def host_neutral(cfg: Config) -> Config:
     """``cfg`` without its per-host bus settings (what the digest covers)."""
-    bus = msgspec.structs.replace(cfg.bus, connect=[], listen=[], mode=BusConfig().mode)
+    bus = msgspec.structs.replace(cfg.bus, connect=[], listen=[], mode=BusConfig().mode, zenoh_config="")
     return msgspec.structs.replace(cfg, bus=bus)
 
 
@@ -82,7 +82,8 @@ def serve(session: zenoh.Session, cfg: Config) -> zenoh.Queryable:
 
 def with_local_bus(run: Config, local: Config) -> Config:
     """The run's configuration with this host's way onto the bus."""
-    bus = msgspec.structs.replace(run.bus, connect=local.bus.connect, listen=local.bus.listen, mode=local.bus.mode)
+    bus = msgspec.structs.replace(run.bus, connect=local.bus.connect, listen=local.bus.listen, mode=local.bus.mode,
+                                  zenoh_config=local.bus.zenoh_config)
     return msgspec.structs.replace(run, bus=bus)
 
 

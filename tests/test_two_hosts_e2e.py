@@ -1,6 +1,7 @@
 """Two hosts for real: the sim host (router, sim, recorder, experiment) and the brain host
 (legs-local, legs-motor, patterns, control) in two network namespaces joined by a veth pair,
-talking only through the router's address on that link (tests/netns.py)."""
+talking only through the router's address on that link (tests/netns.py); once over TLS with
+certificates made by the test."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 from mcap.reader import make_reader
@@ -49,9 +51,9 @@ def _sim_payloads(path) -> dict[str, list[bytes]]:
     return out
 
 
-def _brain_up(host, endpoint: str, run_dir) -> subprocess.Popen:
+def _brain_up(host, endpoint: str, run_dir, *extra: str) -> subprocess.Popen:
     return subprocess.Popen(host.command(*PHASMID, "up", "--no-router", "--router", endpoint, "--services", BRAIN,
-                                         "--run-dir", str(run_dir)),
+                                         "--run-dir", str(run_dir), *extra),
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
@@ -105,26 +107,52 @@ def test_a_lockstep_run_split_over_two_hosts_gives_the_one_host_payloads_through
     assert stalls and "legs-motor" in stalls[0].message, [e.message for e in stalls]
 
 
-def test_a_realtime_walk_commanded_from_the_brain_host_is_recorded_on_the_sim_host(tmp_path):
+def _certificates(folder: Path, address: str) -> tuple[Path, Path]:
+    """A CA and the router's certificate for ``address``, made here with openssl; the zenoh
+    configuration files of the sim host (router: key and certificate) and the brain host (the CA)."""
+    def ssl(*args: str) -> None:
+        subprocess.run(["openssl", *args], check=True, capture_output=True, cwd=folder)
+
+    ssl("req", "-x509", "-newkey", "rsa:2048", "-nodes", "-keyout", "ca.key", "-out", "ca.pem", "-days", "2",
+        "-subj", "/CN=phasmid test CA")
+    ssl("req", "-newkey", "rsa:2048", "-nodes", "-keyout", "router.key", "-out", "router.csr", "-subj", "/CN=phasmid router")
+    (folder / "san.cnf").write_text(f"subjectAltName=IP:{address}\n")
+    ssl("x509", "-req", "-in", "router.csr", "-CA", "ca.pem", "-CAkey", "ca.key", "-CAcreateserial", "-out", "router.pem",
+        "-days", "2", "-extfile", "san.cnf")
+    sim_side, brain_side = folder / "sim.json5", folder / "brain.json5"
+    sim_side.write_text(f'{{ transport: {{ link: {{ tls: {{ root_ca_certificate: "{folder / "ca.pem"}", '
+                        f'listen_private_key: "{folder / "router.key"}", listen_certificate: "{folder / "router.pem"}" }} }} }} }}\n')
+    brain_side.write_text(f'{{ transport: {{ link: {{ tls: {{ root_ca_certificate: "{folder / "ca.pem"}" }} }} }} }}\n')
+    return sim_side, brain_side
+
+
+@pytest.mark.parametrize("transport", ["tcp", "tls"])
+def test_a_realtime_walk_commanded_from_the_brain_host_is_recorded_on_the_sim_host(tmp_path, transport):
     with two_hosts() as (sim_host, brain_host):
-        endpoint = f"tcp/{sim_host.address}:{PORT}"
+        endpoint = f"{transport}/{sim_host.address}:{PORT}"
+        sim_tls: list[str] = []
+        brain_tls: list[str] = []
+        if transport == "tls":
+            sim_side, brain_side = _certificates(tmp_path, sim_host.address)
+            sim_tls, brain_tls = ["--zenoh-config", str(sim_side)], ["--zenoh-config", str(brain_side)]
         sim_up = subprocess.Popen(sim_host.command(*PHASMID, "up", "--services", "sim,recorder", "--listen", endpoint,
-                                                   "--set", "sim.camera.enabled=false", "--run-dir", str(tmp_path / "sim")),
+                                                   "--set", "sim.camera.enabled=false", "--run-dir", str(tmp_path / "sim"),
+                                                   *sim_tls),
                                   stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         seen_sim: list[str] = []
         _read_until(sim_up, "Ctrl-C stops", seen_sim)
-        brain = _brain_up(brain_host, endpoint, tmp_path / "brain")
+        brain = _brain_up(brain_host, endpoint, tmp_path / "brain", *brain_tls)
         seen_brain: list[str] = []
         _read_until(brain, "Ctrl-C stops", seen_brain)
         assert "joining the run of" in "".join(seen_brain)
         # a process with a configuration of its own that is not the run's is refused, in one line
         refused = subprocess.run(brain_host.command(sys.executable, "-m", "phasmid.services.braitenberg", "--router",
-                                                    endpoint, "--set", "gait.swing_time=0.4"),
+                                                    endpoint, "--set", "gait.swing_time=0.4", *brain_tls),
                                  capture_output=True, text=True, timeout=60)
         assert refused.returncode == 2
         message = refused.stderr.strip()
         assert "\n" not in message and "refusing to join" in message and "digest" in message, refused.stderr
-        cmd = subprocess.Popen(brain_host.command(*PHASMID, "cmd", "forward", "--router", endpoint),
+        cmd = subprocess.Popen(brain_host.command(*PHASMID, "cmd", "forward", "--router", endpoint, *brain_tls),
                                stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
         time.sleep(6)
         brain_host.link(up=False)  # a partition: the sim stands while its commands are stale
