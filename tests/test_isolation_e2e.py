@@ -86,3 +86,39 @@ def test_runs_do_not_join_the_shared_bus_nor_each_other_unless_told(procs, tmp_p
     with Recording(tmp_path / "joined") as rec:
         assert rec.has("control/cmd/cli")
         assert _experiments_in(rec) == {"joined"}
+
+
+def test_two_robots_on_one_router_walk_at_once_and_record_only_their_own_topics(tmp_path):
+    from conftest import free_port, phasmid_up
+    from mcap.reader import make_reader
+
+    from phasmid.services.recorder.segments import segments_of
+    from phasmid.shared import messages as m
+
+    port = free_port()
+    ep = f"tcp/127.0.0.1:{port}"
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    up_a, _ = phasmid_up(tmp_path / "a", port, "--robot", "a")  # starts the router
+    up_b, banner_b = phasmid_up(tmp_path / "b", port, "--robot", "b", "--no-router")
+    assert "this launcher serves its own" in banner_b  # robot b's run is its own, not robot a's
+    cmds = [subprocess.Popen([sys.executable, "-m", "phasmid.cli.main", "cmd", direction, "--router", ep, "--robot", robot],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+            for robot, direction in (("a", "forward"), ("b", "backward"))]
+    time.sleep(10)
+    for p in (*cmds, up_a, up_b):
+        p.send_signal(signal.SIGINT)
+    for p in (*cmds, up_b, up_a):
+        p.wait(timeout=60)
+    moved = {}
+    for robot in ("a", "b"):
+        segments = segments_of(tmp_path / robot / "run" / "run.mcap")
+        topics = set()
+        for seg in segments:
+            with open(seg, "rb") as f:
+                topics |= {ch.topic for ch in make_reader(f).get_summary().channels.values()}
+        assert topics and all(t.startswith(f"phasmid/{robot}/") for t in topics), topics
+        with Recording(segments) as rec:
+            xs = [p.pose.position.x for _s, p, _t in rec.messages("sim/pose") if isinstance(p, m.BodyPose)]
+            moved[robot] = xs[-1] - xs[0]
+    assert moved["a"] > 0.05 and moved["b"] < -0.05, moved  # each walked its own way at the same time
