@@ -20,6 +20,8 @@ from .launcher import alive_names
 
 CMD_REPEAT = 0.2  # s between repeats of a held command (the control deadman is longer)
 CMD_KEEPALIVE_HOLD = 1.0  # s each repeated command stays valid: Ctrl-C stops the robot within it
+CMD_FIND_CONTROL_WITHIN = 5.0  # s to wait for a subscriber of the command key before sending
+CMD_ONE_SHOT_COPIES = 3  # copies of a --hold command (each valid for the rest of the hold)
 
 
 def full_key(keys: Keys, expr: str) -> str:
@@ -93,13 +95,23 @@ def cmd(cfg: Config, command: m.ControlCommand, source: str = "cli") -> int:
     one_shot = command.hold is not None or command.direction == "stop"
     with open_session(cfg.bus) as s:
         pub = TypedPublisher(s, keys.control_cmd(source))
-        time.sleep(0.3)  # let the publisher's declaration reach the subscribers before the first put
+        if not pub.wait_matched(CMD_FIND_CONTROL_WITHIN):
+            print(f"phasmid cmd: nothing on {', '.join(cfg.bus.connect)} subscribes to {keys.control_cmd(source)} "
+                  f"(is the control service of robot {cfg.bus.robot!r} running?)", file=sys.stderr)
+            if one_shot:
+                return 1
         if one_shot:
-            if command.hold is None:
-                command = msgspec.structs.replace(command, hold=CMD_KEEPALIVE_HOLD * 5)
-            pub.put(command)
-            print(f"sent {msgspec.json.encode(command).decode()} on {keys.control_cmd(source)}")
-            time.sleep(0.2)
+            hold = command.hold if command.hold is not None else CMD_KEEPALIVE_HOLD * 5
+            # a few copies, each valid for what is left of the hold, so one lost message loses nothing
+            t0 = time.monotonic()
+            for _ in range(CMD_ONE_SHOT_COPIES):
+                left = round(hold - (time.monotonic() - t0), 3)
+                if left <= 0:
+                    break
+                pub.put(msgspec.structs.replace(command, hold=left))
+                time.sleep(CMD_REPEAT)
+            print(f"sent {msgspec.json.encode(msgspec.structs.replace(command, hold=hold)).decode()} "
+                  f"on {keys.control_cmd(source)}")
             return 0
         held = msgspec.structs.replace(command, hold=CMD_KEEPALIVE_HOLD)
         print(f"sending {msgspec.json.encode(held).decode()} on {keys.control_cmd(source)} until Ctrl-C",

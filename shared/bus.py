@@ -113,6 +113,15 @@ class TypedPublisher:
         self._pub.put(data)
         return data
 
+    def wait_matched(self, timeout: float) -> bool:
+        """True once a subscriber somewhere matches this key (within ``timeout`` s)."""
+        deadline = time.monotonic() + timeout
+        while not self._pub.matching_status.matching:
+            if time.monotonic() >= deadline:
+                return False
+            time.sleep(0.01)
+        return True
+
     def put_bytes(self, data: bytes) -> None:
         """Publish already-encoded bytes (a re-send)."""
         self._pub.put(data)

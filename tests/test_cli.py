@@ -71,3 +71,30 @@ def test_topics_of_another_robot_and_no_match(capsys):
 def test_topics_schema_is_the_recorders_json_schema(capsys):
     assert main(["topics", "sim/pose", "--schema"]) == 0
     assert json.loads(capsys.readouterr().out) == {"phasmid/lauron/sim/pose": m.json_schema(m.BodyPose)}
+
+
+def test_a_held_command_reaches_the_control_in_copies_and_says_so_when_nobody_listens(procs):
+    import threading
+    import time
+
+    import msgspec
+
+    from phasmid.shared.bus import open_session
+
+    cmd = [sys.executable, "-m", "phasmid.cli.main", "cmd", "forward", "--hold", "2", "--router", procs.endpoint]
+    alone = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
+    assert alone.returncode == 1 and "subscribes to phasmid/lauron/control/cmd/cli" in alone.stderr
+    got: list[m.ControlCommand] = []
+    lock = threading.Lock()
+    with open_session(procs.config().bus) as s:
+        def on(sample):
+            with lock:
+                got.append(msgspec.json.decode(sample.payload.to_bytes(), type=m.ControlCommand))
+
+        sub = s.declare_subscriber("phasmid/lauron/control/cmd/*", on)
+        sent = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
+        time.sleep(0.3)
+        sub.undeclare()
+    assert sent.returncode == 0, sent.stderr
+    holds = [c.hold for c in got]
+    assert len(holds) >= 2 and holds[0] <= 2.0 and holds == sorted(holds, reverse=True)  # what is left of the hold
