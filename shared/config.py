@@ -82,7 +82,11 @@ class CameraConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     height: PositiveInt = 48
     every: PositiveInt = 10  # publish a frame every N control ticks (10 Hz at 10 ms ticks)
     hfov: PositiveFloat = 1.047  # docs/robot.md (camera)
-    shader: Literal["minimal", "default", "trivial"] = "minimal"
+    # "trivial": each surface in its flat base colour, no lighting. lavapipe compiles its pipeline
+    # in 0.2 s where "minimal" (lit) takes 10 s on this machine before the first frame, and the red
+    # detector (hue, saturation) sees the same objects: the Braitenberg sweep passed 9 of 10 runs
+    # with it, the tenth (far, seed 1) fails with "minimal" too. "minimal"/"default": lit pictures.
+    shader: Literal["minimal", "default", "trivial"] = "trivial"
 
 
 class ImuConfig(Struct, kw_only=True, forbid_unknown_fields=True):
