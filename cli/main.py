@@ -17,6 +17,7 @@ import zenoh
 from phasmid.services.recorder.segments import SegmentError, base_path, group, resolve, segment_pattern
 from phasmid.shared import messages as m
 from phasmid.shared.config import Config, ConfigError
+from phasmid.shared.deployment import DeploymentError, load_deployment, role
 from phasmid.shared.keys import Keys
 from phasmid.shared.patterns import PATTERN_NAMES
 from phasmid.shared.process_args import add_config_arguments, config_from_args, has_own_config
@@ -43,6 +44,16 @@ def _names(text: str) -> list[str]:
 
 
 def cmd_up(cfg: Config, a: argparse.Namespace) -> int:
+    if a.role:  # one host's share of a deployment: its services, and whether it runs the router
+        if a.services:
+            print("phasmid up: give --role or --services, not both", file=sys.stderr)
+            return 2
+        try:
+            r = role(load_deployment(a.deployment), a.role)
+        except DeploymentError as e:
+            print(f"phasmid up: {e}", file=sys.stderr)
+            return 2
+        a.services, a.no_router = ",".join(r.services), a.no_router or not r.router
     names = _names(a.services) if a.services else list(DEFAULT_UP)
     if a.no_record and "recorder" in names:
         names.remove("recorder")
@@ -252,6 +263,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     up = with_config(sub.add_parser("up", help="launch the services, wait for them, stop them cleanly"))
     up.add_argument("--services", help=f"comma-separated (default: {','.join(DEFAULT_UP)})")
+    up.add_argument("--role", help="start one host's share of a deployment, e.g. sim or brain (its services; "
+                    "a role without the router joins --router)")
+    up.add_argument("--deployment", metavar="FILE", help="deployment file with the roles (default: the shipped one)")
     up.add_argument("--lockstep", action="store_true", help="lockstep time (default for up: realtime)")
     up.add_argument("--world", help="world file or name")
     up.add_argument("--out", help="recording base X.mcap: segments X.000.mcap, X.001.mcap after a restart")

@@ -51,9 +51,9 @@ def _sim_payloads(path) -> dict[str, list[bytes]]:
     return out
 
 
-def _brain_up(host, endpoint: str, run_dir, *extra: str) -> subprocess.Popen:
-    return subprocess.Popen(host.command(*PHASMID, "up", "--no-router", "--router", endpoint, "--services", BRAIN,
-                                         "--run-dir", str(run_dir), *extra),
+def _brain_up(host, endpoint: str, run_dir, *extra: str, by_role: bool = False) -> subprocess.Popen:
+    share = ["--role", "brain"] if by_role else ["--no-router", "--services", BRAIN]
+    return subprocess.Popen(host.command(*PHASMID, "up", *share, "--router", endpoint, "--run-dir", str(run_dir), *extra),
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
@@ -135,13 +135,16 @@ def test_a_realtime_walk_commanded_from_the_brain_host_is_recorded_on_the_sim_ho
         if transport == "tls":
             sim_side, brain_side = _certificates(tmp_path, sim_host.address)
             sim_tls, brain_tls = ["--zenoh-config", str(sim_side)], ["--zenoh-config", str(brain_side)]
-        sim_up = subprocess.Popen(sim_host.command(*PHASMID, "up", "--services", "sim,recorder", "--listen", endpoint,
+        # over TLS the hosts take their share from the deployment file's roles (the same services)
+        by_role = transport == "tls"
+        share = ["--role", "sim"] if by_role else ["--services", "sim,recorder"]
+        sim_up = subprocess.Popen(sim_host.command(*PHASMID, "up", *share, "--listen", endpoint,
                                                    "--set", "sim.camera.enabled=false", "--run-dir", str(tmp_path / "sim"),
                                                    *sim_tls),
                                   stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         seen_sim: list[str] = []
         _read_until(sim_up, "Ctrl-C stops", seen_sim)
-        brain = _brain_up(brain_host, endpoint, tmp_path / "brain", *brain_tls)
+        brain = _brain_up(brain_host, endpoint, tmp_path / "brain", *brain_tls, by_role=by_role)
         seen_brain: list[str] = []
         _read_until(brain, "Ctrl-C stops", seen_brain)
         assert "joining the run of" in "".join(seen_brain)
