@@ -42,5 +42,5 @@ def test_an_unknown_role_is_a_clear_error(tmp_path, capsys):
     assert "no role 'kitchen'" in capsys.readouterr().err
     bad = tmp_path / "bad.toml"
     bad.write_text("[roles.x]\nservices = 3\n")
-    with pytest.raises(DeploymentError, match="bad.toml"):
+    with pytest.raises(DeploymentError, match=r"bad\.toml"):
         load_deployment(bad)
