@@ -7,6 +7,7 @@ go side by side. With ``run.isolated`` false (``--router``) it joins ``bus.conne
 
 from __future__ import annotations
 
+import contextlib
 import json
 import resource
 import sys
@@ -14,9 +15,13 @@ import time
 from pathlib import Path
 
 import msgspec
+import zenoh
 
 from phasmid.services.recorder.segments import base_path, segments_of
+from phasmid.shared import messages as m
+from phasmid.shared.bus import open_session
 from phasmid.shared.config import Config
+from phasmid.shared.keys import Keys
 from phasmid.shared.run_config import FETCH_OPTIONAL_WITHIN, ConfigMismatch, fetch
 
 from .launcher import Launcher, ServiceSpec, free_port, tail
@@ -34,6 +39,33 @@ def children_cpu() -> float:
     """CPU seconds (user + system) of every child process this process has reaped."""
     r = resource.getrusage(resource.RUSAGE_CHILDREN)
     return r.ru_utime + r.ru_stime
+
+
+PROGRESS_EVERY = 5.0  # s of wall time between progress lines
+
+
+class Progress:
+    """Prints how far the sim has got, every ``PROGRESS_EVERY`` s (from ``sim/clock``)."""
+
+    def __init__(self, session: zenoh.Session, cfg: Config, ticks: int) -> None:
+        self.ticks, self.dt = ticks, cfg.tick_dt
+        self.tick = 0
+        self.t0 = self.last = time.monotonic()
+        self._sub = session.declare_subscriber(Keys(cfg.bus.robot).sim_clock, self._on)
+
+    def _on(self, sample: zenoh.Sample) -> None:
+        with contextlib.suppress(msgspec.DecodeError, msgspec.ValidationError):
+            self.tick = msgspec.json.decode(sample.payload.to_bytes(), type=m.SimClock).tick
+
+    def show(self) -> bool:
+        """Print a line when it is time; never asks to stop (``Launcher.wait``'s stop callable)."""
+        now = time.monotonic()
+        if now - self.last >= PROGRESS_EVERY:
+            self.last = now
+            done = self.tick * self.dt
+            print(f"  {done:.1f} of {self.ticks * self.dt:.1f} s simulated ({done / (now - self.t0):.2f}x real time)",
+                  file=sys.stderr, flush=True)
+        return False
 
 
 def own_bus(cfg: Config, listen: list[str] | None = None) -> Config:
@@ -79,7 +111,9 @@ def run_headless(cfg: Config, run_dir: Path, services: list[ServiceSpec], ticks:
               flush=True)
         t0 = time.monotonic()
         cpu_start = launcher.cpu_seconds()
-        reason = launcher.wait(lambda: False, finished={"sim", *(extra_finished or set())})
+        with open_session(cfg.bus) as session:
+            progress = Progress(session, cfg, ticks)
+            reason = launcher.wait(progress.show, finished={"sim", *(extra_finished or set())})
         wall = time.monotonic() - t0
         if reason != "finished":
             name = reason.split()[0]
