@@ -290,7 +290,10 @@ class ControlConfig(Struct, kw_only=True, forbid_unknown_fields=True):
 class BraitenbergConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     """The spiking Braitenberg vehicle (docs/braitenberg.md: the neurorobotics platform's circuit)."""
 
-    red_rate: PositiveFloat = 1000.0  # Hz of Poisson input per unit red fraction of a half
+    # Hz of Poisson input per unit red fraction of a half. The reference gives 1000; the 8 m target
+    # (~2 % of a half) then drives ~20 Hz, too weak to hold the search neuron 5 off (far, seed 1:
+    # 3.0 m away after 120 s). 2000: 15 of 15 runs of all variants, seeds 0-2 (docs/braitenberg.md).
+    red_rate: PositiveFloat = 2000.0
     # Hz per unit non-red fraction. The reference circuit gives 1000 and a vehicle variant with 75; at 1000 the
     # bias neuron 4 runs at its refractory limit (100 Hz) and no red input can silence it.
     non_red_rate: PositiveFloat = 75.0
