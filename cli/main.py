@@ -178,6 +178,19 @@ def cmd_recover(cfg: Config, a: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_replay(cfg: Config, a: argparse.Namespace) -> int:
+    from .bus_tools import full_key
+    from .replay import main_replay
+
+    try:
+        files = [p for f in a.recording for p in resolve(f)]
+    except SegmentError as e:
+        print(f"phasmid replay: {e}", file=sys.stderr)
+        return 1
+    keyexpr = full_key(Keys(cfg.bus.robot), a.topics) if a.topics else None
+    return main_replay(cfg, files, a.rate, a.loop, keyexpr)
+
+
 def cmd_run(cfg: Config, a: argparse.Namespace) -> int:
     from .run import list_command, run_experiment
 
@@ -307,6 +320,13 @@ def build_parser() -> argparse.ArgumentParser:
     rc.add_argument("files", nargs="+", metavar="RECORDING")
     rc.add_argument("-o", "--output")
     rc.set_defaults(func=cmd_recover)
+
+    rp = with_config(sub.add_parser("replay", help="publish a recording on the bus again with its original timing"))
+    rp.add_argument("recording", nargs="+", metavar="RECORDING", help="a file, a run folder or its segments")
+    rp.add_argument("--rate", type=float, default=1.0, help="speed factor (2: twice as fast)")
+    rp.add_argument("--loop", action="store_true", help="start again at the end")
+    rp.add_argument("--topics", metavar="KEYEXPR", help="only these keys, e.g. 'sim/**' (relative to phasmid/<robot>/)")
+    rp.set_defaults(func=cmd_replay)
 
     rn = with_config(sub.add_parser("run", help="run an experiment headless in lockstep, record, measure, judge"))
     rn.add_argument("experiment", nargs="?", help="experiment name (phasmid run --list) or file")
