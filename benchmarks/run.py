@@ -278,6 +278,31 @@ def bench_walking_bus_modes(tmp: Path, pairs: int = 2) -> dict:
             "client_median": med["client"], "peer_median": med["peer"], "ratio": round(med["client"] / med["peer"], 2)}
 
 
+def bench_startup(tmp: Path, pairs: int = 2) -> dict:
+    """`phasmid run forward --duration 1`: seconds until all processes are up and from command to
+    verdict, warm (motor cache, flat camera shader: the defaults) and as before them (the motor
+    network built every time, the lit shader), alternated in one run; medians and ratios."""
+    import subprocess
+
+    kinds = {"warm": [], "before": ["--set", "motor.cache=false", "--set", "sim.camera.shader=minimal"]}
+    up: dict[str, list[float]] = {k: [] for k in kinds}
+    total: dict[str, list[float]] = {k: [] for k in kinds}
+    for i in range(pairs):
+        for kind, extra in kinds.items():
+            run_dir = tmp / f"startup_{kind}{i}"
+            t0 = time.monotonic()
+            r = subprocess.run([sys.executable, "-m", "phasmid.cli.main", "run", "forward", "--duration", "1",
+                                "--run-dir", str(run_dir), *extra], capture_output=True, text=True, timeout=600)
+            total[kind].append(round(time.monotonic() - t0, 2))
+            line = next(x for x in r.stderr.splitlines() if " processes up in " in x)
+            up[kind].append(float(line.split(" up in ")[1].split(" s")[0]))
+    med = {k: (statistics.median(up[k]), statistics.median(total[k])) for k in kinds}
+    return {"all_up_s": up, "command_to_verdict_s": total,
+            "warm_all_up_median_s": med["warm"][0], "before_all_up_median_s": med["before"][0],
+            "all_up_ratio": round(med["before"][0] / med["warm"][0], 1),
+            "warm_command_to_verdict_median_s": med["warm"][1], "before_command_to_verdict_median_s": med["before"][1]}
+
+
 def reference_python(rev: str) -> str:
     """An installation of revision ``rev`` beside this one (a git worktree with its own venv, made
     once under .bench-ref/), so a comparison runs the old code on the same machine in one run."""
@@ -436,6 +461,7 @@ def main() -> int:
         "walking_loop_no_camera": lambda: bench_walking_loop(tmp, camera=False),
         "walking_loop_latency_hold": lambda: bench_walking_latency_hold(tmp),
         "walking_loop_bus_modes": lambda: bench_walking_bus_modes(tmp),
+        "startup": lambda: bench_startup(tmp),
         "braitenberg": lambda: bench_braitenberg(tmp),
         "walking_loop_vs_reference": lambda: bench_walking_vs_reference(tmp, a.reference),
         "eval_30min": lambda: bench_eval_30min(tmp),
