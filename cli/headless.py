@@ -19,7 +19,6 @@ import zenoh
 
 from phasmid.services.recorder.segments import base_path, segments_of
 from phasmid.shared import messages as m
-from phasmid.shared.bus import open_session
 from phasmid.shared.config import Config
 from phasmid.shared.keys import Keys
 from phasmid.shared.run_config import FETCH_OPTIONAL_WITHIN, ConfigMismatch, fetch
@@ -111,9 +110,8 @@ def run_headless(cfg: Config, run_dir: Path, services: list[ServiceSpec], ticks:
               flush=True)
         t0 = time.monotonic()
         cpu_start = launcher.cpu_seconds()
-        with open_session(cfg.bus) as session:
-            progress = Progress(session, cfg, ticks)
-            reason = launcher.wait(progress.show, finished={"sim", *(extra_finished or set())})
+        progress = Progress(launcher.serving_session, cfg, ticks)
+        reason = launcher.wait(progress.show, finished={"sim", *(extra_finished or set())})
         wall = time.monotonic() - t0
         if reason != "finished":
             name = reason.split()[0]

@@ -196,6 +196,13 @@ class Launcher:
         self._serving = open_session(self.cfg.bus)
         self._served = [serve(self._serving, self.cfg), self._serving.liveliness().declare_token(self.keys.run_owner)]
 
+    @property
+    def serving_session(self) -> zenoh.Session:
+        """The session that serves the run's configuration (``serve_config`` first)."""
+        if self._serving is None:
+            raise RuntimeError("serve_config() has not been called")
+        return self._serving
+
     def start_router(self) -> bool:
         """Start ``phasmid router`` on the first configured endpoint; False if it did not listen."""
         child = self.spawn(ServiceSpec("router", "phasmid.cli.router", stop_order=100))

@@ -11,6 +11,7 @@ by side at worst build the same leg twice.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 import tempfile
@@ -39,13 +40,19 @@ def cache_dir() -> Path:
     return Path(base) / "motor"
 
 
-def leg_key(leg: int, cfg: Config) -> str:
-    """The digest naming leg ``leg``'s built network under ``cfg``."""
-    h = hashlib.sha256()
-    h.update(msgspec.json.encode([cfg.motor, cfg.gait, cfg.run.seed, cfg.time.snn_dt, leg,
-                                  nengo.__version__, np.__version__]))
+@functools.cache
+def _code_digest() -> bytes:
+    """The versions and source the build depends on (read once per process)."""
+    h = hashlib.sha256(f"{nengo.__version__} {np.__version__}".encode())
     for src in _SOURCES:
         h.update(Path(src).read_bytes())
+    return h.digest()
+
+
+def leg_key(leg: int, cfg: Config) -> str:
+    """The digest naming leg ``leg``'s built network under ``cfg``."""
+    h = hashlib.sha256(_code_digest())
+    h.update(msgspec.json.encode([cfg.motor, cfg.gait, cfg.run.seed, cfg.time.snn_dt, leg]))
     return h.hexdigest()[:24]
 
 
