@@ -3,7 +3,21 @@
 from __future__ import annotations
 
 import sys
+import time
 from pathlib import Path
+
+
+def _describe(recording: str | Path | list[Path]) -> str | None:
+    """``NAME (N messages, M segments)`` from the files' summaries (cheap); None when it does not
+    open (the evaluation then says why, in one line)."""
+    from phasmid.evaluation.reader import Recording, RecordingError
+
+    try:
+        with Recording(recording) as rec:
+            n = sum(seg.messages for seg in rec.segments())
+            return f"{rec.path} ({n:,} messages in {len(rec.segments())} segment(s))"
+    except (RecordingError, OSError, ValueError):
+        return None
 
 
 def evaluate_recordings(recordings: list[str | Path | list[Path]], out: Path, leg: int = 0) -> int:
@@ -13,7 +27,15 @@ def evaluate_recordings(recordings: list[str | Path | list[Path]], out: Path, le
     from phasmid.evaluation.report import EvalError, evaluate, write
 
     try:
-        evs = [evaluate(p, leg=leg, workdir=out) for p in recordings]
+        evs = []
+        for p in recordings:
+            t0 = time.monotonic()
+            what = _describe(p)
+            if what:
+                print(f"evaluating {what} ...", file=sys.stderr, flush=True)
+            evs.append(evaluate(p, leg=leg, workdir=out))
+            if what:
+                print(f"  read and measured in {time.monotonic() - t0:.1f} s", file=sys.stderr, flush=True)
         written = write(evs, out)
     except EvalError as e:
         print(f"phasmid eval: {e}", file=sys.stderr)
