@@ -9,6 +9,7 @@ rejection callback instead of raising.
 from __future__ import annotations
 
 import json
+import sys
 import time
 from collections.abc import Callable
 from typing import Any, TypeVar
@@ -60,8 +61,11 @@ def open_session(bus: BusConfig, mode: str | None = None, wait_router: float = 1
     what it declares and publishes next reaches the others (zenoh keeps retrying after that).
     """
     session = zenoh.open(zenoh_config(bus, mode))
-    if (mode or bus.mode) != "router":
-        wait_connected(session, wait_router)
+    if (mode or bus.mode) != "router" and not wait_connected(session, wait_router):
+        # zenoh keeps trying; say once why nothing arrives yet (a refused handshake is only in zenoh's log)
+        print(f"phasmid: no router answered on {', '.join(bus.connect)} within {wait_router:g} s (still trying): "
+              "is it running, and does it accept this process's credentials (--zenoh-config)?",
+              file=sys.stderr, flush=True)
     return session
 
 
