@@ -1,13 +1,28 @@
-# phasmid over several hosts: the official zenoh router plus one container per service.
-# Every service reaches the router by name; move any of them to another host by pointing its
-# --router at that host's router endpoint. Recordings land in ./runs on the recorder's host.
+# phasmid over several hosts: the official zenoh router plus one container per service, each from
+# the image of its role in cli/deployment.toml (sim: SAPIEN and Mesa; brain and vision without
+# them; tests/test_deployment.py checks this file against the deployment). Every service reaches
+# the router by name; move one to another host by pointing its --router at that host's router.
+# Recordings land in ./runs on the recorder's host.
 x-phasmid: &phasmid
-  build: .
-  image: phasmid:latest
   depends_on: [router]
   restart: on-failure
   environment:
     PHASMID_ROUTER: tcp/router:7447
+
+x-sim: &sim
+  <<: *phasmid
+  image: phasmid-sim:latest
+  build: { context: ., args: { EXTRAS: sim, MESA: "1" } }
+
+x-brain: &brain
+  <<: *phasmid
+  image: phasmid-brain:latest
+  build: { context: ., args: { EXTRAS: brain, MESA: "0" } }
+
+x-vision: &vision
+  <<: *phasmid
+  image: phasmid-vision:latest
+  build: { context: ., args: { EXTRAS: vision, MESA: "0" } }
 
 services:
   router:
@@ -16,31 +31,32 @@ services:
     ports: ["7447:7447"]
 
   sim:
-    <<: *phasmid
+    <<: *sim
     command: ["phasmid.services.sim", "--router", "tcp/router:7447", "--set", "time.mode=realtime"]
 
+  recorder:
+    <<: *sim
+    command: ["phasmid.services.recorder", "--router", "tcp/router:7447", "--set", "time.mode=realtime",
+              "--out", "/runs/run.mcap"]
+    volumes: ["./runs:/runs"]
+
   legs-local:
-    <<: *phasmid
+    <<: *brain
     command: ["phasmid.services.legs.local", "--router", "tcp/router:7447", "--set", "time.mode=realtime"]
 
   legs-motor:
-    <<: *phasmid
+    <<: *brain
     command: ["phasmid.services.legs.motor", "--router", "tcp/router:7447", "--set", "time.mode=realtime"]
 
   patterns:
-    <<: *phasmid
+    <<: *brain
     command: ["phasmid.services.patterns", "--router", "tcp/router:7447", "--set", "time.mode=realtime"]
 
   control:
-    <<: *phasmid
+    <<: *brain
     command: ["phasmid.services.control", "--router", "tcp/router:7447", "--set", "time.mode=realtime"]
 
   braitenberg:
-    <<: *phasmid
+    <<: *vision
     command: ["phasmid.services.braitenberg", "--router", "tcp/router:7447", "--set", "time.mode=realtime"]
     profiles: ["braitenberg"]
-
-  recorder:
-    <<: *phasmid
-    command: ["phasmid.services.recorder", "--router", "tcp/router:7447", "--out", "/runs/run.mcap"]
-    volumes: ["./runs:/runs"]

@@ -67,7 +67,7 @@ install_venv() {
     fi
     if [ ! -f "$STAMP" ] || [ pyproject.toml -nt "$STAMP" ]; then
         say "installing phasmid and its dependencies into $VENV"
-        "$VENV/bin/python" -m pip install -q --disable-pip-version-check -e ".[dev]" 2>&1 \
+        "$VENV/bin/python" -m pip install -q --disable-pip-version-check -e ".[all,dev]" 2>&1 \
             | grep -v -E "^WARNING: Location .* is ignored" || true
         "$VENV/bin/python" -c "import phasmid.shared, zenoh, sapien, mcap, msgspec, nengo" \
             || { say "the install did not complete"; exit 1; }

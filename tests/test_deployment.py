@@ -44,3 +44,44 @@ def test_an_unknown_role_is_a_clear_error(tmp_path, capsys):
     bad.write_text("[roles.x]\nservices = 3\n")
     with pytest.raises(DeploymentError, match=r"bad\.toml"):
         load_deployment(bad)
+
+
+# The third-party packages a service's code imports, and the extra (pyproject.toml) that brings them.
+EXTRA_OF = {"sapien": "sim", "nengo": "brain", "numba": "brain", "nest": "vision", "matplotlib": "eval",
+            "dask": "sweep", "distributed": "sweep"}
+
+
+def _third_party_imports(folder: Path) -> set[str]:
+    import ast
+
+    names = set()
+    for f in folder.rglob("*.py"):
+        for node in ast.walk(ast.parse(f.read_text())):
+            if isinstance(node, ast.Import):
+                names |= {a.name.split(".")[0] for a in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                names.add(node.module.split(".")[0])
+    return names & set(EXTRA_OF)
+
+
+def test_each_role_image_installs_the_extras_its_services_import():
+    import tomllib
+
+    root = COMPOSE.parent
+    extras = tomllib.loads((root / "pyproject.toml").read_text())["project"]["optional-dependencies"]
+    compose = yaml.safe_load(COMPOSE.read_text())
+    shared_needs = {EXTRA_OF[n] for n in _third_party_imports(root / "shared")}
+    assert shared_needs == set(), f"shared/ must need only the core packages: {shared_needs}"
+    for role_name, r in load_deployment().roles.items():
+        for name in r.services:
+            service = compose["services"][name]
+            assert service["image"] == f"phasmid-{role_name}:latest", (name, service["image"])
+            installed = set(service["build"]["args"]["EXTRAS"].split(","))
+            assert installed <= set(extras)
+            module_dir = root / KNOWN[name].module.removeprefix("phasmid.").replace(".", "/")
+            needs = {EXTRA_OF[n] for n in _third_party_imports(module_dir)}
+            assert needs <= installed, f"{name} imports packages of {needs - installed}, not in its image"
+    # only the sim's image renders the camera, so only it carries Mesa
+    assert {n: s["build"]["args"]["MESA"] for n, s in compose["services"].items() if "build" in s} == {
+        n: ("1" if n in load_deployment().roles["sim"].services else "0") for n, s in compose["services"].items()
+        if "build" in s}
