@@ -130,6 +130,21 @@ def phasmid_up(tmp_path: Path, port: int, *extra: str) -> tuple[subprocess.Popen
             pytest.fail("phasmid up did not get ready:\n" + "".join(seen))
 
 
+def stop_up(up: subprocess.Popen, bus=None) -> str:
+    """Close the test's bus client, stop ``phasmid up`` with Ctrl-C, and return the rest of its output."""
+    if bus is not None:
+        bus.close()
+    up.send_signal(signal.SIGINT)
+    out, _ = up.communicate(timeout=60)
+    return out or ""
+
+
+def assert_nothing_left(port: int) -> None:
+    """No process mentioning the test's router port is left (after a moment to exit)."""
+    time.sleep(0.5)
+    assert processes_mentioning(f"127.0.0.1:{port}") == []
+
+
 def pid_of(name: str, marker: str) -> int:
     """PID of the live process started with ``--name NAME`` whose command line contains ``marker``."""
     for pid in processes_mentioning(marker):

@@ -11,7 +11,7 @@ from pathlib import Path
 import msgspec
 import pytest
 from bus_client import BusClient
-from conftest import free_port, phasmid_up, pid_of, processes_mentioning
+from conftest import assert_nothing_left, free_port, phasmid_up, pid_of, processes_mentioning, stop_up
 
 from phasmid.shared import messages as m
 from phasmid.shared.config import build_config
@@ -40,12 +40,8 @@ def test_a_killed_service_is_restarted_and_the_loop_goes_on(tmp_path, mode):
         assert ticks == sorted(ticks)
         assert up.poll() is None
     finally:
-        if bus is not None:
-            bus.close()
-        up.send_signal(signal.SIGINT)
-        up.wait(timeout=60)
-    time.sleep(0.5)
-    assert processes_mentioning(f"127.0.0.1:{port}") == []
+        stop_up(up, bus)
+    assert_nothing_left(port)
 
 
 def test_a_killed_router_is_restarted_and_the_pose_reaches_an_outside_subscriber_again(tmp_path):
@@ -71,10 +67,6 @@ def test_a_killed_router_is_restarted_and_the_pose_reaches_an_outside_subscriber
                             timeout=10)
         assert up.poll() is None
     finally:
-        if bus is not None:
-            bus.close()
-        up.send_signal(signal.SIGINT)
-        out, _ = up.communicate(timeout=60)
-    time.sleep(0.5)
-    assert processes_mentioning(f"127.0.0.1:{port}") == []
+        out = stop_up(up, bus)
+    assert_nothing_left(port)
     assert "router exited" in out and "restarting it" in out

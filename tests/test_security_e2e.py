@@ -11,7 +11,7 @@ import time
 
 import pytest
 from bus_client import BusClient
-from conftest import free_port, phasmid_up, processes_mentioning
+from conftest import assert_nothing_left, free_port, phasmid_up, stop_up
 
 from phasmid.shared.config import build_config
 
@@ -72,9 +72,5 @@ def test_an_identity_the_access_list_denies_cannot_command_the_robot_and_an_allo
         assert bus.count("control/cmd/cli") > 0
         assert _x(bus) - x1 > 0.1, "the operator's command did not walk the robot"
     finally:
-        if bus is not None:
-            bus.close()
-        up.send_signal(signal.SIGINT)
-        up.wait(timeout=60)
-    time.sleep(0.5)
-    assert processes_mentioning(f"127.0.0.1:{port}") == []
+        stop_up(up, bus)
+    assert_nothing_left(port)
