@@ -49,7 +49,7 @@ def config_from_args(a: argparse.Namespace) -> Config:
     if getattr(a, "bus_json", None):
         extra.append("bus=" + a.bus_json)
     # the environment (containers) counts only where no launcher gave the child its bus
-    env = {} if getattr(a, "bus_json", None) else os.environ
+    env = {} if getattr(a, "bus_json", None) or a.config_json else os.environ
     router = a.router or ([env["PHASMID_ROUTER"]] if env.get("PHASMID_ROUTER") else None)
     if router:
         extra.append("bus.connect=" + json.dumps(router))

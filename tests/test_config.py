@@ -95,3 +95,19 @@ def test_a_process_that_is_not_the_runs_is_refused_in_one_line_naming_both(case)
     assert "\n" not in text and text.startswith("legs-motor: ")
     for part in both:
         assert part in text
+
+
+def test_the_environment_names_the_router_only_where_no_launcher_gave_the_bus(monkeypatch):
+    import argparse
+
+    from phasmid.shared.process_args import add_config_arguments, config_from_args
+
+    monkeypatch.setenv("PHASMID_ROUTER", "tcp/10.9.9.9:7447")
+    p = argparse.ArgumentParser()
+    add_config_arguments(p)
+    assert config_from_args(p.parse_args([])).bus.connect == ["tcp/10.9.9.9:7447"]
+    assert config_from_args(p.parse_args(["--router", "tcp/127.0.0.1:1"])).bus.connect == ["tcp/127.0.0.1:1"]
+    child = p.parse_args(["--bus-json", '{"connect": ["tcp/127.0.0.1:2"]}'])
+    assert config_from_args(child).bus.connect == ["tcp/127.0.0.1:2"]
+    router = p.parse_args(["--config-json", config_to_json(build_config(overrides=['bus.connect=["tcp/127.0.0.1:3"]']))])
+    assert config_from_args(router).bus.connect == ["tcp/127.0.0.1:3"]
