@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import importlib.metadata
 import signal
 import sys
 import threading
@@ -21,7 +20,7 @@ from phasmid.shared.deployment import DeploymentError, load_deployment, role
 from phasmid.shared.keys import Keys
 from phasmid.shared.patterns import PATTERN_NAMES
 from phasmid.shared.process_args import add_config_arguments, config_from_args, has_own_config
-from phasmid.shared.run_config import FETCH_EXPECTED_WITHIN, ConfigMismatch, fetch, join
+from phasmid.shared.run_config import FETCH_EXPECTED_WITHIN, ConfigMismatch, fetch, join, phasmid_version
 
 from . import bus_tools
 from .launcher import Launcher, LaunchLog, tail
@@ -255,18 +254,10 @@ def cmd_topics(cfg: Config, a: argparse.Namespace) -> int:
     return topics_command(a.keyexpr, cfg.bus.robot, a.schema)
 
 
-def version() -> str:
-    """The installed distribution's version (what pip installed, not a second copy in the source)."""
-    try:
-        return importlib.metadata.version("phasmid")
-    except importlib.metadata.PackageNotFoundError:
-        return "unknown (not installed)"
-
-
 def build_parser() -> argparse.ArgumentParser:
     """The ``phasmid`` argument parser with every subcommand."""
     p = argparse.ArgumentParser(prog="phasmid", description="phasmid: spiking hexapod locomotion over Zenoh")
-    p.add_argument("--version", action="version", version=f"phasmid {version()}")
+    p.add_argument("--version", action="version", version=f"phasmid {phasmid_version()}")
     # not required: a bare `phasmid` prints the help (main) instead of an argparse error
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
 

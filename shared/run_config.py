@@ -48,7 +48,7 @@ def phasmid_version() -> str:
     try:
         return importlib.metadata.version("phasmid")
     except importlib.metadata.PackageNotFoundError:
-        return "unknown"
+        return "unknown (not installed)"
 
 
 def host_neutral(cfg: Config) -> Config:
