@@ -130,6 +130,9 @@ class RecorderConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     flush_interval: PositiveFloat = 0.25
     compression: Literal["zstd", "lz4", "none"] = "zstd"
     chunk_size: PositiveInt = 256 * 1024
+    # Derive Foxglove's viz/* channels (transforms per tick, scene, log; shared/visualization.py)
+    # so a recording opens in 3D. Costs the recorder ~0.15 ms per tick.
+    viz: bool = True
 
 
 class GaitConfig(Struct, kw_only=True, forbid_unknown_fields=True):

@@ -23,6 +23,7 @@ class Topic:
     type: type[m.Message]
     publisher: str  # the process that publishes it
     per_tick: bool  # exactly one message per control tick (lockstep)
+    derived: bool = False  # computed from other topics by the recorder and the view, never on the bus
 
     def matches(self, suffix: str) -> bool:
         """True when the key suffix (after ``phasmid/<robot>/``) is an instance of this pattern."""
@@ -48,6 +49,11 @@ TOPICS: Final = (
     Topic("braitenberg/neurons", m.BraitenbergNeurons, "braitenberg", False),
     Topic("experiment/events", m.ExperimentEvent, "experiment", False),
     Topic("log/*", m.LogEvent, "any process", False),
+    # Foxglove's 3D panel and log panel (shared/visualization.py): in recordings and in `phasmid view`
+    Topic("viz/transforms", m.FrameTransforms, "recorder, view (from sim/joints, sim/pose, sim/urdf)", False, True),
+    Topic("viz/robot", m.SceneUpdate, "recorder, view (from sim/urdf)", False, True),
+    Topic("viz/world", m.SceneUpdate, "recorder, view (from sim/world)", False, True),
+    Topic("viz/log", m.Log, "recorder, view (from log/*)", False, True),
 )
 
 
@@ -169,6 +175,10 @@ class Keys:
     def status(self, process: str) -> str:
         """Queryable: a process's status (JSON)."""
         return self.key(f"status/{process}")
+
+    def viz(self, name: str) -> str:
+        """A derived Foxglove channel (``transforms``, ``robot``, ``world``, ``log``): recordings and the view only."""
+        return self.key(f"viz/{name}")
 
     @property
     def all(self) -> str:

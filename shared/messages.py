@@ -93,6 +93,109 @@ class Pose(Struct, forbid_unknown_fields=True):
     orientation: Quaternion
 
 
+class Duration(Struct, forbid_unknown_fields=True):
+    """Foxglove ``Duration`` (0: forever, for a scene entity's lifetime)."""
+
+    sec: int = 0
+    nsec: Annotated[int, Meta(ge=0, lt=1_000_000_000)] = 0
+
+
+class RGBA(Struct, forbid_unknown_fields=True):
+    """Foxglove ``Color`` (0..1 per channel)."""
+
+    r: Unit
+    g: Unit
+    b: Unit
+    a: Unit = 1.0
+
+
+# --- Foxglove 3D: transforms, scene, log (derived from the bus by the recorder and the view) ---------
+
+
+class FrameTransform(Struct, kw_only=True, forbid_unknown_fields=True):
+    """Foxglove ``FrameTransform``: where ``child_frame_id`` sits in ``parent_frame_id``."""
+
+    timestamp: Time
+    parent_frame_id: ShortText
+    child_frame_id: ShortText
+    translation: Vector3
+    rotation: Quaternion
+
+
+class FrameTransforms(Message, kw_only=True):
+    """``viz/transforms``: every link of the robot in its parent, and the base in the world."""
+
+    schema_name: ClassVar[str] = "foxglove.FrameTransforms"
+    transforms: list[FrameTransform]
+
+
+class CubePrimitive(Struct, kw_only=True, forbid_unknown_fields=True):
+    """Foxglove ``CubePrimitive``: a box, ``size`` its full extents."""
+
+    pose: Pose
+    size: Vector3
+    color: RGBA
+
+
+class SpherePrimitive(Struct, kw_only=True, forbid_unknown_fields=True):
+    """Foxglove ``SpherePrimitive``: an ellipsoid, ``size`` its diameters."""
+
+    pose: Pose
+    size: Vector3
+    color: RGBA
+
+
+class CylinderPrimitive(Struct, kw_only=True, forbid_unknown_fields=True):
+    """Foxglove ``CylinderPrimitive``: along its local z, ``size`` (diameter, diameter, height)."""
+
+    pose: Pose
+    size: Vector3
+    bottom_scale: float = 1.0
+    top_scale: float = 1.0
+    color: RGBA
+
+
+class SceneEntity(Struct, kw_only=True, forbid_unknown_fields=True):
+    """Foxglove ``SceneEntity``: primitives drawn in one frame (``frame_locked``: they move with it)."""
+
+    timestamp: Time
+    frame_id: ShortText
+    id: ShortText
+    lifetime: Duration = msgspec.field(default_factory=Duration)
+    frame_locked: bool = False
+    cubes: list[CubePrimitive] = msgspec.field(default_factory=list)
+    spheres: list[SpherePrimitive] = msgspec.field(default_factory=list)
+    cylinders: list[CylinderPrimitive] = msgspec.field(default_factory=list)
+
+
+class SceneEntityDeletion(Struct, kw_only=True, forbid_unknown_fields=True):
+    """Foxglove ``SceneEntityDeletion``: ``type`` 0 deletes the entity ``id``, 1 every entity."""
+
+    timestamp: Time
+    type: Literal[0, 1]
+    id: ShortText = ""
+
+
+class SceneUpdate(Message, kw_only=True):
+    """``viz/robot`` and ``viz/world``: the robot's links and the world's objects as 3D primitives."""
+
+    schema_name: ClassVar[str] = "foxglove.SceneUpdate"
+    deletions: list[SceneEntityDeletion] = msgspec.field(default_factory=list)
+    entities: list[SceneEntity] = msgspec.field(default_factory=list)
+
+
+class Log(Message, kw_only=True):
+    """``viz/log``: Foxglove ``Log``, one per ``log/*`` event (level 1 debug .. 4 error)."""
+
+    schema_name: ClassVar[str] = "foxglove.Log"
+    timestamp: Time
+    level: Literal[0, 1, 2, 3, 4, 5]
+    message: str
+    name: ShortText
+    file: ShortText = ""
+    line: Annotated[int, Meta(ge=0)] = 0
+
+
 # --- sim ----------------------------------------------------------------------------------------
 
 
@@ -350,7 +453,7 @@ class LogEvent(Message, kw_only=True):
 ALL_MESSAGES: tuple[type[Message], ...] = (
     SimClock, JointState, FootContacts, BodyPose, ImuReading, CameraImage, WorldState, LegCommand, LegBehaviour,
     LegSpikes, PatternMotivation, PatternState, ControlCommand, Drive, BraitenbergNeurons,
-    ExperimentEvent, LogEvent,
+    ExperimentEvent, LogEvent, FrameTransforms, SceneUpdate, Log,
 )
 
 

@@ -29,6 +29,7 @@ from phasmid.shared.config import config_to_json
 from phasmid.shared.process_args import parse_service_args
 from phasmid.shared.run_config import identity
 from phasmid.shared.service import Service
+from phasmid.shared.visualization import SceneDeriver
 
 from .recording import Recording, format_report
 from .segments import base_path, open_next_segment
@@ -75,8 +76,11 @@ def run(svc: Service, base: Path, command_line: str) -> int:
     cfg = svc.config
     out, f = open_next_segment(base)
     with f:
+        # The viz/* channels start from this installation's URDF (the sim's is the same code, and
+        # the run's version check makes it the same version) and switch to the sim's when it answers.
+        viz = SceneDeriver(R.urdf()) if cfg.recorder.viz else None
         rec = Recording(f, cfg.bus.robot, compression=cfg.recorder.compression, chunk_size=cfg.recorder.chunk_size,
-                        max_payload=cfg.bus.max_payload, on_reject=svc.reject)
+                        max_payload=cfg.bus.max_payload, on_reject=svc.reject, viz=viz)
         rec.metadata("run", {
             "config": config_to_json(cfg),  # the run's, as served on run/config (docs/deployment.md)
             **identity(cfg),
@@ -123,6 +127,11 @@ def run(svc: Service, base: Path, command_line: str) -> int:
                     break
             if not attached and urdf.get("data"):
                 rec.attach("robot.urdf", "application/xml", urdf["data"])  # type: ignore[arg-type]
+                try:
+                    rec.set_urdf(urdf["data"].decode(), time.time_ns())  # type: ignore[union-attr]
+                except (ValueError, UnicodeDecodeError) as e:
+                    svc.log("warning", "urdf_unreadable", f"the sim's URDF cannot be drawn ({e}); the robot is drawn from "
+                            "this installation's URDF")
                 attached = True
             now = time.monotonic()
             if now - last_flush >= cfg.recorder.flush_interval:

@@ -21,6 +21,7 @@ from mcap.writer import CompressionType, Writer
 from phasmid.shared import messages as m
 from phasmid.shared.codec import Decoder, Rejection
 from phasmid.shared.keys import ROOT, topic_for
+from phasmid.shared.visualization import SceneDeriver
 
 _COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
 RECENT_TICKS = 16  # per-channel window for dropping duplicate (key, tick) re-sends
@@ -79,7 +80,8 @@ class Recording:
     """Writes one MCAP file; call ``add`` per received sample, ``finish`` at the end."""
 
     def __init__(self, stream: IO[bytes], robot: str, *, compression: str = "zstd", chunk_size: int = 256 * 1024,
-                 max_payload: int = 4_000_000, on_reject: Callable[[str, Rejection], None] | None = None) -> None:
+                 max_payload: int = 4_000_000, on_reject: Callable[[str, Rejection], None] | None = None,
+                 viz: SceneDeriver | None = None) -> None:
         self.stream = stream
         self.prefix = f"{ROOT}/{robot}/"
         self.writer = Writer(stream, chunk_size=chunk_size, compression=_COMPRESSION[compression])
@@ -92,6 +94,10 @@ class Recording:
         self.last_stamp_ns = 0
         self.started = time.time()
         self.messages = 0
+        self.viz = viz  # derives the viz/* channels from what is recorded (None: not recorded)
+        self._encoder = msgspec.json.Encoder()
+        if viz is not None:
+            self._write_derived([("viz/robot", viz.robot())], time.time_ns())
 
     def _schema_id(self, t: type[m.Message]) -> int:
         name = m.schema_name(t)
@@ -146,7 +152,23 @@ class Recording:
                                 sequence=stats.count)
         stats.count += 1
         self.messages += 1
+        if self.viz is not None and t is not None:
+            self._write_derived(self.viz.offer(key[len(self.prefix):], msg), receive_ns)
         return True
+
+    def _write_derived(self, derived: list[tuple[str, m.Message]], receive_ns: int) -> None:
+        """Write viz/* messages derived from what was just recorded (stamped like their source)."""
+        for suffix, out in derived:
+            stats = self._channel(self.prefix + suffix)
+            self.writer.add_message(stats.channel_id, log_time=receive_ns, publish_time=self.last_stamp_ns,
+                                    data=self._encoder.encode(out), sequence=stats.count)
+            stats.count += 1
+            self.messages += 1
+
+    def set_urdf(self, urdf_text: str, receive_ns: int) -> None:
+        """The sim's URDF arrived: draw the robot from it from now on (if it differs from the one in use)."""
+        if self.viz is not None:
+            self._write_derived(self.viz.set_urdf(urdf_text), receive_ns)
 
     def metadata(self, name: str, values: dict[str, str]) -> None:
         self.writer.add_metadata(name, values)
