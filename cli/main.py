@@ -24,7 +24,9 @@ from phasmid.shared.run_config import FETCH_EXPECTED_WITHIN, ConfigMismatch, fet
 
 from . import bus_tools
 from .launcher import Launcher, LaunchLog, tail
-from .services import DEFAULT_UP, specs
+from .layout import SHIPPED as LAYOUT_FILE
+from .layout import main_layout
+from .services import DEFAULT_UP, VIEW_PORT, specs
 
 
 def _new_run_dir(base: str | None) -> Path:
@@ -56,10 +58,12 @@ def cmd_up(cfg: Config, a: argparse.Namespace) -> int:
     names = _names(a.services) if a.services else list(DEFAULT_UP)
     if a.no_record and "recorder" in names:
         names.remove("recorder")
+    if a.view and "view" not in names:
+        names.append("view")
     run_dir = _new_run_dir(a.run_dir)
     out = a.out or str(run_dir / "run.mcap")  # segments run.NNN.mcap: a restarted recorder writes the next
     try:
-        service_specs = specs(names, out)
+        service_specs = specs(names, out, view_port=a.view_port)
     except ValueError as e:
         print(f"phasmid up: {e}", file=sys.stderr)
         return 2
@@ -90,6 +94,9 @@ def cmd_up(cfg: Config, a: argparse.Namespace) -> int:
         recording = segment_pattern(base_path(out)) if "recorder" in names else "(off)"
         print(f"{cfg.time.mode} on {', '.join(cfg.bus.connect)}; recording to {recording};"
               " Ctrl-C stops", flush=True)
+        if "view" in names:
+            print(f"view: open ws://127.0.0.1:{a.view_port} in Foxglove (Open connection > Foxglove WebSocket); "
+                  f"layout: {LAYOUT_FILE}", flush=True)
         with LaunchLog(cfg) as log:
             owner = OwnerWatch(log.session, cfg) if found is not None and log.session else None
             finished = {"sim"} if cfg.time.max_ticks and "sim" in names else None
@@ -274,6 +281,8 @@ def build_parser() -> argparse.ArgumentParser:
     up.add_argument("--world", help="world file or name")
     up.add_argument("--out", help="recording base X.mcap: segments X.000.mcap, X.001.mcap after a restart")
     up.add_argument("--no-record", action="store_true", help="do not start the recorder")
+    up.add_argument("--view", action="store_true", help="also serve the live view to Foxglove (phasmid view)")
+    up.add_argument("--view-port", type=int, default=VIEW_PORT, help=f"the live view's port (default {VIEW_PORT})")
     up.add_argument("--no-router", action="store_true",
                     help="join a router that is already running (--router ENDPOINT) and the run it serves")
     up.add_argument("--listen", action="append", metavar="ENDPOINT",
@@ -318,6 +327,16 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--loop", action="store_true", help="start again at the end")
     rp.add_argument("--topics", metavar="KEYEXPR", help="only these keys, e.g. 'sim/**' (relative to phasmid/<robot>/)")
     rp.set_defaults(func=cmd_replay)
+
+    vw = with_config(sub.add_parser("view", help="a Foxglove WebSocket server showing the running robot live, in 3D"))
+    vw.add_argument("--host", default="127.0.0.1", help="address to serve on (0.0.0.0: every interface)")
+    vw.add_argument("--port", type=int, default=VIEW_PORT, help=f"port (default {VIEW_PORT})")
+    vw.set_defaults(func=cmd_view)
+
+    ly = sub.add_parser("layout", help="the Foxglove layout for a robot (import it in Foxglove)")
+    ly.add_argument("--robot", default=None, help="robot id (default: the configuration's, lauron)")
+    ly.add_argument("--out", help="write it here instead of printing it")
+    ly.set_defaults(func=lambda _cfg, a: main_layout(a.robot or Config().bus.robot, a.out))
 
     rn = with_config(sub.add_parser("run", help="run an experiment headless in lockstep, record, measure, judge"))
     rn.add_argument("experiment", nargs="?", help="experiment name (phasmid run --list) or file")
@@ -375,6 +394,27 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def cmd_view(cfg: Config, a: argparse.Namespace) -> int:
+    """``phasmid view``: the live view beside a running system (it joins the run it serves)."""
+    try:
+        from phasmid.services.view.__main__ import run as run_view
+    except ImportError as e:
+        print(f"phasmid view needs the foxglove-sdk package (pip install 'phasmid[view]'): {e}", file=sys.stderr)
+        return 2
+    from phasmid.shared.run_config import FETCH_OPTIONAL_WITHIN
+    from phasmid.shared.service import Service
+
+    try:
+        cfg = join(cfg, fetch(cfg.bus, FETCH_OPTIONAL_WITHIN), explicit=a.own_config, who="phasmid view")
+    except ConfigMismatch as e:
+        print(e, file=sys.stderr)
+        return 2
+    print(f"layout for Foxglove: {LAYOUT_FILE} (phasmid layout --robot {cfg.bus.robot} writes one for this robot)",
+          flush=True)
+    with Service("view", cfg) as svc:
+        return run_view(svc, a.host, a.port)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run one ``phasmid`` command; the exit status."""
     parser = build_parser()
@@ -386,7 +426,7 @@ def main(argv: list[str] | None = None) -> int:
     # a configuration the user asked for, which must agree with a run this process joins
     a.own_config = bool((hasattr(a, "overrides") and has_own_config(a)) or getattr(a, "lockstep", False)
                         or getattr(a, "world", None))
-    if a.command in ("eval", "sweep"):
+    if a.command in ("eval", "sweep", "layout"):
         return a.func(None, a)
     if getattr(a, "lockstep", False):
         extra.append("time.mode=lockstep")

@@ -14,13 +14,15 @@ KNOWN: dict[str, ServiceSpec] = {
     "control": ServiceSpec("control", "phasmid.services.control", stop_order=20),
     "braitenberg": ServiceSpec("braitenberg", "phasmid.services.braitenberg", stop_order=20),
     "recorder": ServiceSpec("recorder", "phasmid.services.recorder", stop_order=90),
+    "view": ServiceSpec("view", "phasmid.services.view", stop_order=80),
 }
+VIEW_PORT = 8765  # Foxglove's default for a WebSocket data source
 
 WALKING = ["sim", "legs-local", "legs-motor", "patterns", "control"]
 DEFAULT_UP = [*WALKING, "recorder"]
 
 
-def specs(names: list[str], recorder_out: str | None = None) -> list[ServiceSpec]:
+def specs(names: list[str], recorder_out: str | None = None, view_port: int = VIEW_PORT) -> list[ServiceSpec]:
     """Service specs for these names (ValueError for an unknown one)."""
     out = []
     for n in names:
@@ -30,5 +32,7 @@ def specs(names: list[str], recorder_out: str | None = None) -> list[ServiceSpec
         args = list(base.args)
         if n == "recorder" and recorder_out:
             args += ["--out", recorder_out]
+        if n == "view":
+            args += ["--port", str(view_port)]
         out.append(ServiceSpec(base.name, base.module, args, base.stop_order))
     return out

@@ -54,6 +54,7 @@ TOPICS: Final = (
     Topic("viz/robot", m.SceneUpdate, "recorder, view (from sim/urdf)", False, True),
     Topic("viz/world", m.SceneUpdate, "recorder, view (from sim/world)", False, True),
     Topic("viz/log", m.Log, "recorder, view (from log/*)", False, True),
+    Topic("viz/joints", m.JointAngles, "recorder, view (from sim/joints)", True, True),
 )
 
 

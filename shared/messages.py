@@ -242,6 +242,25 @@ class BodyPose(Stamped, kw_only=True):
     angular_velocity: Vector3
 
 
+class LegAngles(Struct, forbid_unknown_fields=True):
+    """One leg's four joint angles by name (rad)."""
+
+    delta: Angle
+    alpha: Angle
+    beta: Angle
+    gamma: Angle
+
+
+class JointAngles(Stamped, kw_only=True):
+    """``viz/joints``: ``sim/joints`` by leg and joint name, for plots (``viz/joints.measured[0].beta``:
+    Foxglove's message paths take one index per field, so the nested lists of JointState cannot be plotted)."""
+
+    measured: Annotated[list[LegAngles], Six]
+    target: Annotated[list[LegAngles], Six]
+    head_pan: Angle
+    head_tilt: Angle
+
+
 class ImuReading(Stamped, kw_only=True):
     """``sim/imu``: the body's inertial unit, with its noise and bias (what controllers may use
     for attitude and heading; the ground-truth ``sim/pose`` is for the experiment runner, the
@@ -453,7 +472,7 @@ class LogEvent(Message, kw_only=True):
 ALL_MESSAGES: tuple[type[Message], ...] = (
     SimClock, JointState, FootContacts, BodyPose, ImuReading, CameraImage, WorldState, LegCommand, LegBehaviour,
     LegSpikes, PatternMotivation, PatternState, ControlCommand, Drive, BraitenbergNeurons,
-    ExperimentEvent, LogEvent, FrameTransforms, SceneUpdate, Log,
+    ExperimentEvent, LogEvent, FrameTransforms, SceneUpdate, Log, JointAngles,
 )
 
 

@@ -193,6 +193,14 @@ def joint_angles(joints: m.JointState) -> dict[str, float]:
     return angles
 
 
+def named_angles(joints: m.JointState) -> m.JointAngles:
+    """``sim/joints`` by leg and joint name (``viz/joints``, for plots)."""
+    return m.JointAngles(tick=joints.tick, stamp=joints.stamp,
+                         measured=[m.LegAngles(*row) for row in joints.position],
+                         target=[m.LegAngles(*row) for row in joints.target],
+                         head_pan=joints.head[0], head_tilt=joints.head[1])
+
+
 def _stamp_of(t: float) -> m.Time:
     return m.Time.from_seconds(max(0.0, t))
 
@@ -318,7 +326,8 @@ class SceneDeriver:
 
     ``offer(suffix, message)`` takes a decoded message of any topic and returns the derived
     (suffix, message) pairs it completes: ``viz/transforms`` once a tick's joints and pose are both
-    in, ``viz/world`` per ``sim/world``, ``viz/log`` per ``log/*``. ``set_urdf`` (re)reads the
+    in, ``viz/joints`` per ``sim/joints``, ``viz/world`` per ``sim/world``, ``viz/log`` per
+    ``log/*``. ``set_urdf`` (re)reads the
     robot and returns its ``viz/robot`` scene.
     """
 
@@ -344,8 +353,10 @@ class SceneDeriver:
 
     def offer(self, suffix: str, msg: object) -> list[tuple[str, m.Message]]:
         """The derived messages this one completes (often none)."""
+        derived: list[tuple[str, m.Message]] = []
         if isinstance(msg, m.JointState):
             self.stamp = max(self.stamp, msg.stamp)
+            derived.append(("viz/joints", named_angles(msg)))
             pair = self.pairing.joints(msg)
         elif isinstance(msg, m.BodyPose):
             pair = self.pairing.pose(msg)
@@ -355,6 +366,6 @@ class SceneDeriver:
             return [("viz/log", foxglove_log(msg, self.stamp))]
         else:
             return []
-        if pair is None or self.model is None:
-            return []
-        return [("viz/transforms", link_transforms(self.model, pair[0], pair[1]))]
+        if pair is not None and self.model is not None:
+            derived.append(("viz/transforms", link_transforms(self.model, pair[0], pair[1])))
+        return derived

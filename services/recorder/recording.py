@@ -160,6 +160,8 @@ class Recording:
         """Write viz/* messages derived from what was just recorded (stamped like their source)."""
         for suffix, out in derived:
             stats = self._channel(self.prefix + suffix)
+            if (tick := getattr(out, "tick", None)) is not None:
+                stats.see_tick(tick)
             self.writer.add_message(stats.channel_id, log_time=receive_ns, publish_time=self.last_stamp_ns,
                                     data=self._encoder.encode(out), sequence=stats.count)
             stats.count += 1

@@ -1,0 +1,111 @@
+"""view: a Foxglove WebSocket server showing one robot live, in 3D (docs/recording-and-evaluation.md).
+
+Consumes ``phasmid/<robot>/**`` (never a lockstep participant: it cannot slow the loop down, and
+misses nothing it is fast enough for); publishes nothing on the bus but its log events. Every
+key becomes a Foxglove channel; ``viz/*`` (transforms, robot, world, joints, log) is derived as
+in recordings (``bridge.py``). Prints the ``ws://`` address and the Foxglove app link.
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+import time
+
+import zenoh
+
+from phasmid.shared import robot as R
+from phasmid.shared.process_args import parse_service_args
+from phasmid.shared.service import Service
+
+from .bridge import Bridge, ChannelLike
+
+DEFAULT_PORT = 8765  # Foxglove's own default for a WebSocket data source
+FIFO_CAPACITY = 50_000  # samples zenoh may queue for us (~1 s of a walking run at full speed)
+DRAIN_BATCH = 2_000
+POLL_INTERVAL = 0.005  # s to sleep when the queue is empty
+RESEND_EVERY = 2.0  # s between re-sends of the robot's and the world's scenes (for clients that join late)
+URDF_QUERY_EVERY = 1.0  # s between attempts to fetch the sim's URDF (this installation's is used meanwhile)
+
+
+def make_foxglove_channel(topic: str, schema_name: str, schema: bytes) -> ChannelLike:
+    """A JSON channel on the Foxglove server with the recorder's schema for this topic."""
+    import foxglove
+
+    if not schema_name:
+        return foxglove.Channel(topic, message_encoding="json")
+    return foxglove.Channel(topic, message_encoding="json",
+                            schema=foxglove.Schema(name=schema_name, encoding="jsonschema", data=schema))
+
+
+def fetch_sim_urdf(svc: Service, done: threading.Event, out: dict[str, str]) -> None:
+    """Ask the sim for its URDF until it answers (it may start after the view)."""
+    while not done.is_set():
+        for reply in svc.session.get(svc.keys.sim_urdf, timeout=1.0):
+            if reply.ok is not None:
+                out["urdf"] = reply.ok.payload.to_string()
+                return
+        done.wait(URDF_QUERY_EVERY)
+
+
+def run(svc: Service, host: str, port: int) -> int:
+    """Serve until stopped."""
+    import foxglove
+
+    try:
+        server = foxglove.start_server(name=f"phasmid {svc.config.bus.robot}", host=host, port=port)
+    except Exception as e:  # the SDK raises its own error types (port taken, bad address)
+        svc.log("error", "view_port", f"cannot serve Foxglove on {host}:{port}: {e}")
+        print(f"phasmid view: cannot serve on {host}:{port}: {e}", file=sys.stderr)
+        return 2
+    bridge = Bridge(svc.config.bus.robot, R.urdf(), make_foxglove_channel, svc.config.bus.max_payload,
+                    on_reject=lambda key, why: svc.log("warning", "rejected_input", f"not shown, invalid: {why}", key=key))
+    sub = svc.raw_subscribe(svc.keys.all, zenoh.handlers.FifoChannel(FIFO_CAPACITY))
+    urdf: dict[str, str] = {}
+    threading.Thread(target=fetch_sim_urdf, args=(svc, svc.stop_event, urdf), daemon=True).start()
+    url = f"ws://{host}:{server.port}"
+    print(f"view: Foxglove WebSocket on {url}; open {server.app_url() or url} (or Foxglove > Open connection > {url})",
+          flush=True)
+    svc.status.update(url=url, port=server.port)
+    svc.announce()
+    svc.log("info", "view", f"serving {svc.keys.all} on {url}")
+    last_resend = 0.0
+    urdf_used = False
+    try:
+        while not svc.stopping:
+            got = 0
+            while got < DRAIN_BATCH and (sample := sub.try_recv()) is not None:
+                bridge.offer(str(sample.key_expr), sample.payload.to_bytes(), time.time_ns())
+                got += 1
+            if not urdf_used and "urdf" in urdf:
+                try:
+                    bridge.set_urdf(urdf["urdf"], time.time_ns())
+                except ValueError as e:
+                    svc.log("warning", "urdf_unreadable", f"the sim's URDF cannot be drawn ({e}); using this installation's")
+                urdf_used = True
+            now = time.monotonic()
+            if now - last_resend >= RESEND_EVERY:
+                bridge.resend_static(time.time_ns())
+                last_resend = now
+                svc.status.update(forwarded=bridge.counts.forwarded, derived=bridge.counts.derived,
+                                  channels=bridge.counts.channels)
+            if not got:
+                time.sleep(POLL_INTERVAL)
+    finally:
+        server.stop()
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point: ``python -m phasmid.services.view [--host H] [--port P]``."""
+    def extra(p):
+        p.add_argument("--host", default="127.0.0.1", help="address to serve on (0.0.0.0: every interface)")
+        p.add_argument("--port", type=int, default=DEFAULT_PORT, help=f"port (default {DEFAULT_PORT}; 0: any free one)")
+
+    cfg, args = parse_service_args("view", argv, extra)
+    with Service(args.name, cfg) as svc:
+        return run(svc, args.host, args.port)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
