@@ -92,11 +92,11 @@ def cmd_up(cfg: Config, a: argparse.Namespace) -> int:
             return 1
         print(launcher.status_table(), flush=True)
         recording = segment_pattern(base_path(out)) if "recorder" in names else "(off)"
-        print(f"{cfg.time.mode} on {', '.join(cfg.bus.connect)}; recording to {recording};"
-              " Ctrl-C stops", flush=True)
         if "view" in names:
             print(f"view: open ws://127.0.0.1:{a.view_port} in Foxglove (Open connection > Foxglove WebSocket); "
                   f"layout: {LAYOUT_FILE}", flush=True)
+        print(f"{cfg.time.mode} on {', '.join(cfg.bus.connect)}; recording to {recording};"
+              " Ctrl-C stops", flush=True)
         with LaunchLog(cfg) as log:
             owner = OwnerWatch(log.session, cfg) if found is not None and log.session else None
             finished = {"sim"} if cfg.time.max_ticks and "sim" in names else None

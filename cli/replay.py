@@ -4,7 +4,8 @@ Every message goes out on the key it was recorded from, with its recorded payloa
 order, spaced as it was recorded (divided by ``--rate``), so ``phasmid echo``, zenoh's own tools
 or any subscriber see it as if it were live. The segments of a run are one recording (the gap
 between them is kept). ``--topics`` limits it to a key expression; ``--loop`` starts again at the
-end. Metadata, attachments and the recorded schemas are not published (they are not messages).
+end. Metadata, attachments and the recorded schemas are not published (they are not messages),
+nor are the derived ``viz/*`` channels (``phasmid view`` derives them from the replayed topics).
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from mcap.reader import make_reader
 
 from phasmid.shared.bus import open_session
 from phasmid.shared.config import Config
+from phasmid.shared.keys import ROOT, topic_for
 
 # Longest a replay sleeps in one go: a stop request (Ctrl-C) is seen within this.
 MAX_SLEEP = 0.1
@@ -43,6 +45,7 @@ def replay_once(session: zenoh.Session, files: list[Path], rate: float, keyexpr:
     """Publish the messages of ``files`` (segments of one recording, in order) once."""
     wanted = zenoh.KeyExpr(keyexpr) if keyexpr else None
     matches: dict[str, bool] = {}
+    derived: dict[str, bool] = {}  # topic -> a viz/* channel the recorder derived (not replayed)
     t0_wall = time.monotonic()
     first = last = None
     n = 0
@@ -50,6 +53,12 @@ def replay_once(session: zenoh.Session, files: list[Path], rate: float, keyexpr:
         with open(path, "rb") as f:
             for _schema, channel, message in make_reader(f).iter_messages(log_time_order=True):
                 topic = channel.topic
+                if topic not in derived:
+                    suffix = topic.split("/", 2)[-1] if topic.startswith(ROOT + "/") else ""
+                    t = topic_for(suffix) if suffix else None
+                    derived[topic] = bool(t and t.derived)
+                if derived[topic]:
+                    continue
                 if wanted is not None:
                     if topic not in matches:
                         matches[topic] = wanted.intersects(zenoh.KeyExpr(topic))

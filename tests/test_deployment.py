@@ -48,7 +48,7 @@ def test_an_unknown_role_is_a_clear_error(tmp_path, capsys):
 
 # The third-party packages a service's code imports, and the extra (pyproject.toml) that brings them.
 EXTRA_OF = {"sapien": "sim", "nengo": "brain", "numba": "brain", "nest": "vision", "matplotlib": "eval",
-            "dask": "sweep", "distributed": "sweep"}
+            "dask": "sweep", "distributed": "sweep", "foxglove": "view"}
 
 
 def _third_party_imports(folder: Path) -> set[str]:

@@ -9,6 +9,7 @@ import re
 import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -185,3 +186,34 @@ def test_amputee_coupling_pairs_the_legs_around_the_gap_and_measures_their_phase
     sw[:, 0], sw[:, 4] = front, hind
     ph = F.relative_phases(sw, t, 0, 4)
     assert len(ph) >= 8 and np.allclose(ph, 0.5, atol=0.02)
+
+
+@pytest.mark.parametrize("name", ["obstacle", "braitenberg"])
+def test_a_run_recording_opens_in_3d_with_transforms_and_scenes_that_match_foxglove_schemas(runs, name):
+    """What Foxglove's 3D panel reads from a recording: a FrameTransforms per tick, the robot's and
+    the world's SceneUpdates (the obstacle box, the red target), checked against Foxglove's own
+    definitions and against the JSON Schema recorded with each channel."""
+    import jsonschema
+    from foxglove_schemas import descriptor, problems
+    from mcap.reader import make_reader
+
+    seen: dict[str, list[dict]] = {}
+    schemas: dict[str, tuple[str, dict]] = {}
+    for path in sorted(Path(runs[name]["recording"]).parent.glob("run.*.mcap")):
+        with open(path, "rb") as f:
+            for schema, channel, message in make_reader(f).iter_messages():
+                suffix = channel.topic.removeprefix("phasmid/lauron/")
+                if suffix in ("viz/transforms", "viz/robot", "viz/world", "viz/log", "sim/joints"):
+                    seen.setdefault(suffix, []).append(json.loads(message.data))
+                    schemas[suffix] = (schema.name, json.loads(schema.data))
+    assert len(seen["viz/transforms"]) == len(seen["sim/joints"])  # one per tick
+    for suffix in ("viz/transforms", "viz/robot", "viz/world", "viz/log"):
+        schema_name, json_schema = schemas[suffix]
+        assert schema_name.startswith("foxglove."), suffix
+        for msg in seen[suffix][:50] + seen[suffix][-50:]:
+            assert problems(msg, descriptor(schema_name)) == [], suffix
+            jsonschema.validate(msg, json_schema)
+    objects = [e for s in seen["viz/world"] for e in s["entities"]]
+    assert objects and all(e["frame_id"] == "world" for e in objects)
+    links = {t["child_frame_id"] for t in seen["viz/transforms"][-1]["transforms"]}
+    assert {e["frame_id"] for s in seen["viz/robot"] for e in s["entities"]} <= links
