@@ -15,6 +15,7 @@ import platform
 import statistics
 import sys
 import tempfile
+import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -303,6 +304,120 @@ def bench_startup(tmp: Path, pairs: int = 2) -> dict:
             "warm_command_to_verdict_median_s": med["warm"][1], "before_command_to_verdict_median_s": med["before"][1]}
 
 
+def bench_recorder_viz(tmp: Path, pairs: int = 2) -> dict:
+    """The walking loop with the recorder deriving the Foxglove 3D channels (viz/*, the default)
+    and without (recorder.viz=false), alternated in one run: real-time factors and the
+    recorder's CPU per tick (the run's cpu.json, start-up excluded); medians and their ratios."""
+    rtf: dict[str, list[float]] = {"viz": [], "no_viz": []}
+    rec_ms: dict[str, list[float]] = {"viz": [], "no_viz": []}
+    for i in range(pairs):
+        for kind in rtf:
+            tag = f"_{kind}{i}"
+            r = bench_walking_loop(tmp, camera=True, tag=tag, sets=(f"recorder.viz={'true' if kind == 'viz' else 'false'}",))
+            cpu = json.loads((tmp / f"walk_cam{tag}" / "cpu.json").read_text())
+            rtf[kind].append(r["real_time_factor"])
+            rec_ms[kind].append(round(cpu["cpu_s_by_process"]["recorder"] / cpu["ticks"] * 1e3, 3))
+    med = {k: statistics.median(v) for k, v in rtf.items()}
+    ms = {k: statistics.median(v) for k, v in rec_ms.items()}
+    return {"real_time_factors": rtf, "recorder_ms_per_tick": rec_ms, "viz_median": med["viz"],
+            "no_viz_median": med["no_viz"], "rtf_ratio": round(med["viz"] / med["no_viz"], 2),
+            "recorder_ms_per_tick_viz": ms["viz"], "recorder_ms_per_tick_no_viz": ms["no_viz"]}
+
+
+def _foxglove_client(url: str, topics: set[str], stop: threading.Event, counts: dict[str, int]) -> None:
+    """A minimal Foxglove WebSocket client (the published protocol): subscribe to ``topics``, count messages."""
+    import asyncio
+
+    import websockets
+
+    async def session() -> None:
+        subscribed: dict[int, str] = {}
+        async with websockets.connect(url, subprotocols=["foxglove.sdk.v1", "foxglove.websocket.v1"], max_size=None,
+                                      proxy=None) as ws:
+            while not stop.is_set():
+                try:
+                    frame = await asyncio.wait_for(ws.recv(), timeout=0.5)
+                except TimeoutError:
+                    continue
+                if isinstance(frame, str):
+                    msg = json.loads(frame)
+                    if msg.get("op") == "advertise":
+                        subs = []
+                        for ch in msg["channels"]:
+                            if ch["topic"] in topics and ch["topic"] not in subscribed.values():
+                                subscribed[len(subscribed) + 1] = ch["topic"]
+                                subs.append({"id": len(subscribed), "channelId": ch["id"]})
+                        if subs:
+                            await ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
+                elif frame[0] == 1:
+                    topic = subscribed.get(int.from_bytes(frame[1:5], "little"), "?")
+                    counts[topic] = counts.get(topic, 0) + 1
+
+    for _ in range(60):  # until the view serves
+        try:
+            asyncio.run(session())
+            return
+        except OSError:
+            time.sleep(0.5)
+
+
+def bench_view_cost(tmp: Path, pairs: int = 2) -> dict:
+    """The walking loop (`phasmid run forward` on a router of the bench's own) with nobody watching
+    and with `phasmid view` serving a Foxglove client subscribed to the transforms, pose and camera,
+    alternated in one run: real-time factors, their median ratio, the view's CPU per tick."""
+    import subprocess
+
+    from phasmid.cli.launcher import free_port
+
+    rtf: dict[str, list[float]] = {"alone": [], "watched": []}
+    view_ms: list[float] = []
+    delivered: list[dict[str, int]] = []
+    for i in range(pairs):
+        for kind in rtf:
+            b = Bench(tmp / f"view_{kind}{i}")
+            stop = threading.Event()
+            client = view = None
+            counts: dict[str, int] = {}
+            try:
+                if kind == "watched":
+                    port = free_port()
+                    view = subprocess.Popen([sys.executable, "-m", "phasmid.cli.main", "view", "--port", str(port),
+                                             "--router", f"tcp/127.0.0.1:{b.port}"], stdout=subprocess.DEVNULL,
+                                            stderr=subprocess.DEVNULL)
+                    key = "phasmid/lauron/"
+                    client = threading.Thread(target=_foxglove_client, daemon=True, args=(
+                        f"ws://127.0.0.1:{port}", {key + "viz/transforms", key + "sim/pose", key + "sim/camera"},
+                        stop, counts))
+                    client.start()
+                    time.sleep(3)
+                run_dir = tmp / f"view_{kind}{i}" / "run"
+                cpu0 = _cpu_seconds(view.pid) if view else 0.0
+                subprocess.run([sys.executable, "-m", "phasmid.cli.main", "run", "forward", "--run-dir", str(run_dir),
+                                "--router", f"tcp/127.0.0.1:{b.port}"], capture_output=True, text=True, timeout=900)
+                result = json.loads((run_dir / "metrics.json").read_text())
+                rtf[kind].append(result["metrics"]["real_time_factor"])
+                if view:
+                    ticks = json.loads((run_dir / "cpu.json").read_text())["ticks"]
+                    view_ms.append(round((_cpu_seconds(view.pid) - cpu0) / ticks * 1e3, 3))
+                    delivered.append(dict(counts))
+            finally:
+                stop.set()
+                if view:
+                    view.terminate()
+                    view.wait(timeout=20)
+                b.close()
+    med = {k: statistics.median(v) for k, v in rtf.items()}
+    return {"real_time_factors": rtf, "alone_median": med["alone"], "watched_median": med["watched"],
+            "rtf_ratio": round(med["watched"] / med["alone"], 2), "view_ms_per_tick": view_ms,
+            "client_received": delivered}
+
+
+def _cpu_seconds(pid: int) -> float:
+    """User + system CPU seconds of a process so far (/proc)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def reference_python(rev: str) -> str:
     """An installation of revision ``rev`` beside this one (a git worktree with its own venv, made
     once under .bench-ref/), so a comparison runs the old code on the same machine in one run."""
@@ -462,6 +577,8 @@ def main() -> int:
         "walking_loop_latency_hold": lambda: bench_walking_latency_hold(tmp),
         "walking_loop_bus_modes": lambda: bench_walking_bus_modes(tmp),
         "startup": lambda: bench_startup(tmp),
+        "recorder_viz": lambda: bench_recorder_viz(tmp),
+        "view_cost": lambda: bench_view_cost(tmp),
         "braitenberg": lambda: bench_braitenberg(tmp),
         "walking_loop_vs_reference": lambda: bench_walking_vs_reference(tmp, a.reference),
         "eval_30min": lambda: bench_eval_30min(tmp),

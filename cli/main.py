@@ -193,6 +193,17 @@ def cmd_replay(cfg: Config, a: argparse.Namespace) -> int:
     except SegmentError as e:
         print(f"phasmid replay: {e}", file=sys.stderr)
         return 1
+    if a.check:
+        import shlex
+        import tempfile
+
+        from .replay_check import main_check
+
+        if not a.service:
+            print("phasmid replay --check: name the layer to check with --service (e.g. legs-motor)", file=sys.stderr)
+            return 2
+        run_dir = Path(a.run_dir) if a.run_dir else Path(tempfile.mkdtemp(prefix="phasmid-check-"))
+        return main_check(files, a.service, run_dir, shlex.split(a.service_args))
     keyexpr = full_key(Keys(cfg.bus.robot), a.topics) if a.topics else None
     return main_replay(cfg, files, a.rate, a.loop, keyexpr)
 
@@ -326,6 +337,12 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--rate", type=float, default=1.0, help="speed factor (2: twice as fast)")
     rp.add_argument("--loop", action="store_true", help="start again at the end")
     rp.add_argument("--topics", metavar="KEYEXPR", help="only these keys, e.g. 'sim/**' (relative to phasmid/<robot>/)")
+    rp.add_argument("--check", action="store_true", help="instead: feed one service (--service) its recorded inputs "
+                    "in lockstep and compare its outputs with the recorded ones, byte for byte")
+    rp.add_argument("--service", help="with --check: the layer to check, e.g. legs-motor, legs-local, patterns")
+    rp.add_argument("--service-args", default="", help="with --check: extra arguments the service ran with, "
+                    "e.g. '--disable-leg 2'")
+    rp.add_argument("--run-dir", help="with --check: folder for the service's log (default: a temporary one)")
     rp.set_defaults(func=cmd_replay)
 
     vw = with_config(sub.add_parser("view", help="a Foxglove WebSocket server showing the running robot live, in 3D"))

@@ -79,6 +79,9 @@ class Participant:
         for key, group in groups.items():
             sub_key = key if len(group) > 1 else group[0].key
             svc.subscribe(sub_key, group[0].type, self._on_input)
+        # This process's place in the dataflow, on its status queryable: `phasmid replay --check`
+        # reads it to feed a service its recorded inputs and compare its outputs.
+        svc.status["lockstep"] = {"inputs": [{"key": i.key, "lag": i.lag} for i in inputs], "outputs": []}
 
     # --- inputs ------------------------------------------------------------------------------
 
@@ -243,6 +246,7 @@ class Participant:
     def output(self, key: str) -> None:
         """Declare an output key (one message per tick)."""
         self._outputs[key] = self.svc.publisher(key)
+        self.svc.status["lockstep"]["outputs"].append(key)
 
     def publish(self, tick: int, key: str, msg: Any) -> None:
         """Queue this tick's message on ``key``; ``flush`` (or the next ``wait``) sends it.

@@ -33,6 +33,7 @@ CAMERA_PARENT: Final = "head_tilt"
 # Foxglove (as ROS) expects an image's frame to be optical: z ahead, x right, y down. The camera
 # link looks along +x with z up, so the optical frame is that link turned by this rotation.
 _OPTICAL: Final = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+STATE_ORDER: Final = tuple(R.all_joint_names())  # the URDF joint names in sim/joints' order: legs, then head
 PAIRING_WINDOW: Final = 8  # ticks a half-received pair is kept waiting for its other half
 
 
@@ -97,19 +98,21 @@ class UrdfModel:
     root: str
     joints: list[UrdfJoint]
     visuals: list[UrdfVisual]
-    _origin_rot: np.ndarray = field(init=False, repr=False)
-    _axis_k: np.ndarray = field(init=False, repr=False)
+    _q_origin: np.ndarray = field(init=False, repr=False)
+    _axis: np.ndarray = field(init=False, repr=False)
     _moving: np.ndarray = field(init=False, repr=False)
+    _state_index: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        self._origin_rot = np.stack([j.rotation for j in self.joints]) if self.joints else np.zeros((0, 3, 3))
-        ks = []
-        for j in self.joints:  # the axis' cross-product matrix, for Rodrigues' formula over all joints at once
-            a = np.asarray(j.axis, dtype=float)
-            a = a / (np.linalg.norm(a) or 1.0)
-            ks.append([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
-        self._axis_k = np.array(ks).reshape(-1, 3, 3)
+        # Per joint: the origin's rotation as a quaternion and the unit axis; a joint's child then
+        # sits at q_origin * (axis sin(a/2), cos(a/2)): no matrices per tick.
+        origins = np.stack([j.rotation for j in self.joints]) if self.joints else np.zeros((0, 3, 3))
+        self._q_origin = quaternions(origins)
+        axes = np.array([j.axis for j in self.joints], dtype=float).reshape(-1, 3)
+        self._axis = axes / np.maximum(np.linalg.norm(axes, axis=1, keepdims=True), 1e-12)
         self._moving = np.array([j.kind != "fixed" for j in self.joints], dtype=bool)
+        order = {name: i for i, name in enumerate(STATE_ORDER)}
+        self._state_index = np.array([order.get(j.name, -1) for j in self.joints], dtype=int)
 
     @classmethod
     def parse(cls, text: str) -> UrdfModel:
@@ -143,13 +146,18 @@ class UrdfModel:
         visuals = [v for link in doc.findall("link") for v in _link_visuals(link, colors)]
         return cls(name=doc.get("name", "robot"), root=roots[0], joints=joints, visuals=visuals)
 
-    def link_rotations(self, angles: dict[str, float]) -> np.ndarray:
-        """Each joint's child rotation in its parent, (n, 3, 3), for the given joint angles."""
-        q = np.array([angles.get(j.name, 0.0) for j in self.joints]) * self._moving
-        s, c = np.sin(q)[:, None, None], np.cos(q)[:, None, None]
-        k = self._axis_k
-        turn = np.eye(3) + s * k + (1.0 - c) * (k @ k)
-        return self._origin_rot @ turn
+    def link_quaternions(self, state: np.ndarray) -> np.ndarray:
+        """Each joint's child orientation in its parent, (n, 4) as (x, y, z, w), for the joint
+        angles ``state`` in ``STATE_ORDER`` (a joint not in it, or fixed, stays at its origin)."""
+        q = np.where(self._state_index >= 0, state[self._state_index], 0.0) * self._moving
+        half = q / 2
+        s, c = np.sin(half), np.cos(half)
+        bx, by, bz, bw = self._axis[:, 0] * s, self._axis[:, 1] * s, self._axis[:, 2] * s, c
+        ax, ay, az, aw = self._q_origin.T
+        return np.stack([aw * bx + ax * bw + ay * bz - az * by,
+                         aw * by - ax * bz + ay * bw + az * bx,
+                         aw * bz + ax * by - ay * bx + az * bw,
+                         aw * bw - ax * bx - ay * by - az * bz], axis=1)
 
 
 def _link_visuals(link: ET.Element, colors: dict[str, tuple[float, ...]]) -> list[UrdfVisual]:
@@ -185,12 +193,9 @@ def _link_visuals(link: ET.Element, colors: dict[str, tuple[float, ...]]) -> lis
     return out
 
 
-def joint_angles(joints: m.JointState) -> dict[str, float]:
-    """URDF joint name -> measured angle, from a ``sim/joints`` message."""
-    angles = {name: q for leg, row in zip(R.LEGS, joints.position, strict=True)
-              for name, q in zip(leg.joint_names(), row, strict=True)}
-    angles.update(zip(R.HEAD_JOINTS, joints.head, strict=True))
-    return angles
+def joint_state_vector(joints: m.JointState) -> np.ndarray:
+    """The measured angles of a ``sim/joints`` message in ``STATE_ORDER``."""
+    return np.array([a for row in joints.position for a in row] + list(joints.head))
 
 
 def named_angles(joints: m.JointState) -> m.JointAngles:
@@ -215,7 +220,7 @@ def link_transforms(model: UrdfModel, joints: m.JointState, pose: m.BodyPose | N
         out.append(m.FrameTransform(timestamp=stamp, parent_frame_id=pose.frame_id or WORLD_FRAME,
                                     child_frame_id=model.root, translation=m.Vector3(x=p.x, y=p.y, z=p.z),
                                     rotation=m.Quaternion(x=o.x, y=o.y, z=o.z, w=o.w)))
-    quats = quaternions(model.link_rotations(joint_angles(joints)))
+    quats = model.link_quaternions(joint_state_vector(joints))
     for j, q in zip(model.joints, quats.tolist(), strict=True):
         out.append(m.FrameTransform(timestamp=stamp, parent_frame_id=j.parent, child_frame_id=j.child,
                                     translation=m.Vector3(x=j.xyz[0], y=j.xyz[1], z=j.xyz[2]),

@@ -1,14 +1,19 @@
-"""``phasmid replay``: a recording is published again, in order, with its timing (scaled)."""
+"""``phasmid replay``: a recording is published again, in order, with its timing (scaled), to our
+client and to zenoh's own CLI; ``phasmid replay --check`` runs one layer against a recording."""
 
 from __future__ import annotations
 
+import json
+import re
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import msgspec
 import pytest
 from bus_client import BusClient
+from mcap.reader import make_reader
 from mcap.writer import Writer
 
 from phasmid.shared import messages as m
@@ -53,3 +58,105 @@ def test_replay_publishes_the_segments_in_order_scaled_in_time_and_only_the_chos
         assert took >= 0.45  # 1 s of recording at 2x cannot go out faster than 0.5 s
     finally:
         bus.close()
+
+
+# --- a real run: replay to zenoh's own CLI, and one layer checked against the recording -------------------
+
+
+@pytest.fixture(scope="module")
+def recorded_run(tmp_path_factory) -> Path:
+    """A 3 s lockstep `phasmid run forward` (camera off): its recording's segment."""
+    run_dir = tmp_path_factory.mktemp("replay_run") / "run"
+    r = subprocess.run([sys.executable, "-m", "phasmid.cli.main", "run", "forward", "--duration", "3",
+                        "--run-dir", str(run_dir), "--set", "sim.camera.enabled=false"],
+                       capture_output=True, text=True, timeout=600)
+    segments = sorted(run_dir.glob("run.*.mcap"))
+    assert segments, r.stdout + r.stderr
+    return segments[0]
+
+
+def _payloads(path: Path, topic: str) -> list[bytes]:
+    with open(path, "rb") as f:
+        return [msg.data for _s, _c, msg in make_reader(f).iter_messages(topics=[topic], log_time_order=True)]
+
+
+def test_a_replayed_run_reaches_zenoh_s_own_cli_subscriber_on_sim_pose_and_leaves_out_the_derived_viz(
+        procs, recorded_run):
+    zenoh_cli = Path(sys.executable).with_name("zenoh")
+    sub = subprocess.Popen([str(zenoh_cli), "--mode", "client", "--connect", procs.endpoint, "subscribe",
+                            "-k", "phasmid/lauron/sim/pose"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    bus = BusClient(procs.config())
+    try:
+        time.sleep(2.0)  # the CLI's subscription reaches the router
+        r = subprocess.run([sys.executable, "-m", "phasmid.cli.main", "replay", str(recorded_run), "--rate", "4",
+                            "--router", procs.endpoint], capture_output=True, text=True, timeout=120)
+        assert r.returncode == 0, r.stdout + r.stderr
+        recorded = _payloads(recorded_run, "phasmid/lauron/sim/pose")
+        assert bus.wait_for(lambda: bus.count("sim/pose") == len(recorded), timeout=20)
+        assert not [k for k in bus.samples if k.startswith("viz/")]  # derived: a view derives them again
+    finally:
+        time.sleep(1.0)
+        sub.terminate()
+        out, _ = sub.communicate(timeout=10)
+        bus.close()
+    lines = [line for line in out.splitlines() if '"pose"' in line]
+    assert len(lines) >= len(recorded) * 0.9, out[-2000:]
+    assert json.loads(lines[0][lines[0].index("{"):]) == json.loads(recorded[0])
+
+
+def _check(recording: Path, service: str, tmp_path: Path) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "phasmid.cli.main", "replay", str(recording), "--check",
+                           "--service", service, "--run-dir", str(tmp_path / f"check_{service}")],
+                          capture_output=True, text=True, timeout=600)
+
+
+@pytest.mark.parametrize("service", ["legs-motor", "legs-local"])
+def test_replay_check_finds_every_output_of_the_layer_identical_on_an_unmodified_recording(
+        recorded_run, service, tmp_path):
+    r = _check(recorded_run, service, tmp_path)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert f"identical: every output of {service} is the recorded one" in r.stdout
+    assert re.search(r"over \d{3} recorded ticks", r.stderr)
+
+
+def _altered_copy(src: Path, dst: Path, topic: str, tick: int, change) -> None:
+    """``src`` with one message (``topic`` at ``tick``) changed by ``change(dict)``."""
+    with open(src, "rb") as f_in, open(dst, "wb") as f_out:
+        reader = make_reader(f_in)
+        w = Writer(f_out)
+        w.start()
+        summary = reader.get_summary()
+        sids = {sid: w.register_schema(s.name, s.encoding, s.data) for sid, s in summary.schemas.items()}
+        cids = {cid: w.register_channel(c.topic, c.message_encoding, sids.get(c.schema_id, 0), c.metadata)
+                for cid, c in summary.channels.items()}
+        for md in reader.iter_metadata():
+            w.add_metadata(md.name, md.metadata)
+        for _s, channel, msg in reader.iter_messages(log_time_order=False):
+            data = msg.data
+            if channel.topic == topic and json.loads(data)["tick"] == tick:
+                body = json.loads(data)
+                change(body)
+                data = json.dumps(body, separators=(",", ":")).encode()
+            w.add_message(cids[channel.id], log_time=msg.log_time, publish_time=msg.publish_time, data=data,
+                          sequence=msg.sequence)
+        w.finish()
+
+
+@pytest.mark.parametrize(("service", "topic", "tick", "field"), [
+    ("legs-motor", "phasmid/lauron/legs/2/command", 120, "q[1]"),
+    ("legs-local", "phasmid/lauron/legs/4/behaviour", 150, "u"),
+])
+def test_replay_check_names_the_tick_key_and_field_of_an_altered_output(recorded_run, service, topic, tick, field,
+                                                                         tmp_path):
+    altered = tmp_path / "altered.mcap"
+
+    def change(body):
+        if field == "q[1]":
+            body["q"][1] = round(body["q"][1] + 0.001, 6)
+        else:
+            body[field] = round(min(1.0, body[field] + 0.01) if body[field] < 1 else 0.5, 6)
+
+    _altered_copy(recorded_run, altered, topic, tick, change)
+    r = _check(altered, service, tmp_path)
+    assert r.returncode == 1, r.stdout + r.stderr
+    assert f"DIFFERS at tick {tick}, {topic}: $.{field}: recorded" in r.stdout
