@@ -208,7 +208,7 @@ def _feed_and_compare(session: zenoh.Session, flow: dict[str, Any], by_key: dict
     compared = 0
     for tick in ticks:
         # feed every input tick the outputs of `tick` need: input tick tick - lag, for every lag
-        while fed < tick - min_lag:
+        while fed < max(tick - min_lag, 0):  # at least tick 0: a participant starts when its first input arrives
             fed += 1
             for key, _lag in inputs:
                 data = by_key[key].get(fed)

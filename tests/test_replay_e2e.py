@@ -4,9 +4,11 @@ client and to zenoh's own CLI; ``phasmid replay --check`` runs one layer against
 from __future__ import annotations
 
 import json
+import os
 import re
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -84,24 +86,37 @@ def test_a_replayed_run_reaches_zenoh_s_own_cli_subscriber_on_sim_pose_and_leave
         procs, recorded_run):
     zenoh_cli = Path(sys.executable).with_name("zenoh")
     sub = subprocess.Popen([str(zenoh_cli), "--mode", "client", "--connect", procs.endpoint, "subscribe",
-                            "-k", "phasmid/lauron/sim/pose"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+                            "-k", "phasmid/lauron/sim/pose", "--decoder", "text"],
+                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                           env={**os.environ, "PYTHONUNBUFFERED": "1"})  # its lines reach us before it is stopped
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.extend(iter(sub.stdout.readline, "")), daemon=True)
+    reader.start()
     bus = BusClient(procs.config())
+    recorded = _payloads(recorded_run, "phasmid/lauron/sim/pose")
     try:
-        time.sleep(2.0)  # the CLI's subscription reaches the router
+        deadline = time.monotonic() + 30
+        while not lines and time.monotonic() < deadline:  # the CLI is subscribed once it prints a probe
+            bus.put("sim/pose", b'{"probe": true}')
+            time.sleep(0.3)
+        assert lines, "the zenoh CLI never received a probe"
+        probes = len(lines)
+        time.sleep(0.5)
         r = subprocess.run([sys.executable, "-m", "phasmid.cli.main", "replay", str(recorded_run), "--rate", "4",
                             "--router", procs.endpoint], capture_output=True, text=True, timeout=120)
         assert r.returncode == 0, r.stdout + r.stderr
-        recorded = _payloads(recorded_run, "phasmid/lauron/sim/pose")
-        assert bus.wait_for(lambda: bus.count("sim/pose") == len(recorded), timeout=20)
+        assert bus.wait_for(lambda: bus.count("sim/pose") >= len(recorded), timeout=20)
         assert not [k for k in bus.samples if k.startswith("viz/")]  # derived: a view derives them again
+        deadline = time.monotonic() + 10
+        while len([x for x in lines if '"tick"' in x]) < len(recorded) and time.monotonic() < deadline:
+            time.sleep(0.2)
     finally:
-        time.sleep(1.0)
         sub.terminate()
-        out, _ = sub.communicate(timeout=10)
+        sub.wait(timeout=10)
         bus.close()
-    lines = [line for line in out.splitlines() if '"pose"' in line]
-    assert len(lines) >= len(recorded) * 0.9, out[-2000:]
-    assert json.loads(lines[0][lines[0].index("{"):]) == json.loads(recorded[0])
+    got = [x for x in lines[probes:] if '"tick"' in x]
+    assert len(got) == len(recorded), "".join(lines[-5:])
+    assert [json.loads(x[x.index("{"):]) for x in got] == [json.loads(p) for p in recorded]
 
 
 def _check(recording: Path, service: str, tmp_path: Path) -> subprocess.CompletedProcess:
