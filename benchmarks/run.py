@@ -357,6 +357,8 @@ def _foxglove_client(url: str, topics: set[str], stop: threading.Event, counts: 
         try:
             asyncio.run(session())
             return
+        except websockets.ConnectionClosed:  # the view stopped: the bench is over
+            return
         except OSError:
             time.sleep(0.5)
 

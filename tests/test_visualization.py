@@ -186,8 +186,15 @@ def test_the_bridge_drops_invalid_joints_with_the_reason_and_skips_replayed_viz_
     b.offer(P + "viz/transforms", b'{"transforms": []}', 1)
     b.offer("phasmid/other/sim/joints", msgspec.json.encode(joints(1)), 1)
     assert rejected and "tick" in rejected[0]
-    assert P + "sim/joints" not in made and P + "viz/transforms" not in made
+    assert made[P + "sim/joints"].sent == [] and made[P + "viz/transforms"].sent == []
+    assert "phasmid/other/sim/joints" not in made
     assert b.counts.skipped_viz == 1 and b.counts.forwarded == 0
+
+
+def test_the_bridge_makes_every_declared_channel_at_start_so_clients_see_them_all_on_connect():
+    _b, made, _ = bridge()
+    assert {P + "sim/pose", P + "viz/transforms", P + "legs/5/spikes", P + "braitenberg/neurons"} <= set(made)
+    assert not [t for t in made if "*" in t]
 
 
 def test_the_bridge_resends_the_robot_and_the_world_for_clients_that_join_later():

@@ -18,8 +18,9 @@ from typing import Protocol
 import msgspec
 
 from phasmid.shared import messages as m
+from phasmid.shared import robot as R
 from phasmid.shared.codec import Decoder
-from phasmid.shared.keys import ROOT, topic_for
+from phasmid.shared.keys import ROOT, TOPICS, topic_for
 from phasmid.shared.visualization import SceneDeriver
 
 # Topics whose payloads the bridge decodes to derive viz/*; all others are forwarded unread.
@@ -50,6 +51,20 @@ class BridgeCounts:
     by_topic: dict[str, int] = field(default_factory=dict)
 
 
+def known_suffixes(legs: int) -> list[str]:
+    """Every concrete topic a run publishes (``legs/*`` for each leg): the view makes their
+    channels at start, so a client sees the whole list when it connects (and never subscribes to
+    a channel in the instant it is being advertised). ``control/cmd/*`` and ``log/*`` are
+    made as their keys appear."""
+    out = []
+    for t in TOPICS:
+        if t.pattern.startswith("legs/*/"):
+            out += [t.pattern.replace("*", str(i)) for i in range(legs)]
+        elif "*" not in t.pattern:
+            out.append(t.pattern)
+    return out
+
+
 def channel_schema(suffix: str) -> tuple[str, bytes]:
     """The schema name and JSON Schema of a topic suffix's channel (an open object for an
     undeclared key, which is forwarded if it is JSON)."""
@@ -74,6 +89,8 @@ class Bridge:
         self.encoder = msgspec.json.Encoder()
         self.counts = BridgeCounts()
         self.world: m.SceneUpdate | None = None  # the newest world scene, re-sent to late clients
+        for suffix in known_suffixes(R.LEG_COUNT):
+            self.channel(suffix)
 
     def channel(self, suffix: str) -> ChannelLike:
         """The Foxglove channel of a topic suffix, made on first use."""
