@@ -36,8 +36,11 @@ class Replayed:
     span_s: float  # recorded time from the first to the last message published
 
 
-def _encoding(message_encoding: str) -> zenoh.Encoding:
-    return zenoh.Encoding.APPLICATION_JSON if message_encoding == "json" else zenoh.Encoding.APPLICATION_OCTET_STREAM
+def _encoding(message_encoding: str, schema_name: str) -> zenoh.Encoding:
+    """The encoding a live publisher gives the key: JSON naming its schema."""
+    if message_encoding != "json":
+        return zenoh.Encoding.APPLICATION_OCTET_STREAM
+    return zenoh.Encoding.APPLICATION_JSON.with_schema(schema_name) if schema_name else zenoh.Encoding.APPLICATION_JSON
 
 
 def replay_once(session: zenoh.Session, files: list[Path], rate: float, keyexpr: str | None,
@@ -51,7 +54,7 @@ def replay_once(session: zenoh.Session, files: list[Path], rate: float, keyexpr:
     n = 0
     for path in files:
         with open(path, "rb") as f:
-            for _schema, channel, message in make_reader(f).iter_messages(log_time_order=True):
+            for schema, channel, message in make_reader(f).iter_messages(log_time_order=True):
                 topic = channel.topic
                 if topic not in derived:
                     suffix = topic.split("/", 2)[-1] if topic.startswith(ROOT + "/") else ""
@@ -72,7 +75,7 @@ def replay_once(session: zenoh.Session, files: list[Path], rate: float, keyexpr:
                 pub = publishers.get(topic)
                 if pub is None:
                     pub = publishers[topic] = session.declare_publisher(
-                        topic, encoding=_encoding(channel.message_encoding),
+                        topic, encoding=_encoding(channel.message_encoding, schema.name if schema else ""),
                         congestion_control=zenoh.CongestionControl.BLOCK)
                 pub.put(message.data)
                 last = message.log_time

@@ -16,8 +16,10 @@ from typing import Any, TypeVar
 
 import zenoh
 
+from . import messages as m
 from .codec import Decoder, Rejection, encode
 from .config import BusConfig, ConfigError
+from .keys import ROOT, topic_for
 
 T = TypeVar("T")
 RejectFn = Callable[[str, Rejection], None]
@@ -100,14 +102,22 @@ def query(session: zenoh.Session, key: str, payload: bytes | str | None = None, 
         querier.undeclare()
 
 
+def encoding_for(key: str) -> zenoh.Encoding:
+    """JSON with the topic's schema name (``application/json;phasmid.JointState``), so any zenoh
+    subscriber can tell what a payload is; plain JSON for a key no topic declares."""
+    parts = key.split("/", 2)
+    t = topic_for(parts[2]) if len(parts) == 3 and parts[0] == ROOT else None
+    return zenoh.Encoding.APPLICATION_JSON.with_schema(m.schema_name(t.type)) if t else zenoh.Encoding.APPLICATION_JSON
+
+
 class TypedPublisher:
-    """Publishes msgspec messages as JSON on one key."""
+    """Publishes msgspec messages as JSON on one key (the encoding names the schema)."""
 
     def __init__(self, session: zenoh.Session, key: str) -> None:
         self.key = key
         self._pub = session.declare_publisher(
             key,
-            encoding=zenoh.Encoding.APPLICATION_JSON,
+            encoding=encoding_for(key),
             congestion_control=zenoh.CongestionControl.BLOCK,
         )
 

@@ -13,6 +13,7 @@ from mcap.reader import make_reader
 from phasmid.services.recorder.segments import segment_path
 from phasmid.shared import messages as m
 from phasmid.shared import robot as R
+from phasmid.shared.bus import open_session
 
 pytestmark = pytest.mark.e2e
 
@@ -199,3 +200,19 @@ def test_world_queryable_adds_lists_removes_and_rejects_bad_requests(procs):
         assert bus.last("sim/clock", m.SimClock).mode == "realtime"
     finally:
         bus.close()
+
+
+def test_every_payload_names_its_schema_in_the_zenoh_encoding(procs):
+    encodings: dict[str, str] = {}
+    with open_session(procs.config().bus) as session:
+        sub = session.declare_subscriber("phasmid/lauron/**", lambda s: encodings.setdefault(
+            str(s.key_expr).removeprefix("phasmid/lauron/"), str(s.encoding)))
+        procs.start("legs-motor", "phasmid.services.sweep", "--hold")
+        procs.wait_alive("legs-motor")
+        procs.start("sim", "phasmid.services.sim", overrides=("time.max_ticks=20",))
+        assert procs.wait_exit("sim", timeout=90) == 0, procs.log("sim")
+        sub.undeclare()
+    assert encodings["sim/joints"] == "application/json;phasmid.JointState"
+    assert encodings["sim/pose"] == "application/json;foxglove.PoseInFrame"
+    assert encodings["legs/0/command"] == "application/json;phasmid.LegCommand"
+    assert encodings["log/sim"] == "application/json;phasmid.LogEvent"
