@@ -47,10 +47,10 @@ def select(expr: str | None, robot: str) -> list[Topic]:
     return [t for t in TOPICS if wanted.intersects(zenoh.KeyExpr(full_pattern(t, robot)))]
 
 
-def table_rows(topics: Iterable[Topic], robot: str) -> list[tuple[str, str, str, str, str]]:
-    """(key, message type, schema name, publisher, per tick) for each topic."""
-    return [(full_pattern(t, robot), t.type.__name__, m.schema_name(t.type), t.publisher, "yes" if t.per_tick else "no")
-            for t in topics]
+def table_rows(topics: Iterable[Topic], robot: str) -> list[tuple[str, str, str, str, str, str]]:
+    """(key, message type, schema name, publisher, rate, per tick) for each topic."""
+    return [(full_pattern(t, robot), t.type.__name__, m.schema_name(t.type), t.publisher, t.rate_text,
+             "yes" if t.per_tick else "no") for t in topics]
 
 
 def schemas(topics: Iterable[Topic], robot: str) -> dict[str, Any]:
@@ -65,7 +65,7 @@ def format_table(rows: list[tuple[str, ...]], header: tuple[str, ...]) -> str:
     return "\n".join(lines)
 
 
-TABLE_HEADER = ("key", "type", "schema", "publisher", "per tick")
+TABLE_HEADER = ("key", "type", "schema", "publisher", "rate", "per tick")
 
 
 def topics_command(expr: str | None, robot: str, with_schema: bool) -> int:
@@ -211,9 +211,9 @@ def render_markdown(robot: str = "lauron") -> str:
         "*Per tick*: in lockstep, exactly one message per control tick (receivers wait for it).",
         "`phasmid topics` prints the same table, `phasmid topics KEYEXPR --schema` the JSON Schemas.",
         "",
-        "| key | message | schema name | publisher | per tick |",
-        "|---|---|---|---|---|",
-        *(f"| `{k}` | [{t}](#{t.lower()}) | `{s}` | {p} | {tick} |" for k, t, s, p, tick in rows),
+        "| key | message | schema name | publisher | rate | per tick |",
+        "|---|---|---|---|---|---|",
+        *(f"| `{k}` | [{t}](#{t.lower()}) | `{s}` | {p} | {r} | {tick} |" for k, t, s, p, r, tick in rows),
         "",
         "Besides the topics: the queryables `sim/world` (payload [WorldRequest](#worldrequest), answer",
         "[WorldReply](#worldreply)), `sim/urdf` (the robot's URDF text) and `status/<process>` (a JSON",

@@ -24,6 +24,12 @@ class Topic:
     publisher: str  # the process that publishes it
     per_tick: bool  # exactly one message per control tick (lockstep)
     derived: bool = False  # computed from other topics by the recorder and the view, never on the bus
+    rate: str = ""  # how often it comes, for people (``phasmid topics``); "" for per-tick topics: every tick
+
+    @property
+    def rate_text(self) -> str:
+        """How often a message comes on this topic."""
+        return self.rate or "every tick (100 Hz)"
 
     def matches(self, suffix: str) -> bool:
         """True when the key suffix (after ``phasmid/<robot>/``) is an instance of this pattern."""
@@ -37,23 +43,23 @@ TOPICS: Final = (
     Topic("sim/contacts", m.FootContacts, "sim", True),
     Topic("sim/pose", m.BodyPose, "sim", True),
     Topic("sim/imu", m.ImuReading, "sim", True),
-    Topic("sim/camera", m.CameraImage, "sim", False),
-    Topic("sim/world", m.WorldState, "sim", False),
+    Topic("sim/camera", m.CameraImage, "sim", False, rate="every sim.camera.every ticks (10 Hz)"),
+    Topic("sim/world", m.WorldState, "sim", False, rate="at tick 0 and when it changes"),
     Topic("legs/*/command", m.LegCommand, "legs-motor", True),
     Topic("legs/*/spikes", m.LegSpikes, "legs-motor", True),
     Topic("legs/*/behaviour", m.LegBehaviour, "legs-local", True),
     Topic("patterns/motivation", m.PatternMotivation, "patterns", True),
     Topic("patterns/state", m.PatternState, "patterns", True),
     Topic("control/drive", m.Drive, "control", True),
-    Topic("control/cmd/*", m.ControlCommand, "a command source", False),
-    Topic("braitenberg/neurons", m.BraitenbergNeurons, "braitenberg", False),
-    Topic("experiment/events", m.ExperimentEvent, "experiment", False),
-    Topic("log/*", m.LogEvent, "any process", False),
+    Topic("control/cmd/*", m.ControlCommand, "a command source", False, rate="as sent (phasmid cmd: 10 Hz)"),
+    Topic("braitenberg/neurons", m.BraitenbergNeurons, "braitenberg", False, rate="per camera frame"),
+    Topic("experiment/events", m.ExperimentEvent, "experiment", False, rate="per schedule step, and the verdict"),
+    Topic("log/*", m.LogEvent, "any process", False, rate="as things happen"),
     # Foxglove's 3D panel and log panel (shared/visualization.py): in recordings and in `phasmid view`
-    Topic("viz/transforms", m.FrameTransforms, "recorder, view (from sim/joints, sim/pose, sim/urdf)", False, True),
-    Topic("viz/robot", m.SceneUpdate, "recorder, view (from sim/urdf)", False, True),
-    Topic("viz/world", m.SceneUpdate, "recorder, view (from sim/world)", False, True),
-    Topic("viz/log", m.Log, "recorder, view (from log/*)", False, True),
+    Topic("viz/transforms", m.FrameTransforms, "recorder, view (from sim/joints, sim/pose, sim/urdf)", False, True, "every tick"),
+    Topic("viz/robot", m.SceneUpdate, "recorder, view (from sim/urdf)", False, True, "at start (view: every 2 s)"),
+    Topic("viz/world", m.SceneUpdate, "recorder, view (from sim/world)", False, True, "with sim/world"),
+    Topic("viz/log", m.Log, "recorder, view (from log/*)", False, True, "with log/*"),
     Topic("viz/joints", m.JointAngles, "recorder, view (from sim/joints)", True, True),
 )
 

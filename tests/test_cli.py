@@ -38,13 +38,16 @@ def test_bare_phasmid_prints_the_help_and_succeeds(capsys):
         assert command in out
 
 
-def test_topics_lists_every_topic_with_type_schema_and_publisher(capsys):
+def test_topics_lists_every_topic_with_type_schema_publisher_and_rate(capsys):
     assert main(["topics"]) == 0
     lines = capsys.readouterr().out.splitlines()
-    assert lines[0].split() == ["key", "type", "schema", "publisher", "per", "tick"]
+    assert lines[0].split() == ["key", "type", "schema", "publisher", "rate", "per", "tick"]
     assert len(lines) == 1 + len(TOPICS)
     pose = next(line for line in lines if line.startswith("phasmid/lauron/sim/pose "))
-    assert pose.split() == ["phasmid/lauron/sim/pose", "BodyPose", "foxglove.PoseInFrame", "sim", "yes"]
+    assert pose.split() == ["phasmid/lauron/sim/pose", "BodyPose", "foxglove.PoseInFrame", "sim", "every", "tick",
+                            "(100", "Hz)", "yes"]
+    camera = next(line for line in lines if line.startswith("phasmid/lauron/sim/camera "))
+    assert "sim.camera.every ticks (10 Hz)" in camera
 
 
 @pytest.mark.parametrize(("expr", "expected"), [
