@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import io
+import itertools
 import json
 import os
 import platform
@@ -250,8 +251,15 @@ def bench_walking_loop(tmp: Path, camera: bool, latency_hold: bool = True, tag: 
     result = json.loads((run_dir / "metrics.json").read_text())
     rtf = result["metrics"]["real_time_factor"]  # the sim's own count (the recorder's receive times lag under load)
     cpu = [line for line in r.stderr.splitlines() if line.startswith("cpu:")]
+    usage = json.loads((run_dir / "cpu.json").read_text())
     return {"real_time_factor": round(rtf, 2), "ticks": n, "camera": camera, "passed": result["pass"],
-            "distance_m": round(result["metrics"]["distance"], 2), "cpu": cpu[0] if cpu else ""}
+            "distance_m": round(result["metrics"]["distance"], 2), "cpu": cpu[0] if cpu else "",
+            "cpu_ms_per_tick_by_process": {k: round(v / max(usage["ticks"], 1) * 1e3, 3)
+                                          for k, v in usage["cpu_s_by_process"].items()},
+            "memory_pss_mb": round(sum(usage.get("pss_peak_mb_by_process", {}).values())),
+            "memory_rss_mb": round(sum(usage.get("rss_peak_mb_by_process", {}).values())),
+            "memory_pss_mb_by_process": usage.get("pss_peak_mb_by_process", {}),
+            "ms_per_tick_by_section": usage.get("ms_per_tick_by_process", {})}
 
 
 def bench_walking_latency_hold(tmp: Path, pairs: int = 2) -> dict:
@@ -420,6 +428,44 @@ def _cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
+def bench_realtime(tmp: Path, seconds: float = 300.0) -> dict:
+    """`phasmid up` at 100 Hz in realtime with camera and the Braitenberg vehicle (showcase world)
+    for ``seconds``: the share of ticks with late inputs (a leg command that missed its tick),
+    how far behind schedule ticks started (the sim's own `behind`), the tick intervals."""
+    import signal
+    import subprocess
+
+    from phasmid.cli.launcher import free_port
+
+    port = free_port()
+    run_dir = tmp / "realtime"
+    up = subprocess.Popen([sys.executable, "-m", "phasmid.cli.main", "up", "--run-dir", str(run_dir),
+                           "--services", "sim,legs-local,legs-motor,patterns,control,braitenberg,recorder",
+                           "--world", "showcase", "--listen", f"tcp/127.0.0.1:{port}", "--set", "sim.camera.enabled=true"],
+                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    for line in up.stdout:
+        if "Ctrl-C stops" in line:
+            break
+    time.sleep(seconds)
+    up.send_signal(signal.SIGINT)
+    up.communicate(timeout=120)
+    late_prev, late_ticks, behind, n = 0, 0, [], 0
+    stamps: list[int] = []
+    with RecordingReader(next(run_dir.glob("run.*.mcap"))) as rec:
+        for _s, msg, t_ns in rec.messages("sim/clock"):
+            n += 1
+            late_ticks += msg.late_inputs > late_prev
+            late_prev = msg.late_inputs
+            behind.append(msg.behind)
+            stamps.append(t_ns)
+    gaps = sorted((b - a) / 1e6 for a, b in itertools.pairwise(stamps))
+    return {"seconds": seconds, "ticks": n, "late_tick_share_pct": round(100 * late_ticks / max(n, 1), 2),
+            "late_ticks": late_ticks, "behind_max_ms": round(max(behind, default=0) * 1e3, 1),
+            "behind_p99_ms": round(sorted(behind)[int(0.99 * (len(behind) - 1))] * 1e3, 2) if behind else 0.0,
+            "ticks_behind_over_5ms": sum(b > 0.005 for b in behind),
+            "tick_interval_max_ms": round(gaps[-1], 1) if gaps else 0.0}
+
+
 def reference_python(rev: str) -> str:
     """An installation of revision ``rev`` beside this one (a git worktree with its own venv, made
     once under .bench-ref/), so a comparison runs the old code on the same machine in one run."""
@@ -581,6 +627,7 @@ def main() -> int:
         "startup": lambda: bench_startup(tmp),
         "recorder_viz": lambda: bench_recorder_viz(tmp),
         "view_cost": lambda: bench_view_cost(tmp),
+        "realtime": lambda: bench_realtime(tmp, float(os.environ.get("PHASMID_BENCH_REALTIME_S", "300"))),
         "braitenberg": lambda: bench_braitenberg(tmp),
         "walking_loop_vs_reference": lambda: bench_walking_vs_reference(tmp, a.reference),
         "eval_30min": lambda: bench_eval_30min(tmp),

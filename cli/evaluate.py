@@ -20,6 +20,34 @@ def _describe(recording: str | Path | list[Path]) -> str | None:
         return None
 
 
+PROGRESS_EVERY = 5.0  # s between progress lines when not on a terminal
+PROGRESS_EVERY_TTY = 0.3  # s between updates of the progress line on a terminal
+
+
+class ReadProgress:
+    """``progress(done, total)`` for one evaluation: a line rewritten in place on a terminal,
+    a plain line every ``PROGRESS_EVERY`` s otherwise."""
+
+    def __init__(self) -> None:
+        self.tty = sys.stderr.isatty()
+        self.t0 = self.last = time.monotonic()
+        self.shown = False
+
+    def __call__(self, done: int, total: int) -> None:
+        now = time.monotonic()
+        final = done >= total
+        if not final and now - self.last < (PROGRESS_EVERY_TTY if self.tty else PROGRESS_EVERY):
+            return
+        if final and not self.shown:
+            return  # a quick file: the closing line says it all
+        self.last, self.shown = now, True
+        text = f"  read {100 * done / max(total, 1):.0f} % ({done / 1e6:.0f} of {total / 1e6:.0f} MB) in {now - self.t0:.0f} s"
+        if self.tty:
+            print("\r" + text, end="\n" if final else "", file=sys.stderr, flush=True)
+        else:
+            print(text, file=sys.stderr, flush=True)
+
+
 def evaluate_recordings(recordings: list[str | Path | list[Path]], out: Path, leg: int = 0) -> int:
     """Write metrics.json and report.html for one recording (or a comparison of two) into
     ``out``; print what was written, notes and verdicts. 0 when written, 1 when not. A
@@ -33,7 +61,7 @@ def evaluate_recordings(recordings: list[str | Path | list[Path]], out: Path, le
             what = _describe(p)
             if what:
                 print(f"evaluating {what} ...", file=sys.stderr, flush=True)
-            evs.append(evaluate(p, leg=leg, workdir=out))
+            evs.append(evaluate(p, leg=leg, workdir=out, progress=ReadProgress()))
             if what:
                 print(f"  read and measured in {time.monotonic() - t0:.1f} s", file=sys.stderr, flush=True)
         written = write(evs, out)

@@ -9,10 +9,12 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import resource
 import sys
 import time
 from pathlib import Path
+from typing import TextIO
 
 import msgspec
 import zenoh
@@ -40,31 +42,72 @@ def children_cpu() -> float:
     return r.ru_utime + r.ru_stime
 
 
-PROGRESS_EVERY = 5.0  # s of wall time between progress lines
+PROGRESS_EVERY = 5.0  # s of wall time between progress lines (not a terminal)
+PROGRESS_EVERY_TTY = 0.5  # s between updates of the one progress line on a terminal
 
 
 class Progress:
-    """Prints how far the sim has got, every ``PROGRESS_EVERY`` s (from ``sim/clock``)."""
+    """How far the run has got: simulated time, real-time factor, distance walked (from
+    ``sim/clock`` and ``sim/pose``; the runner, like the recorder, may read the ground truth).
+    On a terminal one line is rewritten in place; otherwise a plain line every ``PROGRESS_EVERY`` s."""
 
-    def __init__(self, session: zenoh.Session, cfg: Config, ticks: int) -> None:
+    def __init__(self, session: zenoh.Session, cfg: Config, ticks: int, stream: TextIO | None = None) -> None:
         self.ticks, self.dt = ticks, cfg.tick_dt
+        self.stream = stream or sys.stderr
+        self.tty = self.stream.isatty()
         self.tick = 0
+        self.start: tuple[float, float] | None = None
+        self.distance = 0.0
         self.t0 = self.last = time.monotonic()
-        self._sub = session.declare_subscriber(Keys(cfg.bus.robot).sim_clock, self._on)
+        keys = Keys(cfg.bus.robot)
+        self._subs = [session.declare_subscriber(keys.sim_clock, self._on_clock),
+                      session.declare_subscriber(keys.sim_pose, self._on_pose)]
 
-    def _on(self, sample: zenoh.Sample) -> None:
+    def _on_clock(self, sample: zenoh.Sample) -> None:
         with contextlib.suppress(msgspec.DecodeError, msgspec.ValidationError):
             self.tick = msgspec.json.decode(sample.payload.to_bytes(), type=m.SimClock).tick
 
+    def _on_pose(self, sample: zenoh.Sample) -> None:
+        with contextlib.suppress(msgspec.DecodeError, msgspec.ValidationError):
+            p = msgspec.json.decode(sample.payload.to_bytes(), type=m.BodyPose).pose.position
+            self.start = self.start or (p.x, p.y)
+            self.distance = math.hypot(p.x - self.start[0], p.y - self.start[1])
+
+    def line(self, now: float) -> str:
+        """The progress text now."""
+        done = self.tick * self.dt
+        return (f"  {done:.1f} of {self.ticks * self.dt:.1f} s simulated ({done / max(now - self.t0, 1e-9):.2f}x real "
+                f"time), {self.distance:.2f} m from the start")
+
     def show(self) -> bool:
-        """Print a line when it is time; never asks to stop (``Launcher.wait``'s stop callable)."""
+        """Print or update the line when it is time; never asks to stop (``Launcher.wait``'s stop callable)."""
         now = time.monotonic()
-        if now - self.last >= PROGRESS_EVERY:
+        if now - self.last >= (PROGRESS_EVERY_TTY if self.tty else PROGRESS_EVERY):
             self.last = now
-            done = self.tick * self.dt
-            print(f"  {done:.1f} of {self.ticks * self.dt:.1f} s simulated ({done / (now - self.t0):.2f}x real time)",
-                  file=sys.stderr, flush=True)
+            if self.tty:
+                print("\r" + self.line(now), end="", file=self.stream, flush=True)
+            else:
+                print(self.line(now), file=self.stream, flush=True)
         return False
+
+    def close(self) -> None:
+        """End the terminal's progress line."""
+        if self.tty:
+            print(file=self.stream, flush=True)
+
+
+class TimingCollector:
+    """The ``timing`` log events the services publish when they stop (shared/timing.py)."""
+
+    def __init__(self, session: zenoh.Session, cfg: Config) -> None:
+        self.by_process: dict[str, dict[str, float]] = {}
+        self._sub = session.declare_subscriber(Keys(cfg.bus.robot).key("log/*"), self._on)
+
+    def _on(self, sample: zenoh.Sample) -> None:
+        with contextlib.suppress(msgspec.DecodeError, msgspec.ValidationError, json.JSONDecodeError, KeyError):
+            ev = msgspec.json.decode(sample.payload.to_bytes(), type=m.LogEvent)
+            if ev.event == "timing":
+                self.by_process[ev.process] = json.loads(ev.message)["ms_per_tick"]
 
 
 def own_bus(cfg: Config, listen: list[str] | None = None) -> Config:
@@ -92,6 +135,7 @@ def run_headless(cfg: Config, run_dir: Path, services: list[ServiceSpec], ticks:
     print(f"bus: {'own router on' if cfg.run.isolated else 'joining'} {', '.join(cfg.bus.connect)}", file=sys.stderr)
     cpu0 = children_cpu()
     t0 = time.monotonic()
+    timing: TimingCollector | None = None
     try:
         if cfg.run.isolated and not launcher.start_router():
             raise RunFailed("the router did not start")
@@ -111,7 +155,9 @@ def run_headless(cfg: Config, run_dir: Path, services: list[ServiceSpec], ticks:
         t0 = time.monotonic()
         cpu_start = launcher.cpu_seconds()
         progress = Progress(launcher.serving_session, cfg, ticks)
+        timing = TimingCollector(launcher.serving_session, cfg)
         reason = launcher.wait(progress.show, finished={"sim", *(extra_finished or set())})
+        progress.close()
         wall = time.monotonic() - t0
         if reason != "finished":
             name = reason.split()[0]
@@ -126,7 +172,15 @@ def run_headless(cfg: Config, run_dir: Path, services: list[ServiceSpec], ticks:
     # has exited by then, so its share is what it used until its last /proc reading
     per = {n: round(launcher.cpu_at_stop.get(n, cpu_start.get(n, 0.0)) - cpu_start.get(n, 0.0), 3)
            for n in cpu_start}
-    (run_dir / "cpu.json").write_text(json.dumps({"ticks": ticks, "wall_s": wall, "cpu_s_by_process": per}, indent=2))
+    rss = {n: round(mb, 1) for n, mb in launcher.rss_peak_mb.items()}
+    pss = {n: round(mb, 1) for n, mb in launcher.pss_peak_mb.items()}
+    print(f"memory: {sum(pss.values()):.0f} MB in all processes together (peak proportional set sizes; "
+          f"{sum(rss.values()):.0f} MB counting shared libraries once per process): "
+          f"{', '.join(f'{n} {mb:.0f}' for n, mb in sorted(pss.items(), key=lambda x: -x[1]))}", file=sys.stderr)
+    (run_dir / "cpu.json").write_text(json.dumps({"ticks": ticks, "wall_s": wall, "cpu_s_by_process": per,
+                                                  "rss_peak_mb_by_process": rss, "pss_peak_mb_by_process": pss,
+                                                  "ms_per_tick_by_process": timing.by_process if timing else {}},
+                                                 indent=2))
     segments = [p for p in segments_of(base) if p not in before]
     if not segments:
         raise RunFailed(f"the recorder wrote no segment of {base}")

@@ -165,6 +165,8 @@ class Launcher:
         self.command_line = " ".join(sys.argv)
         self.cpu_at_stop: dict[str, float] = {}
         self.cpu_last: dict[str, float] = {}
+        self.rss_peak_mb: dict[str, float] = {}  # per child, sampled while waiting and at shutdown
+        self.pss_peak_mb: dict[str, float] = {}
         self.cpu_latency = CpuLatencyHold(cfg.run.cpu_latency_us)
         self._serving: zenoh.Session | None = None
         self._served: list[object] = []
@@ -267,6 +269,7 @@ class Launcher:
         while not stop():
             if time.monotonic() - last_sample > CPU_SAMPLE_EVERY:
                 self.cpu_last.update(self.cpu_seconds())  # a child's /proc entry goes when it is reaped
+                self._sample_memory()
                 last_sample = time.monotonic()
             for c in list(self.children):
                 rc = c.proc.poll()
@@ -301,9 +304,27 @@ class Launcher:
                 continue
         return out
 
+    def _sample_memory(self) -> None:
+        """Keep each child's peak resident memory: the kernel's high-water mark (VmHWM, shared
+        libraries counted in every process that maps them) and the largest proportional set size
+        seen (Pss: shared pages split between their users, so the sum over processes is the
+        machine's real cost)."""
+        for c in self.children:
+            name = c.spec.name
+            for path, field_name, into in ((f"/proc/{c.proc.pid}/status", "VmHWM:", self.rss_peak_mb),
+                                           (f"/proc/{c.proc.pid}/smaps_rollup", "Pss:", self.pss_peak_mb)):
+                try:
+                    for line in Path(path).read_text().splitlines():
+                        if line.startswith(field_name):
+                            into[name] = max(into.get(name, 0.0), int(line.split()[1]) / 1024)
+                            break
+                except (OSError, ValueError, IndexError):
+                    continue
+
     def shutdown(self, deadline: float = 10.0) -> None:
         """SIGTERM the children in stop order, each group given time to exit; SIGKILL the rest."""
         self.cpu_at_stop = {**self.cpu_last, **self.cpu_seconds()}
+        self._sample_memory()
         end = time.monotonic() + deadline
         for order in sorted({c.spec.stop_order for c in self.children}):
             group = [c for c in self.children if c.spec.stop_order == order and c.proc.poll() is None]

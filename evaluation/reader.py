@@ -18,6 +18,8 @@ from mcap.stream_reader import StreamReader
 from phasmid.services.recorder.segments import SegmentError, display_name, resolve
 from phasmid.shared.keys import ROOT, topic_for
 
+PROGRESS_RECORDS = 20_000  # records between progress calls of a scan (~0.1 s of reading)
+
 
 def _matches(pattern: str, suffix: str) -> bool:
     a, b = pattern.split("/"), suffix.split("/")
@@ -160,7 +162,8 @@ class Recording:
     def has(self, suffix: str) -> bool:
         return suffix in self.channels
 
-    def scan(self, registrations: list[tuple[str, Callable[[str, Any, Any], None], bool]]) -> None:
+    def scan(self, registrations: list[tuple[str, Callable[[str, Any, Any], None], bool]],
+             progress: Callable[[int, int], None] | None = None) -> None:
         """One linear pass over the file(s), for evaluations that need many topics.
 
         Each registration is (pattern, handler, raw): a topic suffix pattern (``*`` = one key
@@ -169,11 +172,16 @@ class Recording:
         the stream once holds one chunk at a time and decodes only what was asked for
         (measured on a 337,000-message file: 230,000 messages/s in 16 MB, where the indexed
         reader took 285 MB, and filtering by topic through the index ran at 10,600/s).
-        Segments are read one after the other: their channel ids are their own."""
+        Segments are read one after the other: their channel ids are their own. ``progress(done,
+        total)`` is called with the bytes read so far, every ``PROGRESS_RECORDS`` records."""
+        total = sum(file.path.stat().st_size for file in self._files)
+        before = 0
         for file in self._files:
             by_channel: dict[int, list[tuple[str, Callable, bool, Any]]] = {}
             with open(file.path, "rb") as f:
-                for rec in StreamReader(f, skip_magic=False, emit_chunks=False).records:
+                for n, rec in enumerate(StreamReader(f, skip_magic=False, emit_chunks=False).records):
+                    if progress is not None and n % PROGRESS_RECORDS == 0:
+                        progress(before + f.tell(), total)
                     if isinstance(rec, McapMessage):
                         for suffix, handler, raw, dec in by_channel.get(rec.channel_id, ()):
                             if raw:
@@ -186,6 +194,9 @@ class Recording:
                         by_channel[rec.id] = [(suffix, handler, raw,
                                                None if raw or t is None else msgspec.json.Decoder(t.type))
                                               for pattern, handler, raw in registrations if _matches(pattern, suffix)]
+            before += file.path.stat().st_size
+        if progress is not None:
+            progress(total, total)
 
     def messages(self, *suffixes: str) -> Iterator[tuple[str, Any, int]]:
         """(suffix, typed message, log_time_ns) for the given topic suffixes, in log-time order

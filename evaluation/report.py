@@ -14,6 +14,7 @@ import html
 import io
 import json
 import tempfile
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -81,8 +82,10 @@ def _open(path: Path | list[Path], notes: list[str], workdir: Path) -> Recording
     return Recording([_usable(p, notes, workdir) for p in files], name=name)
 
 
-def evaluate(path: str | Path | list[Path], leg: int = 0, workdir: Path | None = None) -> Evaluation:
-    """Everything the report needs for one recording (a file, a run folder or its segments)."""
+def evaluate(path: str | Path | list[Path], leg: int = 0, workdir: Path | None = None,
+             progress: Callable[[int, int], None] | None = None) -> Evaluation:
+    """Everything the report needs for one recording (a file, a run folder or its segments);
+    ``progress(bytes read, bytes in all)`` is called along the one pass over it."""
     path = Path(path) if isinstance(path, str | Path) else [Path(p) for p in path]
     notes: list[str] = []
     workdir = workdir or Path(tempfile.mkdtemp(prefix="phasmid-eval-"))
@@ -100,7 +103,7 @@ def evaluate(path: str | Path | list[Path], leg: int = 0, workdir: Path | None =
                 notes.append(f"channel {group} is missing: no {what}")
         # one pass over the file for everything: metrics, the figures' data and the health
         sb, rb, hb = SeriesBuilder(), RunDataBuilder(leg, spike_thinning(rec, leg)), HealthBuilder(control_dt(rec))
-        rec.scan(sb.registrations() + rb.registrations() + hb.registrations())
+        rec.scan(sb.registrations() + rb.registrations() + hb.registrations(), progress)
         series = sb.build()
         metrics = compute_series(series)
         data = rb.build(series)

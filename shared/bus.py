@@ -20,6 +20,7 @@ from . import messages as m
 from .codec import Decoder, Rejection, encode
 from .config import BusConfig, ConfigError
 from .keys import ROOT, topic_for
+from .timing import Sections
 
 T = TypeVar("T")
 RejectFn = Callable[[str, Rejection], None]
@@ -145,13 +146,17 @@ class TypedPublisher:
 
 
 def subscribe(session: zenoh.Session, key: str, t: type[T], on_message: Callable[[str, T], None],
-              on_reject: RejectFn, max_payload: int) -> zenoh.Subscriber:
-    """Subscribe to ``key`` (may be a wildcard); valid messages go to ``on_message(key, msg)``."""
+              on_reject: RejectFn, max_payload: int, sections: Sections | None = None) -> zenoh.Subscriber:
+    """Subscribe to ``key`` (may be a wildcard); valid messages go to ``on_message(key, msg)``
+    (decoding time charged to ``sections`` as ``decode``)."""
     decoder = Decoder(t, max_payload)
 
     def callback(sample: zenoh.Sample) -> None:
         k = str(sample.key_expr)
+        t0 = time.perf_counter()
         msg, rejection = decoder.decode(sample.payload.to_bytes())
+        if sections is not None:
+            sections.add("decode", time.perf_counter() - t0)
         if rejection is not None:
             on_reject(k, rejection)
         else:

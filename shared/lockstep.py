@@ -131,6 +131,13 @@ class Participant:
         self.flush()
         if self.mode == "realtime":
             return self._latest(tick)
+        t0 = time.perf_counter()
+        try:
+            return self._wait_lockstep(tick)
+        finally:
+            self.svc.sections.add("waiting", time.perf_counter() - t0)
+
+    def _wait_lockstep(self, tick: int) -> dict[str, Any] | None:
         start = time.monotonic()
         next_resend = start + self.resend_after
         next_stall = start + self.stall_timeout
@@ -208,12 +215,14 @@ class Participant:
                 if tick is None:
                     return
                 yield tick, self._latest(tick)
+                self.svc.sections.ticks += 1
                 tick += 1
                 continue
             inputs = self.wait(tick)
             if inputs is None:
                 return
             yield tick, inputs
+            self.svc.sections.ticks += 1
             tick += 1
 
     def _wait_newer(self, tick: int) -> int | None:
@@ -254,14 +263,18 @@ class Participant:
         Sending a tick's messages back to back matters here: the first put after a pause costs
         ~20-80 µs (a loopback TCP write that wakes the receiver), the ones right after it ~1 µs
         because zenoh batches them (measured: 18.7, 2.1, 1.1, 1.0 µs for four puts)."""
+        t0 = time.perf_counter()
         self._outbox.append((tick, key, encode(msg)))
+        self.svc.sections.add("encode", time.perf_counter() - t0)
 
     def flush(self) -> None:
         """Send the queued messages in one burst and keep them for re-sending."""
         if not self._outbox:
             return
+        t0 = time.perf_counter()
         for _tick, key, data in self._outbox:
             self._outputs[key].put_bytes(data)
+        self.svc.sections.add("zenoh", time.perf_counter() - t0)
         self._sent.extend(self._outbox)
         newest = self._outbox[-1][0]
         self._outbox.clear()

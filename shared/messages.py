@@ -206,6 +206,7 @@ class SimClock(Stamped, kw_only=True):
     control_dt: Annotated[float, Meta(gt=0)]
     mode: Literal["lockstep", "realtime"]
     late_inputs: Annotated[int, Meta(ge=0)] = 0  # realtime only: commands that missed their tick
+    behind: Annotated[float, Meta(ge=0)] = 0.0  # realtime only: s this tick started after its schedule
     camera: bool = True  # False: the sim runs physics-only (no render device), no frames will come
 
 

@@ -33,6 +33,7 @@ from .codec import Rejection
 from .config import Config
 from .keys import Keys
 from .run_config import identity
+from .timing import Sections
 
 T = TypeVar("T")
 
@@ -49,6 +50,7 @@ class Service:
         self.stop_event = threading.Event()
         self.status: dict[str, Any] = {}
         self.counters: dict[str, int] = {"rejected": 0}
+        self.sections = Sections()  # where this process's time per tick goes (shared/timing.py)
         self.started = time.time()
         self._install_signals = install_signals
         self._session: zenoh.Session | None = None
@@ -76,6 +78,8 @@ class Service:
 
     def __exit__(self, *exc: object) -> None:
         self.stop_event.set()
+        if self.sections.ticks:  # `phasmid run` and the bench collect these (cli/headless.py)
+            self.log("info", "timing", json.dumps({"ticks": self.sections.ticks, "ms_per_tick": self.sections.per_tick_ms()}))
         for d in reversed(self._declared):
             with contextlib.suppress(zenoh.ZError):
                 d.undeclare()
@@ -123,7 +127,7 @@ class Service:
                 self.log("error", "handler_failed", f"handling a message on {k} failed: {e!r}", key=k,
                          value=traceback.format_exc(limit=3)[-400:])
 
-        sub = subscribe(self.session, key, t, guarded, self.reject, self.config.bus.max_payload)
+        sub = subscribe(self.session, key, t, guarded, self.reject, self.config.bus.max_payload, self.sections)
         self._declared.append(sub)
         return sub
 
@@ -189,6 +193,7 @@ class Service:
             "uptime": round(time.time() - self.started, 3),
             "counters": dict(self.counters),
             **identity(self.config),
+            "ms_per_tick": self.sections.per_tick_ms(),
             **self.status,
         }
         q.reply(q.key_expr, json.dumps(body))

@@ -105,6 +105,7 @@ def run(svc: Service, base: Path, command_line: str) -> int:
         svc.log("info", "recording", f"recording {svc.keys.key(cfg.recorder.keyexpr)} to {out}")
         last_flush = time.monotonic()
         last_sample = time.monotonic()
+        clock_key = svc.keys.sim_clock
         attached = False
         stop_by: float | None = None
         while True:
@@ -113,7 +114,11 @@ def run(svc: Service, base: Path, command_line: str) -> int:
                 sample = sub.try_recv()
                 if sample is None:
                     break
-                rec.add(str(sample.key_expr), sample.payload.to_bytes(), time.time_ns())
+                key = str(sample.key_expr)
+                t0 = time.perf_counter()
+                rec.add(key, sample.payload.to_bytes(), time.time_ns())
+                svc.sections.add("recording", time.perf_counter() - t0)
+                svc.sections.ticks += key == clock_key  # the recorder's ticks: the sim's
                 got += 1
             if got:
                 last_sample = time.monotonic()
@@ -135,7 +140,8 @@ def run(svc: Service, base: Path, command_line: str) -> int:
                 attached = True
             now = time.monotonic()
             if now - last_flush >= cfg.recorder.flush_interval:
-                rec.flush()
+                with svc.sections.time("flush"):
+                    rec.flush()
                 last_flush = now
                 svc.status["messages"] = rec.messages
         if not attached:

@@ -114,16 +114,19 @@ def run(svc: Service) -> int:
     stale_ticks = round(cfg.sim.stale_command_after / sim.control_dt)
     stale_legs: list[int] = []
 
+    behind = 0.0  # realtime: how late the current tick started against its schedule
+
     def publish_tick() -> None:
         t = sim.tick
-        part.publish(t, keys.sim_clock, sim.clock(part.late_inputs))
+        part.publish(t, keys.sim_clock, sim.clock(part.late_inputs, behind))
         part.publish(t, keys.sim_joints, sim.joints())
         part.publish(t, keys.sim_contacts, sim.foot_contacts())
         part.publish(t, keys.sim_pose, sim.pose())
         part.publish(t, keys.sim_imu, sim.imu_reading())
         part.flush()
         if sim.camera is not None and t % every == 0:
-            camera_pub.put(sim.image())
+            with svc.sections.time("camera"):
+                camera_pub.put(sim.image())
         svc.status["tick"] = t
 
     svc.announce()
@@ -138,6 +141,7 @@ def run(svc: Service) -> int:
             delay = wall0 + (sim.tick + 1) * sim.control_dt - time.monotonic()
             if delay > 0:
                 svc.stop_event.wait(delay)
+            behind = max(0.0, -delay)
         inputs = part.wait(sim.tick + 1)
         if inputs is None:
             break
@@ -150,8 +154,10 @@ def run(svc: Service) -> int:
                         f"no fresh command for legs {stale}: standing until they come" if stale else
                         "fresh commands again: walking on", tick=sim.tick)
             stale_legs = stale
-        sim.apply(commands)
-        sim.step()
+        with svc.sections.time("physics"):
+            sim.apply(commands)
+            sim.step()
+        svc.sections.ticks += 1
         changed = requests.process(sim)
         if changed:
             world_pub.put(sim.world(changed))

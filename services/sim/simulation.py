@@ -88,10 +88,10 @@ class Simulation:
 
     # --- messages ------------------------------------------------------------------------------
 
-    def clock(self, late_inputs: int = 0) -> m.SimClock:
+    def clock(self, late_inputs: int = 0, behind: float = 0.0) -> m.SimClock:
         return m.SimClock(tick=self.tick, stamp=self.stamp, physics_dt=self.cfg.time.physics_dt,
                           control_dt=self.control_dt, mode=self.cfg.time.mode, late_inputs=late_inputs,
-                          camera=self.camera is not None)
+                          behind=round(behind, 6), camera=self.camera is not None)
 
     def joints(self) -> m.JointState:
         return m.JointState(tick=self.tick, stamp=self.stamp, **self.robot.state())

@@ -143,7 +143,9 @@ def main(argv: list[str] | None = None) -> int:
         for tick, inputs in part.ticks():
             joints = inputs[k.sim_joints]
             seen = {j: inputs[k.leg_behaviour(j)] for j in others}
-            for msg in layer.step(tick, joints.stamp, joints, inputs[k.sim_contacts], inputs[k.pattern_motivation], seen):
+            with svc.sections.time("behaviours"):  # forward kinematics, the behaviours, the Cruse rules
+                out = layer.step(tick, joints.stamp, joints, inputs[k.sim_contacts], inputs[k.pattern_motivation], seen)
+            for msg in out:
                 part.publish(tick, k.leg_behaviour(msg.leg), msg)
             svc.status["tick"] = tick
     return 0

@@ -112,8 +112,9 @@ def main(argv: list[str] | None = None) -> int:
         dt = cfg.time.control_dt
         for tick, inputs in part.ticks():
             behaviours = {i: inputs[k.leg_behaviour(i)] for i in legs}
-            layer.set_inputs(behaviours)
-            q, counts = layer.step()
+            with svc.sections.time("snn"):
+                layer.set_inputs(behaviours)
+                q, counts = layer.step()
             stamp = round(tick * dt, 9)
             for li, i in enumerate(legs):
                 b = behaviours[i]
