@@ -19,6 +19,7 @@ from phasmid.evaluation.reader import Recording
 from phasmid.services.recorder.segments import display_name
 from phasmid.shared import robot as R
 from phasmid.shared.config import Config
+from phasmid.shared.dataflow import node
 from phasmid.shared.experiment import Experiment, ExperimentError, list_experiments, load_experiment, with_speed
 
 from .headless import RunFailed, run_headless
@@ -78,7 +79,8 @@ def experiment_services(exp: Experiment, name: str, variant: str | None, legs_ar
         out.extend(split_per_leg(s) if split_legs and s.name in ("legs-local", "legs-motor") else [s])
     args = ["--experiment", name] + (["--variant", variant] if variant else []) + (
         ["--speed", str(speed)] if speed is not None else [])
-    out.append(ServiceSpec("experiment", "phasmid.services.experiment", args, stop_order=15))
+    runner = node("experiment")
+    out.append(ServiceSpec(runner.name, runner.module, args, stop_order=runner.stop_order))
     return out
 
 

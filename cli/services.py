@@ -2,20 +2,15 @@
 
 from __future__ import annotations
 
+from phasmid.shared.dataflow import NODES
+
 from .launcher import ServiceSpec
 
-# stop_order: producers of sim time first, so every consumer sees the last tick; recorder last.
-KNOWN: dict[str, ServiceSpec] = {
-    "sim": ServiceSpec("sim", "phasmid.services.sim", stop_order=10),
-    "sweep": ServiceSpec("sweep", "phasmid.services.sweep", stop_order=20),
-    "legs-local": ServiceSpec("legs-local", "phasmid.services.legs.local", stop_order=20),
-    "legs-motor": ServiceSpec("legs-motor", "phasmid.services.legs.motor", stop_order=20),
-    "patterns": ServiceSpec("patterns", "phasmid.services.patterns", stop_order=20),
-    "control": ServiceSpec("control", "phasmid.services.control", stop_order=20),
-    "braitenberg": ServiceSpec("braitenberg", "phasmid.services.braitenberg", stop_order=20),
-    "recorder": ServiceSpec("recorder", "phasmid.services.recorder", stop_order=90),
-    "view": ServiceSpec("view", "phasmid.services.view", stop_order=80),
-}
+# Module and stop order from the dataflow (shared/dataflow.py): producers of sim time stop first,
+# so every consumer sees the last tick; the recorder last. The experiment runner is started by
+# `phasmid run` with its experiment (cli/run.py), not by name.
+KNOWN: dict[str, ServiceSpec] = {n.name: ServiceSpec(n.name, n.module, stop_order=n.stop_order)
+                                 for n in NODES if n.name != "experiment"}
 VIEW_PORT = 8765  # Foxglove's default for a WebSocket data source
 
 WALKING = ["sim", "legs-local", "legs-motor", "patterns", "control"]

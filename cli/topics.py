@@ -21,6 +21,7 @@ from typing import Annotated, Any, Literal, Union, get_args, get_origin
 import msgspec
 
 from phasmid.shared import messages as m
+from phasmid.shared.dataflow import consumers_of
 from phasmid.shared.keys import ROOT, TOPICS, Topic
 
 
@@ -197,6 +198,14 @@ def struct_section(struct: type, level: str = "###") -> tuple[str, list[type]]:
 EXTRA_MESSAGES = (m.WorldRequest, m.WorldReply)  # queryable payloads, not topics
 
 
+def consumers(topic: Topic) -> str:
+    """The nodes that read a topic, with their lags, for the table."""
+    lags: dict[str, list[str]] = {}
+    for n, lag in consumers_of(topic.pattern):  # control reads control/cmd/* both ways: paced sources, others
+        lags.setdefault(n, []).append("as it comes" if lag is None else str(lag))
+    return ", ".join(f"{n} ({' / '.join(v)})" for n, v in lags.items()) or "-"
+
+
 def render_markdown(robot: str = "lauron") -> str:
     """The whole of ``docs/topics.md``."""
     rows = table_rows(TOPICS, robot)
@@ -211,9 +220,15 @@ def render_markdown(robot: str = "lauron") -> str:
         "*Per tick*: in lockstep, exactly one message per control tick (receivers wait for it).",
         "`phasmid topics` prints the same table, `phasmid topics KEYEXPR --schema` the JSON Schemas.",
         "",
-        "| key | message | schema name | publisher | rate | per tick |",
-        "|---|---|---|---|---|---|",
-        *(f"| `{k}` | [{t}](#{t.lower()}) | `{s}` | {p} | {r} | {tick} |" for k, t, s, p, r, tick in rows),
+        "| key | message | schema name | publisher | consumers (lag) | rate | per tick |",
+        "|---|---|---|---|---|---|---|",
+        *(f"| `{k}` | [{t}](#{t.lower()}) | `{s}` | {p} | {consumers(topic)} | {r} | {tick} |"
+          for topic, (k, t, s, p, r, tick) in zip(TOPICS, rows, strict=True)),
+        "",
+        "*Consumers*: the nodes of shared/dataflow.py that read the topic and the lag in ticks they read it",
+        "with (at tick k the message of tick k - lag); *as it comes*: not waited for (control waits for",
+        "the command sources the run paces in lockstep and takes the others as they come). The recorder",
+        "and `phasmid view` read every topic.",
         "",
         "Besides the topics: the queryables `sim/world` (payload [WorldRequest](#worldrequest), answer",
         "[WorldReply](#worldreply)), `sim/urdf` (the robot's URDF text) and `status/<process>` (a JSON",

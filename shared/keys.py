@@ -21,10 +21,17 @@ class Topic:
 
     pattern: str
     type: type[m.Message]
-    publisher: str  # the process that publishes it
     per_tick: bool  # exactly one message per control tick (lockstep)
     derived: bool = False  # computed from other topics by the recorder and the view, never on the bus
     rate: str = ""  # how often it comes, for people (``phasmid topics``); "" for per-tick topics: every tick
+
+    @property
+    def publisher(self) -> str:
+        """Who publishes it, from the dataflow (shared/dataflow.py)."""
+        from .dataflow import publishers_of  # the dataflow is declared over these topics
+
+        names = ", ".join(publishers_of(self.pattern)) or "unknown"
+        return f"{names}, and phasmid view (derived)" if self.derived else names
 
     @property
     def rate_text(self) -> str:
@@ -38,29 +45,29 @@ class Topic:
 
 
 TOPICS: Final = (
-    Topic("sim/clock", m.SimClock, "sim", True),
-    Topic("sim/joints", m.JointState, "sim", True),
-    Topic("sim/contacts", m.FootContacts, "sim", True),
-    Topic("sim/pose", m.BodyPose, "sim", True),
-    Topic("sim/imu", m.ImuReading, "sim", True),
-    Topic("sim/camera", m.CameraImage, "sim", False, rate="every sim.camera.every ticks (10 Hz)"),
-    Topic("sim/world", m.WorldState, "sim", False, rate="at tick 0 and when it changes"),
-    Topic("legs/*/command", m.LegCommand, "legs-motor", True),
-    Topic("legs/*/spikes", m.LegSpikes, "legs-motor", True),
-    Topic("legs/*/behaviour", m.LegBehaviour, "legs-local", True),
-    Topic("patterns/motivation", m.PatternMotivation, "patterns", True),
-    Topic("patterns/state", m.PatternState, "patterns", True),
-    Topic("control/drive", m.Drive, "control", True),
-    Topic("control/cmd/*", m.ControlCommand, "a command source", False, rate="as sent (phasmid cmd: 10 Hz)"),
-    Topic("braitenberg/neurons", m.BraitenbergNeurons, "braitenberg", False, rate="per camera frame"),
-    Topic("experiment/events", m.ExperimentEvent, "experiment", False, rate="per schedule step, and the verdict"),
-    Topic("log/*", m.LogEvent, "any process", False, rate="as things happen"),
+    Topic("sim/clock", m.SimClock, True),
+    Topic("sim/joints", m.JointState, True),
+    Topic("sim/contacts", m.FootContacts, True),
+    Topic("sim/pose", m.BodyPose, True),
+    Topic("sim/imu", m.ImuReading, True),
+    Topic("sim/camera", m.CameraImage, False, rate="every sim.camera.every ticks (10 Hz)"),
+    Topic("sim/world", m.WorldState, False, rate="at tick 0 and when it changes"),
+    Topic("legs/*/command", m.LegCommand, True),
+    Topic("legs/*/spikes", m.LegSpikes, True),
+    Topic("legs/*/behaviour", m.LegBehaviour, True),
+    Topic("patterns/motivation", m.PatternMotivation, True),
+    Topic("patterns/state", m.PatternState, True),
+    Topic("control/drive", m.Drive, True),
+    Topic("control/cmd/*", m.ControlCommand, False, rate="as sent (phasmid cmd: 10 Hz)"),
+    Topic("braitenberg/neurons", m.BraitenbergNeurons, False, rate="every tick, not waited for"),
+    Topic("experiment/events", m.ExperimentEvent, False, rate="per schedule step, and the verdict"),
+    Topic("log/*", m.LogEvent, False, rate="as things happen"),
     # Foxglove's 3D panel and log panel (shared/visualization.py): in recordings and in `phasmid view`
-    Topic("viz/transforms", m.FrameTransforms, "recorder, view (from sim/joints, sim/pose, sim/urdf)", False, True, "every tick"),
-    Topic("viz/robot", m.SceneUpdate, "recorder, view (from sim/urdf)", False, True, "at start (view: every 2 s)"),
-    Topic("viz/world", m.SceneUpdate, "recorder, view (from sim/world)", False, True, "with sim/world"),
-    Topic("viz/log", m.Log, "recorder, view (from log/*)", False, True, "with log/*"),
-    Topic("viz/joints", m.JointAngles, "recorder, view (from sim/joints)", True, True),
+    Topic("viz/transforms", m.FrameTransforms, False, True, "every tick"),
+    Topic("viz/robot", m.SceneUpdate, False, True, "at start (view: every 2 s)"),
+    Topic("viz/world", m.SceneUpdate, False, True, "with sim/world"),
+    Topic("viz/log", m.Log, False, True, "with log/*"),
+    Topic("viz/joints", m.JointAngles, True, True),
 )
 
 

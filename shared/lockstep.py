@@ -22,6 +22,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
+from . import dataflow
 from .bus import TypedPublisher
 from .codec import encode
 from .keys import topic_for
@@ -40,6 +41,12 @@ class Input:
     type: type
     lag: int = 0
     publisher: str = ""  # who should publish it; default: from the topic table
+
+
+def node_inputs(svc: Service, node: str, **expand: Any) -> list[Input]:
+    """The lockstep inputs the dataflow declares for ``node`` (``legs=``, ``sources=``,
+    ``participant=`` as in ``dataflow.inputs``)."""
+    return [Input(key, t, lag, publisher) for key, t, lag, publisher in dataflow.inputs(node, svc.keys, **expand)]
 
 
 @dataclass
@@ -81,7 +88,9 @@ class Participant:
             svc.subscribe(sub_key, group[0].type, self._on_input)
         # This process's place in the dataflow, on its status queryable: `phasmid replay --check`
         # reads it to feed a service its recorded inputs and compare its outputs.
-        svc.status["lockstep"] = {"inputs": [{"key": i.key, "lag": i.lag} for i in inputs], "outputs": []}
+        # (a process with two participants, such as braitenberg's clock and camera, shows both)
+        flow = svc.status.setdefault("lockstep", {"inputs": [], "outputs": []})
+        flow["inputs"] += [{"key": i.key, "lag": i.lag} for i in inputs]
 
     # --- inputs ------------------------------------------------------------------------------
 

@@ -16,7 +16,7 @@ from __future__ import annotations
 import sys
 
 from phasmid.shared import messages as m
-from phasmid.shared.lockstep import Input, Participant
+from phasmid.shared.lockstep import Participant, node_inputs
 from phasmid.shared.process_args import ensure_runtime_dir, parse_service_args
 from phasmid.shared.service import Service
 
@@ -34,8 +34,8 @@ def main(argv: list[str] | None = None) -> int:
     with Service(args.name, cfg) as svc:
         k = svc.keys
         circuit = BraitenbergCircuit(cfg.braitenberg, cfg.run.seed)
-        clock_part = Participant(svc, [Input(k.sim_clock, m.SimClock, 0)])
-        camera_part = Participant(svc, [Input(k.sim_camera, m.CameraImage, 0)])
+        clock_part = Participant(svc, node_inputs(svc, "braitenberg"))
+        camera_part = Participant(svc, node_inputs(svc, "braitenberg", participant="camera"))
         clock_part.output(k.braitenberg_neurons)
         clock_part.output(k.control_cmd("braitenberg"))
         every = cfg.sim.camera.every

@@ -13,7 +13,7 @@ import sys
 import threading
 
 from phasmid.shared import messages as m
-from phasmid.shared.lockstep import Input, Participant
+from phasmid.shared.lockstep import Participant, node_inputs
 from phasmid.shared.process_args import parse_service_args
 from phasmid.shared.service import Service
 
@@ -36,8 +36,7 @@ def main(argv: list[str] | None = None) -> int:
                     inbox.append((source, cmd))
 
         svc.subscribe(k.key("control/cmd/*"), m.ControlCommand, on_command)
-        paced = [Input(k.control_cmd(s), m.ControlCommand, 1, publisher=s) for s in sorted(synced)]
-        part = Participant(svc, paced or [Input(k.sim_clock, m.SimClock, 0)])
+        part = Participant(svc, node_inputs(svc, "control", sources=synced))  # the paced sources, or the clock
         part.output(k.control_drive)
         svc.announce()
         last_source = "none"

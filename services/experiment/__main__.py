@@ -13,7 +13,7 @@ import msgspec
 
 from phasmid.shared import messages as m
 from phasmid.shared.experiment import ExperimentError, load_experiment, with_speed
-from phasmid.shared.lockstep import Input, Participant
+from phasmid.shared.lockstep import Participant, node_inputs
 from phasmid.shared.process_args import parse_service_args
 from phasmid.shared.service import Service
 
@@ -40,7 +40,7 @@ def main(argv: list[str] | None = None) -> int:
             svc.log("error", "bad_experiment", str(e))
             return 2
         k = svc.keys
-        part = Participant(svc, [Input(k.sim_pose, m.BodyPose, 0)])
+        part = Participant(svc, node_inputs(svc, "experiment"))
         part.output(k.control_cmd("experiment"))
         events = svc.publisher(k.experiment_events)
         # the objects as the run placed them (the configuration's: the experiment's, maybe moved)

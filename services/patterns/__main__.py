@@ -9,9 +9,8 @@ from __future__ import annotations
 
 import sys
 
-from phasmid.shared import messages as m
 from phasmid.shared import robot as R
-from phasmid.shared.lockstep import Input, Participant
+from phasmid.shared.lockstep import Participant, node_inputs
 from phasmid.shared.process_args import parse_service_args
 from phasmid.shared.service import Service
 
@@ -22,8 +21,7 @@ def main(argv: list[str] | None = None) -> int:
     cfg, args = parse_service_args("patterns", argv)
     with Service(args.name, cfg) as svc:
         k = svc.keys
-        part = Participant(svc, [*(Input(k.leg_behaviour(i), m.LegBehaviour, 0) for i in range(R.LEG_COUNT)),
-                                 Input(k.control_drive, m.Drive, 1), Input(k.sim_imu, m.ImuReading, 0)])
+        part = Participant(svc, node_inputs(svc, "patterns"))
         part.output(k.pattern_motivation)
         part.output(k.pattern_state)
         coord = Coordinator(cfg.gait, cfg.time.control_dt, cfg.patterns)

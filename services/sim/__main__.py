@@ -18,7 +18,7 @@ import zenoh
 
 from phasmid.shared import messages as m
 from phasmid.shared.codec import Decoder, encode
-from phasmid.shared.lockstep import Input, Participant
+from phasmid.shared.lockstep import Participant, node_inputs
 from phasmid.shared.process_args import ensure_runtime_dir, parse_service_args
 from phasmid.shared.service import Service
 from phasmid.shared.world import WorldError, load_world
@@ -96,7 +96,7 @@ def run(svc: Service) -> int:
         svc.log("error", "bad_world", str(e))
         return 2
     sim = Simulation(cfg, world, lambda level, event, msg: svc.log(level, event, msg))
-    part = Participant(svc, [Input(keys.leg_command(i), m.LegCommand, lag=1) for i in range(6)])
+    part = Participant(svc, node_inputs(svc, "sim"))
     outputs = [keys.sim_clock, keys.sim_joints, keys.sim_contacts, keys.sim_pose, keys.sim_imu]
     for k in outputs:
         part.output(k)

@@ -13,7 +13,7 @@ import sys
 
 from phasmid.shared import messages as m
 from phasmid.shared import robot as R
-from phasmid.shared.lockstep import Input, Participant
+from phasmid.shared.lockstep import Participant, node_inputs
 from phasmid.shared.process_args import parse_service_args
 from phasmid.shared.service import Service
 
@@ -44,7 +44,7 @@ def main(argv: list[str] | None = None) -> int:
 
     cfg, args = parse_service_args("sweep", argv, extra)
     with Service(args.name, cfg) as svc:
-        part = Participant(svc, [Input(svc.keys.sim_joints, m.JointState, lag=1)])
+        part = Participant(svc, node_inputs(svc, "sweep"))
         keys = [svc.keys.leg_command(i) for i in range(R.LEG_COUNT)]
         for k in keys:
             part.output(k)

@@ -17,7 +17,7 @@ from phasmid.shared import messages as m
 from phasmid.shared import robot as R
 from phasmid.shared.behaviour import step_complementary
 from phasmid.shared.config import Config
-from phasmid.shared.lockstep import Input, Participant
+from phasmid.shared.lockstep import Participant, node_inputs
 from phasmid.shared.process_args import parse_service_args
 from phasmid.shared.service import Service
 
@@ -132,9 +132,7 @@ def main(argv: list[str] | None = None) -> int:
     others = [j for j in range(R.LEG_COUNT) if j not in legs]
     with Service(args.name, cfg) as svc:
         k = svc.keys
-        part = Participant(svc, [Input(k.sim_joints, m.JointState, 0), Input(k.sim_contacts, m.FootContacts, 0),
-                                 Input(k.pattern_motivation, m.PatternMotivation, 1),
-                                 *(Input(k.leg_behaviour(j), m.LegBehaviour, 1) for j in others)])
+        part = Participant(svc, node_inputs(svc, "legs-local", legs=legs))
         for i in legs:
             part.output(k.leg_behaviour(i))
         layer = LocalLayer(legs, cfg, args.disable_leg)

@@ -18,7 +18,7 @@ import numpy as np
 from phasmid.shared import messages as m
 from phasmid.shared import robot as R
 from phasmid.shared.config import Config
-from phasmid.shared.lockstep import Input, Participant
+from phasmid.shared.lockstep import Participant, node_inputs
 from phasmid.shared.process_args import parse_service_args
 from phasmid.shared.service import Service
 
@@ -103,7 +103,7 @@ def main(argv: list[str] | None = None) -> int:
         svc.log("info", "network_built", f"{sum(layer.sizes.values()) * 2 * len(legs)} LIF neurons for legs {list(legs)}, "
                 f"{cfg.motor.backend} executor, ready in {time.monotonic() - t0:.1f} s"
                 + (f" (legs {cached} from the cache)" if cached else ""))
-        part = Participant(svc, [Input(k.leg_behaviour(i), m.LegBehaviour, 1) for i in legs])
+        part = Participant(svc, node_inputs(svc, "legs-motor", legs=legs))
         for i in legs:
             part.output(k.leg_command(i))
             part.output(k.leg_spikes(i))

@@ -1,0 +1,155 @@
+"""Who publishes and who consumes each topic, with its lag: the dataflow of a run, as data.
+
+``NODES`` is the one declaration. The services build their lockstep inputs from it
+(``inputs``), the launcher takes each service's module and stop order from it
+(cli/services.py), the deployment's roles name its nodes, and docs/topics.md and ``phasmid
+topics`` show its publishers and consumers. Topic patterns are those of ``shared.keys.TOPICS``.
+
+A consumed topic has a *lag*: at tick k the node needs that topic's message of tick k - lag
+(docs/architecture.md, Time). ``lag=None`` marks a topic taken as it comes, never waited for.
+Per-leg topics (``legs/*/…``) are consumed for ``all`` legs, for the legs the process runs
+(``own``, with ``--legs``) or for the ``others``; ``control/cmd/*`` is expanded to the command
+sources the configuration paces in lockstep (``control.lockstep_sources``), and an input marked
+``unless_paced`` is used only when there is none.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+from typing import Final, Literal
+
+from . import robot as R
+from .keys import TOPICS, Keys, topic_for
+
+Legs = Literal["all", "own", "others"]
+
+
+@dataclass(frozen=True)
+class Consumes:
+    """A topic a node reads."""
+
+    topic: str
+    lag: int | None  # None: taken as it comes (not a lockstep input)
+    legs: Legs = "all"
+    unless_paced: bool = False  # only without lockstep command sources (control's clock)
+    participant: str = "main"  # which of the node's lockstep participants waits for it
+
+
+@dataclass(frozen=True)
+class Node:
+    """A process of a run: what it is (module), what it reads and writes, when it stops."""
+
+    name: str
+    module: str
+    consumes: tuple[Consumes, ...]
+    publishes: tuple[str, ...]  # topic patterns ("control/cmd/<name>" publishes that one source)
+    stop_order: int  # launcher: lower stops first (the sim first, so every consumer sees its last tick)
+    description: str
+
+
+NODES: Final = (
+    Node("sim", "phasmid.services.sim",
+         (Consumes("legs/*/command", 1),),
+         ("sim/clock", "sim/joints", "sim/contacts", "sim/pose", "sim/imu", "sim/camera", "sim/world"),
+         10, "SAPIEN physics and camera"),
+    Node("legs-local", "phasmid.services.legs.local",
+         (Consumes("sim/joints", 0), Consumes("sim/contacts", 0), Consumes("patterns/motivation", 1),
+          Consumes("legs/*/behaviour", 1, legs="others")),
+         ("legs/*/behaviour",), 20, "leg-local swing and stance behaviours, the Cruse rules"),
+    Node("legs-motor", "phasmid.services.legs.motor",
+         (Consumes("legs/*/behaviour", 1, legs="own"),),
+         ("legs/*/command", "legs/*/spikes"), 20, "the spiking swing and stance motor primitives"),
+    Node("patterns", "phasmid.services.patterns",
+         (Consumes("legs/*/behaviour", 0), Consumes("control/drive", 1), Consumes("sim/imu", 0)),
+         ("patterns/motivation", "patterns/state"), 20, "multi-leg coordination patterns"),
+    Node("control", "phasmid.services.control",
+         (Consumes("control/cmd/*", 1), Consumes("sim/clock", 0, unless_paced=True),
+          Consumes("control/cmd/*", None)),
+         ("control/drive",), 20, "the high-level control interface"),
+    Node("braitenberg", "phasmid.services.braitenberg",
+         (Consumes("sim/clock", 0), Consumes("sim/camera", 0, participant="camera")),
+         ("braitenberg/neurons", "control/cmd/braitenberg"), 20, "the spiking Braitenberg vehicle"),
+    Node("experiment", "phasmid.services.experiment",
+         (Consumes("sim/pose", 0),),
+         ("control/cmd/experiment", "experiment/events"), 15, "an experiment's schedule and verdict"),
+    Node("sweep", "phasmid.services.sweep",
+         (Consumes("sim/joints", 1),),
+         ("legs/*/command",), 20, "a test commander: stands, or sweeps each leg in turn"),
+    Node("recorder", "phasmid.services.recorder",
+         (Consumes("**", None),),
+         ("viz/transforms", "viz/robot", "viz/world", "viz/joints", "viz/log"), 90, "every topic into MCAP"),
+    Node("view", "phasmid.services.view",
+         (Consumes("**", None),),
+         (), 80, "the live Foxglove view"),
+)
+
+# Publishers that are not nodes of a run
+OTHER_PUBLISHERS: Final = {"control/cmd/*": "any command source (phasmid cmd, zenoh put)", "log/*": "every process"}
+
+
+def node(name: str) -> Node:
+    """The node of that name; KeyError naming the known ones."""
+    for n in NODES:
+        if n.name == name:
+            return n
+    raise KeyError(f"no node {name!r}; known: {', '.join(n.name for n in NODES)}")
+
+
+def _keys_of(c: Consumes, keys: Keys, legs: Iterable[int], sources: Iterable[str]) -> list[str]:
+    if c.topic.startswith("legs/*/"):
+        own = set(legs)
+        chosen = {"all": range(R.LEG_COUNT), "own": sorted(own),
+                  "others": [i for i in range(R.LEG_COUNT) if i not in own]}[c.legs]
+        return [keys.key(c.topic.replace("*", str(i))) for i in chosen]
+    if c.topic == "control/cmd/*":
+        return [keys.control_cmd(s) for s in sorted(sources)]
+    return [keys.key(c.topic)]
+
+
+def inputs(name: str, keys: Keys, *, legs: Iterable[int] = range(R.LEG_COUNT), sources: Iterable[str] = (),
+           participant: str = "main") -> list[tuple[str, type, int, str]]:
+    """A node's lockstep inputs as (key, message type, lag, publisher): its consumed topics with a
+    lag, expanded for the legs it runs and the command sources paced in lockstep."""
+    sources = list(sources)
+    out = []
+    for c in node(name).consumes:
+        if c.lag is None or c.participant != participant or (c.unless_paced and sources):
+            continue
+        t = topic_for(c.topic)
+        assert t is not None, c.topic
+        for key in _keys_of(c, keys, legs, sources):
+            publisher = key.rsplit("/", 1)[-1] if c.topic == "control/cmd/*" else ""
+            out.append((key, t.type, c.lag, publisher))
+    return out
+
+
+def publishers_of(pattern: str) -> list[str]:
+    """The nodes (and other sources) that publish a topic pattern."""
+    names = [n.name for n in NODES for p in n.publishes if p == pattern or (
+        pattern == "control/cmd/*" and p.startswith("control/cmd/"))]
+    if pattern in OTHER_PUBLISHERS:
+        names.append(OTHER_PUBLISHERS[pattern])
+    return names
+
+
+def consumers_of(pattern: str) -> list[tuple[str, int | None]]:
+    """(node, lag) of every node that reads a topic pattern (``**`` readers left out)."""
+    return [(n.name, c.lag) for n in NODES for c in n.consumes if c.topic == pattern]
+
+
+def check() -> list[str]:
+    """What is inconsistent between the dataflow and the topic table ([] when nothing)."""
+    problems = []
+    patterns = {t.pattern for t in TOPICS}
+    for n in NODES:
+        for c in n.consumes:
+            if c.topic != "**" and c.topic not in patterns:
+                problems.append(f"{n.name} consumes {c.topic}, which no topic declares")
+        for p in n.publishes:
+            if topic_for(p) is None:
+                problems.append(f"{n.name} publishes {p}, which no topic declares")
+    for t in TOPICS:
+        if not publishers_of(t.pattern):
+            problems.append(f"nobody publishes {t.pattern}")
+    return problems

@@ -1,0 +1,80 @@
+"""The dataflow declaration (shared/dataflow.py): consistent with the topic table, expanded into
+the right lockstep inputs, and what the running services actually wait for and publish."""
+
+from __future__ import annotations
+
+import json
+import time
+
+import pytest
+from conftest import free_port, phasmid_up, stop_up
+
+from phasmid.cli.services import KNOWN
+from phasmid.shared import dataflow as D
+from phasmid.shared import messages as m
+from phasmid.shared.bus import open_session
+from phasmid.shared.config import build_config
+from phasmid.shared.keys import TOPICS, Keys
+
+K = Keys("lauron")
+
+
+def test_every_consumed_and_published_topic_is_declared_and_every_topic_has_a_publisher():
+    assert D.check() == []
+    assert {t.pattern for t in TOPICS} <= {p for n in D.NODES for p in n.publishes} | set(D.OTHER_PUBLISHERS) | {
+        "control/cmd/*"}
+
+
+def test_the_launcher_starts_the_declared_modules_in_the_declared_stop_order():
+    for name, spec in KNOWN.items():
+        n = D.node(name)
+        assert (spec.module, spec.stop_order) == (n.module, n.stop_order)
+    with pytest.raises(KeyError, match="known"):
+        D.node("nonesuch")
+
+
+def test_leg_inputs_are_expanded_for_the_process_s_own_legs_and_the_others():
+    local = D.inputs("legs-local", K, legs=[0, 3])
+    keys = {k: lag for k, _t, lag, _p in local}
+    assert keys[K.sim_joints] == 0 and keys[K.pattern_motivation] == 1
+    assert {k for k in keys if "/behaviour" in k} == {K.leg_behaviour(i) for i in (1, 2, 4, 5)}
+    motor = D.inputs("legs-motor", K, legs=[2])
+    assert [(k, t, lag) for k, t, lag, _p in motor] == [(K.leg_behaviour(2), m.LegBehaviour, 1)]
+    assert len(D.inputs("legs-local", K)) == 3  # all six legs in one process: no neighbours to wait for
+
+
+def test_control_waits_for_its_paced_sources_or_else_for_the_clock():
+    paced = D.inputs("control", K, sources=["experiment", "braitenberg"])
+    assert [(k, lag, p) for k, _t, lag, p in paced] == [(K.control_cmd("braitenberg"), 1, "braitenberg"),
+                                                         (K.control_cmd("experiment"), 1, "experiment")]
+    assert [(k, lag) for k, _t, lag, _p in D.inputs("control", K)] == [(K.sim_clock, 0)]
+
+
+def test_the_topic_table_names_publishers_and_consumers_from_the_dataflow():
+    t = {t.pattern: t for t in TOPICS}
+    assert t["legs/*/command"].publisher == "legs-motor, sweep"
+    assert "recorder" in t["viz/transforms"].publisher and "derived" in t["viz/transforms"].publisher
+    assert ("sim", 1) in D.consumers_of("legs/*/command")
+    assert ("legs-local", 1) in D.consumers_of("patterns/motivation")
+
+
+@pytest.mark.e2e
+def test_the_running_services_wait_for_and_publish_what_the_dataflow_declares(tmp_path):
+    port = free_port()
+    up, _ = phasmid_up(tmp_path, port, "--lockstep", "--no-record")
+    try:
+        cfg = build_config(overrides=[f'bus.connect=["tcp/127.0.0.1:{port}"]'])
+        with open_session(cfg.bus) as session:
+            time.sleep(1.0)
+            for name in ("sim", "legs-local", "legs-motor", "patterns", "control"):
+                replies = [r.ok for r in session.get(K.status(name), timeout=5.0) if r.ok is not None]
+                assert replies, name
+                flow = json.loads(replies[0].payload.to_string())["lockstep"]
+                declared = {(k, lag) for k, _t, lag, _p in D.inputs(name, K)}
+                assert {(i["key"], i["lag"]) for i in flow["inputs"]} == declared, name
+                published = {o.removeprefix("phasmid/lauron/") for o in flow["outputs"]}
+                patterns = D.node(name).publishes
+                assert all(any(p == o or (p.startswith("legs/*/") and o.endswith(p[6:])) for p in patterns)
+                           for o in published), (name, published)
+    finally:
+        stop_up(up)
