@@ -13,7 +13,7 @@ import sys
 import threading
 
 from phasmid.shared import messages as m
-from phasmid.shared.lockstep import Participant, node_inputs
+from phasmid.shared.node import run_lockstep
 from phasmid.shared.process_args import parse_service_args
 from phasmid.shared.service import Service
 
@@ -36,13 +36,10 @@ def main(argv: list[str] | None = None) -> int:
                     inbox.append((source, cmd))
 
         svc.subscribe(k.key("control/cmd/*"), m.ControlCommand, on_command)
-        part = Participant(svc, node_inputs(svc, "control", sources=synced))  # the paced sources, or the clock
-        part.output(k.control_drive)
-        svc.announce()
         last_source = "none"
-        dt = cfg.tick_dt
-        for tick, inputs in part.ticks():
-            stamp = round(tick * dt, 9)
+
+        def step(tick: int, stamp: float, inputs: dict) -> list:
+            nonlocal last_source
             with lock:
                 arrived, inbox[:] = list(inbox), []
             for source, cmd in arrived:
@@ -56,9 +53,11 @@ def main(argv: list[str] | None = None) -> int:
                 svc.log("info", "source_changed", f"tick {tick}: {last_source} -> {drive.source} ({drive.direction})",
                         tick=tick)
                 last_source = drive.source
-            part.publish(tick, k.control_drive, drive)
-            svc.status.update(tick=tick, source=drive.source, direction=drive.direction)
-    return 0
+            svc.status.update(source=drive.source, direction=drive.direction)
+            return [(k.control_drive, drive)]
+
+        # inputs: the paced sources, or the clock
+        return run_lockstep(svc, "control", [k.control_drive], step, sources=synced)
 
 
 if __name__ == "__main__":

@@ -13,7 +13,7 @@ import msgspec
 
 from phasmid.shared import messages as m
 from phasmid.shared.experiment import ExperimentError, load_experiment, with_speed
-from phasmid.shared.lockstep import Participant, node_inputs
+from phasmid.shared.node import run_lockstep
 from phasmid.shared.process_args import parse_service_args
 from phasmid.shared.service import Service
 
@@ -40,15 +40,14 @@ def main(argv: list[str] | None = None) -> int:
             svc.log("error", "bad_experiment", str(e))
             return 2
         k = svc.keys
-        part = Participant(svc, node_inputs(svc, "experiment"))
-        part.output(k.control_cmd("experiment"))
         events = svc.publisher(k.experiment_events)
         # the objects as the run placed them (the configuration's: the experiment's, maybe moved)
         runner = ScheduleRunner(exp.expanded_schedule(), objects={o.name: o for o in [*exp.objects, *cfg.sim.objects]})
         svc.status.update(experiment=exp.name)
-        svc.announce()
         started = False
-        for tick, inputs in part.ticks():
+
+        def step(tick: int, _stamp: float, inputs: dict) -> list:
+            nonlocal started
             pose = inputs[k.sim_pose]
             t = pose.stamp
             cmd = runner.update(t, pose) or STOP
@@ -60,10 +59,9 @@ def main(argv: list[str] | None = None) -> int:
             for name, detail in runner.events:
                 events.put(m.ExperimentEvent(tick=tick, stamp=t, event=name, detail=detail))
             runner.events.clear()
-            part.publish(tick, k.control_cmd("experiment"),
-                         msgspec.structs.replace(cmd, hold=COMMAND_HOLD, tick=tick, stamp=t))
-            svc.status["tick"] = tick
-    return 0
+            return [(k.control_cmd("experiment"), msgspec.structs.replace(cmd, hold=COMMAND_HOLD, tick=tick, stamp=t))]
+
+        return run_lockstep(svc, "experiment", [k.control_cmd("experiment")], step)
 
 
 if __name__ == "__main__":

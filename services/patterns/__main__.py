@@ -10,7 +10,7 @@ from __future__ import annotations
 import sys
 
 from phasmid.shared import robot as R
-from phasmid.shared.lockstep import Participant, node_inputs
+from phasmid.shared.node import run_lockstep
 from phasmid.shared.process_args import parse_service_args
 from phasmid.shared.service import Service
 
@@ -21,19 +21,16 @@ def main(argv: list[str] | None = None) -> int:
     cfg, args = parse_service_args("patterns", argv)
     with Service(args.name, cfg) as svc:
         k = svc.keys
-        part = Participant(svc, node_inputs(svc, "patterns"))
-        part.output(k.pattern_motivation)
-        part.output(k.pattern_state)
         coord = Coordinator(cfg.gait, cfg.time.control_dt, cfg.patterns)
-        svc.announce()
-        for tick, inputs in part.ticks():
+
+        def step(tick: int, stamp: float, inputs: dict) -> list:
             legs = [inputs[k.leg_behaviour(i)] for i in range(R.LEG_COUNT)]
-            stamp = next((b.stamp for b in legs if b is not None), round(tick * cfg.time.control_dt, 9))
+            stamp = next((b.stamp for b in legs if b is not None), stamp)
             motivation, state = coord.step(tick, stamp, inputs[k.control_drive], legs, inputs[k.sim_imu])
-            part.publish(tick, k.pattern_motivation, motivation)
-            part.publish(tick, k.pattern_state, state)
-            svc.status.update(tick=tick, walking=state.walking, pattern=state.active, flips=getattr(coord.cpg, 'flips', 0))
-    return 0
+            svc.status.update(walking=state.walking, pattern=state.active, flips=getattr(coord.cpg, 'flips', 0))
+            return [(k.pattern_motivation, motivation), (k.pattern_state, state)]
+
+        return run_lockstep(svc, "patterns", [k.pattern_motivation, k.pattern_state], step)
 
 
 if __name__ == "__main__":

@@ -13,7 +13,7 @@ import sys
 
 from phasmid.shared import messages as m
 from phasmid.shared import robot as R
-from phasmid.shared.lockstep import Participant, node_inputs
+from phasmid.shared.node import run_lockstep
 from phasmid.shared.process_args import parse_service_args
 from phasmid.shared.service import Service
 
@@ -44,19 +44,14 @@ def main(argv: list[str] | None = None) -> int:
 
     cfg, args = parse_service_args("sweep", argv, extra)
     with Service(args.name, cfg) as svc:
-        part = Participant(svc, node_inputs(svc, "sweep"))
         keys = [svc.keys.leg_command(i) for i in range(R.LEG_COUNT)]
-        for k in keys:
-            part.output(k)
-        svc.announce()
         stand = math.inf if args.hold else args.stand
-        dt = svc.config.time.control_dt
-        for tick, _inputs in part.ticks():
-            stamp = round(tick * dt, 9)
-            for i, q in enumerate(sweep_targets(stamp, stand, args.per_leg)):
-                part.publish(tick, keys[i], m.LegCommand(tick=tick, stamp=stamp, leg=i, q=q, walking=False))
-            svc.status["tick"] = tick
-    return 0
+
+        def step(tick: int, stamp: float, _inputs: dict) -> list:
+            return [(keys[i], m.LegCommand(tick=tick, stamp=stamp, leg=i, q=q, walking=False))
+                    for i, q in enumerate(sweep_targets(stamp, stand, args.per_leg))]
+
+        return run_lockstep(svc, "sweep", keys, step)
 
 
 if __name__ == "__main__":

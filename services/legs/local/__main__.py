@@ -17,7 +17,7 @@ from phasmid.shared import messages as m
 from phasmid.shared import robot as R
 from phasmid.shared.behaviour import step_complementary
 from phasmid.shared.config import Config
-from phasmid.shared.lockstep import Participant, node_inputs
+from phasmid.shared.node import run_lockstep
 from phasmid.shared.process_args import parse_service_args
 from phasmid.shared.service import Service
 
@@ -132,21 +132,17 @@ def main(argv: list[str] | None = None) -> int:
     others = [j for j in range(R.LEG_COUNT) if j not in legs]
     with Service(args.name, cfg) as svc:
         k = svc.keys
-        part = Participant(svc, node_inputs(svc, "legs-local", legs=legs))
-        for i in legs:
-            part.output(k.leg_behaviour(i))
         layer = LocalLayer(legs, cfg, args.disable_leg)
         svc.status.update(legs=list(legs))
-        svc.announce()
-        for tick, inputs in part.ticks():
+
+        def step(tick: int, _stamp: float, inputs: dict) -> list:
             joints = inputs[k.sim_joints]
             seen = {j: inputs[k.leg_behaviour(j)] for j in others}
             with svc.sections.time("behaviours"):  # forward kinematics, the behaviours, the Cruse rules
                 out = layer.step(tick, joints.stamp, joints, inputs[k.sim_contacts], inputs[k.pattern_motivation], seen)
-            for msg in out:
-                part.publish(tick, k.leg_behaviour(msg.leg), msg)
-            svc.status["tick"] = tick
-    return 0
+            return [(k.leg_behaviour(msg.leg), msg) for msg in out]
+
+        return run_lockstep(svc, "legs-local", [k.leg_behaviour(i) for i in legs], step, legs=legs)
 
 
 if __name__ == "__main__":

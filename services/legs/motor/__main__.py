@@ -18,7 +18,7 @@ import numpy as np
 from phasmid.shared import messages as m
 from phasmid.shared import robot as R
 from phasmid.shared.config import Config
-from phasmid.shared.lockstep import Participant, node_inputs
+from phasmid.shared.node import run_lockstep
 from phasmid.shared.process_args import parse_service_args
 from phasmid.shared.service import Service
 
@@ -103,29 +103,25 @@ def main(argv: list[str] | None = None) -> int:
         svc.log("info", "network_built", f"{sum(layer.sizes.values()) * 2 * len(legs)} LIF neurons for legs {list(legs)}, "
                 f"{cfg.motor.backend} executor, ready in {time.monotonic() - t0:.1f} s"
                 + (f" (legs {cached} from the cache)" if cached else ""))
-        part = Participant(svc, node_inputs(svc, "legs-motor", legs=legs))
-        for i in legs:
-            part.output(k.leg_command(i))
-            part.output(k.leg_spikes(i))
+        outputs = [key for i in legs for key in (k.leg_command(i), k.leg_spikes(i))]
         svc.status.update(legs=list(legs), backend=cfg.motor.backend)
-        svc.announce()
-        dt = cfg.time.control_dt
-        for tick, inputs in part.ticks():
+
+        def step(tick: int, stamp: float, inputs: dict) -> list:
             behaviours = {i: inputs[k.leg_behaviour(i)] for i in legs}
             with svc.sections.time("snn"):
                 layer.set_inputs(behaviours)
                 q, counts = layer.step()
-            stamp = round(tick * dt, 9)
+            out = []
             for li, i in enumerate(legs):
                 b = behaviours[i]
                 walking = bool(b and b.walking)
-                part.publish(tick, k.leg_command(i), m.LegCommand(
+                out.append((k.leg_command(i), m.LegCommand(
                     tick=tick, stamp=stamp, leg=i, q=R.clamp_to_limits([round(float(x), 6) for x in q[li]]),
-                    walking=walking, primitive=(b.phase if walking else "none")))  # type: ignore[arg-type]
-            for msg in layer.spikes(tick, stamp, counts, cfg.motor.spike_counts):
-                part.publish(tick, k.leg_spikes(msg.leg), msg)
-            svc.status["tick"] = tick
-    return 0
+                    walking=walking, primitive=(b.phase if walking else "none"))))  # type: ignore[arg-type]
+            out += [(k.leg_spikes(msg.leg), msg) for msg in layer.spikes(tick, stamp, counts, cfg.motor.spike_counts)]
+            return out
+
+        return run_lockstep(svc, "legs-motor", outputs, step, legs=legs)
 
 
 if __name__ == "__main__":
