@@ -74,6 +74,7 @@ class Participant:
         self._next_tick: int | None = None
         self.late_inputs = 0
         self.stalls = 0
+        self._counted_first = False
         prefix = svc.keys.prefix + "/"
         self._publisher_of = {}
         groups: dict[str, list[Input]] = {}
@@ -224,15 +225,23 @@ class Participant:
                 if tick is None:
                     return
                 yield tick, self._latest(tick)
-                self.svc.sections.ticks += 1
+                self._count_tick()
                 tick += 1
                 continue
             inputs = self.wait(tick)
             if inputs is None:
                 return
             yield tick, inputs
-            self.svc.sections.ticks += 1
+            self._count_tick()
             tick += 1
+
+    def _count_tick(self) -> None:
+        """One more tick for the time sections; the first one (start-up) is not counted."""
+        if self._counted_first:
+            self.svc.sections.ticks += 1
+        else:
+            self.svc.sections.restart()
+            self._counted_first = True
 
     def _wait_newer(self, tick: int) -> int | None:
         """Realtime: the newest tick once every unlagged input reached ``tick``, or once one did

@@ -38,6 +38,13 @@ class Sections:
         finally:
             self.add(name, time.perf_counter() - t0)
 
+    def restart(self) -> None:
+        """Forget what was charged so far: called once the loop has closed, so start-up (waiting
+        for the other processes, the first puts) is not charged to the ticks."""
+        with self._lock:
+            self.seconds.clear()
+            self.ticks = 0
+
     def per_tick_ms(self) -> dict[str, float]:
         """Milliseconds per tick for each section (empty before the first tick)."""
         with self._lock:

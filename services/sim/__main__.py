@@ -145,7 +145,9 @@ def run(svc: Service) -> int:
         inputs = part.wait(sim.tick + 1)
         if inputs is None:
             break
-        loop0 = loop0 or (time.monotonic(), sim.tick)
+        if loop0 is None:  # the loop has closed: from here on the ticks' time is the loop's
+            loop0 = (time.monotonic(), sim.tick)
+            svc.sections.restart()
         commands = [inputs[keys.leg_command(i)] for i in range(6)]
         if realtime:
             commands, stale = standing_if_stale(commands, sim.tick, stale_ticks)
