@@ -428,7 +428,7 @@ def _cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def bench_realtime(tmp: Path, seconds: float = 300.0) -> dict:
+def bench_realtime(tmp: Path, seconds: float = 300.0, sets: tuple[str, ...] = (), tag: str = "") -> dict:
     """`phasmid up` at 100 Hz in realtime with camera and the Braitenberg vehicle (showcase world)
     for ``seconds``: the share of ticks with late inputs (a leg command that missed its tick),
     how far behind schedule ticks started (the sim's own `behind`), the tick intervals."""
@@ -438,10 +438,11 @@ def bench_realtime(tmp: Path, seconds: float = 300.0) -> dict:
     from phasmid.cli.launcher import free_port
 
     port = free_port()
-    run_dir = tmp / "realtime"
+    run_dir = tmp / f"realtime{tag}"
     up = subprocess.Popen([sys.executable, "-m", "phasmid.cli.main", "up", "--run-dir", str(run_dir),
                            "--services", "sim,legs-local,legs-motor,patterns,control,braitenberg,recorder",
-                           "--world", "showcase", "--listen", f"tcp/127.0.0.1:{port}", "--set", "sim.camera.enabled=true"],
+                           "--world", "showcase", "--listen", f"tcp/127.0.0.1:{port}", "--set", "sim.camera.enabled=true",
+                           *(x for kv in sets for x in ("--set", kv))],
                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     for line in up.stdout:
         if "Ctrl-C stops" in line:
@@ -464,6 +465,13 @@ def bench_realtime(tmp: Path, seconds: float = 300.0) -> dict:
             "behind_p99_ms": round(sorted(behind)[int(0.99 * (len(behind) - 1))] * 1e3, 2) if behind else 0.0,
             "ticks_behind_over_5ms": sum(b > 0.005 for b in behind),
             "tick_interval_max_ms": round(gaps[-1], 1) if gaps else 0.0}
+
+
+def bench_realtime_grace(tmp: Path, seconds: float = 120.0) -> dict:
+    """The realtime run without the sim's grace for late commands (time.realtime_grace=0) and with
+    it (the default), one after the other in one bench run."""
+    return {"without_grace": bench_realtime(tmp, seconds, ("time.realtime_grace=0",), "_nograce"),
+            "with_grace": bench_realtime(tmp, seconds, (), "_grace")}
 
 
 def reference_python(rev: str) -> str:
@@ -628,6 +636,7 @@ def main() -> int:
         "recorder_viz": lambda: bench_recorder_viz(tmp),
         "view_cost": lambda: bench_view_cost(tmp),
         "realtime": lambda: bench_realtime(tmp, float(os.environ.get("PHASMID_BENCH_REALTIME_S", "300"))),
+        "realtime_grace": lambda: bench_realtime_grace(tmp),
         "braitenberg": lambda: bench_braitenberg(tmp),
         "walking_loop_vs_reference": lambda: bench_walking_vs_reference(tmp, a.reference),
         "eval_30min": lambda: bench_eval_30min(tmp),

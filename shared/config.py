@@ -59,6 +59,11 @@ class TimeConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     resend_after: PositiveFloat = 0.25
     # Stop the sim after this many ticks (0 = run until stopped).
     max_ticks: Annotated[int, Meta(ge=0)] = 0
+    # Realtime: past a tick's scheduled start the sim waits up to this share of a control tick
+    # for commands still on their way, then steps without them (the next tick keeps its own
+    # schedule). Without it 28 % of the ticks of a 5-minute run with camera and Braitenberg went
+    # without a fresh command, most of them only a few ms late (benchmarks: realtime).
+    realtime_grace: Annotated[float, Meta(ge=0, le=0.9)] = 0.3
 
 
 class DriveConfig(Struct, kw_only=True, forbid_unknown_fields=True):

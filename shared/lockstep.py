@@ -132,14 +132,24 @@ class Participant:
             out[i.key] = self._received[i.key].by_tick.get(t) if t >= 0 else None
         return out
 
-    def wait(self, tick: int) -> dict[str, Any] | None:
+    def wait(self, tick: int, deadline: float | None = None) -> dict[str, Any] | None:
         """The inputs for ``tick`` (None for inputs whose tick would be negative).
 
         Lockstep: blocks until every input is there; returns None when the service stops.
-        Realtime: returns at once with each input's newest message.
+        Realtime: each input's newest message, at once, or once all of them reached ``tick`` or
+        the monotonic clock reached ``deadline``, whichever comes first.
         """
         self.flush()
         if self.mode == "realtime":
+            if deadline is not None:
+                with self._cond:
+                    while self._missing(tick) and not self.svc.stopping:
+                        left = deadline - time.monotonic()
+                        if left <= 0:
+                            break
+                        self._waiting_for = tick
+                        self._cond.wait(left)
+                        self._waiting_for = None
             return self._latest(tick)
         t0 = time.perf_counter()
         try:

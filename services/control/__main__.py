@@ -48,7 +48,8 @@ def main(argv: list[str] | None = None) -> int:
                 cmd = inputs[k.control_cmd(s)]
                 if cmd is not None:
                     arbiter.offer(s, cmd, stamp)
-            drive = arbiter.resolve(tick, stamp)
+            with svc.sections.time("arbitration"):
+                drive = arbiter.resolve(tick, stamp)
             if drive.source != last_source:
                 svc.log("info", "source_changed", f"tick {tick}: {last_source} -> {drive.source} ({drive.direction})",
                         tick=tick)

@@ -26,7 +26,8 @@ def main(argv: list[str] | None = None) -> int:
         def step(tick: int, stamp: float, inputs: dict) -> list:
             legs = [inputs[k.leg_behaviour(i)] for i in range(R.LEG_COUNT)]
             stamp = next((b.stamp for b in legs if b is not None), stamp)
-            motivation, state = coord.step(tick, stamp, inputs[k.control_drive], legs, inputs[k.sim_imu])
+            with svc.sections.time("coordination"):
+                motivation, state = coord.step(tick, stamp, inputs[k.control_drive], legs, inputs[k.sim_imu])
             svc.status.update(walking=state.walking, pattern=state.active, flips=getattr(coord.cpg, 'flips', 0))
             return [(k.pattern_motivation, motivation), (k.pattern_state, state)]
 

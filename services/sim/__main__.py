@@ -112,6 +112,7 @@ def run(svc: Service) -> int:
     max_ticks = cfg.time.max_ticks
     realtime = cfg.time.mode == "realtime"
     stale_ticks = round(cfg.sim.stale_command_after / sim.control_dt)
+    grace = cfg.time.realtime_grace * sim.control_dt
     stale_legs: list[int] = []
 
     behind = 0.0  # realtime: how late the current tick started against its schedule
@@ -137,12 +138,16 @@ def run(svc: Service) -> int:
     # so the other services' start-up is not charged to the loop
     loop0: tuple[float, int] | None = None
     while not svc.stopping and (max_ticks == 0 or sim.tick < max_ticks):
+        deadline = None
         if realtime:
-            delay = wall0 + (sim.tick + 1) * sim.control_dt - time.monotonic()
+            scheduled = wall0 + (sim.tick + 1) * sim.control_dt
+            delay = scheduled - time.monotonic()
             if delay > 0:
                 svc.stop_event.wait(delay)
-            behind = max(0.0, -delay)
-        inputs = part.wait(sim.tick + 1)
+            deadline = scheduled + grace
+        inputs = part.wait(sim.tick + 1, deadline)
+        if realtime:
+            behind = max(0.0, time.monotonic() - scheduled)
         if inputs is None:
             break
         if loop0 is None:  # the loop has closed: from here on the ticks' time is the loop's
