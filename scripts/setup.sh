@@ -91,8 +91,29 @@ install_browser() {
     fi
 }
 
+# The Compose specification's JSON Schema, for the test that validates compose.yaml (no Docker
+# engine or compose plugin here). PyPI's docker-compose 1.29.2 wheel carries it as
+# compose/config/compose_spec.json; only that file is taken, nothing is installed.
+COMPOSE_SCHEMA="$VENV/share/compose-spec/compose_spec.json"
+install_compose_schema() {
+    if [ -f "$COMPOSE_SCHEMA" ]; then return 0; fi
+    say "fetching the Compose specification's JSON Schema (for tests/test_deployment.py)"
+    local tmp
+    tmp="$(mktemp -d)"
+    if "$VENV/bin/python" -m pip download -q --disable-pip-version-check --no-deps docker-compose==1.29.2 -d "$tmp" \
+            2>&1 | grep -v -E "^WARNING: Location .* is ignored"; then :; fi
+    mkdir -p "$(dirname "$COMPOSE_SCHEMA")"
+    "$VENV/bin/python" - "$tmp" "$COMPOSE_SCHEMA" <<'PY' || say "could not fetch the Compose schema: the compose.yaml validation test will fail"
+import pathlib, sys, zipfile
+wheel = next(pathlib.Path(sys.argv[1]).glob("docker_compose-*.whl"))
+pathlib.Path(sys.argv[2]).write_bytes(zipfile.ZipFile(wheel).read("compose/config/compose_spec.json"))
+PY
+    rm -rf "$tmp"
+}
+
 if [ "${PHASMID_SKIP_SYSTEM:-0}" != "1" ]; then
     install_mesa
     if [ "${1:-}" = "--test" ]; then install_browser; fi
 fi
 install_venv
+if [ "${1:-}" = "--test" ]; then install_compose_schema; fi

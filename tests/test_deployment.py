@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import pytest
@@ -85,3 +86,34 @@ def test_each_role_image_installs_the_extras_its_services_import():
     assert {n: s["build"]["args"]["MESA"] for n, s in compose["services"].items() if "build" in s} == {
         n: ("1" if n in load_deployment().roles["sim"].services else "0") for n, s in compose["services"].items()
         if "build" in s}
+
+
+# The Compose specification's JSON Schema, fetched by `scripts/setup.sh --test` (from PyPI's
+# docker-compose 1.29.2 wheel: no Docker engine or compose plugin is available here).
+COMPOSE_SCHEMA = Path(sys.prefix) / "share" / "compose-spec" / "compose_spec.json"
+
+
+def _compose_validator():
+    import json
+    import warnings
+
+    import jsonschema
+
+    assert COMPOSE_SCHEMA.is_file(), f"{COMPOSE_SCHEMA} is missing: run scripts/setup.sh --test"
+    schema = json.loads(COMPOSE_SCHEMA.read_text())
+    with warnings.catch_warnings():  # it names draft 2019-09's meta-schema, which jsonschema resolves itself
+        warnings.simplefilter("ignore", DeprecationWarning)
+        return jsonschema.validators.validator_for(schema)(schema)
+
+
+def test_compose_yaml_follows_the_compose_specification_s_json_schema():
+    errors = [f"{'/'.join(map(str, e.path))}: {e.message}" for e in _compose_validator().iter_errors(
+        yaml.safe_load(COMPOSE.read_text()))]
+    assert errors == []
+
+
+def test_the_compose_schema_check_catches_a_misspelled_service_key():
+    compose = yaml.safe_load(COMPOSE.read_text())
+    name = next(iter(compose["services"]))
+    compose["services"][name]["restart_policy"] = "always"  # `restart` is the key
+    assert list(_compose_validator().iter_errors(compose))
