@@ -275,13 +275,14 @@ def bench_walking_latency_hold(tmp: Path, pairs: int = 2) -> dict:
 
 
 def bench_walking_bus_modes(tmp: Path, pairs: int = 2) -> dict:
-    """The walking loop in bus mode client (every message through the router, the default) and
-    peer (direct links), alternated in one run; medians and their ratio."""
+    """The walking loop on its own bus in mode client (every message through the router) and peer
+    (direct links, the default of a run's own bus: run.own_bus_mode), alternated in one run;
+    medians and their ratio."""
     rtf: dict[str, list[float]] = {"client": [], "peer": []}
     for i in range(pairs):
         for mode in rtf:
             rtf[mode].append(bench_walking_loop(tmp, camera=True, tag=f"_{mode}{i}",
-                                                sets=(f"bus.mode={mode}",))["real_time_factor"])
+                                                sets=(f"run.own_bus_mode={mode}",))["real_time_factor"])
     med = {mode: statistics.median(v) for mode, v in rtf.items()}
     return {"client_real_time_factors": rtf["client"], "peer_real_time_factors": rtf["peer"],
             "client_median": med["client"], "peer_median": med["peer"], "ratio": round(med["client"] / med["peer"], 2)}

@@ -114,7 +114,8 @@ def own_bus(cfg: Config, listen: list[str] | None = None) -> Config:
     """``cfg`` on a bus of its own: its router on ``listen`` (for processes on other hosts) or on a
     free loopback port, and every process of the run connecting there."""
     endpoints = listen or [f"tcp/127.0.0.1:{free_port()}"]
-    return msgspec.structs.replace(cfg, bus=msgspec.structs.replace(cfg.bus, connect=endpoints, listen=[]))
+    mode = cfg.bus.mode if listen else cfg.run.own_bus_mode  # processes elsewhere reach it through the router
+    return msgspec.structs.replace(cfg, bus=msgspec.structs.replace(cfg.bus, connect=endpoints, listen=[], mode=mode))
 
 
 def run_headless(cfg: Config, run_dir: Path, services: list[ServiceSpec], ticks: int,
@@ -132,7 +133,8 @@ def run_headless(cfg: Config, run_dir: Path, services: list[ServiceSpec], ticks:
     specs = [s if s.name != "recorder" else ServiceSpec(s.name, s.module, [*s.args, "--out", str(base)], s.stop_order)
              for s in services]
     launcher = Launcher(cfg, run_dir, out=lambda s: print(s, file=sys.stderr))
-    print(f"bus: {'own router on' if cfg.run.isolated else 'joining'} {', '.join(cfg.bus.connect)}", file=sys.stderr)
+    print(f"bus: {'own router on' if cfg.run.isolated else 'joining'} {', '.join(cfg.bus.connect)} ({cfg.bus.mode} mode)",
+          file=sys.stderr)
     cpu0 = children_cpu()
     t0 = time.monotonic()
     timing: TimingCollector | None = None

@@ -49,8 +49,10 @@ def zenoh_config(bus: BusConfig, mode: str | None = None, listen: list[str] | No
         if eps:
             conf.insert_json5("listen/endpoints", json.dumps(eps))
         elif (mode or bus.mode) == "peer":
-            # Peers listen on an ephemeral loopback-or-any port so others can reach them directly.
-            conf.insert_json5("listen/endpoints", json.dumps(["tcp/0.0.0.0:0"]))
+            # Peers listen on an ephemeral port so others can reach them directly: on loopback
+            # when the router is there (a run's own bus), on every interface otherwise.
+            local = all(e.split("/", 1)[-1].startswith(("127.0.0.1:", "localhost:")) for e in bus.connect)
+            conf.insert_json5("listen/endpoints", json.dumps([f"tcp/{'127.0.0.1' if local else '0.0.0.0'}:0"]))
     # A router that is not up yet must not make the process fail: keep trying to connect.
     conf.insert_json5("connect/timeout_ms", "-1")
     conf.insert_json5("connect/exit_on_failure", "false")

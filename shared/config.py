@@ -334,6 +334,11 @@ class RunConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     # port instead of bus.connect, so a command sent on the shared bus cannot steer it and two
     # runs can go side by side. False (what `--router` sets) joins bus.connect, starting no router.
     isolated: bool = True
+    # The bus mode of such a run's own bus when all its processes are on this host (no --listen):
+    # peers link each pair directly, with the router only for discovery. Measured side by side,
+    # walking loop real-time factor 2.55 peer against 2.30 client (benchmarks: walking_loop_bus_modes,
+    # 2026-12-17): the router's hop costs the loop ~1 ms of CPU per tick. Across hosts: client.
+    own_bus_mode: Literal["peer", "client"] = "peer"
 
 
 class Config(Struct, kw_only=True, forbid_unknown_fields=True):
