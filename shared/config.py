@@ -135,9 +135,13 @@ class RecorderConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     flush_interval: PositiveFloat = 0.25
     compression: Literal["zstd", "lz4", "none"] = "zstd"
     chunk_size: PositiveInt = 256 * 1024
-    # Derive Foxglove's viz/* channels (transforms per tick, scene, log; shared/visualization.py)
-    # so a recording opens in 3D. Costs the recorder ~0.15 ms per tick.
+    # Derive Foxglove's viz/* channels (transforms, joints by name, scene, log;
+    # shared/visualization.py) so a recording opens in 3D...
     viz: bool = True
+    # ...with the transforms and joints on every n-th tick: 2 (50 Hz, smooth in Foxglove's 3D
+    # panel) halves what they cost the loop: every tick took the recorder 1.46 against 1.00 ms of
+    # CPU per tick without them (benchmarks: recorder_viz, 2026-12-17). The live view sends every tick.
+    viz_every: Annotated[int, Meta(ge=1, le=100)] = 2
 
 
 class GaitConfig(Struct, kw_only=True, forbid_unknown_fields=True):

@@ -336,7 +336,9 @@ class SceneDeriver:
     robot and returns its ``viz/robot`` scene.
     """
 
-    def __init__(self, urdf_text: str) -> None:
+    def __init__(self, urdf_text: str, every: int = 1) -> None:
+        """``every``: derive the per-tick channels (transforms, joints) on every n-th tick only."""
+        self.every = max(1, every)
         self.urdf_text = ""
         self.model: UrdfModel | None = None
         self.pairing = TickPairing()
@@ -361,9 +363,13 @@ class SceneDeriver:
         derived: list[tuple[str, m.Message]] = []
         if isinstance(msg, m.JointState):
             self.stamp = max(self.stamp, msg.stamp)
+            if msg.tick % self.every:
+                return []
             derived.append(("viz/joints", named_angles(msg)))
             pair = self.pairing.joints(msg)
         elif isinstance(msg, m.BodyPose):
+            if msg.tick % self.every:
+                return []
             pair = self.pairing.pose(msg)
         elif isinstance(msg, m.WorldState):
             return [("viz/world", world_scene(msg))]

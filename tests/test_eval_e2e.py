@@ -19,6 +19,7 @@ from phasmid.evaluation import figures as F
 from phasmid.evaluation.reader import Recording
 from phasmid.evaluation.report import evaluate
 from phasmid.evaluation.rundata import load
+from phasmid.shared.config import RecorderConfig
 
 pytestmark = pytest.mark.e2e
 
@@ -206,7 +207,8 @@ def test_a_run_recording_opens_in_3d_with_transforms_and_scenes_that_match_foxgl
                 if suffix in ("viz/transforms", "viz/robot", "viz/world", "viz/log", "sim/joints"):
                     seen.setdefault(suffix, []).append(json.loads(message.data))
                     schemas[suffix] = (schema.name, json.loads(schema.data))
-    assert len(seen["viz/transforms"]) == len(seen["sim/joints"])  # one per tick
+    every = RecorderConfig().viz_every  # one per that many ticks (50 Hz by default)
+    assert len(seen["viz/transforms"]) == len([j for j in seen["sim/joints"] if j["tick"] % every == 0])
     for suffix in ("viz/transforms", "viz/robot", "viz/world", "viz/log"):
         schema_name, json_schema = schemas[suffix]
         assert schema_name.startswith("foxglove."), suffix

@@ -197,6 +197,12 @@ def test_the_bridge_makes_every_declared_channel_at_start_so_clients_see_them_al
     assert not [t for t in made if "*" in t]
 
 
+def test_the_deriver_can_thin_the_per_tick_channels_to_every_nth_tick():
+    deriver = V.SceneDeriver(R.urdf(), every=2)
+    got = [s for t in range(6) for s, _ in deriver.offer("sim/pose", pose(t)) + deriver.offer("sim/joints", joints(t))]
+    assert got.count("viz/transforms") == 3 and got.count("viz/joints") == 3  # ticks 0, 2, 4
+
+
 def test_the_bridge_resends_the_robot_and_the_world_for_clients_that_join_later():
     b, made, _ = bridge()
     b.offer(P + "sim/world", msgspec.json.encode(m.WorldState(tick=0, stamp=0.0, ground_friction=1.0, objects=[])), 1)

@@ -78,7 +78,7 @@ def run(svc: Service, base: Path, command_line: str) -> int:
     with f:
         # The viz/* channels start from this installation's URDF (the sim's is the same code, and
         # the run's version check makes it the same version) and switch to the sim's when it answers.
-        viz = SceneDeriver(R.urdf()) if cfg.recorder.viz else None
+        viz = SceneDeriver(R.urdf(), cfg.recorder.viz_every) if cfg.recorder.viz else None
         rec = Recording(f, cfg.bus.robot, compression=cfg.recorder.compression, chunk_size=cfg.recorder.chunk_size,
                         max_payload=cfg.bus.max_payload, on_reject=svc.reject, viz=viz)
         rec.metadata("run", {
