@@ -5,6 +5,9 @@ from __future__ import annotations
 
 import os
 import signal
+import subprocess
+import sys
+import threading
 import time
 from pathlib import Path
 
@@ -13,6 +16,7 @@ import pytest
 from bus_client import BusClient
 from conftest import assert_nothing_left, free_port, phasmid_up, pid_of, processes_mentioning, stop_up
 
+from phasmid.cli.launcher import wait_listening
 from phasmid.shared import messages as m
 from phasmid.shared.config import build_config
 
@@ -49,9 +53,17 @@ def test_a_killed_router_is_restarted_and_the_pose_reaches_an_outside_subscriber
     ep = f"tcp/127.0.0.1:{port}"
     up, _banner = phasmid_up(tmp_path, port, "--services", "sim,recorder")
     bus = None
+    # zenoh's own CLI as a second outside subscriber (what a user would run)
+    cli = subprocess.Popen([str(Path(sys.executable).with_name("zenoh")), "--mode", "client", "--connect", ep,
+                            "subscribe", "-k", "phasmid/lauron/sim/pose", "--decoder", "text"],
+                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                           env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    cli_lines: list[str] = []
+    threading.Thread(target=lambda: cli_lines.extend(iter(cli.stdout.readline, "")), daemon=True).start()
     try:
         bus = BusClient(build_config(overrides=[f'bus.connect=["{ep}"]']))
         assert bus.wait_for(lambda: bus.count("sim/pose") > 20, timeout=30)
+        assert bus.wait_for(lambda: sum('"pose"' in x for x in cli_lines) > 20, timeout=30)
         router = [p for p in processes_mentioning(f"127.0.0.1:{port}")
                   if b"phasmid.cli.router" in Path(f"/proc/{p}/cmdline").read_bytes()]
         assert len(router) == 1
@@ -59,6 +71,12 @@ def test_a_killed_router_is_restarted_and_the_pose_reaches_an_outside_subscriber
         killed = time.monotonic()
         time.sleep(0.5)
         before = bus.count("sim/pose")
+        assert wait_listening(ep, 10), "the launcher did not start the router again"
+        restarted = time.monotonic()
+        cli_before = sum('"pose"' in x for x in cli_lines)
+        assert bus.wait_for(lambda: sum('"pose"' in x for x in cli_lines) > cli_before + 5, timeout=10), \
+            "zenoh's CLI got no pose within 10 s of the router's restart"
+        assert time.monotonic() - restarted < 10
         # the launcher starts the router again; the sim and this outside session reconnect to it
         assert bus.wait_for(lambda: bus.count("sim/pose") > before + 20, timeout=20), \
             f"no pose after the router's restart; launcher output so far: {up.poll()}"
@@ -67,6 +85,8 @@ def test_a_killed_router_is_restarted_and_the_pose_reaches_an_outside_subscriber
                             timeout=10)
         assert up.poll() is None
     finally:
+        cli.terminate()
+        cli.wait(timeout=10)
         out = stop_up(up, bus)
     assert_nothing_left(port)
     assert "router exited" in out and "restarting it" in out
