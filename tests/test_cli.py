@@ -101,3 +101,79 @@ def test_a_held_command_reaches_the_control_in_copies_and_says_so_when_nobody_li
     assert sent.returncode == 0, sent.stderr
     holds = [c.hold for c in got]
     assert len(holds) >= 2 and holds[0] <= 2.0 and holds == sorted(holds, reverse=True)  # what is left of the hold
+
+
+class _FakeSession:
+    """Stands in for a zenoh session: keeps the subscribers' callbacks."""
+
+    def __init__(self) -> None:
+        self.callbacks: dict[str, object] = {}
+
+    def declare_subscriber(self, key, callback):
+        self.callbacks[key] = callback
+        return object()
+
+
+class _Payload:
+    def __init__(self, data: bytes) -> None:
+        self.data = data
+
+    def to_bytes(self) -> bytes:
+        return self.data
+
+
+class _Sample:
+    def __init__(self, msg) -> None:
+        import msgspec
+
+        self.payload = _Payload(msgspec.json.encode(msg))
+
+
+class _Stream:
+    def __init__(self, tty: bool) -> None:
+        self.text, self.tty = "", tty
+
+    def write(self, s: str) -> int:
+        self.text += s
+        return len(s)
+
+    def flush(self) -> None:
+        pass
+
+    def isatty(self) -> bool:
+        return self.tty
+
+
+@pytest.mark.parametrize("tty", [True, False])
+def test_run_progress_shows_simulated_time_speed_and_distance_in_place_on_a_terminal(tty):
+    from phasmid.cli import headless
+    from phasmid.shared.config import Config
+
+    session, stream = _FakeSession(), _Stream(tty)
+    progress = headless.Progress(session, Config(), ticks=3000, stream=stream)
+    pose = {"tick": 0, "stamp": 0.0, "timestamp": {"sec": 0, "nsec": 0},
+            "pose": {"position": {"x": 1.0, "y": 2.0, "z": 0.4}, "orientation": {"x": 0, "y": 0, "z": 0, "w": 1}},
+            "linear_velocity": {"x": 0, "y": 0, "z": 0}, "angular_velocity": {"x": 0, "y": 0, "z": 0}}
+    session.callbacks["phasmid/lauron/sim/pose"](_Sample(pose))
+    pose["pose"]["position"]["x"] = 4.0  # 3 m further
+    session.callbacks["phasmid/lauron/sim/pose"](_Sample(pose))
+    session.callbacks["phasmid/lauron/sim/clock"](_Sample(
+        m.SimClock(tick=1500, stamp=15.0, physics_dt=0.002, control_dt=0.01, mode="lockstep")))
+    progress.last = 0.0  # it is time for a line
+    progress.show()
+    progress.close()
+    assert "15.0 of 30.0 s simulated" in stream.text and "3.00 m from the start" in stream.text
+    assert stream.text.startswith("\r") == tty and stream.text.endswith("\n")
+
+
+def test_eval_read_progress_counts_bytes_and_says_nothing_for_a_quick_file(capsys):
+    from phasmid.cli.evaluate import ReadProgress
+
+    quick = ReadProgress()
+    quick(10, 100)
+    quick(100, 100)
+    assert capsys.readouterr().err == ""
+    slow = ReadProgress()
+    slow.last = 0.0
+    slow(50_000_000, 200_000_000)
+    assert "read 25 % (50 of 200 MB)" in capsys.readouterr().err
