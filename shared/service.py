@@ -149,6 +149,17 @@ class Service:
 
         self._declared.append(self.session.declare_queryable(key, guarded))
 
+    def first_answer(self, key: str, every: float, within: float | None = None) -> bytes | None:
+        """The first answer of a queryable that may not be up yet (the sim's ``sim/urdf``): ask
+        every ``every`` s until one answers, the service stops, or ``within`` s have passed."""
+        deadline = None if within is None else time.monotonic() + within
+        while not self.stopping and (deadline is None or time.monotonic() < deadline):
+            for reply in self.session.get(key, timeout=1.0):
+                if reply.ok is not None:
+                    return reply.ok.payload.to_bytes()
+            self.stop_event.wait(every)
+        return None
+
     # --- logging -----------------------------------------------------------------------------
 
     def log(self, level: str, event: str, message: str, *, key: str = "", path: str = "", value: str = "",

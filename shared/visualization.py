@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
-from typing import Final
+from typing import Any, Final
 
 import numpy as np
 
@@ -307,23 +307,23 @@ class TickPairing:
             for t in [t for t in d if t < tick - PAIRING_WINDOW]:
                 del d[t]
 
+    def _offer(self, msg: Any, mine: dict[int, Any], theirs: dict[int, Any]) -> Any | None:
+        """Keep ``msg`` until its tick's other half comes; that half when it is already here."""
+        other = theirs.pop(msg.tick, None)
+        if other is None:
+            mine[msg.tick] = msg
+            self._forget_old(msg.tick)
+        return other
+
     def joints(self, msg: m.JointState) -> tuple[m.JointState, m.BodyPose] | None:
         """Offer a joints message; the pair when that tick's pose is already here."""
-        pose = self._poses.pop(msg.tick, None)
-        if pose is None:
-            self._joints[msg.tick] = msg
-            self._forget_old(msg.tick)
-            return None
-        return msg, pose
+        pose = self._offer(msg, self._joints, self._poses)
+        return None if pose is None else (msg, pose)
 
     def pose(self, msg: m.BodyPose) -> tuple[m.JointState, m.BodyPose] | None:
         """Offer a pose message; the pair when that tick's joints are already here."""
-        joints = self._joints.pop(msg.tick, None)
-        if joints is None:
-            self._poses[msg.tick] = msg
-            self._forget_old(msg.tick)
-            return None
-        return joints, msg
+        joints = self._offer(msg, self._poses, self._joints)
+        return None if joints is None else (joints, msg)
 
 
 class SceneDeriver:

@@ -60,17 +60,6 @@ def default_out_path() -> Path:
     return Path("runs") / datetime.now().strftime("%Y%m%d-%H%M%S") / "run.mcap"
 
 
-def fetch_urdf(svc: Service, give_up: threading.Event) -> bytes | None:
-    """Ask the sim for its URDF until it answers (the sim may come up after the recorder)."""
-    deadline = time.monotonic() + URDF_QUERY_FOR
-    while not give_up.is_set() and time.monotonic() < deadline:
-        for reply in svc.session.get(svc.keys.sim_urdf, timeout=1.0):
-            if reply.ok is not None:
-                return reply.ok.payload.to_bytes()
-        give_up.wait(URDF_QUERY_EVERY)
-    return None
-
-
 def run(svc: Service, base: Path, command_line: str) -> int:
     """Record until stopped into the next segment of ``base``."""
     cfg = svc.config
@@ -98,7 +87,9 @@ def run(svc: Service, base: Path, command_line: str) -> int:
         # drain loop ~10 µs (benchmarks: recorder_bus).
         sub = svc.raw_subscribe(svc.keys.key(cfg.recorder.keyexpr), zenoh.handlers.FifoChannel(FIFO_CAPACITY))
         urdf: dict[str, bytes | None] = {}
-        urdf_thread = threading.Thread(target=lambda: urdf.update(data=fetch_urdf(svc, svc.stop_event)), daemon=True)
+        # the sim may come up after the recorder: ask until it answers
+        urdf_thread = threading.Thread(target=lambda: urdf.update(
+            data=svc.first_answer(svc.keys.sim_urdf, URDF_QUERY_EVERY, URDF_QUERY_FOR)), daemon=True)
         urdf_thread.start()
         svc.status.update(out=str(out))
         svc.announce()

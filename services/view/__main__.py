@@ -38,16 +38,6 @@ def make_foxglove_channel(topic: str, schema_name: str, schema: bytes) -> Channe
                             schema=foxglove.Schema(name=schema_name, encoding="jsonschema", data=schema))
 
 
-def fetch_sim_urdf(svc: Service, done: threading.Event, out: dict[str, str]) -> None:
-    """Ask the sim for its URDF until it answers (it may start after the view)."""
-    while not done.is_set():
-        for reply in svc.session.get(svc.keys.sim_urdf, timeout=1.0):
-            if reply.ok is not None:
-                out["urdf"] = reply.ok.payload.to_string()
-                return
-        done.wait(URDF_QUERY_EVERY)
-
-
 def run(svc: Service, host: str, port: int) -> int:
     """Serve until stopped."""
     import foxglove
@@ -61,8 +51,9 @@ def run(svc: Service, host: str, port: int) -> int:
     bridge = Bridge(svc.config.bus.robot, R.urdf(), make_foxglove_channel, svc.config.bus.max_payload,
                     on_reject=lambda key, why: svc.log("warning", "rejected_input", f"not shown, invalid: {why}", key=key))
     sub = svc.raw_subscribe(svc.keys.all, zenoh.handlers.FifoChannel(FIFO_CAPACITY))
-    urdf: dict[str, str] = {}
-    threading.Thread(target=fetch_sim_urdf, args=(svc, svc.stop_event, urdf), daemon=True).start()
+    urdf: dict[str, bytes | None] = {}  # the sim's, once it answers (it may start after the view)
+    threading.Thread(target=lambda: urdf.update(urdf=svc.first_answer(svc.keys.sim_urdf, URDF_QUERY_EVERY)),
+                     daemon=True).start()
     url = f"ws://{host}:{server.port}"
     print(f"view: Foxglove WebSocket on {url}; open {server.app_url() or url} (or Foxglove > Open connection > {url})",
           flush=True)
@@ -77,10 +68,10 @@ def run(svc: Service, host: str, port: int) -> int:
             while got < DRAIN_BATCH and (sample := sub.try_recv()) is not None:
                 bridge.offer(str(sample.key_expr), sample.payload.to_bytes(), time.time_ns())
                 got += 1
-            if not urdf_used and "urdf" in urdf:
+            if not urdf_used and urdf.get("urdf"):
                 try:
-                    bridge.set_urdf(urdf["urdf"], time.time_ns())
-                except ValueError as e:
+                    bridge.set_urdf(urdf["urdf"].decode(), time.time_ns())  # type: ignore[union-attr]
+                except (ValueError, UnicodeDecodeError) as e:
                     svc.log("warning", "urdf_unreadable", f"the sim's URDF cannot be drawn ({e}); using this installation's")
                 urdf_used = True
             now = time.monotonic()
