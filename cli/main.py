@@ -413,12 +413,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 def cmd_view(cfg: Config, a: argparse.Namespace) -> int:
     """``phasmid view``: the live view beside a running system (it joins the run it serves)."""
-    try:
-        from phasmid.services.view.__main__ import run as run_view
-    except ImportError as e:
-        print(f"phasmid view needs the foxglove-sdk package (pip install 'phasmid[view]'): {e}", file=sys.stderr)
-        return 2
+    import os
+
+    from phasmid.services.view.__main__ import missing_sdk
+    from phasmid.services.view.__main__ import run as run_view
     from phasmid.shared.run_config import FETCH_OPTIONAL_WITHIN
+
+    if why := missing_sdk():
+        print(f"phasmid view: {why}", file=sys.stderr)
+        return 2
     from phasmid.shared.service import Service
 
     try:
@@ -428,7 +431,7 @@ def cmd_view(cfg: Config, a: argparse.Namespace) -> int:
         return 2
     print(f"layout for Foxglove: {LAYOUT_FILE} (phasmid layout --robot {cfg.bus.robot} writes one for this robot)",
           flush=True)
-    with Service("view", cfg) as svc:
+    with Service(f"view-{os.getpid()}", cfg) as svc:  # its own name beside `phasmid up --view`'s "view"
         return run_view(svc, a.host, a.port)
 
 

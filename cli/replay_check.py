@@ -34,6 +34,7 @@ from .services import KNOWN
 
 OUTPUT_WITHIN = 20.0  # s for the service's outputs of one tick before the check gives up
 STATUS_WITHIN = 10.0  # s for the service's status (its lockstep inputs and outputs)
+RESEND_AFTER = 0.5  # s without the outputs of a tick before its inputs are sent again (receivers drop copies)
 
 
 class CheckError(Exception):
@@ -197,11 +198,21 @@ def _feed_and_compare(session: zenoh.Session, flow: dict[str, Any], by_key: dict
     for key in [k for k, _ in inputs] + outputs:
         if not by_key.get(key):
             raise CheckError(f"the recording has no channel {key} ({service} {'consumes' if key not in outputs else 'publishes'} it)")
+    if not inputs or not outputs:
+        raise CheckError(f"{service} reports no lockstep inputs or outputs: nothing to feed or compare")
     ticks = sorted(set.intersection(*(set(by_key[k]) for k in outputs)))
+    if not ticks:
+        raise CheckError(f"the recording has no tick in which every output of {service} was recorded")
     min_lag = min(lag for _, lag in inputs)
     collector = OutputCollector(session, outputs)
-    pubs = {k: session.declare_publisher(k) for k, _ in inputs}
-    time.sleep(0.3)  # let the declarations reach the service
+    # blocking puts, and only once the service's subscriptions are known here: a sample sent
+    # before would be lost, and the service would wait for it for ever
+    pubs = {k: session.declare_publisher(k, congestion_control=zenoh.CongestionControl.BLOCK) for k, _ in inputs}
+    deadline = time.monotonic() + STATUS_WITHIN
+    while not all(p.matching_status.matching for p in pubs.values()):
+        if time.monotonic() > deadline:
+            raise CheckError(f"{service} does not subscribe to all its declared inputs")
+        time.sleep(0.01)
     out(f"checking {service}: {len(inputs)} inputs, {len(outputs)} outputs over {len(ticks)} recorded ticks")
     last = ticks[-1] if ticks else -1
     fed = -1
@@ -215,7 +226,13 @@ def _feed_and_compare(session: zenoh.Session, flow: dict[str, Any], by_key: dict
                 if data is not None:
                     pubs[key].put(data)
         deadline = time.monotonic() + OUTPUT_WITHIN
+        resend_at = time.monotonic() + RESEND_AFTER
         while not collector.has(tick):
+            if time.monotonic() > resend_at:  # as a lockstep participant would: the last inputs again
+                for key, _lag in inputs:
+                    if (data := by_key[key].get(fed)) is not None:
+                        pubs[key].put(data)
+                resend_at = time.monotonic() + RESEND_AFTER
             if time.monotonic() > deadline:
                 missing = [k for k in outputs if tick not in collector.got[k]]
                 raise CheckError(f"{service} published nothing for tick {tick} on {', '.join(missing)} "
@@ -228,6 +245,8 @@ def _feed_and_compare(session: zenoh.Session, flow: dict[str, Any], by_key: dict
             compared += 1
         if tick % 100 == 0 or tick == last:
             out(f"  tick {tick} of {last}: identical so far ({compared} outputs)")
+    if not compared:
+        raise CheckError("no output was compared")
     return None
 
 

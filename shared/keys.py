@@ -63,11 +63,11 @@ TOPICS: Final = (
     Topic("experiment/events", m.ExperimentEvent, False, rate="per schedule step, and the verdict"),
     Topic("log/*", m.LogEvent, False, rate="as things happen"),
     # Foxglove's 3D panel and log panel (shared/visualization.py): in recordings and in `phasmid view`
-    Topic("viz/transforms", m.FrameTransforms, False, True, "every tick"),
+    Topic("viz/transforms", m.FrameTransforms, False, True, "every tick (recordings: every recorder.viz_every ticks)"),
     Topic("viz/robot", m.SceneUpdate, False, True, "at start (view: every 2 s)"),
     Topic("viz/world", m.SceneUpdate, False, True, "with sim/world"),
     Topic("viz/log", m.Log, False, True, "with log/*"),
-    Topic("viz/joints", m.JointAngles, True, True),
+    Topic("viz/joints", m.JointAngles, False, True, "every tick (recordings: every recorder.viz_every ticks)"),
 )
 
 

@@ -48,21 +48,41 @@ def _rpy_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
 
 
 def quaternions(r: np.ndarray) -> np.ndarray:
-    """(x, y, z, w) unit quaternions of rotation matrices, shape (n, 3, 3) -> (n, 4)."""
+    """(x, y, z, w) unit quaternions of rotation matrices, shape (n, 3, 3) -> (n, 4).
+
+    Shepperd's method: each matrix is converted from the largest of w, x, y, z (from the trace
+    or a diagonal element), so half-turns, where w is about 0, keep their axis."""
     r = np.asarray(r, dtype=float).reshape(-1, 3, 3)
-    w = np.sqrt(np.maximum(0.0, 1.0 + r[:, 0, 0] + r[:, 1, 1] + r[:, 2, 2])) / 2
-    x = np.sqrt(np.maximum(0.0, 1.0 + r[:, 0, 0] - r[:, 1, 1] - r[:, 2, 2])) / 2
-    y = np.sqrt(np.maximum(0.0, 1.0 - r[:, 0, 0] + r[:, 1, 1] - r[:, 2, 2])) / 2
-    z = np.sqrt(np.maximum(0.0, 1.0 - r[:, 0, 0] - r[:, 1, 1] + r[:, 2, 2])) / 2
-    x = np.copysign(x, r[:, 2, 1] - r[:, 1, 2])
-    y = np.copysign(y, r[:, 0, 2] - r[:, 2, 0])
-    z = np.copysign(z, r[:, 1, 0] - r[:, 0, 1])
-    q = np.stack([x, y, z, w], axis=1)
+    m00, m11, m22 = r[:, 0, 0], r[:, 1, 1], r[:, 2, 2]
+    d21, d02, d10 = r[:, 2, 1] - r[:, 1, 2], r[:, 0, 2] - r[:, 2, 0], r[:, 1, 0] - r[:, 0, 1]
+    s21, s02, s10 = r[:, 2, 1] + r[:, 1, 2], r[:, 0, 2] + r[:, 2, 0], r[:, 1, 0] + r[:, 0, 1]
+    # 4 q_i^2 for i = w, x, y, z; each row picks its largest
+    squares = np.stack([1 + m00 + m11 + m22, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22, 1 - m00 - m11 + m22], axis=1)
+    pick = np.argmax(squares, axis=1)
+    big = np.sqrt(np.maximum(squares[np.arange(len(r)), pick], 1e-300))  # 2 |q_pick|
+    # columns (x, y, z, w) in units of 1/(2 big) for each choice of the largest component
+    cand = np.stack([
+        np.stack([d21, d02, d10, big * big], axis=1),          # w largest
+        np.stack([big * big, s10, s02, d21], axis=1),          # x largest
+        np.stack([s10, big * big, s21, d02], axis=1),          # y largest
+        np.stack([s02, s21, big * big, d10], axis=1),          # z largest
+    ], axis=1)
+    q = cand[np.arange(len(r)), pick] / (2 * big)[:, None]
+    q = q * np.where(q[:, 3:4] < 0, -1.0, 1.0)  # w >= 0: one of the two equal quaternions, always the same
     return q / np.linalg.norm(q, axis=1, keepdims=True)
 
 
 def _numbers(text: str | None, default: tuple[float, ...]) -> tuple[float, ...]:
-    return tuple(float(v) for v in text.split()) if text else default
+    """A URDF attribute's numbers; ValueError unless there are as many as in ``default``."""
+    if not text:
+        return default
+    try:
+        values = tuple(float(v) for v in text.split())
+    except ValueError as e:
+        raise ValueError(f"the URDF has a non-number in {text!r}") from e
+    if len(values) != len(default):
+        raise ValueError(f"the URDF gives {len(values)} numbers in {text!r} where {len(default)} belong")
+    return values
 
 
 @dataclass(frozen=True)
@@ -204,6 +224,12 @@ def named_angles(joints: m.JointState) -> m.JointAngles:
                          measured=[m.LegAngles(*row) for row in joints.position],
                          target=[m.LegAngles(*row) for row in joints.target],
                          head_pan=joints.head[0], head_tilt=joints.head[1])
+
+
+def _standing_joints() -> m.JointState:
+    zero = [[0.0] * R.JOINTS_PER_LEG for _ in R.LEGS]
+    return m.JointState(tick=0, stamp=0.0, position=R.standing_targets(), velocity=zero, effort=zero,
+                        target=R.standing_targets(), head=[0.0, 0.0])
 
 
 def _stamp_of(t: float) -> m.Time:
@@ -349,9 +375,11 @@ class SceneDeriver:
         """Use this URDF from now on; [] when it is the one in use already."""
         if urdf_text == self.urdf_text:
             return []
-        self.model = UrdfModel.parse(urdf_text)
-        self.urdf_text = urdf_text
-        return [("viz/robot", self.robot())]
+        model = UrdfModel.parse(urdf_text)  # ValueError: the model in use stays
+        scene = robot_scene(model, self.stamp)
+        link_transforms(model, _standing_joints(), None)  # a model that parses but cannot be posed fails here
+        self.model, self.urdf_text = model, urdf_text
+        return [("viz/robot", scene)]
 
     def robot(self) -> m.SceneUpdate:
         """The robot's scene now (the view re-sends it to clients that join later)."""

@@ -166,7 +166,7 @@ def bridge() -> tuple[Bridge, dict[str, FakeChannel], list[str]]:
         made[topic] = FakeChannel()
         return made[topic]
 
-    return Bridge("lauron", R.urdf(), make, 1_000_000, on_reject=lambda k, why: rejected.append(why)), made, rejected
+    return Bridge("lauron", R.urdf(), make, 1_000_000, on_reject=lambda k, why: rejected.append(why.describe())), made, rejected
 
 
 def test_the_bridge_forwards_payloads_unchanged_and_derives_transforms_once_per_tick():
@@ -189,6 +189,35 @@ def test_the_bridge_drops_invalid_joints_with_the_reason_and_skips_replayed_viz_
     assert made[P + "sim/joints"].sent == [] and made[P + "viz/transforms"].sent == []
     assert "phasmid/other/sim/joints" not in made
     assert b.counts.skipped_viz == 1 and b.counts.forwarded == 0
+
+
+def test_the_bridge_shows_a_re_sent_tick_once_and_derives_it_once():
+    b, made, _ = bridge()
+    for _ in range(3):  # a participant that waits re-sends its last ticks
+        b.offer(P + "sim/pose", msgspec.json.encode(pose(4)), 1)
+        b.offer(P + "sim/joints", msgspec.json.encode(joints(4)), 1)
+        b.offer(P + "legs/0/command", b'{"tick":4}', 1)
+    assert len(made[P + "sim/joints"].sent) == 1 and len(made[P + "legs/0/command"].sent) == 1
+    assert len(made[P + "viz/transforms"].sent) == 1 and b.counts.duplicates == 6
+
+
+def test_a_urdf_with_wrong_number_counts_is_refused_and_the_robot_in_use_stays():
+    deriver = V.SceneDeriver(R.urdf())
+    with pytest.raises(ValueError, match="numbers"):
+        leg0 = R.LEGS[0].mount  # the first leg's mount: a joint origin, now with two numbers
+        deriver.set_urdf(R.urdf().replace(f'xyz="{leg0[0]:.6g} {leg0[1]:.6g} {leg0[2]:.6g}"',
+                                          f'xyz="{leg0[0]:.6g} {leg0[1]:.6g}"', 1))
+    assert deriver.urdf_text == R.urdf() and deriver.offer("sim/pose", pose(1)) == []
+    assert deriver.offer("sim/joints", joints(1))  # still derives with the model in use
+
+
+def test_quaternions_keep_the_axis_of_half_turns():
+    for axis in ([1.0, -1.0, 0.0], [0.0, 1.0, 1.0], [1.0, 0.0, 0.0]):
+        a = np.array(axis) / np.linalg.norm(axis)
+        r = 2 * np.outer(a, a) - np.eye(3)  # a half turn about a
+        q = V.quaternions(r)[0]
+        assert np.allclose(np.abs(q[:3]), np.abs(a)) and np.isclose(q[3], 0.0, atol=1e-12)
+        assert np.allclose(_matrix(m.Quaternion(x=q[0], y=q[1], z=q[2], w=q[3])), r)
 
 
 def test_the_bridge_makes_every_declared_channel_at_start_so_clients_see_them_all_on_connect():

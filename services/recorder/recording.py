@@ -153,7 +153,13 @@ class Recording:
         stats.count += 1
         self.messages += 1
         if self.viz is not None and t is not None:
-            self._write_derived(self.viz.offer(key[len(self.prefix):], msg), receive_ns)
+            try:
+                derived = self.viz.offer(key[len(self.prefix):], msg)
+            except (ValueError, IndexError, TypeError) as e:  # what is derived never costs the recording
+                self.viz = None
+                self.on_reject(key, Rejection(f"cannot derive the Foxglove 3D channels from it any more: {e}", "", ""))
+                return True
+            self._write_derived(derived, receive_ns)
         return True
 
     def _write_derived(self, derived: list[tuple[str, m.Message]], receive_ns: int) -> None:

@@ -21,7 +21,10 @@ from phasmid.shared.service import Service
 from .bridge import Bridge, ChannelLike
 
 DEFAULT_PORT = 8765  # Foxglove's own default for a WebSocket data source
-FIFO_CAPACITY = 50_000  # samples zenoh may queue for us (~1 s of a walking run at full speed)
+# Samples zenoh may queue for us (~1 s of a walking run at full speed). A ring, not a FIFO: a
+# view that falls behind drops its oldest samples instead of blocking zenoh (and, with the
+# publishers' blocking congestion control, the run).
+RING_CAPACITY = 50_000
 DRAIN_BATCH = 2_000
 POLL_INTERVAL = 0.005  # s to sleep when the queue is empty
 RESEND_EVERY = 2.0  # s between re-sends of the robot's and the world's scenes (for clients that join late)
@@ -49,8 +52,8 @@ def run(svc: Service, host: str, port: int) -> int:
         print(f"phasmid view: cannot serve on {host}:{port}: {e}", file=sys.stderr)
         return 2
     bridge = Bridge(svc.config.bus.robot, R.urdf(), make_foxglove_channel, svc.config.bus.max_payload,
-                    on_reject=lambda key, why: svc.log("warning", "rejected_input", f"not shown, invalid: {why}", key=key))
-    sub = svc.raw_subscribe(svc.keys.all, zenoh.handlers.FifoChannel(FIFO_CAPACITY))
+                    on_reject=svc.reject)  # logged, rate-limited per key
+    sub = svc.raw_subscribe(svc.keys.all, zenoh.handlers.RingChannel(RING_CAPACITY))
     urdf: dict[str, bytes | None] = {}  # the sim's, once it answers (it may start after the view)
     threading.Thread(target=lambda: urdf.update(urdf=svc.first_answer(svc.keys.sim_urdf, URDF_QUERY_EVERY)),
                      daemon=True).start()
@@ -87,6 +90,15 @@ def run(svc: Service, host: str, port: int) -> int:
     return 0
 
 
+def missing_sdk() -> str:
+    """Why the view cannot run here ("" when it can): foxglove-sdk is the `view` extra."""
+    import importlib.util
+
+    if importlib.util.find_spec("foxglove") is None:
+        return "the live view needs the foxglove-sdk package: pip install 'phasmid[view]'"
+    return ""
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point: ``python -m phasmid.services.view [--host H] [--port P]``."""
     def extra(p):
@@ -94,6 +106,9 @@ def main(argv: list[str] | None = None) -> int:
         p.add_argument("--port", type=int, default=DEFAULT_PORT, help=f"port (default {DEFAULT_PORT}; 0: any free one)")
 
     cfg, args = parse_service_args("view", argv, extra)
+    if why := missing_sdk():
+        print(f"view: {why}", file=sys.stderr)
+        return 2
     with Service(args.name, cfg) as svc:
         return run(svc, args.host, args.port)
 

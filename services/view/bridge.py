@@ -19,9 +19,16 @@ import msgspec
 
 from phasmid.shared import messages as m
 from phasmid.shared import robot as R
-from phasmid.shared.codec import Decoder
+from phasmid.shared.codec import Decoder, Rejection
 from phasmid.shared.keys import ROOT, TOPICS, topic_for
 from phasmid.shared.visualization import SceneDeriver
+
+RECENT_TICKS = 16  # per per-tick key, the window in which a re-sent tick is recognised
+
+
+class _Tick(msgspec.Struct):  # what the bridge reads of a per-tick payload it does not decode
+    tick: int | None = None
+
 
 # Topics whose payloads the bridge decodes to derive viz/*; all others are forwarded unread.
 DERIVED_FROM: tuple[type[m.Message], ...] = (m.JointState, m.BodyPose, m.WorldState, m.LogEvent)
@@ -48,6 +55,7 @@ class BridgeCounts:
     rejected: int = 0
     channels: int = 0
     skipped_viz: int = 0
+    duplicates: int = 0  # lockstep re-sends of a (key, tick) already forwarded
     by_topic: dict[str, int] = field(default_factory=dict)
 
 
@@ -78,7 +86,7 @@ class Bridge:
     """Forwards one robot's bus samples to Foxglove channels and derives the 3D ones."""
 
     def __init__(self, robot: str, urdf_text: str, make_channel: ChannelFactory, max_payload: int,
-                 on_reject: Callable[[str, str], None] = lambda key, why: None) -> None:
+                 on_reject: Callable[[str, Rejection], None] = lambda key, why: None) -> None:
         self.prefix = f"{ROOT}/{robot}/"
         self.make_channel = make_channel
         self.deriver = SceneDeriver(urdf_text)
@@ -89,6 +97,8 @@ class Bridge:
         self.encoder = msgspec.json.Encoder()
         self.counts = BridgeCounts()
         self.world: m.SceneUpdate | None = None  # the newest world scene, re-sent to late clients
+        self.recent: dict[str, set[int]] = {}  # per per-tick key: the ticks forwarded lately
+        self._tick_of = msgspec.json.Decoder(_Tick)
         for suffix in known_suffixes(R.LEG_COUNT):
             self.channel(suffix)
 
@@ -129,14 +139,35 @@ class Bridge:
             msg, rejection = dec.decode(data)
             if msg is None:  # not forwarded either: Foxglove could not parse it against its schema
                 self.counts.rejected += 1
-                self.on_reject(key, rejection.describe() if rejection else "invalid")
+                self.on_reject(key, rejection or Rejection("invalid", "", ""))
                 return
+        if t is not None and t.per_tick and self._seen(suffix, msg.tick if msg is not None else self._tick(data)):
+            self.counts.duplicates += 1  # a participant re-sent it while waiting: shown once, derived once
+            return
         self.channel(suffix).log(data, log_time=log_time)
         self.counts.forwarded += 1
         self.counts.by_topic[suffix] = self.counts.by_topic.get(suffix, 0) + 1
         if msg is not None:
             for out_suffix, out in self.deriver.offer(suffix, msg):
                 self.send(out_suffix, out, log_time)
+
+    def _tick(self, data: bytes) -> int | None:
+        try:
+            return self._tick_of.decode(data).tick
+        except (msgspec.DecodeError, msgspec.ValidationError):
+            return None
+
+    def _seen(self, suffix: str, tick: int | None) -> bool:
+        """True for a (key, tick) forwarded lately (keeps the last ``RECENT_TICKS`` ticks per key)."""
+        if tick is None:
+            return False
+        recent = self.recent.setdefault(suffix, set())
+        if tick in recent or (recent and tick < max(recent) - RECENT_TICKS):
+            return True
+        recent.add(tick)
+        if len(recent) > RECENT_TICKS:
+            recent.discard(min(recent))
+        return False
 
     def set_urdf(self, urdf_text: str, log_time: int) -> None:
         """Draw the robot from this URDF (the sim's) from now on."""
