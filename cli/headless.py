@@ -58,14 +58,16 @@ class Progress:
         self.tick = 0
         self.start: tuple[float, float] | None = None
         self.distance = 0.0
-        self.t0 = self.last = time.monotonic()
+        self.t0 = self.last = self.advanced = time.monotonic()
         keys = Keys(cfg.bus.robot)
         self._subs = [session.declare_subscriber(keys.sim_clock, self._on_clock),
                       session.declare_subscriber(keys.sim_pose, self._on_pose)]
 
     def _on_clock(self, sample: zenoh.Sample) -> None:
         with contextlib.suppress(msgspec.DecodeError, msgspec.ValidationError):
-            self.tick = msgspec.json.decode(sample.payload.to_bytes(), type=m.SimClock).tick
+            tick = msgspec.json.decode(sample.payload.to_bytes(), type=m.SimClock).tick
+            if tick > self.tick:
+                self.tick, self.advanced = tick, time.monotonic()
 
     def _on_pose(self, sample: zenoh.Sample) -> None:
         with contextlib.suppress(msgspec.DecodeError, msgspec.ValidationError):
@@ -96,11 +98,13 @@ class Progress:
             print(file=self.stream, flush=True)
 
 
-class TimingCollector:
-    """The ``timing`` log events the services publish when they stop (shared/timing.py)."""
+class RunEvents:
+    """What the runner reads of the processes' log events: the ``timing`` each publishes when
+    it stops (shared/timing.py) and the latest ``stall`` of each (shared/lockstep.py)."""
 
     def __init__(self, session: zenoh.Session, cfg: Config) -> None:
         self.by_process: dict[str, dict[str, float]] = {}
+        self.stalls: dict[str, str] = {}
         self._sub = session.declare_subscriber(Keys(cfg.bus.robot).key("log/*"), self._on)
 
     def _on(self, sample: zenoh.Sample) -> None:
@@ -108,6 +112,18 @@ class TimingCollector:
             ev = msgspec.json.decode(sample.payload.to_bytes(), type=m.LogEvent)
             if ev.event == "timing":
                 self.by_process[ev.process] = json.loads(ev.message)["ms_per_tick"]
+            elif ev.event == "stall":
+                self.stalls[ev.process] = ev.message
+
+    def stall_text(self) -> str:
+        """The latest stall of each process, one per line ("" when none was reported)."""
+        return "\n".join(f"  {p}: {msg}" for p, msg in sorted(self.stalls.items()))
+
+
+def stalled(progress: Progress, limit: float) -> bool:
+    """True once the sim's tick has not moved for ``limit`` s (progress lines go on meanwhile)."""
+    progress.show()
+    return time.monotonic() - progress.advanced > limit
 
 
 def own_bus(cfg: Config, listen: list[str] | None = None) -> Config:
@@ -137,7 +153,7 @@ def run_headless(cfg: Config, run_dir: Path, services: list[ServiceSpec], ticks:
           file=sys.stderr)
     cpu0 = children_cpu()
     t0 = time.monotonic()
-    timing: TimingCollector | None = None
+    events: RunEvents | None = None
     try:
         if cfg.run.isolated and not launcher.start_router():
             raise RunFailed("the router did not start")
@@ -157,10 +173,15 @@ def run_headless(cfg: Config, run_dir: Path, services: list[ServiceSpec], ticks:
         t0 = time.monotonic()
         cpu_start = launcher.cpu_seconds()
         progress = Progress(launcher.serving_session, cfg, ticks)
-        timing = TimingCollector(launcher.serving_session, cfg)
-        reason = launcher.wait(progress.show, finished={"sim", *(extra_finished or set())})
+        events = RunEvents(launcher.serving_session, cfg)
+        reason = launcher.wait(lambda: stalled(progress, cfg.run.stall_abort),
+                               finished={"sim", *(extra_finished or set())})
         progress.close()
         wall = time.monotonic() - t0
+        if reason == "stopped":
+            raise RunFailed(f"the run stalled: no new tick for {cfg.run.stall_abort:g} s (run.stall_abort), at "
+                            f"tick {progress.tick} of {ticks}; what the processes last waited for:\n"
+                            f"{events.stall_text() or '  (no process reported a stall)'}")
         if reason != "finished":
             name = reason.split()[0]
             child = next(c for c in launcher.children if c.spec.name == name)
@@ -181,7 +202,7 @@ def run_headless(cfg: Config, run_dir: Path, services: list[ServiceSpec], ticks:
           f"{', '.join(f'{n} {mb:.0f}' for n, mb in sorted(pss.items(), key=lambda x: -x[1]))}", file=sys.stderr)
     (run_dir / "cpu.json").write_text(json.dumps({"ticks": ticks, "wall_s": wall, "cpu_s_by_process": per,
                                                   "rss_peak_mb_by_process": rss, "pss_peak_mb_by_process": pss,
-                                                  "ms_per_tick_by_process": timing.by_process if timing else {}},
+                                                  "ms_per_tick_by_process": events.by_process if events else {}},
                                                  indent=2))
     segments = [p for p in segments_of(base) if p not in before]
     if not segments:

@@ -343,6 +343,10 @@ class RunConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     # walking loop real-time factor 2.55 peer against 2.30 client (benchmarks: walking_loop_bus_modes,
     # 2026-12-17): the router's hop costs the loop ~1 ms of CPU per tick. Across hosts: client.
     own_bus_mode: Literal["peer", "client"] = "peer"
+    # s a headless run waits for the sim's next tick before it gives up and names the stalled
+    # inputs (the processes' stall events). Generous: a sim beside two other runs took over 60 s
+    # to come up, and a stalled run otherwise waits for ever (a CI job hit its 600 s limit).
+    stall_abort: PositiveFloat = 120.0
 
 
 class Config(Struct, kw_only=True, forbid_unknown_fields=True):

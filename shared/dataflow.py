@@ -153,3 +153,41 @@ def check() -> list[str]:
         if not publishers_of(t.pattern):
             problems.append(f"nobody publishes {t.pattern}")
     return problems
+
+
+def _lockstep_edges() -> dict[str, list[tuple[str, int]]]:
+    """producer -> [(consumer, lag)] for every waited-for input between nodes of a run."""
+    names = {n.name for n in NODES}
+    edges: dict[str, list[tuple[str, int]]] = {n: [] for n in names}
+    for n in NODES:
+        for c in n.consumes:
+            if c.lag is None:
+                continue
+            for p in publishers_of(c.topic):
+                if p in names:
+                    edges[p].append((n.name, c.lag))
+    return edges
+
+
+def loop_lag() -> int:
+    """The largest sum of lags around a loop of waited-for inputs (5: sim -> braitenberg or
+    experiment -> control -> patterns -> legs-local -> legs-motor -> sim).
+
+    It bounds how far a lockstep publisher can run ahead of a consumer that is stuck: a
+    consumer waiting for tick k of a topic lets its publisher get to tick k + loop_lag() - 1 at
+    most, so a publisher that keeps its last loop_lag() ticks for re-sending still holds the
+    message the consumer waits for."""
+    edges = _lockstep_edges()
+    best = 0
+
+    def walk(start: str, at: str, total: int, seen: set[str]) -> None:
+        nonlocal best
+        for nxt, lag in edges[at]:
+            if nxt == start:
+                best = max(best, total + lag)
+            elif nxt not in seen:
+                walk(start, nxt, total + lag, seen | {nxt})
+
+    for start in edges:
+        walk(start, start, 0, {start})
+    return best

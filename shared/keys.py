@@ -24,6 +24,14 @@ class Topic:
     per_tick: bool  # exactly one message per control tick (lockstep)
     derived: bool = False  # computed from other topics by the recorder and the view, never on the bus
     rate: str = ""  # how often it comes, for people (``phasmid topics``); "" for per-tick topics: every tick
+    # a lockstep output on some ticks only: at most one message per (key, tick), which its
+    # publisher re-sends while it waits (receivers keep the first copy)
+    resent: bool = False
+
+    @property
+    def one_per_tick(self) -> bool:
+        """At most one message per (key, tick): a second one is a re-send, dropped by receivers."""
+        return self.per_tick or self.resent
 
     @property
     def publisher(self) -> str:
@@ -50,7 +58,7 @@ TOPICS: Final = (
     Topic("sim/contacts", m.FootContacts, True),
     Topic("sim/pose", m.BodyPose, True),
     Topic("sim/imu", m.ImuReading, True),
-    Topic("sim/camera", m.CameraImage, False, rate="every sim.camera.every ticks (10 Hz)"),
+    Topic("sim/camera", m.CameraImage, False, rate="every sim.camera.every ticks (10 Hz)", resent=True),
     Topic("sim/world", m.WorldState, False, rate="at tick 0 and when it changes"),
     Topic("legs/*/command", m.LegCommand, True),
     Topic("legs/*/spikes", m.LegSpikes, True),
@@ -58,8 +66,8 @@ TOPICS: Final = (
     Topic("patterns/motivation", m.PatternMotivation, True),
     Topic("patterns/state", m.PatternState, True),
     Topic("control/drive", m.Drive, True),
-    Topic("control/cmd/*", m.ControlCommand, False, rate="as sent (phasmid cmd: 10 Hz)"),
-    Topic("braitenberg/neurons", m.BraitenbergNeurons, False, rate="every tick, not waited for"),
+    Topic("control/cmd/*", m.ControlCommand, False, rate="as sent (phasmid cmd: 10 Hz)", resent=True),
+    Topic("braitenberg/neurons", m.BraitenbergNeurons, False, rate="every tick, not waited for", resent=True),
     Topic("experiment/events", m.ExperimentEvent, False, rate="per schedule step, and the verdict"),
     Topic("log/*", m.LogEvent, False, rate="as things happen"),
     # Foxglove's 3D panel and log panel (shared/visualization.py): in recordings and in `phasmid view`

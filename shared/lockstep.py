@@ -28,7 +28,11 @@ from .codec import encode
 from .keys import topic_for
 from .service import Service
 
-RESEND_TICKS = 3  # ticks of outputs kept for re-sending: covers the one-tick lags between layers
+# Ticks of outputs kept for re-sending: a stuck consumer lets its publisher run at most this many
+# ticks ahead (dataflow.loop_lag), so what it waits for is always among them. Three, the one-tick
+# lags between neighbouring layers, is too few for a consumer at the far end of the loop
+# (braitenberg waiting for the sim's tick k while the sim has published up to k + 4).
+RESEND_TICKS = dataflow.loop_lag()
 KEEP_TICKS = 8  # received ticks kept per input
 REALTIME_GRACE = 0.5  # of a control tick: how long a realtime step waits for its other unlagged inputs
 

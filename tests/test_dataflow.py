@@ -78,3 +78,11 @@ def test_the_running_services_wait_for_and_publish_what_the_dataflow_declares(tm
                            for o in published), (name, published)
     finally:
         stop_up(up)
+
+
+def test_the_loop_lag_is_the_longest_loop_of_waited_for_inputs_and_the_resend_window_covers_it():
+    from phasmid.shared.lockstep import RESEND_TICKS
+
+    # sim -> braitenberg (0) -> control (1) -> patterns (1) -> legs-local (1) -> legs-motor (1) -> sim (1)
+    assert D.loop_lag() == 5
+    assert D.loop_lag() <= RESEND_TICKS

@@ -90,3 +90,51 @@ def test_a_killed_router_is_restarted_and_the_pose_reaches_an_outside_subscriber
         out = stop_up(up, bus)
     assert_nothing_left(port)
     assert "router exited" in out and "restarting it" in out
+
+
+def test_a_run_that_stalls_fails_naming_what_was_waited_for(tmp_path):
+    # control is told to pace on a command source nobody runs: the loop can never close
+    run_dir = tmp_path / "stalled"
+    t0 = time.monotonic()
+    r = subprocess.run([sys.executable, "-m", "phasmid.cli.main", "run", "forward", "--run-dir", str(run_dir),
+                        "--set", "sim.camera.enabled=false", "--set", 'control.lockstep_sources=["nobody"]',
+                        "--set", "run.stall_abort=5", "--set", "time.stall_timeout=1.0"],
+                       capture_output=True, text=True, timeout=300)
+    out = r.stdout + r.stderr
+    assert r.returncode == 1, out
+    assert "the run stalled: no new tick for 5 s" in out
+    assert "control: waited" in out and "control/cmd/nobody (tick 0) from nobody" in out
+    assert time.monotonic() - t0 < 120, "the runner did not give up by itself"
+    assert not processes_mentioning(str(run_dir)), "a process of the stalled run is left over"
+
+
+WALKING_BRAIN = [("legs-local", "phasmid.services.legs.local"), ("legs-motor", "phasmid.services.legs.motor"),
+                 ("patterns", "phasmid.services.patterns"), ("control", "phasmid.services.control")]
+
+
+def test_a_braitenberg_vehicle_that_joins_a_waiting_lockstep_loop_closes_it(procs):
+    """The far end of the loop: control waits for braitenberg's commands, so the sim stops a few
+    ticks ahead; the sim must still hold (and re-send) every tick braitenberg needs, camera
+    frames included, or the run never moves again."""
+    over = ('control.lockstep_sources=["braitenberg"]', "time.stall_timeout=1.0", "sim.camera.enabled=true")
+    procs.router()
+    bus = BusClient(procs.config())
+    try:
+        for name, module in WALKING_BRAIN:
+            procs.start(name, module, overrides=over)
+        procs.start("sim", "phasmid.services.sim", overrides=over)
+        # the loop waits for the missing vehicle (control starts with its sources' first command)...
+        assert bus.wait_for(lambda: any(e.event == "stall" and "control/drive (tick 0)" in e.message
+                                        for e in bus.logs("patterns")), timeout=90), procs.log("sim")[-2000:]
+        stuck = bus.last("sim/clock", m.SimClock).tick
+        assert stuck < 10
+        time.sleep(1.0)
+        assert bus.last("sim/clock", m.SimClock).tick == stuck
+        # ...and goes on once it has joined, from tick 0
+        procs.start("braitenberg", "phasmid.services.braitenberg", overrides=over)
+        assert bus.wait_for(lambda: bus.last("sim/clock", m.SimClock).tick > stuck + 300, timeout=90), \
+            procs.log("braitenberg")[-2000:]
+        ticks = [msgspec.json.decode(b, type=m.ControlCommand).tick for b in bus.samples["control/cmd/braitenberg"]]
+        assert min(t for t in ticks if t is not None) == 0
+    finally:
+        bus.close()

@@ -148,3 +148,22 @@ def test_recover_merges_the_segments_of_a_folder(two_segments, tmp_path):
                        text=True, timeout=60)
     assert r.returncode == 0, r.stderr
     assert "from 2 file(s)" in r.stdout and (two_segments / "run.recovered.mcap").exists()
+
+
+def test_re_sent_camera_frames_and_commands_are_recorded_once_and_log_events_all(tmp_path):
+    frame = m.CameraImage(tick=10, stamp=0.1, timestamp=m.Time.from_seconds(0.1), width=2, height=1, step=6,
+                          data=bytes(6))
+    cmd = m.ControlCommand(direction="forward", tick=10, stamp=0.1)
+    log = m.LogEvent(level="info", process="sim", event="x", message="y", tick=10)
+    with open(tmp_path / "r.mcap", "wb") as f:
+        w = Writer(f, "lauron")
+        kept = [w.add(key, encode(msg), 1000 + i) for i, (key, msg) in enumerate(
+            [("phasmid/lauron/sim/camera", frame)] * 3 + [("phasmid/lauron/control/cmd/braitenberg", cmd)] * 2
+            + [("phasmid/lauron/log/sim", log)] * 2)]
+        w.finish()
+    assert kept == [True, False, False, True, False, True, True]
+    with Recording(tmp_path / "r.mcap") as rec:
+        counts = {}
+        for key, _msg, _t in rec.messages("sim/camera", "control/cmd/braitenberg", "log/sim"):
+            counts[key] = counts.get(key, 0) + 1
+    assert counts == {"sim/camera": 1, "control/cmd/braitenberg": 1, "log/sim": 2}

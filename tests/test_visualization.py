@@ -284,3 +284,11 @@ def test_every_layout_topic_is_a_declared_topic_of_the_robot():
     walk(layout)
     assert found and all(topic_for(t.removeprefix("phasmid/lauron/")) for t in found)
     assert {t.pattern for t in TOPICS if t.derived} >= {"viz/transforms", "viz/robot", "viz/world", "viz/log"}
+
+
+def test_recent_ticks_know_a_copy_within_the_window_and_anything_older():
+    from phasmid.shared.recent_ticks import RecentTicks
+
+    r = RecentTicks(window=4)
+    assert [r.seen(t) for t in (0, 1, 1, 3, 2, 0)] == [False, False, True, False, False, True]
+    assert [r.seen(t) for t in (8, 4, 5, 9)] == [False, True, False, False]

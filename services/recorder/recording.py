@@ -21,10 +21,10 @@ from mcap.writer import CompressionType, Writer
 from phasmid.shared import messages as m
 from phasmid.shared.codec import Decoder, Rejection
 from phasmid.shared.keys import ROOT, topic_for
+from phasmid.shared.recent_ticks import RecentTicks
 from phasmid.shared.visualization import SceneDeriver
 
 _COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
-RECENT_TICKS = 16  # per-channel window for dropping duplicate (key, tick) re-sends
 
 
 class _TickOnly(msgspec.Struct):  # what an undeclared key's message is taken to carry
@@ -37,7 +37,8 @@ class ChannelStats:
     """What one channel received."""
 
     channel_id: int
-    per_tick: bool
+    per_tick: bool  # exactly one message per tick: gaps are counted
+    one_per_tick: bool = False  # at most one per tick: a second copy is a re-send, dropped
     type: type[m.Message] | None = None  # the topic's message type; None for an undeclared key
     count: int = 0
     first_tick: int | None = None
@@ -46,28 +47,17 @@ class ChannelStats:
     gaps: list[tuple[int, int]] = field(default_factory=list)  # (first missing, last missing), first 20
     duplicates: int = 0
     rejected: int = 0
-    recent: set[int] = field(default_factory=set)
+    recent: RecentTicks = field(default_factory=RecentTicks)
 
     def see_tick(self, tick: int) -> bool:
-        """Account for a tick; False if it is a duplicate to drop (per-tick channels only: other
-        channels, such as log events, may carry several messages of one tick)."""
-        if not self.per_tick:
-            if self.first_tick is None:
-                self.first_tick = tick
-            self.last_tick = tick if self.last_tick is None else max(self.last_tick, tick)
-            return True
-        if tick in self.recent:
+        """Account for a tick; False if it is a re-sent copy to drop (one-per-tick channels only:
+        others, such as log events, may carry several messages of one tick)."""
+        if self.one_per_tick and self.recent.seen(tick):
             self.duplicates += 1
             return False
-        if self.last_tick is not None and tick <= self.last_tick - RECENT_TICKS:
-            self.duplicates += 1
-            return False
-        self.recent.add(tick)
-        if len(self.recent) > RECENT_TICKS:
-            self.recent.discard(min(self.recent))
         if self.first_tick is None:
             self.first_tick = tick
-        if self.last_tick is not None and tick > self.last_tick + 1:
+        if self.per_tick and self.last_tick is not None and tick > self.last_tick + 1:
             self.missing_ticks += tick - self.last_tick - 1
             if len(self.gaps) < 20:
                 self.gaps.append((self.last_tick + 1, tick - 1))
@@ -113,7 +103,8 @@ class Recording:
             schema_id = self._schema_id(topic.type) if topic else 0
             cid = self.writer.register_channel(topic=key, message_encoding=MessageEncoding.JSON, schema_id=schema_id,
                                                metadata={"publisher": topic.publisher if topic else "unknown"})
-            stats = ChannelStats(channel_id=cid, per_tick=bool(topic and topic.per_tick), type=topic.type if topic else None)
+            stats = ChannelStats(channel_id=cid, per_tick=bool(topic and topic.per_tick),
+                                 one_per_tick=bool(topic and topic.one_per_tick), type=topic.type if topic else None)
             self.channels[key] = stats
         return stats
 

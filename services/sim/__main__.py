@@ -100,7 +100,9 @@ def run(svc: Service) -> int:
     outputs = [keys.sim_clock, keys.sim_joints, keys.sim_contacts, keys.sim_pose, keys.sim_imu]
     for k in outputs:
         part.output(k)
-    camera_pub = svc.publisher(keys.sim_camera)
+    # the camera is a lockstep output too: braitenberg waits for its frames, so they must be
+    # among what the sim re-sends while it waits (a frame lost at start-up stopped a run for good)
+    part.output(keys.sim_camera)
     world_pub = svc.publisher(keys.sim_world)
     requests = WorldRequests(svc)
     svc.queryable(keys.sim_world, requests.on_query)
@@ -124,10 +126,11 @@ def run(svc: Service) -> int:
         part.publish(t, keys.sim_contacts, sim.foot_contacts())
         part.publish(t, keys.sim_pose, sim.pose())
         part.publish(t, keys.sim_imu, sim.imu_reading())
-        part.flush()
+        part.flush()  # the per-tick state first: rendering must not delay it
         if sim.camera is not None and t % every == 0:
             with svc.sections.time("camera"):
-                camera_pub.put(sim.image())
+                part.publish(t, keys.sim_camera, sim.image())
+                part.flush()
         svc.status["tick"] = t
 
     svc.announce()

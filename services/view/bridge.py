@@ -21,9 +21,8 @@ from phasmid.shared import messages as m
 from phasmid.shared import robot as R
 from phasmid.shared.codec import Decoder, Rejection
 from phasmid.shared.keys import ROOT, TOPICS, topic_for
+from phasmid.shared.recent_ticks import RecentTicks
 from phasmid.shared.visualization import SceneDeriver
-
-RECENT_TICKS = 16  # per per-tick key, the window in which a re-sent tick is recognised
 
 
 class _Tick(msgspec.Struct):  # what the bridge reads of a per-tick payload it does not decode
@@ -97,7 +96,7 @@ class Bridge:
         self.encoder = msgspec.json.Encoder()
         self.counts = BridgeCounts()
         self.world: m.SceneUpdate | None = None  # the newest world scene, re-sent to late clients
-        self.recent: dict[str, set[int]] = {}  # per per-tick key: the ticks forwarded lately
+        self.recent: dict[str, RecentTicks] = {}  # per one-per-tick key: the ticks forwarded lately
         self._tick_of = msgspec.json.Decoder(_Tick)
         for suffix in known_suffixes(R.LEG_COUNT):
             self.channel(suffix)
@@ -141,7 +140,7 @@ class Bridge:
                 self.counts.rejected += 1
                 self.on_reject(key, rejection or Rejection("invalid", "", ""))
                 return
-        if t is not None and t.per_tick and self._seen(suffix, msg.tick if msg is not None else self._tick(data)):
+        if t is not None and t.one_per_tick and self._seen(suffix, msg.tick if msg is not None else self._tick(data)):
             self.counts.duplicates += 1  # a participant re-sent it while waiting: shown once, derived once
             return
         self.channel(suffix).log(data, log_time=log_time)
@@ -158,16 +157,10 @@ class Bridge:
             return None
 
     def _seen(self, suffix: str, tick: int | None) -> bool:
-        """True for a (key, tick) forwarded lately (keeps the last ``RECENT_TICKS`` ticks per key)."""
+        """True for a (key, tick) forwarded lately (a re-send)."""
         if tick is None:
             return False
-        recent = self.recent.setdefault(suffix, set())
-        if tick in recent or (recent and tick < max(recent) - RECENT_TICKS):
-            return True
-        recent.add(tick)
-        if len(recent) > RECENT_TICKS:
-            recent.discard(min(recent))
-        return False
+        return self.recent.setdefault(suffix, RecentTicks()).seen(tick)
 
     def set_urdf(self, urdf_text: str, log_time: int) -> None:
         """Draw the robot from this URDF (the sim's) from now on."""
