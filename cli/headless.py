@@ -47,33 +47,35 @@ PROGRESS_EVERY_TTY = 0.5  # s between updates of the one progress line on a term
 
 
 class Progress:
-    """How far the run has got: simulated time, real-time factor, distance walked (from
-    ``sim/clock`` and ``sim/pose``; the runner, like the recorder, may read the ground truth).
-    On a terminal one line is rewritten in place; otherwise a plain line every ``PROGRESS_EVERY`` s."""
+    """How far the run has got: simulated time, real-time factor, distance walked from the start
+    pose (``sim/clock`` and ``sim/pose``; the runner, like the recorder, may read the ground truth).
+    On a terminal one line is rewritten in place; otherwise a plain line every ``PROGRESS_EVERY`` s.
+
+    Only the newest message of each is kept (zenoh ring channels, read when asked): a Python
+    callback per tick cost the runner ~0.3 ms of the loop's CPU per tick for two lines a second."""
 
     def __init__(self, session: zenoh.Session, cfg: Config, ticks: int, stream: TextIO | None = None) -> None:
         self.ticks, self.dt = ticks, cfg.tick_dt
         self.stream = stream or sys.stderr
         self.tty = self.stream.isatty()
         self.tick = 0
-        self.start: tuple[float, float] | None = None
+        self.start = (cfg.sim.start_position[0], cfg.sim.start_position[1])
         self.distance = 0.0
         self.t0 = self.last = self.advanced = time.monotonic()
         keys = Keys(cfg.bus.robot)
-        self._subs = [session.declare_subscriber(keys.sim_clock, self._on_clock),
-                      session.declare_subscriber(keys.sim_pose, self._on_pose)]
+        self._clock = session.declare_subscriber(keys.sim_clock, zenoh.handlers.RingChannel(1))
+        self._pose = session.declare_subscriber(keys.sim_pose, zenoh.handlers.RingChannel(1))
 
-    def _on_clock(self, sample: zenoh.Sample) -> None:
+    def poll(self) -> None:
+        """Take in the newest clock and pose."""
         with contextlib.suppress(msgspec.DecodeError, msgspec.ValidationError):
-            tick = msgspec.json.decode(sample.payload.to_bytes(), type=m.SimClock).tick
-            if tick > self.tick:
-                self.tick, self.advanced = tick, time.monotonic()
-
-    def _on_pose(self, sample: zenoh.Sample) -> None:
-        with contextlib.suppress(msgspec.DecodeError, msgspec.ValidationError):
-            p = msgspec.json.decode(sample.payload.to_bytes(), type=m.BodyPose).pose.position
-            self.start = self.start or (p.x, p.y)
-            self.distance = math.hypot(p.x - self.start[0], p.y - self.start[1])
+            if (sample := self._clock.try_recv()) is not None:
+                tick = msgspec.json.decode(sample.payload.to_bytes(), type=m.SimClock).tick
+                if tick > self.tick:
+                    self.tick, self.advanced = tick, time.monotonic()
+            if (sample := self._pose.try_recv()) is not None:
+                p = msgspec.json.decode(sample.payload.to_bytes(), type=m.BodyPose).pose.position
+                self.distance = math.hypot(p.x - self.start[0], p.y - self.start[1])
 
     def line(self, now: float) -> str:
         """The progress text now."""
@@ -83,6 +85,7 @@ class Progress:
 
     def show(self) -> bool:
         """Print or update the line when it is time; never asks to stop (``Launcher.wait``'s stop callable)."""
+        self.poll()
         now = time.monotonic()
         if now - self.last >= (PROGRESS_EVERY_TTY if self.tty else PROGRESS_EVERY):
             self.last = now

@@ -35,6 +35,9 @@ LOG_TAIL_LINES = 15
 ROUTER_LISTEN_WITHIN = 10.0  # s for a (re)started router to accept connections
 RECONNECT_SETTLE = 1.0  # s after reconnecting for the others' subscriptions to reach the new router
 CPU_SAMPLE_EVERY = 0.5  # s between readings of the children's CPU time while waiting
+# s between readings of their memory (and once at the stop): walking a process's page tables
+# for its Pss cost ~1 % of the walking loop's CPU at every 0.5 s (perf, 2026-12-17)
+MEMORY_SAMPLE_EVERY = 5.0
 
 
 def _die_with_parent() -> None:
@@ -265,12 +268,14 @@ class Launcher:
         "stopped", "finished" or "<name> exited with <rc>"."""
         finished = finished or set()
         restarted: dict[str, int] = {}
-        last_sample = 0.0
+        last_sample = last_memory = 0.0
         while not stop():
             if time.monotonic() - last_sample > CPU_SAMPLE_EVERY:
                 self.cpu_last.update(self.cpu_seconds())  # a child's /proc entry goes when it is reaped
-                self._sample_memory()
                 last_sample = time.monotonic()
+            if time.monotonic() - last_memory > MEMORY_SAMPLE_EVERY:
+                self._sample_memory()
+                last_memory = time.monotonic()
             for c in list(self.children):
                 rc = c.proc.poll()
                 if rc is not None and c.spec.name not in finished:

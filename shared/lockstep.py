@@ -75,6 +75,8 @@ class Participant:
         self._sent: deque[tuple[int, str, bytes]] = deque()
         self._outbox: list[tuple[int, str, bytes]] = []
         self._waiting_for: int | None = None
+        self._lag = {i.key: i.lag for i in inputs}
+        self._need: set[str] = set()  # the keys still missing for the tick waited for
         self._next_tick: int | None = None
         self.late_inputs = 0
         self.stalls = 0
@@ -118,8 +120,12 @@ class Participant:
                 del rec.by_tick[old]
             # Wake the waiting thread only once its tick is complete: six legs' messages would
             # otherwise cost six wake-ups (and GIL hand-offs) for one useful one.
-            if self._waiting_for is None or not self._missing(self._waiting_for):
+            if self._waiting_for is None:
                 self._cond.notify_all()
+            elif key in self._need and tick == self._waiting_for - self._lag[key]:
+                self._need.discard(key)
+                if not self._need:
+                    self._cond.notify_all()
 
     def _missing(self, tick: int) -> list[tuple[Input, int]]:
         out = []
@@ -147,13 +153,11 @@ class Participant:
         if self.mode == "realtime":
             if deadline is not None:
                 with self._cond:
-                    while self._missing(tick) and not self.svc.stopping:
+                    while (missing := self._missing(tick)) and not self.svc.stopping:
                         left = deadline - time.monotonic()
                         if left <= 0:
                             break
-                        self._waiting_for = tick
-                        self._cond.wait(left)
-                        self._waiting_for = None
+                        self._wait_for(tick, missing, left)
             return self._latest(tick)
         t0 = time.perf_counter()
         try:
@@ -175,9 +179,7 @@ class Participant:
                 now = time.monotonic()
                 timeout = min(next_resend, next_stall) - now
                 if timeout > 0:
-                    self._waiting_for = tick
-                    self._cond.wait(min(timeout, 0.1))
-                    self._waiting_for = None
+                    self._wait_for(tick, missing, min(timeout, 0.1))
                     continue
             now = time.monotonic()
             if now >= next_resend:
@@ -186,6 +188,12 @@ class Participant:
             if now >= next_stall:
                 self._report_stall(tick, missing, now - start)
                 next_stall = now + self.stall_timeout
+
+    def _wait_for(self, tick: int, missing: list[tuple[Input, int]], timeout: float) -> None:
+        """Sleep (holding ``_cond``) until the inputs missing for ``tick`` have come or ``timeout`` passed."""
+        self._waiting_for, self._need = tick, {i.key for i, _t in missing}
+        self._cond.wait(timeout)
+        self._waiting_for = None
 
     def _latest(self, tick: int) -> dict[str, Any]:
         out: dict[str, Any] = {}

@@ -4,6 +4,8 @@ the first copy."""
 
 from __future__ import annotations
 
+from collections import deque
+
 # ticks remembered per key: more than a participant re-sends (lockstep.RESEND_TICKS, the loop's lag)
 WINDOW = 16
 
@@ -14,6 +16,7 @@ class RecentTicks:
     def __init__(self, window: int = WINDOW) -> None:
         self.window = window
         self._ticks: set[int] = set()
+        self._order: deque[int] = deque()  # the same ticks, oldest first (they come nearly in order)
         self._newest: int | None = None
 
     def seen(self, tick: int) -> bool:
@@ -22,7 +25,9 @@ class RecentTicks:
         if tick in self._ticks or (self._newest is not None and tick <= self._newest - self.window):
             return True
         self._ticks.add(tick)
-        self._newest = tick if self._newest is None else max(self._newest, tick)
-        if len(self._ticks) > self.window:
-            self._ticks.discard(min(self._ticks))
+        self._order.append(tick)
+        if self._newest is None or tick > self._newest:
+            self._newest = tick
+        if len(self._order) > self.window:
+            self._ticks.discard(self._order.popleft())
         return False

@@ -103,15 +103,28 @@ def test_a_held_command_reaches_the_control_in_copies_and_says_so_when_nobody_li
     assert len(holds) >= 2 and holds[0] <= 2.0 and holds == sorted(holds, reverse=True)  # what is left of the hold
 
 
-class _FakeSession:
-    """Stands in for a zenoh session: keeps the subscribers' callbacks."""
+class _Ring:
+    """Stands in for a zenoh subscriber with a ring channel of one."""
 
     def __init__(self) -> None:
-        self.callbacks: dict[str, object] = {}
+        self.newest = None
 
-    def declare_subscriber(self, key, callback):
-        self.callbacks[key] = callback
-        return object()
+    def put(self, sample) -> None:
+        self.newest = sample
+
+    def try_recv(self):
+        sample, self.newest = self.newest, None
+        return sample
+
+
+class _FakeSession:
+    """Stands in for a zenoh session: a newest-only subscriber per key."""
+
+    def __init__(self) -> None:
+        self.subscribers: dict[str, _Ring] = {}
+
+    def declare_subscriber(self, key, _handler):
+        return self.subscribers.setdefault(key, _Ring())
 
 
 class _Payload:
@@ -152,12 +165,11 @@ def test_run_progress_shows_simulated_time_speed_and_distance_in_place_on_a_term
     session, stream = _FakeSession(), _Stream(tty)
     progress = headless.Progress(session, Config(), ticks=3000, stream=stream)
     pose = {"tick": 0, "stamp": 0.0, "timestamp": {"sec": 0, "nsec": 0},
-            "pose": {"position": {"x": 1.0, "y": 2.0, "z": 0.4}, "orientation": {"x": 0, "y": 0, "z": 0, "w": 1}},
+            "pose": {"position": {"x": 1.0, "y": 0.0, "z": 0.4}, "orientation": {"x": 0, "y": 0, "z": 0, "w": 1}},
             "linear_velocity": {"x": 0, "y": 0, "z": 0}, "angular_velocity": {"x": 0, "y": 0, "z": 0}}
-    session.callbacks["phasmid/lauron/sim/pose"](_Sample(pose))
-    pose["pose"]["position"]["x"] = 4.0  # 3 m further
-    session.callbacks["phasmid/lauron/sim/pose"](_Sample(pose))
-    session.callbacks["phasmid/lauron/sim/clock"](_Sample(
+    pose["pose"]["position"]["x"] = 3.0  # 3 m from the start pose (the origin)
+    session.subscribers["phasmid/lauron/sim/pose"].put(_Sample(pose))
+    session.subscribers["phasmid/lauron/sim/clock"].put(_Sample(
         m.SimClock(tick=1500, stamp=15.0, physics_dt=0.002, control_dt=0.01, mode="lockstep")))
     progress.last = 0.0  # it is time for a line
     progress.show()

@@ -38,7 +38,7 @@ DRAIN_QUIET = 0.3  # s without a new sample after a stop request before the file
 DRAIN_MAX = 3.0  # s after a stop request at most, even while samples keep coming
 FIFO_CAPACITY = 100_000  # samples zenoh may queue for us (~2 s of a walking run at full speed)
 DRAIN_BATCH = 2_000  # samples written before the loop looks at flushing and stopping again
-POLL_INTERVAL = 0.002  # s to sleep when the queue is empty
+POLL_INTERVAL = 0.005  # s to sleep when the queue is empty (fewer wake-ups; a tick's messages then come as one batch)
 URDF_QUERY_EVERY = 0.5  # s between attempts to fetch the URDF from the sim
 URDF_QUERY_FOR = 30.0  # s before falling back to the URDF this process generates itself
 

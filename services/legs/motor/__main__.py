@@ -49,6 +49,9 @@ class MotorLayer:
             self.executor.run(0)  # compile (or load the cached kernel) before the first tick
         per_pop = {"u": "n_u", "f": "n_f", "plus": "n_fore_aft", "minus": "n_fore_aft", "lift": "n_lift"}
         self.sizes = {name: getattr(cfg.motor, per_pop[name]) for name in POPS}
+        self._pop_names = [f"{kind}.{name}" for kind in KINDS for name in POPS]  # a leg's, in message order
+        self._lo = np.array([R.LIMITS[n][0] for n in R.JOINT_NAMES])
+        self._hi = np.array([R.LIMITS[n][1] for n in R.JOINT_NAMES])
 
     def set_inputs(self, behaviours: dict[int, m.LegBehaviour | None]) -> None:
         """u = 1 - r and inhibition = 1 - activity per primitive, step width per leg."""
@@ -71,15 +74,23 @@ class MotorLayer:
         out = self.executor.run(self.steps)
         return STANDING + out, self.executor.take_counts()
 
+    def targets(self, q: np.ndarray) -> list[list[float]]:
+        """Each leg's joint targets as sent: rounded to 6 decimals, never beyond the joint limits."""
+        return np.clip(np.round(q, 6), self._lo, self._hi).tolist()
+
     def spikes(self, tick: int, stamp: float, counts: dict[str, np.ndarray], with_counts: bool) -> list[m.LegSpikes]:
         """Mean population rates (Hz) per leg over the tick."""
         span = self.steps * self.cfg.time.snn_dt
-        rates = {name: np.round(c.sum(axis=1) / (c.shape[1] * span), 3).tolist() for name, c in counts.items()}
+        # (primitive, population) rates in one array: row 2*leg+kind, one column per population
+        rates = np.round(np.stack([counts[name].sum(axis=1) / (counts[name].shape[1] * span) for name in POPS],
+                                  axis=1), 3).tolist()
+        names = self._pop_names
         msgs = []
         for li, leg in enumerate(self.legs):
-            pops = [m.PopulationActivity(name=f"{kind}.{name}", rate=rates[name][2 * li + k],
-                                         counts=counts[name][2 * li + k].tolist() if with_counts else None)
-                    for k, kind in enumerate(KINDS) for name in POPS]
+            row = rates[2 * li] + rates[2 * li + 1]  # swing's populations, then stance's
+            pops = [m.PopulationActivity(name=name, rate=rate, counts=(
+                counts[name.split(".")[1]][2 * li + (j >= len(POPS))].tolist() if with_counts else None))
+                for j, (name, rate) in enumerate(zip(names, row, strict=True))]
             msgs.append(m.LegSpikes(tick=tick, stamp=stamp, leg=leg, populations=pops))
         return msgs
 
@@ -112,11 +123,11 @@ def main(argv: list[str] | None = None) -> int:
                 layer.set_inputs(behaviours)
                 q, counts = layer.step()
             out = []
-            for li, i in enumerate(legs):
+            for i, target in zip(legs, layer.targets(q), strict=True):
                 b = behaviours[i]
                 walking = bool(b and b.walking)
                 out.append((k.leg_command(i), m.LegCommand(
-                    tick=tick, stamp=stamp, leg=i, q=R.clamp_to_limits([round(float(x), 6) for x in q[li]]),
+                    tick=tick, stamp=stamp, leg=i, q=target,
                     walking=walking, primitive=(b.phase if walking else "none"))))  # type: ignore[arg-type]
             out += [(k.leg_spikes(msg.leg), msg) for msg in layer.spikes(tick, stamp, counts, cfg.motor.spike_counts)]
             return out
