@@ -8,8 +8,10 @@ rejection callback instead of raising.
 
 from __future__ import annotations
 
+import ctypes
 import json
 import sys
+import threading
 import time
 from collections.abc import Callable
 from typing import Any, TypeVar
@@ -147,6 +149,24 @@ class TypedPublisher:
         self._pub.undeclare()
 
 
+_thread_state = threading.local()
+
+
+def keep_thread_state() -> None:
+    """Keep this (zenoh) thread's Python thread state from one callback to the next.
+
+    A direct callback (``Callback(..., indirect=False)``) runs on zenoh's own receive thread,
+    which has no Python thread state: each call made a fresh one and destroyed it on return,
+    mapping and unmapping its 16 KiB frame stack every time (measured: 6,631 mmap calls for
+    6,557 messages, against 76 with this; one message's callback cost ~40 µs more CPU, and
+    the walking loop made ~6,600 such calls per second across its processes). One extra
+    ``PyGILState_Ensure``, never released, keeps the state for the thread's life; a fresh state
+    has an empty ``threading.local``, so this happens once per thread."""
+    if not getattr(_thread_state, "kept", False):
+        ctypes.pythonapi.PyGILState_Ensure()
+        _thread_state.kept = True
+
+
 def subscribe(session: zenoh.Session, key: str, t: type[T], on_message: Callable[[str, T], None],
               on_reject: RejectFn, max_payload: int, sections: Sections | None = None) -> zenoh.Subscriber:
     """Subscribe to ``key`` (may be a wildcard); valid messages go to ``on_message(key, msg)``
@@ -154,6 +174,7 @@ def subscribe(session: zenoh.Session, key: str, t: type[T], on_message: Callable
     decoder = Decoder(t, max_payload)
 
     def callback(sample: zenoh.Sample) -> None:
+        keep_thread_state()
         k = str(sample.key_expr)
         t0 = time.perf_counter()
         msg, rejection = decoder.decode(sample.payload.to_bytes())

@@ -216,3 +216,34 @@ def test_every_payload_names_its_schema_in_the_zenoh_encoding(procs):
     assert encodings["sim/pose"] == "application/json;foxglove.PoseInFrame"
     assert encodings["legs/0/command"] == "application/json;phasmid.LegCommand"
     assert encodings["log/sim"] == "application/json;phasmid.LogEvent"
+
+
+def test_a_subscriber_callback_keeps_its_python_thread_state_from_one_message_to_the_next(procs):
+    """Callbacks run on zenoh's receive threads; a fresh Python thread state per message cost a
+    16 KiB map and unmap each (shared/bus.py, keep_thread_state). A thread-local set in one
+    callback is still there in the next only if the state was kept."""
+    import threading
+
+    from phasmid.shared.bus import subscribe
+
+    procs.router()
+    cfg = procs.config()
+    local = threading.local()
+    seen = {"kept": 0, "fresh": 0}
+    with open_session(cfg.bus) as rx, open_session(cfg.bus) as tx:
+        def on_message(_key: str, _msg: m.SimClock) -> None:
+            seen["kept" if getattr(local, "mark", False) else "fresh"] += 1
+            local.mark = True
+
+        sub = subscribe(rx, "phasmid/lauron/sim/clock", m.SimClock, on_message, lambda *_a: None, 1 << 20)
+        time.sleep(0.5)
+        for k in range(200):
+            tx.put("phasmid/lauron/sim/clock", msgspec.json.encode(
+                m.SimClock(tick=k, stamp=k * 0.01, physics_dt=0.002, control_dt=0.01, mode="lockstep")))
+            time.sleep(0.001)
+        deadline = time.monotonic() + 10
+        while sum(seen.values()) < 200 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        sub.undeclare()
+    assert sum(seen.values()) == 200
+    assert seen["fresh"] <= 8 and seen["kept"] >= 192, seen  # once per receive thread at most
