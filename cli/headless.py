@@ -25,7 +25,7 @@ from phasmid.shared.config import Config
 from phasmid.shared.keys import Keys
 from phasmid.shared.run_config import FETCH_OPTIONAL_WITHIN, ConfigMismatch, fetch
 
-from .launcher import Launcher, ServiceSpec, free_port, tail
+from .launcher import Launcher, ServiceSpec, free_port, recorder_first, tail
 
 # s for every service to come up: a cold start builds the motor network and compiles kernels, and
 # runs of a sweep start side by side (a sim took over 60 s to come up beside two other runs).
@@ -147,6 +147,7 @@ def run_headless(cfg: Config, run_dir: Path, services: list[ServiceSpec], ticks:
     cfg = msgspec.structs.replace(cfg, time=msgspec.structs.replace(cfg.time, mode="lockstep", max_ticks=ticks))
     if cfg.run.isolated:
         cfg = own_bus(cfg, listen)
+    cfg = recorder_first(cfg, [s.name for s in services])
     base = base_path(out or run_dir / "run.mcap")
     before = set(segments_of(base))  # a reused run folder keeps its older runs' segments
     specs = [s if s.name != "recorder" else ServiceSpec(s.name, s.module, [*s.args, "--out", str(base)], s.stop_order)

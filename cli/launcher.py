@@ -40,6 +40,15 @@ CPU_SAMPLE_EVERY = 0.5  # s between readings of the children's CPU time while wa
 MEMORY_SAMPLE_EVERY = 5.0
 
 
+def recorder_first(cfg: Config, names: list[str]) -> Config:
+    """``cfg`` with the sim waiting for the recorder before its first tick when this launcher
+    starts one (``sim.start_after``): the services come up side by side, in any order."""
+    if "recorder" not in names or "recorder" in cfg.sim.start_after:
+        return cfg
+    sim = msgspec.structs.replace(cfg.sim, start_after=[*cfg.sim.start_after, "recorder"])
+    return msgspec.structs.replace(cfg, sim=sim)
+
+
 def _die_with_parent() -> None:
     """In the child, before exec: get SIGKILL when the launcher dies, however it dies."""
     libc = ctypes.CDLL("libc.so.6", use_errno=True)

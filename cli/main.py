@@ -23,7 +23,7 @@ from phasmid.shared.process_args import add_config_arguments, config_from_args, 
 from phasmid.shared.run_config import FETCH_EXPECTED_WITHIN, ConfigMismatch, fetch, join, phasmid_version
 
 from . import bus_tools
-from .launcher import Launcher, LaunchLog, tail
+from .launcher import Launcher, LaunchLog, recorder_first, tail
 from .layout import SHIPPED as LAYOUT_FILE
 from .layout import main_layout
 from .services import DEFAULT_UP, VIEW_PORT, specs
@@ -78,6 +78,8 @@ def cmd_up(cfg: Config, a: argparse.Namespace) -> int:
         except ConfigMismatch as e:
             print(e, file=sys.stderr)
             return 2
+    if found is None:  # this launcher owns the run's configuration
+        cfg = recorder_first(cfg, names)
         print(f"joining the run of {found.owner} (configuration {found.digest})" if found else
               f"no run configuration is served on {', '.join(cfg.bus.connect)}: this launcher serves its own",
               flush=True)

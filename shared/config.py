@@ -120,6 +120,11 @@ class SimConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     imu: ImuConfig = msgspec.field(default_factory=ImuConfig)
     solver_position_iterations: PositiveInt = 8
     solver_velocity_iterations: PositiveInt = 2
+    # Processes the sim waits for (their liveliness tokens) before its first tick. The launchers
+    # put the run's recorder here when they start one: services start side by side, and a
+    # recorder that came up 4 s after the sim missed the world's start message and the first ticks.
+    start_after: list[str] = msgspec.field(default_factory=list)
+    start_after_timeout: PositiveFloat = 120.0  # s; then the sim starts anyway and says so
     # Realtime: a leg whose newest command is older than this (s of sim time) is driven to the
     # standing pose until commands come again (a lost link must not freeze a leg mid-swing).
     # 0.5 s: commands lagged up to 0.3 s here with a sweep of runs beside a realtime walk.

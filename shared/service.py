@@ -76,6 +76,20 @@ class Service:
         if self._token is None:
             self._token = self.session.liveliness().declare_token(self.keys.alive(self.name))
 
+    def wait_alive(self, names: list[str], timeout: float) -> list[str]:
+        """Block until every named process has announced itself (or ``timeout`` s passed, or the
+        service stops); returns the names still missing."""
+        deadline = time.monotonic() + timeout
+        missing = list(names)
+        while missing and not self.stopping:
+            seen = {str(r.ok.key_expr).rsplit("/", 1)[-1] for r in self.session.liveliness().get(
+                self.keys.alive_all, timeout=0.5) if r.ok is not None}
+            missing = [n for n in names if n not in seen]
+            if not missing or time.monotonic() >= deadline:
+                break
+            self.stop_event.wait(0.05)
+        return missing
+
     def __exit__(self, *exc: object) -> None:
         self.stop_event.set()
         if self.sections.ticks:  # `phasmid run` and the bench collect these (cli/headless.py)

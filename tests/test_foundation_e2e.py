@@ -247,3 +247,31 @@ def test_a_subscriber_callback_keeps_its_python_thread_state_from_one_message_to
         sub.undeclare()
     assert sum(seen.values()) == 200
     assert seen["fresh"] <= 8 and seen["kept"] >= 192, seen  # once per receive thread at most
+
+
+def test_the_sim_waits_for_the_run_s_recorder_so_the_recording_starts_at_tick_0(procs, tmp_path):
+    """Services start side by side; with ``sim.start_after = ["recorder"]`` (what the launchers
+    set) a recorder that comes up late still records the world's start and every tick."""
+    over = (*NO_CAMERA, 'sim.start_after=["recorder"]', "time.max_ticks=200")
+    procs.router()
+    bus = BusClient(procs.config())
+    try:
+        procs.start("legs-motor", "phasmid.services.sweep", "--hold", overrides=over)
+        procs.start("sim", "phasmid.services.sim", overrides=over)
+        procs.wait_alive("sim", "legs-motor")
+        time.sleep(2.0)
+        assert bus.count("sim/clock") == 0, "the sim ticked before the recorder was up"
+        out = tmp_path / "late.mcap"
+        procs.start("recorder", "phasmid.services.recorder", "--out", str(out), overrides=over)
+        assert procs.wait_exit("sim", timeout=90) == 0, procs.log("sim")
+    finally:
+        bus.close()
+    procs.stop("recorder")
+    with open(segment_path(out, 0), "rb") as f:
+        reader = make_reader(f)
+        ticks = [json.loads(msg.data)["tick"] for _s, ch, msg in reader.iter_messages()
+                 if ch.topic.endswith("sim/clock")]
+    with open(segment_path(out, 0), "rb") as f:
+        worlds = [json.loads(msg.data) for _s, ch, msg in make_reader(f).iter_messages() if ch.topic.endswith("sim/world")]
+    assert ticks[0] == 0 and ticks == sorted(set(ticks)) and len(ticks) == 201
+    assert worlds and worlds[0]["reason"] == "start"

@@ -134,6 +134,12 @@ def run(svc: Service) -> int:
         svc.status["tick"] = t
 
     svc.announce()
+    if cfg.sim.start_after:  # e.g. the run's recorder: the recording starts with the world and tick 0
+        t0 = time.monotonic()
+        missing = svc.wait_alive(cfg.sim.start_after, cfg.sim.start_after_timeout)
+        if missing:
+            svc.log("warning", "started_without", f"started after {time.monotonic() - t0:.1f} s without "
+                    f"{', '.join(missing)} (sim.start_after)", value=",".join(missing))
     world_pub.put(sim.world("start"))
     publish_tick()
     wall0 = time.monotonic()
