@@ -78,11 +78,11 @@ def cmd_up(cfg: Config, a: argparse.Namespace) -> int:
         except ConfigMismatch as e:
             print(e, file=sys.stderr)
             return 2
-    if found is None:  # this launcher owns the run's configuration
-        cfg = recorder_first(cfg, names)
         print(f"joining the run of {found.owner} (configuration {found.digest})" if found else
               f"no run configuration is served on {', '.join(cfg.bus.connect)}: this launcher serves its own",
               flush=True)
+    if found is None:  # this launcher owns the run's configuration
+        cfg = recorder_first(cfg, names)
     launcher = Launcher(cfg, run_dir)
     try:
         if not a.no_router and not launcher.start_router():
