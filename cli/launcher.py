@@ -23,7 +23,7 @@ from typing import IO
 import msgspec
 import zenoh
 
-from phasmid.shared.bus import open_session, wait_connected
+from phasmid.shared.bus import alive_names, open_session, wait_connected
 from phasmid.shared.config import Config, config_to_json
 from phasmid.shared.keys import Keys
 from phasmid.shared.run_config import config_digest, serve
@@ -111,22 +111,6 @@ def wait_listening(endpoint: str, timeout: float) -> bool:
             return True
         time.sleep(0.05)
     return False
-
-
-def alive_names(session: zenoh.Session, keys: Keys, timeout: float = 0.5) -> set[str]:
-    """Names of the processes whose liveliness tokens are present now.
-
-    A session that has just connected learns the others' tokens over a few milliseconds, and
-    a liveliness get answers at once with what is known, so ask repeatedly for ``timeout``."""
-    names: set[str] = set()
-    deadline = time.monotonic() + timeout
-    while True:
-        for r in session.liveliness().get(keys.alive_all, timeout=timeout):
-            if r.ok is not None:
-                names.add(str(r.ok.key_expr).rsplit("/", 1)[-1])
-        if time.monotonic() >= deadline:
-            return names
-        time.sleep(0.05)
 
 
 class LaunchLog:

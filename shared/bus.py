@@ -21,7 +21,7 @@ import zenoh
 from . import messages as m
 from .codec import Decoder, Rejection, encode
 from .config import BusConfig, ConfigError
-from .keys import ROOT, topic_for
+from .keys import ROOT, Keys, topic_for
 from .timing import Sections
 
 T = TypeVar("T")
@@ -74,6 +74,22 @@ def open_session(bus: BusConfig, mode: str | None = None, wait_router: float = 1
               "is it running, and does it accept this process's credentials (--zenoh-config)?",
               file=sys.stderr, flush=True)
     return session
+
+
+def alive_names(session: zenoh.Session, keys: Keys, timeout: float = 0.5) -> set[str]:
+    """Names of the processes whose liveliness tokens are present now.
+
+    A session that has just connected learns the others' tokens over a few milliseconds, and
+    a liveliness get answers at once with what is known, so ask repeatedly for ``timeout``."""
+    names: set[str] = set()
+    deadline = time.monotonic() + timeout
+    while True:
+        for r in session.liveliness().get(keys.alive_all, timeout=timeout):
+            if r.ok is not None:
+                names.add(str(r.ok.key_expr).rsplit("/", 1)[-1])
+        if time.monotonic() >= deadline:
+            return names
+        time.sleep(0.05)
 
 
 def wait_connected(session: zenoh.Session, timeout: float) -> bool:

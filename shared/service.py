@@ -28,7 +28,7 @@ from typing import Any, TypeVar
 import zenoh
 
 from . import messages as m
-from .bus import TypedPublisher, open_session, subscribe
+from .bus import TypedPublisher, alive_names, open_session, subscribe
 from .codec import Rejection
 from .config import Config
 from .keys import Keys
@@ -82,8 +82,7 @@ class Service:
         deadline = time.monotonic() + timeout
         missing = list(names)
         while missing and not self.stopping:
-            seen = {str(r.ok.key_expr).rsplit("/", 1)[-1] for r in self.session.liveliness().get(
-                self.keys.alive_all, timeout=0.5) if r.ok is not None}
+            seen = alive_names(self.session, self.keys, timeout=0.3)
             missing = [n for n in names if n not in seen]
             if not missing or time.monotonic() >= deadline:
                 break
