@@ -276,7 +276,7 @@ def bench_walking_latency_hold(tmp: Path, pairs: int = 2) -> dict:
 
 def bench_walking_bus_modes(tmp: Path, pairs: int = 2) -> dict:
     """The walking loop on its own bus in mode client (every message through the router) and peer
-    (direct links, the default of a run's own bus: run.own_bus_mode), alternated in one run;
+    (direct links; run.own_bus_mode), alternated in one run;
     medians and their ratio."""
     rtf: dict[str, list[float]] = {"client": [], "peer": []}
     for i in range(pairs):

@@ -343,11 +343,13 @@ class RunConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     # port instead of bus.connect, so a command sent on the shared bus cannot steer it and two
     # runs can go side by side. False (what `--router` sets) joins bus.connect, starting no router.
     isolated: bool = True
-    # The bus mode of such a run's own bus when all its processes are on this host (no --listen):
-    # peers link each pair directly, with the router only for discovery. Measured side by side,
-    # walking loop real-time factor 2.55 peer against 2.30 client (benchmarks: walking_loop_bus_modes,
-    # 2026-12-17): the router's hop costs the loop ~1 ms of CPU per tick. Across hosts: client.
-    own_bus_mode: Literal["peer", "client"] = "peer"
+    # The bus mode of such a run's own bus when all its processes are on this host (no --listen).
+    # Client: every message through the router. Peer mode (direct links, the router only for
+    # discovery) was ~10 % faster (walking loop 2.55 against 2.30, benchmarks:
+    # walking_loop_bus_modes, 2026-12-17) but loses a pair now and then: with peers started side
+    # by side one of them never hears another (zenoh 1.10; 1 of 130 seven-peer starts under load,
+    # 0 of 60 in client mode: benchmarks/bus_pairs.py; a CI run stalled on it). docs/deployment.md.
+    own_bus_mode: Literal["peer", "client"] = "client"
     # s a headless run waits for the sim's next tick before it gives up and names the stalled
     # inputs (the processes' stall events). Generous: a sim beside two other runs took over 60 s
     # to come up, and a stalled run otherwise waits for ever (a CI job hit its 600 s limit).
