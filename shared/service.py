@@ -14,6 +14,7 @@ field path, value), rate-limited per key so a flood of garbage cannot drown the 
 from __future__ import annotations
 
 import contextlib
+import gc
 import json
 import os
 import signal
@@ -38,6 +39,17 @@ from .timing import Sections
 T = TypeVar("T")
 
 REJECTION_LOGS_PER_SECOND = 5  # per key; the rest are counted and summarised
+
+
+def freeze_startup() -> None:
+    """Collect once, then exempt every object alive now from later collections (``gc.freeze``).
+
+    A full collection walks every tracked object: ~47,000 after importing Nengo, SAPIEN and
+    zenoh, ~35 ms each time on a 2-core machine, which stalls a realtime tick
+    (docs/architecture.md, Time). The loop's own garbage is still collected; only what
+    start-up left is no longer walked."""
+    gc.collect()
+    gc.freeze()
 
 
 class Service:
@@ -72,8 +84,12 @@ class Service:
         return self
 
     def announce(self) -> None:
-        """Declare the liveliness token: call once the service is ready to work."""
+        """Declare the liveliness token: call once the service is ready to work.
+
+        What start-up made (modules, the built networks, the world) lives as long as the process,
+        so it is moved out of the cyclic garbage collector's reach here (``freeze_startup``)."""
         if self._token is None:
+            freeze_startup()
             self._token = self.session.liveliness().declare_token(self.keys.alive(self.name))
 
     def wait_alive(self, names: list[str], timeout: float) -> list[str]:
@@ -218,6 +234,8 @@ class Service:
             "counters": dict(self.counters),
             **identity(self.config),
             "ms_per_tick": self.sections.per_tick_ms(),
+            # objects exempt from collection since start-up, and collections per generation so far
+            "gc": {"frozen": gc.get_freeze_count(), "collections": [g["collections"] for g in gc.get_stats()]},
             **self.status,
         }
         q.reply(q.key_expr, json.dumps(body))

@@ -275,3 +275,16 @@ def test_the_sim_waits_for_the_run_s_recorder_so_the_recording_starts_at_tick_0(
         worlds = [json.loads(msg.data) for _s, ch, msg in make_reader(f).iter_messages() if ch.topic.endswith("sim/world")]
     assert ticks[0] == 0 and ticks == sorted(set(ticks)) and len(ticks) == 201
     assert worlds and worlds[0]["reason"] == "start"
+
+
+def test_a_service_exempts_its_start_up_objects_from_garbage_collection(procs):
+    """Once announced, a process's modules and built models are frozen (shared/service.py,
+    freeze_startup): a full collection in the loop no longer walks them. Its status says how many."""
+    procs.start("legs-motor", "phasmid.services.sweep", "--hold")
+    procs.wait_alive("legs-motor")
+    with open_session(procs.config().bus) as session:
+        replies = [r.ok for r in session.get("phasmid/lauron/status/legs-motor", timeout=5.0) if r.ok is not None]
+    assert replies
+    gc_state = json.loads(replies[0].payload.to_string())["gc"]
+    assert gc_state["frozen"] > 10_000, gc_state  # numpy, zenoh, msgspec and phasmid alone
+    assert len(gc_state["collections"]) == 3
