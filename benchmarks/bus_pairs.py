@@ -13,21 +13,15 @@ from __future__ import annotations
 import argparse
 import multiprocessing as mp
 import random
-import socket
 import time
 
+from phasmid.cli.launcher import free_port
 from phasmid.shared.bus import zenoh_config
 from phasmid.shared.config import BusConfig
 
 EXCHANGE_S = 6.0  # how long every process publishes to every other
 RECENT_S = 1.0  # ...and the window at its end in which each must have heard each
 SEND_EVERY_S = 0.05
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def member(index: int, count: int, bus: BusConfig, results: mp.Queue, done: mp.Event, seed: int) -> None:

@@ -226,7 +226,6 @@ def test_a_subscriber_callback_keeps_its_python_thread_state_from_one_message_to
 
     from phasmid.shared.bus import subscribe
 
-    procs.router()
     cfg = procs.config()
     local = threading.local()
     seen = {"kept": 0, "fresh": 0}
@@ -253,7 +252,6 @@ def test_the_sim_waits_for_the_run_s_recorder_so_the_recording_starts_at_tick_0(
     """Services start side by side; with ``sim.start_after = ["recorder"]`` (what the launchers
     set) a recorder that comes up late still records the world's start and every tick."""
     over = (*NO_CAMERA, 'sim.start_after=["recorder"]', "time.max_ticks=200")
-    procs.router()
     bus = BusClient(procs.config())
     try:
         procs.start("legs-motor", "phasmid.services.sweep", "--hold", overrides=over)
