@@ -3,8 +3,8 @@ starts its services, each publishing to every other for a few seconds.
 
     .venv/bin/python benchmarks/bus_pairs.py --mode peer --processes 7 --rounds 60
 
-A pair counts as deaf when a process heard nothing from another in the last second of the
-exchange. It prints each round with a deaf pair and the count at the end. This is how the bus
+The exchange starts when every process has subscribed; a pair counts as deaf when a process
+heard nothing from another in the last second of it. It prints each round with a deaf pair and the count at the end. This is how the bus
 mode of a run's own bus was chosen (docs/deployment.md, Bus modes): not a timing, a count.
 """
 
@@ -24,9 +24,11 @@ RECENT_S = 1.0  # ...and the window at its end in which each must have heard eac
 SEND_EVERY_S = 0.05
 
 
-def member(index: int, count: int, bus: BusConfig, results: mp.Queue, done: mp.Event, seed: int) -> None:
+def member(index: int, count: int, bus: BusConfig, results: mp.Queue, ready: mp.Barrier, done: mp.Event,
+           seed: int) -> None:
     """One process: open a session at a random moment, subscribe to its own key at another,
-    publish to every other's key, report whom it heard lately."""
+    then (once every member has subscribed) publish to every other's key and report whom it
+    heard lately."""
     import zenoh
 
     rng = random.Random(seed)
@@ -36,6 +38,7 @@ def member(index: int, count: int, bus: BusConfig, results: mp.Queue, done: mp.E
     heard: dict[int, float] = {}
     session.declare_subscriber(f"pairs/{index}", lambda s: heard.__setitem__(int(s.payload.to_bytes()), time.time()))
     publishers = {j: session.declare_publisher(f"pairs/{j}") for j in range(count) if j != index}
+    ready.wait(60)  # all exchange over the same seconds, however unevenly they started
     start = time.time()
     while time.time() - start < EXCHANGE_S:
         for p in publishers.values():
@@ -55,8 +58,10 @@ def one_round(count: int, mode: str, seed: int) -> list[tuple[int, int]]:
     router = zenoh.open(zenoh_config(BusConfig(connect=[endpoint]), mode="router"))
     bus = BusConfig(connect=[endpoint], mode=mode)  # type: ignore[arg-type]
     results: mp.Queue = mp.Queue()
+    ready = mp.Barrier(count)
     done = mp.Event()
-    procs = [mp.Process(target=member, args=(i, count, bus, results, done, seed * 1000 + i)) for i in range(count)]
+    procs = [mp.Process(target=member, args=(i, count, bus, results, ready, done, seed * 1000 + i))
+             for i in range(count)]
     for p in procs:
         p.start()
     reports = [results.get(timeout=60) for _ in procs]

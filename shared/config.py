@@ -346,9 +346,9 @@ class RunConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     # The bus mode of such a run's own bus when all its processes are on this host (no --listen).
     # Client: every message through the router. Peer mode (direct links, the router only for
     # discovery) was ~10 % faster (walking loop 2.55 against 2.30, benchmarks:
-    # walking_loop_bus_modes, 2026-12-17) but loses a pair now and then: with peers started side
-    # by side one of them never hears another (zenoh 1.10; 1 of 130 seven-peer starts under load,
-    # 0 of 60 in client mode: benchmarks/bus_pairs.py; a CI run stalled on it). docs/deployment.md.
+    # walking_loop_bus_modes, 2026-12-17), but the one CI run that stalled for good did so in peer
+    # mode: two live processes never heard each other (not reproduced since by
+    # benchmarks/bus_pairs.py). Client mode depends on the router's links alone. docs/deployment.md.
     own_bus_mode: Literal["peer", "client"] = "client"
     # s a headless run waits for the sim's next tick before it gives up and names the stalled
     # inputs (the processes' stall events). Generous: a sim beside two other runs took over 60 s
