@@ -4,8 +4,9 @@ starts its services, each publishing to every other for a few seconds.
     .venv/bin/python benchmarks/bus_pairs.py --mode peer --processes 7 --rounds 60
 
 The exchange starts when every process has subscribed; a pair counts as deaf when a process
-heard nothing from another in the last second of it. It prints each round with a deaf pair and the count at the end. This is how the bus
-mode of a run's own bus was chosen (docs/deployment.md, Bus modes): not a timing, a count.
+heard nothing from another in the last second of it. It prints each round with a deaf pair and
+the count at the end: not a timing, a count. docs/deployment.md (Bus modes) says what it found
+and why a run's own bus is in client mode.
 """
 
 from __future__ import annotations
