@@ -17,7 +17,7 @@ import random
 import time
 
 from phasmid.cli.launcher import free_port
-from phasmid.shared.bus import zenoh_config
+from phasmid.shared.bus import open_session
 from phasmid.shared.config import BusConfig
 
 EXCHANGE_S = 6.0  # how long every process publishes to every other
@@ -30,11 +30,9 @@ def member(index: int, count: int, bus: BusConfig, results: mp.Queue, ready: mp.
     """One process: open a session at a random moment, subscribe to its own key at another,
     then (once every member has subscribed) publish to every other's key and report whom it
     heard lately."""
-    import zenoh
-
     rng = random.Random(seed)
     time.sleep(rng.random() * 0.5)  # the launcher's processes come up over about a second
-    session = zenoh.open(zenoh_config(bus))
+    session = open_session(bus)
     time.sleep(rng.random() * 0.5)
     heard: dict[int, float] = {}
     session.declare_subscriber(f"pairs/{index}", lambda s: heard.__setitem__(int(s.payload.to_bytes()), time.time()))
@@ -53,10 +51,8 @@ def member(index: int, count: int, bus: BusConfig, results: mp.Queue, ready: mp.
 
 def one_round(count: int, mode: str, seed: int) -> list[tuple[int, int]]:
     """The deaf pairs (listener, sender) of one start of a router and ``count`` processes."""
-    import zenoh
-
     endpoint = f"tcp/127.0.0.1:{free_port()}"
-    router = zenoh.open(zenoh_config(BusConfig(connect=[endpoint]), mode="router"))
+    router = open_session(BusConfig(connect=[endpoint]), mode="router")
     bus = BusConfig(connect=[endpoint], mode=mode)  # type: ignore[arg-type]
     results: mp.Queue = mp.Queue()
     ready = mp.Barrier(count)
