@@ -203,6 +203,14 @@ class GaitConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     # ...lifting by this much more (units of the lift amplitude) until the last quarter of the swing,
     # where it fades out so the foot still comes down (on or beyond the obstacle).
     elevator_lift: Annotated[float, Meta(ge=0, le=1)] = 0.5
+    # Legs beside a lost one (``--disable-leg``) step around a centre moved this far (stroke
+    # units) towards the gap (services/legs/local/posture.py); 0: where they always step.
+    # 0.4: with a front or middle leg lost, 24 of 24 runs (seeds 0-5) within the five-legs
+    # bounds, 22 of 24 without (README, five legs).
+    gap_shift: Annotated[float, Meta(ge=0, le=0.8)] = 0.4
+    # ...but the middle leg in front of a lost hind leg: moving it back by 0.4 gave 7 of 12
+    # runs within the bounds (seeds 0-5), 8 of 12 where it stays: no gain.
+    gap_shift_hind: Annotated[float, Meta(ge=0, le=0.8)] = 0.0
     # Random start: before walking, each foot stands at a random stroke position within
     # +-random_start_range (seeded by the run's seed); all legs start in stance.
     random_start: bool = False

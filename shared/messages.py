@@ -364,6 +364,9 @@ class LegBehaviour(Stamped, kw_only=True):
     disabled: bool = False  # held lifted (--disable-leg): out of the gait
     pep: Annotated[float, Meta(ge=-10, le=1)] = -1.0  # Cruse: where this leg's stance may end (its own rules)
     elevate: Unit = 0.0  # elevator reflex: extra lift of the swing after meeting an obstacle
+    # where the stroke is centred, stroke units from the standing pose's foot (+ forward): the legs
+    # beside a lost leg step towards the gap (services/legs/local/posture.py); ``stroke`` is relative to it
+    centre: Annotated[float, Meta(ge=-1, le=1)] = 0.0
 
 
 class PopulationActivity(Struct, forbid_unknown_fields=True):

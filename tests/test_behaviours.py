@@ -12,6 +12,7 @@ from phasmid.services.control.arbiter import Arbiter
 from phasmid.services.legs.local.cruse import CruseRules, across_senders, lifting_first
 from phasmid.services.legs.local.leg import WAITING_FOR_CONTACT, LegBehaviours, LegSense, stroke_of, u_of
 from phasmid.services.legs.local.pattern_behaviours import CruseLegBehaviour, LegContext
+from phasmid.services.legs.local.posture import CENTRE_CHANGE_TIME, approach_centre, gap_centre
 from phasmid.services.legs.local.stability import centre_of_mass, convex_hull, standing_feet, support_margin
 from phasmid.services.patterns.coordinator import Coordinator
 from phasmid.services.patterns.cpg import CpgTripod
@@ -186,6 +187,35 @@ def test_rule3_a_neighbour_far_back_in_stance_moves_the_pep_forward(receiver, se
     half = _pep(receiver, _behaviour(sender, "stance", -0.5))
     assert far == pytest.approx(PC.cruse_pep + weight) and PC.cruse_pep < half < far
     assert _pep(2, _behaviour(4, "stance", -1.0)) == pytest.approx(PC.cruse_pep)  # rule 3 runs front to back only
+
+
+@pytest.mark.parametrize(("lost", "centres"), [
+    (5, {3: -1.0}),  # hind right lost: the middle right leg steps further back (by gap_shift_hind)
+    (4, {2: -1.0}),
+    (2, {0: -1.0, 4: 1.0}),  # middle left lost: front left steps back, hind left forward
+    (3, {1: -1.0, 5: 1.0}),
+    (0, {2: 1.0}),  # front left lost: the middle left leg steps further forward
+    (1, {3: 1.0}),
+])
+def test_the_legs_beside_a_lost_leg_step_towards_the_gap(lost, centres):
+    shift, hind = 0.4, 0.25  # the middle leg in front of a lost hind leg has its own shift
+    states = {j: _behaviour(j, "stance", disabled=(j == lost)) for j in range(6)}
+    for leg in range(6):
+        if leg != lost:
+            expected = centres.get(leg, 0.0) * (hind if lost in (4, 5) else shift)
+            assert gap_centre(leg, states, shift, hind) == pytest.approx(expected), leg
+    # with all legs there (or nothing heard yet) every leg steps around the standing pose
+    assert all(gap_centre(leg, {}, shift, hind) == 0.0 for leg in range(6))
+    assert all(gap_centre(leg, {j: _behaviour(j, "swing") for j in range(6)}, shift, hind) == 0.0 for leg in range(6))
+
+
+def test_a_stroke_centre_moves_at_the_step_widths_rate():
+    c, ticks = 0.0, 0
+    while c > -0.4:
+        c = approach_centre(c, -0.4, DT)
+        ticks += 1
+    assert c == pytest.approx(-0.4) and ticks == math.ceil(0.4 * CENTRE_CHANGE_TIME / DT - 1e-9)
+    assert approach_centre(-0.4, -0.4, DT) == -0.4
 
 
 def test_a_disabled_leg_is_bridged_so_front_and_hind_legs_couple():

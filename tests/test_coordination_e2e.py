@@ -64,8 +64,10 @@ def _joints(path: str) -> list[bytes]:
     return [data for _tick, data in sorted(got)]
 
 
-def test_split_legs_give_the_same_joints_as_one_process(tmp_path):
-    args = ("forward", "--pattern", "cruse", "--duration", "6")
+@pytest.mark.parametrize("lost", [(), ("--disable-leg", "5")], ids=["six-legs", "hind-leg-lost"])
+def test_split_legs_give_the_same_joints_as_one_process(tmp_path, lost):
+    # with a leg lost, the legs beside it also learn of it from its message (their stroke centre)
+    args = ("forward", "--pattern", "cruse", "--duration", "6", *lost)
     _rc, one, out1 = phasmid_run(tmp_path / "one", *args)
     _rc, split, out6 = phasmid_run(tmp_path / "six", *args, "--split-legs")
     logs = {p.stem for p in (tmp_path / "six" / "forward" / "logs").glob("*.log")}

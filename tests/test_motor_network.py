@@ -136,3 +136,25 @@ def test_a_cached_network_is_the_one_the_builder_makes_and_a_warm_start_builds_n
         f.write_bytes(b"truncated")
     _, built = leg_parameters((1,), cfg)
     assert built == [1]
+
+
+def test_a_legs_stroke_centre_moves_its_rest_posture_along_the_stroke(tmp_path, monkeypatch):
+    from phasmid.services.legs.motor.__main__ import MotorLayer
+    from phasmid.shared import messages as m
+    from phasmid.shared.config import build_config
+
+    monkeypatch.setenv("PHASMID_CACHE_DIR", str(tmp_path))
+    cfg = build_config()
+    layer = MotorLayer((3,), cfg)
+    idle = m.BehaviourTrace(motivation=0.0, activity=0.0, reflection=1.0)
+
+    def standing(centre: float) -> np.ndarray:
+        b = m.LegBehaviour(tick=0, stamp=0.0, leg=3, swing=idle, stance=idle, phase="stance", u=0.0, centre=centre)
+        layer.set_inputs({3: b})
+        for _ in range(30):
+            q, _counts = layer.step()
+        return q[0]
+
+    assert np.abs(standing(0.0) - STAND).max() < 1e-6  # no centre: the standing pose
+    per_stroke = R.fore_aft_joints(R.LEGS[3], cfg.gait.protraction, cfg.gait.straight_stroke)
+    assert np.allclose(standing(-0.4), STAND - 0.4 * per_stroke, atol=1e-6)  # 0.4 of a stroke further back

@@ -25,6 +25,7 @@ from .cruse import Neighbours
 from .kinematics import feet_in_body_frame, sensed_strokes, stroke_scales
 from .leg import LegBehaviours, LegSense, normalised, stroke_of, u_of
 from .pattern_behaviours import LegContext, make_pattern_behaviours
+from .posture import approach_centre, gap_centre
 
 _IDLE = m.LegMotivation(swing=0.0, stance=0.0, step_width=1.0)
 HELD_LIFTED_U = 0.5  # a disabled leg holds its swing primitive here: the top of the lift
@@ -57,6 +58,8 @@ class LocalLayer:
             for i, x in random_start_positions(cfg.run.seed, legs, gait.random_start_range).items():
                 self.leg[i].stance_u0 = u_of("stance", x)
         self.scales = stroke_scales(gait.protraction, gait.straight_stroke)
+        self.gap_shift, self.gap_shift_hind, self.dt = gait.gap_shift, gait.gap_shift_hind, dt
+        self.centre = dict.fromkeys(legs, 0.0)  # each leg's stroke centre (posture.py)
         self.previous: dict[int, m.LegBehaviour] = {}
         self.in_use: dict[int, str] = {}  # the pattern that drove each leg last tick
 
@@ -82,7 +85,9 @@ class LocalLayer:
                 continue
             leg, pbs = self.leg[i], self.patterns[i]
             width = asked.step_width
-            sense = LegSense(stroke=float(strokes[i]), contact=contacts.contact[i])
+            goal = gap_centre(i, neighbours, self.gap_shift, self.gap_shift_hind)
+            centre = self.centre[i] = approach_centre(self.centre[i], goal, self.dt)
+            sense = LegSense(stroke=float(strokes[i]) - centre, contact=contacts.contact[i])
             for name, pb in pbs.items():
                 pb.behaviour.motivation = 1.0 if (walking and motivation and motivation.pattern == name) else 0.0
             active = step_complementary([pb.behaviour for pb in pbs.values()], self.alpha)
@@ -109,7 +114,7 @@ class LocalLayer:
                 tick=tick, stamp=stamp, leg=i, swing=res.swing.trace(), stance=res.stance.trace(), phase=res.phase,  # type: ignore[arg-type]
                 u=round(min(1.0, max(0.0, res.u)), 6), step_width=width, walking=walking,
                 contact=contacts.contact[i], foot=feet[i], stroke=round(res.position, 5),
-                pep=round(max(-10.0, min(1.0, pep)), 4), elevate=res.elevate))
+                pep=round(max(-10.0, min(1.0, pep)), 4), elevate=res.elevate, centre=round(centre, 6)))
         self.previous = {b.leg: b for b in out}
         return out
 

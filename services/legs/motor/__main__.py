@@ -50,6 +50,11 @@ class MotorLayer:
         per_pop = {"u": "n_u", "f": "n_f", "plus": "n_fore_aft", "minus": "n_fore_aft", "lift": "n_lift"}
         self.sizes = {name: getattr(cfg.motor, per_pop[name]) for name in POPS}
         self._pop_names = [f"{kind}.{name}" for kind in KINDS for name in POPS]  # a leg's, in message order
+        # a leg's rest posture moves along its stroke by the centre its behaviour asks for
+        # (legs/local/posture.py): these joint offsets per stroke unit, the primitives' own
+        self._per_stroke = np.stack([R.fore_aft_joints(R.LEGS[i], cfg.gait.protraction, cfg.gait.straight_stroke)
+                                     for i in legs])
+        self._centre = np.zeros(len(legs))
         self._lo = np.array([R.LIMITS[n][0] for n in R.JOINT_NAMES])
         self._hi = np.array([R.LIMITS[n][1] for n in R.JOINT_NAMES])
 
@@ -68,11 +73,15 @@ class MotorLayer:
                     n.inhibition[p] = 1.0 - trace.activity  # standing: both inactive, the standing pose
                     n.elevate[p] = b.elevate
             n.step_width[li] = b.step_width if b is not None else 1.0
+            self._centre[li] = b.centre if b is not None else 0.0
 
     def step(self) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        """Run one control tick of the network: joint targets (L, 4) and spike counts."""
+        """Run one control tick of the network: joint targets (L, 4) and spike counts. The
+        decoded output is relative to the rest posture: the standing pose, moved along the stroke
+        to the leg's centre where it has one."""
         out = self.executor.run(self.steps)
-        return STANDING + out, self.executor.take_counts()
+        rest = STANDING + self._centre[:, None] * self._per_stroke if self._centre.any() else STANDING
+        return rest + out, self.executor.take_counts()
 
     def targets(self, q: np.ndarray) -> list[list[float]]:
         """Each leg's joint targets as sent: rounded to 6 decimals, never beyond the joint limits."""
