@@ -208,9 +208,11 @@ class GaitConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     # 0.4: with a front or middle leg lost, 24 of 24 runs (seeds 0-5) within the five-legs
     # bounds, 22 of 24 without (README, five legs).
     gap_shift: Annotated[float, Meta(ge=0, le=0.8)] = 0.4
-    # ...but the middle leg in front of a lost hind leg: moving it back by 0.4 gave 7 of 12
-    # runs within the bounds (seeds 0-5), 8 of 12 where it stays: no gain.
-    gap_shift_hind: Annotated[float, Meta(ge=0, le=0.8)] = 0.0
+    # ...and the middle leg in front of a lost hind leg, which carries the rear of the body: 0.8
+    # gave 12 of 12 hind-leg runs within the bounds (seeds 0-5; 1.7-2.6 m), 0.4 gave 7 and 0
+    # (where it always steps) 8. 0.8 for the other legs pushed a middle-leg amputee sideways
+    # (34 % of the distance, middle left lost, seed 0).
+    gap_shift_hind: Annotated[float, Meta(ge=0, le=0.8)] = 0.8
     # Random start: before walking, each foot stands at a random stroke position within
     # +-random_start_range (seeded by the run's seed); all legs start in stance.
     random_start: bool = False

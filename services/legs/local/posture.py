@@ -3,13 +3,14 @@
 
 Not one of Cruse's rules: a posture change of ours, measured (docs/behaviours.md). With a middle
 leg lost the front and hind legs of its side, stepping around their usual centres, leave a long
-gap between their feet over which the body tips. So the centre of a leg's stroke moves by
-``GaitConfig.gap_shift`` stroke units towards a disabled neighbour on its side: backwards when
-the leg behind it is lost, forwards when the leg in front of it is. The middle leg in front of a
-lost hind leg moves by ``gap_shift_hind`` instead (0 by default: moving it back did not help,
-README). Which legs are lost the leg learns from its neighbours' ``legs/<j>/behaviour`` messages
-(``disabled``), as for the Cruse rules, so one process and six agree. The motor layer moves the
-leg's rest posture to the centre; the behaviours sense the foot relative to it.
+gap between their feet over which the body tips; with a hind leg lost nothing stands under that
+rear corner. So the centre of a leg's stroke moves by ``GaitConfig.gap_shift`` stroke units
+towards a disabled neighbour on its side: backwards when the leg behind it is lost, forwards
+when the leg in front of it is. The middle leg in front of a lost hind leg moves back by
+``gap_shift_hind``, further: it takes over the rear of the body. Which legs are lost the leg
+learns from its neighbours' ``legs/<j>/behaviour`` messages (``disabled``), as for the Cruse
+rules, so one process and six agree. The motor layer moves the leg's rest posture to the centre;
+the behaviours sense the foot relative to it.
 """
 
 from __future__ import annotations
