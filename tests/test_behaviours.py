@@ -12,7 +12,7 @@ from phasmid.services.control.arbiter import Arbiter
 from phasmid.services.legs.local.cruse import CruseRules, across_senders, lifting_first
 from phasmid.services.legs.local.leg import WAITING_FOR_CONTACT, LegBehaviours, LegSense, stroke_of, u_of
 from phasmid.services.legs.local.pattern_behaviours import CruseLegBehaviour, LegContext
-from phasmid.services.legs.local.posture import CENTRE_CHANGE_TIME, approach_centre, gap_centre
+from phasmid.services.legs.local.posture import gap_centre
 from phasmid.services.legs.local.stability import centre_of_mass, convex_hull, standing_feet, support_margin
 from phasmid.services.patterns.coordinator import Coordinator
 from phasmid.services.patterns.cpg import CpgTripod
@@ -22,6 +22,8 @@ from phasmid.shared import messages as m
 from phasmid.shared import robot as R
 from phasmid.shared.behaviour import Behaviour, complementary, step_complementary
 from phasmid.shared.config import ControlConfig, GaitConfig, PatternsConfig
+from phasmid.shared.stroke_rate import STROKE_CHANGE_TIME
+from phasmid.shared.stroke_rate import approach as approach_one
 
 DT = 0.01
 GAIT = GaitConfig()
@@ -212,10 +214,10 @@ def test_the_legs_beside_a_lost_leg_step_towards_the_gap(lost, centres):
 def test_a_stroke_centre_moves_at_the_step_widths_rate():
     c, ticks = 0.0, 0
     while c > -0.4:
-        c = approach_centre(c, -0.4, DT)
+        c = approach_one(c, -0.4, DT)
         ticks += 1
-    assert c == pytest.approx(-0.4) and ticks == math.ceil(0.4 * CENTRE_CHANGE_TIME / DT - 1e-9)
-    assert approach_centre(-0.4, -0.4, DT) == -0.4
+    assert c == pytest.approx(-0.4) and ticks == math.ceil(0.4 * STROKE_CHANGE_TIME / DT - 1e-9)
+    assert approach_one(-0.4, -0.4, DT) == -0.4
 
 
 def test_a_disabled_leg_is_bridged_so_front_and_hind_legs_couple():

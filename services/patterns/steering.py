@@ -3,10 +3,7 @@
 from __future__ import annotations
 
 from phasmid.shared import robot as R
-
-# A step width changes by at most 1 per this many seconds: a full reversal takes twice that,
-# so a direction change is smooth and no stance foot is yanked across its stroke.
-STEP_WIDTH_CHANGE_TIME = 0.5
+from phasmid.shared import stroke_rate
 
 
 def target_step_widths(direction: str, turn: float) -> list[float]:
@@ -41,6 +38,5 @@ def heading_correction(widths: list[float], error: float, gain: float, limit: fl
 
 
 def approach(current: list[float], target: list[float], dt: float) -> list[float]:
-    """Move each step width towards its target by at most dt / STEP_WIDTH_CHANGE_TIME."""
-    limit = dt / STEP_WIDTH_CHANGE_TIME
-    return [c + max(-limit, min(limit, t - c)) for c, t in zip(current, target, strict=True)]
+    """Move each step width towards its target at the stroke's rate (``shared.stroke_rate``)."""
+    return [stroke_rate.approach(c, t, dt) for c, t in zip(current, target, strict=True)]

@@ -20,12 +20,13 @@ from phasmid.shared.config import Config
 from phasmid.shared.node import run_lockstep
 from phasmid.shared.process_args import parse_service_args
 from phasmid.shared.service import Service
+from phasmid.shared.stroke_rate import approach
 
 from .cruse import Neighbours
 from .kinematics import feet_in_body_frame, sensed_strokes, stroke_scales
 from .leg import LegBehaviours, LegSense, normalised, stroke_of, u_of
 from .pattern_behaviours import LegContext, make_pattern_behaviours
-from .posture import approach_centre, gap_centre
+from .posture import gap_centre
 
 _IDLE = m.LegMotivation(swing=0.0, stance=0.0, step_width=1.0)
 HELD_LIFTED_U = 0.5  # a disabled leg holds its swing primitive here: the top of the lift
@@ -86,7 +87,7 @@ class LocalLayer:
             leg, pbs = self.leg[i], self.patterns[i]
             width = asked.step_width
             goal = gap_centre(i, neighbours, self.gap_shift, self.gap_shift_hind)
-            centre = self.centre[i] = approach_centre(self.centre[i], goal, self.dt)
+            centre = self.centre[i] = approach(self.centre[i], goal, self.dt)
             sense = LegSense(stroke=float(strokes[i]) - centre, contact=contacts.contact[i])
             for name, pb in pbs.items():
                 pb.behaviour.motivation = 1.0 if (walking and motivation and motivation.pattern == name) else 0.0

@@ -10,21 +10,16 @@ when the leg in front of it is. The middle leg in front of a lost hind leg moves
 ``gap_shift_hind``, further: it takes over the rear of the body. Which legs are lost the leg
 learns from its neighbours' ``legs/<j>/behaviour`` messages (``disabled``), as for the Cruse
 rules, so one process and six agree. The motor layer moves the leg's rest posture to the centre;
-the behaviours sense the foot relative to it.
+the behaviours sense the foot relative to it. The centre moves at the step widths' rate
+(``shared.stroke_rate``), so a lost leg learned of at the first tick shifts the posture smoothly.
 """
 
 from __future__ import annotations
 
-from phasmid.shared import messages as m
-
-from .cruse import ANTERIOR, POSTERIOR, SEGMENT
-
-# The centre moves by at most one stroke unit per this many seconds, the rate the step widths
-# change at (docs/patterns.md): a lost leg learned of at the first tick shifts the posture smoothly.
-CENTRE_CHANGE_TIME = 0.5
+from .cruse import ANTERIOR, POSTERIOR, SEGMENT, Neighbours
 
 
-def gap_centre(leg: int, states: dict[int, m.LegBehaviour | None], shift: float, shift_hind: float) -> float:
+def gap_centre(leg: int, states: Neighbours, shift: float, shift_hind: float) -> float:
     """The stroke centre leg ``leg`` steps around (stroke units, + forward): ``+shift`` with the
     leg in front of it on its side lost, ``-shift`` with the leg behind it lost (``-shift_hind``
     where that is a hind leg), their sum with both."""
@@ -35,9 +30,3 @@ def gap_centre(leg: int, states: dict[int, m.LegBehaviour | None], shift: float,
     behind = POSTERIOR.get(leg)
     back = (shift_hind if SEGMENT[behind] == "hind" else shift) if behind is not None and lost(behind) else 0.0
     return (shift if lost(ANTERIOR.get(leg)) else 0.0) - back
-
-
-def approach_centre(current: float, target: float, dt: float) -> float:
-    """One tick of the centre's movement towards ``target``, at most dt / CENTRE_CHANGE_TIME."""
-    limit = dt / CENTRE_CHANGE_TIME
-    return current + max(-limit, min(limit, target - current))
