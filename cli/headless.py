@@ -103,11 +103,13 @@ class Progress:
 
 class RunEvents:
     """What the runner reads of the processes' log events: the ``timing`` each publishes when
-    it stops (shared/timing.py) and the latest ``stall`` of each (shared/lockstep.py)."""
+    it stops (shared/timing.py), the latest ``stall`` of each (shared/lockstep.py) and the sim's
+    last tick (its ``finished``: an experiment may end the run before its last tick)."""
 
     def __init__(self, session: zenoh.Session, cfg: Config) -> None:
         self.by_process: dict[str, dict[str, float]] = {}
         self.stalls: dict[str, str] = {}
+        self.last_tick: int | None = None
         self._sub = session.declare_subscriber(Keys(cfg.bus.robot).key("log/*"), self._on)
 
     def _on(self, sample: zenoh.Sample) -> None:
@@ -117,6 +119,8 @@ class RunEvents:
                 self.by_process[ev.process] = json.loads(ev.message)["ms_per_tick"]
             elif ev.event == "stall":
                 self.stalls[ev.process] = ev.message
+            elif ev.event == "finished" and ev.process == "sim":
+                self.last_tick = ev.tick
 
     def stall_text(self) -> str:
         """The latest stall of each process, one per line ("" when none was reported)."""
@@ -192,6 +196,9 @@ def run_headless(cfg: Config, run_dir: Path, services: list[ServiceSpec], ticks:
             raise RunFailed(f"{reason}; end of its log:\n{tail(child.log_path)}")
     finally:
         launcher.shutdown()
+    if events is not None and events.last_tick is not None and events.last_tick < ticks:
+        print(f"the experiment ended the run after {events.last_tick} of {ticks} ticks (end_after)", file=sys.stderr)
+        ticks = events.last_tick
     cpu = children_cpu() - cpu0
     print(f"cpu: {cpu:.1f} s in all processes (start-up included), {cpu / max(ticks, 1) * 1e3:.2f} ms per tick; "
           f"wake-up latency {launcher.cpu_latency.status}", file=sys.stderr)

@@ -50,7 +50,7 @@ class Node:
 
 NODES: Final = (
     Node("sim", "phasmid.services.sim",
-         (Consumes("legs/*/command", 1),),
+         (Consumes("legs/*/command", 1), Consumes("experiment/end", None)),
          ("sim/clock", "sim/joints", "sim/contacts", "sim/pose", "sim/imu", "sim/camera", "sim/world"),
          10, "SAPIEN physics and camera"),
     Node("legs-local", "phasmid.services.legs.local",
@@ -72,7 +72,7 @@ NODES: Final = (
          ("braitenberg/neurons", "control/cmd/braitenberg"), 20, "the spiking Braitenberg vehicle"),
     Node("experiment", "phasmid.services.experiment",
          (Consumes("sim/pose", 0),),
-         ("control/cmd/experiment", "experiment/events"), 15, "an experiment's schedule and verdict"),
+         ("control/cmd/experiment", "experiment/events", "experiment/end"), 15, "an experiment's schedule and verdict"),
     Node("sweep", "phasmid.services.sweep",
          (Consumes("sim/joints", 1),),
          ("legs/*/command",), 20, "a test commander: stands, or sweeps each leg in turn"),

@@ -94,6 +94,9 @@ class Experiment(Struct, forbid_unknown_fields=True, kw_only=True):
     cycle: Annotated[int, Meta(ge=1)] = 2
     criteria: dict[str, Bound] = msgspec.field(default_factory=dict)
     kind: Literal["walk", "braitenberg"] = "walk"
+    # s after the schedule's last step fires, the run ends (None: it runs its whole duration).
+    # At least 0.1 s: the end reaches the sim over the bus while it is still ticks ahead.
+    end_after: Annotated[float, Meta(ge=0.1, le=3600)] | None = None
     variants: dict[str, dict] = msgspec.field(default_factory=dict)  # name -> overrides of this table
 
     def expanded_schedule(self) -> list[Step]:

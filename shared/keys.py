@@ -69,6 +69,7 @@ TOPICS: Final = (
     Topic("control/cmd/*", m.ControlCommand, False, rate="as sent (phasmid cmd: 10 Hz)", resent=True),
     Topic("braitenberg/neurons", m.BraitenbergNeurons, False, rate="every tick, not waited for", resent=True),
     Topic("experiment/events", m.ExperimentEvent, False, rate="per schedule step, and the verdict"),
+    Topic("experiment/end", m.RunEnd, False, rate="once, when the schedule's last step fires (end_after)"),
     Topic("log/*", m.LogEvent, False, rate="as things happen"),
     # Foxglove's 3D panel and log panel (shared/visualization.py): in recordings and in `phasmid view`
     Topic("viz/transforms", m.FrameTransforms, False, True, "every tick (recordings: every recorder.viz_every ticks)"),
@@ -172,6 +173,10 @@ class Keys:
     @property
     def experiment_events(self) -> str:
         return self.key("experiment/events")
+
+    @property
+    def experiment_end(self) -> str:
+        return self.key("experiment/end")
 
     # process infrastructure
     def log(self, process: str) -> str:

@@ -459,6 +459,16 @@ class ExperimentEvent(Stamped, kw_only=True):
     detail: dict[str, Any] = msgspec.field(default_factory=dict)
 
 
+class RunEnd(Stamped, kw_only=True):
+    """``experiment/end``: the experiment has its verdict; the run ends after ``end_tick``.
+
+    Published once, when the schedule's last step fires, ``Experiment.end_after`` ahead: the sim
+    of a run with a fixed number of ticks stops after that tick instead of its last one."""
+
+    end_tick: Tick
+    reason: ShortText = ""
+
+
 class LogEvent(Message, kw_only=True):
     """``log/<process>``: something a user must see (rejected input, stall, restart, warning)."""
 

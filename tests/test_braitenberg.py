@@ -91,6 +91,11 @@ def test_braitenberg_finds_the_red_target_turning_first(tmp_path, pattern):
     # fire, go-on silent) -> approach (both outputs, forward)
     with Recording(result["recording"]) as rec:
         rows = [n for _s, n, _ in rec.messages("braitenberg/neurons")]
+        reached = [e.tick for _s, e, _ in rec.messages("experiment/events") if e.event == "step"][-1]
+        ends = [e.end_tick for _s, e, _ in rec.messages("experiment/end")]
+        last = max(c.tick for _s, c, _ in rec.messages("sim/clock"))
+    # the run ended 3 s (end_after) after the step that stopped the robot at the target, not at 60 s
+    assert ends == [reached + 300] and last == reached + 300 < 6000
     first_red = next(i for i, n in enumerate(rows) if n.red_left + n.red_right > 0)
     blind = rows[50:first_red]
     assert sum(n.spikes[7] for n in blind) > 5 * (1 + sum(n.spikes[6] for n in blind))
@@ -120,6 +125,21 @@ def test_braitenberg_reaches_a_target_8_m_away(tmp_path, pattern):
     rc, result, out = phasmid_run_cam(tmp_path, "braitenberg", "--variant", "far", "--pattern", pattern)
     assert rc == 0, out
     assert result["metrics"]["target_surface_distance_start"] == pytest.approx(8.0, abs=0.05)
+
+
+@pytest.mark.e2e
+def test_a_run_that_ends_early_is_reproducible_tick_for_tick(tmp_path):
+    """The early end (end_after) comes over the bus: two runs with one seed end at the same tick
+    with identical per-tick payloads."""
+    payloads = []
+    for i in range(2):
+        rc, result, out = phasmid_run_cam(tmp_path / str(i), "braitenberg", "--place", "target=0@2")
+        assert result["metrics"]["target_surface_distance_min"] <= 1.0, out
+        with Recording(result["recording"]) as rec:
+            payloads.append({s: [msgspec.json.encode(x) for _s, x, _ in rec.messages(s)]
+                             for s in ("sim/clock", "sim/joints", "legs/0/command", "control/drive")})
+    assert len(payloads[0]["sim/clock"]) < 2000  # ended soon after reaching the target 1 m ahead
+    assert payloads[0] == payloads[1]
 
 
 @pytest.mark.e2e

@@ -2,7 +2,8 @@
 neurorobotics-platform experiments.
 
 Consumes sim/pose (lag 0); publishes control/cmd/experiment every tick (control waits for it in
-lockstep: the command of tick k acts at k + 1) and experiment/events when a step fires.
+lockstep: the command of tick k acts at k + 1), experiment/events when a step fires, and
+experiment/end once when the last step fires, if the experiment ends early (``end_after``).
 """
 
 from __future__ import annotations
@@ -41,13 +42,15 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         k = svc.keys
         events = svc.publisher(k.experiment_events)
+        end = svc.publisher(k.experiment_end)
+        end_ticks = round(exp.end_after / cfg.tick_dt) if exp.end_after is not None else None
         # the objects as the run placed them (the configuration's: the experiment's, maybe moved)
         runner = ScheduleRunner(exp.expanded_schedule(), objects={o.name: o for o in [*exp.objects, *cfg.sim.objects]})
         svc.status.update(experiment=exp.name)
-        started = False
+        started = ended = False
 
         def step(tick: int, _stamp: float, inputs: dict) -> list:
-            nonlocal started
+            nonlocal started, ended
             pose = inputs[k.sim_pose]
             t = pose.stamp
             cmd = runner.update(t, pose) or STOP
@@ -59,6 +62,11 @@ def main(argv: list[str] | None = None) -> int:
             for name, detail in runner.events:
                 events.put(m.ExperimentEvent(tick=tick, stamp=t, event=name, detail=detail))
             runner.events.clear()
+            if end_ticks is not None and not ended and runner.finished:
+                # before this tick's command: the sim has it before the commands that it causes
+                end.put(m.RunEnd(tick=tick, stamp=t, end_tick=tick + end_ticks,
+                                 reason=f"{runner.steps[-1].label or 'the last step'} + {exp.end_after:g} s"))
+                ended = True
             return [(k.control_cmd("experiment"), msgspec.structs.replace(cmd, hold=COMMAND_HOLD, tick=tick, stamp=t))]
 
         return run_lockstep(svc, "experiment", [k.control_cmd("experiment")], step)

@@ -46,6 +46,11 @@ class ScheduleRunner:
             return x >= step.beyond_x  # type: ignore[operator]
         return t - self.fired_at >= (step.after or 0.0)
 
+    @property
+    def finished(self) -> bool:
+        """True once the last step has fired."""
+        return bool(self.steps) and self.index == len(self.steps) - 1
+
     def update(self, t: float, pose: m.BodyPose | None) -> m.ControlCommand | None:
         """Advance to simulated time ``t``; the command in force (None before the first step)."""
         x = pose.pose.position.x if pose else 0.0

@@ -1,7 +1,8 @@
 """sim: SAPIEN physics and camera, the only owner of the world and of simulation time.
 
 Publishes sim/clock, sim/joints, sim/contacts, sim/pose, sim/imu every tick, sim/camera every N ticks,
-sim/world at start and on change. Consumes legs/<i>/command.
+sim/world at start and on change. Consumes legs/<i>/command, and experiment/end in a run of a
+fixed number of ticks (the experiment has its verdict: stop after that tick).
 Delay: the commands of tick k are applied between tick k and k + 1 (lag 1).
 Queryables: sim/world (list, add, remove, reset) and sim/urdf.
 """
@@ -23,6 +24,7 @@ from phasmid.shared.process_args import ensure_runtime_dir, parse_service_args
 from phasmid.shared.service import Service
 from phasmid.shared.world import WorldError, load_world
 
+from .run_length import RunLength
 from .simulation import Simulation, standing_if_stale, urdf_text
 
 WORLD_QUERY_TIMEOUT = 5.0  # s a world query waits for the main loop to reach a tick boundary
@@ -111,7 +113,8 @@ def run(svc: Service) -> int:
     svc.status.update(mode=cfg.time.mode, camera=sim.camera is not None, tick=0)
 
     every = cfg.sim.camera.every
-    max_ticks = cfg.time.max_ticks
+    length = RunLength(cfg.time.max_ticks, lambda: sim.tick, svc.log)
+    svc.subscribe(keys.experiment_end, m.RunEnd, length.on_end)
     realtime = cfg.time.mode == "realtime"
     stale_ticks = round(cfg.sim.stale_command_after / sim.control_dt)
     grace = cfg.time.realtime_grace * sim.control_dt
@@ -146,7 +149,7 @@ def run(svc: Service) -> int:
     # the real-time factor counts from the first tick whose inputs all arrived (the loop closed),
     # so the other services' start-up is not charged to the loop
     loop0: tuple[float, int] | None = None
-    while not svc.stopping and (max_ticks == 0 or sim.tick < max_ticks):
+    while not svc.stopping and (length.last == 0 or sim.tick < length.last):
         deadline = None
         if realtime:
             scheduled = wall0 + (sim.tick + 1) * sim.control_dt
