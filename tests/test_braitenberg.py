@@ -133,7 +133,7 @@ def test_a_run_that_ends_early_is_reproducible_tick_for_tick(tmp_path):
     with identical per-tick payloads."""
     payloads = []
     for i in range(2):
-        rc, result, out = phasmid_run_cam(tmp_path / str(i), "braitenberg", "--place", "target=0@2")
+        _rc, result, out = phasmid_run_cam(tmp_path / str(i), "braitenberg", "--place", "target=0@2")
         assert result["metrics"]["target_surface_distance_min"] <= 1.0, out
         with Recording(result["recording"]) as rec:
             payloads.append({s: [msgspec.json.encode(x) for _s, x, _ in rec.messages(s)]

@@ -202,6 +202,22 @@ def test_world_queryable_adds_lists_removes_and_rejects_bad_requests(procs):
         bus.close()
 
 
+def test_a_sim_without_a_tick_limit_ignores_an_end_and_rejects_a_bad_one(procs):
+    procs.start("sim", "phasmid.services.sim", overrides=(*NO_CAMERA, "time.mode=realtime"))
+    procs.wait_alive("sim")
+    bus = BusClient(procs.config())
+    try:
+        bus.put("experiment/end", b'{"tick": 1, "stamp": 0.01, "end_tick": "now"}')
+        bus.put("experiment/end", m.RunEnd(tick=1, stamp=0.01, end_tick=2, reason="test"))
+        assert bus.wait_for(lambda: {"rejected_input", "end_ignored"} <= {e.event for e in bus.logs("sim")}, timeout=10)
+        assert any(e.path == "$.end_tick" for e in bus.logs("sim") if e.event == "rejected_input")
+        tick = bus.last("sim/clock", m.SimClock).tick
+        assert bus.wait_for(lambda: bus.last("sim/clock", m.SimClock).tick > tick + 20, timeout=10)
+        assert procs.procs["sim"].poll() is None
+    finally:
+        bus.close()
+
+
 def test_every_payload_names_its_schema_in_the_zenoh_encoding(procs):
     encodings: dict[str, str] = {}
     with open_session(procs.config().bus) as session:
