@@ -54,7 +54,13 @@ def test_a_sim_without_a_tick_limit_ignores_an_end():
     log = _Log()
     length = RunLength(0, lambda: 10, log)
     length.on_end("k", _end(20))
-    assert length.last == 0 and log.events == [("warning", "end_ignored")]
+    assert length.last is None and length.running(10**9) and log.events == [("warning", "end_ignored")]
+
+
+def test_an_end_at_tick_0_stops_a_run_after_its_first_tick():
+    length = RunLength(6000, lambda: 0, _Log())
+    length.on_end("k", _end(0))
+    assert length.last == 0 and not length.running(0)
 
 
 def test_end_after_must_leave_the_end_time_to_reach_the_sim():

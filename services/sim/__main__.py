@@ -149,7 +149,7 @@ def run(svc: Service) -> int:
     # the real-time factor counts from the first tick whose inputs all arrived (the loop closed),
     # so the other services' start-up is not charged to the loop
     loop0: tuple[float, int] | None = None
-    while not svc.stopping and (length.last == 0 or sim.tick < length.last):
+    while not svc.stopping and length.running(sim.tick):
         deadline = None
         if realtime:
             scheduled = wall0 + (sim.tick + 1) * sim.control_dt

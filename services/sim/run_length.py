@@ -13,12 +13,17 @@ class RunLength:
     ``experiment/end`` may bring forward. Set on zenoh's thread, read by the sim's main loop."""
 
     def __init__(self, max_ticks: int, current: Callable[[], int], log: Callable[..., Any]) -> None:
-        self.last, self.current, self.log = max_ticks, current, log
+        self.last: int | None = max_ticks or None  # None: no end
+        self.current, self.log = current, log
+
+    def running(self, tick: int) -> bool:
+        """True while the sim should go on to the tick after ``tick``."""
+        return self.last is None or tick < self.last
 
     def on_end(self, _key: str, msg: m.RunEnd) -> None:
         """Bring the end forward (never back). An end already passed stops the run at once, with a
         warning: the run is then longer than its schedule asked, so not reproducible tick for tick."""
-        if self.last == 0:  # a sim without an end (phasmid up) is not ended by a message
+        if self.last is None:  # a sim without an end (phasmid up) is not ended by a message
             self.log("warning", "end_ignored", f"{msg.reason}: this sim runs without a tick limit", tick=msg.tick)
             return
         now = self.current()
