@@ -486,7 +486,7 @@ class LogEvent(Message, kw_only=True):
 ALL_MESSAGES: tuple[type[Message], ...] = (
     SimClock, JointState, FootContacts, BodyPose, ImuReading, CameraImage, WorldState, LegCommand, LegBehaviour,
     LegSpikes, PatternMotivation, PatternState, ControlCommand, Drive, BraitenbergNeurons,
-    ExperimentEvent, LogEvent, FrameTransforms, SceneUpdate, Log, JointAngles,
+    ExperimentEvent, RunEnd, LogEvent, FrameTransforms, SceneUpdate, Log, JointAngles,
 )
 
 
