@@ -274,18 +274,40 @@ def bench_walking_latency_hold(tmp: Path, pairs: int = 2) -> dict:
             "ratio": round(statistics.median(held) / statistics.median(plain), 2)}
 
 
+def walking_variants(tmp: Path, variants: dict[str, tuple[str, ...]], pairs: int) -> dict[str, list[dict]]:
+    """The walking loop once per variant (its ``--set`` options) per round, alternated round
+    after round so drifting machine load hits every variant alike."""
+    out: dict[str, list[dict]] = {name: [] for name in variants}
+    for i in range(pairs):
+        for name, sets in variants.items():
+            out[name].append(bench_walking_loop(tmp, camera=True, tag=f"_{name}{i}", sets=sets))
+    return out
+
+
 def bench_walking_bus_modes(tmp: Path, pairs: int = 2) -> dict:
     """The walking loop on its own bus in mode client (every message through the router) and peer
     (direct links; run.own_bus_mode), alternated in one run;
     medians and their ratio."""
-    rtf: dict[str, list[float]] = {"client": [], "peer": []}
-    for i in range(pairs):
-        for mode in rtf:
-            rtf[mode].append(bench_walking_loop(tmp, camera=True, tag=f"_{mode}{i}",
-                                                sets=(f"run.own_bus_mode={mode}",))["real_time_factor"])
+    runs = walking_variants(tmp, {mode: (f"run.own_bus_mode={mode}",) for mode in ("client", "peer")}, pairs)
+    rtf = {mode: [r["real_time_factor"] for r in v] for mode, v in runs.items()}
     med = {mode: statistics.median(v) for mode, v in rtf.items()}
     return {"client_real_time_factors": rtf["client"], "peer_real_time_factors": rtf["peer"],
             "client_median": med["client"], "peer_median": med["peer"], "ratio": round(med["client"] / med["peer"], 2)}
+
+
+def bench_walking_zenoh_threads(tmp: Path, pairs: int = 3) -> dict:
+    """The walking loop with each process's zenoh runtime on one thread (bus.zenoh_threads=1,
+    the default) and on zenoh's own pools (0), alternated in one run: real-time factors, CPU
+    per tick in all processes (the runs' cpu.json, start-up excluded); medians and ratios."""
+    runs = walking_variants(tmp, {"one_thread": ("bus.zenoh_threads=1",), "zenoh_default": ("bus.zenoh_threads=0",)},
+                            pairs)
+    rtf = {k: [r["real_time_factor"] for r in v] for k, v in runs.items()}
+    cpu = {k: [round(sum(r["cpu_ms_per_tick_by_process"].values()), 2) for r in v] for k, v in runs.items()}
+    med = {k: statistics.median(v) for k, v in rtf.items()}
+    cpu_med = {k: statistics.median(v) for k, v in cpu.items()}
+    return {"real_time_factors": rtf, "cpu_ms_per_tick": cpu, "one_thread_median": med["one_thread"],
+            "zenoh_default_median": med["zenoh_default"], "ratio": round(med["one_thread"] / med["zenoh_default"], 2),
+            "one_thread_cpu_ms_per_tick": cpu_med["one_thread"], "zenoh_default_cpu_ms_per_tick": cpu_med["zenoh_default"]}
 
 
 def bench_startup(tmp: Path, pairs: int = 2) -> dict:
@@ -633,6 +655,7 @@ def main() -> int:
         "walking_loop_no_camera": lambda: bench_walking_loop(tmp, camera=False),
         "walking_loop_latency_hold": lambda: bench_walking_latency_hold(tmp),
         "walking_loop_bus_modes": lambda: bench_walking_bus_modes(tmp),
+        "walking_loop_zenoh_threads": lambda: bench_walking_zenoh_threads(tmp),
         "startup": lambda: bench_startup(tmp),
         "recorder_viz": lambda: bench_recorder_viz(tmp),
         "view_cost": lambda: bench_view_cost(tmp),
