@@ -12,11 +12,9 @@ import msgspec
 import zenoh
 
 from phasmid.shared import messages as m
-from phasmid.shared.bus import TypedPublisher, open_session, query
+from phasmid.shared.bus import TypedPublisher, alive_names, open_session, query
 from phasmid.shared.config import Config
 from phasmid.shared.keys import ROOT, Keys
-
-from .launcher import alive_names
 
 CMD_REPEAT = 0.2  # s between repeats of a held command (the control deadman is longer)
 CMD_KEEPALIVE_HOLD = 1.0  # s each repeated command stays valid: Ctrl-C stops the robot within it

@@ -23,7 +23,7 @@ from typing import IO
 import msgspec
 import zenoh
 
-from phasmid.shared.bus import alive_names, open_session, wait_connected
+from phasmid.shared.bus import AliveWatch, open_session, wait_connected
 from phasmid.shared.config import Config, config_to_json
 from phasmid.shared.keys import Keys
 from phasmid.shared.run_config import config_digest, serve
@@ -218,9 +218,9 @@ class Launcher:
         wanted = {s.name for s in specs}
         deadline = time.monotonic() + timeout
         t0, seen = time.monotonic(), set()
-        with open_session(self.cfg.bus) as session:
+        with open_session(self.cfg.bus) as session, AliveWatch(session, self.keys) as alive:
+            up = alive.names()
             while True:
-                up = alive_names(session, self.keys, timeout=0.3)
                 for name in sorted((up & wanted) - seen):
                     self.out(f"  {name} up after {time.monotonic() - t0:.1f} s")
                 seen |= up & wanted
@@ -232,7 +232,7 @@ class Launcher:
                         state = f"exited with {c.proc.returncode}" if c.proc.poll() is not None else "never came up"
                         self.out(f"{c.spec.name} {state}; end of {c.log_path}:\n{tail(c.log_path)}")
                     return False
-                time.sleep(0.1)
+                up = alive.wait(0.1)  # at once when a token comes; a dead child is seen within 0.1 s
 
     # --- watching ----------------------------------------------------------------------------
 

@@ -120,6 +120,53 @@ def alive_names(session: zenoh.Session, keys: Keys, timeout: float = 0.5) -> set
         time.sleep(0.05)
 
 
+class AliveWatch:
+    """The names of the processes whose liveliness tokens are present, kept current by a
+    liveliness subscriber (with history: the tokens declared before it count too).
+
+    Waiting on it sees a process the moment its token arrives; polling ``alive_names`` saw it
+    only at the end of a 0.3 s round (start-up took 0.4 s more for that: docs/architecture.md,
+    Launching)."""
+
+    def __init__(self, session: zenoh.Session, keys: Keys) -> None:
+        self._names: set[str] = set()
+        self._changes = 0
+        self._cond = threading.Condition()
+        self._sub = session.liveliness().declare_subscriber(keys.alive_all, self._on_change, history=True)
+
+    def _on_change(self, sample: zenoh.Sample) -> None:
+        keep_thread_state()
+        name = str(sample.key_expr).rsplit("/", 1)[-1]
+        with self._cond:
+            if sample.kind == zenoh.SampleKind.PUT:
+                self._names.add(name)
+            else:
+                self._names.discard(name)
+            self._changes += 1
+            self._cond.notify_all()
+
+    def names(self) -> set[str]:
+        """The names present now."""
+        with self._cond:
+            return set(self._names)
+
+    def wait(self, timeout: float) -> set[str]:
+        """The names present once the next change came, or after ``timeout`` s without one."""
+        with self._cond:
+            seen = self._changes
+            self._cond.wait_for(lambda: self._changes != seen, timeout)
+            return set(self._names)
+
+    def close(self) -> None:
+        self._sub.undeclare()
+
+    def __enter__(self) -> AliveWatch:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
 def wait_connected(session: zenoh.Session, timeout: float) -> bool:
     """True once the session has a router (or a peer) to talk to."""
     deadline = time.monotonic() + timeout

@@ -29,7 +29,7 @@ from typing import Any, TypeVar
 import zenoh
 
 from . import messages as m
-from .bus import TypedPublisher, alive_names, open_session, subscribe
+from .bus import AliveWatch, TypedPublisher, open_session, subscribe
 from .codec import Rejection
 from .config import Config
 from .keys import Keys
@@ -96,13 +96,12 @@ class Service:
         """Block until every named process has announced itself (or ``timeout`` s passed, or the
         service stops); returns the names still missing."""
         deadline = time.monotonic() + timeout
-        missing = list(names)
-        while missing and not self.stopping:
-            seen = alive_names(self.session, self.keys, timeout=0.3)
+        with AliveWatch(self.session, self.keys) as alive:
+            seen = alive.names()
             missing = [n for n in names if n not in seen]
-            if not missing or time.monotonic() >= deadline:
-                break
-            self.stop_event.wait(0.05)
+            while missing and not self.stopping and time.monotonic() < deadline:
+                seen = alive.wait(min(0.1, max(0.0, deadline - time.monotonic())))
+                missing = [n for n in names if n not in seen]
         return missing
 
     def __exit__(self, *exc: object) -> None:

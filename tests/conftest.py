@@ -15,8 +15,8 @@ from pathlib import Path
 import pytest
 
 from phasmid.cli.cpu_latency import CpuLatencyHold
-from phasmid.cli.launcher import _die_with_parent, alive_names, free_port, wait_listening
-from phasmid.shared.bus import open_session
+from phasmid.cli.launcher import _die_with_parent, free_port, wait_listening
+from phasmid.shared.bus import alive_names, open_session
 from phasmid.shared.config import Config, build_config
 from phasmid.shared.keys import Keys
 
