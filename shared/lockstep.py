@@ -25,6 +25,7 @@ from typing import Any
 from . import dataflow
 from .bus import TypedPublisher
 from .codec import encode
+from .inbox import Inbox, InboxGroup
 from .keys import topic_for
 from .service import Service
 
@@ -88,11 +89,17 @@ class Participant:
             t = topic_for(i.key[len(prefix):]) if i.key.startswith(prefix) else None
             self._publisher_of[i.key] = i.publisher or (t.publisher if t else "unknown")
             groups.setdefault(svc.keys.key(t.pattern) if t else i.key, []).append(i)
-        # One subscriber per topic pattern, not per key: each zenoh-python callback subscriber
-        # has its own thread, and six legs' behaviours on one wildcard cost one thread hop.
-        for key, group in groups.items():
-            sub_key = key if len(group) > 1 else group[0].key
-            svc.subscribe(sub_key, group[0].type, self._on_input)
+        # One subscriber per topic pattern, not per key: six legs' behaviours on one wildcard
+        # cost one subscription. In lockstep the waiting thread takes its inputs from ring
+        # channels itself (shared/inbox.py); in realtime zenoh's thread hands each one over.
+        subscriptions = [(key if len(group) > 1 else group[0].key, group) for key, group in groups.items()]
+        self._inbox: Inbox | None = None
+        if self.mode == "lockstep":
+            self._inbox = Inbox(svc, [InboxGroup(sub_key, group[0].type, tuple(i.key for i in group))
+                                      for sub_key, group in subscriptions], self._on_input)
+        else:
+            for sub_key, group in subscriptions:
+                svc.subscribe(sub_key, group[0].type, self._on_input)
         # This process's place in the dataflow, on its status queryable: `phasmid replay --check`
         # reads it to feed a service its recorded inputs and compare its outputs.
         # (a process with two participants, such as braitenberg's clock and camera, shows both)
@@ -166,22 +173,22 @@ class Participant:
             self.svc.sections.add("waiting", time.perf_counter() - t0)
 
     def _wait_lockstep(self, tick: int) -> dict[str, Any] | None:
+        assert self._inbox is not None
         start = time.monotonic()
         next_resend = start + self.resend_after
         next_stall = start + self.stall_timeout
         while True:
+            self._inbox.drain()
             with self._cond:
                 missing = self._missing(tick)
                 if not missing:
                     return self._collect(tick)
-                if self.svc.stopping:
-                    return None
-                now = time.monotonic()
-                timeout = min(next_resend, next_stall) - now
-                if timeout > 0:
-                    self._wait_for(tick, missing, min(timeout, 0.1))
-                    continue
+            if self.svc.stopping:
+                return None
             now = time.monotonic()
+            if min(next_resend, next_stall) > now:
+                self._inbox.block(missing[0][0].key)  # woken at least every NUDGE_AFTER s
+                continue
             if now >= next_resend:
                 self.resend()
                 next_resend = now + self.resend_after
@@ -225,12 +232,17 @@ class Participant:
         triggers = [i for i in self.inputs if i.lag == 0] or self.inputs
         max_lag = max(i.lag for i in self.inputs)
         while not self.svc.stopping:
+            if self._inbox is not None:
+                self._inbox.drain()
             with self._cond:
                 ticks = [t for i in triggers for t in self._received[i.key].by_tick]
                 if ticks:
                     oldest = min(ticks)
                     return 0 if oldest == 0 else oldest + max_lag
-                self._cond.wait(0.1)
+                if self._inbox is None:
+                    self._cond.wait(0.1)
+                    continue
+            self._inbox.block(triggers[0].key)
         return None
 
     def ticks(self) -> Iterator[tuple[int, dict[str, Any]]]:

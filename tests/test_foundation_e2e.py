@@ -101,6 +101,28 @@ def test_sim_waits_for_a_missing_command_and_names_its_publisher(procs):
         bus.close()
 
 
+def test_a_blocked_lockstep_wait_wakes_itself_without_a_message_on_the_bus_and_stops_at_once(procs):
+    """A lockstep wait blocks on its inputs' ring channel (shared/inbox.py); a watchdog wakes it
+    every 0.1 s with a nudge meant for this session only, so the sim, with no commander at all,
+    keeps re-sending tick 0 and reporting its stall, no other process ever sees a nudge, and a
+    SIGTERM ends the blocked wait at once."""
+    procs.start("sim", "phasmid.services.sim", overrides=(*NO_CAMERA, "time.stall_timeout=0.5"))
+    procs.wait_alive("sim")
+    bus = BusClient(procs.config())
+    try:
+        assert bus.wait_for(lambda: bus.count("sim/clock") >= 3, timeout=10)  # re-sent every 0.25 s
+        assert bus.wait_for(lambda: sum(e.event == "stall" for e in bus.logs("sim")) >= 2, timeout=10)
+        with bus.cond:
+            seen = {k: list(v) for k, v in bus.samples.items()}
+    finally:
+        bus.close()
+    assert not any(k.startswith("legs/") for k in seen), sorted(seen)  # the nudges stayed in the sim
+    assert all(payload for payloads in seen.values() for payload in payloads)  # no empty sample anywhere
+    t0 = time.monotonic()
+    assert procs.stop("sim") == 0
+    assert time.monotonic() - t0 < 3.0, procs.log("sim")[-2000:]
+
+
 def _record_run(procs, tmp_path, name: str, ticks: int) -> dict[str, list[bytes]]:
     out = tmp_path / f"{name}.mcap"
     procs.start(f"rec-{name}", "phasmid.services.recorder", "--out", str(out))

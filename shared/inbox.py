@@ -1,0 +1,123 @@
+"""Lockstep inputs queued by zenoh and taken by the waiting thread itself.
+
+A callback subscriber runs Python on zenoh's own thread: every message takes the GIL there and
+hands over to the participant's thread, and while that thread computes, zenoh's thread (which
+also sends this process's messages: ``bus.zenoh_threads``) waits for the GIL. An ``Inbox``
+subscribes on ring channels instead: zenoh only queues the sample, and the thread that waits for
+a tick decodes what came (``drain``) or blocks on the channel of an input still missing
+(``block``). Measured side by side: the walking loop at a real-time factor of 3.56 against 3.35,
+CPU per tick 5.3-5.9 against 5.8-6.8 ms (2026-12-18, `phasmid run forward`, alternated three
+times; `make bench`: walking_loop_inbox).
+
+zenoh's blocking ``recv`` has no timeout, so a watchdog thread wakes a wait that has blocked for
+``NUDGE_AFTER`` s (or at stop) with a *nudge*: an empty sample put on the same key for this
+session only (``Locality.SESSION_LOCAL``, never on the network), marked by its attachment. The
+waiting thread then checks stopping, re-sends and stalls as before, and blocks again.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import threading
+import time
+import traceback
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import zenoh
+
+from .codec import Decoder
+from .service import Service
+
+NUDGE = b"phasmid-inbox-nudge"  # the attachment that marks a nudge
+NUDGE_AFTER = 0.1  # s a blocked wait goes without a look at stopping, re-sends and stalls
+# Samples queued per subscription; a ring drops the oldest when full, so a participant that is not
+# waiting (the sim before its first tick, braitenberg's camera between frames) never blocks
+# zenoh's thread. A tick brings at most six per subscription; receivers keep 8 ticks.
+RING_CAPACITY = 512
+
+
+@dataclass(frozen=True)
+class InboxGroup:
+    """One subscription of an inbox: its key expression, message type and the input keys it covers."""
+
+    subscription: str
+    type: type
+    keys: tuple[str, ...]
+
+
+class Inbox:
+    """A participant's lockstep inputs on ring channels, handed to ``on_message(key, msg)`` by
+    the thread that calls ``drain`` or ``block``."""
+
+    def __init__(self, svc: Service, groups: list[InboxGroup], on_message: Callable[[str, Any], None]) -> None:
+        self.svc = svc
+        self._on_message = on_message
+        self._channels: list[tuple[Any, Decoder]] = []
+        self._channel_of: dict[str, int] = {}
+        for g in groups:
+            sub = svc.raw_subscribe(g.subscription, zenoh.handlers.RingChannel(RING_CAPACITY))
+            self._channels.append((sub, Decoder(g.type, svc.config.bus.max_payload)))
+            for key in g.keys:
+                self._channel_of[key] = len(self._channels) - 1
+        self._blocked: tuple[float, str] | None = None  # (since, key) while a thread blocks
+        self._watchdog = threading.Thread(target=self._watch, name="inbox-watchdog", daemon=True)
+        self._watchdog.start()
+
+    def drain(self) -> None:
+        """Hand every queued message to ``on_message``."""
+        for sub, decoder in self._channels:
+            while (sample := self._take(sub, block=False)) is not None:
+                self._handle(sample, decoder)
+
+    def block(self, key: str) -> None:
+        """Wait for the next sample on ``key``'s subscription (at most about ``NUDGE_AFTER`` s,
+        less at stop), then hand over everything that came."""
+        sub, decoder = self._channels[self._channel_of[key]]
+        self._blocked = (time.monotonic(), key)
+        try:
+            sample = self._take(sub, block=True)
+        finally:
+            self._blocked = None
+        if sample is not None:
+            self._handle(sample, decoder)
+        self.drain()
+
+    @staticmethod
+    def _take(sub: Any, block: bool) -> zenoh.Sample | None:
+        try:
+            return sub.recv() if block else sub.try_recv()
+        except zenoh.ZError:  # undeclared at the service's exit
+            return None
+
+    def _handle(self, sample: zenoh.Sample, decoder: Decoder) -> None:
+        attachment = sample.attachment
+        if attachment is not None and attachment.to_bytes() == NUDGE:
+            return
+        key = str(sample.key_expr)
+        t0 = time.perf_counter()
+        msg, rejection = decoder.decode(sample.payload.to_bytes())
+        self.svc.sections.add("decode", time.perf_counter() - t0)
+        if rejection is not None:
+            self.svc.reject(key, rejection)
+            return
+        try:
+            self._on_message(key, msg)
+        except Exception as e:  # a handler bug must not end the loop silently
+            self.svc.log("error", "handler_failed", f"handling a message on {key} failed: {e!r}", key=key,
+                         value=traceback.format_exc(limit=3)[-400:])
+
+    def _watch(self) -> None:
+        """Nudge a wait that has blocked for NUDGE_AFTER s, and the one blocked at stop."""
+        while not self.svc.stop_event.wait(NUDGE_AFTER / 2):
+            blocked = self._blocked
+            if blocked is not None and time.monotonic() - blocked[0] >= NUDGE_AFTER:
+                self._nudge(blocked[1])
+        blocked = self._blocked
+        if blocked is not None:
+            self._nudge(blocked[1])
+
+    def _nudge(self, key: str) -> None:
+        with contextlib.suppress(zenoh.ZError, RuntimeError):  # the session is closing: the wait ends with it
+            self.svc.session.put(key, b"", attachment=NUDGE, allowed_destination=zenoh.Locality.SESSION_LOCAL)
