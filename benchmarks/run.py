@@ -274,40 +274,18 @@ def bench_walking_latency_hold(tmp: Path, pairs: int = 2) -> dict:
             "ratio": round(statistics.median(held) / statistics.median(plain), 2)}
 
 
-def walking_variants(tmp: Path, variants: dict[str, tuple[str, ...]], pairs: int) -> dict[str, list[dict]]:
-    """The walking loop once per variant (its ``--set`` options) per round, alternated round
-    after round so drifting machine load hits every variant alike."""
-    out: dict[str, list[dict]] = {name: [] for name in variants}
-    for i in range(pairs):
-        for name, sets in variants.items():
-            out[name].append(bench_walking_loop(tmp, camera=True, tag=f"_{name}{i}", sets=sets))
-    return out
-
-
 def bench_walking_bus_modes(tmp: Path, pairs: int = 2) -> dict:
     """The walking loop on its own bus in mode client (every message through the router) and peer
     (direct links; run.own_bus_mode), alternated in one run;
     medians and their ratio."""
-    runs = walking_variants(tmp, {mode: (f"run.own_bus_mode={mode}",) for mode in ("client", "peer")}, pairs)
-    rtf = {mode: [r["real_time_factor"] for r in v] for mode, v in runs.items()}
+    rtf: dict[str, list[float]] = {"client": [], "peer": []}
+    for i in range(pairs):
+        for mode in rtf:
+            rtf[mode].append(bench_walking_loop(tmp, camera=True, tag=f"_{mode}{i}",
+                                                sets=(f"run.own_bus_mode={mode}",))["real_time_factor"])
     med = {mode: statistics.median(v) for mode, v in rtf.items()}
     return {"client_real_time_factors": rtf["client"], "peer_real_time_factors": rtf["peer"],
             "client_median": med["client"], "peer_median": med["peer"], "ratio": round(med["client"] / med["peer"], 2)}
-
-
-def bench_walking_zenoh_threads(tmp: Path, pairs: int = 3) -> dict:
-    """The walking loop with each process's zenoh runtime on one thread (bus.zenoh_threads=1,
-    the default) and on zenoh's own pools (0), alternated in one run: real-time factors, CPU
-    per tick in all processes (the runs' cpu.json, start-up excluded); medians and ratios."""
-    runs = walking_variants(tmp, {"one_thread": ("bus.zenoh_threads=1",), "zenoh_default": ("bus.zenoh_threads=0",)},
-                            pairs)
-    rtf = {k: [r["real_time_factor"] for r in v] for k, v in runs.items()}
-    cpu = {k: [round(sum(r["cpu_ms_per_tick_by_process"].values()), 2) for r in v] for k, v in runs.items()}
-    med = {k: statistics.median(v) for k, v in rtf.items()}
-    cpu_med = {k: statistics.median(v) for k, v in cpu.items()}
-    return {"real_time_factors": rtf, "cpu_ms_per_tick": cpu, "one_thread_median": med["one_thread"],
-            "zenoh_default_median": med["zenoh_default"], "ratio": round(med["one_thread"] / med["zenoh_default"], 2),
-            "one_thread_cpu_ms_per_tick": cpu_med["one_thread"], "zenoh_default_cpu_ms_per_tick": cpu_med["zenoh_default"]}
 
 
 def bench_startup(tmp: Path, pairs: int = 2) -> dict:
@@ -333,6 +311,28 @@ def bench_startup(tmp: Path, pairs: int = 2) -> dict:
             "warm_all_up_median_s": med["warm"][0], "before_all_up_median_s": med["before"][0],
             "all_up_ratio": round(med["before"][0] / med["warm"][0], 1),
             "warm_command_to_verdict_median_s": med["warm"][1], "before_command_to_verdict_median_s": med["before"][1]}
+
+
+def bench_forward_end_to_end(tmp: Path, runs: int = 3) -> dict:
+    """`phasmid run forward` as a user runs it (30 s simulated, camera on): seconds from the
+    command to its verdict, and the parts (all processes up, the loop, the rest: stopping the
+    processes, evaluating the recording); medians."""
+    import subprocess
+
+    total, up, loop = [], [], []
+    for i in range(runs):
+        run_dir = tmp / f"forward_e2e{i}"
+        t0 = time.monotonic()
+        r = subprocess.run([sys.executable, "-m", "phasmid.cli.main", "run", "forward", "--run-dir", str(run_dir)],
+                           capture_output=True, text=True, timeout=900)
+        total.append(round(time.monotonic() - t0, 2))
+        line = next(x for x in r.stderr.splitlines() if " processes up in " in x)
+        up.append(float(line.split(" up in ")[1].split(" s")[0]))
+        loop.append(round(json.loads((run_dir / "cpu.json").read_text())["wall_s"], 2))
+    med = statistics.median
+    return {"command_to_verdict_s": total, "all_up_s": up, "loop_s": loop,
+            "command_to_verdict_median_s": med(total), "all_up_median_s": med(up), "loop_median_s": med(loop),
+            "rest_median_s": round(med(total) - med(up) - med(loop), 2)}
 
 
 def bench_recorder_viz(tmp: Path, pairs: int = 2) -> dict:
@@ -530,8 +530,9 @@ def bench_walking_vs_reference(tmp: Path, rev: str, rounds: int = 3) -> dict:
 
 def bench_braitenberg(tmp: Path) -> dict:
     """The Braitenberg service: cost per camera frame (red detection + the network for the ten
-    10 ms ticks a frame lasts), in process; and its share of the whole loop's CPU in a
-    `phasmid run braitenberg` (from the launcher's per-process CPU readings)."""
+    10 ms ticks a frame lasts), in process; and in a `phasmid run braitenberg` (lockstep, camera
+    on) the loop's real-time factor, its CPU per tick and the service's share of it (from the
+    launcher's per-process CPU readings)."""
     import subprocess
 
     import numpy as np
@@ -559,9 +560,13 @@ def bench_braitenberg(tmp: Path) -> dict:
     run_dir = tmp / "brait"
     subprocess.run([sys.executable, "-m", "phasmid.cli.main", "run", "braitenberg", "--run-dir", str(run_dir)],
                    capture_output=True, text=True, timeout=900)
-    cpu = json.loads((run_dir / "cpu.json").read_text())["cpu_s_by_process"]
+    usage = json.loads((run_dir / "cpu.json").read_text())
+    cpu = usage["cpu_s_by_process"]
     total = sum(v for k, v in cpu.items() if k != "router")
-    return {"detection_ms_per_frame": round((t1 - t0) / n * 1e3, 3),
+    metrics = json.loads((run_dir / "metrics.json").read_text())
+    return {"loop_real_time_factor": round(metrics["metrics"]["real_time_factor"], 2), "passed": metrics["pass"],
+            "loop_cpu_ms_per_tick": round(sum(cpu.values()) / max(usage["ticks"], 1) * 1e3, 2),
+            "detection_ms_per_frame": round((t1 - t0) / n * 1e3, 3),
             "network_ms_per_frame": round((t2 - t1) / n * 1e3, 3),
             "network_real_time_factor": round(0.1 / ((t2 - t1) / n), 1),
             "share_of_loop_cpu": round(cpu.get("braitenberg", 0.0) / total, 3) if total else 0.0,
@@ -655,8 +660,8 @@ def main() -> int:
         "walking_loop_no_camera": lambda: bench_walking_loop(tmp, camera=False),
         "walking_loop_latency_hold": lambda: bench_walking_latency_hold(tmp),
         "walking_loop_bus_modes": lambda: bench_walking_bus_modes(tmp),
-        "walking_loop_zenoh_threads": lambda: bench_walking_zenoh_threads(tmp),
         "startup": lambda: bench_startup(tmp),
+        "forward_end_to_end": lambda: bench_forward_end_to_end(tmp),
         "recorder_viz": lambda: bench_recorder_viz(tmp),
         "view_cost": lambda: bench_view_cost(tmp),
         "realtime": lambda: bench_realtime(tmp, float(os.environ.get("PHASMID_BENCH_REALTIME_S", "300"))),

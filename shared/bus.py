@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import ctypes
 import json
-import os
-import re
 import sys
 import threading
 import time
@@ -31,36 +29,10 @@ RejectFn = Callable[[str, Rejection], None]
 
 _log_initialised = False
 
-RUNTIME_ENV = "ZENOH_RUNTIME"
-_POOLS_ON_APP = ", ".join(f"{pool}: (handover: app)" for pool in ("acc", "tx", "rx", "net"))
-_OUR_RUNTIME = re.compile(r"\(app: \(worker_threads: \d+\), " + re.escape(_POOLS_ON_APP) + r"\)")
-
-
-def zenoh_runtime(threads: int) -> str:
-    """The ZENOH_RUNTIME value for one pool of ``threads`` workers that also serves zenoh's
-    receive, send, accept and network pools."""
-    return f"(app: (worker_threads: {threads}), {_POOLS_ON_APP})"
-
-
-def use_zenoh_threads(threads: int) -> None:
-    """Size this process's zenoh runtime (``bus.zenoh_threads``; 0: zenoh's defaults).
-
-    zenoh reads ZENOH_RUNTIME when a process opens its first session, so this counts only
-    before that. A value the user set is left alone; one phasmid set (inherited from the
-    launcher) is replaced by this process's own setting."""
-    current = os.environ.get(RUNTIME_ENV)
-    if current is not None and not _OUR_RUNTIME.fullmatch(current):
-        return
-    if threads:
-        os.environ[RUNTIME_ENV] = zenoh_runtime(threads)
-    else:
-        os.environ.pop(RUNTIME_ENV, None)
-
 
 def zenoh_config(bus: BusConfig, mode: str | None = None, listen: list[str] | None = None) -> zenoh.Config:
     """A zenoh configuration for this bus (``mode``/``listen`` override the bus's own)."""
     global _log_initialised
-    use_zenoh_threads(bus.zenoh_threads)
     if not _log_initialised:
         zenoh.init_log_from_env_or("error")
         _log_initialised = True

@@ -43,13 +43,6 @@ class BusConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     zenoh_config: str = ""
     # Largest payload a subscriber accepts; larger ones are rejected with a log event.
     max_payload: PositiveInt = 4_000_000
-    # Worker threads of each process's zenoh runtime, which then also receives, sends and
-    # accepts on them (ZENOH_RUNTIME; docs/deployment.md, zenoh's threads). 1: one thread instead of
-    # zenoh's six (two receiving, one each sending, accepting, the network, the API), so a message
-    # costs fewer hand-overs between threads: the walking loop used 4.6 instead of 5.5 ms of CPU
-    # per tick and ran 1.19x faster (2026-12-18, `make bench`: walking_loop_zenoh_threads).
-    # 0: zenoh's defaults. A ZENOH_RUNTIME set by the user wins.
-    zenoh_threads: Annotated[int, Meta(ge=0, le=64)] = 1
 
 
 class TimeConfig(Struct, kw_only=True, forbid_unknown_fields=True):

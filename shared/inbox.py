@@ -1,8 +1,8 @@
 """Lockstep inputs queued by zenoh and taken by the waiting thread itself.
 
-A callback subscriber runs Python on zenoh's own thread: every message takes the GIL there and
-hands over to the participant's thread, and while that thread computes, zenoh's thread (which
-also sends this process's messages: ``bus.zenoh_threads``) waits for the GIL. An ``Inbox``
+A callback subscriber runs Python on zenoh's receive thread: every message takes the GIL there
+and hands over to the participant's thread, and while that thread computes, zenoh's thread waits
+for the GIL before it reads on. An ``Inbox``
 subscribes on ring channels instead: zenoh only queues the sample, and the thread that waits for
 a tick decodes what came (``drain``) or blocks on the channel of an input still missing
 (``block``). Measured side by side: the walking loop at a real-time factor of 3.16 against 2.95

@@ -111,27 +111,3 @@ def test_the_environment_names_the_router_only_where_no_launcher_gave_the_bus(mo
     assert config_from_args(child).bus.connect == ["tcp/127.0.0.1:2"]
     router = p.parse_args(["--config-json", config_to_json(build_config(overrides=['bus.connect=["tcp/127.0.0.1:3"]']))])
     assert config_from_args(router).bus.connect == ["tcp/127.0.0.1:3"]
-
-
-def test_zenoh_threads_set_the_runtime_but_never_over_the_users_own(monkeypatch):
-    """bus.zenoh_threads becomes ZENOH_RUNTIME (read by zenoh at a process's first session); a
-    value phasmid set itself (inherited from a launcher) follows this process's setting, one the
-    user set stays."""
-    import os
-
-    from phasmid.shared.bus import RUNTIME_ENV, use_zenoh_threads, zenoh_runtime
-
-    monkeypatch.delenv(RUNTIME_ENV, raising=False)
-    use_zenoh_threads(1)
-    assert os.environ[RUNTIME_ENV] == zenoh_runtime(1) == (
-        "(app: (worker_threads: 1), acc: (handover: app), tx: (handover: app), rx: (handover: app), "
-        "net: (handover: app))")
-    use_zenoh_threads(2)
-    assert os.environ[RUNTIME_ENV] == zenoh_runtime(2)
-    use_zenoh_threads(0)
-    assert RUNTIME_ENV not in os.environ
-    monkeypatch.setenv(RUNTIME_ENV, "(rx: (worker_threads: 3))")
-    use_zenoh_threads(1)
-    assert os.environ[RUNTIME_ENV] == "(rx: (worker_threads: 3))"
-    use_zenoh_threads(0)
-    assert os.environ[RUNTIME_ENV] == "(rx: (worker_threads: 3))"

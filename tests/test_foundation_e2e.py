@@ -324,31 +324,3 @@ def test_a_service_exempts_its_start_up_objects_from_garbage_collection(procs):
     gc_state = json.loads(replies[0].payload.to_string())["gc"]
     assert gc_state["frozen"] > 10_000, gc_state  # numpy, zenoh, msgspec and phasmid alone
     assert len(gc_state["collections"]) == 3
-
-
-def _zenoh_threads(pid: int) -> list[str]:
-    """The names of a process's zenoh runtime threads (rx-0, tx-0, app-0, ...)."""
-    import os
-
-    names = []
-    for tid in os.listdir(f"/proc/{pid}/task"):
-        with open(f"/proc/{pid}/task/{tid}/comm") as f:
-            names.append(f.read().strip())
-    return sorted(n for n in names if n.split("-")[0] in {"app", "acc", "tx", "rx", "net"})
-
-
-def test_a_service_runs_zenoh_on_one_worker_thread_unless_configured_to_use_zenoh_s_pools(procs):
-    """``bus.zenoh_threads = 1`` (the default) puts zenoh's receive, send and accept pools on one
-    worker (shared/bus.py, use_zenoh_threads): no rx-/tx- threads in the process. With 0 the
-    process gets zenoh's own pools, even when its parent passed the one-thread setting on."""
-    from phasmid.shared.bus import zenoh_runtime
-
-    procs.start("one", "phasmid.services.sweep", "--hold", overrides=("run.seed=1",),
-                env={"ZENOH_RUNTIME": zenoh_runtime(1)})
-    procs.start("pools", "phasmid.services.sweep", "--hold", overrides=("bus.zenoh_threads=0",),
-                env={"ZENOH_RUNTIME": zenoh_runtime(1)})
-    procs.wait_alive("one", "pools")
-    one, pools = _zenoh_threads(procs.procs["one"].pid), _zenoh_threads(procs.procs["pools"].pid)
-    assert one and all(n.startswith("app-") for n in one), one
-    assert "app-0" in one  # the one worker; further app-N are blocking sections' helpers
-    assert any(n.startswith("rx-") for n in pools) and any(n.startswith("tx-") for n in pools), pools
