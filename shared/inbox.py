@@ -5,9 +5,9 @@ and hands over to the participant's thread, and while that thread computes, zeno
 for the GIL before it reads on. An ``Inbox``
 subscribes on ring channels instead: zenoh only queues the sample, and the thread that waits for
 a tick decodes what came (``drain``) or blocks on the channel of an input still missing
-(``block``). Measured side by side: the walking loop at a real-time factor of 3.16 against 2.95
-with callbacks (ratio 1.07; 2026-12-18, `benchmarks/run.py --only walking_loop_vs_reference
---reference 1b5feac`, three alternations; docs/architecture.md, Lockstep).
+(``block``). Measured side by side: the walking loop at a real-time factor of 3.05 against 2.94
+with callbacks (ratio 1.04, faster in each of five alternations; 2026-12-18, docs/architecture.md,
+Lockstep).
 
 zenoh's blocking ``recv`` has no timeout, so a watchdog thread wakes a wait that has blocked for
 ``NUDGE_AFTER`` s (or at stop) with a *nudge*: an empty sample put on the same key for this
