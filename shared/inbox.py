@@ -109,14 +109,15 @@ class Inbox:
                          value=traceback.format_exc(limit=3)[-400:])
 
     def _watch(self) -> None:
-        """Nudge a wait that has blocked for NUDGE_AFTER s, and the one blocked at stop."""
-        while not self.svc.stop_event.wait(NUDGE_AFTER / 2):
+        """Nudge a wait that has blocked for NUDGE_AFTER s; once the service stops, any blocked
+        wait at once, for as long as the process lives (a wait may begin just after the stop)."""
+        while True:
+            stopping = self.svc.stop_event.wait(NUDGE_AFTER / 2)
             blocked = self._blocked
-            if blocked is not None and time.monotonic() - blocked[0] >= NUDGE_AFTER:
+            if blocked is not None and (stopping or time.monotonic() - blocked[0] >= NUDGE_AFTER):
                 self._nudge(blocked[1])
-        blocked = self._blocked
-        if blocked is not None:
-            self._nudge(blocked[1])
+            if stopping:
+                time.sleep(NUDGE_AFTER / 2)
 
     def _nudge(self, key: str) -> None:
         with contextlib.suppress(zenoh.ZError, RuntimeError):  # the session is closing: the wait ends with it
