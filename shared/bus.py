@@ -238,14 +238,21 @@ def subscribe(session: zenoh.Session, key: str, t: type[T], on_message: Callable
 
     def callback(sample: zenoh.Sample) -> None:
         keep_thread_state()
-        k = str(sample.key_expr)
-        t0 = time.perf_counter()
-        msg, rejection = decoder.decode(sample.payload.to_bytes())
-        if sections is not None:
-            sections.add("decode", time.perf_counter() - t0)
-        if rejection is not None:
-            on_reject(k, rejection)
-        else:
-            on_message(k, msg)  # type: ignore[arg-type]
+        deliver(sample, decoder, on_message, on_reject, sections)
 
     return session.declare_subscriber(key, zenoh.handlers.Callback(callback, indirect=False))
+
+
+def deliver(sample: zenoh.Sample, decoder: Decoder, on_message: Callable[[str, Any], None], on_reject: RejectFn,
+            sections: Sections | None = None) -> None:
+    """Decode one sample: the message to ``on_message(key, msg)``, bad input to ``on_reject``
+    (decoding time charged to ``sections`` as ``decode``)."""
+    k = str(sample.key_expr)
+    t0 = time.perf_counter()
+    msg, rejection = decoder.decode(sample.payload.to_bytes())
+    if sections is not None:
+        sections.add("decode", time.perf_counter() - t0)
+    if rejection is not None:
+        on_reject(k, rejection)
+    else:
+        on_message(k, msg)

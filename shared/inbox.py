@@ -20,13 +20,13 @@ from __future__ import annotations
 import contextlib
 import threading
 import time
-import traceback
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 import zenoh
 
+from .bus import deliver
 from .codec import Decoder
 from .service import Service
 
@@ -53,7 +53,7 @@ class Inbox:
 
     def __init__(self, svc: Service, groups: list[InboxGroup], on_message: Callable[[str, Any], None]) -> None:
         self.svc = svc
-        self._on_message = on_message
+        self._on_message = svc.guarded(on_message)
         self._channels: list[tuple[Any, Decoder]] = []
         self._channel_of: dict[str, int] = {}
         for g in groups:
@@ -73,7 +73,7 @@ class Inbox:
 
     def block(self, key: str) -> None:
         """Wait for the next sample on ``key``'s subscription (at most about ``NUDGE_AFTER`` s,
-        less at stop), then hand over everything that came."""
+        less at stop) and hand it over; the caller drains the rest."""
         sub, decoder = self._channels[self._channel_of[key]]
         self._blocked = (time.monotonic(), key)
         try:
@@ -82,7 +82,6 @@ class Inbox:
             self._blocked = None
         if sample is not None:
             self._handle(sample, decoder)
-        self.drain()
 
     @staticmethod
     def _take(sub: Any, block: bool) -> zenoh.Sample | None:
@@ -95,18 +94,7 @@ class Inbox:
         attachment = sample.attachment
         if attachment is not None and attachment.to_bytes() == NUDGE:
             return
-        key = str(sample.key_expr)
-        t0 = time.perf_counter()
-        msg, rejection = decoder.decode(sample.payload.to_bytes())
-        self.svc.sections.add("decode", time.perf_counter() - t0)
-        if rejection is not None:
-            self.svc.reject(key, rejection)
-            return
-        try:
-            self._on_message(key, msg)
-        except Exception as e:  # a handler bug must not end the loop silently
-            self.svc.log("error", "handler_failed", f"handling a message on {key} failed: {e!r}", key=key,
-                         value=traceback.format_exc(limit=3)[-400:])
+        deliver(sample, decoder, self._on_message, self.svc.reject, self.svc.sections)
 
     def _watch(self) -> None:
         """Nudge a wait that has blocked for NUDGE_AFTER s; once the service stops, any blocked

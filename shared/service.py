@@ -147,17 +147,22 @@ class Service:
 
     def subscribe(self, key: str, t: type[T], on_message: Callable[[str, T], None]) -> zenoh.Subscriber:
         """A validating subscriber; bad input is logged, and errors in ``on_message`` too."""
+        sub = subscribe(self.session, key, t, self.guarded(on_message), self.reject, self.config.bus.max_payload,
+                        self.sections)
+        self._declared.append(sub)
+        return sub
+
+    def guarded(self, on_message: Callable[[str, T], None]) -> Callable[[str, T], None]:
+        """``on_message`` with its errors logged as ``handler_failed`` instead of raised."""
 
         def guarded(k: str, msg: T) -> None:
             try:
                 on_message(k, msg)
-            except Exception as e:  # a handler bug must not kill zenoh's thread silently
+            except Exception as e:  # a handler bug must not kill zenoh's thread or a loop silently
                 self.log("error", "handler_failed", f"handling a message on {k} failed: {e!r}", key=k,
                          value=traceback.format_exc(limit=3)[-400:])
 
-        sub = subscribe(self.session, key, t, guarded, self.reject, self.config.bus.max_payload, self.sections)
-        self._declared.append(sub)
-        return sub
+        return guarded
 
     def raw_subscribe(self, key: str, handler: Any) -> zenoh.Subscriber:
         """A subscriber of raw samples with a callback or a zenoh handler (the recorder's)."""
