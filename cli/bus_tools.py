@@ -11,8 +11,10 @@ import time
 import msgspec
 import zenoh
 
+from phasmid.shared import bundle
 from phasmid.shared import messages as m
-from phasmid.shared.bus import TypedPublisher, alive_names, open_session, query
+from phasmid.shared.bundle import Unpacker, expand
+from phasmid.shared.bus import TypedPublisher, alive_names, is_nudge, open_session, query
 from phasmid.shared.config import Config
 from phasmid.shared.keys import ROOT, Keys
 
@@ -48,20 +50,22 @@ def status(cfg: Config, timeout: float = 1.0) -> int:
 
 
 def echo(cfg: Config, expr: str, count: int = 0, timeout: float = 0.0) -> int:
-    """Print every sample on ``expr`` as one JSON line: {"key": ..., "value": ...}."""
+    """Print every message on ``expr`` as one JSON line: {"key": ..., "value": ...}; the items of
+    bundles (shared/bundle.py) are printed under their own keys, as if they had come alone."""
     keys = Keys(cfg.bus.robot)
     key = full_key(keys, expr)
+    wanted = zenoh.KeyExpr(key)
+    unpacker = Unpacker(keys, cfg.bus.max_payload)
     done = threading.Event()
     seen = [0]
     lock = threading.Lock()
 
-    def on_sample(sample: zenoh.Sample) -> None:
-        data = sample.payload.to_bytes()
+    def show(k: str, data: bytes) -> None:
         try:
             value = msgspec.json.decode(data)
         except msgspec.DecodeError:
             value = data.decode("utf-8", errors="replace")
-        line = json.dumps({"key": str(sample.key_expr), "value": value}, separators=(",", ":"))
+        line = json.dumps({"key": k, "value": value}, separators=(",", ":"))
         with lock:
             if done.is_set():
                 return
@@ -70,12 +74,23 @@ def echo(cfg: Config, expr: str, count: int = 0, timeout: float = 0.0) -> int:
             if count and seen[0] >= count:
                 done.set()
 
+    def on_sample(sample: zenoh.Sample) -> None:
+        if is_nudge(sample):
+            return
+        for k, data in expand(unpacker, keys, str(sample.key_expr), sample.payload.to_bytes(),
+                              lambda bad, why: print(f"echo: {bad}: {why.describe()}", file=sys.stderr)):
+            if wanted.intersects(zenoh.KeyExpr(k)):
+                show(k, data)
+
+    # the bundles that may carry what is asked for, unless the expression takes in bundles itself
+    carriers = [] if wanted.intersects(zenoh.KeyExpr(keys.key(bundle.PATTERN))) else bundle.carriers(keys, key)
     signal.signal(signal.SIGINT, lambda *_: done.set())
     signal.signal(signal.SIGTERM, lambda *_: done.set())
     with open_session(cfg.bus) as s:
-        sub = s.declare_subscriber(key, on_sample)
+        subs = [s.declare_subscriber(k, on_sample) for k in [key, *carriers]]
         done.wait(timeout if timeout > 0 else None)
-        sub.undeclare()
+        for sub in subs:
+            sub.undeclare()
     return 0 if (not count or seen[0] >= count) else 1
 
 

@@ -20,6 +20,7 @@ import msgspec
 import zenoh
 
 from phasmid.services.recorder.segments import base_path, segments_of
+from phasmid.shared import bundle
 from phasmid.shared import messages as m
 from phasmid.shared.config import Config
 from phasmid.shared.keys import Keys
@@ -65,16 +66,28 @@ class Progress:
         keys = Keys(cfg.bus.robot)
         self._clock = session.declare_subscriber(keys.sim_clock, zenoh.handlers.RingChannel(1))
         self._pose = session.declare_subscriber(keys.sim_pose, zenoh.handlers.RingChannel(1))
+        # both also come inside the sim's bundles (shared/bundle.py)
+        self._bundles = [session.declare_subscriber(c, zenoh.handlers.RingChannel(1))
+                         for c in bundle.carriers(keys, keys.sim_clock)]
 
     def poll(self) -> None:
         """Take in the newest clock and pose."""
         with contextlib.suppress(msgspec.DecodeError, msgspec.ValidationError):
-            if (sample := self._clock.try_recv()) is not None:
-                tick = msgspec.json.decode(sample.payload.to_bytes(), type=m.SimClock).tick
+            clock = self._clock.try_recv()
+            pose = self._pose.try_recv()
+            clock_data = clock.payload.to_bytes() if clock is not None else None
+            pose_data = pose.payload.to_bytes() if pose is not None else None
+            for sub in self._bundles:
+                if (sample := sub.try_recv()) is not None:
+                    items = msgspec.json.decode(sample.payload.to_bytes(), type=m.Bundle).items
+                    clock_data = items.get("sim/clock", clock_data)
+                    pose_data = items.get("sim/pose", pose_data)
+            if clock_data is not None:
+                tick = msgspec.json.decode(clock_data, type=m.SimClock).tick
                 if tick > self.tick:
                     self.tick, self.advanced = tick, time.monotonic()
-            if (sample := self._pose.try_recv()) is not None:
-                p = msgspec.json.decode(sample.payload.to_bytes(), type=m.BodyPose).pose.position
+            if pose_data is not None:
+                p = msgspec.json.decode(pose_data, type=m.BodyPose).pose.position
                 self.distance = math.hypot(p.x - self.start[0], p.y - self.start[1])
 
     def line(self, now: float) -> str:

@@ -18,10 +18,11 @@ from typing import Any, TypeVar
 
 import zenoh
 
+from . import bundle
 from . import messages as m
 from .codec import Decoder, Rejection, encode
 from .config import BusConfig, ConfigError
-from .keys import ROOT, Keys, topic_for
+from .keys import ROOT, Keys, keys_of, topic_for
 from .timing import Sections
 
 T = TypeVar("T")
@@ -231,22 +232,63 @@ def keep_thread_state() -> None:
 
 
 def subscribe(session: zenoh.Session, key: str, t: type[T], on_message: Callable[[str, T], None],
-              on_reject: RejectFn, max_payload: int, sections: Sections | None = None) -> zenoh.Subscriber:
+              on_reject: RejectFn, max_payload: int, sections: Sections | None = None,
+              bundles: bool = True) -> list[zenoh.Subscriber]:
     """Subscribe to ``key`` (may be a wildcard); valid messages go to ``on_message(key, msg)``
-    (decoding time charged to ``sections`` as ``decode``)."""
+    (decoding time charged to ``sections`` as ``decode``), whether they come as samples of their
+    own or (``bundles``) inside the bundles of the nodes that publish them (shared/bundle.py).
+    Undeclare every subscriber returned."""
     decoder = Decoder(t, max_payload)
 
     def callback(sample: zenoh.Sample) -> None:
         keep_thread_state()
         deliver(sample, decoder, on_message, on_reject, sections)
 
-    return session.declare_subscriber(key, zenoh.handlers.Callback(callback, indirect=False))
+    subs = [session.declare_subscriber(key, zenoh.handlers.Callback(callback, indirect=False))]
+    keys = keys_of(key)
+    if bundles and keys is not None:
+        wanted = zenoh.KeyExpr(key)
+        matches: dict[str, Decoder | None] = {}
+
+        def decoder_for(item_key: str) -> Decoder | None:
+            if item_key not in matches:
+                matches[item_key] = decoder if wanted.intersects(zenoh.KeyExpr(item_key)) else None
+            return matches[item_key]
+
+        subs += [subscribe_bundles(session, keys, c, decoder_for, on_message, on_reject, max_payload, sections)
+                 for c in bundle.carriers(keys, key)]
+    return subs
+
+
+def subscribe_bundles(session: zenoh.Session, keys: Keys, key_expr: str, decoder_for: Callable[[str], Decoder | None],
+                      on_message: Callable[[str, Any], None], on_reject: RejectFn, max_payload: int,
+                      sections: Sections | None = None) -> zenoh.Subscriber:
+    """Subscribe to bundles on ``key_expr``: each item ``decoder_for`` has a decoder for goes, decoded,
+    to ``on_message(item key, msg)``; the others are not decoded."""
+    unpacker = bundle.Unpacker(keys, max_payload)
+
+    def on_bundle(sample: zenoh.Sample) -> None:
+        keep_thread_state()
+        bundle.deliver(sample, unpacker, decoder_for, on_message, on_reject, sections)
+
+    return session.declare_subscriber(key_expr, zenoh.handlers.Callback(on_bundle, indirect=False))
+
+
+NUDGE = b"phasmid-inbox-nudge"  # the attachment of a session-local sample that wakes a blocked wait (shared/inbox.py)
+
+
+def is_nudge(sample: zenoh.Sample) -> bool:
+    """True for an inbox's wake-up sample: no message, never handed to a subscriber's handler."""
+    attachment = sample.attachment
+    return attachment is not None and attachment.to_bytes() == NUDGE
 
 
 def deliver(sample: zenoh.Sample, decoder: Decoder, on_message: Callable[[str, Any], None], on_reject: RejectFn,
             sections: Sections | None = None) -> None:
     """Decode one sample: the message to ``on_message(key, msg)``, bad input to ``on_reject``
-    (decoding time charged to ``sections`` as ``decode``)."""
+    (decoding time charged to ``sections`` as ``decode``); an inbox's nudge is skipped."""
+    if is_nudge(sample):
+        return
     k = str(sample.key_expr)
     t0 = time.perf_counter()
     msg, rejection = decoder.decode(sample.payload.to_bytes())

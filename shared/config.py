@@ -43,6 +43,13 @@ class BusConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     zenoh_config: str = ""
     # Largest payload a subscriber accepts; larger ones are rejected with a log event.
     max_payload: PositiveInt = 4_000_000
+    # A lockstep participant sends its per-tick messages of a tick as one sample
+    # (bundle/<node>/<process>) instead of one per key: every sample costs each process it passes
+    # (publisher, router, receivers) its own work (docs/architecture.md, Bundles). "lockstep":
+    # in lockstep runs (phasmid run, sweeps), where speed counts, while a realtime robot
+    # (phasmid up) keeps one sample per key for any zenoh tool that subscribes to one ("always",
+    # "never": in both modes).
+    bundle: Literal["lockstep", "always", "never"] = "lockstep"
 
 
 class TimeConfig(Struct, kw_only=True, forbid_unknown_fields=True):

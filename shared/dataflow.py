@@ -85,7 +85,8 @@ NODES: Final = (
 )
 
 # Publishers that are not nodes of a run
-OTHER_PUBLISHERS: Final = {"control/cmd/*": "any command source (phasmid cmd, zenoh put)", "log/*": "every process"}
+OTHER_PUBLISHERS: Final = {"control/cmd/*": "any command source (phasmid cmd, zenoh put)", "log/*": "every process",
+                           "bundle/*/*": "every lockstep participant (its per-tick topics)"}
 
 
 def node(name: str) -> Node:

@@ -26,11 +26,12 @@ from typing import Any
 
 import zenoh
 
-from .bus import deliver
+from . import bundle
+from .bundle import Unpacker
+from .bus import NUDGE, deliver, is_nudge
 from .codec import Decoder
 from .service import Service
 
-NUDGE = b"phasmid-inbox-nudge"  # the attachment that marks a nudge
 NUDGE_AFTER = 0.1  # s a blocked wait goes without a look at stopping, re-sends and stalls
 # Samples queued per subscription; a ring drops the oldest when full, so a participant that is not
 # waiting (the sim before its first tick, braitenberg's camera between frames) never blocks
@@ -40,48 +41,68 @@ RING_CAPACITY = 512
 
 @dataclass(frozen=True)
 class InboxGroup:
-    """One subscription of an inbox: its key expression, message type and the input keys it covers."""
+    """One subscription of an inbox: its key expression and the input keys it covers with their
+    message types; ``bundle``: it receives bundles (shared/bundle.py) whose items are those keys."""
 
     subscription: str
-    type: type
-    keys: tuple[str, ...]
+    keys: tuple[tuple[str, type], ...]
+    bundle: bool = False
+
+
+@dataclass
+class _Channel:
+    subscriber: Any
+    nudge_key: str  # a key of this subscription (not a wildcard) to wake a wait blocked on it
+    decoder: Decoder | None  # a plain subscription's (all its keys share the type)
+    items: dict[str, Decoder]  # a bundle subscription's, by item key
 
 
 class Inbox:
     """A participant's lockstep inputs on ring channels, handed to ``on_message(key, msg)`` by
-    the thread that calls ``drain`` or ``block``."""
+    the thread that calls ``drain`` or ``block``.
+
+    An input may come on more than one subscription (in its publisher's bundle, or as a sample of
+    its own from a tool that feeds recorded inputs: ``phasmid replay --check``); ``block`` waits on
+    the subscription the key came on last, the first one given before anything came."""
 
     def __init__(self, svc: Service, groups: list[InboxGroup], on_message: Callable[[str, Any], None]) -> None:
         self.svc = svc
         self._on_message = svc.guarded(on_message)
-        self._channels: list[tuple[Any, Decoder]] = []
+        self._unpacker = Unpacker(svc.keys, svc.config.bus.max_payload)
+        self._channels: list[_Channel] = []
         self._channel_of: dict[str, int] = {}
+        limit = svc.config.bus.max_payload
         for g in groups:
             sub = svc.raw_subscribe(g.subscription, zenoh.handlers.RingChannel(RING_CAPACITY))
-            self._channels.append((sub, Decoder(g.type, svc.config.bus.max_payload)))
-            for key in g.keys:
-                self._channel_of[key] = len(self._channels) - 1
+            if g.bundle:
+                channel = _Channel(sub, g.subscription.replace("*", "inbox-nudge"), None,
+                                   {key: Decoder(t, limit) for key, t in g.keys})
+            else:
+                channel = _Channel(sub, g.keys[0][0], Decoder(g.keys[0][1], limit), {})
+            self._channels.append(channel)
+            for key, _t in g.keys:
+                self._channel_of.setdefault(key, len(self._channels) - 1)
         self._blocked: tuple[float, str] | None = None  # (since, key) while a thread blocks
         self._watchdog = threading.Thread(target=self._watch, name="inbox-watchdog", daemon=True)
         self._watchdog.start()
 
     def drain(self) -> None:
         """Hand every queued message to ``on_message``."""
-        for sub, decoder in self._channels:
-            while (sample := self._take(sub, block=False)) is not None:
-                self._handle(sample, decoder)
+        for index, channel in enumerate(self._channels):
+            while (sample := self._take(channel.subscriber, block=False)) is not None:
+                self._handle(sample, index)
 
     def block(self, key: str) -> None:
         """Wait for the next sample on ``key``'s subscription (at most about ``NUDGE_AFTER`` s,
         less at stop) and hand it over; the caller drains the rest."""
-        sub, decoder = self._channels[self._channel_of[key]]
-        self._blocked = (time.monotonic(), key)
+        index = self._channel_of[key]
+        self._blocked = (time.monotonic(), self._channels[index].nudge_key)
         try:
-            sample = self._take(sub, block=True)
+            sample = self._take(self._channels[index].subscriber, block=True)
         finally:
             self._blocked = None
         if sample is not None:
-            self._handle(sample, decoder)
+            self._handle(sample, index)
 
     @staticmethod
     def _take(sub: Any, block: bool) -> zenoh.Sample | None:
@@ -90,11 +111,17 @@ class Inbox:
         except zenoh.ZError:  # undeclared at the service's exit
             return None
 
-    def _handle(self, sample: zenoh.Sample, decoder: Decoder) -> None:
-        attachment = sample.attachment
-        if attachment is not None and attachment.to_bytes() == NUDGE:
+    def _handle(self, sample: zenoh.Sample, index: int) -> None:
+        if is_nudge(sample):
             return
-        deliver(sample, decoder, self._on_message, self.svc.reject, self.svc.sections)
+        channel = self._channels[index]
+        if channel.decoder is not None:
+            deliver(sample, channel.decoder, self._on_message, self.svc.reject, self.svc.sections)
+            self._channel_of[str(sample.key_expr)] = index
+        else:
+            for key in bundle.deliver(sample, self._unpacker, channel.items.get, self._on_message, self.svc.reject,
+                                      self.svc.sections):
+                self._channel_of[key] = index
 
     def _watch(self) -> None:
         """Nudge a wait that has blocked for NUDGE_AFTER s; once the service stops, any blocked

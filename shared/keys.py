@@ -71,6 +71,8 @@ TOPICS: Final = (
     Topic("experiment/events", m.ExperimentEvent, False, rate="per schedule step, and the verdict"),
     Topic("experiment/end", m.RunEnd, False, rate="once, when the schedule's last step fires (end_after)"),
     Topic("log/*", m.LogEvent, False, rate="as things happen"),
+    # a participant's messages of one tick in one sample; receivers and the recorder unpack it
+    Topic("bundle/*/*", m.Bundle, False, rate="every tick, one per participant with per-tick outputs (bus.bundle)"),
     # Foxglove's 3D panel and log panel (shared/visualization.py): in recordings and in `phasmid view`
     Topic("viz/transforms", m.FrameTransforms, False, True, "every tick (recordings: every recorder.viz_every ticks)"),
     Topic("viz/robot", m.SceneUpdate, False, True, "at start (view: every 2 s)"),
@@ -86,6 +88,15 @@ def topic_for(suffix: str) -> Topic | None:
         if t.matches(suffix):
             return t
     return None
+
+
+def keys_of(key: str) -> Keys | None:
+    """The key builders of the robot a full key belongs to (None for a key outside phasmid's or a
+    robot wildcard)."""
+    parts = key.split("/", 2)
+    if len(parts) < 3 or parts[0] != ROOT or "*" in parts[1]:
+        return None
+    return Keys(parts[1])
 
 
 class Keys:
@@ -177,6 +188,10 @@ class Keys:
     @property
     def experiment_end(self) -> str:
         return self.key("experiment/end")
+
+    def bundle(self, node: str, process: str) -> str:
+        """Where ``process`` (a node of the dataflow) sends its messages of a tick as one bundle."""
+        return self.key(f"bundle/{node}/{process}")
 
     # process infrastructure
     def log(self, process: str) -> str:

@@ -22,7 +22,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
-from . import dataflow
+from . import bundle, dataflow
 from .bus import TypedPublisher
 from .codec import encode
 from .inbox import Inbox, InboxGroup
@@ -64,16 +64,19 @@ class _Received:
 class Participant:
     """One process's place in the lockstep dataflow."""
 
-    def __init__(self, svc: Service, inputs: list[Input]) -> None:
+    def __init__(self, svc: Service, inputs: list[Input], node: str) -> None:
         self.svc = svc
         self.inputs = inputs
+        self.node = node  # its node in the dataflow: its bundles go on bundle/<node>/<process>
         self.mode = svc.config.time.mode
         self.stall_timeout = svc.config.time.stall_timeout
         self.resend_after = svc.config.time.resend_after
         self._cond = threading.Condition()
         self._received: dict[str, _Received] = {i.key: _Received() for i in inputs}
         self._outputs: dict[str, TypedPublisher] = {}
-        self._sent: deque[tuple[int, str, bytes]] = deque()
+        self._bundled: set[str] = set()  # output keys sent inside this participant's bundle
+        self._bundle_pub: TypedPublisher | None = None
+        self._sent: deque[tuple[int, TypedPublisher, bytes]] = deque()
         self._outbox: list[tuple[int, str, bytes]] = []
         self._waiting_for: int | None = None
         self._lag = {i.key: i.lag for i in inputs}
@@ -85,21 +88,31 @@ class Participant:
         prefix = svc.keys.prefix + "/"
         self._publisher_of = {}
         groups: dict[str, list[Input]] = {}
+        carried: dict[str, list[Input]] = {}  # bundle key expression -> the inputs its bundles carry
         for i in inputs:
             t = topic_for(i.key[len(prefix):]) if i.key.startswith(prefix) else None
             self._publisher_of[i.key] = i.publisher or (t.publisher if t else "unknown")
             groups.setdefault(svc.keys.key(t.pattern) if t else i.key, []).append(i)
+            for c in bundle.carriers(svc.keys, i.key) if bundle.bundled(svc.keys, i.key) else []:
+                carried.setdefault(c, []).append(i)
         # One subscriber per topic pattern, not per key: six legs' behaviours on one wildcard
-        # cost one subscription. In lockstep the waiting thread takes its inputs from ring
-        # channels itself (shared/inbox.py); in realtime zenoh's thread hands each one over.
-        subscriptions = [(key if len(group) > 1 else group[0].key, group) for key, group in groups.items()]
+        # cost one subscription; and one per node whose bundles carry inputs. The bundles come
+        # first where the run sends them, so a wait blocks on them before anything came.
+        plain = [InboxGroup(key if len(group) > 1 else group[0].key, tuple((i.key, i.type) for i in group))
+                 for key, group in groups.items()]
+        bundles = [InboxGroup(c, tuple((i.key, i.type) for i in group), bundle=True) for c, group in carried.items()]
+        subscriptions = bundles + plain if bundle.enabled(svc.config) else plain + bundles
+        # In lockstep the waiting thread takes its inputs from ring channels itself
+        # (shared/inbox.py); in realtime zenoh's thread hands each one over.
         self._inbox: Inbox | None = None
         if self.mode == "lockstep":
-            self._inbox = Inbox(svc, [InboxGroup(sub_key, group[0].type, tuple(i.key for i in group))
-                                      for sub_key, group in subscriptions], self._on_input)
+            self._inbox = Inbox(svc, subscriptions, self._on_input)
         else:
-            for sub_key, group in subscriptions:
-                svc.subscribe(sub_key, group[0].type, self._on_input)
+            for g in subscriptions:
+                if g.bundle:
+                    svc.subscribe_bundles(g.subscription, dict(g.keys), self._on_input)
+                else:
+                    svc.subscribe(g.subscription, g.keys[0][1], self._on_input, bundles=False)
         # This process's place in the dataflow, on its status queryable: `phasmid replay --check`
         # reads it to feed a service its recorded inputs and compare its outputs.
         # (a process with two participants, such as braitenberg's clock and camera, shows both)
@@ -305,8 +318,13 @@ class Participant:
     # --- outputs -------------------------------------------------------------------------------
 
     def output(self, key: str) -> None:
-        """Declare an output key (one message per tick)."""
-        self._outputs[key] = self.svc.publisher(key)
+        """Declare an output key (one message per tick; per-tick topics go in the bundle)."""
+        if bundle.enabled(self.svc.config) and bundle.bundled(self.svc.keys, key):
+            self._bundled.add(key)
+            if self._bundle_pub is None:
+                self._bundle_pub = self.svc.publisher(self.svc.keys.bundle(self.node, self.svc.name))
+        else:
+            self._outputs[key] = self.svc.publisher(key)
         self.svc.status["lockstep"]["outputs"].append(key)
 
     def publish(self, tick: int, key: str, msg: Any) -> None:
@@ -320,14 +338,27 @@ class Participant:
         self.svc.sections.add("encode", time.perf_counter() - t0)
 
     def flush(self) -> None:
-        """Send the queued messages in one burst and keep them for re-sending."""
+        """Send the queued messages in one burst (the bundled ones as one bundle per tick) and
+        keep them for re-sending."""
         if not self._outbox:
             return
         t0 = time.perf_counter()
-        for _tick, key, data in self._outbox:
-            self._outputs[key].put_bytes(data)
-        self.svc.sections.add("zenoh", time.perf_counter() - t0)
-        self._sent.extend(self._outbox)
+        bundles: dict[int, list[tuple[str, bytes]]] = {}
+        plain: list[tuple[int, TypedPublisher, bytes]] = []
+        skip = len(self.svc.keys.prefix) + 1
+        for tick, key, data in self._outbox:
+            if key in self._bundled:
+                bundles.setdefault(tick, []).append((key[skip:], data))
+            else:
+                plain.append((tick, self._outputs[key], data))
+        sent = [(tick, self._bundle_pub, bundle.pack(tick, items)) for tick, items in bundles.items()]
+        t1 = time.perf_counter()
+        for _tick, pub, data in sent + plain:
+            pub.put_bytes(data)  # type: ignore[union-attr]
+        t2 = time.perf_counter()
+        self.svc.sections.add("encode", t1 - t0)
+        self.svc.sections.add("zenoh", t2 - t1)
+        self._sent.extend(sent + plain)  # type: ignore[arg-type]
         newest = self._outbox[-1][0]
         self._outbox.clear()
         while self._sent and self._sent[0][0] < newest - RESEND_TICKS + 1:
@@ -335,8 +366,8 @@ class Participant:
 
     def resend(self) -> None:
         """Re-publish the outputs of the last few ticks (receivers drop duplicates)."""
-        for _tick, key, data in list(self._sent):
-            self._outputs[key].put_bytes(data)
+        for _tick, pub, data in list(self._sent):
+            pub.put_bytes(data)
 
     def duplicates(self) -> int:
         """Copies of already-received (key, tick) pairs that were dropped."""

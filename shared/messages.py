@@ -483,10 +483,20 @@ class LogEvent(Message, kw_only=True):
     wall: float = 0.0  # unix time (log events are not part of the deterministic payloads)
 
 
+class Bundle(Message, kw_only=True):
+    """``bundle/<node>/<process>``: one lockstep participant's messages of one tick, sent as one
+    sample (docs/architecture.md, Bundles). ``items`` maps each topic suffix (``legs/0/command``)
+    to that message's own JSON, kept byte for byte: receivers decode the items they consume with
+    the item's own type, and the recorder writes each one on its own channel."""
+
+    tick: Tick
+    items: dict[ShortText, msgspec.Raw]
+
+
 ALL_MESSAGES: tuple[type[Message], ...] = (
     SimClock, JointState, FootContacts, BodyPose, ImuReading, CameraImage, WorldState, LegCommand, LegBehaviour,
     LegSpikes, PatternMotivation, PatternState, ControlCommand, Drive, BraitenbergNeurons,
-    ExperimentEvent, RunEnd, LogEvent, FrameTransforms, SceneUpdate, Log, JointAngles,
+    ExperimentEvent, RunEnd, LogEvent, FrameTransforms, SceneUpdate, Log, JointAngles, Bundle,
 )
 
 

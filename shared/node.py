@@ -21,7 +21,7 @@ Step = Callable[[int, float, dict[str, Any]], Iterable[tuple[str, Any]]]
 def run_lockstep(svc: Service, node: str, outputs: Iterable[str], step: Step, **expand: Any) -> int:
     """Run ``step`` once per tick with the inputs ``node`` declares (``legs=``, ``sources=`` as in
     ``dataflow.inputs``), publishing what it returns on the declared ``outputs``; 0 at the end."""
-    part = Participant(svc, node_inputs(svc, node, **expand))
+    part = Participant(svc, node_inputs(svc, node, **expand), node)
     for key in outputs:
         part.output(key)
     svc.announce()

@@ -29,8 +29,8 @@ from typing import Any, TypeVar
 import zenoh
 
 from . import messages as m
-from .bus import AliveWatch, TypedPublisher, open_session, subscribe
-from .codec import Rejection
+from .bus import AliveWatch, TypedPublisher, open_session, subscribe, subscribe_bundles
+from .codec import Decoder, Rejection
 from .config import Config
 from .keys import Keys
 from .run_config import identity
@@ -145,12 +145,19 @@ class Service:
         self._declared.append(pub)
         return pub
 
-    def subscribe(self, key: str, t: type[T], on_message: Callable[[str, T], None]) -> zenoh.Subscriber:
-        """A validating subscriber; bad input is logged, and errors in ``on_message`` too."""
-        sub = subscribe(self.session, key, t, self.guarded(on_message), self.reject, self.config.bus.max_payload,
-                        self.sections)
-        self._declared.append(sub)
-        return sub
+    def subscribe(self, key: str, t: type[T], on_message: Callable[[str, T], None], bundles: bool = True) -> None:
+        """A validating subscriber (of the key's own samples and, with ``bundles``, of the bundles
+        that carry it); bad input is logged, and errors in ``on_message`` too."""
+        self._declared += subscribe(self.session, key, t, self.guarded(on_message), self.reject,
+                                    self.config.bus.max_payload, self.sections, bundles)
+
+    def subscribe_bundles(self, key_expr: str, types: dict[str, type], on_message: Callable[[str, Any], None]) -> None:
+        """A subscriber of bundles on ``key_expr`` that hands over the items on the keys of ``types``
+        (decoded as those types) and leaves the others undecoded."""
+        decoders = {k: Decoder(t, self.config.bus.max_payload) for k, t in types.items()}
+        self._declared.append(subscribe_bundles(self.session, self.keys, key_expr, decoders.get,
+                                                self.guarded(on_message), self.reject, self.config.bus.max_payload,
+                                                self.sections))
 
     def guarded(self, on_message: Callable[[str, T], None]) -> Callable[[str, T], None]:
         """``on_message`` with its errors logged as ``handler_failed`` instead of raised."""

@@ -11,6 +11,7 @@ import msgspec
 import zenoh
 
 from phasmid.shared import messages as m
+from phasmid.shared.bundle import Unpacker, expand, is_bundle
 from phasmid.shared.bus import open_session, query
 from phasmid.shared.config import Config
 from phasmid.shared.keys import Keys
@@ -24,14 +25,18 @@ class BusClient:
         self.keys = Keys(cfg.bus.robot)
         self.session = open_session(cfg.bus)
         self.samples: dict[str, list[bytes]] = {}
+        self._unpacker = Unpacker(self.keys, cfg.bus.max_payload)
         self.cond = threading.Condition()
         self._sub = self.session.declare_subscriber(self.keys.all, self._on)
         self._pubs: dict[str, zenoh.Publisher] = {}
 
     def _on(self, s: zenoh.Sample) -> None:
-        suffix = self.keys.suffix(str(s.key_expr))
+        key, data = str(s.key_expr), s.payload.to_bytes()
+        # a bundle is kept as it came and as its items, each under its own key (shared/bundle.py)
+        items = expand(self._unpacker, self.keys, key, data, lambda *_bad: None) if is_bundle(self.keys, key) else []
         with self.cond:
-            self.samples.setdefault(suffix, []).append(s.payload.to_bytes())
+            for k, d in [(key, data), *items]:
+                self.samples.setdefault(self.keys.suffix(k), []).append(d)
             self.cond.notify_all()
 
     def put(self, suffix: str, payload: bytes | str | Any) -> None:

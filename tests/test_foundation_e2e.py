@@ -116,7 +116,8 @@ def test_a_blocked_lockstep_wait_wakes_itself_without_a_message_on_the_bus_and_s
             seen = {k: list(v) for k, v in bus.samples.items()}
     finally:
         bus.close()
-    assert not any(k.startswith("legs/") for k in seen), sorted(seen)  # the nudges stayed in the sim
+    # the nudges (on legs/*/command's subscriptions: its own key, the bundles' bundle/<node>/inbox-nudge) stayed in the sim
+    assert not any(k.startswith("legs/") or k.endswith("/inbox-nudge") for k in seen), sorted(seen)
     assert all(payload for payloads in seen.values() for payload in payloads)  # no empty sample anywhere
     t0 = time.monotonic()
     assert procs.stop("sim") == 0
@@ -250,10 +251,28 @@ def test_every_payload_names_its_schema_in_the_zenoh_encoding(procs):
         procs.start("sim", "phasmid.services.sim", overrides=("time.max_ticks=20",))
         assert procs.wait_exit("sim", timeout=90) == 0, procs.log("sim")
         sub.undeclare()
+    # per-tick topics travel in bundles (shared/bundle.py); the rest one sample per message
+    assert encodings["bundle/sim/sim"] == "application/json;phasmid.Bundle"
+    assert encodings["bundle/sweep/legs-motor"] == "application/json;phasmid.Bundle"
+    assert encodings["sim/world"] == "application/json;phasmid.WorldState"
+    assert encodings["log/sim"] == "application/json;phasmid.LogEvent"
+
+
+def test_with_bundles_off_every_per_tick_payload_names_its_schema_in_the_zenoh_encoding(procs):
+    encodings: dict[str, str] = {}
+    off = ("bus.bundle=never",)
+    with open_session(procs.config().bus) as session:
+        sub = session.declare_subscriber("phasmid/lauron/**", lambda s: encodings.setdefault(
+            str(s.key_expr).removeprefix("phasmid/lauron/"), str(s.encoding)))
+        procs.start("legs-motor", "phasmid.services.sweep", "--hold", overrides=off)
+        procs.wait_alive("legs-motor")
+        procs.start("sim", "phasmid.services.sim", overrides=("time.max_ticks=20", *off))
+        assert procs.wait_exit("sim", timeout=90) == 0, procs.log("sim")
+        sub.undeclare()
+    assert not [k for k in encodings if k.startswith("bundle/")], sorted(encodings)
     assert encodings["sim/joints"] == "application/json;phasmid.JointState"
     assert encodings["sim/pose"] == "application/json;foxglove.PoseInFrame"
     assert encodings["legs/0/command"] == "application/json;phasmid.LegCommand"
-    assert encodings["log/sim"] == "application/json;phasmid.LogEvent"
 
 
 def test_a_subscriber_callback_keeps_its_python_thread_state_from_one_message_to_the_next(procs):
@@ -272,7 +291,7 @@ def test_a_subscriber_callback_keeps_its_python_thread_state_from_one_message_to
             seen["kept" if getattr(local, "mark", False) else "fresh"] += 1
             local.mark = True
 
-        sub = subscribe(rx, "phasmid/lauron/sim/clock", m.SimClock, on_message, lambda *_a: None, 1 << 20)
+        subs = subscribe(rx, "phasmid/lauron/sim/clock", m.SimClock, on_message, lambda *_a: None, 1 << 20)
         time.sleep(0.5)
         for k in range(200):
             tx.put("phasmid/lauron/sim/clock", msgspec.json.encode(
@@ -281,7 +300,8 @@ def test_a_subscriber_callback_keeps_its_python_thread_state_from_one_message_to
         deadline = time.monotonic() + 10
         while sum(seen.values()) < 200 and time.monotonic() < deadline:
             time.sleep(0.05)
-        sub.undeclare()
+        for sub in subs:
+            sub.undeclare()
     assert sum(seen.values()) == 200
     assert seen["fresh"] <= 8 and seen["kept"] >= 192, seen  # once per receive thread at most
 

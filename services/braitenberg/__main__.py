@@ -34,8 +34,8 @@ def main(argv: list[str] | None = None) -> int:
     with Service(args.name, cfg) as svc:
         k = svc.keys
         circuit = BraitenbergCircuit(cfg.braitenberg, cfg.run.seed)
-        clock_part = Participant(svc, node_inputs(svc, "braitenberg"))
-        camera_part = Participant(svc, node_inputs(svc, "braitenberg", participant="camera"))
+        clock_part = Participant(svc, node_inputs(svc, "braitenberg"), "braitenberg")
+        camera_part = Participant(svc, node_inputs(svc, "braitenberg", participant="camera"), "braitenberg")
         clock_part.output(k.braitenberg_neurons)
         clock_part.output(k.control_cmd("braitenberg"))
         every = cfg.sim.camera.every

@@ -25,6 +25,7 @@ from pathlib import Path
 import zenoh
 
 from phasmid.shared import robot as R
+from phasmid.shared.bundle import Unpacker, expand
 from phasmid.shared.config import config_to_json
 from phasmid.shared.process_args import parse_service_args
 from phasmid.shared.run_config import identity
@@ -97,6 +98,7 @@ def run(svc: Service, base: Path, command_line: str) -> int:
         last_flush = time.monotonic()
         last_sample = time.monotonic()
         clock_key = svc.keys.sim_clock
+        unpacker = Unpacker(svc.keys, cfg.bus.max_payload)
         attached = False
         stop_by: float | None = None
         while True:
@@ -105,11 +107,14 @@ def run(svc: Service, base: Path, command_line: str) -> int:
                 sample = sub.try_recv()
                 if sample is None:
                     break
-                key = str(sample.key_expr)
                 t0 = time.perf_counter()
-                rec.add(key, sample.payload.to_bytes(), time.time_ns())
+                receive_ns = time.time_ns()
+                # a bundle's items each on their own channel, as if they had come one by one
+                for key, data in expand(unpacker, svc.keys, str(sample.key_expr), sample.payload.to_bytes(),
+                                        svc.reject):
+                    rec.add(key, data, receive_ns)
+                    svc.sections.ticks += key == clock_key  # the recorder's ticks: the sim's
                 svc.sections.add("recording", time.perf_counter() - t0)
-                svc.sections.ticks += key == clock_key  # the recorder's ticks: the sim's
                 got += 1
             if got:
                 last_sample = time.monotonic()

@@ -98,7 +98,7 @@ def run(svc: Service) -> int:
         svc.log("error", "bad_world", str(e))
         return 2
     sim = Simulation(cfg, world, lambda level, event, msg: svc.log(level, event, msg))
-    part = Participant(svc, node_inputs(svc, "sim"))
+    part = Participant(svc, node_inputs(svc, "sim"), "sim")
     outputs = [keys.sim_clock, keys.sim_joints, keys.sim_contacts, keys.sim_pose, keys.sim_imu]
     for k in outputs:
         part.output(k)

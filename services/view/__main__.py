@@ -15,6 +15,7 @@ import time
 import zenoh
 
 from phasmid.shared import robot as R
+from phasmid.shared.bundle import Unpacker, expand
 from phasmid.shared.process_args import parse_service_args
 from phasmid.shared.service import Service
 
@@ -54,6 +55,7 @@ def run(svc: Service, host: str, port: int) -> int:
     bridge = Bridge(svc.config.bus.robot, R.urdf(), make_foxglove_channel, svc.config.bus.max_payload,
                     on_reject=svc.reject)  # logged, rate-limited per key
     sub = svc.raw_subscribe(svc.keys.all, zenoh.handlers.RingChannel(RING_CAPACITY))
+    unpacker = Unpacker(svc.keys, svc.config.bus.max_payload)
     urdf: dict[str, bytes | None] = {}  # the sim's, once it answers (it may start after the view)
     threading.Thread(target=lambda: urdf.update(urdf=svc.first_answer(svc.keys.sim_urdf, URDF_QUERY_EVERY)),
                      daemon=True).start()
@@ -69,7 +71,9 @@ def run(svc: Service, host: str, port: int) -> int:
         while not svc.stopping:
             got = 0
             while got < DRAIN_BATCH and (sample := sub.try_recv()) is not None:
-                bridge.offer(str(sample.key_expr), sample.payload.to_bytes(), time.time_ns())
+                now_ns = time.time_ns()
+                for key, data in expand(unpacker, svc.keys, str(sample.key_expr), sample.payload.to_bytes(), svc.reject):
+                    bridge.offer(key, data, now_ns)  # a bundle's items one by one
                 got += 1
             if not urdf_used and urdf.get("urdf"):
                 try:
