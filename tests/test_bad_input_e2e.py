@@ -46,3 +46,57 @@ def test_every_consumed_topic_rejects_garbage_and_the_service_survives(procs):
             assert procs.procs[name].poll() is None, f"{name} died:\n{procs.log(name)[-2000:]}"
     finally:
         bus.close()
+
+
+def test_lockstep_services_and_the_recorder_reject_bad_bundles_and_keep_the_good_items(procs, tmp_path):
+    """Bundles (shared/bundle.py) carry per-tick messages in lockstep runs: a malformed bundle, an
+    item that is no per-tick topic and an item of the wrong shape are each named in a
+    rejected_input event; the recorder still records the good item of the same bundle."""
+    import json
+
+    import msgspec
+    from mcap.reader import make_reader
+
+    from phasmid.shared import messages as m
+    from phasmid.shared.codec import encode
+
+    out = tmp_path / "bad.mcap"
+    procs.start("recorder", "phasmid.services.recorder", "--out", str(out))
+    procs.start("legs-motor", "phasmid.services.legs.motor")
+    procs.start("experiment", "phasmid.services.experiment", "--experiment", "forward")
+    procs.wait_alive("recorder", "legs-motor", "experiment", timeout=120)
+    bus = BusClient(procs.config())
+    good = encode(m.LegCommand(tick=0, stamp=0.0, leg=0, q=[0.0, 0.1, 0.2, 0.3]))
+    try:
+        bus.put("bundle/legs-local/intruder", b"\xff not json")
+        bus.put("bundle/legs-local/intruder", b'{"tick": 0, "items": {"legs/0/behaviour": {"tick": "soon"}}}')
+        bus.put("bundle/sim/intruder", b'{"tick": 0, "items": {"sim/camera": {}, "sim/pose": {"tick": 0}}}')
+        bus.put("bundle/legs-motor/intruder", msgspec.json.encode(
+            {"tick": 0, "items": {"legs/0/command": msgspec.Raw(good), "legs/0/spikes": {"surprise": 1}}}))
+
+        def events(name: str) -> list[m.LogEvent]:
+            return [e for e in bus.logs(name) if e.event == "rejected_input"]
+
+        assert bus.wait_for(lambda: len(events("legs-motor")) >= 2 and len(events("experiment")) >= 2
+                            and any(e.key.endswith("legs/0/spikes") for e in events("recorder")), timeout=20), \
+            json.dumps({n: [e.message for e in events(n)] for n in ("legs-motor", "experiment", "recorder")})
+        motor = events("legs-motor")
+        assert any(e.key.endswith("bundle/legs-local/intruder") and "malformed JSON" in e.message for e in motor)
+        assert any(e.key.endswith("legs/0/behaviour") and e.path == "$.tick" for e in motor)
+        experiment = events("experiment")
+        assert any(e.key.endswith("bundle/sim/intruder") and e.path == "$.items.sim/camera" for e in experiment)
+        assert any(e.key.endswith("sim/pose") for e in experiment)
+        assert any(e.key.endswith("bundle/sim/intruder") and e.path == "$.items.sim/camera" for e in events("recorder"))
+        for name in ("recorder", "legs-motor", "experiment"):
+            assert procs.procs[name].poll() is None, f"{name} died:\n{procs.log(name)[-2000:]}"
+    finally:
+        bus.close()
+    assert procs.stop("recorder") == 0
+    recorded = {}
+    for path in sorted(tmp_path.glob("bad.*.mcap")):
+        with open(path, "rb") as f:
+            for _s, channel, message in make_reader(f).iter_messages():
+                recorded.setdefault(channel.topic, []).append(message.data)
+    assert recorded["phasmid/lauron/legs/0/command"] == [good]  # the good item, byte for byte
+    assert "phasmid/lauron/legs/0/spikes" not in recorded
+    assert not [t for t in recorded if "/bundle/" in t]

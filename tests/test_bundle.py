@@ -1,0 +1,85 @@
+"""Bundles (shared/bundle.py): one participant's per-tick messages of a tick as one sample."""
+
+from __future__ import annotations
+
+import msgspec
+
+from phasmid.shared import bundle
+from phasmid.shared import messages as m
+from phasmid.shared.codec import encode
+from phasmid.shared.config import build_config
+from phasmid.shared.keys import Keys
+
+K = Keys("lauron")
+
+
+def _command(leg: int, tick: int = 7) -> bytes:
+    return encode(m.LegCommand(tick=tick, stamp=tick * 0.01, leg=leg, q=[0.1, 0.2, 0.3, 0.4]))
+
+
+def _rejections() -> tuple[list[tuple[str, str, str]], object]:
+    seen: list[tuple[str, str, str]] = []
+    return seen, lambda key, why: seen.append((key, why.path, why.describe()))
+
+
+def test_an_unpacked_bundle_gives_each_message_byte_for_byte_under_its_own_key():
+    payloads = [(f"legs/{i}/command", _command(i)) for i in range(6)]
+    data = bundle.pack(7, payloads)
+    seen, reject = _rejections()
+    out = bundle.expand(bundle.Unpacker(K, 1 << 20), K, K.key("bundle/legs-motor/legs-motor"), data, reject)
+    assert out == [(K.key(s), d) for s, d in payloads]
+    assert seen == []
+
+
+def test_a_sample_that_is_no_bundle_passes_through_expand_unchanged():
+    data = _command(0)
+    assert bundle.expand(bundle.Unpacker(K, 1 << 20), K, K.leg_command(0), data, print) == [(K.leg_command(0), data)]
+
+
+def test_a_malformed_bundle_is_rejected_with_what_was_wrong_and_gives_nothing():
+    seen, reject = _rejections()
+    key = K.key("bundle/sim/sim")
+    assert bundle.Unpacker(K, 1 << 20).items(b"\xff not json", reject, key) == []
+    assert bundle.Unpacker(K, 1 << 20).items(b'{"tick": -1, "items": {}}', reject, key) == []
+    assert [k for k, _p, _d in seen] == [key, key]
+    assert "malformed JSON" in seen[0][2] and seen[1][1] == "$.tick"
+
+
+def test_an_item_of_no_per_tick_topic_is_rejected_and_the_others_still_count():
+    seen, reject = _rejections()
+    data = msgspec.json.encode({"tick": 3, "items": {"sim/camera": {}, "made/up": {}, "legs/0/command":
+                                                     msgspec.Raw(_command(0, 3))}})
+    key = K.key("bundle/legs-motor/x")
+    out = bundle.Unpacker(K, 1 << 20).items(data, reject, key)
+    assert [k for k, _raw in out] == [K.leg_command(0)]
+    assert sorted(p for _k, p, _d in seen) == ["$.items.made/up", "$.items.sim/camera"]
+    assert all("per-tick" in d for _k, _p, d in seen)
+
+
+def test_a_bundle_larger_than_the_payload_limit_is_rejected():
+    seen, reject = _rejections()
+    data = bundle.pack(1, [(f"legs/{i}/command", _command(i, 1)) for i in range(6)])
+    assert bundle.Unpacker(K, 100).items(data, reject, "b") == []
+    assert "exceeds the limit" in seen[0][2]
+
+
+def test_the_carriers_of_a_key_are_the_bundles_of_the_nodes_that_publish_it():
+    assert bundle.carriers(K, K.sim_joints) == [K.key("bundle/sim/*")]
+    assert bundle.carriers(K, K.leg_command(2)) == [K.key("bundle/legs-motor/*"), K.key("bundle/sweep/*")]
+    assert bundle.carriers(K, K.key("legs/*/behaviour")) == [K.key("bundle/legs-local/*")]
+    assert bundle.carriers(K, K.sim_camera) == []  # on some ticks only: a sample of its own
+    assert bundle.carriers(K, K.control_cmd("cli")) == []
+    assert bundle.carriers(K, "other/thing") == []
+
+
+def test_only_per_tick_topics_are_bundled():
+    assert bundle.bundled(K, K.sim_clock) and bundle.bundled(K, K.pattern_state)
+    assert not bundle.bundled(K, K.sim_camera) and not bundle.bundled(K, K.control_cmd("experiment"))
+    assert not bundle.bundled(K, K.experiment_end) and not bundle.bundled(K, "elsewhere/sim/clock")
+
+
+def test_bundles_are_sent_in_lockstep_runs_by_default_and_where_configured():
+    assert bundle.enabled(build_config())
+    assert not bundle.enabled(build_config(overrides=["time.mode=realtime"]))
+    assert bundle.enabled(build_config(overrides=["time.mode=realtime", "bus.bundle=always"]))
+    assert not bundle.enabled(build_config(overrides=["bus.bundle=never"]))
