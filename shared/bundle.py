@@ -124,8 +124,6 @@ def deliver(sample: zenoh.Sample, unpacker: Unpacker, decoder_for: Callable[[str
     """Decode the items of one bundle sample that ``decoder_for`` has a decoder for (None: not
     wanted, left undecoded) and hand each message to ``on_message(key, msg)``, bad ones to
     ``on_reject``; decoding time charged to ``sections`` as ``decode``. Returns the keys handed over."""
-    if sample.attachment is not None:  # an inbox's nudge (shared/bus.py): no message
-        return []
     t0 = time.perf_counter()
     messages = []
     for key, raw in unpacker.items(sample.payload.to_bytes(), on_reject, str(sample.key_expr)):

@@ -248,12 +248,9 @@ def subscribe(session: zenoh.Session, key: str, t: type[T], on_message: Callable
     keys = keys_of(key)
     if bundles and keys is not None:
         wanted = zenoh.KeyExpr(key)
-        matches: dict[str, Decoder | None] = {}
 
         def decoder_for(item_key: str) -> Decoder | None:
-            if item_key not in matches:
-                matches[item_key] = decoder if wanted.intersects(zenoh.KeyExpr(item_key)) else None
-            return matches[item_key]
+            return decoder if wanted.intersects(zenoh.KeyExpr(item_key)) else None
 
         subs += [subscribe_bundles(session, keys, c, decoder_for, on_message, on_reject, max_payload, sections)
                  for c in bundle.carriers(keys, key)]
@@ -269,7 +266,8 @@ def subscribe_bundles(session: zenoh.Session, keys: Keys, key_expr: str, decoder
 
     def on_bundle(sample: zenoh.Sample) -> None:
         keep_thread_state()
-        bundle.deliver(sample, unpacker, decoder_for, on_message, on_reject, sections)
+        if not is_nudge(sample):
+            bundle.deliver(sample, unpacker, decoder_for, on_message, on_reject, sections)
 
     return session.declare_subscriber(key_expr, zenoh.handlers.Callback(on_bundle, indirect=False))
 

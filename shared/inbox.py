@@ -117,7 +117,9 @@ class Inbox:
         channel = self._channels[index]
         if channel.decoder is not None:
             deliver(sample, channel.decoder, self._on_message, self.svc.reject, self.svc.sections)
-            self._channel_of[str(sample.key_expr)] = index
+            key = str(sample.key_expr)
+            if key in self._channel_of:  # an input of this inbox (a wildcard also brings others' keys)
+                self._channel_of[key] = index
         else:
             for key in bundle.deliver(sample, self._unpacker, channel.items.get, self._on_message, self.svc.reject,
                                       self.svc.sections):
