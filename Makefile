@@ -15,7 +15,7 @@ test:
 	@scripts/setup.sh --test
 	$(BIN)/python -m pytest -q $(PYTEST_ARGS)
 
-# REFERENCE=<git revision>: also the walking loop of that revision, alternated with this one
+# REFERENCE=<git revision>: also that revision, alternated with this one: walking loop, command to verdict, memory, Braitenberg loop
 bench: setup
 	$(BIN)/python benchmarks/run.py $(if $(REFERENCE),--reference $(REFERENCE))
 

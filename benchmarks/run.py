@@ -242,17 +242,20 @@ def bench_walking_loop(tmp: Path, camera: bool, latency_hold: bool = True, tag: 
     import subprocess
 
     run_dir = tmp / (("walk_cam" if camera else "walk_nocam") + tag)  # the run picks its own bus port
+    t0 = time.monotonic()
     r = subprocess.run([python, "-m", "phasmid.cli.main", "run", "forward", "--run-dir", str(run_dir),
                         "--set", f"sim.camera.enabled={'true' if camera else 'false'}",
                         "--set", f"run.cpu_latency_us={0 if latency_hold else -1}",
                         *(x for kv in sets for x in ("--set", kv))],
                        capture_output=True, text=True, timeout=900)
+    command_to_verdict = time.monotonic() - t0
     _rtf, n = clock_rtf(run_dir / "run.mcap")
     result = json.loads((run_dir / "metrics.json").read_text())
     rtf = result["metrics"]["real_time_factor"]  # the sim's own count (the recorder's receive times lag under load)
     cpu = [line for line in r.stderr.splitlines() if line.startswith("cpu:")]
     usage = json.loads((run_dir / "cpu.json").read_text())
     return {"real_time_factor": round(rtf, 2), "ticks": n, "camera": camera, "passed": result["pass"],
+            "command_to_verdict_s": round(command_to_verdict, 2),
             "distance_m": round(result["metrics"]["distance"], 2), "cpu": cpu[0] if cpu else "",
             "cpu_ms_per_tick_by_process": {k: round(v / max(usage["ticks"], 1) * 1e3, 3)
                                           for k, v in usage["cpu_s_by_process"].items()},
@@ -516,16 +519,50 @@ def reference_python(rev: str) -> str:
 
 
 def bench_walking_vs_reference(tmp: Path, rev: str, rounds: int = 3) -> dict:
-    """The walking loop (camera on, latency hold on) of this revision and of ``rev``, alternated
-    ``rounds`` times in one run so drifting machine load hits both alike; medians and ratio."""
+    """This revision and ``rev`` alternated ``rounds`` times in one run, so drifting machine load
+    hits both alike: the walking loop (camera on, latency hold on; `phasmid run forward`, so also
+    its command-to-verdict time and memory) and the Braitenberg loop (`phasmid run braitenberg`);
+    medians and ratios."""
     ref = reference_python(rev)
-    new, old = [], []
+    runs: dict[str, dict[str, list[float]]] = {"new": {}, "ref": {}}
+
+    def note(side: str, name: str, value: float) -> None:
+        runs[side].setdefault(name, []).append(value)
+
     for i in range(rounds):
-        old.append(bench_walking_loop(tmp, camera=True, tag=f"_ref{i}", python=ref)["real_time_factor"])
-        new.append(bench_walking_loop(tmp, camera=True, tag=f"_new{i}")["real_time_factor"])
-    return {"reference": rev, "real_time_factors": new, "reference_real_time_factors": old,
-            "median": statistics.median(new), "reference_median": statistics.median(old),
-            "ratio": round(statistics.median(new) / statistics.median(old), 2)}
+        for side, python in (("ref", ref), ("new", sys.executable)):
+            walk = bench_walking_loop(tmp, camera=True, tag=f"_{side}{i}", python=python)
+            note(side, "real_time_factor", walk["real_time_factor"])
+            note(side, "command_to_verdict_s", walk["command_to_verdict_s"])
+            note(side, "memory_pss_mb", walk["memory_pss_mb"])
+            note(side, "braitenberg_real_time_factor",
+                 braitenberg_loop(tmp, tag=f"_{side}{i}", python=python)["real_time_factor"])
+    med = statistics.median
+    out: dict = {"reference": rev, "rounds": rounds}
+    for name in runs["new"]:
+        new, old = runs["new"][name], runs["ref"][name]
+        out[name] = {"this": new, "reference": old, "median": med(new), "reference_median": med(old),
+                     "ratio": round(med(new) / med(old), 2)}
+    # the names earlier results used
+    out.update(real_time_factors=runs["new"]["real_time_factor"],
+               reference_real_time_factors=runs["ref"]["real_time_factor"],
+               median=out["real_time_factor"]["median"], reference_median=out["real_time_factor"]["reference_median"],
+               ratio=out["real_time_factor"]["ratio"])
+    return out
+
+
+def braitenberg_loop(tmp: Path, tag: str = "", python: str = sys.executable) -> dict:
+    """One `phasmid run braitenberg` (lockstep, camera on) of the installation of ``python``: the
+    loop's real-time factor, whether it passed, and the processes' CPU seconds."""
+    import subprocess
+
+    run_dir = tmp / f"brait{tag}"
+    subprocess.run([python, "-m", "phasmid.cli.main", "run", "braitenberg", "--run-dir", str(run_dir)],
+                   capture_output=True, text=True, timeout=900)
+    usage = json.loads((run_dir / "cpu.json").read_text())
+    metrics = json.loads((run_dir / "metrics.json").read_text())
+    return {"real_time_factor": round(metrics["metrics"]["real_time_factor"], 2), "passed": metrics["pass"],
+            "ticks": usage["ticks"], "cpu_s_by_process": usage["cpu_s_by_process"]}
 
 
 def bench_braitenberg(tmp: Path) -> dict:
@@ -533,7 +570,6 @@ def bench_braitenberg(tmp: Path) -> dict:
     10 ms ticks a frame lasts), in process; and in a `phasmid run braitenberg` (lockstep, camera
     on) the loop's real-time factor, its CPU per tick and the service's share of it (from the
     launcher's per-process CPU readings)."""
-    import subprocess
 
     import numpy as np
 
@@ -557,15 +593,11 @@ def bench_braitenberg(tmp: Path) -> dict:
         for _tick in range(10):
             circuit.step(0.01)
     t2 = time.perf_counter()
-    run_dir = tmp / "brait"
-    subprocess.run([sys.executable, "-m", "phasmid.cli.main", "run", "braitenberg", "--run-dir", str(run_dir)],
-                   capture_output=True, text=True, timeout=900)
-    usage = json.loads((run_dir / "cpu.json").read_text())
-    cpu = usage["cpu_s_by_process"]
+    loop = braitenberg_loop(tmp)
+    cpu = loop["cpu_s_by_process"]
     total = sum(v for k, v in cpu.items() if k != "router")
-    metrics = json.loads((run_dir / "metrics.json").read_text())
-    return {"loop_real_time_factor": round(metrics["metrics"]["real_time_factor"], 2), "passed": metrics["pass"],
-            "loop_cpu_ms_per_tick": round(sum(cpu.values()) / max(usage["ticks"], 1) * 1e3, 2),
+    return {"loop_real_time_factor": loop["real_time_factor"], "passed": loop["passed"],
+            "loop_cpu_ms_per_tick": round(sum(cpu.values()) / max(loop["ticks"], 1) * 1e3, 2),
             "detection_ms_per_frame": round((t1 - t0) / n * 1e3, 3),
             "network_ms_per_frame": round((t2 - t1) / n * 1e3, 3),
             "network_real_time_factor": round(0.1 / ((t2 - t1) / n), 1),
