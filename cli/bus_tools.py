@@ -13,8 +13,8 @@ import zenoh
 
 from phasmid.shared import bundle
 from phasmid.shared import messages as m
-from phasmid.shared.bundle import Unpacker, expand
-from phasmid.shared.bus import TypedPublisher, alive_names, is_nudge, open_session, query
+from phasmid.shared.bundle import Unpacker
+from phasmid.shared.bus import TypedPublisher, alive_names, open_session, query
 from phasmid.shared.config import Config
 from phasmid.shared.keys import ROOT, Keys
 
@@ -75,9 +75,7 @@ def echo(cfg: Config, expr: str, count: int = 0, timeout: float = 0.0) -> int:
                 done.set()
 
     def on_sample(sample: zenoh.Sample) -> None:
-        if is_nudge(sample):
-            return
-        for k, data in expand(unpacker, keys, str(sample.key_expr), sample.payload.to_bytes(),
+        for k, data in unpacker.expand(str(sample.key_expr), sample.payload.to_bytes(),
                               lambda bad, why: print(f"echo: {bad}: {why.describe()}", file=sys.stderr)):
             if wanted.intersects(zenoh.KeyExpr(k)):
                 show(k, data)

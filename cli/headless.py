@@ -69,6 +69,8 @@ class Progress:
         # both also come inside the sim's bundles (shared/bundle.py)
         self._bundles = [session.declare_subscriber(c, zenoh.handlers.RingChannel(1))
                          for c in bundle.carriers(keys, keys.sim_clock)]
+        self._unpacker = bundle.Unpacker(keys, cfg.bus.max_payload)
+        self._clock_key, self._pose_key = keys.sim_clock, keys.sim_pose
 
     def poll(self) -> None:
         """Take in the newest clock and pose."""
@@ -79,9 +81,10 @@ class Progress:
             pose_data = pose.payload.to_bytes() if pose is not None else None
             for sub in self._bundles:
                 if (sample := sub.try_recv()) is not None:
-                    items = msgspec.json.decode(sample.payload.to_bytes(), type=m.Bundle).items
-                    clock_data = items.get("sim/clock", clock_data)
-                    pose_data = items.get("sim/pose", pose_data)
+                    items = dict(self._unpacker.expand(str(sample.key_expr), sample.payload.to_bytes(),
+                                                       lambda *_bad: None))  # a progress line: nothing to report
+                    clock_data = items.get(self._clock_key, clock_data)
+                    pose_data = items.get(self._pose_key, pose_data)
             if clock_data is not None:
                 tick = msgspec.json.decode(clock_data, type=m.SimClock).tick
                 if tick > self.tick:

@@ -24,11 +24,11 @@ import msgspec
 import zenoh
 from mcap.reader import make_reader
 
-from phasmid.shared.bundle import Unpacker, expand
+from phasmid.shared.bundle import Unpacker
 from phasmid.shared.bundle import carriers as carriers_of
 from phasmid.shared.bus import open_session
 from phasmid.shared.config import ConfigError, config_from_json
-from phasmid.shared.keys import Keys, keys_of
+from phasmid.shared.keys import Keys
 from phasmid.shared.run_config import config_digest
 
 from .headless import own_bus
@@ -130,17 +130,16 @@ def read_payloads(files: list[Path], keys: list[str]) -> dict[str, dict[int, byt
 class OutputCollector:
     """The first payload of each (key, tick) the service publishes."""
 
-    def __init__(self, session: zenoh.Session, keys: list[str], robot: Keys, max_payload: int) -> None:
+    def __init__(self, session: zenoh.Session, keys: list[str], unpacker: Unpacker) -> None:
         self.got: dict[str, dict[int, bytes]] = {k: {} for k in keys}
         self._decoder = msgspec.json.Decoder(dict)
-        self._keys = robot
-        self._unpacker = Unpacker(robot, max_payload)
+        self._unpacker = unpacker
         # the outputs as samples of their own and inside the service's bundles (shared/bundle.py)
-        carriers = sorted({c for k in keys for c in carriers_of(robot, k)})
+        carriers = sorted({c for k in keys for c in carriers_of(unpacker.keys, k)})
         self._subs = [session.declare_subscriber(k, self._on) for k in [*keys, *carriers]]
 
     def _on(self, sample: zenoh.Sample) -> None:
-        for key, data in expand(self._unpacker, self._keys, str(sample.key_expr), sample.payload.to_bytes(),
+        for key, data in self._unpacker.expand(str(sample.key_expr), sample.payload.to_bytes(),
                                 lambda *_bad: None):  # what the service sends wrong shows as a difference
             if key not in self.got:
                 continue
@@ -196,13 +195,14 @@ def check(files: list[Path], service: str, run_dir: Path, service_args: list[str
         with open_session(cfg.bus) as session:
             flow = _status(session, launcher.keys.status(service), STATUS_WITHIN)["lockstep"]
             keys = [i["key"] for i in flow["inputs"]] + list(flow["outputs"])
-            return _feed_and_compare(session, flow, read_payloads(files, keys), service, out, cfg.bus.max_payload)
+            return _feed_and_compare(session, flow, read_payloads(files, keys), service, out,
+                                     Unpacker(Keys(cfg.bus.robot), cfg.bus.max_payload))
     finally:
         launcher.shutdown()
 
 
 def _feed_and_compare(session: zenoh.Session, flow: dict[str, Any], by_key: dict[str, dict[int, bytes]],
-                      service: str, out: Callable[[str], None], max_payload: int) -> Difference | None:
+                      service: str, out: Callable[[str], None], unpacker: Unpacker) -> Difference | None:
     inputs = [(i["key"], i["lag"]) for i in flow["inputs"]]
     outputs = list(flow["outputs"])
     for key in [k for k, _ in inputs] + outputs:
@@ -214,10 +214,7 @@ def _feed_and_compare(session: zenoh.Session, flow: dict[str, Any], by_key: dict
     if not ticks:
         raise CheckError(f"the recording has no tick in which every output of {service} was recorded")
     min_lag = min(lag for _, lag in inputs)
-    robot = keys_of(outputs[0])
-    if robot is None:
-        raise CheckError(f"{service} reports an output outside phasmid's keys: {outputs[0]}")
-    collector = OutputCollector(session, outputs, robot, max_payload)
+    collector = OutputCollector(session, outputs, unpacker)
     # blocking puts, and only once the service's subscriptions are known here: a sample sent
     # before would be lost, and the service would wait for it for ever
     pubs = {k: session.declare_publisher(k, congestion_control=zenoh.CongestionControl.BLOCK) for k, _ in inputs}

@@ -45,11 +45,6 @@ def bundled(keys: Keys, key: str) -> bool:
     return t is not None and t.per_tick
 
 
-def is_bundle(keys: Keys, key: str) -> bool:
-    """True for a bundle's own key."""
-    return key.startswith(keys.prefix + "/bundle/")
-
-
 def carriers(keys: Keys, key_expr: str) -> list[str]:
     """The bundle key expressions whose items may be messages on ``key_expr`` (a full key,
     wildcards allowed): ``bundle/<node>/*`` for each node that publishes a matching per-tick
@@ -76,7 +71,9 @@ class Unpacker:
     still count."""
 
     def __init__(self, keys: Keys, max_payload: int) -> None:
+        self.keys = keys
         self._prefix = keys.prefix + "/"
+        self._bundles = keys.prefix + "/bundle/"
         self._decoder = Decoder(m.Bundle, max_payload)
         self._full_key: dict[str, str | None] = {}  # item suffix -> its full key, None: not acceptable
 
@@ -101,21 +98,19 @@ class Unpacker:
             out.append((key, raw))
         return out
 
+    def expand(self, key: str, data: bytes, on_reject: Callable[[str, Rejection], None]) -> list[tuple[str, bytes]]:
+        """A sample as (key, payload) pairs: a bundle's items, or the sample itself (for ``**``
+        subscribers: the recorder, the view, bus tools)."""
+        if not key.startswith(self._bundles):
+            return [(key, data)]
+        return [(k, bytes(raw)) for k, raw in self.items(data, on_reject, key)]
+
     def _accept(self, suffix: str) -> str | None:
         t = topic_for(suffix)
         key = self._prefix + suffix if t is not None and t.per_tick else None
         if len(self._full_key) < MAX_REMEMBERED:  # a sender making up names must not grow it for ever
             self._full_key[suffix] = key
         return key
-
-
-def expand(unpacker: Unpacker, keys: Keys, key: str, data: bytes, on_reject: Callable[[str, Rejection], None]
-           ) -> list[tuple[str, bytes]]:
-    """A sample as (key, payload) pairs: a bundle's items, or the sample itself (for ``**``
-    subscribers: the recorder, the view, bus tools)."""
-    if not is_bundle(keys, key):
-        return [(key, data)]
-    return [(k, bytes(raw)) for k, raw in unpacker.items(data, on_reject, key)]
 
 
 def deliver(sample: zenoh.Sample, unpacker: Unpacker, decoder_for: Callable[[str], Decoder | None],

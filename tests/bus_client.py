@@ -11,7 +11,7 @@ import msgspec
 import zenoh
 
 from phasmid.shared import messages as m
-from phasmid.shared.bundle import Unpacker, expand, is_bundle
+from phasmid.shared.bundle import Unpacker
 from phasmid.shared.bus import open_session, query
 from phasmid.shared.config import Config
 from phasmid.shared.keys import Keys
@@ -33,7 +33,8 @@ class BusClient:
     def _on(self, s: zenoh.Sample) -> None:
         key, data = str(s.key_expr), s.payload.to_bytes()
         # a bundle is kept as it came and as its items, each under its own key (shared/bundle.py)
-        items = expand(self._unpacker, self.keys, key, data, lambda *_bad: None) if is_bundle(self.keys, key) else []
+        is_bundle = self.keys.suffix(key).startswith("bundle/")
+        items = self._unpacker.expand(key, data, lambda *_bad: None) if is_bundle else []
         with self.cond:
             for k, d in [(key, data), *items]:
                 self.samples.setdefault(self.keys.suffix(k), []).append(d)

@@ -26,14 +26,14 @@ def test_an_unpacked_bundle_gives_each_message_byte_for_byte_under_its_own_key()
     payloads = [(f"legs/{i}/command", _command(i)) for i in range(6)]
     data = bundle.pack(7, payloads)
     seen, reject = _rejections()
-    out = bundle.expand(bundle.Unpacker(K, 1 << 20), K, K.key("bundle/legs-motor/legs-motor"), data, reject)
+    out = bundle.Unpacker(K, 1 << 20).expand(K.key("bundle/legs-motor/legs-motor"), data, reject)
     assert out == [(K.key(s), d) for s, d in payloads]
     assert seen == []
 
 
 def test_a_sample_that_is_no_bundle_passes_through_expand_unchanged():
     data = _command(0)
-    assert bundle.expand(bundle.Unpacker(K, 1 << 20), K, K.leg_command(0), data, print) == [(K.leg_command(0), data)]
+    assert bundle.Unpacker(K, 1 << 20).expand(K.leg_command(0), data, print) == [(K.leg_command(0), data)]
 
 
 def test_a_malformed_bundle_is_rejected_with_what_was_wrong_and_gives_nothing():

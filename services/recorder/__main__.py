@@ -25,7 +25,7 @@ from pathlib import Path
 import zenoh
 
 from phasmid.shared import robot as R
-from phasmid.shared.bundle import Unpacker, expand
+from phasmid.shared.bundle import Unpacker
 from phasmid.shared.config import config_to_json
 from phasmid.shared.process_args import parse_service_args
 from phasmid.shared.run_config import identity
@@ -110,7 +110,7 @@ def run(svc: Service, base: Path, command_line: str) -> int:
                 t0 = time.perf_counter()
                 receive_ns = time.time_ns()
                 # a bundle's items each on their own channel, as if they had come one by one
-                for key, data in expand(unpacker, svc.keys, str(sample.key_expr), sample.payload.to_bytes(),
+                for key, data in unpacker.expand(str(sample.key_expr), sample.payload.to_bytes(),
                                         svc.reject):
                     rec.add(key, data, receive_ns)
                     svc.sections.ticks += key == clock_key  # the recorder's ticks: the sim's

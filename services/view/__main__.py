@@ -15,7 +15,7 @@ import time
 import zenoh
 
 from phasmid.shared import robot as R
-from phasmid.shared.bundle import Unpacker, expand
+from phasmid.shared.bundle import Unpacker
 from phasmid.shared.process_args import parse_service_args
 from phasmid.shared.service import Service
 
@@ -72,7 +72,7 @@ def run(svc: Service, host: str, port: int) -> int:
             got = 0
             while got < DRAIN_BATCH and (sample := sub.try_recv()) is not None:
                 now_ns = time.time_ns()
-                for key, data in expand(unpacker, svc.keys, str(sample.key_expr), sample.payload.to_bytes(), svc.reject):
+                for key, data in unpacker.expand(str(sample.key_expr), sample.payload.to_bytes(), svc.reject):
                     bridge.offer(key, data, now_ns)  # a bundle's items one by one
                 got += 1
             if not urdf_used and urdf.get("urdf"):
