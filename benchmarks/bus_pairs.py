@@ -17,8 +17,8 @@ import random
 import time
 
 from phasmid.cli.launcher import free_port
-from phasmid.shared.bus import open_session
-from phasmid.shared.config import BusConfig
+from phasmid.shared.runtime.bus import open_session
+from phasmid.shared.settings.config import BusConfig
 
 EXCHANGE_S = 6.0  # how long every process publishes to every other
 RECENT_S = 1.0  # ...and the window at its end in which each must have heard each

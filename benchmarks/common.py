@@ -10,7 +10,7 @@ from pathlib import Path
 
 from phasmid.cli.cpu_latency import CpuLatencyHold
 from phasmid.cli.launcher import _die_with_parent, free_port, wait_listening
-from phasmid.shared.config import Config, build_config
+from phasmid.shared.settings.config import Config, build_config
 
 
 class Bench:

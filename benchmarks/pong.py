@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import sys
 
-from phasmid.shared.process_args import parse_service_args
-from phasmid.shared.service import Service
+from phasmid.shared.runtime.process_args import parse_service_args
+from phasmid.shared.runtime.service import Service
 
 
 def main() -> int:

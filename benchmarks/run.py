@@ -25,10 +25,10 @@ import msgspec
 
 from phasmid.evaluation.reader import Recording as RecordingReader
 from phasmid.services.recorder.recording import Recording
-from phasmid.shared import messages as m
-from phasmid.shared import robot as R
-from phasmid.shared.bus import open_session
-from phasmid.shared.keys import Keys
+from phasmid.shared.runtime.bus import open_session
+from phasmid.shared.schema import messages as m
+from phasmid.shared.schema.keys import Keys
+from phasmid.shared.world import robot as R
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import Bench, wait_exit
@@ -138,7 +138,7 @@ def bench_recorder_bus(tmp: Path, n: int = 30_000) -> dict:
         time.sleep(2.0)
         cfg = b.config()
         keys = Keys(cfg.bus.robot)
-        from phasmid.shared.bus import TypedPublisher
+        from phasmid.shared.runtime.bus import TypedPublisher
 
         with open_session(cfg.bus) as s:
             pubs = [TypedPublisher(s, keys.leg_command(i)) for i in range(6)]
@@ -164,7 +164,7 @@ def bench_motor_network(seconds: float = 3.0) -> dict:
 
     from phasmid.services.legs.motor.executor import FastExecutor, NengoExecutor, build_model
     from phasmid.services.legs.motor.network import describe
-    from phasmid.shared.config import GaitConfig, MotorConfig
+    from phasmid.shared.settings.config import GaitConfig, MotorConfig
 
     motor, gait = MotorConfig(), GaitConfig()
     legs = tuple(range(6))
@@ -575,7 +575,7 @@ def bench_braitenberg(tmp: Path) -> dict:
 
     from phasmid.services.braitenberg.circuit import BraitenbergCircuit
     from phasmid.services.braitenberg.vision import fractions
-    from phasmid.shared.config import BraitenbergConfig
+    from phasmid.shared.settings.config import BraitenbergConfig
 
     rng = np.random.default_rng(0)
     img = rng.integers(0, 256, (48, 64, 3), dtype=np.uint8)

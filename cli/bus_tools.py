@@ -11,12 +11,12 @@ import time
 import msgspec
 import zenoh
 
-from phasmid.shared import bundle
-from phasmid.shared import messages as m
-from phasmid.shared.bundle import Unpacker
-from phasmid.shared.bus import TypedPublisher, alive_names, open_session, query
-from phasmid.shared.config import Config
-from phasmid.shared.keys import ROOT, Keys
+from phasmid.shared.runtime import bundle
+from phasmid.shared.runtime.bundle import Unpacker
+from phasmid.shared.runtime.bus import TypedPublisher, alive_names, open_session, query
+from phasmid.shared.schema import messages as m
+from phasmid.shared.schema.keys import ROOT, Keys
+from phasmid.shared.settings.config import Config
 
 CMD_REPEAT = 0.2  # s between repeats of a held command (the control deadman is longer)
 CMD_KEEPALIVE_HOLD = 1.0  # s each repeated command stays valid: Ctrl-C stops the robot within it
@@ -51,7 +51,7 @@ def status(cfg: Config, timeout: float = 1.0) -> int:
 
 def echo(cfg: Config, expr: str, count: int = 0, timeout: float = 0.0) -> int:
     """Print every message on ``expr`` as one JSON line: {"key": ..., "value": ...}; the items of
-    bundles (shared/bundle.py) are printed under their own keys, as if they had come alone."""
+    bundles (shared/runtime/bundle.py) are printed under their own keys, as if they had come alone."""
     keys = Keys(cfg.bus.robot)
     key = full_key(keys, expr)
     wanted = zenoh.KeyExpr(key)

@@ -13,8 +13,8 @@ import sys
 from pathlib import Path
 
 from phasmid.evaluation.stand import summarise
-from phasmid.services.recorder.segments import display_name
-from phasmid.shared.config import Config
+from phasmid.shared.recording.segments import display_name
+from phasmid.shared.settings.config import Config
 
 from .evaluate import evaluate_recordings
 from .headless import RunFailed, run_headless

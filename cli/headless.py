@@ -19,12 +19,12 @@ from typing import TextIO
 import msgspec
 import zenoh
 
-from phasmid.services.recorder.segments import base_path, segments_of
-from phasmid.shared import bundle
-from phasmid.shared import messages as m
-from phasmid.shared.config import Config
-from phasmid.shared.keys import Keys
-from phasmid.shared.run_config import FETCH_OPTIONAL_WITHIN, ConfigMismatch, fetch
+from phasmid.shared.recording.segments import base_path, segments_of
+from phasmid.shared.runtime import bundle
+from phasmid.shared.schema import messages as m
+from phasmid.shared.schema.keys import Keys
+from phasmid.shared.settings.config import Config
+from phasmid.shared.settings.run_config import FETCH_OPTIONAL_WITHIN, ConfigMismatch, fetch
 
 from .launcher import Launcher, ServiceSpec, free_port, recorder_first, tail
 
@@ -66,7 +66,7 @@ class Progress:
         keys = Keys(cfg.bus.robot)
         self._clock = session.declare_subscriber(keys.sim_clock, zenoh.handlers.RingChannel(1))
         self._pose = session.declare_subscriber(keys.sim_pose, zenoh.handlers.RingChannel(1))
-        # both also come inside the sim's bundles (shared/bundle.py)
+        # both also come inside the sim's bundles (shared/runtime/bundle.py)
         self._bundles = [session.declare_subscriber(c, zenoh.handlers.RingChannel(1))
                          for c in bundle.carriers(keys, keys.sim_clock)]
         self._unpacker = bundle.Unpacker(keys, cfg.bus.max_payload)
@@ -119,7 +119,7 @@ class Progress:
 
 class RunEvents:
     """What the runner reads of the processes' log events: the ``timing`` each publishes when
-    it stops (shared/timing.py), the latest ``stall`` of each (shared/lockstep.py) and the sim's
+    it stops (shared/runtime/timing.py), the latest ``stall`` of each (shared/runtime/lockstep.py) and the sim's
     last tick (its ``finished``: an experiment may end the run before its last tick)."""
 
     def __init__(self, session: zenoh.Session, cfg: Config) -> None:

@@ -23,10 +23,10 @@ from typing import IO
 import msgspec
 import zenoh
 
-from phasmid.shared.bus import AliveWatch, open_session, wait_connected
-from phasmid.shared.config import Config, config_to_json
-from phasmid.shared.keys import Keys
-from phasmid.shared.run_config import config_digest, serve
+from phasmid.shared.runtime.bus import AliveWatch, open_session, wait_connected
+from phasmid.shared.schema.keys import Keys
+from phasmid.shared.settings.config import Config, config_to_json
+from phasmid.shared.settings.run_config import config_digest, serve
 
 from .cpu_latency import CpuLatencyHold
 
@@ -124,7 +124,7 @@ class LaunchLog:
         self.pub = None
 
     def __enter__(self) -> LaunchLog:
-        from phasmid.shared.bus import TypedPublisher
+        from phasmid.shared.runtime.bus import TypedPublisher
 
         self.session = open_session(self.cfg.bus)
         self.pub = TypedPublisher(self.session, self.keys.log("launcher"))
@@ -135,7 +135,7 @@ class LaunchLog:
             self.session.close()
 
     def restart(self, name: str, rc: int, n: int) -> None:
-        from phasmid.shared import messages as m
+        from phasmid.shared.schema import messages as m
 
         if name == "router" and self.session is not None:
             # this session and the recorder's reconnect on their own: give them that time, or
@@ -178,7 +178,7 @@ class Launcher:
         cmd = [sys.executable, "-u", "-m", spec.module]
         if spec.module == "phasmid.cli.router":
             cmd += ["--config-json", config_to_json(self.cfg), *spec.args]
-        else:  # a service fetches the run's configuration from the bus (shared/run_config.py)
+        else:  # a service fetches the run's configuration from the bus (shared/settings/run_config.py)
             cmd += ["--bus-json", msgspec.json.encode(self.cfg.bus).decode(),
                     "--expect-digest", config_digest(self.cfg), *spec.args, "--name", spec.name]
         env = dict(os.environ, PHASMID_COMMAND_LINE=self.command_line)

@@ -15,8 +15,8 @@ import json
 from pathlib import Path
 from typing import Any
 
-from phasmid.shared import robot as R
-from phasmid.shared.keys import ROOT
+from phasmid.shared.schema.keys import ROOT
+from phasmid.shared.world import robot as R
 
 SHIPPED = Path(__file__).resolve().parent.parent / "foxglove" / "phasmid-layout.json"
 PLOTTED_LEG = 0  # the leg whose joints, behaviours and spikes the plots show (edit in Foxglove for others)

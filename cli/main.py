@@ -13,14 +13,14 @@ from pathlib import Path
 import msgspec
 import zenoh
 
-from phasmid.services.recorder.segments import SegmentError, base_path, group, resolve, segment_pattern
-from phasmid.shared import messages as m
-from phasmid.shared.config import Config, ConfigError
-from phasmid.shared.deployment import DeploymentError, load_deployment, role
-from phasmid.shared.keys import Keys
-from phasmid.shared.patterns import PATTERN_NAMES
-from phasmid.shared.process_args import add_config_arguments, config_from_args, has_own_config
-from phasmid.shared.run_config import FETCH_EXPECTED_WITHIN, ConfigMismatch, fetch, join, phasmid_version
+from phasmid.shared.model.patterns import PATTERN_NAMES
+from phasmid.shared.recording.segments import SegmentError, base_path, group, resolve, segment_pattern
+from phasmid.shared.runtime.process_args import add_config_arguments, config_from_args, has_own_config
+from phasmid.shared.schema import messages as m
+from phasmid.shared.schema.keys import Keys
+from phasmid.shared.settings.config import Config, ConfigError
+from phasmid.shared.settings.deployment import DeploymentError, load_deployment, role
+from phasmid.shared.settings.run_config import FETCH_EXPECTED_WITHIN, ConfigMismatch, fetch, join, phasmid_version
 
 from . import bus_tools
 from .launcher import Launcher, LaunchLog, recorder_first, tail
@@ -163,7 +163,7 @@ def cmd_cmd(cfg: Config, a: argparse.Namespace) -> int:
 
 
 def cmd_recover(cfg: Config, a: argparse.Namespace) -> int:
-    from phasmid.services.recorder.recover import RecoverError, recover
+    from phasmid.shared.recording.recover import RecoverError, recover
 
     try:  # every argument is part of one recording: files, a run folder, a base with segments
         srcs = [p for f in a.files for p in resolve(f)]
@@ -419,12 +419,12 @@ def cmd_view(cfg: Config, a: argparse.Namespace) -> int:
 
     from phasmid.services.view.__main__ import missing_sdk
     from phasmid.services.view.__main__ import run as run_view
-    from phasmid.shared.run_config import FETCH_OPTIONAL_WITHIN
+    from phasmid.shared.settings.run_config import FETCH_OPTIONAL_WITHIN
 
     if why := missing_sdk():
         print(f"phasmid view: {why}", file=sys.stderr)
         return 2
-    from phasmid.shared.service import Service
+    from phasmid.shared.runtime.service import Service
 
     try:
         cfg = join(cfg, fetch(cfg.bus, FETCH_OPTIONAL_WITHIN), explicit=a.own_config, who="phasmid view")

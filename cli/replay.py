@@ -20,9 +20,10 @@ from pathlib import Path
 import zenoh
 from mcap.reader import make_reader
 
-from phasmid.shared.bus import open_session
-from phasmid.shared.config import Config
-from phasmid.shared.keys import ROOT, topic_for
+from phasmid.shared.runtime.bus import open_session
+from phasmid.shared.schema.keys import ROOT
+from phasmid.shared.schema.topics import topic_for
+from phasmid.shared.settings.config import Config
 
 # Longest a replay sleeps in one go: a stop request (Ctrl-C) is seen within this.
 MAX_SLEEP = 0.1

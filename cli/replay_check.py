@@ -2,7 +2,7 @@
 
 The service runs as a real process on a private router with the recording's configuration
 (from its ``run`` metadata; the configuration digest must be the recorded one). Its status says
-which keys it consumes with which lag and which it publishes (``shared/lockstep.py``). This
+which keys it consumes with which lag and which it publishes (``shared/runtime/lockstep.py``). This
 harness then plays the lockstep sim and every other layer: it publishes the recorded inputs
 tick by tick, waits for the service's outputs of the ticks those inputs allow, and compares
 each output with the recorded payload. The first difference is named by tick, key and field
@@ -24,12 +24,12 @@ import msgspec
 import zenoh
 from mcap.reader import make_reader
 
-from phasmid.shared.bundle import Unpacker
-from phasmid.shared.bundle import carriers as carriers_of
-from phasmid.shared.bus import open_session
-from phasmid.shared.config import ConfigError, config_from_json
-from phasmid.shared.keys import Keys
-from phasmid.shared.run_config import config_digest
+from phasmid.shared.runtime.bundle import Unpacker
+from phasmid.shared.runtime.bundle import carriers as carriers_of
+from phasmid.shared.runtime.bus import open_session
+from phasmid.shared.schema.keys import Keys
+from phasmid.shared.settings.config import ConfigError, config_from_json
+from phasmid.shared.settings.run_config import config_digest
 
 from .headless import own_bus
 from .launcher import Launcher, ServiceSpec
@@ -134,7 +134,7 @@ class OutputCollector:
         self.got: dict[str, dict[int, bytes]] = {k: {} for k in keys}
         self._decoder = msgspec.json.Decoder(dict)
         self._unpacker = unpacker
-        # the outputs as samples of their own and inside the service's bundles (shared/bundle.py)
+        # the outputs as samples of their own and inside the service's bundles (shared/runtime/bundle.py)
         carriers = sorted({c for k in keys for c in carriers_of(unpacker.keys, k)})
         self._subs = [session.declare_subscriber(k, self._on) for k in [*keys, *carriers]]
 

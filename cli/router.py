@@ -11,8 +11,8 @@ import signal
 import sys
 import threading
 
-from phasmid.shared.bus import open_session
-from phasmid.shared.process_args import parse_service_args
+from phasmid.shared.runtime.bus import open_session
+from phasmid.shared.runtime.process_args import parse_service_args
 
 
 def main(argv: list[str] | None = None) -> int:

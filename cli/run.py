@@ -16,11 +16,11 @@ import msgspec
 from phasmid.evaluation import metrics as M
 from phasmid.evaluation.health import health
 from phasmid.evaluation.reader import Recording
-from phasmid.services.recorder.segments import display_name
-from phasmid.shared import robot as R
-from phasmid.shared.config import Config
-from phasmid.shared.dataflow import node
-from phasmid.shared.experiment import Experiment, ExperimentError, list_experiments, load_experiment, with_speed
+from phasmid.shared.recording.segments import display_name
+from phasmid.shared.schema.dataflow import node
+from phasmid.shared.settings.config import Config
+from phasmid.shared.settings.experiment import Experiment, ExperimentError, list_experiments, load_experiment, with_speed
+from phasmid.shared.world import robot as R
 
 from .headless import RunFailed, run_headless
 from .launcher import ServiceSpec

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-from phasmid.shared.dataflow import NODES
+from phasmid.shared.schema.dataflow import NODES
 
 from .launcher import ServiceSpec
 
-# Module and stop order from the dataflow (shared/dataflow.py): producers of sim time stop first,
+# Module and stop order from the dataflow (shared/schema/dataflow.py): producers of sim time stop first,
 # so every consumer sees the last tick; the recorder last. The experiment runner is started by
 # `phasmid run` with its experiment (cli/run.py), not by name.
 KNOWN: dict[str, ServiceSpec] = {n.name: ServiceSpec(n.name, n.module, stop_order=n.stop_order)

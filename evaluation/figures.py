@@ -13,7 +13,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Rectangle
 
-from phasmid.shared import robot as R
+from phasmid.shared.world import robot as R
 
 from .rundata import RunData
 

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from phasmid.shared import robot as R
+from phasmid.shared.world import robot as R
 
 from .reader import Recording
 

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from phasmid.shared import robot as R
+from phasmid.shared.world import robot as R
 
 from .columns import Columns
 from .reader import Recording
@@ -248,8 +248,8 @@ def obstacle(s: Series) -> dict[str, float]:
 def targets(s: Series) -> dict[str, float]:
     """Braitenberg: closest approach of the body's front to the target (and distractor) surface,
     when it got within 1 m, and how far the robot had turned before it first saw red."""
-    from phasmid.shared import messages as msgs
-    from phasmid.shared.world import surface_distance
+    from phasmid.shared.schema import messages as msgs
+    from phasmid.shared.world.world import surface_distance
 
     out: dict[str, float] = {}
     if not len(s.t):

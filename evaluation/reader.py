@@ -15,8 +15,9 @@ from mcap.records import Channel as McapChannel
 from mcap.records import Message as McapMessage
 from mcap.stream_reader import StreamReader
 
-from phasmid.services.recorder.segments import SegmentError, display_name, resolve
-from phasmid.shared.keys import ROOT, topic_for
+from phasmid.shared.recording.segments import SegmentError, display_name, resolve
+from phasmid.shared.schema.keys import ROOT
+from phasmid.shared.schema.topics import topic_for
 
 PROGRESS_RECORDS = 20_000  # records between progress calls of a scan (~0.1 s of reading)
 

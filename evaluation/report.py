@@ -21,9 +21,9 @@ from typing import Any
 
 import matplotlib.pyplot as plt
 
-from phasmid.services.recorder.recover import RecoverError, recover
-from phasmid.services.recorder.segments import SegmentError, display_name, resolve
-from phasmid.shared.experiment import Bound
+from phasmid.shared.recording.recover import RecoverError, recover
+from phasmid.shared.recording.segments import SegmentError, display_name, resolve
+from phasmid.shared.settings.experiment import Bound
 
 from . import figures as F
 from .health import HealthBuilder, control_dt

@@ -12,8 +12,8 @@ from typing import Any
 import msgspec
 import numpy as np
 
-from phasmid.shared import messages as m
-from phasmid.shared import robot as R
+from phasmid.shared.schema import messages as m
+from phasmid.shared.world import robot as R
 
 from .columns import Columns
 from .metrics import Series, SeriesBuilder

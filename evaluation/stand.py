@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from phasmid.shared import robot as R
+from phasmid.shared.world import robot as R
 
 from .reader import Recording
 

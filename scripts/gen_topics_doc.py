@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Write docs/topics.md from the code: shared/keys.py's TOPICS and shared/messages.py's Structs.
+"""Write docs/topics.md from the code: shared/schema/keys.py's TOPICS and shared/schema/messages.py's Structs.
 
 Run it after changing a topic or a message (``.venv/bin/python scripts/gen_topics_doc.py``);
 ``--check`` only compares and exits 1 when the committed file is out of date. tests/test_docs.py

@@ -10,11 +10,11 @@ from typing import Any
 import msgspec
 import zenoh
 
-from phasmid.shared import messages as m
-from phasmid.shared.bundle import Unpacker
-from phasmid.shared.bus import open_session, query
-from phasmid.shared.config import Config
-from phasmid.shared.keys import Keys
+from phasmid.shared.runtime.bundle import Unpacker
+from phasmid.shared.runtime.bus import open_session, query
+from phasmid.shared.schema import messages as m
+from phasmid.shared.schema.keys import Keys
+from phasmid.shared.settings.config import Config
 
 
 class BusClient:
@@ -32,7 +32,7 @@ class BusClient:
 
     def _on(self, s: zenoh.Sample) -> None:
         key, data = str(s.key_expr), s.payload.to_bytes()
-        # a bundle is kept as it came and as its items, each under its own key (shared/bundle.py)
+        # a bundle is kept as it came and as its items, each under its own key (shared/runtime/bundle.py)
         is_bundle = self.keys.suffix(key).startswith("bundle/")
         items = self._unpacker.expand(key, data, lambda *_bad: None) if is_bundle else []
         with self.cond:

@@ -16,9 +16,9 @@ import pytest
 
 from phasmid.cli.cpu_latency import CpuLatencyHold
 from phasmid.cli.launcher import _die_with_parent, free_port, wait_listening
-from phasmid.shared.bus import alive_names, open_session
-from phasmid.shared.config import Config, build_config
-from phasmid.shared.keys import Keys
+from phasmid.shared.runtime.bus import alive_names, open_session
+from phasmid.shared.schema.keys import Keys
+from phasmid.shared.settings.config import Config, build_config
 
 
 class Processes:

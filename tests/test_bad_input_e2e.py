@@ -49,7 +49,7 @@ def test_every_consumed_topic_rejects_garbage_and_the_service_survives(procs):
 
 
 def test_lockstep_services_and_the_recorder_reject_bad_bundles_and_keep_the_good_items(procs, tmp_path):
-    """Bundles (shared/bundle.py) carry per-tick messages in lockstep runs: a malformed bundle, an
+    """Bundles (shared/runtime/bundle.py) carry per-tick messages in lockstep runs: a malformed bundle, an
     item that is no per-tick topic and an item of the wrong shape are each named in a
     rejected_input event; the recorder still records the good item of the same bundle."""
     import json
@@ -57,8 +57,8 @@ def test_lockstep_services_and_the_recorder_reject_bad_bundles_and_keep_the_good
     import msgspec
     from mcap.reader import make_reader
 
-    from phasmid.shared import messages as m
-    from phasmid.shared.codec import encode
+    from phasmid.shared.runtime.codec import encode
+    from phasmid.shared.schema import messages as m
 
     out = tmp_path / "bad.mcap"
     procs.start("recorder", "phasmid.services.recorder", "--out", str(out))

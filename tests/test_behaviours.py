@@ -18,12 +18,12 @@ from phasmid.services.patterns.coordinator import Coordinator
 from phasmid.services.patterns.cpg import CpgTripod
 from phasmid.services.patterns.odometry import LegOdometry
 from phasmid.services.patterns.steering import approach, heading_correction, target_step_widths
-from phasmid.shared import messages as m
-from phasmid.shared import robot as R
-from phasmid.shared.behaviour import Behaviour, complementary, step_complementary
-from phasmid.shared.config import ControlConfig, GaitConfig, PatternsConfig
-from phasmid.shared.stroke_rate import STROKE_CHANGE_TIME
-from phasmid.shared.stroke_rate import approach as approach_one
+from phasmid.shared.model.behaviour import Behaviour, complementary, step_complementary
+from phasmid.shared.model.stroke_rate import STROKE_CHANGE_TIME
+from phasmid.shared.model.stroke_rate import approach as approach_one
+from phasmid.shared.schema import messages as m
+from phasmid.shared.settings.config import ControlConfig, GaitConfig, PatternsConfig
+from phasmid.shared.world import robot as R
 
 DT = 0.01
 GAIT = GaitConfig()

@@ -11,8 +11,8 @@ from test_walking_e2e import phasmid_run
 from phasmid.evaluation.reader import Recording
 from phasmid.services.braitenberg.circuit import BraitenbergCircuit, command
 from phasmid.services.braitenberg.vision import Fractions, fractions, frame_problem, red_mask
-from phasmid.shared import messages as m
-from phasmid.shared.config import BraitenbergConfig
+from phasmid.shared.schema import messages as m
+from phasmid.shared.settings.config import BraitenbergConfig
 
 CFG = BraitenbergConfig()
 

@@ -1,14 +1,14 @@
-"""Bundles (shared/bundle.py): one participant's per-tick messages of a tick as one sample."""
+"""Bundles (shared/runtime/bundle.py): one participant's per-tick messages of a tick as one sample."""
 
 from __future__ import annotations
 
 import msgspec
 
-from phasmid.shared import bundle
-from phasmid.shared import messages as m
-from phasmid.shared.codec import encode
-from phasmid.shared.config import build_config
-from phasmid.shared.keys import Keys
+from phasmid.shared.runtime import bundle
+from phasmid.shared.runtime.codec import encode
+from phasmid.shared.schema import messages as m
+from phasmid.shared.schema.keys import Keys
+from phasmid.shared.settings.config import build_config
 
 K = Keys("lauron")
 

@@ -11,8 +11,8 @@ from pathlib import Path
 import pytest
 
 from phasmid.cli.main import main
-from phasmid.shared import messages as m
-from phasmid.shared.keys import TOPICS
+from phasmid.shared.schema import messages as m
+from phasmid.shared.schema.topics import TOPICS
 
 
 def test_version_comes_from_the_installed_package(capsys):
@@ -82,7 +82,7 @@ def test_a_held_command_reaches_the_control_in_copies_and_says_so_when_nobody_li
 
     import msgspec
 
-    from phasmid.shared.bus import open_session
+    from phasmid.shared.runtime.bus import open_session
 
     cmd = [sys.executable, "-m", "phasmid.cli.main", "cmd", "forward", "--hold", "2", "--router", procs.endpoint]
     alone = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
@@ -160,7 +160,7 @@ class _Stream:
 @pytest.mark.parametrize("tty", [True, False])
 def test_run_progress_shows_simulated_time_speed_and_distance_in_place_on_a_terminal(tty):
     from phasmid.cli import headless
-    from phasmid.shared.config import Config
+    from phasmid.shared.settings.config import Config
 
     session, stream = _FakeSession(), _Stream(tty)
     progress = headless.Progress(session, Config(), ticks=3000, stream=stream)

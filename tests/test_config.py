@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from phasmid.shared.config import Config, ConfigError, build_config, config_from_json, config_to_json
+from phasmid.shared.settings.config import Config, ConfigError, build_config, config_from_json, config_to_json
 
 
 def test_defaults_follow_the_design_guide_values():
@@ -42,13 +42,13 @@ def test_json_round_trip_is_lossless():
 
 
 def _served(cfg):
-    from phasmid.shared.run_config import served
+    from phasmid.shared.settings.run_config import served
 
     return served(cfg)
 
 
 def test_the_digest_leaves_out_how_a_host_reaches_the_bus_but_not_the_run():
-    from phasmid.shared.run_config import config_digest
+    from phasmid.shared.settings.run_config import config_digest
 
     base = build_config()
     other_host = build_config(overrides=['bus.connect=["tcp/10.0.0.1:7447"]', "bus.mode=peer"])
@@ -58,7 +58,7 @@ def test_the_digest_leaves_out_how_a_host_reaches_the_bus_but_not_the_run():
 
 
 def test_a_process_takes_the_served_configuration_with_its_own_way_onto_the_bus():
-    from phasmid.shared.run_config import join
+    from phasmid.shared.settings.run_config import join
 
     run = build_config(overrides=["run.seed=7", "time.mode=lockstep"])
     local = build_config(overrides=['bus.connect=["tcp/10.0.0.1:7447"]'])
@@ -72,7 +72,7 @@ def test_a_process_takes_the_served_configuration_with_its_own_way_onto_the_bus(
 def test_a_process_that_is_not_the_runs_is_refused_in_one_line_naming_both(case):
     import msgspec
 
-    from phasmid.shared.run_config import ConfigMismatch, config_digest, join
+    from phasmid.shared.settings.run_config import ConfigMismatch, config_digest, join
 
     run = build_config(overrides=["run.seed=7"])
     served = _served(run)
@@ -100,7 +100,7 @@ def test_a_process_that_is_not_the_runs_is_refused_in_one_line_naming_both(case)
 def test_the_environment_names_the_router_only_where_no_launcher_gave_the_bus(monkeypatch):
     import argparse
 
-    from phasmid.shared.process_args import add_config_arguments, config_from_args
+    from phasmid.shared.runtime.process_args import add_config_arguments, config_from_args
 
     monkeypatch.setenv("PHASMID_ROUTER", "tcp/10.9.9.9:7447")
     p = argparse.ArgumentParser()

@@ -8,7 +8,7 @@ import msgspec
 import pytest
 from bus_client import BusClient
 
-from phasmid.shared import messages as m
+from phasmid.shared.schema import messages as m
 
 pytestmark = pytest.mark.e2e
 

@@ -1,4 +1,4 @@
-"""The dataflow declaration (shared/dataflow.py): consistent with the topic table, expanded into
+"""The dataflow declaration (shared/schema/dataflow.py): consistent with the topic table, expanded into
 the right lockstep inputs, and what the running services actually wait for and publish."""
 
 from __future__ import annotations
@@ -10,11 +10,12 @@ import pytest
 from conftest import free_port, phasmid_up, stop_up
 
 from phasmid.cli.services import KNOWN
-from phasmid.shared import dataflow as D
-from phasmid.shared import messages as m
-from phasmid.shared.bus import open_session
-from phasmid.shared.config import build_config
-from phasmid.shared.keys import TOPICS, Keys
+from phasmid.shared.runtime.bus import open_session
+from phasmid.shared.schema import dataflow as D
+from phasmid.shared.schema import messages as m
+from phasmid.shared.schema.keys import Keys
+from phasmid.shared.schema.topics import TOPICS
+from phasmid.shared.settings.config import build_config
 
 K = Keys("lauron")
 
@@ -52,8 +53,8 @@ def test_control_waits_for_its_paced_sources_or_else_for_the_clock():
 
 def test_the_topic_table_names_publishers_and_consumers_from_the_dataflow():
     t = {t.pattern: t for t in TOPICS}
-    assert t["legs/*/command"].publisher == "legs-motor, sweep"
-    assert "recorder" in t["viz/transforms"].publisher and "derived" in t["viz/transforms"].publisher
+    assert D.publisher_text(t["legs/*/command"]) == "legs-motor, sweep"
+    assert "recorder" in D.publisher_text(t["viz/transforms"]) and "derived" in D.publisher_text(t["viz/transforms"])
     assert ("sim", 1) in D.consumers_of("legs/*/command")
     assert ("legs-local", 1) in D.consumers_of("patterns/motivation")
 
@@ -81,7 +82,7 @@ def test_the_running_services_wait_for_and_publish_what_the_dataflow_declares(tm
 
 
 def test_the_loop_lag_is_the_longest_loop_of_waited_for_inputs_and_the_resend_window_covers_it():
-    from phasmid.shared.lockstep import RESEND_TICKS
+    from phasmid.shared.runtime.lockstep import RESEND_TICKS
 
     # sim -> braitenberg (0) -> control (1) -> patterns (1) -> legs-local (1) -> legs-motor (1) -> sim (1)
     assert D.loop_lag() == 5

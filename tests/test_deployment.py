@@ -11,7 +11,7 @@ import yaml
 
 from phasmid.cli.main import main
 from phasmid.cli.services import KNOWN
-from phasmid.shared.deployment import DeploymentError, load_deployment, role
+from phasmid.shared.settings.deployment import DeploymentError, load_deployment, role
 
 COMPOSE = Path(__file__).resolve().parent.parent / "compose.yaml"
 

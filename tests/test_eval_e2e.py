@@ -19,7 +19,7 @@ from phasmid.evaluation import figures as F
 from phasmid.evaluation.reader import Recording
 from phasmid.evaluation.report import evaluate
 from phasmid.evaluation.rundata import load
-from phasmid.shared.config import RecorderConfig
+from phasmid.shared.settings.config import RecorderConfig
 
 pytestmark = pytest.mark.e2e
 
@@ -143,8 +143,8 @@ def test_eval_of_a_cut_short_file_says_what_is_missing(runs, tmp_path):
 
 def test_eval_of_a_recording_without_leg_channels_states_what_is_missing(tmp_path):
     from phasmid.services.recorder.recording import Recording as Writer
-    from phasmid.shared import messages as m
-    from phasmid.shared.codec import encode
+    from phasmid.shared.runtime.codec import encode
+    from phasmid.shared.schema import messages as m
 
     path = tmp_path / "sim_only.mcap"
     with open(path, "wb") as f:

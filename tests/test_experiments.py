@@ -7,8 +7,8 @@ import pytest
 
 from phasmid.services.experiment.schedule import ScheduleRunner
 from phasmid.services.sim.run_length import RunLength
-from phasmid.shared import messages as m
-from phasmid.shared.experiment import Experiment, Step, load_experiment
+from phasmid.shared.schema import messages as m
+from phasmid.shared.settings.experiment import Experiment, Step, load_experiment
 
 
 def _end(end_tick: int, tick: int = 0) -> m.RunEnd:

@@ -17,8 +17,8 @@ from bus_client import BusClient
 from conftest import assert_nothing_left, free_port, phasmid_up, pid_of, processes_mentioning, stop_up
 
 from phasmid.cli.launcher import wait_listening
-from phasmid.shared import messages as m
-from phasmid.shared.config import build_config
+from phasmid.shared.schema import messages as m
+from phasmid.shared.settings.config import build_config
 
 pytestmark = pytest.mark.e2e
 

@@ -10,10 +10,10 @@ import pytest
 from bus_client import BusClient
 from mcap.reader import make_reader
 
-from phasmid.services.recorder.segments import segment_path
-from phasmid.shared import messages as m
-from phasmid.shared import robot as R
-from phasmid.shared.bus import open_session
+from phasmid.shared.recording.segments import segment_path
+from phasmid.shared.runtime.bus import open_session
+from phasmid.shared.schema import messages as m
+from phasmid.shared.world import robot as R
 
 pytestmark = pytest.mark.e2e
 
@@ -102,7 +102,7 @@ def test_sim_waits_for_a_missing_command_and_names_its_publisher(procs):
 
 
 def test_a_blocked_lockstep_wait_wakes_itself_without_a_message_on_the_bus_and_stops_at_once(procs):
-    """A lockstep wait blocks on its inputs' ring channel (shared/inbox.py); a watchdog wakes it
+    """A lockstep wait blocks on its inputs' ring channel (shared/runtime/inbox.py); a watchdog wakes it
     every 0.1 s with a nudge meant for this session only, so the sim, with no commander at all,
     keeps re-sending tick 0 and reporting its stall, no other process ever sees a nudge, and a
     SIGTERM ends the blocked wait at once."""
@@ -251,7 +251,7 @@ def test_every_payload_names_its_schema_in_the_zenoh_encoding(procs):
         procs.start("sim", "phasmid.services.sim", overrides=("time.max_ticks=20",))
         assert procs.wait_exit("sim", timeout=90) == 0, procs.log("sim")
         sub.undeclare()
-    # per-tick topics travel in bundles (shared/bundle.py); the rest one sample per message
+    # per-tick topics travel in bundles (shared/runtime/bundle.py); the rest one sample per message
     assert encodings["bundle/sim/sim"] == "application/json;phasmid.Bundle"
     assert encodings["bundle/sweep/legs-motor"] == "application/json;phasmid.Bundle"
     assert encodings["sim/world"] == "application/json;phasmid.WorldState"
@@ -277,11 +277,11 @@ def test_with_bundles_off_every_per_tick_payload_names_its_schema_in_the_zenoh_e
 
 def test_a_subscriber_callback_keeps_its_python_thread_state_from_one_message_to_the_next(procs):
     """Callbacks run on zenoh's receive threads; a fresh Python thread state per message cost a
-    16 KiB map and unmap each (shared/bus.py, keep_thread_state). A thread-local set in one
+    16 KiB map and unmap each (shared/runtime/bus.py, keep_thread_state). A thread-local set in one
     callback is still there in the next only if the state was kept."""
     import threading
 
-    from phasmid.shared.bus import subscribe
+    from phasmid.shared.runtime.bus import subscribe
 
     cfg = procs.config()
     local = threading.local()
@@ -334,7 +334,7 @@ def test_the_sim_waits_for_the_run_s_recorder_so_the_recording_starts_at_tick_0(
 
 
 def test_a_service_exempts_its_start_up_objects_from_garbage_collection(procs):
-    """Once announced, a process's modules and built models are frozen (shared/service.py,
+    """Once announced, a process's modules and built models are frozen (shared/runtime/service.py,
     freeze_startup): a full collection in the loop no longer walks them. Its status says how many."""
     procs.start("legs-motor", "phasmid.services.sweep", "--hold")
     procs.wait_alive("legs-motor")

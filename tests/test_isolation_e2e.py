@@ -92,8 +92,8 @@ def test_two_robots_on_one_router_walk_at_once_and_record_only_their_own_topics(
     from conftest import free_port, phasmid_up
     from mcap.reader import make_reader
 
-    from phasmid.services.recorder.segments import segments_of
-    from phasmid.shared import messages as m
+    from phasmid.shared.recording.segments import segments_of
+    from phasmid.shared.schema import messages as m
 
     port = free_port()
     ep = f"tcp/127.0.0.1:{port}"

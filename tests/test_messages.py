@@ -6,9 +6,11 @@ import json
 
 import pytest
 
-from phasmid.shared import messages as m
-from phasmid.shared.codec import Decoder, encode
-from phasmid.shared.keys import TOPICS, Keys, topic_for
+from phasmid.shared.runtime.codec import Decoder, encode
+from phasmid.shared.schema import messages as m
+from phasmid.shared.schema.dataflow import publisher_text
+from phasmid.shared.schema.keys import Keys
+from phasmid.shared.schema.topics import TOPICS, topic_for
 
 
 def test_decoder_names_the_path_and_value_of_a_wrong_field():
@@ -57,6 +59,6 @@ def test_foxglove_types_use_their_well_known_names_and_layout():
 def test_every_key_below_the_robot_maps_to_one_topic():
     k = Keys("lauron")
     assert topic_for(k.suffix(k.leg_command(3))).type is m.LegCommand
-    assert topic_for("legs/3/behaviour").publisher == "legs-local"
+    assert publisher_text(topic_for("legs/3/behaviour")) == "legs-local"
     assert topic_for("nothing/here") is None
     assert len({t.pattern for t in TOPICS}) == len(TOPICS)

@@ -8,8 +8,8 @@ import pytest
 
 from phasmid.services.legs.motor.executor import POPS, FastExecutor, NengoExecutor
 from phasmid.services.legs.motor.network import base_trajectories, describe, ideal_command
-from phasmid.shared import robot as R
-from phasmid.shared.config import GaitConfig, MotorConfig
+from phasmid.shared.settings.config import GaitConfig, MotorConfig
+from phasmid.shared.world import robot as R
 
 GAIT = GaitConfig()
 STAND = np.asarray(R.STANDING_POSE)
@@ -113,7 +113,7 @@ def test_base_trajectories_match_the_spec():
 def test_a_cached_network_is_the_one_the_builder_makes_and_a_warm_start_builds_nothing(tmp_path, monkeypatch):
     from phasmid.services.legs.motor.executor import build_model, built_parameters
     from phasmid.services.legs.motor.model_cache import leg_parameters
-    from phasmid.shared.config import build_config
+    from phasmid.shared.settings.config import build_config
 
     monkeypatch.setenv("PHASMID_CACHE_DIR", str(tmp_path))
     cfg = build_config(overrides=["run.seed=5"])
@@ -140,8 +140,8 @@ def test_a_cached_network_is_the_one_the_builder_makes_and_a_warm_start_builds_n
 
 def test_a_legs_stroke_centre_moves_its_rest_posture_along_the_stroke(tmp_path, monkeypatch):
     from phasmid.services.legs.motor.__main__ import MotorLayer
-    from phasmid.shared import messages as m
-    from phasmid.shared.config import build_config
+    from phasmid.shared.schema import messages as m
+    from phasmid.shared.settings.config import build_config
 
     monkeypatch.setenv("PHASMID_CACHE_DIR", str(tmp_path))
     cfg = build_config()

@@ -17,9 +17,9 @@ from conftest import free_port, phasmid_up, pid_of
 from mcap.reader import make_reader
 
 from phasmid.evaluation.reader import Recording, RecordingError
-from phasmid.services.recorder.segments import segment_path
-from phasmid.shared import messages as m
-from phasmid.shared.config import build_config
+from phasmid.shared.recording.segments import segment_path
+from phasmid.shared.schema import messages as m
+from phasmid.shared.settings.config import build_config
 
 pytestmark = pytest.mark.e2e
 

@@ -18,7 +18,7 @@ from bus_client import BusClient
 from mcap.reader import make_reader
 from mcap.writer import Writer
 
-from phasmid.shared import messages as m
+from phasmid.shared.schema import messages as m
 
 pytestmark = pytest.mark.e2e
 

@@ -8,7 +8,7 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 
-from phasmid.shared import robot as R
+from phasmid.shared.world import robot as R
 
 
 def test_urdf_has_26_actuated_joints_within_the_spec_limits():
@@ -131,7 +131,7 @@ def test_the_sensed_stroke_follows_the_primitives_in_swing_and_stance():
     from phasmid.services.legs.local.kinematics import feet_in_body_frame, sensed_strokes, stroke_scales
     from phasmid.services.legs.local.leg import stroke_of
     from phasmid.services.legs.motor.network import ideal_command
-    from phasmid.shared.config import GaitConfig
+    from phasmid.shared.settings.config import GaitConfig
 
     gait = GaitConfig()
     scales = stroke_scales(gait.protraction, gait.straight_stroke)

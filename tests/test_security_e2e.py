@@ -13,7 +13,7 @@ import pytest
 from bus_client import BusClient
 from conftest import assert_nothing_left, free_port, phasmid_up, stop_up
 
-from phasmid.shared.config import build_config
+from phasmid.shared.settings.config import build_config
 
 pytestmark = pytest.mark.e2e
 
@@ -36,7 +36,7 @@ IDENTITY = '{{ transport: {{ auth: {{ usrpwd: {{ user: "{user}", password: "{use
 
 
 def _x(bus: BusClient) -> float:
-    from phasmid.shared import messages as m
+    from phasmid.shared.schema import messages as m
 
     return bus.last("sim/pose", m.BodyPose).pose.position.x
 

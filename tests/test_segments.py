@@ -12,8 +12,8 @@ from phasmid.evaluation.health import health
 from phasmid.evaluation.reader import Recording, RecordingError
 from phasmid.evaluation.report import evaluate
 from phasmid.services.recorder.recording import Recording as Writer
-from phasmid.services.recorder.recover import recover
-from phasmid.services.recorder.segments import (
+from phasmid.shared.recording.recover import recover
+from phasmid.shared.recording.segments import (
     SegmentError,
     base_path,
     group,
@@ -23,8 +23,8 @@ from phasmid.services.recorder.segments import (
     segments_of,
     split,
 )
-from phasmid.shared import messages as m
-from phasmid.shared.codec import encode
+from phasmid.shared.runtime.codec import encode
+from phasmid.shared.schema import messages as m
 
 CLOCK = "phasmid/lauron/sim/clock"
 

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 from phasmid.services.sim.simulation import standing_if_stale
-from phasmid.shared import messages as m
-from phasmid.shared import robot as R
+from phasmid.shared.schema import messages as m
+from phasmid.shared.world import robot as R
 
 
 def _cmd(leg: int, tick: int) -> m.LegCommand:

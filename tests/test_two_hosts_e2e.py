@@ -17,7 +17,7 @@ from mcap.reader import make_reader
 from netns import can_make_namespaces, namespaces_left, two_hosts
 
 from phasmid.evaluation.reader import Recording
-from phasmid.services.recorder.segments import segments_of
+from phasmid.shared.recording.segments import segments_of
 
 pytestmark = [pytest.mark.e2e,
               pytest.mark.skipif(can_make_namespaces() is not None, reason=str(can_make_namespaces()))]

@@ -18,7 +18,7 @@ from conftest import free_port, phasmid_up, stop_up
 from foxglove_client import watch
 from foxglove_schemas import descriptor, problems
 
-from phasmid.shared.config import build_config
+from phasmid.shared.settings.config import build_config
 
 pytestmark = pytest.mark.e2e
 

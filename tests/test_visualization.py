@@ -13,10 +13,10 @@ from foxglove_schemas import descriptor, parse_path, problems, resolves
 
 from phasmid.cli import layout as L
 from phasmid.services.view.bridge import Bridge
-from phasmid.shared import messages as m
-from phasmid.shared import robot as R
-from phasmid.shared import visualization as V
-from phasmid.shared.keys import TOPICS, topic_for
+from phasmid.shared.recording import visualization as V
+from phasmid.shared.schema import messages as m
+from phasmid.shared.schema.topics import TOPICS, topic_for
+from phasmid.shared.world import robot as R
 
 P = "phasmid/lauron/"
 
@@ -287,7 +287,7 @@ def test_every_layout_topic_is_a_declared_topic_of_the_robot():
 
 
 def test_recent_ticks_know_a_copy_within_the_window_and_anything_older():
-    from phasmid.shared.recent_ticks import RecentTicks
+    from phasmid.shared.runtime.recent_ticks import RecentTicks
 
     r = RecentTicks(window=4)
     assert [r.seen(t) for t in (0, 1, 1, 3, 2, 0)] == [False, False, True, False, False, True]

@@ -18,8 +18,8 @@ from conftest import free_port, phasmid_up
 from phasmid.evaluation.metrics import load_series
 from phasmid.evaluation.reader import Recording
 from phasmid.services.legs.motor.network import base_trajectories, lift_value
-from phasmid.shared import robot as R
-from phasmid.shared.config import GaitConfig
+from phasmid.shared.settings.config import GaitConfig
+from phasmid.shared.world import robot as R
 
 pytestmark = pytest.mark.e2e
 GAIT = GaitConfig()

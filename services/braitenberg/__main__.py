@@ -15,10 +15,10 @@ from __future__ import annotations
 
 import sys
 
-from phasmid.shared import messages as m
-from phasmid.shared.lockstep import Participant, node_inputs
-from phasmid.shared.process_args import ensure_runtime_dir, parse_service_args
-from phasmid.shared.service import Service
+from phasmid.shared.runtime.lockstep import Participant, node_inputs
+from phasmid.shared.runtime.process_args import ensure_runtime_dir, parse_service_args
+from phasmid.shared.runtime.service import Service
+from phasmid.shared.schema import messages as m
 
 from .circuit import BraitenbergCircuit, command
 from .vision import Fractions, fractions, frame_problem

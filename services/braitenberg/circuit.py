@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from phasmid.shared.config import BraitenbergConfig
+from phasmid.shared.settings.config import BraitenbergConfig
 
 from .vision import Fractions
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from phasmid.shared import messages as m
+from phasmid.shared.schema import messages as m
 
 MIN_SATURATION = 30 / 255  # the reference circuit's thresholds
 MIN_VALUE = 30 / 255

@@ -12,10 +12,10 @@ from __future__ import annotations
 import sys
 import threading
 
-from phasmid.shared import messages as m
-from phasmid.shared.node import run_lockstep
-from phasmid.shared.process_args import parse_service_args
-from phasmid.shared.service import Service
+from phasmid.shared.runtime.node import run_lockstep
+from phasmid.shared.runtime.process_args import parse_service_args
+from phasmid.shared.runtime.service import Service
+from phasmid.shared.schema import messages as m
 
 from .arbiter import Arbiter
 

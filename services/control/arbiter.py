@@ -7,8 +7,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from phasmid.shared import messages as m
-from phasmid.shared.config import ControlConfig
+from phasmid.shared.schema import messages as m
+from phasmid.shared.settings.config import ControlConfig
 
 
 @dataclass

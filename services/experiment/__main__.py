@@ -12,11 +12,11 @@ import sys
 
 import msgspec
 
-from phasmid.shared import messages as m
-from phasmid.shared.experiment import ExperimentError, load_experiment, with_speed
-from phasmid.shared.node import run_lockstep
-from phasmid.shared.process_args import parse_service_args
-from phasmid.shared.service import Service
+from phasmid.shared.runtime.node import run_lockstep
+from phasmid.shared.runtime.process_args import parse_service_args
+from phasmid.shared.runtime.service import Service
+from phasmid.shared.schema import messages as m
+from phasmid.shared.settings.experiment import ExperimentError, load_experiment, with_speed
 
 from .schedule import ScheduleRunner
 

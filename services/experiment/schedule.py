@@ -5,10 +5,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from phasmid.shared import messages as m
-from phasmid.shared import robot as R
-from phasmid.shared.experiment import Step
-from phasmid.shared.world import surface_distance
+from phasmid.shared.schema import messages as m
+from phasmid.shared.settings.experiment import Step
+from phasmid.shared.world import robot as R
+from phasmid.shared.world.world import surface_distance
 
 
 @dataclass

@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import sys
 
-from phasmid.shared import robot as R
-from phasmid.shared.node import run_lockstep
-from phasmid.shared.process_args import parse_service_args
-from phasmid.shared.service import Service
+from phasmid.shared.runtime.node import run_lockstep
+from phasmid.shared.runtime.process_args import parse_service_args
+from phasmid.shared.runtime.service import Service
+from phasmid.shared.world import robot as R
 
 from .coordinator import Coordinator
 

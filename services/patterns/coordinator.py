@@ -12,11 +12,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from phasmid.shared import messages as m
-from phasmid.shared import robot as R
-from phasmid.shared.behaviour import Behaviour, step_complementary
-from phasmid.shared.config import GaitConfig, PatternsConfig
-from phasmid.shared.patterns import PATTERN_NAMES
+from phasmid.shared.model.behaviour import Behaviour, step_complementary
+from phasmid.shared.model.patterns import PATTERN_NAMES
+from phasmid.shared.schema import messages as m
+from phasmid.shared.settings.config import GaitConfig, PatternsConfig
+from phasmid.shared.world import robot as R
 
 from .odometry import LegOdometry
 from .registry import make_patterns

@@ -6,8 +6,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from phasmid.shared import messages as m
-from phasmid.shared import robot as R
+from phasmid.shared.schema import messages as m
+from phasmid.shared.world import robot as R
 
 
 def leg_done(b: m.LegBehaviour | None, phase: str, done_below: float) -> bool:

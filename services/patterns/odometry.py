@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from phasmid.shared import messages as m
+from phasmid.shared.schema import messages as m
 
 
 @dataclass

@@ -9,9 +9,9 @@ from __future__ import annotations
 
 from typing import Protocol
 
-from phasmid.shared import messages as m
-from phasmid.shared import robot as R
-from phasmid.shared.patterns import PATTERN_NAMES
+from phasmid.shared.model.patterns import PATTERN_NAMES
+from phasmid.shared.schema import messages as m
+from phasmid.shared.world import robot as R
 
 from .cpg import CpgTripod, mean_reflection
 

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from phasmid.shared import robot as R
-from phasmid.shared import stroke_rate
+from phasmid.shared.model import stroke_rate
+from phasmid.shared.world import robot as R
 
 
 def target_step_widths(direction: str, turn: float) -> list[float]:

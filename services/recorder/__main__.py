@@ -24,16 +24,16 @@ from pathlib import Path
 
 import zenoh
 
-from phasmid.shared import robot as R
-from phasmid.shared.bundle import Unpacker
-from phasmid.shared.config import config_to_json
-from phasmid.shared.process_args import parse_service_args
-from phasmid.shared.run_config import identity
-from phasmid.shared.service import Service
-from phasmid.shared.visualization import SceneDeriver
+from phasmid.shared.recording.segments import base_path, open_next_segment
+from phasmid.shared.recording.visualization import SceneDeriver
+from phasmid.shared.runtime.bundle import Unpacker
+from phasmid.shared.runtime.process_args import parse_service_args
+from phasmid.shared.runtime.service import Service
+from phasmid.shared.settings.config import config_to_json
+from phasmid.shared.settings.run_config import identity
+from phasmid.shared.world import robot as R
 
 from .recording import Recording, format_report
-from .segments import base_path, open_next_segment
 
 DRAIN_QUIET = 0.3  # s without a new sample after a stop request before the file is closed
 DRAIN_MAX = 3.0  # s after a stop request at most, even while samples keep coming

@@ -18,11 +18,13 @@ import msgspec
 from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import CompressionType, Writer
 
-from phasmid.shared import messages as m
-from phasmid.shared.codec import Decoder, Rejection
-from phasmid.shared.keys import ROOT, topic_for
-from phasmid.shared.recent_ticks import RecentTicks
-from phasmid.shared.visualization import SceneDeriver
+from phasmid.shared.recording.visualization import SceneDeriver
+from phasmid.shared.runtime.codec import Decoder, Rejection
+from phasmid.shared.runtime.recent_ticks import RecentTicks
+from phasmid.shared.schema import messages as m
+from phasmid.shared.schema.dataflow import publisher_text
+from phasmid.shared.schema.keys import ROOT
+from phasmid.shared.schema.topics import topic_for
 
 _COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
 
@@ -102,7 +104,7 @@ class Recording:
             topic = topic_for(key[len(self.prefix):]) if key.startswith(self.prefix) else None
             schema_id = self._schema_id(topic.type) if topic else 0
             cid = self.writer.register_channel(topic=key, message_encoding=MessageEncoding.JSON, schema_id=schema_id,
-                                               metadata={"publisher": topic.publisher if topic else "unknown"})
+                                               metadata={"publisher": publisher_text(topic) if topic else "unknown"})
             stats = ChannelStats(channel_id=cid, per_tick=bool(topic and topic.per_tick),
                                  one_per_tick=bool(topic and topic.one_per_tick), type=topic.type if topic else None)
             self.channels[key] = stats

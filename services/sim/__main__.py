@@ -17,12 +17,12 @@ from threading import Event
 
 import zenoh
 
-from phasmid.shared import messages as m
-from phasmid.shared.codec import Decoder, encode
-from phasmid.shared.lockstep import Participant, node_inputs
-from phasmid.shared.process_args import ensure_runtime_dir, parse_service_args
-from phasmid.shared.service import Service
-from phasmid.shared.world import WorldError, load_world
+from phasmid.shared.runtime.codec import Decoder, encode
+from phasmid.shared.runtime.lockstep import Participant, node_inputs
+from phasmid.shared.runtime.process_args import ensure_runtime_dir, parse_service_args
+from phasmid.shared.runtime.service import Service
+from phasmid.shared.schema import messages as m
+from phasmid.shared.world.world import WorldError, load_world
 
 from .run_length import RunLength
 from .simulation import Simulation, standing_if_stale, urdf_text

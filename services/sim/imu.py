@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from phasmid.shared import messages as m
-from phasmid.shared.config import ImuConfig
+from phasmid.shared.schema import messages as m
+from phasmid.shared.settings.config import ImuConfig
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
 IMU_SEED_STREAM = 7  # the IMU's own stream of the run's seed (independent of the other sources)

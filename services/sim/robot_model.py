@@ -1,4 +1,4 @@
-"""The hexapod in SAPIEN: loaded from the URDF of shared/robot.py, position drives on all joints."""
+"""The hexapod in SAPIEN: loaded from the URDF of shared/world/robot.py, position drives on all joints."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import tempfile
 import numpy as np
 import sapien
 
-from phasmid.shared import robot as R
-from phasmid.shared.config import SimConfig
+from phasmid.shared.settings.config import SimConfig
+from phasmid.shared.world import robot as R
 
 ROBOT_COLLISION_ID = 0x5EED & 0xFFFF  # collision "id group" shared by the robot's shapes: no self-collision
 _DECIMALS = 6  # joint values are published rounded to 1 µrad: compact JSON, still deterministic

@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from phasmid.shared import messages as m
+from phasmid.shared.schema import messages as m
 
 
 class RunLength:

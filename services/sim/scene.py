@@ -7,8 +7,8 @@ from collections.abc import Callable
 import numpy as np
 import sapien
 
-from phasmid.shared.config import TimeConfig
-from phasmid.shared.messages import WorldObject
+from phasmid.shared.schema.messages import WorldObject
+from phasmid.shared.settings.config import TimeConfig
 
 _UPRIGHT = [0.7071068, 0.0, -0.7071068, 0.0]  # rotates PhysX's +x (cylinder/plane axis) onto +z
 _GROUND_COLOR = [0.45, 0.5, 0.42, 1.0]

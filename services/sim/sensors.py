@@ -8,8 +8,8 @@ from dataclasses import dataclass
 import numpy as np
 import sapien
 
-from phasmid.shared import robot as R
-from phasmid.shared.config import CameraConfig
+from phasmid.shared.settings.config import CameraConfig
+from phasmid.shared.world import robot as R
 
 # A foot is "in contact" above this normal force. Physics reports pairs that are merely within
 # the contact offset with zero impulse (docs/robot.md, sensors); 1 N ignores those and a grazing touch.

@@ -7,10 +7,10 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from phasmid.shared import messages as m
-from phasmid.shared import robot as R
-from phasmid.shared.config import Config
-from phasmid.shared.world import World
+from phasmid.shared.schema import messages as m
+from phasmid.shared.settings.config import Config
+from phasmid.shared.world import robot as R
+from phasmid.shared.world.world import World
 
 from .imu import Imu
 from .robot_model import RobotModel

@@ -11,11 +11,11 @@ from __future__ import annotations
 import math
 import sys
 
-from phasmid.shared import messages as m
-from phasmid.shared import robot as R
-from phasmid.shared.node import run_lockstep
-from phasmid.shared.process_args import parse_service_args
-from phasmid.shared.service import Service
+from phasmid.shared.runtime.node import run_lockstep
+from phasmid.shared.runtime.process_args import parse_service_args
+from phasmid.shared.runtime.service import Service
+from phasmid.shared.schema import messages as m
+from phasmid.shared.world import robot as R
 
 LIFT_BETA = 0.5  # rad added to beta at the top of a lift (stays inside the limit 2.2166)
 LIFT_GAMMA = 0.5  # rad taken from gamma (folds the knee)

@@ -14,10 +14,10 @@ import time
 
 import zenoh
 
-from phasmid.shared import robot as R
-from phasmid.shared.bundle import Unpacker
-from phasmid.shared.process_args import parse_service_args
-from phasmid.shared.service import Service
+from phasmid.shared.runtime.bundle import Unpacker
+from phasmid.shared.runtime.process_args import parse_service_args
+from phasmid.shared.runtime.service import Service
+from phasmid.shared.world import robot as R
 
 from .bridge import Bridge, ChannelLike
 

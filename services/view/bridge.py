@@ -3,7 +3,7 @@
 Every key under ``phasmid/<robot>/`` becomes a Foxglove channel of the same name, JSON-encoded
 with the JSON Schema the recorder writes for it (so a live view and a recording look the same to
 Foxglove and one layout serves both). Payloads are forwarded as they came, never re-encoded.
-The ``viz/*`` channels are derived here (shared/visualization.py) from ``sim/joints``,
+The ``viz/*`` channels are derived here (shared/recording/visualization.py) from ``sim/joints``,
 ``sim/pose``, ``sim/world`` and ``log/*``; ``viz/*`` keys found on the bus (a replayed recording)
 are not forwarded, since they would duplicate the derived ones.
 """
@@ -17,12 +17,13 @@ from typing import Protocol
 
 import msgspec
 
-from phasmid.shared import messages as m
-from phasmid.shared import robot as R
-from phasmid.shared.codec import Decoder, Rejection
-from phasmid.shared.keys import ROOT, TOPICS, topic_for
-from phasmid.shared.recent_ticks import RecentTicks
-from phasmid.shared.visualization import SceneDeriver
+from phasmid.shared.recording.visualization import SceneDeriver
+from phasmid.shared.runtime.codec import Decoder, Rejection
+from phasmid.shared.runtime.recent_ticks import RecentTicks
+from phasmid.shared.schema import messages as m
+from phasmid.shared.schema.keys import ROOT
+from phasmid.shared.schema.topics import TOPICS, topic_for
+from phasmid.shared.world import robot as R
 
 
 class _Tick(msgspec.Struct):  # what the bridge reads of a per-tick payload it does not decode

@@ -13,14 +13,14 @@ import sys
 
 import numpy as np
 
-from phasmid.shared import messages as m
-from phasmid.shared import robot as R
-from phasmid.shared.behaviour import step_complementary
-from phasmid.shared.config import Config
-from phasmid.shared.node import run_lockstep
-from phasmid.shared.process_args import parse_service_args
-from phasmid.shared.service import Service
-from phasmid.shared.stroke_rate import approach
+from phasmid.shared.model.behaviour import step_complementary
+from phasmid.shared.model.stroke_rate import approach
+from phasmid.shared.runtime.node import run_lockstep
+from phasmid.shared.runtime.process_args import parse_service_args
+from phasmid.shared.runtime.service import Service
+from phasmid.shared.schema import messages as m
+from phasmid.shared.settings.config import Config
+from phasmid.shared.world import robot as R
 
 from .cruse import Neighbours
 from .kinematics import feet_in_body_frame, sensed_strokes, stroke_scales

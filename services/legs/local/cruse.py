@@ -25,8 +25,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from phasmid.shared import messages as m
-from phasmid.shared.config import PatternsConfig
+from phasmid.shared.schema import messages as m
+from phasmid.shared.settings.config import PatternsConfig
 
 POSTERIOR = {0: 2, 2: 4, 1: 3, 3: 5}  # the posterior neighbour on the same side
 ANTERIOR = {v: k for k, v in POSTERIOR.items()}

@@ -9,7 +9,7 @@ import math
 import numpy as np
 from numba import njit
 
-from phasmid.shared import robot as R
+from phasmid.shared.world import robot as R
 
 _AXES = np.array([[R._S, 0.0, -R._S], [R._S, 0.0, R._S], [0.0, -1.0, 0.0], [0.0, -1.0, 0.0]])
 _OFFSETS = np.array([0.0, 0.0, R.BETA_ZERO_ELEVATION, R.GAMMA_ZERO_ELEVATION])

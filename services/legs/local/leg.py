@@ -39,8 +39,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from phasmid.shared.behaviour import Behaviour, step_complementary
-from phasmid.shared.config import GaitConfig
+from phasmid.shared.model.behaviour import Behaviour, step_complementary
+from phasmid.shared.settings.config import GaitConfig
 
 # Reflection of a swing whose end came without ground contact: just above "done", so the
 # patterns keep waiting for the late touch-down, and low enough that the primitive (u = 0.97)

@@ -17,10 +17,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import ClassVar
 
-from phasmid.shared.behaviour import Behaviour
-from phasmid.shared.config import GaitConfig, PatternsConfig
-from phasmid.shared.messages import LegMotivation
-from phasmid.shared.patterns import PATTERN_NAMES
+from phasmid.shared.model.behaviour import Behaviour
+from phasmid.shared.model.patterns import PATTERN_NAMES
+from phasmid.shared.schema.messages import LegMotivation
+from phasmid.shared.settings.config import GaitConfig, PatternsConfig
 
 from .cruse import CruseRules, Neighbours, lifting_first, ready_to_lift
 from .leg import LegBehaviours

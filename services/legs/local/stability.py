@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import math
 
-from phasmid.shared import messages as m
-from phasmid.shared import robot as R
+from phasmid.shared.schema import messages as m
+from phasmid.shared.world import robot as R
 
 Point = tuple[float, float]
 

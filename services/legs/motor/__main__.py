@@ -15,12 +15,12 @@ from collections.abc import Callable
 
 import numpy as np
 
-from phasmid.shared import messages as m
-from phasmid.shared import robot as R
-from phasmid.shared.config import Config
-from phasmid.shared.node import run_lockstep
-from phasmid.shared.process_args import parse_service_args
-from phasmid.shared.service import Service
+from phasmid.shared.runtime.node import run_lockstep
+from phasmid.shared.runtime.process_args import parse_service_args
+from phasmid.shared.runtime.service import Service
+from phasmid.shared.schema import messages as m
+from phasmid.shared.settings.config import Config
+from phasmid.shared.world import robot as R
 
 from .executor import POPS, FastExecutor, NengoExecutor
 from .model_cache import leg_parameters

@@ -23,8 +23,8 @@ import msgspec
 import nengo
 import numpy as np
 
-from phasmid.shared import robot as R
-from phasmid.shared.config import Config
+from phasmid.shared.settings.config import Config
+from phasmid.shared.world import robot as R
 
 from . import executor, network
 from .executor import Parameters, build_model, built_parameters

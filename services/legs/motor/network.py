@@ -36,8 +36,8 @@ from dataclasses import dataclass, field
 import nengo
 import numpy as np
 
-from phasmid.shared import robot as R
-from phasmid.shared.config import GaitConfig, MotorConfig
+from phasmid.shared.settings.config import GaitConfig, MotorConfig
+from phasmid.shared.world import robot as R
 
 KINDS = ("swing", "stance")
 POPULATIONS = ("u", "f", "plus", "minus", "lift")

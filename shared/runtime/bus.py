@@ -18,12 +18,13 @@ from typing import Any, TypeVar
 
 import zenoh
 
-from . import bundle
-from . import messages as m
-from .codec import Decoder, Rejection, encode
-from .config import BusConfig, ConfigError
-from .keys import ROOT, Keys, keys_of, topic_for
-from .timing import Sections
+from phasmid.shared.runtime import bundle
+from phasmid.shared.runtime.codec import Decoder, Rejection, encode
+from phasmid.shared.runtime.timing import Sections
+from phasmid.shared.schema import messages as m
+from phasmid.shared.schema.keys import ROOT, Keys, keys_of
+from phasmid.shared.schema.topics import topic_for
+from phasmid.shared.settings.config import BusConfig, ConfigError
 
 T = TypeVar("T")
 RejectFn = Callable[[str, Rejection], None]
@@ -236,7 +237,7 @@ def subscribe(session: zenoh.Session, key: str, t: type[T], on_message: Callable
               bundles: bool = True) -> list[zenoh.Subscriber]:
     """Subscribe to ``key`` (may be a wildcard); valid messages go to ``on_message(key, msg)``
     (decoding time charged to ``sections`` as ``decode``), whether they come as samples of their
-    own or (``bundles``) inside the bundles of the nodes that publish them (shared/bundle.py).
+    own or (``bundles``) inside the bundles of the nodes that publish them (shared/runtime/bundle.py).
     Undeclare every subscriber returned."""
     decoder = Decoder(t, max_payload)
 
@@ -272,7 +273,7 @@ def subscribe_bundles(session: zenoh.Session, keys: Keys, key_expr: str, decoder
     return session.declare_subscriber(key_expr, zenoh.handlers.Callback(on_bundle, indirect=False))
 
 
-NUDGE = b"phasmid-inbox-nudge"  # the attachment of a session-local sample that wakes a blocked wait (shared/inbox.py)
+NUDGE = b"phasmid-inbox-nudge"  # the attachment of a session-local sample that wakes a blocked wait (shared/runtime/inbox.py)
 
 
 def is_nudge(sample: zenoh.Sample) -> bool:

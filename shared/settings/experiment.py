@@ -34,9 +34,9 @@ from typing import Annotated, Literal
 import msgspec
 from msgspec import Meta, Struct
 
-from .messages import ControlCommand, PatternName, WorldObject
+from phasmid.shared.schema.messages import ControlCommand, PatternName, WorldObject
 
-EXPERIMENTS_DIR = Path(__file__).resolve().parent.parent / "experiments"
+EXPERIMENTS_DIR = Path(__file__).resolve().parents[2] / "experiments"
 
 
 class Start(Struct, forbid_unknown_fields=True):

@@ -1,5 +1,5 @@
 """Recognising re-sent lockstep messages: a waiting participant re-publishes its last ticks
-(shared/lockstep.py), so the recorder and the view see some (key, tick) pairs twice and keep
+(shared/runtime/lockstep.py), so the recorder and the view see some (key, tick) pairs twice and keep
 the first copy."""
 
 from __future__ import annotations

@@ -16,8 +16,8 @@ from typing import Annotated, Any, Literal
 import msgspec
 from msgspec import Meta, Struct
 
-from .messages import WorldObject
-from .patterns import PatternName
+from phasmid.shared.model.patterns import PatternName
+from phasmid.shared.schema.messages import WorldObject
 
 PositiveFloat = Annotated[float, Meta(gt=0)]
 NonNegFloat = Annotated[float, Meta(ge=0)]
@@ -148,7 +148,7 @@ class RecorderConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     compression: Literal["zstd", "lz4", "none"] = "zstd"
     chunk_size: PositiveInt = 256 * 1024
     # Derive Foxglove's viz/* channels (transforms, joints by name, scene, log;
-    # shared/visualization.py) so a recording opens in 3D...
+    # shared/recording/visualization.py) so a recording opens in 3D...
     viz: bool = True
     # ...with the transforms and joints on every n-th tick: 2 (50 Hz, smooth in Foxglove's 3D
     # panel) halves what they cost the loop: every tick took the recorder 1.46 against 1.00 ms of
@@ -171,7 +171,7 @@ class GaitConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     # Yaw amplitude of the stroke, rad each way (the lab's values: alpha/delta +-0.25 each = +-0.35 rad yaw;
     # we keep +-0.2 rad yaw: ~0.16 m stroke at the middle legs, and no leg collides with its neighbour).
     protraction: Annotated[float, Meta(gt=0, le=0.6)] = 0.2
-    # 1: the feet move straight fore-aft, all alike (shared/robot.py, fore_aft_joints); 0: each
+    # 1: the feet move straight fore-aft, all alike (shared/world/robot.py, fore_aft_joints); 0: each
     # leg only yaws, its foot on an arc about its mount (what the paper's primitives do); between:
     # a blend. 0.5: with a middle leg lost Cruse drifted sideways 4-6 % of the distance (0 arc:
     # 45-48 %), and its 60 s circle made 1.39 turns (1: 0.91, below the experiment's 1; 0: 1.74):

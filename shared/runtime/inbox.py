@@ -26,11 +26,11 @@ from typing import Any
 
 import zenoh
 
-from . import bundle
-from .bundle import Unpacker
-from .bus import NUDGE, deliver, is_nudge
-from .codec import Decoder
-from .service import Service
+from phasmid.shared.runtime import bundle
+from phasmid.shared.runtime.bundle import Unpacker
+from phasmid.shared.runtime.bus import NUDGE, deliver, is_nudge
+from phasmid.shared.runtime.codec import Decoder
+from phasmid.shared.runtime.service import Service
 
 NUDGE_AFTER = 0.1  # s a blocked wait goes without a look at stopping, re-sends and stalls
 # Samples queued per subscription; a ring drops the oldest when full, so a participant that is not
@@ -42,7 +42,7 @@ RING_CAPACITY = 512
 @dataclass(frozen=True)
 class InboxGroup:
     """One subscription of an inbox: its key expression and the input keys it covers with their
-    message types; ``bundle``: it receives bundles (shared/bundle.py) whose items are those keys."""
+    message types; ``bundle``: it receives bundles (shared/runtime/bundle.py) whose items are those keys."""
 
     subscription: str
     keys: tuple[tuple[str, type], ...]

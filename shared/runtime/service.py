@@ -28,13 +28,13 @@ from typing import Any, TypeVar
 
 import zenoh
 
-from . import messages as m
-from .bus import AliveWatch, TypedPublisher, open_session, subscribe, subscribe_bundles
-from .codec import Decoder, Rejection
-from .config import Config
-from .keys import Keys
-from .run_config import identity
-from .timing import Sections
+from phasmid.shared.runtime.bus import AliveWatch, TypedPublisher, open_session, subscribe, subscribe_bundles
+from phasmid.shared.runtime.codec import Decoder, Rejection
+from phasmid.shared.runtime.timing import Sections
+from phasmid.shared.schema import messages as m
+from phasmid.shared.schema.keys import Keys
+from phasmid.shared.settings.config import Config
+from phasmid.shared.settings.run_config import identity
 
 T = TypeVar("T")
 
@@ -62,7 +62,7 @@ class Service:
         self.stop_event = threading.Event()
         self.status: dict[str, Any] = {}
         self.counters: dict[str, int] = {"rejected": 0}
-        self.sections = Sections()  # where this process's time per tick goes (shared/timing.py)
+        self.sections = Sections()  # where this process's time per tick goes (shared/runtime/timing.py)
         self.started = time.time()
         self._install_signals = install_signals
         self._session: zenoh.Session | None = None

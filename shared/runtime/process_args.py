@@ -1,6 +1,6 @@
 """The command line every service process shares: configuration file, overrides, process name.
 
-A service fetches the run's configuration from the bus at start (``shared/run_config.py``):
+A service fetches the run's configuration from the bus at start (``shared/settings/run_config.py``):
 its launcher gives it only the way onto the bus (``--bus-json``) and the digest to expect. A
 user starting a service by hand may give ``--config FILE`` and ``--set section.key=value``;
 those must then agree with the configuration the run serves, if one is served.
@@ -17,8 +17,8 @@ from pathlib import Path
 
 import msgspec
 
-from .config import Config, ConfigError, build_config, config_from_json
-from .run_config import FETCH_EXPECTED_WITHIN, FETCH_OPTIONAL_WITHIN, ConfigMismatch, fetch, join
+from phasmid.shared.settings.config import Config, ConfigError, build_config, config_from_json
+from phasmid.shared.settings.run_config import FETCH_EXPECTED_WITHIN, FETCH_OPTIONAL_WITHIN, ConfigMismatch, fetch, join
 
 
 def ensure_runtime_dir() -> None:

@@ -20,9 +20,9 @@ from pathlib import Path
 import msgspec
 from msgspec import Struct
 
-from .messages import WorldObject
+from phasmid.shared.schema.messages import WorldObject
 
-WORLDS_DIR = Path(__file__).resolve().parent.parent / "experiments" / "worlds"
+WORLDS_DIR = Path(__file__).resolve().parents[2] / "experiments" / "worlds"
 
 
 class World(Struct, kw_only=True, forbid_unknown_fields=True):

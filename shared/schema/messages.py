@@ -17,7 +17,7 @@ from typing import Annotated, Any, ClassVar, Literal
 import msgspec
 from msgspec import Meta, Struct
 
-from .patterns import PatternName
+from phasmid.shared.model.patterns import PatternName
 
 Tick = Annotated[int, Meta(ge=0)]
 Stamp = Annotated[float, Meta(ge=0)]

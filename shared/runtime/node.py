@@ -1,4 +1,4 @@
-"""The shape every lockstep service shares: its inputs from the dataflow (shared/dataflow.py),
+"""The shape every lockstep service shares: its inputs from the dataflow (shared/schema/dataflow.py),
 its outputs declared, the liveliness token, then one step per tick.
 
 A service describes its work as ``step(tick, stamp, inputs)`` returning the (key, message) pairs
@@ -12,8 +12,8 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable
 from typing import Any
 
-from .lockstep import Participant, node_inputs
-from .service import Service
+from phasmid.shared.runtime.lockstep import Participant, node_inputs
+from phasmid.shared.runtime.service import Service
 
 Step = Callable[[int, float, dict[str, Any]], Iterable[tuple[str, Any]]]
 

@@ -24,8 +24,8 @@ from typing import Any, Final
 
 import numpy as np
 
-from . import messages as m
-from . import robot as R
+from phasmid.shared.schema import messages as m
+from phasmid.shared.world import robot as R
 
 WORLD_FRAME: Final = "world"
 CAMERA_FRAME: Final = "head_camera"  # CameraImage.frame_id

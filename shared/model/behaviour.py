@@ -14,7 +14,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from .messages import BehaviourTrace
+from phasmid.shared.schema.messages import BehaviourTrace
 
 
 def _clip01(x: float) -> float:

@@ -19,8 +19,9 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Final, Literal
 
-from . import robot as R
-from .keys import TOPICS, Keys, topic_for
+from phasmid.shared.schema.keys import Keys
+from phasmid.shared.schema.topics import TOPICS, Topic, topic_for
+from phasmid.shared.world import robot as R
 
 Legs = Literal["all", "own", "others"]
 
@@ -132,6 +133,12 @@ def publishers_of(pattern: str) -> list[str]:
     if pattern in OTHER_PUBLISHERS:
         names.append(OTHER_PUBLISHERS[pattern])
     return names
+
+
+def publisher_text(t: Topic) -> str:
+    """Who publishes a topic, for people (``phasmid topics``, the recorder's channel metadata)."""
+    names = ", ".join(publishers_of(t.pattern)) or "unknown"
+    return f"{names}, and phasmid view (derived)" if t.derived else names
 
 
 def consumers_of(pattern: str) -> list[tuple[str, int | None]]:

@@ -22,12 +22,13 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
-from . import bundle, dataflow
-from .bus import TypedPublisher
-from .codec import encode
-from .inbox import Inbox, InboxGroup
-from .keys import topic_for
-from .service import Service
+from phasmid.shared.runtime import bundle
+from phasmid.shared.runtime.bus import TypedPublisher
+from phasmid.shared.runtime.codec import encode
+from phasmid.shared.runtime.inbox import Inbox, InboxGroup
+from phasmid.shared.runtime.service import Service
+from phasmid.shared.schema import dataflow
+from phasmid.shared.schema.topics import topic_for
 
 # Ticks of outputs kept for re-sending: a stuck consumer lets its publisher run at most this many
 # ticks ahead (dataflow.loop_lag), so what it waits for is always among them. Three, the one-tick
@@ -91,7 +92,7 @@ class Participant:
         carried: dict[str, list[Input]] = {}  # bundle key expression -> the inputs its bundles carry
         for i in inputs:
             t = topic_for(i.key[len(prefix):]) if i.key.startswith(prefix) else None
-            self._publisher_of[i.key] = i.publisher or (t.publisher if t else "unknown")
+            self._publisher_of[i.key] = i.publisher or (", ".join(dataflow.publishers_of(t.pattern)) if t else "unknown")
             groups.setdefault(svc.keys.key(t.pattern) if t else i.key, []).append(i)
             for c in bundle.carriers(svc.keys, i.key) if bundle.bundled(svc.keys, i.key) else []:
                 carried.setdefault(c, []).append(i)
@@ -103,7 +104,7 @@ class Participant:
         bundles = [InboxGroup(c, tuple((i.key, i.type) for i in group), bundle=True) for c, group in carried.items()]
         subscriptions = bundles + plain if bundle.enabled(svc.config) else plain + bundles
         # In lockstep the waiting thread takes its inputs from ring channels itself
-        # (shared/inbox.py); in realtime zenoh's thread hands each one over.
+        # (shared/runtime/inbox.py); in realtime zenoh's thread hands each one over.
         self._inbox: Inbox | None = None
         if self.mode == "lockstep":
             self._inbox = Inbox(svc, subscriptions, self._on_input)

@@ -24,11 +24,12 @@ from typing import Any
 import msgspec
 import zenoh
 
-from . import dataflow
-from . import messages as m
-from .codec import Decoder, Rejection, encode
-from .config import Config
-from .keys import TOPICS, Keys, topic_for
+from phasmid.shared.runtime.codec import Decoder, Rejection, encode
+from phasmid.shared.schema import dataflow
+from phasmid.shared.schema import messages as m
+from phasmid.shared.schema.keys import Keys
+from phasmid.shared.schema.topics import TOPICS, topic_for
+from phasmid.shared.settings.config import Config
 
 PATTERN = "bundle/*/*"  # bundle/<node>/<process>
 MAX_REMEMBERED = 1024  # item names an unpacker remembers the verdict of (a run has about 30)
@@ -48,7 +49,7 @@ def bundled(keys: Keys, key: str) -> bool:
 def carriers(keys: Keys, key_expr: str) -> list[str]:
     """The bundle key expressions whose items may be messages on ``key_expr`` (a full key,
     wildcards allowed): ``bundle/<node>/*`` for each node that publishes a matching per-tick
-    topic (shared/dataflow.py). [] for a key no bundle carries."""
+    topic (shared/schema/dataflow.py). [] for a key no bundle carries."""
     if not key_expr.startswith(keys.prefix + "/"):
         return []
     wanted = zenoh.KeyExpr(keys.suffix(key_expr))

@@ -20,9 +20,9 @@ import socket
 import msgspec
 import zenoh
 
-from .bus import open_session, query
-from .config import BusConfig, Config
-from .keys import Keys
+from phasmid.shared.runtime.bus import open_session, query
+from phasmid.shared.schema.keys import Keys
+from phasmid.shared.settings.config import BusConfig, Config
 
 # s a process waits for the served configuration when it was told one is served (a launcher's
 # child) and when it only looks whether one is (a process started by hand).

@@ -1,0 +1,1 @@
+"""What the control layers share: the behaviour formalism, the pattern names, the stroke rate."""

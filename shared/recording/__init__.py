@@ -1,0 +1,1 @@
+"""The recording library: segments, recovery, the Foxglove channels derived from a run."""

@@ -1,0 +1,1 @@
+"""The schema: messages, topics, key builders, the dataflow."""

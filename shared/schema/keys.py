@@ -1,0 +1,148 @@
+"""Key expressions of phasmid: ``phasmid/<robot>/<topic>``, built for one robot.
+
+The services use these builders instead of spelling keys by hand; a test checks each builder
+against the topic table (shared/schema/topics.py), so a builder cannot name a topic nobody declared.
+"""
+
+from __future__ import annotations
+
+from typing import Final
+
+ROOT: Final = "phasmid"
+
+
+def keys_of(key: str) -> Keys | None:
+    """The key builders of the robot a full key belongs to (None for a key outside phasmid's or a
+    robot wildcard)."""
+    parts = key.split("/", 2)
+    if len(parts) < 3 or parts[0] != ROOT or "*" in parts[1]:
+        return None
+    return Keys(parts[1])
+
+
+class Keys:
+    """Key builders for one robot."""
+
+    def __init__(self, robot: str) -> None:
+        self.robot = robot
+        self.prefix = f"{ROOT}/{robot}"
+
+    def key(self, suffix: str) -> str:
+        """Full key of a topic suffix, e.g. ``sim/clock`` -> ``phasmid/lauron/sim/clock``."""
+        return f"{self.prefix}/{suffix}"
+
+    def suffix(self, key: str) -> str:
+        """Inverse of ``key``; raises ValueError for a key of another robot."""
+        head = self.prefix + "/"
+        if not key.startswith(head):
+            raise ValueError(f"{key} is not below {self.prefix}")
+        return key[len(head):]
+
+    # sim
+    @property
+    def sim_clock(self) -> str:
+        return self.key("sim/clock")
+
+    @property
+    def sim_joints(self) -> str:
+        return self.key("sim/joints")
+
+    @property
+    def sim_contacts(self) -> str:
+        return self.key("sim/contacts")
+
+    @property
+    def sim_pose(self) -> str:
+        return self.key("sim/pose")
+
+    @property
+    def sim_imu(self) -> str:
+        return self.key("sim/imu")
+
+    @property
+    def sim_camera(self) -> str:
+        return self.key("sim/camera")
+
+    @property
+    def sim_world(self) -> str:
+        return self.key("sim/world")
+
+    @property
+    def sim_urdf(self) -> str:
+        """Queryable: the robot's URDF."""
+        return self.key("sim/urdf")
+
+    # legs
+    def leg_command(self, leg: int) -> str:
+        return self.key(f"legs/{leg}/command")
+
+    def leg_spikes(self, leg: int) -> str:
+        return self.key(f"legs/{leg}/spikes")
+
+    def leg_behaviour(self, leg: int) -> str:
+        return self.key(f"legs/{leg}/behaviour")
+
+    # patterns, control
+    @property
+    def pattern_motivation(self) -> str:
+        return self.key("patterns/motivation")
+
+    @property
+    def pattern_state(self) -> str:
+        return self.key("patterns/state")
+
+    @property
+    def control_drive(self) -> str:
+        return self.key("control/drive")
+
+    def control_cmd(self, source: str) -> str:
+        return self.key(f"control/cmd/{source}")
+
+    @property
+    def braitenberg_neurons(self) -> str:
+        return self.key("braitenberg/neurons")
+
+    @property
+    def experiment_events(self) -> str:
+        return self.key("experiment/events")
+
+    @property
+    def experiment_end(self) -> str:
+        return self.key("experiment/end")
+
+    def bundle(self, node: str, process: str) -> str:
+        """Where ``process`` (a node of the dataflow) sends its messages of a tick as one bundle."""
+        return self.key(f"bundle/{node}/{process}")
+
+    # process infrastructure
+    def log(self, process: str) -> str:
+        return self.key(f"log/{process}")
+
+    def alive(self, process: str) -> str:
+        return self.key(f"alive/{process}")
+
+    @property
+    def run_config(self) -> str:
+        """Queryable: the run's configuration, served by the launcher that owns the run."""
+        return self.key("run/config")
+
+    @property
+    def run_owner(self) -> str:
+        """Liveliness token of the launcher that owns the run (joined launchers stop when it goes)."""
+        return self.key("run/owner")
+
+    @property
+    def alive_all(self) -> str:
+        return self.key("alive/*")
+
+    def status(self, process: str) -> str:
+        """Queryable: a process's status (JSON)."""
+        return self.key(f"status/{process}")
+
+    def viz(self, name: str) -> str:
+        """A derived Foxglove channel (``transforms``, ``robot``, ``world``, ``log``): recordings and the view only."""
+        return self.key(f"viz/{name}")
+
+    @property
+    def all(self) -> str:
+        return self.key("**")

@@ -1,0 +1,1 @@
+"""A run's parameters: configuration, the served run configuration, deployments, experiments."""
