@@ -47,19 +47,34 @@ def placed(exp: Experiment, placements: list[str]) -> Experiment:
     return r(exp, objects=list(objects.values()))
 
 
+def resolve_experiment(name: str, variant: str | None = None, place: list[str] | None = None,
+                       duration: float | None = None, speed: float | None = None) -> Experiment:
+    """The experiment as this run runs it, resolved once: its variant applied, its objects placed,
+    its duration and walking speed as asked. The configuration serves it to the run's processes."""
+    exp = placed(load_experiment(name, variant), place or [])
+    if duration is not None:
+        exp = msgspec.structs.replace(exp, duration=duration)
+    if speed is not None:
+        exp = with_speed(exp, speed)
+    return msgspec.structs.replace(exp, variants={})
+
+
 def experiment_config(cfg: Config, exp: Experiment, pattern: str | None, seed: int | None,
-                      random_start: bool = False) -> Config:
-    """The run's configuration: world, start pose, pattern, lockstep experiment source, seed."""
+                      random_start: bool = False, disable_leg: int | None = None) -> Config:
+    """The run's configuration: the experiment itself, its world and start pose, pattern, lockstep
+    experiment source, seed, a leg held out of the gait."""
     r = msgspec.structs.replace
     if random_start:
         cfg = r(cfg, gait=r(cfg.gait, random_start=True))
+    if disable_leg is not None:
+        cfg = r(cfg, gait=r(cfg.gait, disabled_leg=disable_leg))
     sim = r(cfg.sim, world=exp.world, objects=[*cfg.sim.objects, *exp.objects],
             start_position=list(exp.start.position), start_yaw=exp.start.yaw)
     sources = {"experiment", "braitenberg"} if exp.kind == "braitenberg" else {"experiment"}
     control = r(cfg.control, default_pattern=pattern or exp.pattern,
                 lockstep_sources=sorted({*cfg.control.lockstep_sources, *sources}))
     run = r(cfg.run, seed=cfg.run.seed if seed is None else seed, name=exp.name)
-    return r(cfg, sim=sim, control=control, run=run)
+    return r(cfg, sim=sim, control=control, run=run, experiment=exp)
 
 
 def split_per_leg(spec: ServiceSpec) -> list[ServiceSpec]:
@@ -68,19 +83,14 @@ def split_per_leg(spec: ServiceSpec) -> list[ServiceSpec]:
             for i in range(R.LEG_COUNT)]
 
 
-def experiment_services(exp: Experiment, name: str, variant: str | None, legs_args: list[str],
-                        split_legs: bool = False, speed: float | None = None) -> list[ServiceSpec]:
+def experiment_services(exp: Experiment, split_legs: bool = False) -> list[ServiceSpec]:
     """The processes of an experiment run."""
     names = [*WALKING, "recorder"] + (["braitenberg"] if exp.kind == "braitenberg" else [])
     out = []
     for s in specs(names):
-        if s.name == "legs-local" and legs_args:
-            s = ServiceSpec(s.name, s.module, [*s.args, *legs_args], s.stop_order)
         out.extend(split_per_leg(s) if split_legs and s.name in ("legs-local", "legs-motor") else [s])
-    args = ["--experiment", name] + (["--variant", variant] if variant else []) + (
-        ["--speed", str(speed)] if speed is not None else [])
     runner = node("experiment")
-    out.append(ServiceSpec(runner.name, runner.module, args, stop_order=runner.stop_order))
+    out.append(ServiceSpec(runner.name, runner.module, [], stop_order=runner.stop_order))
     return out
 
 
@@ -119,22 +129,16 @@ def run_experiment(cfg: Config, name: str, *, variant: str | None = None, patter
     ``services`` limits the processes started here (the others join the run's router, on
     ``listen``, from other hosts, and take the run's configuration from it)."""
     try:
-        exp = placed(load_experiment(name, variant), place or [])
-        only_here(experiment_services(exp, name, variant, [], split_legs, speed), services)  # a bad name fails now
+        exp = resolve_experiment(name, variant, place, duration, speed)
+        procs = only_here(experiment_services(exp, split_legs), services)  # a bad name fails now
     except ExperimentError as e:
         print(f"phasmid run: {e}", file=sys.stderr)
         return 2
-    if duration is not None:
-        exp = msgspec.structs.replace(exp, duration=duration)
-    if speed is not None:
-        exp = with_speed(exp, speed)
-    cfg = experiment_config(cfg, exp, pattern, seed, random_start)
-    legs_args = ["--disable-leg", str(disable_leg)] if disable_leg is not None else []
+    cfg = experiment_config(cfg, exp, pattern, seed, random_start, disable_leg)
     ticks = round(exp.duration / cfg.time.control_dt)
     print(f"phasmid run {exp.name}: {exp.description} ({exp.duration:g} s, pattern {cfg.control.default_pattern}, "
           f"seed {cfg.run.seed}) -> {run_dir}", flush=True)
     try:
-        procs = only_here(experiment_services(exp, name, variant, legs_args, split_legs, speed), services)
         segments, wall = run_headless(cfg, run_dir, procs, ticks, out=Path(out) if out else None, listen=listen)
     except RunFailed as e:
         print(f"phasmid run: {e}", file=sys.stderr)

@@ -36,19 +36,19 @@ def test_the_launcher_starts_the_declared_modules_in_the_declared_stop_order():
 
 def test_leg_inputs_are_expanded_for_the_process_s_own_legs_and_the_others():
     local = D.inputs("legs-local", K, legs=[0, 3])
-    keys = {k: lag for k, _t, lag, _p in local}
+    keys = {k: lag for k, _t, lag, _p, _c in local}
     assert keys[K.sim_joints] == 0 and keys[K.pattern_motivation] == 1
     assert {k for k in keys if "/behaviour" in k} == {K.leg_behaviour(i) for i in (1, 2, 4, 5)}
     motor = D.inputs("legs-motor", K, legs=[2])
-    assert [(k, t, lag) for k, t, lag, _p in motor] == [(K.leg_behaviour(2), m.LegBehaviour, 1)]
+    assert [(k, t, lag) for k, t, lag, _p, _c in motor] == [(K.leg_behaviour(2), m.LegBehaviour, 1)]
     assert len(D.inputs("legs-local", K)) == 3  # all six legs in one process: no neighbours to wait for
 
 
 def test_control_waits_for_its_paced_sources_or_else_for_the_clock():
     paced = D.inputs("control", K, sources=["experiment", "braitenberg"])
-    assert [(k, lag, p) for k, _t, lag, p in paced] == [(K.control_cmd("braitenberg"), 1, "braitenberg"),
+    assert [(k, lag, p) for k, _t, lag, p, _c in paced] == [(K.control_cmd("braitenberg"), 1, "braitenberg"),
                                                          (K.control_cmd("experiment"), 1, "experiment")]
-    assert [(k, lag) for k, _t, lag, _p in D.inputs("control", K)] == [(K.sim_clock, 0)]
+    assert [(k, lag) for k, _t, lag, _p, _c in D.inputs("control", K)] == [(K.sim_clock, 0)]
 
 
 def test_the_topic_table_names_publishers_and_consumers_from_the_dataflow():
@@ -71,7 +71,7 @@ def test_the_running_services_wait_for_and_publish_what_the_dataflow_declares(tm
                 replies = [r.ok for r in session.get(K.status(name), timeout=5.0) if r.ok is not None]
                 assert replies, name
                 flow = json.loads(replies[0].payload.to_string())["lockstep"]
-                declared = {(k, lag) for k, _t, lag, _p in D.inputs(name, K)}
+                declared = {(k, lag) for k, _t, lag, _p, _c in D.inputs(name, K)}
                 assert {(i["key"], i["lag"]) for i in flow["inputs"]} == declared, name
                 published = {o.removeprefix("phasmid/lauron/") for o in flow["outputs"]}
                 patterns = D.node(name).publishes

@@ -139,7 +139,7 @@ def test_a_cached_network_is_the_one_the_builder_makes_and_a_warm_start_builds_n
 
 
 def test_a_legs_stroke_centre_moves_its_rest_posture_along_the_stroke(tmp_path, monkeypatch):
-    from phasmid.services.legs.motor.__main__ import MotorLayer
+    from phasmid.services.legs.motor.layer import MotorLayer
     from phasmid.shared.schema import messages as m
     from phasmid.shared.settings.config import build_config
 

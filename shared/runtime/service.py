@@ -203,13 +203,15 @@ class Service:
     # --- logging -----------------------------------------------------------------------------
 
     def log(self, level: str, event: str, message: str, *, key: str = "", path: str = "", value: str = "",
-            tick: int | None = None) -> None:
-        """Print to stderr (the process log file) and publish on ``log/<name>`` (recorded)."""
-        print(f"[{self.name}] {level}: {event}: {message}", file=sys.stderr, flush=True)
+            tick: int | None = None, node: str = "") -> None:
+        """Print to stderr (the process log file) and publish on ``log/<name>`` (recorded);
+        ``node``: the node of this process the event is about."""
+        who = f"{self.name}/{node}" if node and node != self.name else self.name
+        print(f"[{who}] {level}: {event}: {message}", file=sys.stderr, flush=True)
         if self._log_pub is None:
             return
-        ev = m.LogEvent(process=self.name, level=level, event=event, message=message[:4096], key=key[:256],  # type: ignore[arg-type]
-                        path=path[:256], value=value[:512], tick=tick, wall=time.time())
+        ev = m.LogEvent(process=self.name, node=node[:256], level=level, event=event, message=message[:4096],  # type: ignore[arg-type]
+                        key=key[:256], path=path[:256], value=value[:512], tick=tick, wall=time.time())
         with contextlib.suppress(zenoh.ZError):
             self._log_pub.put(ev)
 

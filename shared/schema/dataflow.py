@@ -34,12 +34,15 @@ class Consumes:
     lag: int | None  # None: taken as it comes (not a lockstep input)
     legs: Legs = "all"
     unless_paced: bool = False  # only without lockstep command sources (control's clock)
-    participant: str = "main"  # which of the node's lockstep participants waits for it
+    conditional: bool = False  # waited for only on the ticks the node wants it (TickNode.wants)
 
 
 @dataclass(frozen=True)
 class Node:
-    """A process of a run: what it is (module), what it reads and writes, when it stops."""
+    """A layer of a run: what it is (module), what it reads and writes, when it stops.
+
+    Its module is the service package: ``<module>.node`` builds it (``build(ctx)``), and
+    ``python -m <module>`` is a process that hosts it alone (shared/runtime/host.py)."""
 
     name: str
     module: str
@@ -47,20 +50,23 @@ class Node:
     publishes: tuple[str, ...]  # topic patterns ("control/cmd/<name>" publishes that one source)
     stop_order: int  # launcher: lower stops first (the sim first, so every consumer sees its last tick)
     description: str
+    per_leg: bool = False  # runs all six legs or a subset: instances legs-local, legs-local-3, legs-local-0-3-4
+    own_loop: bool = False  # runs a loop of its own, not a step per tick: hosted alone in its process
+    clock: bool = False  # owns simulated time: starts the run at tick 0, paced by the wall clock in realtime
 
 
 NODES: Final = (
     Node("sim", "phasmid.services.sim",
          (Consumes("legs/*/command", 1), Consumes("experiment/end", None)),
          ("sim/clock", "sim/joints", "sim/contacts", "sim/pose", "sim/imu", "sim/camera", "sim/world"),
-         10, "SAPIEN physics and camera"),
+         10, "SAPIEN physics and camera", clock=True),
     Node("legs-local", "phasmid.services.legs.local",
          (Consumes("sim/joints", 0), Consumes("sim/contacts", 0), Consumes("patterns/motivation", 1),
           Consumes("legs/*/behaviour", 1, legs="others")),
-         ("legs/*/behaviour",), 20, "leg-local swing and stance behaviours, the Cruse rules"),
+         ("legs/*/behaviour",), 20, "leg-local swing and stance behaviours, the Cruse rules", per_leg=True),
     Node("legs-motor", "phasmid.services.legs.motor",
          (Consumes("legs/*/behaviour", 1, legs="own"),),
-         ("legs/*/command", "legs/*/spikes"), 20, "the spiking swing and stance motor primitives"),
+         ("legs/*/command", "legs/*/spikes"), 20, "the spiking swing and stance motor primitives", per_leg=True),
     Node("patterns", "phasmid.services.patterns",
          (Consumes("legs/*/behaviour", 0), Consumes("control/drive", 1), Consumes("sim/imu", 0)),
          ("patterns/motivation", "patterns/state"), 20, "multi-leg coordination patterns"),
@@ -69,7 +75,7 @@ NODES: Final = (
           Consumes("control/cmd/*", None)),
          ("control/drive",), 20, "the high-level control interface"),
     Node("braitenberg", "phasmid.services.braitenberg",
-         (Consumes("sim/clock", 0), Consumes("sim/camera", 0, participant="camera")),
+         (Consumes("sim/clock", 0), Consumes("sim/camera", 0, conditional=True)),
          ("braitenberg/neurons", "control/cmd/braitenberg"), 20, "the spiking Braitenberg vehicle"),
     Node("experiment", "phasmid.services.experiment",
          (Consumes("sim/pose", 0),),
@@ -79,10 +85,11 @@ NODES: Final = (
          ("legs/*/command",), 20, "a test commander: stands, or sweeps each leg in turn"),
     Node("recorder", "phasmid.services.recorder",
          (Consumes("**", None),),
-         ("viz/transforms", "viz/robot", "viz/world", "viz/joints", "viz/log"), 90, "every topic into MCAP"),
+         ("viz/transforms", "viz/robot", "viz/world", "viz/joints", "viz/log"), 90, "every topic into MCAP",
+         own_loop=True),
     Node("view", "phasmid.services.view",
          (Consumes("**", None),),
-         (), 80, "the live Foxglove view"),
+         (), 80, "the live Foxglove view", own_loop=True),
 )
 
 # Publishers that are not nodes of a run
@@ -109,21 +116,66 @@ def _keys_of(c: Consumes, keys: Keys, legs: Iterable[int], sources: Iterable[str
     return [keys.key(c.topic)]
 
 
-def inputs(name: str, keys: Keys, *, legs: Iterable[int] = range(R.LEG_COUNT), sources: Iterable[str] = (),
-           participant: str = "main") -> list[tuple[str, type, int, str]]:
-    """A node's lockstep inputs as (key, message type, lag, publisher): its consumed topics with a
-    lag, expanded for the legs it runs and the command sources paced in lockstep."""
+def inputs(name: str, keys: Keys, *, legs: Iterable[int] = range(R.LEG_COUNT), sources: Iterable[str] = ()
+           ) -> list[tuple[str, type, int, str, bool]]:
+    """A node's lockstep inputs as (key, message type, lag, publisher, conditional): its consumed
+    topics with a lag, expanded for the legs it runs and the command sources paced in lockstep."""
     sources = list(sources)
     out = []
     for c in node(name).consumes:
-        if c.lag is None or c.participant != participant or (c.unless_paced and sources):
+        if c.lag is None or (c.unless_paced and sources):
             continue
         t = topic_for(c.topic)
         assert t is not None, c.topic
         for key in _keys_of(c, keys, legs, sources):
             publisher = key.rsplit("/", 1)[-1] if c.topic == "control/cmd/*" else ""
-            out.append((key, t.type, c.lag, publisher))
+            out.append((key, t.type, c.lag, publisher, c.conditional))
     return out
+
+
+def as_it_comes(name: str, keys: Keys) -> list[tuple[str, type]]:
+    """A node's inputs taken as they come (lag None), as (key expression, message type)."""
+    out = []
+    for c in node(name).consumes:
+        t = topic_for(c.topic)
+        if c.lag is None and t is not None:
+            out.append((keys.key(c.topic), t.type))
+    return out
+
+
+def outputs(name: str, keys: Keys, *, legs: Iterable[int] = range(R.LEG_COUNT)) -> list[str]:
+    """The keys a node publishes: its topic patterns, per-leg ones for the legs it runs."""
+    own = sorted(set(legs))
+    out = []
+    for p in node(name).publishes:
+        if topic_for(p) is None or topic_for(p).derived:  # type: ignore[union-attr]
+            continue
+        out += [keys.key(p.replace("*", str(i))) for i in own] if p.startswith("legs/*/") else [keys.key(p)]
+    return out
+
+
+def instance(name: str, legs: Iterable[int] = range(R.LEG_COUNT)) -> str:
+    """The name of a node running these legs: ``legs-local`` for all six, ``legs-local-3``,
+    ``legs-local-0-3-4`` for a subset."""
+    own = sorted(set(legs))
+    return name if own == list(range(R.LEG_COUNT)) else "-".join([name, *map(str, own)])
+
+
+def parse_instance(text: str) -> tuple[Node, tuple[int, ...]]:
+    """The node and legs an instance name stands for (``legs-motor-2-5``); KeyError for none."""
+    for n in sorted(NODES, key=lambda n: -len(n.name)):
+        if text == n.name:
+            return n, tuple(range(R.LEG_COUNT))
+        rest = text[len(n.name) + 1:] if text.startswith(n.name + "-") else ""
+        if n.per_leg and rest:
+            try:
+                legs = R.parse_leg_subset(rest.replace("-", ","))
+            except ValueError:
+                continue
+            if instance(n.name, legs) == text:
+                return n, legs
+    raise KeyError(f"no node {text!r}; known: {', '.join(n.name for n in NODES)} (leg nodes also as "
+                   "legs-local-3, legs-motor-0-3-4)")
 
 
 def publishers_of(pattern: str) -> list[str]:

@@ -474,6 +474,7 @@ class LogEvent(Message, kw_only=True):
 
     process: ShortText
     level: Literal["debug", "info", "warning", "error"]
+    node: ShortText = ""  # the node of the process that logged it ("": the process itself)
     event: ShortText
     message: Annotated[str, Meta(max_length=4096)]
     key: ShortText = ""

@@ -18,6 +18,7 @@ from msgspec import Meta, Struct
 
 from phasmid.shared.model.patterns import PatternName
 from phasmid.shared.schema.messages import WorldObject
+from phasmid.shared.settings.experiment import Experiment
 
 PositiveFloat = Annotated[float, Meta(gt=0)]
 NonNegFloat = Annotated[float, Meta(ge=0)]
@@ -231,6 +232,8 @@ class GaitConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     activity_tau: PositiveFloat = 0.01
     # A reflection at or below this counts as "goal reached" for the patterns.
     done_below: Fraction = 0.02
+    # A leg held lifted, out of the gait (``phasmid run --disable-leg``): its neighbours bridge it.
+    disabled_leg: Annotated[int, Meta(ge=0, le=5)] | None = None
 
 
 class MotorConfig(Struct, kw_only=True, forbid_unknown_fields=True):
@@ -373,6 +376,15 @@ class RunConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     stall_abort: PositiveFloat = 120.0
 
 
+class SweepConfig(Struct, kw_only=True, forbid_unknown_fields=True):
+    """The joint-sweep commander that stands in for the leg layers (services/sweep: the
+    foundation demo and tests)."""
+
+    stand: NonNegFloat = 2.0  # s of standing before the sweep
+    per_leg: PositiveFloat = 1.0  # s per leg
+    hold: bool = False  # never sweep: stand still
+
+
 class Config(Struct, kw_only=True, forbid_unknown_fields=True):
     """The whole configuration of a phasmid run."""
 
@@ -386,6 +398,10 @@ class Config(Struct, kw_only=True, forbid_unknown_fields=True):
     control: ControlConfig = msgspec.field(default_factory=ControlConfig)
     braitenberg: BraitenbergConfig = msgspec.field(default_factory=BraitenbergConfig)
     run: RunConfig = msgspec.field(default_factory=RunConfig)
+    sweep: SweepConfig = msgspec.field(default_factory=SweepConfig)
+    # The run's experiment as `phasmid run` resolved it (variant, speed, placed objects, duration):
+    # its node runs this schedule, and every process of the run agrees on it (the digest covers it).
+    experiment: Experiment | None = None
 
     @property
     def substeps(self) -> int:
