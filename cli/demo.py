@@ -15,6 +15,7 @@ from pathlib import Path
 from phasmid.evaluation.stand import summarise
 from phasmid.shared.recording.segments import display_name
 from phasmid.shared.settings.config import Config
+from phasmid.shared.settings.deployment import DeploymentError, load_deployment
 
 from .evaluate import evaluate_recordings
 from .headless import RunFailed, run_headless
@@ -24,9 +25,11 @@ from .services import specs
 SWEEP_SECONDS = 12.0
 
 
-def demo(cfg: Config, run_dir: Path, sweep: bool = False) -> int:
+def demo(cfg: Config, run_dir: Path, sweep: bool = False, deployment: str | None = None) -> int:
+    """The main job (``make demo``): walk forward, recorded, judged and reported; ``sweep``: the
+    foundation's joint sweep instead. ``deployment`` packs the nodes into processes."""
     if not sweep:
-        rc = run_experiment(cfg, "forward", run_dir=run_dir)
+        rc = run_experiment(cfg, "forward", run_dir=run_dir, deployment=deployment)
         if rc != 0:
             return rc
         # then the report, as `phasmid eval` writes it, beside the recording the run names
@@ -36,8 +39,9 @@ def demo(cfg: Config, run_dir: Path, sweep: bool = False) -> int:
     print(f"phasmid demo --sweep: standing 2 s, then sweeping each leg in turn; {ticks} lockstep ticks -> {run_dir}",
           flush=True)
     try:
-        segments, wall = run_headless(cfg, run_dir, specs(["sim", "sweep", "recorder"]), ticks)
-    except RunFailed as e:
+        segments, wall = run_headless(cfg, run_dir, specs(["sim", "sweep", "recorder"],
+                                                          deployment=load_deployment(deployment)), ticks)
+    except (RunFailed, DeploymentError) as e:
         print(f"phasmid demo: {e}", file=sys.stderr)
         return 1
     path = display_name(segments)

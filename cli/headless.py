@@ -8,6 +8,7 @@ go side by side. With ``run.isolated`` false (``--router``) it joins ``bus.conne
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import math
 import resource
@@ -135,12 +136,17 @@ class RunEvents:
                 self.by_process[ev.process] = json.loads(ev.message)["ms_per_tick"]
             elif ev.event == "stall":
                 self.stalls[ev.process] = ev.message
-            elif ev.event == "finished" and ev.process == "sim":
+            elif ev.event == "finished" and (ev.node or ev.process) == "sim":
                 self.last_tick = ev.tick
 
     def stall_text(self) -> str:
         """The latest stall of each process, one per line ("" when none was reported)."""
         return "\n".join(f"  {p}: {msg}" for p, msg in sorted(self.stalls.items()))
+
+
+def clock_processes(services: list[ServiceSpec]) -> set[str]:
+    """The processes that host the sim: the run is over when they have exited."""
+    return {s.name for s in services if "sim" in (s.nodes or [s.name])}
 
 
 def stalled(progress: Progress, limit: float) -> bool:
@@ -170,8 +176,7 @@ def run_headless(cfg: Config, run_dir: Path, services: list[ServiceSpec], ticks:
     cfg = recorder_first(cfg, [s.name for s in services])
     base = base_path(out or run_dir / "run.mcap")
     before = set(segments_of(base))  # a reused run folder keeps its older runs' segments
-    specs = [s if s.name != "recorder" else ServiceSpec(s.name, s.module, [*s.args, "--out", str(base)], s.stop_order)
-             for s in services]
+    specs = [s if s.name != "recorder" else dataclasses.replace(s, args=[*s.args, "--out", str(base)]) for s in services]
     launcher = Launcher(cfg, run_dir, out=lambda s: print(s, file=sys.stderr))
     print(f"bus: {'own router on' if cfg.run.isolated else 'joining'} {', '.join(cfg.bus.connect)} ({cfg.bus.mode} mode)",
           file=sys.stderr)
@@ -199,7 +204,7 @@ def run_headless(cfg: Config, run_dir: Path, services: list[ServiceSpec], ticks:
         progress = Progress(launcher.serving_session, cfg, ticks)
         events = RunEvents(launcher.serving_session, cfg)
         reason = launcher.wait(lambda: stalled(progress, cfg.run.stall_abort),
-                               finished={"sim", *(extra_finished or set())})
+                               finished={*clock_processes(specs), *(extra_finished or set())})
         progress.close()
         wall = time.monotonic() - t0
         if reason == "stopped":

@@ -63,6 +63,7 @@ class ServiceSpec:
     module: str
     args: list[str] = field(default_factory=list)
     stop_order: int = 50  # lower stops first; the recorder stops after what it records
+    nodes: list[str] = field(default_factory=list)  # the nodes it hosts (shared/settings/deployment.py)
 
 
 @dataclass
@@ -238,11 +239,12 @@ class Launcher:
 
     def status_table(self) -> str:
         """One line per child: name, pid, state, log file."""
-        rows = [f"{'process':<16} {'pid':>7}  {'state':<12} log"]
+        rows = [f"{'process':<16} {'pid':>7}  {'state':<12} {'log':<40} nodes"]
         for c in self.children:
             rc = c.proc.poll()
             state = "running" if rc is None else f"exited {rc}"
-            rows.append(f"{c.spec.name:<16} {c.proc.pid:>7}  {state:<12} {c.log_path}")
+            nodes = ", ".join(c.spec.nodes) if c.spec.nodes and c.spec.nodes != [c.spec.name] else ""
+            rows.append(f"{c.spec.name:<16} {c.proc.pid:>7}  {state:<12} {c.log_path!s:<40} {nodes}".rstrip())
         return "\n".join(rows)
 
     def restart(self, child: Child) -> Child:

@@ -19,10 +19,11 @@ from phasmid.shared.runtime.process_args import add_config_arguments, config_fro
 from phasmid.shared.schema import messages as m
 from phasmid.shared.schema.keys import Keys
 from phasmid.shared.settings.config import Config, ConfigError
-from phasmid.shared.settings.deployment import DeploymentError, load_deployment, role
+from phasmid.shared.settings.deployment import DeploymentError, load_deployment, role, role_nodes, shipped
 from phasmid.shared.settings.run_config import FETCH_EXPECTED_WITHIN, ConfigMismatch, fetch, join, phasmid_version
 
 from . import bus_tools
+from .headless import clock_processes
 from .launcher import Launcher, LaunchLog, recorder_first, tail
 from .layout import SHIPPED as LAYOUT_FILE
 from .layout import main_layout
@@ -45,16 +46,19 @@ def _names(text: str) -> list[str]:
 
 
 def cmd_up(cfg: Config, a: argparse.Namespace) -> int:
-    if a.role:  # one host's share of a deployment: its services, and whether it runs the router
-        if a.services:
-            print("phasmid up: give --role or --services, not both", file=sys.stderr)
-            return 2
-        try:
-            r = role(load_deployment(a.deployment), a.role)
-        except DeploymentError as e:
-            print(f"phasmid up: {e}", file=sys.stderr)
-            return 2
-        a.services, a.no_router = ",".join(r.services), a.no_router or not r.router
+    try:
+        deployment = load_deployment(a.deployment)
+        if a.role:  # one host's share of a deployment: its processes' nodes, and whether it runs the router
+            if a.services:
+                print("phasmid up: give --role or --services, not both", file=sys.stderr)
+                return 2
+            r = role(deployment, a.role)
+            # the experiment runner needs an experiment: only `phasmid run` starts it
+            a.services = ",".join(n for n in role_nodes(deployment, r) if n != "experiment")
+            a.no_router = a.no_router or not r.router
+    except DeploymentError as e:
+        print(f"phasmid up: {e}", file=sys.stderr)
+        return 2
     names = _names(a.services) if a.services else list(DEFAULT_UP)
     if a.no_record and "recorder" in names:
         names.remove("recorder")
@@ -63,7 +67,7 @@ def cmd_up(cfg: Config, a: argparse.Namespace) -> int:
     run_dir = _new_run_dir(a.run_dir)
     out = a.out or str(run_dir / "run.mcap")  # segments run.NNN.mcap: a restarted recorder writes the next
     try:
-        service_specs = specs(names, out, view_port=a.view_port)
+        service_specs = specs(names, out, view_port=a.view_port, deployment=deployment, split_legs=a.split_legs)
     except ValueError as e:
         print(f"phasmid up: {e}", file=sys.stderr)
         return 2
@@ -101,7 +105,7 @@ def cmd_up(cfg: Config, a: argparse.Namespace) -> int:
               " Ctrl-C stops", flush=True)
         with LaunchLog(cfg) as log:
             owner = OwnerWatch(log.session, cfg) if found is not None and log.session else None
-            finished = {"sim"} if cfg.time.max_ticks and "sim" in names else None
+            finished = clock_processes(service_specs) if cfg.time.max_ticks and "sim" in names else None
             reason = launcher.wait(lambda: stop.is_set() or (owner is not None and owner.gone()), finished=finished,
                                    restarts=a.restarts, on_restart=log.restart)
         if reason == "stopped" and not stop.is_set():
@@ -221,18 +225,19 @@ def cmd_run(cfg: Config, a: argparse.Namespace) -> int:
     return run_experiment(cfg, a.experiment, variant=a.variant, pattern=a.pattern, seed=a.seed, out=a.out,
                           run_dir=_new_run_dir(a.run_dir), disable_leg=a.disable_leg, duration=a.duration,
                           speed=a.speed, random_start=a.random_start, split_legs=a.split_legs, place=a.place,
-                          services=_names(a.services) if a.services else None, listen=a.listen)
+                          services=_names(a.services) if a.services else None, listen=a.listen,
+                          deployment=a.deployment)
 
 
 def cmd_sweep(cfg: Config | None, a: argparse.Namespace) -> int:
     import shlex
 
-    from .sweep import cases, split_list, sweep
+    from .sweep import SWEEP_DEPLOYMENT, cases, split_list, sweep
 
     places = [p.strip() for p in (a.places or "").split(";") if p.strip()]
     try:
         todo = cases(a.experiment, split_list(a.variants), split_list(a.patterns), split_list(a.seeds), a.sweep_sets,
-                     places, shlex.split(a.run_args), split_list(a.speeds))
+                     places, shlex.split(a.run_args), split_list(a.speeds), a.deployment or SWEEP_DEPLOYMENT)
     except ValueError as e:
         print(f"phasmid sweep: {e}", file=sys.stderr)
         return 2
@@ -264,7 +269,7 @@ def cmd_eval(cfg: Config, a: argparse.Namespace) -> int:
 def cmd_demo(cfg: Config, a: argparse.Namespace) -> int:
     from .demo import demo
 
-    return demo(cfg, _new_run_dir(a.run_dir), sweep=a.sweep)
+    return demo(cfg, _new_run_dir(a.run_dir), sweep=a.sweep, deployment=a.deployment)
 
 
 def cmd_topics(cfg: Config, a: argparse.Namespace) -> int:
@@ -272,6 +277,12 @@ def cmd_topics(cfg: Config, a: argparse.Namespace) -> int:
     from .topics import topics_command
 
     return topics_command(a.keyexpr, cfg.bus.robot, a.schema)
+
+
+def add_deployment_argument(p: argparse.ArgumentParser) -> None:
+    """``--deployment NAME|FILE``: which nodes share a process, which processes run on which host."""
+    p.add_argument("--deployment", metavar="NAME|FILE", help=f"how the nodes are packed into processes: "
+                   f"{' or '.join(shipped())} (default layers: one process per layer) or a deployment file")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -286,10 +297,11 @@ def build_parser() -> argparse.ArgumentParser:
         return sp
 
     up = with_config(sub.add_parser("up", help="launch the services, wait for them, stop them cleanly"))
-    up.add_argument("--services", help=f"comma-separated (default: {','.join(DEFAULT_UP)})")
-    up.add_argument("--role", help="start one host's share of a deployment, e.g. sim or brain (its services; "
+    up.add_argument("--services", help=f"comma-separated nodes (default: {','.join(DEFAULT_UP)})")
+    up.add_argument("--role", help="start one host's share of a deployment, e.g. sim or brain (its processes; "
                     "a role without the router joins --router)")
-    up.add_argument("--deployment", metavar="FILE", help="deployment file with the roles (default: the shipped one)")
+    add_deployment_argument(up)
+    up.add_argument("--split-legs", action="store_true", help="legs-local and legs-motor as one node per leg")
     up.add_argument("--lockstep", action="store_true", help="lockstep time (default for up: realtime)")
     up.add_argument("--world", help="world file or name")
     up.add_argument("--out", help="recording base X.mcap: segments X.000.mcap, X.001.mcap after a restart")
@@ -375,7 +387,9 @@ def build_parser() -> argparse.ArgumentParser:
                     "are); the others join from other hosts: phasmid up --no-router --router ENDPOINT --services …")
     rn.add_argument("--listen", action="append", metavar="ENDPOINT",
                     help="the run's own router listens here (default a free 127.0.0.1 port), e.g. tcp/10.0.0.1:7447")
-    rn.add_argument("--split-legs", action="store_true", help="legs-local and legs-motor as six processes each, one per leg")
+    rn.add_argument("--split-legs", action="store_true", help="legs-local and legs-motor as one node per leg (six "
+                    "processes each, or six nodes each in the process the deployment packs them into)")
+    add_deployment_argument(rn)
     rn.set_defaults(func=cmd_run)
 
     sw = sub.add_parser("sweep", help="many isolated runs of an experiment as tasks on Dask (a results table)")
@@ -391,6 +405,8 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--workers", type=int, default=1, help="runs at once on the local cluster")
     sw.add_argument("--scheduler", help="address of an existing Dask scheduler (default: a local cluster)")
     sw.add_argument("--out", help="sweep folder (default runs/sweep-<experiment>-<time>); the same folder resumes")
+    sw.add_argument("--deployment", metavar="NAME|FILE", help="how each run packs its nodes into processes "
+                    "(default packed; layers: one process per layer)")
     sw.set_defaults(func=cmd_sweep)
 
     ev = sub.add_parser("eval", help="metrics.json and report.html from a recording (two: a comparison)")
@@ -409,6 +425,7 @@ def build_parser() -> argparse.ArgumentParser:
     d = with_config(sub.add_parser("demo", help="the main job: run, record and evaluate"))
     d.add_argument("--run-dir")
     d.add_argument("--sweep", action="store_true", help="the foundation demo: stand and sweep the joints")
+    add_deployment_argument(d)
     d.set_defaults(func=cmd_demo)
     return p
 

@@ -17,10 +17,10 @@ from phasmid.evaluation import metrics as M
 from phasmid.evaluation.health import health
 from phasmid.evaluation.reader import Recording
 from phasmid.shared.recording.segments import display_name
-from phasmid.shared.schema.dataflow import node
+from phasmid.shared.schema.dataflow import parse_instance
 from phasmid.shared.settings.config import Config
+from phasmid.shared.settings.deployment import Deployment, DeploymentError, load_deployment
 from phasmid.shared.settings.experiment import Experiment, ExperimentError, list_experiments, load_experiment, with_speed
-from phasmid.shared.world import robot as R
 
 from .headless import RunFailed, run_headless
 from .launcher import ServiceSpec
@@ -77,37 +77,34 @@ def experiment_config(cfg: Config, exp: Experiment, pattern: str | None, seed: i
     return r(cfg, sim=sim, control=control, run=run, experiment=exp)
 
 
-def split_per_leg(spec: ServiceSpec) -> list[ServiceSpec]:
-    """One process per leg instead of one for all six (``--split-legs``)."""
-    return [ServiceSpec(f"{spec.name}-{i}", spec.module, [*spec.args, "--legs", str(i)], spec.stop_order)
-            for i in range(R.LEG_COUNT)]
+def experiment_nodes(exp: Experiment) -> list[str]:
+    """The nodes of an experiment run: the walking robot, the recorder, the experiment runner and,
+    for the Braitenberg experiment, the vehicle."""
+    return [*WALKING, "recorder", *(["braitenberg"] if exp.kind == "braitenberg" else []), "experiment"]
 
 
-def experiment_services(exp: Experiment, split_legs: bool = False) -> list[ServiceSpec]:
-    """The processes of an experiment run."""
-    names = [*WALKING, "recorder"] + (["braitenberg"] if exp.kind == "braitenberg" else [])
-    out = []
-    for s in specs(names):
-        out.extend(split_per_leg(s) if split_legs and s.name in ("legs-local", "legs-motor") else [s])
-    runner = node("experiment")
-    out.append(ServiceSpec(runner.name, runner.module, [], stop_order=runner.stop_order))
-    return out
+def experiment_services(exp: Experiment, split_legs: bool = False, deployment: Deployment | None = None
+                        ) -> list[ServiceSpec]:
+    """The processes of an experiment run, packed as the deployment says."""
+    return specs(experiment_nodes(exp), deployment=deployment, split_legs=split_legs)
 
 
-# What a run's own host always runs: the run ends with the sim and is judged from the recording.
-RUN_OWNER_SERVICES = ("sim", "recorder", "experiment")
+# What a run's own host always runs: the run ends with the sim, is judged from the recording, and
+# its experiment runner sends the schedule.
+RUN_OWNER_NODES = ("sim", "recorder", "experiment")
 
 
 def only_here(services: list[ServiceSpec], names: list[str] | None) -> list[ServiceSpec]:
-    """The run's processes to start on this host (``--services``; the others join from elsewhere)."""
+    """The run's processes to start on this host (``--services``; the others join from elsewhere):
+    the ones named, and those that host the sim, the recorder or the experiment."""
     if names is None:
         return services
     known = {s.name for s in services}
     unknown = [n for n in names if n not in known]
     if unknown:
         raise ExperimentError(f"--services: {', '.join(unknown)} not among this run's processes ({', '.join(known)})")
-    keep = {*names, *RUN_OWNER_SERVICES}
-    return [s for s in services if s.name in keep or s.name.rsplit("-", 1)[0] in keep]
+    return [s for s in services if s.name in names or s.name.rsplit("-", 1)[0] in names
+            or any(parse_instance(n)[0].name in RUN_OWNER_NODES for n in s.nodes)]
 
 
 def print_metrics(metrics: dict[str, Any], rows: list[dict[str, Any]], ok: bool) -> None:
@@ -123,21 +120,24 @@ def run_experiment(cfg: Config, name: str, *, variant: str | None = None, patter
                    seed: int | None = None, out: str | None = None, run_dir: Path,
                    disable_leg: int | None = None, duration: float | None = None, speed: float | None = None,
                    random_start: bool = False, split_legs: bool = False, place: list[str] | None = None,
-                   services: list[str] | None = None, listen: list[str] | None = None) -> int:
+                   services: list[str] | None = None, listen: list[str] | None = None,
+                   deployment: str | None = None) -> int:
     """Run, record, measure, judge. Returns the exit code.
 
     ``services`` limits the processes started here (the others join the run's router, on
-    ``listen``, from other hosts, and take the run's configuration from it)."""
+    ``listen``, from other hosts, and take the run's configuration from it); ``deployment``
+    packs the nodes into processes (default: one per layer)."""
     try:
         exp = resolve_experiment(name, variant, place, duration, speed)
-        procs = only_here(experiment_services(exp, split_legs), services)  # a bad name fails now
-    except ExperimentError as e:
+        packing = load_deployment(deployment)
+        procs = only_here(experiment_services(exp, split_legs, packing), services)  # a bad name fails now
+    except (ExperimentError, DeploymentError) as e:
         print(f"phasmid run: {e}", file=sys.stderr)
         return 2
     cfg = experiment_config(cfg, exp, pattern, seed, random_start, disable_leg)
     ticks = round(exp.duration / cfg.time.control_dt)
     print(f"phasmid run {exp.name}: {exp.description} ({exp.duration:g} s, pattern {cfg.control.default_pattern}, "
-          f"seed {cfg.run.seed}) -> {run_dir}", flush=True)
+          f"seed {cfg.run.seed}, deployment {packing.name}) -> {run_dir}", flush=True)
     try:
         segments, wall = run_headless(cfg, run_dir, procs, ticks, out=Path(out) if out else None, listen=listen)
     except RunFailed as e:
@@ -148,7 +148,8 @@ def run_experiment(cfg: Config, name: str, *, variant: str | None = None, patter
         metrics = M.compute(rec)
         metrics["real_time_factor"] = health(rec).get("real_time_factor", 0.0)  # as phasmid eval computes it
     ok, rows = M.judge(metrics, exp.criteria)
-    result = {"experiment": exp.name, "pattern": cfg.control.default_pattern, "seed": cfg.run.seed, "pass": ok,
+    result = {"experiment": exp.name, "pattern": cfg.control.default_pattern, "seed": cfg.run.seed,
+              "deployment": packing.name, "pass": ok,
               "criteria": rows, "metrics": metrics, "recording": str(path), "wall_s": wall}
     (run_dir / "metrics.json").write_text(json.dumps(result, indent=2) + "\n")
     print_metrics(metrics, rows, ok)

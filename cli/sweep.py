@@ -34,6 +34,8 @@ TABLE_METRICS = ("distance", "lateral_ratio", "heading_change", "legs_in_stance_
                  "roll_abs_max", "pitch_abs_max", "real_time_factor")
 DEFAULT_VARIANT = "default"  # in --variants: the experiment as it is, no variant
 RUN_TIMEOUT = 1800.0  # s: a run that hangs this long is a failed case
+# Sweeps run packed: the same payloads as one process per layer (tested), in less time per run.
+SWEEP_DEPLOYMENT = "packed"
 
 
 @dataclass(frozen=True)
@@ -48,6 +50,7 @@ class Case:
     place: str | None = None
     speed: float | None = None
     extra: tuple[str, ...] = field(default=())
+    deployment: str = SWEEP_DEPLOYMENT  # how each run packs its nodes into processes (not part of the case's id)
 
     @property
     def id(self) -> str:
@@ -71,7 +74,7 @@ class Case:
             a += ["--place", self.place]
         if self.speed is not None:
             a += ["--speed", f"{self.speed:g}"]
-        return a + list(self.extra)
+        return [*a, "--deployment", self.deployment, *self.extra]
 
 
 def split_list(text: str | None) -> list[str]:
@@ -93,14 +96,15 @@ def expand_sets(sets: list[str]) -> list[list[str]]:
 
 
 def cases(experiment: str, variants: list[str], patterns: list[str], seeds: list[str], sets: list[str],
-          places: list[str], extra: list[str], speeds: list[str] | None = None) -> list[Case]:
+          places: list[str], extra: list[str], speeds: list[str] | None = None,
+          deployment: str = SWEEP_DEPLOYMENT) -> list[Case]:
     """Every case of the sweep, in a fixed order."""
     out = []
     variants = [None if v == DEFAULT_VARIANT else v for v in variants]
     for v, p, sp, s, st, pl in itertools.product(variants or [None], patterns or [None], speeds or [None],
                                                  seeds or [None], expand_sets(sets), places or [None]):
         out.append(Case(experiment, v, p, int(s) if s is not None else None, tuple(st), pl,
-                        float(sp) if sp is not None else None, tuple(extra)))
+                        float(sp) if sp is not None else None, tuple(extra), deployment))
     return out
 
 
@@ -128,7 +132,8 @@ def row(case: Case, rc: int, result: dict[str, Any], wall: float, error: str = "
     out: dict[str, Any] = {"case": case.id, "experiment": case.experiment, "variant": case.variant or "",
                            "pattern": result.get("pattern", case.pattern or ""), "speed": case.speed or "",
                            "seed": result.get("seed", case.seed),
-                           "set": " ".join(case.sets), "place": case.place or "", "rc": rc,
+                           "set": " ".join(case.sets), "place": case.place or "",
+                           "deployment": result.get("deployment", case.deployment), "rc": rc,
                            "pass": bool(result.get("pass", False)), "wall_s": round(wall, 1),
                            "recording": result.get("recording", "")}
     for k in TABLE_METRICS:

@@ -41,7 +41,7 @@ class HealthBuilder:
         return [("log/*", self._log, False)] + [(t, self._time, True) for t in sorted(topics)]
 
     def _log(self, _s: str, ev: Any, _r: Any) -> None:
-        if ev.event == "finished" and ev.process == "sim":
+        if ev.event == "finished" and (ev.node or ev.process) == "sim":
             with contextlib.suppress(ValueError):
                 self.sim_rtf = float(ev.value)
         elif ev.event == "stall":

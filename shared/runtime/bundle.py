@@ -31,7 +31,7 @@ from phasmid.shared.schema.keys import Keys
 from phasmid.shared.schema.topics import TOPICS, topic_for
 from phasmid.shared.settings.config import Config
 
-PATTERN = "bundle/*/*"  # bundle/<node>/<process>
+PATTERN = "bundle/**"  # bundle/<process>/<node>[/<node>...]: the nodes whose items it carries
 MAX_REMEMBERED = 1024  # item names an unpacker remembers the verdict of (a run has about 30)
 
 
@@ -48,19 +48,27 @@ def bundled(keys: Keys, key: str) -> bool:
 
 def carriers(keys: Keys, key_expr: str) -> list[str]:
     """The bundle key expressions whose items may be messages on ``key_expr`` (a full key,
-    wildcards allowed): ``bundle/<node>/*`` for each node that publishes a matching per-tick
-    topic (shared/schema/dataflow.py). [] for a key no bundle carries."""
+    wildcards allowed): ``bundle/*/**/<node>/**`` for each node that publishes a matching per-tick
+    topic (shared/schema/dataflow.py), whichever process hosts it. [] for a key no bundle carries."""
     if not key_expr.startswith(keys.prefix + "/"):
         return []
     wanted = zenoh.KeyExpr(keys.suffix(key_expr))
     nodes = {n.name for n in dataflow.NODES}
     found = sorted({p for t in TOPICS if t.per_tick and wanted.intersects(zenoh.KeyExpr(t.pattern))
                     for p in dataflow.publishers_of(t.pattern) if p in nodes})
-    return [keys.key(f"bundle/{n}/*") for n in found]
+    return [keys.key(f"bundle/*/**/{n}/**") for n in found]
+
+
+def nudge_key(carrier: str) -> str:
+    """A key of a carrier expression that no process sends on: where an inbox wakes a wait
+    blocked on that subscription (shared/runtime/inbox.py)."""
+    head, _, node = carrier.removesuffix("/**").rpartition("/")
+    return f"{head.removesuffix('/*/**')}/inbox-nudge/{node}"
 
 
 def pack(tick: int, items: Iterable[tuple[str, bytes]]) -> bytes:
-    """A bundle of one tick's encoded messages, given as (topic suffix, JSON bytes)."""
+    """A bundle of encoded messages, given as (topic suffix, JSON bytes); ``tick``: the newest of
+    their ticks (each item carries its own)."""
     return encode(m.Bundle(tick=tick, items={suffix: msgspec.Raw(data) for suffix, data in items}))
 
 

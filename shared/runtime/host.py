@@ -105,6 +105,10 @@ class Host:
             outputs = dataflow.outputs(spec.name, self.keys, legs=legs)
             self.nodes.append(Hosted(ctx, build_node(spec, ctx), spec, inputs, outputs, source=spec.clock))
         self.produced = {k: h for h in self.nodes for k in h.outputs}  # key -> the node that publishes it
+        # outputs a node elsewhere waits for: sent at once; the rest go out in one batch per pass
+        here = {h.spec.name for h in self.nodes}
+        self._awaited = {k for h in self.nodes for k in h.outputs
+                         if any(n not in here for n in dataflow.waiting_consumers(self.keys.suffix(k)))}
         external: dict[str, Input] = {}
         for h in self.nodes:
             for i in h.inputs:
@@ -118,6 +122,7 @@ class Host:
         # inputs taken as they come: from this process's own nodes directly, the rest from the bus
         self._lock = threading.Lock()
         self._as_it_comes: list[tuple[zenoh.KeyExpr, Hosted]] = []
+        self._takers: dict[str, list[Hosted]] = {}  # output key -> the nodes here that take it as it comes
         for h in self.nodes:
             for key_expr, t in dataflow.as_it_comes(h.spec.name, self.keys):
                 self._as_it_comes.append((zenoh.KeyExpr(key_expr), h))
@@ -143,6 +148,7 @@ class Host:
         self.svc.announce()
         for h in self.nodes:
             self._send(h, h.node.start(), 0)
+        self.exchange.flush()
         try:
             if self.realtime:
                 self._run_realtime()
@@ -281,6 +287,7 @@ class Host:
                     self._step(h, h.tick, inputs)
                     h.tick += 1
                     progress = ran_any = True
+        self.exchange.flush()
         return ran_any
 
     def _step(self, h: Hosted, tick: int, inputs: dict[str, Any]) -> None:
@@ -291,7 +298,7 @@ class Host:
             arrived, h.queue = h.queue, []
         for key, msg in arrived:
             h.node.receive(key, msg)
-        t0 = time.perf_counter()
+        t0 = time.thread_time()
         outputs = h.node.step(tick, round(tick * self.config.tick_dt, 9), inputs)
         self._send(h, outputs, tick, t0)
         if lead:
@@ -301,35 +308,43 @@ class Host:
             self.svc.status["tick"] = tick
 
     def _send(self, h: Hosted, outputs: Any, tick: int, t0: float | None = None) -> None:
-        """Hand a step's outputs to this process's consumers and to the bus (``SEND_NOW``: flush)."""
-        t0 = time.perf_counter() if t0 is None else t0
+        """Hand a step's outputs to this process's consumers and queue them for the bus; send them
+        now where a node elsewhere waits for one (or the step yields ``SEND_NOW``), else with the
+        next batch. The node's own CPU time (the step's code, not the hand-over) is charged to
+        ``node:<name>``: the work share of a run (benchmarks)."""
+        clock = time.thread_time
+        t0 = clock() if t0 is None else t0
         work = 0.0
+        urgent = False
         for item in outputs:
+            work += clock() - t0
             if item is SEND_NOW:
-                work += time.perf_counter() - t0
                 self.exchange.flush()
-                t0 = time.perf_counter()
-                continue
-            key, msg = item
-            t = getattr(msg, "tick", None)
-            t = tick if t is None else t
-            self.exchange.publish(h.spec.name, t, key, msg)
-            if key in self.produced:
-                self.exchange.offer(key, t, msg)
-                self._hand_over(key, msg)
-        work += time.perf_counter() - t0
+            else:
+                key, msg = item
+                t = getattr(msg, "tick", None)
+                t = tick if t is None else t
+                self.exchange.publish(h.spec.name, t, key, msg)
+                if key in self.produced:
+                    self.exchange.offer(key, t, msg)
+                    self._hand_over(key, msg)
+                urgent = urgent or key in self._awaited
+            t0 = clock()
+        work += clock() - t0
         self.svc.sections.add(f"node:{h.name}", work)
-        self.exchange.flush()
+        if urgent:
+            self.exchange.flush()
 
     def _hand_over(self, key: str, msg: Any) -> None:
         """An output to the nodes here that take it as it comes."""
-        if not self._as_it_comes:
-            return
-        k = zenoh.KeyExpr(key)
-        for expr, consumer in self._as_it_comes:
-            if expr.intersects(k):
-                with self._lock:
-                    consumer.queue.append((key, msg))
+        takers = self._takers.get(key)
+        if takers is None:
+            k = zenoh.KeyExpr(key)
+            takers = self._takers[key] = [h for expr, h in self._as_it_comes if expr.intersects(k)]
+        if takers:
+            with self._lock:
+                for h in takers:
+                    h.queue.append((key, msg))
 
     # --- realtime ------------------------------------------------------------------------------
 
@@ -367,6 +382,7 @@ class Host:
                             wake = min(wake, h.grace_end)
                         continue
                 self._step(h, tick, self._latest(h, tick))
+                self.exchange.flush()
                 h.tick = tick + 1
                 ran = True
                 if h.source and wall0 is None:

@@ -75,7 +75,7 @@ class Inbox:
         for g in groups:
             sub = svc.raw_subscribe(g.subscription, zenoh.handlers.RingChannel(RING_CAPACITY))
             if g.bundle:
-                channel = _Channel(sub, g.subscription.replace("*", "inbox-nudge"), None,
+                channel = _Channel(sub, bundle.nudge_key(g.subscription), None,
                                    {key: Decoder(t, limit) for key, t in g.keys})
             else:
                 channel = _Channel(sub, g.keys[0][0], Decoder(g.keys[0][1], limit), {})

@@ -69,15 +69,6 @@ class _Received:
     duplicates: int = 0
 
 
-@dataclass
-class _Stream:
-    """Where one node's outputs of one kind go: its bundle, or a key of its own."""
-
-    publisher: TypedPublisher
-    bundled: bool
-    sent: deque[tuple[int, bytes]] = field(default_factory=deque)  # (tick, payload) kept for re-sending
-
-
 class Exchange:
     """A process's lockstep inputs (bus and in-process) and outputs."""
 
@@ -93,9 +84,13 @@ class Exchange:
         self._received: dict[str, _Received] = {i.key: _Received() for i in external}
         self._received.update({k: _Received() for k in internal})
         self._external_keys = {i.key for i in external}
-        self._streams: dict[str, _Stream] = {}  # by the key the stream publishes on
-        self._route: dict[tuple[str, str], _Stream] = {}  # (node, output key) -> its stream
-        self._outbox: list[tuple[int, _Stream, str, bytes]] = []
+        self._publishers: dict[str, TypedPublisher] = {}  # by key: outputs of their own, and bundles
+        self._bundled: dict[tuple[str, str], bool] = {}  # (node, output key) -> sent inside a bundle
+        self._nodes: list[str] = []  # this process's nodes with outputs, in their order
+        self._outbox: list[tuple[int, str, str, bytes]] = []  # (tick, node, key, payload)
+        self._encode = 0.0  # encoding time of the queued messages (charged at the flush)
+        # lockstep outputs sent, kept for re-sending: (tick, publisher, payload)
+        self._sent: deque[tuple[int, TypedPublisher, bytes]] = deque()
         self.late_inputs = 0
         self.stalls = 0
         self._skip = len(svc.keys.prefix) + 1
@@ -155,8 +150,11 @@ class Exchange:
             rec.by_tick[tick] = msg
             if tick > rec.newest:
                 rec.newest = tick
-                for old in [t for t in rec.by_tick if t < tick - KEEP_TICKS]:
-                    del rec.by_tick[old]
+                while len(rec.by_tick) > KEEP_TICKS + 1:  # ticks come in order: the first is the oldest
+                    oldest = next(iter(rec.by_tick))
+                    if oldest >= tick - KEEP_TICKS:
+                        break
+                    del rec.by_tick[oldest]
             if notify:
                 self._cond.notify_all()
 
@@ -219,78 +217,81 @@ class Exchange:
     # --- outputs -------------------------------------------------------------------------------
 
     def output(self, node: str, key: str) -> None:
-        """Declare an output of ``node`` (the dataflow's node name): per-tick topics go in the
-        node's bundle of this process, the others on their own key."""
-        if (node, key) in self._route:
+        """Declare an output of ``node`` (the dataflow's node name): per-tick topics go in this
+        process's bundles, the others on their own key."""
+        if (node, key) in self._bundled:
             return
-        if bundle.enabled(self.svc.config) and bundle.bundled(self.svc.keys, key):
-            where = self.svc.keys.bundle(node, self.svc.name)
-            bundled = True
-        else:
-            where, bundled = key, False
-        if where not in self._streams:
-            self._streams[where] = _Stream(self.svc.publisher(where), bundled)
-        self._route[(node, key)] = self._streams[where]
+        bundled = bundle.enabled(self.svc.config) and bundle.bundled(self.svc.keys, key)
+        self._bundled[(node, key)] = bundled
+        if node not in self._nodes:
+            self._nodes.append(node)
+        if not bundled:
+            self._publisher(key)
         self.svc.status.setdefault("lockstep", {"inputs": [], "outputs": []})["outputs"].append(key)
+
+    def _publisher(self, key: str) -> TypedPublisher:
+        pub = self._publishers.get(key)
+        if pub is None:
+            pub = self._publishers[key] = self.svc.publisher(key)
+        return pub
 
     def publish(self, node: str, tick: int, key: str, msg: Any) -> None:
         """Queue ``node``'s message of ``tick`` on ``key``; ``flush`` sends it.
 
-        Sending a tick's messages back to back matters here: the first put after a pause costs
+        Sending messages back to back matters here: the first put after a pause costs
         ~20-80 µs (a loopback TCP write that wakes the receiver), the ones right after it ~1 µs
         because zenoh batches them (measured: 18.7, 2.1, 1.1, 1.0 µs for four puts)."""
         t0 = time.perf_counter()
-        if (node, key) not in self._route:
+        if (node, key) not in self._bundled:
             self.output(node, key)
-        self._outbox.append((tick, self._route[(node, key)], key, encode(msg)))
-        self.svc.sections.add("encode", time.perf_counter() - t0)
+        self._outbox.append((tick, node, key, encode(msg)))
+        self._encode += time.perf_counter() - t0
 
     def flush(self) -> None:
-        """Send the queued messages in one burst (each node's bundled ones as one bundle per tick)
-        and keep the lockstep ones for re-sending."""
+        """Send the queued messages in one burst: the bundled ones as one bundle, on
+        ``bundle/<process>/<its nodes>`` (a receiver subscribes to the bundles of the nodes it
+        needs, whichever process hosts them), the others on their own keys; keep the lockstep
+        ones for re-sending."""
         if not self._outbox:
             return
         t0 = time.perf_counter()
-        packs: dict[tuple[int, int], tuple[_Stream, int, list[tuple[str, bytes]]]] = {}
-        sends: list[tuple[_Stream, int, bytes]] = []
-        for tick, stream, key, data in self._outbox:
-            if stream.bundled:
-                group = packs.get((id(stream), tick))
-                if group is None:
-                    group = packs[(id(stream), tick)] = (stream, tick, [])
-                    sends.append((stream, tick, b""))  # its place in the burst
-                group[2].append((key[self._skip:], data))
+        # a bundle carries each key once: a node that ran two ticks in this burst (control ahead
+        # of patterns) starts a second one
+        packs: list[tuple[dict[str, bytes], set[str], list[int]]] = []
+        out: list[tuple[int, TypedPublisher, bytes, bool]] = []
+        for tick, node, key, data in self._outbox:
+            if self._bundled[(node, key)]:
+                suffix = key[self._skip:]
+                if not packs or suffix in packs[-1][0]:
+                    packs.append(({}, set(), []))
+                items, nodes, ticks = packs[-1]
+                items[suffix] = data
+                nodes.add(node)
+                ticks.append(tick)
             else:
-                sends.append((stream, tick, data))
-        out = []
-        for stream, tick, data in sends:
-            if stream.bundled:
-                group = packs.pop((id(stream), tick), None)
-                if group is None:
-                    continue
-                data = bundle.pack(tick, group[2])
-            out.append((stream, tick, data))
+                t = topic_for(key[self._skip:])
+                out.append((tick, self._publishers[key], data, t is not None and t.one_per_tick))
+        bundles = []
+        for items, nodes, ticks in packs:
+            where = self.svc.keys.bundle(self.svc.name, [n for n in self._nodes if n in nodes])
+            bundles.append((max(ticks), self._publisher(where), bundle.pack(max(ticks), items.items()), True))
+        out = bundles + out
+        newest = max((tick for tick, *_rest in out), default=-1)
         self._outbox.clear()
         t1 = time.perf_counter()
-        for stream, _tick, data in out:
-            stream.publisher.put_bytes(data)
+        for _tick, pub, data, _keep in out:
+            pub.put_bytes(data)
         t2 = time.perf_counter()
-        self.svc.sections.add("encode", t1 - t0)
+        self.svc.sections.add("encode", self._encode + t1 - t0)
         self.svc.sections.add("zenoh", t2 - t1)
-        for stream, tick, data in out:
-            if self._resent(stream):
-                stream.sent.append((tick, data))
-                while stream.sent and stream.sent[0][0] < tick - RESEND_TICKS + 1:
-                    stream.sent.popleft()
-
-    def _resent(self, stream: _Stream) -> bool:
-        if stream.bundled:
-            return True
-        t = topic_for(stream.publisher.key[self._skip:])
-        return t is not None and t.one_per_tick
+        self._encode = 0.0
+        for tick, pub, data, keep in out:
+            if keep:
+                self._sent.append((tick, pub, data))
+        while self._sent and self._sent[0][0] < newest - RESEND_TICKS:
+            self._sent.popleft()
 
     def resend(self) -> None:
         """Re-publish the lockstep outputs of the last few ticks (receivers drop duplicates)."""
-        for stream in self._streams.values():
-            for _tick, data in list(stream.sent):
-                stream.publisher.put_bytes(data)
+        for _tick, pub, data in list(self._sent):
+            pub.put_bytes(data)

@@ -53,27 +53,30 @@ class Node:
     per_leg: bool = False  # runs all six legs or a subset: instances legs-local, legs-local-3, legs-local-0-3-4
     own_loop: bool = False  # runs a loop of its own, not a step per tick: hosted alone in its process
     clock: bool = False  # owns simulated time: starts the run at tick 0, paced by the wall clock in realtime
+    walking: bool = False  # part of every walking robot (phasmid up and phasmid run start it)
 
 
 NODES: Final = (
     Node("sim", "phasmid.services.sim",
          (Consumes("legs/*/command", 1), Consumes("experiment/end", None)),
          ("sim/clock", "sim/joints", "sim/contacts", "sim/pose", "sim/imu", "sim/camera", "sim/world"),
-         10, "SAPIEN physics and camera", clock=True),
+         10, "SAPIEN physics and camera", clock=True, walking=True),
     Node("legs-local", "phasmid.services.legs.local",
          (Consumes("sim/joints", 0), Consumes("sim/contacts", 0), Consumes("patterns/motivation", 1),
           Consumes("legs/*/behaviour", 1, legs="others")),
-         ("legs/*/behaviour",), 20, "leg-local swing and stance behaviours, the Cruse rules", per_leg=True),
+         ("legs/*/behaviour",), 20, "leg-local swing and stance behaviours, the Cruse rules", per_leg=True,
+         walking=True),
     Node("legs-motor", "phasmid.services.legs.motor",
          (Consumes("legs/*/behaviour", 1, legs="own"),),
-         ("legs/*/command", "legs/*/spikes"), 20, "the spiking swing and stance motor primitives", per_leg=True),
+         ("legs/*/command", "legs/*/spikes"), 20, "the spiking swing and stance motor primitives", per_leg=True,
+         walking=True),
     Node("patterns", "phasmid.services.patterns",
          (Consumes("legs/*/behaviour", 0), Consumes("control/drive", 1), Consumes("sim/imu", 0)),
-         ("patterns/motivation", "patterns/state"), 20, "multi-leg coordination patterns"),
+         ("patterns/motivation", "patterns/state"), 20, "multi-leg coordination patterns", walking=True),
     Node("control", "phasmid.services.control",
          (Consumes("control/cmd/*", 1), Consumes("sim/clock", 0, unless_paced=True),
           Consumes("control/cmd/*", None)),
-         ("control/drive",), 20, "the high-level control interface"),
+         ("control/drive",), 20, "the high-level control interface", walking=True),
     Node("braitenberg", "phasmid.services.braitenberg",
          (Consumes("sim/clock", 0), Consumes("sim/camera", 0, conditional=True)),
          ("braitenberg/neurons", "control/cmd/braitenberg"), 20, "the spiking Braitenberg vehicle"),
@@ -94,7 +97,7 @@ NODES: Final = (
 
 # Publishers that are not nodes of a run
 OTHER_PUBLISHERS: Final = {"control/cmd/*": "any command source (phasmid cmd, zenoh put)", "log/*": "every process",
-                           "bundle/*/*": "every lockstep participant (its per-tick topics)"}
+                           "bundle/**": "every process with per-tick outputs (its nodes' per-tick topics)"}
 
 
 def node(name: str) -> Node:
@@ -191,6 +194,15 @@ def publisher_text(t: Topic) -> str:
     """Who publishes a topic, for people (``phasmid topics``, the recorder's channel metadata)."""
     names = ", ".join(publishers_of(t.pattern)) or "unknown"
     return f"{names}, and phasmid view (derived)" if t.derived else names
+
+
+def waiting_consumers(suffix: str) -> list[str]:
+    """The nodes that wait for the messages of a key (its suffix below ``phasmid/<robot>/``): its
+    topic's lockstep consumers."""
+    t = topic_for(suffix)
+    if t is None:
+        return []
+    return sorted({n.name for n in NODES for c in n.consumes if c.lag is not None and c.topic == t.pattern})
 
 
 def consumers_of(pattern: str) -> list[tuple[str, int | None]]:

@@ -110,9 +110,9 @@ class Keys:
     def experiment_end(self) -> str:
         return self.key("experiment/end")
 
-    def bundle(self, node: str, process: str) -> str:
-        """Where ``process`` (a node of the dataflow) sends its messages of a tick as one bundle."""
-        return self.key(f"bundle/{node}/{process}")
+    def bundle(self, process: str, nodes: list[str]) -> str:
+        """Where ``process`` sends the per-tick messages of these nodes (dataflow names) as one bundle."""
+        return self.key("/".join(["bundle", process, *nodes]))
 
     # process infrastructure
     def log(self, process: str) -> str:

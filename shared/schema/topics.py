@@ -37,8 +37,11 @@ class Topic:
         return self.rate or "every tick (100 Hz)"
 
     def matches(self, suffix: str) -> bool:
-        """True when the key suffix (after ``phasmid/<robot>/``) is an instance of this pattern."""
+        """True when the key suffix (after ``phasmid/<robot>/``) is an instance of this pattern
+        (``*``: one chunk; a final ``**``: one chunk or more)."""
         a, b = self.pattern.split("/"), suffix.split("/")
+        if a[-1] == "**":
+            a, b = a[:-1], b[:len(a) - 1] if len(b) >= len(a) else []
         return len(a) == len(b) and all(x == "*" or x == y for x, y in zip(a, b, strict=True))
 
 
@@ -61,8 +64,8 @@ TOPICS: Final = (
     Topic("experiment/events", m.ExperimentEvent, False, rate="per schedule step, and the verdict"),
     Topic("experiment/end", m.RunEnd, False, rate="once, when the schedule's last step fires (end_after)"),
     Topic("log/*", m.LogEvent, False, rate="as things happen"),
-    # a participant's messages of one tick in one sample; receivers and the recorder unpack it
-    Topic("bundle/*/*", m.Bundle, False, rate="every tick, one per participant with per-tick outputs (bus.bundle)"),
+    # a process's per-tick messages, sent together in one sample; receivers and the recorder unpack it
+    Topic("bundle/**", m.Bundle, False, rate="every tick, one or two per process with per-tick outputs (bus.bundle)"),
     # Foxglove's 3D panel and log panel (shared/recording/visualization.py): in recordings and in `phasmid view`
     Topic("viz/transforms", m.FrameTransforms, False, True, "every tick (recordings: every recorder.viz_every ticks)"),
     Topic("viz/robot", m.SceneUpdate, False, True, "at start (view: every 2 s)"),
