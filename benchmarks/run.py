@@ -54,7 +54,7 @@ def bench_stand_loop(tmp: Path, camera: bool, ticks: int = 3000) -> dict:
     try:
         out = tmp / "stand.mcap"
         b.start("recorder", "phasmid.services.recorder", "--out", str(out))
-        b.start("legs-motor", "phasmid.services.sweep", "--hold")
+        b.start("legs-motor", "phasmid.services.sweep", "--set", "sweep.hold=true")
         time.sleep(1.5)
         sim = b.start("sim", "phasmid.services.sim", "--set", f"time.max_ticks={ticks}")
         wait_exit(sim, 300)
@@ -234,35 +234,118 @@ def bench_wakeup(n: int = 5000) -> dict:
             "round_trip_ratio": round(plain[0] / held[0], 2), "hold": hold.status}
 
 
+def cpu_probe(steps: int = 10_000_000, tries: int = 3) -> float:
+    """Seconds for a fixed pure-Python loop (best of ``tries``): printed beside the figures so
+    that two days' figures can be compared (the machine's speed drifts by up to 30 % in a day)."""
+    best = float("inf")
+    for _ in range(tries):
+        t0 = time.perf_counter()
+        x = 0
+        for i in range(steps):
+            x += i
+        best = min(best, time.perf_counter() - t0)
+    return round(best, 3)
+
+
+# What counts as work in a run's time sections: the nodes' own steps (node:<name>, their CPU time)
+# and the recorder's recording; the rest of a process's CPU is plumbing (bus, encoding, waiting).
+WORK_SECTIONS = ("node:", "recording")
+
+
+def work_share(usage: dict) -> float:
+    """The nodes' own time over all CPU of the run's processes (router included), from cpu.json."""
+    work = sum(ms for sections in usage.get("ms_per_tick_by_process", {}).values()
+               for name, ms in sections.items() if name.startswith(WORK_SECTIONS))
+    cpu = sum(usage["cpu_s_by_process"].values()) / max(usage["ticks"], 1) * 1e3
+    return round(work / cpu, 3) if cpu else 0.0
+
+
 def bench_walking_loop(tmp: Path, camera: bool, latency_hold: bool = True, tag: str = "",
-                       python: str = sys.executable, sets: tuple[str, ...] = ()) -> dict:
+                       python: str = sys.executable, sets: tuple[str, ...] = (), deployment: str | None = None,
+                       experiment: str = "forward") -> dict:
     """The full lockstep walking loop (sim, legs-local, legs-motor, patterns, control, experiment
     runner, recorder): `phasmid run forward`, real-time factor from the sim's own tick count.
-    ``python``: the interpreter of the installation to run (a reference revision's)."""
+    ``python``: the interpreter of the installation to run (a reference revision's);
+    ``deployment``: how the nodes are packed into processes (default: one per layer)."""
     import subprocess
 
     run_dir = tmp / (("walk_cam" if camera else "walk_nocam") + tag)  # the run picks its own bus port
     t0 = time.monotonic()
-    r = subprocess.run([python, "-m", "phasmid.cli.main", "run", "forward", "--run-dir", str(run_dir),
+    r = subprocess.run([python, "-m", "phasmid.cli.main", "run", experiment, "--run-dir", str(run_dir),
                         "--set", f"sim.camera.enabled={'true' if camera else 'false'}",
                         "--set", f"run.cpu_latency_us={0 if latency_hold else -1}",
+                        *(["--deployment", deployment] if deployment else []),
                         *(x for kv in sets for x in ("--set", kv))],
                        capture_output=True, text=True, timeout=900)
     command_to_verdict = time.monotonic() - t0
-    _rtf, n = clock_rtf(run_dir / "run.mcap")
     result = json.loads((run_dir / "metrics.json").read_text())
     rtf = result["metrics"]["real_time_factor"]  # the sim's own count (the recorder's receive times lag under load)
     cpu = [line for line in r.stderr.splitlines() if line.startswith("cpu:")]
+    up = [line for line in r.stderr.splitlines() if " processes up in " in line]
     usage = json.loads((run_dir / "cpu.json").read_text())
-    return {"real_time_factor": round(rtf, 2), "ticks": n, "camera": camera, "passed": result["pass"],
+    per_process = {k: round(v / max(usage["ticks"], 1) * 1e3, 3) for k, v in usage["cpu_s_by_process"].items()}
+    return {"real_time_factor": round(rtf, 2), "ticks": usage["ticks"], "camera": camera, "passed": result["pass"],
             "command_to_verdict_s": round(command_to_verdict, 2),
-            "distance_m": round(result["metrics"]["distance"], 2), "cpu": cpu[0] if cpu else "",
-            "cpu_ms_per_tick_by_process": {k: round(v / max(usage["ticks"], 1) * 1e3, 3)
-                                          for k, v in usage["cpu_s_by_process"].items()},
+            "all_up_s": float(up[0].split(" up in ")[1].split(" s")[0]) if up else None,
+            "distance_m": round(result["metrics"].get("distance", 0.0), 2), "cpu": cpu[0] if cpu else "",
+            "cpu_ms_per_tick": round(sum(per_process.values()), 3),
+            "cpu_ms_per_tick_by_process": per_process, "work_share": work_share(usage),
             "memory_pss_mb": round(sum(usage.get("pss_peak_mb_by_process", {}).values())),
             "memory_rss_mb": round(sum(usage.get("rss_peak_mb_by_process", {}).values())),
             "memory_pss_mb_by_process": usage.get("pss_peak_mb_by_process", {}),
             "ms_per_tick_by_section": usage.get("ms_per_tick_by_process", {})}
+
+
+def bench_deployments(tmp: Path, rounds: int = 3) -> dict:
+    """One process per layer against the packed deployment, alternated ``rounds`` times in one run
+    so drifting machine load hits both alike: the walking loop (`phasmid run forward`, camera on,
+    latency hold on) and the Braitenberg loop (`phasmid run braitenberg`); real-time factors,
+    command to verdict, all processes up, CPU per tick per process, work share, memory; medians
+    and the packed / per-layer ratios, with the CPU probe before and after."""
+    probe = [cpu_probe()]
+    runs: dict[str, dict[str, list]] = {"layers": {}, "packed": {}}
+    for i in range(rounds):
+        for name in runs:
+            walk = bench_walking_loop(tmp, camera=True, tag=f"_{name}{i}", deployment=name)
+            brait = bench_walking_loop(tmp, camera=True, tag=f"_brait_{name}{i}", deployment=name,
+                                       experiment="braitenberg")
+            for key in ("real_time_factor", "command_to_verdict_s", "all_up_s", "cpu_ms_per_tick", "work_share",
+                        "memory_pss_mb"):
+                runs[name].setdefault(key, []).append(walk[key])
+            runs[name].setdefault("cpu_ms_per_tick_by_process", []).append(walk["cpu_ms_per_tick_by_process"])
+            runs[name].setdefault("passed", []).append(walk["passed"] and brait["passed"])
+            runs[name].setdefault("braitenberg_real_time_factor", []).append(brait["real_time_factor"])
+    probe.append(cpu_probe())
+    med = statistics.median
+    out: dict = {"rounds": rounds, "cpu_probe_s": probe}
+    for name, r in runs.items():
+        out[name] = {k: v for k, v in r.items()}
+        for key in ("real_time_factor", "command_to_verdict_s", "all_up_s", "cpu_ms_per_tick", "work_share",
+                    "memory_pss_mb", "braitenberg_real_time_factor"):
+            out[name][f"{key}_median"] = med([x for x in r[key] if x is not None] or [0.0])
+    for key in ("real_time_factor", "braitenberg_real_time_factor", "cpu_ms_per_tick"):
+        out[f"{key}_ratio"] = round(out["packed"][f"{key}_median"] / out["layers"][f"{key}_median"], 2)
+    return out
+
+
+def bench_sweep_throughput(tmp: Path, runs: int = 4, workers: int = 2) -> dict:
+    """`phasmid sweep forward` over ``runs`` seeds on ``workers`` workers, per layer and packed,
+    one after the other: runs per hour of each, and whether every run passed."""
+    import subprocess
+
+    out: dict = {"runs": runs, "workers": workers}
+    for name in ("layers", "packed"):
+        folder = tmp / f"sweep_{name}"
+        t0 = time.monotonic()
+        subprocess.run([sys.executable, "-m", "phasmid.cli.main", "sweep", "forward",
+                        "--seeds", ",".join(map(str, range(runs))), "--workers", str(workers),
+                        "--deployment", name, "--out", str(folder)], capture_output=True, text=True, timeout=3600)
+        wall = time.monotonic() - t0
+        rows = json.loads((folder / "results.json").read_text())
+        out[name] = {"wall_s": round(wall, 1), "runs_per_hour": round(len(rows) / wall * 3600, 1),
+                     "passed": sum(r["pass"] for r in rows), "deployment": sorted({r.get("deployment", "") for r in rows})}
+    out["runs_per_hour_ratio"] = round(out["packed"]["runs_per_hour"] / out["layers"]["runs_per_hour"], 2)
+    return out
 
 
 def bench_walking_latency_hold(tmp: Path, pairs: int = 2) -> dict:
@@ -700,6 +783,8 @@ def main() -> int:
         "realtime_grace": lambda: bench_realtime_grace(tmp),
         "braitenberg": lambda: bench_braitenberg(tmp),
         "walking_loop_vs_reference": lambda: bench_walking_vs_reference(tmp, a.reference),
+        "deployments": lambda: bench_deployments(tmp),
+        "sweep_throughput": lambda: bench_sweep_throughput(tmp),
         "eval_30min": lambda: bench_eval_30min(tmp),
     }
     only = set(a.only.split(",")) if a.only else set(benches)
@@ -707,7 +792,7 @@ def main() -> int:
         only.discard("walking_loop_vs_reference")
     results = json.loads(RESULTS.read_text()) if RESULTS.exists() and a.only else {}
     results["machine"] = {"python": platform.python_version(), "cpu": platform.processor() or platform.machine(),
-                          "date": time.strftime("%Y-%m-%d")}
+                          "date": time.strftime("%Y-%m-%d"), "cpu_probe_s": cpu_probe()}
     for name, fn in benches.items():
         if name not in only:
             continue

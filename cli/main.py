@@ -422,6 +422,12 @@ def build_parser() -> argparse.ArgumentParser:
     tp.add_argument("--schema", action="store_true", help="print the JSON Schemas instead (one object, key -> schema)")
     tp.set_defaults(func=cmd_topics)
 
+    cp = sub.add_parser("compose", help="a Docker Compose file for a deployment (compose.yaml is the default's)")
+    add_deployment_argument(cp)
+    cp.add_argument("--out", help="write it here instead of printing it")
+    cp.set_defaults(func=lambda _cfg, a: __import__("phasmid.cli.compose", fromlist=["main_compose"]).main_compose(
+        a.deployment, a.out))
+
     d = with_config(sub.add_parser("demo", help="the main job: run, record and evaluate"))
     d.add_argument("--run-dir")
     d.add_argument("--sweep", action="store_true", help="the foundation demo: stand and sweep the joints")
@@ -465,7 +471,7 @@ def main(argv: list[str] | None = None) -> int:
     # a configuration the user asked for, which must agree with a run this process joins
     a.own_config = bool((hasattr(a, "overrides") and has_own_config(a)) or getattr(a, "lockstep", False)
                         or getattr(a, "world", None))
-    if a.command in ("eval", "sweep", "layout"):
+    if a.command in ("eval", "sweep", "layout", "compose"):
         return a.func(None, a)
     if getattr(a, "lockstep", False):
         extra.append("time.mode=lockstep")

@@ -12,6 +12,7 @@ run's inputs depend on timing.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import sys
 import time
@@ -27,13 +28,15 @@ from mcap.reader import make_reader
 from phasmid.shared.runtime.bundle import Unpacker
 from phasmid.shared.runtime.bundle import carriers as carriers_of
 from phasmid.shared.runtime.bus import open_session
+from phasmid.shared.schema.dataflow import NODES, parse_instance
 from phasmid.shared.schema.keys import Keys
 from phasmid.shared.settings.config import ConfigError, config_from_json
+from phasmid.shared.settings.deployment import Process
 from phasmid.shared.settings.run_config import config_digest
 
 from .headless import own_bus
-from .launcher import Launcher, ServiceSpec
-from .services import KNOWN
+from .launcher import Launcher
+from .services import spec as spec_of
 
 OUTPUT_WITHIN = 20.0  # s for the service's outputs of one tick before the check gives up
 STATUS_WITHIN = 10.0  # s for the service's status (its lockstep inputs and outputs)
@@ -169,9 +172,15 @@ def _status(session: zenoh.Session, key: str, within: float) -> dict[str, Any]:
 def check(files: list[Path], service: str, run_dir: Path, service_args: list[str] | None = None,
           out: Callable[[str], None] = print) -> Difference | None:
     """Run the check; the first difference, or None when every output is the recorded one."""
-    if service not in KNOWN or service in ("sim", "recorder", "view"):
-        raise CheckError(f"--service must be a layer between the sim and the recorder, one of "
-                         f"{', '.join(n for n in KNOWN if n not in ('sim', 'recorder', 'view'))}; got {service!r}")
+    layers = [n.name for n in NODES if not n.clock and not n.own_loop]
+    nodes = [n.strip() for n in service.split(",") if n.strip()]
+    try:
+        bad = [n for n in nodes if parse_instance(n)[0].name not in layers]
+    except KeyError:
+        bad = nodes
+    if not nodes or bad:
+        raise CheckError(f"--service must name layers between the sim and the recorder (several, comma-separated: "
+                         f"one process hosting them), of {', '.join(layers)}; got {service!r}")
     rec = read_run(files)
     try:
         cfg = config_from_json(rec.config_json)
@@ -183,17 +192,17 @@ def check(files: list[Path], service: str, run_dir: Path, service_args: list[str
         raise CheckError(f"the recorded configuration gives digest {config_digest(cfg)} here, the recording says "
                          f"{rec.digest} (recorded with phasmid {rec.version or '?'})")
     cfg = own_bus(cfg)
-    spec = KNOWN[service]
+    name = nodes[0] if len(nodes) == 1 else "checked"
+    spec = spec_of(Process(name, tuple(nodes)))
     launcher = Launcher(cfg, run_dir, out=out)
     try:
         if not launcher.start_router():
             raise CheckError("the private router did not start")
         launcher.serve_config()
-        if not launcher.start([ServiceSpec(spec.name, spec.module, [*spec.args, *(service_args or [])],
-                                           spec.stop_order)], timeout=180.0):
+        if not launcher.start([dataclasses.replace(spec, args=[*spec.args, *(service_args or [])])], timeout=180.0):
             raise CheckError(f"{service} did not come up")
         with open_session(cfg.bus) as session:
-            flow = _status(session, launcher.keys.status(service), STATUS_WITHIN)["lockstep"]
+            flow = _status(session, launcher.keys.status(name), STATUS_WITHIN)["lockstep"]
             keys = [i["key"] for i in flow["inputs"]] + list(flow["outputs"])
             return _feed_and_compare(session, flow, read_payloads(files, keys), service, out,
                                      Unpacker(Keys(cfg.bus.robot), cfg.bus.max_payload))

@@ -10,19 +10,15 @@ from typing import Any
 
 import numpy as np
 
+from phasmid.shared.schema.dataflow import hops
 from phasmid.shared.world import robot as R
 
 from .reader import Recording
 
-# Hops of the lockstep loop: (name, upstream topic, downstream topic, tick offset of the downstream).
-# The receive-time difference of a tick's two messages is the hop's latency (transport + compute).
-HOPS = (
-    ("sim -> legs-local", "sim/joints", "legs/0/behaviour", 0),
-    ("legs-local -> patterns", "legs/0/behaviour", "patterns/motivation", 0),
-    ("legs-local -> legs-motor", "legs/0/behaviour", "legs/0/command", 1),
-    ("legs-motor -> sim", "legs/0/command", "sim/clock", 1),
-    ("sim -> control", "sim/clock", "control/drive", 0),
-)
+# Hops of the lockstep loop, from the dataflow: (name, upstream topic, downstream topic, tick offset
+# of the downstream). The receive-time difference of a tick's two messages is the hop's latency
+# (transport + compute).
+HOPS = tuple(hops())
 
 
 class HealthBuilder:

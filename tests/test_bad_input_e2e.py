@@ -68,10 +68,10 @@ def test_lockstep_services_and_the_recorder_reject_bad_bundles_and_keep_the_good
     bus = BusClient(procs.config())
     good = encode(m.LegCommand(tick=0, stamp=0.0, leg=0, q=[0.0, 0.1, 0.2, 0.3]))
     try:
-        bus.put("bundle/legs-local/intruder", b"\xff not json")
-        bus.put("bundle/legs-local/intruder", b'{"tick": 0, "items": {"legs/0/behaviour": {"tick": "soon"}}}')
-        bus.put("bundle/sim/intruder", b'{"tick": 0, "items": {"sim/camera": {}, "sim/pose": {"tick": 0}}}')
-        bus.put("bundle/legs-motor/intruder", msgspec.json.encode(
+        bus.put("bundle/intruder/legs-local", b"\xff not json")
+        bus.put("bundle/intruder/legs-local", b'{"tick": 0, "items": {"legs/0/behaviour": {"tick": "soon"}}}')
+        bus.put("bundle/intruder/sim", b'{"tick": 0, "items": {"sim/camera": {}, "sim/pose": {"tick": 0}}}')
+        bus.put("bundle/intruder/legs-motor", msgspec.json.encode(
             {"tick": 0, "items": {"legs/0/command": msgspec.Raw(good), "legs/0/spikes": {"surprise": 1}}}))
 
         def events(name: str) -> list[m.LogEvent]:
@@ -81,12 +81,12 @@ def test_lockstep_services_and_the_recorder_reject_bad_bundles_and_keep_the_good
                             and any(e.key.endswith("legs/0/spikes") for e in events("recorder")), timeout=20), \
             json.dumps({n: [e.message for e in events(n)] for n in ("legs-motor", "experiment", "recorder")})
         motor = events("legs-motor")
-        assert any(e.key.endswith("bundle/legs-local/intruder") and "malformed JSON" in e.message for e in motor)
+        assert any(e.key.endswith("bundle/intruder/legs-local") and "malformed JSON" in e.message for e in motor)
         assert any(e.key.endswith("legs/0/behaviour") and e.path == "$.tick" for e in motor)
         experiment = events("experiment")
-        assert any(e.key.endswith("bundle/sim/intruder") and e.path == "$.items.sim/camera" for e in experiment)
+        assert any(e.key.endswith("bundle/intruder/sim") and e.path == "$.items.sim/camera" for e in experiment)
         assert any(e.key.endswith("sim/pose") for e in experiment)
-        assert any(e.key.endswith("bundle/sim/intruder") and e.path == "$.items.sim/camera" for e in events("recorder"))
+        assert any(e.key.endswith("bundle/intruder/sim") and e.path == "$.items.sim/camera" for e in events("recorder"))
         for name in ("recorder", "legs-motor", "experiment"):
             assert procs.procs[name].poll() is None, f"{name} died:\n{procs.log(name)[-2000:]}"
     finally:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import msgspec
+import zenoh
 
 from phasmid.shared.runtime import bundle
 from phasmid.shared.runtime.codec import encode
@@ -49,7 +50,7 @@ def test_an_item_of_no_per_tick_topic_is_rejected_and_the_others_still_count():
     seen, reject = _rejections()
     data = msgspec.json.encode({"tick": 3, "items": {"sim/camera": {}, "made/up": {}, "legs/0/command":
                                                      msgspec.Raw(_command(0, 3))}})
-    key = K.key("bundle/legs-motor/x")
+    key = K.key("bundle/x/legs-motor")
     out = bundle.Unpacker(K, 1 << 20).items(data, reject, key)
     assert [k for k, _raw in out] == [K.leg_command(0)]
     assert sorted(p for _k, p, _d in seen) == ["$.items.made/up", "$.items.sim/camera"]
@@ -63,10 +64,18 @@ def test_a_bundle_larger_than_the_payload_limit_is_rejected():
     assert "exceeds the limit" in seen[0][2]
 
 
-def test_the_carriers_of_a_key_are_the_bundles_of_the_nodes_that_publish_it():
-    assert bundle.carriers(K, K.sim_joints) == [K.key("bundle/sim/*")]
-    assert bundle.carriers(K, K.leg_command(2)) == [K.key("bundle/legs-motor/*"), K.key("bundle/sweep/*")]
-    assert bundle.carriers(K, K.key("legs/*/behaviour")) == [K.key("bundle/legs-local/*")]
+def test_the_carriers_of_a_key_are_the_bundles_of_the_nodes_that_publish_it_in_any_process():
+    assert bundle.carriers(K, K.sim_joints) == [K.key("bundle/*/**/sim/**")]
+    assert bundle.carriers(K, K.leg_command(2)) == [K.key("bundle/*/**/legs-motor/**"), K.key("bundle/*/**/sweep/**")]
+    assert bundle.carriers(K, K.key("legs/*/behaviour")) == [K.key("bundle/*/**/legs-local/**")]
+    motor = zenoh.KeyExpr(bundle.carriers(K, K.leg_command(2))[0])
+    # a process of its own, a packed process whose bundle carries legs-motor's items, a split leg
+    for key in ("bundle/legs-motor/legs-motor", "bundle/brain/legs-local/legs-motor", "bundle/legs-motor-3/legs-motor"):
+        assert motor.intersects(zenoh.KeyExpr(K.key(key))), key
+    # not a packed process's bundle without them, nor another node's process
+    for key in ("bundle/brain/patterns/control", "bundle/legs-motor/sweep"):
+        assert not motor.intersects(zenoh.KeyExpr(K.key(key))), key
+    assert motor.intersects(zenoh.KeyExpr(bundle.nudge_key(str(motor))))
     assert bundle.carriers(K, K.sim_camera) == []  # on some ticks only: a sample of its own
     assert bundle.carriers(K, K.control_cmd("cli")) == []
     assert bundle.carriers(K, "other/thing") == []

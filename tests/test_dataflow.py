@@ -9,7 +9,7 @@ import time
 import pytest
 from conftest import free_port, phasmid_up, stop_up
 
-from phasmid.cli.services import KNOWN
+from phasmid.cli.services import STARTABLE, specs
 from phasmid.shared.runtime.bus import open_session
 from phasmid.shared.schema import dataflow as D
 from phasmid.shared.schema import messages as m
@@ -27,9 +27,9 @@ def test_every_consumed_and_published_topic_is_declared_and_every_topic_has_a_pu
 
 
 def test_the_launcher_starts_the_declared_modules_in_the_declared_stop_order():
-    for name, spec in KNOWN.items():
-        n = D.node(name)
-        assert (spec.module, spec.stop_order) == (n.module, n.stop_order)
+    for spec in specs(STARTABLE):
+        n = D.node(spec.name)
+        assert (spec.module, spec.stop_order, spec.nodes) == (n.module, n.stop_order, [n.name])
     with pytest.raises(KeyError, match="known"):
         D.node("nonesuch")
 

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from phasmid.cli.topics import render_markdown
+from phasmid.cli.topics import render_markdown, with_nodes_table
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -31,6 +31,21 @@ OUTSIDE_REFERENCE = re.compile("|".join([
 def test_topics_doc_is_generated_from_the_code():
     committed = (ROOT / "docs" / "topics.md").read_text()
     assert committed == render_markdown(), "docs/topics.md is stale: run .venv/bin/python scripts/gen_topics_doc.py"
+
+
+def test_the_architecture_docs_node_table_is_the_dataflow_s():
+    doc = (ROOT / "docs" / "architecture.md").read_text()
+    assert doc == with_nodes_table(doc), "docs/architecture.md's nodes table is stale: run scripts/gen_topics_doc.py"
+
+
+def test_a_node_added_to_the_dataflow_without_its_docs_row_fails_the_drift_check(monkeypatch):
+    from phasmid.shared.schema import dataflow
+
+    doc = (ROOT / "docs" / "architecture.md").read_text()
+    extra = dataflow.Node("body-load", "phasmid.services.body_load", (dataflow.Consumes("sim/contacts", 0),), (),
+                          20, "the body's mean leg load")
+    monkeypatch.setattr("phasmid.cli.topics.NODES", (*dataflow.NODES, extra))
+    assert doc != with_nodes_table(doc)
 
 
 def _tracked_files() -> list[str]:

@@ -116,8 +116,8 @@ def test_a_blocked_lockstep_wait_wakes_itself_without_a_message_on_the_bus_and_s
             seen = {k: list(v) for k, v in bus.samples.items()}
     finally:
         bus.close()
-    # the nudges (on legs/*/command's subscriptions: its own key, the bundles' bundle/<node>/inbox-nudge) stayed in the sim
-    assert not any(k.startswith("legs/") or k.endswith("/inbox-nudge") for k in seen), sorted(seen)
+    # the nudges (on legs/*/command's subscriptions: its own key, the bundles' bundle/inbox-nudge/<node>) stayed in the sim
+    assert not any(k.startswith("legs/") or "/inbox-nudge" in k for k in seen), sorted(seen)
     assert all(payload for payloads in seen.values() for payload in payloads)  # no empty sample anywhere
     t0 = time.monotonic()
     assert procs.stop("sim") == 0
@@ -253,7 +253,7 @@ def test_every_payload_names_its_schema_in_the_zenoh_encoding(procs):
         sub.undeclare()
     # per-tick topics travel in bundles (shared/runtime/bundle.py); the rest one sample per message
     assert encodings["bundle/sim/sim"] == "application/json;phasmid.Bundle"
-    assert encodings["bundle/sweep/legs-motor"] == "application/json;phasmid.Bundle"
+    assert encodings["bundle/legs-motor/sweep"] == "application/json;phasmid.Bundle"
     assert encodings["sim/world"] == "application/json;phasmid.WorldState"
     assert encodings["log/sim"] == "application/json;phasmid.LogEvent"
 

@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import json
 
+import msgspec
 import pytest
 
 from phasmid.shared.runtime.codec import Decoder, encode
 from phasmid.shared.schema import messages as m
 from phasmid.shared.schema.dataflow import publisher_text
 from phasmid.shared.schema.keys import Keys
-from phasmid.shared.schema.topics import TOPICS, topic_for
+from phasmid.shared.schema.topics import ALL_MESSAGES, TOPICS, topic_for
 
 
 def test_decoder_names_the_path_and_value_of_a_wrong_field():
@@ -40,7 +41,7 @@ def test_round_trip_through_json():
     assert Decoder(m.LegCommand, 1000).decode(encode(c))[0] == c
 
 
-@pytest.mark.parametrize("t", m.ALL_MESSAGES, ids=lambda t: t.__name__)
+@pytest.mark.parametrize("t", ALL_MESSAGES, ids=lambda t: t.__name__)
 def test_every_message_has_a_self_contained_object_schema(t):
     s = m.json_schema(t)
     assert s["type"] == "object"
@@ -62,3 +63,38 @@ def test_every_key_below_the_robot_maps_to_one_topic():
     assert publisher_text(topic_for("legs/3/behaviour")) == "legs-local"
     assert topic_for("nothing/here") is None
     assert len({t.pattern for t in TOPICS}) == len(TOPICS)
+
+
+def test_every_message_type_of_the_schema_module_travels_on_a_topic():
+    declared = {v for v in vars(m).values() if isinstance(v, type) and issubclass(v, m.Message) and v is not m.Message
+                and v.__module__ == m.__name__}
+    nested = {t for t in declared if any(t is not x and (_contains(x, t) or issubclass(x, t)) for x in ALL_MESSAGES)}
+    queries = {m.WorldRequest, m.WorldReply}  # the sim/world queryable's question and answer, not a topic
+    assert declared - nested - queries - set(ALL_MESSAGES) == set(), "message types on no topic: add their topic to TOPICS"
+
+
+def _contains(outer: type, inner: type) -> bool:
+    return inner.__name__ in json.dumps(msgspec.json.schema(outer))
+
+
+def test_every_key_builder_names_a_declared_topic_and_every_topic_has_a_builder():
+    k = Keys("lauron")
+    built = {}
+    for name in dir(Keys):
+        if name.startswith("_") or name in ("key", "suffix", "all", "alive_all"):
+            continue
+        attr = getattr(Keys, name)
+        if isinstance(attr, property):
+            built[name] = attr.fget(k)
+        elif name == "viz":  # one builder for the derived channels
+            built.update({f"viz_{v}": k.viz(v) for v in ("transforms", "robot", "world", "log", "joints")})
+        elif callable(attr):
+            arg = {"bundle": ("brain", ["legs-local"])}.get(name, (3,) if "leg" in name else ("x",))
+            built[name] = attr(k, *arg)
+    infrastructure = {"alive", "status", "run_config", "run_owner", "sim_urdf"}  # liveliness and queryables
+    for name, key in built.items():
+        if name in infrastructure:
+            continue
+        assert topic_for(k.suffix(key)) is not None, f"Keys.{name} builds {key}, which no topic declares"
+    covered = {topic_for(k.suffix(key)).pattern for n, key in built.items() if n not in infrastructure}
+    assert {t.pattern for t in TOPICS} - covered == set(), "topics without a key builder"

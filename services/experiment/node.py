@@ -10,12 +10,15 @@ The experiment is the run's, as ``phasmid run`` resolved it and the configuratio
 
 from __future__ import annotations
 
+import argparse
 from typing import Any
 
 import msgspec
 
 from phasmid.shared.runtime.node import NodeBuildError, NodeContext, Outputs, TickNode
 from phasmid.shared.schema import messages as m
+from phasmid.shared.settings.config import ConfigError
+from phasmid.shared.settings.experiment import ExperimentError, load_experiment, with_speed
 
 from .schedule import ScheduleRunner
 
@@ -63,6 +66,27 @@ class ExperimentNode(TickNode):
             self.ended = True
         out.append((k.control_cmd("experiment"), msgspec.structs.replace(cmd, hold=COMMAND_HOLD, tick=tick, stamp=t)))
         return out
+
+
+def add_options(p: argparse.ArgumentParser) -> None:
+    """The experiment service's own options, for a runner started by hand (``phasmid run``
+    serves the experiment it resolved in the run's configuration instead)."""
+    p.add_argument("--experiment", help="experiment name or file (Config.experiment)")
+    p.add_argument("--variant", help="a variant of the experiment")
+    p.add_argument("--speed", type=float, help="walking speed of every command (default: the schedule's)")
+
+
+def options_settings(a: argparse.Namespace) -> list[str]:
+    """The configuration the options stand for: the experiment, resolved."""
+    if not a.experiment:
+        return []
+    try:
+        exp = load_experiment(a.experiment, a.variant)
+    except ExperimentError as e:
+        raise ConfigError(str(e)) from e
+    if a.speed is not None:
+        exp = with_speed(exp, a.speed)
+    return ["experiment=" + msgspec.json.encode(msgspec.structs.replace(exp, variants={})).decode()]
 
 
 def build(ctx: NodeContext) -> ExperimentNode:

@@ -36,6 +36,7 @@ from phasmid.shared.runtime.node import SEND_NOW, NodeBuildError, NodeContext, T
 from phasmid.shared.runtime.process_args import ensure_runtime_dir, parse_service_args
 from phasmid.shared.runtime.service import Service
 from phasmid.shared.schema import dataflow
+from phasmid.shared.world import robot as R
 
 REALTIME_GRACE = 0.5  # of a control tick: how long a realtime step waits for its other unlagged inputs
 IDLE_WAIT = 0.1  # s a realtime host sleeps at most before it looks again
@@ -424,31 +425,36 @@ def lacking_key(missing: list[tuple[Hosted, int, list[tuple[Input, int]]]]) -> s
 
 def host_main(default: list[str] | None = None, argv: list[str] | None = None) -> int:
     """Entry point of a process that hosts nodes: ``python -m phasmid.services --nodes a,b`` or a
-    service's own ``python -m phasmid.services.<name>`` (its node alone; ``--legs`` for a leg node)."""
+    service's own ``python -m phasmid.services.<name>`` (its node alone; ``--legs`` for a leg node,
+    and the node's own options where its module declares them: ``add_options(parser)`` and
+    ``options_settings(args)``, the configuration overrides they stand for)."""
     ensure_runtime_dir()
+    alone = dataflow.node(default[0]) if default else None
+    module = importlib.import_module(f"{alone.module}.node") if alone else None
 
     def extra(p: argparse.ArgumentParser) -> None:
-        if default is None:
+        if alone is None:
             p.add_argument("--nodes", required=True, help="comma-separated node instances, e.g. "
                            "legs-local,legs-motor,patterns or legs-local-3,legs-motor-3")
-        elif dataflow.node(default[0]).per_leg:
+            return
+        if alone.per_leg:
             p.add_argument("--legs", default="0,1,2,3,4,5", help="the legs this process runs")
+        if hasattr(module, "add_options"):
+            module.add_options(p)
 
-    name = default[0] if default else "host"
-    cfg, args = parse_service_args(name, argv, extra)
-    if default is None:
-        instances = [n.strip() for n in args.nodes.split(",") if n.strip()]
-    elif dataflow.node(default[0]).per_leg:
-        from phasmid.shared.world import robot as R
-
-        instances = [dataflow.instance(default[0], R.parse_leg_subset(args.legs))]
-    else:
-        instances = list(default)
+    settings = getattr(module, "options_settings", None)
+    cfg, args = parse_service_args(alone.name if alone else "host", argv, extra, settings=settings)
     try:
+        if alone is None:
+            instances = [n.strip() for n in args.nodes.split(",") if n.strip()]
+        elif alone.per_leg:
+            instances = [dataflow.instance(alone.name, R.parse_leg_subset(args.legs))]
+        else:
+            instances = [alone.name]
         for text in instances:
             dataflow.parse_instance(text)
     except (KeyError, ValueError) as e:
-        print(f"phasmid: {e}", file=sys.stderr)
+        print(f"phasmid: {str(e).strip(chr(39))}", file=sys.stderr)
         return 2
     with Service(args.name, cfg) as svc:
         try:
@@ -457,4 +463,3 @@ def host_main(default: list[str] | None = None, argv: list[str] | None = None) -
             svc.log("error", "bad_node", str(e))
             return 2
         return host.run()
-

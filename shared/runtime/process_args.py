@@ -78,9 +78,13 @@ def has_own_config(a: argparse.Namespace) -> bool:
 
 def parse_service_args(name: str, argv: list[str] | None = None,
                        extra: Callable[[argparse.ArgumentParser], None] | None = None,
-                       join_run: bool = True) -> tuple[Config, argparse.Namespace]:
+                       join_run: bool = True,
+                       settings: Callable[[argparse.Namespace], list[str]] | None = None
+                       ) -> tuple[Config, argparse.Namespace]:
     """Parse a service's command line and take the run's configuration from the bus
-    (``join_run``); exits with a one-line message on a bad or mismatching configuration."""
+    (``join_run``); exits with a one-line message on a bad or mismatching configuration.
+    ``settings``: the configuration overrides a service's own options stand for (``--hold`` is
+    ``sweep.hold=true``), applied like ``--set``."""
     p = argparse.ArgumentParser(prog=f"phasmid-{name}", description=f"phasmid {name} service")
     add_config_arguments(p)
     p.add_argument("--name", default=name, help="process name (liveliness token, log topic)")
@@ -89,6 +93,8 @@ def parse_service_args(name: str, argv: list[str] | None = None,
         extra(p)
     a = p.parse_args(argv)
     try:
+        if settings:
+            a.overrides = [*settings(a), *a.overrides]
         cfg = config_from_args(a)
         if join_run:
             within = FETCH_EXPECTED_WITHIN if a.expect_digest else FETCH_OPTIONAL_WITHIN

@@ -210,6 +210,27 @@ def consumers_of(pattern: str) -> list[tuple[str, int | None]]:
     return [(n.name, c.lag) for n in NODES for c in n.consumes if c.topic == pattern]
 
 
+def hops() -> list[tuple[str, str, str, int]]:
+    """The hops of the walking loop as (name, upstream topic, downstream topic, tick offset): for
+    each walking node, the first waited-for input another walking node publishes, and the node's
+    first output of the tick that input's lag gives (one representative key per per-leg topic, leg
+    0). The evaluation times each hop from a recording's receive times (evaluation/health.py)."""
+    walking = [n for n in NODES if n.walking]
+    names = {n.name for n in walking}
+    out = []
+    for consumer in walking:
+        seen: set[str] = set()
+        for c in consumer.consumes:
+            if c.lag is None or c.legs == "others":
+                continue
+            for producer in publishers_of(c.topic):
+                if producer in names and producer != consumer.name and producer not in seen:
+                    seen.add(producer)
+                    out.append((f"{producer} -> {consumer.name}", c.topic.replace("*", "0"),
+                                consumer.publishes[0].replace("*", "0"), c.lag))
+    return out
+
+
 def check() -> list[str]:
     """What is inconsistent between the dataflow and the topic table ([] when nothing)."""
     problems = []

@@ -494,13 +494,6 @@ class Bundle(Message, kw_only=True):
     items: dict[ShortText, msgspec.Raw]
 
 
-ALL_MESSAGES: tuple[type[Message], ...] = (
-    SimClock, JointState, FootContacts, BodyPose, ImuReading, CameraImage, WorldState, LegCommand, LegBehaviour,
-    LegSpikes, PatternMotivation, PatternState, ControlCommand, Drive, BraitenbergNeurons,
-    ExperimentEvent, RunEnd, LogEvent, FrameTransforms, SceneUpdate, Log, JointAngles, Bundle,
-)
-
-
 def schema_name(t: type[Message]) -> str:
     """The MCAP schema name: the Foxglove well-known name where one applies, else phasmid.<Type>."""
     return t.schema_name or f"phasmid.{t.__name__}"

@@ -75,6 +75,10 @@ TOPICS: Final = (
 )
 
 
+# Every message type that travels, derived from the table: each has a channel in a recording.
+ALL_MESSAGES: Final = tuple(dict.fromkeys(t.type for t in TOPICS))
+
+
 def topic_for(suffix: str) -> Topic | None:
     """The topic a key suffix belongs to, or None for a key no one declared."""
     for t in TOPICS:

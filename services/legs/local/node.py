@@ -9,6 +9,7 @@ of tick k - 1 at tick k, in one node as across several.
 
 from __future__ import annotations
 
+import argparse
 from typing import Any
 
 from phasmid.shared.runtime.node import NodeContext, Outputs, TickNode
@@ -34,6 +35,17 @@ class LegsLocalNode(TickNode):
         with self.ctx.sections.time("behaviours"):  # forward kinematics, the behaviours, the Cruse rules
             out = self.layer.step(tick, joints.stamp, joints, inputs[k.sim_contacts], inputs[k.pattern_motivation], seen)
         return [(k.leg_behaviour(msg.leg), msg) for msg in out]
+
+
+def add_options(p: argparse.ArgumentParser) -> None:
+    """The legs-local service's own option (``python -m phasmid.services.legs.local``)."""
+    p.add_argument("--disable-leg", type=int, choices=range(6), help="hold this leg lifted, out of the gait "
+                   "(gait.disabled_leg)")
+
+
+def options_settings(a: argparse.Namespace) -> list[str]:
+    """The configuration the option stands for."""
+    return [f"gait.disabled_leg={a.disable_leg}"] if a.disable_leg is not None else []
 
 
 def build(ctx: NodeContext) -> LegsLocalNode:

@@ -10,6 +10,7 @@ All legs, or a subset (legs-motor-0-3-4): a leg's neurons do not depend on the s
 
 from __future__ import annotations
 
+import argparse
 import time
 from typing import Any
 
@@ -49,6 +50,16 @@ class LegsMotorNode(TickNode):
                 walking=walking, primitive=(b.phase if walking else "none"))))  # type: ignore[arg-type]
         out += [(k.leg_spikes(msg.leg), msg) for msg in layer.spikes(tick, stamp, counts, self.ctx.config.motor.spike_counts)]
         return out
+
+
+def add_options(p: argparse.ArgumentParser) -> None:
+    """The legs-motor service's own option (``python -m phasmid.services.legs.motor``)."""
+    p.add_argument("--snn-backend", choices=["fast", "nengo"], help="the network's simulator (motor.backend)")
+
+
+def options_settings(a: argparse.Namespace) -> list[str]:
+    """The configuration the option stands for."""
+    return [f"motor.backend={a.snn_backend}"] if a.snn_backend else []
 
 
 def build(ctx: NodeContext) -> LegsMotorNode:
