@@ -43,9 +43,11 @@ def status(cfg: Config, timeout: float = 1.0) -> int:
             for r in query(s, keys.status(name), timeout=timeout):
                 if r.ok is not None:
                     info = json.loads(r.ok.payload.to_string())
-            details = {k: v for k, v in info.items() if k not in ("process", "pid", "host", "uptime")}
+            details = {k: v for k, v in info.items() if k not in ("process", "pid", "host", "uptime", "nodes")}
+            nodes = info.get("nodes", [])  # what the process hosts (shared/runtime/host.py)
+            hosted = f"nodes: {', '.join(nodes)}  " if nodes and nodes != [name] else ""
             print(f"{name:<18} {info.get('pid', '?'):>7} {str(info.get('host', '?'))[:16]:<16} "
-                  f"{info.get('uptime', 0):>7.1f}s  {json.dumps(details)}")
+                  f"{info.get('uptime', 0):>7.1f}s  {hosted}{json.dumps(details)}")
     return 0
 
 

@@ -134,8 +134,8 @@ class RunEvents:
             ev = msgspec.json.decode(sample.payload.to_bytes(), type=m.LogEvent)
             if ev.event == "timing":
                 self.by_process[ev.process] = json.loads(ev.message)["ms_per_tick"]
-            elif ev.event == "stall":
-                self.stalls[ev.process] = ev.message
+            elif ev.event == "stall":  # a node of a packed process is named beside it
+                self.stalls[ev.process if ev.node in ("", ev.process) else f"{ev.process}/{ev.node}"] = ev.message
             elif ev.event == "finished" and (ev.node or ev.process) == "sim":
                 self.last_tick = ev.tick
 

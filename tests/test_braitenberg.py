@@ -6,7 +6,7 @@ import msgspec
 import numpy as np
 import pytest
 from bus_client import BusClient
-from test_walking_e2e import phasmid_run
+from test_walking_e2e import packed_run
 
 from phasmid.evaluation.reader import Recording
 from phasmid.services.braitenberg.circuit import BraitenbergCircuit, command
@@ -107,8 +107,8 @@ def test_braitenberg_finds_the_red_target_turning_first(tmp_path, pattern):
 
 
 def phasmid_run_cam(tmp_path, name: str, *extra: str):
-    """phasmid run with the camera on (the Braitenberg vehicle needs it)."""
-    return phasmid_run(tmp_path, name, "--set", "sim.camera.enabled=true", *extra)
+    """phasmid run, packed, with the camera on (the Braitenberg vehicle needs it)."""
+    return packed_run(tmp_path, name, "--set", "sim.camera.enabled=true", *extra)
 
 
 @pytest.mark.e2e

@@ -9,7 +9,7 @@ import json
 from pathlib import Path
 
 import pytest
-from test_walking_e2e import phasmid_run
+from test_walking_e2e import packed_run, phasmid_run
 
 from phasmid.evaluation.reader import Recording
 
@@ -21,8 +21,8 @@ UPRIGHT_DEG = 20.0  # |roll| and |pitch| at most this: the robot stays up
 @pytest.fixture(scope="module")
 def speed_runs(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("speeds")
-    slow = phasmid_run(tmp / "slow", "forward", "--pattern", "cruse", "--speed", "0.3")
-    return {0.3: slow, 1.0: phasmid_run(tmp / "fast", "forward", "--pattern", "cruse")}  # 1.0: the default
+    slow = packed_run(tmp / "slow", "forward", "--pattern", "cruse", "--speed", "0.3")
+    return {0.3: slow, 1.0: packed_run(tmp / "fast", "forward", "--pattern", "cruse")}  # 1.0: the default
 
 
 def test_cruse_walks_forward_within_the_criteria(speed_runs):
@@ -40,7 +40,7 @@ def test_cruse_stands_on_more_legs_when_slow_and_walks_further_when_fast(speed_r
 
 
 def test_cruse_settles_from_a_random_start(tmp_path):
-    _rc, result, out = phasmid_run(tmp_path, "forward", "--pattern", "cruse", "--random-start", "--seed", "3")
+    _rc, result, out = packed_run(tmp_path, "forward", "--pattern", "cruse", "--random-start", "--seed", "3")
     mt = result["metrics"]
     assert mt["distance"] >= 1.5, out
     assert mt["roll_abs_max"] < UPRIGHT_DEG and mt["pitch_abs_max"] < UPRIGHT_DEG and mt["body_contact_ticks"] == 0
@@ -48,7 +48,7 @@ def test_cruse_settles_from_a_random_start(tmp_path):
 
 @pytest.mark.parametrize("leg", range(6))
 def test_cruse_walks_straight_on_five_legs(tmp_path, leg):
-    _rc, result, out = phasmid_run(tmp_path, "forward", "--pattern", "cruse", "--disable-leg", str(leg))
+    _rc, result, out = packed_run(tmp_path, "forward", "--pattern", "cruse", "--disable-leg", str(leg))
     mt = result["metrics"]
     assert mt["distance"] >= 1.2, out
     assert mt["lateral_ratio"] <= 0.2 and abs(mt["heading_change"]) <= 20, out

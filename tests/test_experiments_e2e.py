@@ -7,7 +7,7 @@ import subprocess
 import sys
 
 import pytest
-from test_walking_e2e import phasmid_run
+from test_walking_e2e import packed_run
 
 from phasmid.evaluation.reader import Recording
 
@@ -18,7 +18,7 @@ pytestmark = pytest.mark.e2e
     ("circle", "cpg"), ("zigzag", "cpg"), ("obstacle", "cpg"), ("circle", "cruse"), ("obstacle", "cruse"),
 ])  # forward with cpg: test_walking_e2e; forward with cruse: test_coordination_e2e
 def test_experiment_passes_its_criteria(tmp_path, experiment, pattern):
-    rc, result, out = phasmid_run(tmp_path, experiment, "--pattern", pattern)
+    rc, result, out = packed_run(tmp_path, experiment, "--pattern", pattern)
     assert rc == 0, out
     assert result["pass"] and result["pattern"] == pattern
     assert all(row["pass"] for row in result["criteria"])
@@ -29,15 +29,15 @@ def test_a_run_that_misses_its_criteria_exits_nonzero(tmp_path):
     exp = tmp_path / "short.toml"
     exp.write_text('name = "short"\nduration = 3.0\n[[schedule]]\nat = 0.5\ncommand = { direction = "left", turn = 0.5 }\n'
                    '[criteria]\nturns = { min = 1.0 }\nbody_contact_ticks = { max = 0 }\n')
-    rc, result, out = phasmid_run(tmp_path, str(exp))
+    rc, result, out = packed_run(tmp_path, str(exp))
     assert rc == 1 and not result["pass"], out
     assert [row["pass"] for row in result["criteria"]] == [False, True]
     assert "FAIL" in out
 
 
 def test_cpg_local_stays_out_of_sync_while_cpg_stays_locked(tmp_path):
-    _rc, local, _out_l = phasmid_run(tmp_path, "forward_long", "--pattern", "cpg-local")
-    _rc, cpg, out_c = phasmid_run(tmp_path / "cpg", "forward_long", "--pattern", "cpg")
+    _rc, local, _out_l = packed_run(tmp_path, "forward_long", "--pattern", "cpg-local")
+    _rc, cpg, out_c = packed_run(tmp_path / "cpg", "forward_long", "--pattern", "cpg")
     lw, cw = local["metrics"]["tripod_sync_windows"], cpg["metrics"]["tripod_sync_windows"]
     assert min(cw) > 0.9, out_c  # the tripod re-synchronises every half cycle
     # CPG Local never locks like the CPG. With timers it also drifted further apart over the run
@@ -48,7 +48,7 @@ def test_cpg_local_stays_out_of_sync_while_cpg_stays_locked(tmp_path):
 
 
 def test_switching_patterns_mid_run_keeps_the_robot_walking(tmp_path):
-    rc, result, out = phasmid_run(tmp_path, "switching")
+    rc, result, out = packed_run(tmp_path, "switching")
     assert rc == 0, out
     with Recording(result["recording"]) as rec:
         timeline = []

@@ -35,6 +35,12 @@ def phasmid_run(tmp_path, name: str, *extra: str) -> tuple[int, dict, str]:
     return r.returncode, result, r.stdout + r.stderr
 
 
+def packed_run(tmp_path, name: str, *extra: str) -> tuple[int, dict, str]:
+    """``phasmid run`` in the packed deployment: the behaviour tests' runs record the same payloads as
+    one process per layer (tests/test_deployments_e2e.py) and finish sooner."""
+    return phasmid_run(tmp_path, name, "--deployment", "packed", *extra)
+
+
 @pytest.fixture(scope="module")
 def forward_run(tmp_path_factory):
     rc, result, out = phasmid_run(tmp_path_factory.mktemp("fwd"), "forward")

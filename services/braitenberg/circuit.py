@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from phasmid.shared.settings import seeds
 from phasmid.shared.settings.config import BraitenbergConfig
 
 from .vision import Fractions
@@ -53,7 +54,7 @@ class BraitenbergCircuit:
         self.cfg = cfg
         nest.verbosity = nest.VerbosityLevel.ERROR
         nest.ResetKernel()
-        nest.SetKernelStatus({"resolution": cfg.resolution, "rng_seed": int(seed) % (2**31 - 1) + 1,
+        nest.SetKernelStatus({"resolution": cfg.resolution, "rng_seed": seeds.braitenberg(seed),
                               "local_num_threads": 1, "print_time": False})
         self.neurons = nest.Create("iaf_cond_alpha", 8, params=BASE_PARAMS)
         self.neurons[5].set(GO_ON_PARAMS)

@@ -12,10 +12,10 @@ from __future__ import annotations
 import numpy as np
 
 from phasmid.shared.schema import messages as m
+from phasmid.shared.settings import seeds
 from phasmid.shared.settings.config import ImuConfig
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
-IMU_SEED_STREAM = 7  # the IMU's own stream of the run's seed (independent of the other sources)
 
 
 def quat_to_matrix(w: float, x: float, y: float, z: float) -> np.ndarray:
@@ -50,7 +50,7 @@ class Imu:
     def __init__(self, cfg: ImuConfig, seed: int, dt: float) -> None:
         self.cfg = cfg
         self.dt = dt
-        self.rng = np.random.default_rng([seed, IMU_SEED_STREAM])
+        self.rng = seeds.imu(seed)
         self.heading_drift = 0.0
         self.last_velocity: np.ndarray | None = None
 

@@ -28,7 +28,7 @@ from phasmid.shared.runtime.codec import Decoder, Rejection, encode
 from phasmid.shared.schema import dataflow
 from phasmid.shared.schema import messages as m
 from phasmid.shared.schema.keys import Keys
-from phasmid.shared.schema.topics import TOPICS, topic_for
+from phasmid.shared.schema.topics import all_topics, topic_for
 from phasmid.shared.settings.config import Config
 
 PATTERN = "bundle/**"  # bundle/<process>/<node>[/<node>...]: the nodes whose items it carries
@@ -54,7 +54,7 @@ def carriers(keys: Keys, key_expr: str) -> list[str]:
         return []
     wanted = zenoh.KeyExpr(keys.suffix(key_expr))
     nodes = {n.name for n in dataflow.NODES}
-    found = sorted({p for t in TOPICS if t.per_tick and wanted.intersects(zenoh.KeyExpr(t.pattern))
+    found = sorted({p for t in all_topics() if t.per_tick and wanted.intersects(zenoh.KeyExpr(t.pattern))
                     for p in dataflow.publishers_of(t.pattern) if p in nodes})
     return [keys.key(f"bundle/*/**/{n}/**") for n in found]
 

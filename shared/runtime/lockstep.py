@@ -206,7 +206,7 @@ class Exchange:
         self.stalls += 1
         names = ", ".join(f"{i.key} (tick {t}) from {self._publisher_of.get(i.key, 'unknown')}" for i, t in missing)
         publishers = sorted({self._publisher_of.get(i.key, "unknown") for i, _ in missing})
-        self.svc.log("warning", "stall", f"{node} waited {waited:.1f} s at tick {tick} for {names}",
+        self.svc.log("warning", "stall", f"waited {waited:.1f} s at tick {tick} for {names}",
                      key=missing[0][0].key, value=",".join(publishers), tick=tick, node=node)
 
     def duplicates(self) -> int:

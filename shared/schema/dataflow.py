@@ -3,7 +3,7 @@
 ``NODES`` is the one declaration. The services build their lockstep inputs from it
 (``inputs``), the launcher takes each service's module and stop order from it
 (cli/services.py), the deployment's roles name its nodes, and docs/topics.md and ``phasmid
-topics`` show its publishers and consumers. Topic patterns are those of ``shared.keys.TOPICS``.
+topics`` show its publishers and consumers. Topic patterns are those of ``shared/schema/topics.py``.
 
 A consumed topic has a *lag*: at tick k the node needs that topic's message of tick k - lag
 (docs/architecture.md, Time). ``lag=None`` marks a topic taken as it comes, never waited for.
@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from typing import Final, Literal
 
 from phasmid.shared.schema.keys import Keys
-from phasmid.shared.schema.topics import TOPICS, Topic, topic_for
+from phasmid.shared.schema.topics import Topic, all_topics, introduce, topic_for
 from phasmid.shared.world import robot as R
 
 Legs = Literal["all", "own", "others"]
@@ -54,6 +54,7 @@ class Node:
     own_loop: bool = False  # runs a loop of its own, not a step per tick: hosted alone in its process
     clock: bool = False  # owns simulated time: starts the run at tick 0, paced by the wall clock in realtime
     walking: bool = False  # part of every walking robot (phasmid up and phasmid run start it)
+    topics: tuple[Topic, ...] = ()  # topics it brings with it (a new layer's own messages), beside the table's
 
 
 NODES: Final = (
@@ -98,6 +99,11 @@ NODES: Final = (
 # Publishers that are not nodes of a run
 OTHER_PUBLISHERS: Final = {"control/cmd/*": "any command source (phasmid cmd, zenoh put)", "log/*": "every process",
                            "bundle/**": "every process with per-tick outputs (its nodes' per-tick topics)"}
+
+
+for _n in NODES:
+    for _t in _n.topics:
+        introduce(_t)
 
 
 def node(name: str) -> Node:
@@ -234,7 +240,7 @@ def hops() -> list[tuple[str, str, str, int]]:
 def check() -> list[str]:
     """What is inconsistent between the dataflow and the topic table ([] when nothing)."""
     problems = []
-    patterns = {t.pattern for t in TOPICS}
+    patterns = {t.pattern for t in all_topics()}
     for n in NODES:
         for c in n.consumes:
             if c.topic != "**" and c.topic not in patterns:
@@ -242,7 +248,7 @@ def check() -> list[str]:
         for p in n.publishes:
             if topic_for(p) is None:
                 problems.append(f"{n.name} publishes {p}, which no topic declares")
-    for t in TOPICS:
+    for t in all_topics():
         if not publishers_of(t.pattern):
             problems.append(f"nobody publishes {t.pattern}")
     return problems

@@ -79,9 +79,28 @@ TOPICS: Final = (
 ALL_MESSAGES: Final = tuple(dict.fromkeys(t.type for t in TOPICS))
 
 
+# Topics a node brings with it (``dataflow.Node.topics``): a new layer's own messages, declared
+# beside the node rather than in the table above.
+_introduced: list[Topic] = []
+
+
+def introduce(topic: Topic) -> None:
+    """Declare a topic a node brings with it (once; a pattern already declared is an error)."""
+    if any(t.pattern == topic.pattern for t in all_topics()):
+        if topic in all_topics():
+            return
+        raise ValueError(f"topic {topic.pattern} is declared twice")
+    _introduced.append(topic)
+
+
+def all_topics() -> tuple[Topic, ...]:
+    """The table's topics and those the nodes brought."""
+    return (*TOPICS, *_introduced)
+
+
 def topic_for(suffix: str) -> Topic | None:
     """The topic a key suffix belongs to, or None for a key no one declared."""
-    for t in TOPICS:
+    for t in all_topics():
         if t.matches(suffix):
             return t
     return None

@@ -9,6 +9,7 @@ import numpy as np
 from phasmid.shared.model.behaviour import step_complementary
 from phasmid.shared.model.stroke_rate import approach
 from phasmid.shared.schema import messages as m
+from phasmid.shared.settings import seeds
 from phasmid.shared.settings.config import Config
 
 from .cruse import Neighbours
@@ -19,13 +20,12 @@ from .posture import gap_centre
 
 _IDLE = m.LegMotivation(swing=0.0, stance=0.0, step_width=1.0)
 HELD_LIFTED_U = 0.5  # a disabled leg holds its swing primitive here: the top of the lift
-RANDOM_START_STREAM = 11  # the random start's own stream of the run's seed
 
 
 def random_start_positions(seed: int, legs: tuple[int, ...], spread: float) -> dict[int, float]:
     """Each leg's normalised stroke position before walking (the random start), seeded per leg,
     so it does not depend on which process runs the leg."""
-    return {i: float(np.random.default_rng([seed, RANDOM_START_STREAM, i]).uniform(-spread, spread)) for i in legs}
+    return {i: float(seeds.random_start(seed, i).uniform(-spread, spread)) for i in legs}
 
 
 class LocalLayer:

@@ -36,6 +36,7 @@ from dataclasses import dataclass, field
 import nengo
 import numpy as np
 
+from phasmid.shared.settings import seeds
 from phasmid.shared.settings.config import GaitConfig, MotorConfig
 from phasmid.shared.world import robot as R
 
@@ -157,14 +158,14 @@ def describe(legs: tuple[int, ...], motor: MotorConfig, gait: GaitConfig, seed: 
     s_in = np.ones(len(legs))
     tau = motor.synapse
     k_inh = INHIBITION
-    rng = np.random.default_rng(seed)
+    rng = seeds.motor_evaluation_points(seed)
     u_samples = rng.uniform(0, 1, EVAL_POINTS)
     f_points = base_trajectories(u_samples) + rng.normal(0, 0.03, (EVAL_POINTS, 2))
     half_points = rng.uniform(-1.05, 1.05, (EVAL_POINTS, 1))
     u_points = rng.uniform(-0.05, 1.05, (EVAL_POINTS, 1))
     lift_points = rng.uniform(-0.05 - gait.touchdown_reach, LIFT_RADIUS, (EVAL_POINTS, 1))
 
-    net = nengo.Network(label="motor primitives", seed=seed)
+    net = nengo.Network(label="motor primitives", seed=seeds.motor_network(seed))
     primitives: list[Primitive] = []
     goal_out: list[nengo.Node] = []
     with net:
@@ -174,7 +175,7 @@ def describe(legs: tuple[int, ...], motor: MotorConfig, gait: GaitConfig, seed: 
         e_node = nengo.Node(lambda t: e_in, label="elevate input")
         for li, leg_index in enumerate(legs):
             leg = R.LEGS[leg_index]
-            with nengo.Network(label=f"leg {leg_index}", seed=seed * 1000 + leg_index):
+            with nengo.Network(label=f"leg {leg_index}", seed=seeds.motor_leg(seed, leg_index)):
                 out = nengo.Node(size_in=R.JOINTS_PER_LEG, label=f"goal-out leg {leg_index}")
                 goal_out.append(out)
                 for kind in KINDS:
