@@ -756,6 +756,20 @@ def bench_eval_30min(tmp: Path) -> dict:
             "eval_peak_rss_mb": round(max(peak, before) / 1024, 1), "ok": r.returncode == 0}
 
 
+# Each benchmark's function, by the name `--only` takes (its docstring says how it measures).
+BENCH_FUNCTIONS: dict[str, Callable[..., dict]] = {
+    "stand_loop_camera": bench_stand_loop, "stand_loop_no_camera": bench_stand_loop,
+    "zenoh_latency_peer": bench_latency, "zenoh_latency_client": bench_latency,
+    "recorder_write": bench_recorder_write, "recorder_bus": bench_recorder_bus, "motor_network": bench_motor_network,
+    "wakeup": bench_wakeup, "walking_loop_camera": bench_walking_loop, "walking_loop_no_camera": bench_walking_loop,
+    "walking_loop_latency_hold": bench_walking_latency_hold, "walking_loop_bus_modes": bench_walking_bus_modes,
+    "startup": bench_startup, "forward_end_to_end": bench_forward_end_to_end, "recorder_viz": bench_recorder_viz,
+    "view_cost": bench_view_cost, "realtime": bench_realtime, "realtime_grace": bench_realtime_grace,
+    "braitenberg": bench_braitenberg, "walking_loop_vs_reference": bench_walking_vs_reference,
+    "deployments": bench_deployments, "sweep_throughput": bench_sweep_throughput, "eval_30min": bench_eval_30min,
+}
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description="phasmid benchmarks")
     p.add_argument("--only", help="comma-separated benchmark names")
@@ -797,10 +811,14 @@ def main() -> int:
         if name not in only:
             continue
         print(f"running {name} ...", file=sys.stderr, flush=True)
-        results[name] = fn()
+        probe = cpu_probe()
+        results[name] = {**fn(), "measured": {"date": time.strftime("%Y-%m-%d %H:%M"), "cpu_probe_s": probe}}
         print(f"  {name}: {json.dumps(results[name])}", flush=True)
+        RESULTS.write_text(json.dumps(results, indent=2) + "\n")  # after each: an interrupted bench keeps what it has
     RESULTS.write_text(json.dumps(results, indent=2) + "\n")
-    print(f"results written to {RESULTS}")
+    from report import bench_docs, write
+
+    print(f"results written to {RESULTS}; {write(bench_docs(BENCH_FUNCTIONS))}")
     return 0
 
 

@@ -13,6 +13,7 @@ import subprocess
 import sys
 import time
 
+import msgspec
 import pytest
 from bus_client import BusClient
 
@@ -105,7 +106,23 @@ def test_two_robots_on_one_router_walk_at_once_and_record_only_their_own_topics(
     cmds = [subprocess.Popen([sys.executable, "-m", "phasmid.cli.main", "cmd", direction, "--router", ep, "--robot", robot],
                              stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
             for robot, direction in (("a", "forward"), ("b", "backward"))]
-    time.sleep(10)
+    # until each robot has walked its way (a loaded machine takes its time to carry the commands)
+    from phasmid.shared.settings.config import build_config
+
+    buses = {r: BusClient(build_config(overrides=[f'bus.connect=["{ep}"]', f"bus.robot={r}"])) for r in ("a", "b")}
+    try:
+        def walked(robot: str, sign: float) -> bool:
+            bus = buses[robot]
+            if bus.count("sim/pose") < 2:
+                return False
+            first = msgspec.json.decode(bus.samples["sim/pose"][0], type=m.BodyPose).pose.position.x
+            return sign * (bus.last("sim/pose", m.BodyPose).pose.position.x - first) > 0.1
+
+        assert buses["a"].wait_for(lambda: walked("a", 1.0), timeout=120)
+        assert buses["b"].wait_for(lambda: walked("b", -1.0), timeout=120)
+    finally:
+        for bus in buses.values():
+            bus.close()
     for p in (*cmds, up_a, up_b):
         p.send_signal(signal.SIGINT)
     for p in (*cmds, up_b, up_a):

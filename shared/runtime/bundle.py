@@ -1,18 +1,21 @@
-"""Bundles: a lockstep participant's per-tick messages of one tick sent as one zenoh sample.
+"""Bundles: a process's per-tick messages that are ready together, sent as one zenoh sample.
 
 docs/architecture.md (Bundles). Every sample costs each process it passes (the publisher's put,
 the router's routing, each receiver's read, queueing and wake-up) the same work whatever its
 size, and the walking loop sent 27 small ones per tick: six legs' behaviours, six commands, six
-spike reports, the sim's five measurements... With ``bus.bundle`` (by default in lockstep runs) a participant
-sends the messages of its *per-tick* topics (``Topic.per_tick``) of a tick as one
-``bundle/<node>/<process>`` sample; each item is that message's own JSON, byte for byte, under
-its topic suffix. Topics that come on some ticks only (the camera's frames, commands, events)
-stay samples of their own, so a frame never travels to the consumers of the joints.
+spike reports, the sim's five measurements... With ``bus.bundle`` (by default in lockstep runs) a
+process sends the messages of its nodes' *per-tick* topics (``Topic.per_tick``) that are ready
+together as one ``bundle/<process>/<node>[/<node>...]`` sample, the key naming the nodes whose
+messages it carries; each item is that message's own JSON, byte for byte, under its topic
+suffix. Topics that come on some ticks only (the camera's frames, commands, events) stay samples
+of their own, so a frame never travels to the consumers of the joints.
 
-Receivers decode only the items they consume; the recorder writes each item on its own channel
-(the recording is the same as without bundles); subscribers through ``shared.bus.subscribe``
-get bundled and single messages alike. A tool that subscribes to one key on the wire (``z_sub``)
-sees per-tick topics in realtime runs (``phasmid up``), or with ``bus.bundle="never"``.
+Receivers subscribe to the bundles of the nodes they need, whichever process hosts them
+(``carriers``), and decode only the items they consume; the recorder writes each item on its own
+channel (the recording is the same as without bundles, and whatever the packing); subscribers
+through ``shared.runtime.bus.subscribe`` get bundled and single messages alike. A tool that
+subscribes to one key on the wire (``z_sub``) sees per-tick topics in realtime runs
+(``phasmid up``), or with ``bus.bundle="never"``.
 """
 
 from __future__ import annotations

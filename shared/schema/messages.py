@@ -485,8 +485,9 @@ class LogEvent(Message, kw_only=True):
 
 
 class Bundle(Message, kw_only=True):
-    """``bundle/<node>/<process>``: one lockstep participant's messages of one tick, sent as one
-    sample (docs/architecture.md, Bundles). ``items`` maps each topic suffix (``legs/0/command``)
+    """``bundle/<process>/<node>[/<node>...]``: a process's per-tick messages that were ready
+    together, of the nodes its key names, sent as one sample (docs/architecture.md, Bundles);
+    ``tick`` is the newest of the items' ticks (each item carries its own). ``items`` maps each topic suffix (``legs/0/command``)
     to that message's own JSON, kept byte for byte: receivers decode the items they consume with
     the item's own type, and the recorder writes each one on its own channel."""
 

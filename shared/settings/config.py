@@ -45,7 +45,7 @@ class BusConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     # Largest payload a subscriber accepts; larger ones are rejected with a log event.
     max_payload: PositiveInt = 4_000_000
     # A lockstep participant sends its per-tick messages of a tick as one sample
-    # (bundle/<node>/<process>) instead of one per key: every sample costs each process it passes
+    # (bundle/<process>/<nodes>) instead of one per key: every sample costs each process it passes
     # (publisher, router, receivers) its own work (docs/architecture.md, Bundles). "lockstep":
     # in lockstep runs (phasmid run, sweeps), where speed counts, while a realtime robot
     # (phasmid up) keeps one sample per key for any zenoh tool that subscribes to one ("always",
@@ -374,6 +374,9 @@ class RunConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     # inputs (the processes' stall events). Generous: a sim beside two other runs took over 60 s
     # to come up, and a stalled run otherwise waits for ever (a CI job hit its 600 s limit).
     stall_abort: PositiveFloat = 120.0
+    # A process that hosts several nodes runs the step of one whose work is outside the GIL (the
+    # motor primitives' compiled network) on a thread of its own while its other nodes run.
+    node_threads: bool = True
 
 
 class SweepConfig(Struct, kw_only=True, forbid_unknown_fields=True):
