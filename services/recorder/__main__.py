@@ -107,14 +107,14 @@ def run(svc: Service, base: Path, command_line: str) -> int:
                 sample = sub.try_recv()
                 if sample is None:
                     break
-                t0 = time.perf_counter()
+                t0 = time.thread_time()  # CPU time: the recorder's work in the run's work share (benchmarks)
                 receive_ns = time.time_ns()
                 # a bundle's items each on their own channel, as if they had come one by one
                 for key, data in unpacker.expand(str(sample.key_expr), sample.payload.to_bytes(),
                                         svc.reject):
                     rec.add(key, data, receive_ns)
                     svc.sections.ticks += key == clock_key  # the recorder's ticks: the sim's
-                svc.sections.add("recording", time.perf_counter() - t0)
+                svc.sections.add("recording", time.thread_time() - t0)
                 got += 1
             if got:
                 last_sample = time.monotonic()

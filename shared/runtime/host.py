@@ -26,7 +26,6 @@ import sys
 import threading
 import time
 from collections.abc import Callable
-from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -133,11 +132,6 @@ class Host:
         flow["inputs"] = [{"key": i.key, "lag": i.lag} for i in external.values()]
         self.t0: int | None = None  # the tick this process joined the run at
         self._lead_steps = 0
-        # a thread for the step of a node whose work is outside the GIL, beside the others (lockstep)
-        threads = (self.config.run.node_threads and not self.realtime and len(self.nodes) > 1
-                   and any(h.node.concurrent for h in self.nodes))
-        self._worker = ThreadPoolExecutor(1, thread_name_prefix="node") if threads else None
-        self._pending: tuple[Hosted, int, Future] | None = None
 
     def _from_bus(self, h: Hosted) -> Callable[[str, Any], None]:
         def on_message(key: str, msg: Any) -> None:
@@ -162,8 +156,6 @@ class Host:
             else:
                 self._run_lockstep()
         finally:
-            if self._worker is not None:
-                self._worker.shutdown(wait=True)
             for h in self.nodes:
                 h.ctx.stalls = self.exchange.stalls
                 h.node.finish()
@@ -280,70 +272,46 @@ class Host:
         return out
 
     def _run_ready(self) -> bool:
-        """Step every node that can, again and again until none can; True if any did. A
-        concurrent node's step runs on the worker thread meanwhile (``run.node_threads``); its
-        outputs are handed over once nothing else can run."""
+        """Step every node that can, again and again until none can; True if any did."""
         ran_any = False
         progress = True
         while progress:
             progress = False
             for h in self.nodes:
-                while not h.finished and (self._pending is None or self._pending[0] is not h):
+                while not h.finished:
                     if h.node.done(h.tick):
                         h.finished = True
                         break
                     inputs, _lacking = self._inputs(h, h.tick)
                     if inputs is None:
                         break
-                    if self._worker is not None and h.node.concurrent and self._pending is None:
-                        self._pending = (h, h.tick, self._worker.submit(self._compute, h, h.tick, inputs))
-                    else:
-                        self._step(h, h.tick, inputs)
+                    self._step(h, h.tick, inputs)
                     h.tick += 1
                     progress = ran_any = True
-            if not progress and self._pending is not None:
-                h, tick, future = self._pending
-                self._pending = None
-                outputs, work = future.result()
-                self._finish(h, tick, outputs, work=work)
-                progress = True
         self.exchange.flush()
         return ran_any
 
-    def _begin(self, h: Hosted) -> None:
-        """Before a step: the as-it-comes messages to the node, start-up off the time sections."""
-        if h is self.nodes[0] and self._lead_steps == 1:
+    def _step(self, h: Hosted, tick: int, inputs: dict[str, Any]) -> None:
+        lead = h is self.nodes[0]
+        if lead and self._lead_steps == 1:
             self.svc.sections.restart()  # start-up (waiting for the others) is not charged to the ticks
         with self._lock:
             arrived, h.queue = h.queue, []
         for key, msg in arrived:
             h.node.receive(key, msg)
-
-    def _step(self, h: Hosted, tick: int, inputs: dict[str, Any]) -> None:
-        self._begin(h)
         t0 = time.thread_time()
-        self._finish(h, tick, h.node.step(tick, round(tick * self.config.tick_dt, 9), inputs), t0=t0)
-
-    def _compute(self, h: Hosted, tick: int, inputs: dict[str, Any]) -> tuple[list[Any], float]:
-        """A concurrent node's step on the worker thread: its outputs and its CPU time."""
-        self._begin(h)
-        t0 = time.thread_time()
-        outputs = list(h.node.step(tick, round(tick * self.config.tick_dt, 9), inputs))
-        return outputs, time.thread_time() - t0
-
-    def _finish(self, h: Hosted, tick: int, outputs: Any, t0: float | None = None, work: float | None = None) -> None:
-        self._send(h, outputs, tick, t0, work)
-        if h is self.nodes[0]:
+        self._send(h, h.node.step(tick, round(tick * self.config.tick_dt, 9), inputs), tick, t0)
+        if lead:
             self._lead_steps += 1
             if self._lead_steps > 1:
                 self.svc.sections.ticks += 1
             self.svc.status["tick"] = tick
 
-    def _send(self, h: Hosted, outputs: Any, tick: int, t0: float | None = None, work: float | None = None) -> None:
+    def _send(self, h: Hosted, outputs: Any, tick: int, t0: float | None = None) -> None:
         """Hand a step's outputs to this process's consumers and queue them for the bus; send them
         now where a node elsewhere waits for one (or the step yields ``SEND_NOW``), else with the
-        next batch. The node's own CPU time (the step's code, not the hand-over; ``work`` when it
-        ran elsewhere) is charged to ``node:<name>``: the work share of a run (benchmarks)."""
+        next batch. The node's own CPU time (the step's code, not the hand-over) is charged to
+        ``node:<name>``: the work share of a run (benchmarks)."""
         clock = time.thread_time
         t0 = clock() if t0 is None else t0
         spent = 0.0
@@ -363,7 +331,7 @@ class Host:
                 urgent = urgent or key in self._awaited
             t0 = clock()
         spent += clock() - t0
-        self.svc.sections.add(f"node:{h.name}", spent if work is None else work)
+        self.svc.sections.add(f"node:{h.name}", spent)
         if urgent:
             self.exchange.flush()
 

@@ -80,10 +80,6 @@ class NodeContext:
 class TickNode:
     """A node that computes one step per tick. Override ``step``; the rest is optional."""
 
-    # Its step spends most of its time outside the GIL (compiled code): a process that hosts it
-    # beside other nodes may run the step on a thread of its own meanwhile (``run.node_threads``).
-    concurrent: bool = False
-
     def start(self) -> Outputs:
         """Once, after the process announced itself and before the first tick: outputs to send
         first (the sim's world)."""

@@ -374,9 +374,6 @@ class RunConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     # inputs (the processes' stall events). Generous: a sim beside two other runs took over 60 s
     # to come up, and a stalled run otherwise waits for ever (a CI job hit its 600 s limit).
     stall_abort: PositiveFloat = 120.0
-    # A process that hosts several nodes runs the step of one whose work is outside the GIL (the
-    # motor primitives' compiled network) on a thread of its own while its other nodes run.
-    node_threads: bool = True
 
 
 class SweepConfig(Struct, kw_only=True, forbid_unknown_fields=True):

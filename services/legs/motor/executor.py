@@ -127,9 +127,7 @@ def _gated(v, rs, q, J, spk, cnt, enc, bias, w_inh, x, inh, dec, d_o, decay_full
     return _silent(v, rs)
 
 
-# nogil: the kernel lets go of the GIL, so a process that hosts legs-motor beside other nodes can
-# run them meanwhile (shared/runtime/host.py, TickNode.concurrent)
-@njit(nogil=True, **_JIT)
+@njit(**_JIT)
 def _run(steps, dt, decay_full, n_refractory, syn_a, syn_b,
          enc_u, bias_u, v_u, r_u, q_u, cnt_u, J_u, s_u,
          enc_f, bias_f, v_f, r_f, q_f, cnt_f, J_f, s_f,

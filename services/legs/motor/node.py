@@ -23,8 +23,6 @@ from .layer import MotorLayer
 class LegsMotorNode(TickNode):
     """The motor primitives of this node's legs, one control tick of the network per tick."""
 
-    concurrent = True  # the network's kernel runs without the GIL (executor.py)
-
     def __init__(self, ctx: NodeContext) -> None:
         cfg, legs = ctx.config, ctx.legs
         self.ctx = ctx
