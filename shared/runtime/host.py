@@ -130,6 +130,7 @@ class Host:
                 svc.subscribe(key_expr, t, self._from_bus(h))
         flow = svc.status.setdefault("lockstep", {"inputs": [], "outputs": []})
         flow["inputs"] = [{"key": i.key, "lag": i.lag} for i in external.values()]
+        self._dt = self.config.tick_dt
         self.t0: int | None = None  # the tick this process joined the run at
         self._lead_steps = 0
 
@@ -300,7 +301,7 @@ class Host:
         for key, msg in arrived:
             h.node.receive(key, msg)
         t0 = time.thread_time()
-        self._send(h, h.node.step(tick, round(tick * self.config.tick_dt, 9), inputs), tick, t0)
+        self._send(h, h.node.step(tick, round(tick * self._dt, 9), inputs), tick, t0)
         if lead:
             self._lead_steps += 1
             if self._lead_steps > 1:
@@ -310,14 +311,13 @@ class Host:
     def _send(self, h: Hosted, outputs: Any, tick: int, t0: float | None = None) -> None:
         """Hand a step's outputs to this process's consumers and queue them for the bus; send them
         now where a node elsewhere waits for one (or the step yields ``SEND_NOW``), else with the
-        next batch. The node's own CPU time (the step's code, not the hand-over) is charged to
+        next batch. The node's own CPU time (the step's code, less the hand-over) is charged to
         ``node:<name>``: the work share of a run (benchmarks)."""
-        clock = time.thread_time
-        t0 = clock() if t0 is None else t0
-        spent = 0.0
+        t0 = time.thread_time() if t0 is None else t0
+        handing = 0.0  # time in the hand-over, not the node's
         urgent = False
         for item in outputs:
-            spent += clock() - t0
+            t1 = time.perf_counter()
             if item is SEND_NOW:
                 self.exchange.flush()
             else:
@@ -329,9 +329,8 @@ class Host:
                     self.exchange.offer(key, t, msg)
                     self._hand_over(key, msg)
                 urgent = urgent or key in self._awaited
-            t0 = clock()
-        spent += clock() - t0
-        self.svc.sections.add(f"node:{h.name}", spent)
+            handing += time.perf_counter() - t1
+        self.svc.sections.add(f"node:{h.name}", max(0.0, time.thread_time() - t0 - handing))
         if urgent:
             self.exchange.flush()
 

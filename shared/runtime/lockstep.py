@@ -87,6 +87,7 @@ class Exchange:
         self._publishers: dict[str, TypedPublisher] = {}  # by key: outputs of their own, and bundles
         self._bundled: dict[tuple[str, str], bool] = {}  # (node, output key) -> sent inside a bundle
         self._nodes: list[str] = []  # this process's nodes with outputs, in their order
+        self._lockstep: dict[str, bool] = {}  # an output of its own key: one per tick, re-sent while waiting
         self._outbox: list[tuple[int, str, str, bytes]] = []  # (tick, node, key, payload)
         self._encode = 0.0  # encoding time of the queued messages (charged at the flush)
         # lockstep outputs sent, kept for re-sending: (tick, publisher, payload)
@@ -227,6 +228,8 @@ class Exchange:
             self._nodes.append(node)
         if not bundled:
             self._publisher(key)
+            t = topic_for(key[self._skip:])
+            self._lockstep[key] = t is not None and t.one_per_tick  # kept for re-sending
         self.svc.status.setdefault("lockstep", {"inputs": [], "outputs": []})["outputs"].append(key)
 
     def _publisher(self, key: str) -> TypedPublisher:
@@ -269,8 +272,7 @@ class Exchange:
                 nodes.add(node)
                 ticks.append(tick)
             else:
-                t = topic_for(key[self._skip:])
-                out.append((tick, self._publishers[key], data, t is not None and t.one_per_tick))
+                out.append((tick, self._publishers[key], data, self._lockstep[key]))
         bundles = []
         for items, nodes, ticks in packs:
             where = self.svc.keys.bundle(self.svc.name, [n for n in self._nodes if n in nodes])
