@@ -11,7 +11,6 @@ import sys
 import time
 from pathlib import Path
 
-import msgspec
 import pytest
 from bus_client import BusClient
 from conftest import assert_nothing_left, free_port, phasmid_up, pid_of, stop_up
@@ -104,26 +103,6 @@ def test_up_packed_walks_lists_its_nodes_and_a_killed_brain_is_restarted(tmp_pat
         time.sleep(4.0)
         assert x() - x1 > 0.1, f"walked {x() - x1:.3f} m after the restart"
         assert up.poll() is None
-    finally:
-        stop_up(up, bus)
-    assert_nothing_left(port)
-
-
-def test_a_packed_lockstep_loop_goes_on_after_its_brain_is_killed(tmp_path):
-    port = free_port()
-    ep = f"tcp/127.0.0.1:{port}"
-    up, _banner = phasmid_up(tmp_path, port, "--lockstep", "--deployment", "packed", "--set", "time.stall_timeout=1.0")
-    bus = BusClient(build_config(overrides=[f'bus.connect=["{ep}"]']))
-    try:
-        assert bus.wait_for(lambda: bus.count("legs/0/command") > 20, timeout=30)
-        os.kill(pid_of("brain", ep), signal.SIGKILL)
-        killed_at = bus.count("sim/clock")
-        assert bus.wait_for(lambda: any(e.event == "restart" and e.value == "brain" for e in bus.logs("launcher")),
-                            timeout=30)
-        # the restarted brain joins at the tick the sim waits at: its nodes catch up, the clock moves on
-        assert bus.wait_for(lambda: bus.count("sim/clock") > killed_at + 100, timeout=60)
-        ticks = [msgspec.json.decode(b, type=m.SimClock).tick for b in bus.samples["sim/clock"][-20:]]
-        assert ticks == sorted(ticks) == list(range(ticks[0], ticks[0] + 20))
     finally:
         stop_up(up, bus)
     assert_nothing_left(port)

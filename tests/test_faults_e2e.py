@@ -23,18 +23,23 @@ from phasmid.shared.settings.config import build_config
 pytestmark = pytest.mark.e2e
 
 
-@pytest.mark.parametrize("mode", ["--lockstep", "realtime"])
-def test_a_killed_service_is_restarted_and_the_loop_goes_on(tmp_path, mode):
+@pytest.mark.parametrize("mode, process, deployment", [("--lockstep", "legs-motor", "layers"),
+                                                       ("realtime", "legs-motor", "layers"),
+                                                       ("--lockstep", "brain", "packed")])
+def test_a_killed_service_is_restarted_and_the_loop_goes_on(tmp_path, mode, process, deployment):
+    # packed: the brain process with all its nodes restarts, joins at the tick the sim waits at
+    # and its nodes catch up (their own messages before that tick are empty, as before tick 0)
     port = free_port()
     ep = f"tcp/127.0.0.1:{port}"
-    up, _banner = phasmid_up(tmp_path, port, "--set", "time.stall_timeout=1.0", *([mode] if mode.startswith("--") else []))
+    up, _banner = phasmid_up(tmp_path, port, "--set", "time.stall_timeout=1.0", "--deployment", deployment,
+                             *([mode] if mode.startswith("--") else []))
     bus = None
     try:
         bus = BusClient(build_config(overrides=[f'bus.connect=["{ep}"]']))
         assert bus.wait_for(lambda: bus.count("legs/0/command") > 20, timeout=30)
-        os.kill(pid_of("legs-motor", f"127.0.0.1:{port}"), signal.SIGKILL)
+        os.kill(pid_of(process, f"127.0.0.1:{port}"), signal.SIGKILL)
         killed_at = bus.count("sim/clock")
-        assert bus.wait_for(lambda: any(e.event == "restart" and e.value == "legs-motor" for e in bus.logs("launcher")),
+        assert bus.wait_for(lambda: any(e.event == "restart" and e.value == process for e in bus.logs("launcher")),
                             timeout=30)
         # the restarted motor layer commands the legs again and the clock moves on past the fault
         before = bus.count("legs/0/command")
