@@ -83,7 +83,8 @@ def test_the_carriers_of_a_key_are_the_bundles_of_the_nodes_that_publish_it_in_a
 
 def test_only_per_tick_topics_are_bundled():
     assert bundle.bundled(K, K.sim_clock) and bundle.bundled(K, K.pattern_state)
-    assert not bundle.bundled(K, K.sim_camera) and not bundle.bundled(K, K.control_cmd("experiment"))
+    assert not bundle.bundled(K, K.sim_camera) and not bundle.bundled(K, K.control_cmd("cli"))
+    assert bundle.bundled(K, K.control_cmd("experiment"))  # the machine sources send one every tick
     assert not bundle.bundled(K, K.experiment_end) and not bundle.bundled(K, "elsewhere/sim/clock")
 
 

@@ -88,6 +88,8 @@ def test_every_key_builder_names_a_declared_topic_and_every_topic_has_a_builder(
             built[name] = attr.fget(k)
         elif name == "viz":  # one builder for the derived channels
             built.update({f"viz_{v}": k.viz(v) for v in ("transforms", "robot", "world", "log", "joints")})
+        elif name == "control_cmd":  # one builder for every source, the two machine sources' topics among them
+            built.update({f"control_cmd_{s}": k.control_cmd(s) for s in ("cli", "experiment", "braitenberg")})
         elif callable(attr):
             arg = {"bundle": ("brain", ["legs-local"])}.get(name, (3,) if "leg" in name else ("x",))
             built[name] = attr(k, *arg)

@@ -202,18 +202,25 @@ def publisher_text(t: Topic) -> str:
     return f"{names}, and phasmid view (derived)" if t.derived else names
 
 
+def _reads(consumed: str, pattern: str) -> bool:
+    """Whether a consumed topic pattern (``control/cmd/*``) covers a topic's pattern
+    (``control/cmd/experiment``): chunk by chunk the same, or ``*``."""
+    a, b = consumed.split("/"), pattern.split("/")
+    return len(a) == len(b) and all(x == y or x == "*" for x, y in zip(a, b, strict=True))
+
+
 def waiting_consumers(suffix: str) -> list[str]:
     """The nodes that wait for the messages of a key (its suffix below ``phasmid/<robot>/``): its
     topic's lockstep consumers."""
     t = topic_for(suffix)
     if t is None:
         return []
-    return sorted({n.name for n in NODES for c in n.consumes if c.lag is not None and c.topic == t.pattern})
+    return sorted({n.name for n in NODES for c in n.consumes if c.lag is not None and _reads(c.topic, t.pattern)})
 
 
 def consumers_of(pattern: str) -> list[tuple[str, int | None]]:
     """(node, lag) of every node that reads a topic pattern (``**`` readers left out)."""
-    return [(n.name, c.lag) for n in NODES for c in n.consumes if c.topic == pattern]
+    return [(n.name, c.lag) for n in NODES for c in n.consumes if _reads(c.topic, pattern)]
 
 
 def hops() -> list[tuple[str, str, str, int]]:

@@ -59,8 +59,11 @@ TOPICS: Final = (
     Topic("patterns/motivation", m.PatternMotivation, True),
     Topic("patterns/state", m.PatternState, True),
     Topic("control/drive", m.Drive, True),
+    # the two machine sources send one command every tick, so they travel in their process's bundle
+    Topic("control/cmd/experiment", m.ControlCommand, True),
+    Topic("control/cmd/braitenberg", m.ControlCommand, True),
     Topic("control/cmd/*", m.ControlCommand, False, rate="as sent (phasmid cmd: 10 Hz)", resent=True),
-    Topic("braitenberg/neurons", m.BraitenbergNeurons, False, rate="every tick, not waited for", resent=True),
+    Topic("braitenberg/neurons", m.BraitenbergNeurons, True),
     Topic("experiment/events", m.ExperimentEvent, False, rate="per schedule step, and the verdict"),
     Topic("experiment/end", m.RunEnd, False, rate="once, when the schedule's last step fires (end_after)"),
     Topic("log/*", m.LogEvent, False, rate="as things happen"),
