@@ -58,6 +58,8 @@ FIGURES: list[tuple[str, str, str, str]] = [
     ("deployments", "layers.memory_pss_mb_median", "per layer: memory of all processes (proportional)", "MB"),
     ("deployments", "packed.memory_pss_mb_median", "packed: memory of all processes", "MB"),
     ("deployments", "cpu_probe_s", "CPU probe before and after that comparison", "s"),
+    ("packed_bus_modes", "client_median", "packed, bus in client mode (the default): real-time factor", "×"),
+    ("packed_bus_modes", "peer_median", "packed, bus in peer mode: real-time factor", "×"),
     ("walking_loop_vs_reference", "real_time_factor.ratio", "per layer against the reference revision (ratio)", ""),
     ("walking_loop_vs_reference", "reference", "the reference revision", ""),
     ("sweep_throughput", "layers.runs_per_hour", "`phasmid sweep`, 2 workers, per layer: runs per hour", "/h"),
@@ -98,7 +100,7 @@ def render(results: dict[str, Any], docs: dict[str, str]) -> str:
         if not isinstance(result, dict):
             continue
         measured = result.get("measured", {})
-        lines.append(f"| {label} | {_fmt(_get(result, path), unit)} | `{bench}` | {measured.get('date', '?')} | "
+        lines.append(f"| {label} | {_fmt(_get(result, path), unit)} | `{bench}` | {measured.get('date', 'earlier')} | "
                      f"{_fmt(measured.get('cpu_probe_s'), 's')} |")
     lines += ["", "## How each benchmark measures, and against what", ""]
     for bench in sorted({b for b, *_ in FIGURES} & set(results)):

@@ -360,14 +360,14 @@ def bench_walking_latency_hold(tmp: Path, pairs: int = 2) -> dict:
             "ratio": round(statistics.median(held) / statistics.median(plain), 2)}
 
 
-def bench_walking_bus_modes(tmp: Path, pairs: int = 2) -> dict:
+def bench_walking_bus_modes(tmp: Path, pairs: int = 2, deployment: str | None = None) -> dict:
     """The walking loop on its own bus in mode client (every message through the router) and peer
-    (direct links; run.own_bus_mode), alternated in one run;
-    medians and their ratio."""
+    (direct links; run.own_bus_mode), alternated in one run, one process per layer or in
+    ``deployment``; medians and their ratio."""
     rtf: dict[str, list[float]] = {"client": [], "peer": []}
     for i in range(pairs):
         for mode in rtf:
-            rtf[mode].append(bench_walking_loop(tmp, camera=True, tag=f"_{mode}{i}",
+            rtf[mode].append(bench_walking_loop(tmp, camera=True, tag=f"_{mode}{i}{deployment or ''}", deployment=deployment,
                                                 sets=(f"run.own_bus_mode={mode}",))["real_time_factor"])
     med = {mode: statistics.median(v) for mode, v in rtf.items()}
     return {"client_real_time_factors": rtf["client"], "peer_real_time_factors": rtf["peer"],
@@ -766,7 +766,8 @@ BENCH_FUNCTIONS: dict[str, Callable[..., dict]] = {
     "startup": bench_startup, "forward_end_to_end": bench_forward_end_to_end, "recorder_viz": bench_recorder_viz,
     "view_cost": bench_view_cost, "realtime": bench_realtime, "realtime_grace": bench_realtime_grace,
     "braitenberg": bench_braitenberg, "walking_loop_vs_reference": bench_walking_vs_reference,
-    "deployments": bench_deployments, "sweep_throughput": bench_sweep_throughput, "eval_30min": bench_eval_30min,
+    "deployments": bench_deployments, "packed_bus_modes": bench_walking_bus_modes,
+    "sweep_throughput": bench_sweep_throughput, "eval_30min": bench_eval_30min,
 }
 
 
@@ -798,6 +799,7 @@ def main() -> int:
         "braitenberg": lambda: bench_braitenberg(tmp),
         "walking_loop_vs_reference": lambda: bench_walking_vs_reference(tmp, a.reference),
         "deployments": lambda: bench_deployments(tmp),
+        "packed_bus_modes": lambda: bench_walking_bus_modes(tmp, deployment="packed"),
         "sweep_throughput": lambda: bench_sweep_throughput(tmp),
         "eval_30min": lambda: bench_eval_30min(tmp),
     }
