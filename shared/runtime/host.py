@@ -200,7 +200,9 @@ class Host:
                     h, tick, lacking = missing[0]
                     self.exchange.report_stall(tick, lacking, now - start, h.name)
                     next_stall = now + cfg.stall_timeout
+                blocked = time.perf_counter()
                 self.exchange.block(lacking_key(missing))  # woken at least every 0.1 s
+                self.svc.sections.add("waiting", time.perf_counter() - blocked)
                 self.exchange.drain()
 
     def _first_tick(self) -> int | None:

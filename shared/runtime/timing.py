@@ -1,11 +1,12 @@
 """Where a process's time per tick goes: named sections, summed, reported per tick.
 
-Every lockstep participant times its own plumbing (``waiting`` for inputs, ``encode``, ``zenoh``
-puts, ``decode`` in the subscriber threads); each service times its work (``physics``, ``snn``,
-``behaviours``, ``recording``, ...). A service publishes the totals as a ``timing`` log event when
-it stops, and shows them in its status; ``phasmid run`` collects them into ``cpu.json`` and
-``make bench`` prints the table. Sections are wall time: ``waiting`` is time blocked, the others
-are work (on two cores, mostly CPU).
+Every process times its own plumbing (``waiting`` for inputs, ``encode``, ``zenoh`` puts,
+``decode``); its host charges each node's own CPU time to ``node:<name>``
+(shared/runtime/host.py), and the nodes time parts of their work (``physics``, ``snn``,
+``behaviours``, ``recording``, ...). A process publishes the totals as a ``timing`` log event
+when it stops, and shows them in its status; ``phasmid run`` collects them into ``cpu.json`` and
+``make bench`` its work share. ``node:<name>`` and ``recording`` are CPU time; the other
+sections are wall time (``waiting`` is time blocked).
 """
 
 from __future__ import annotations
