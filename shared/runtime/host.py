@@ -225,8 +225,8 @@ class Host:
             self.exchange.block(triggers[0].key)
         return None
 
-    def _want(self, h: Hosted, i: Input, tick: int) -> int | None:
-        """The tick of ``i`` that ``h`` needs at ``tick``; None where none exists (before 0, or of
+    def _want(self, i: Input, tick: int) -> int | None:
+        """The tick of input ``i`` a node needs at ``tick``; None where none exists (before 0, or of
         this process's own nodes before it joined)."""
         t = tick - i.lag
         if t < 0 or (t < (self.t0 or 0) and not self.exchange.is_external(i.key)):
@@ -240,7 +240,7 @@ class Host:
         lacking: list[tuple[Input, int]] = []
         conditional = []
         for i in h.inputs:
-            t = self._want(h, i, tick)
+            t = self._want(i, tick)
             if i.conditional:
                 conditional.append((i, t))
             elif t is None:
@@ -368,7 +368,7 @@ class Host:
                     if now < due:
                         wake = min(wake, due)
                         continue
-                    stale = [i for i in h.inputs if (t := self._want(h, i, h.tick)) is not None
+                    stale = [i for i in h.inputs if (t := self._want(i, h.tick)) is not None
                              and self.exchange.newest(i.key) < t]
                     if stale and wall0 is not None and now < due + grace:
                         wake = min(wake, due + grace)

@@ -9,12 +9,12 @@ of tick k - lag (nothing when that is negative). Inputs come two ways into one s
     encoded and decoded on the way.
 
 Outputs go on the bus, per-tick topics in one bundle per (node, tick) (shared/runtime/bundle.py).
-While the process waits it
-  * re-publishes its outputs of the last few ticks every ``resend_after`` seconds, so a
+While the process waits, its host (shared/runtime/host.py) has the exchange
+  * re-publish its outputs of the last few ticks every ``resend_after`` seconds, so a
     process that joined late or restarted finds the ticks it needs (receivers keep the first
     copy of each (key, tick) and drop the rest), and
-  * after ``stall_timeout`` publishes a ``stall`` log event naming each missing input, its tick
-    and the process that should publish it, and repeats that while the stall lasts.
+  * after ``stall_timeout`` publish a ``stall`` log event naming each missing input, its tick
+    and the process that should publish it, repeated while the stall lasts.
 
 In realtime mode nobody waits for long: zenoh's thread hands each input over as it comes, and
 the host takes the newest message of each.
@@ -77,8 +77,6 @@ class Exchange:
         own nodes publish for each other."""
         self.svc = svc
         self.mode = svc.config.time.mode
-        self.stall_timeout = svc.config.time.stall_timeout
-        self.resend_after = svc.config.time.resend_after
         self.external = external
         self._cond = threading.Condition()
         self._received: dict[str, _Received] = {i.key: _Received() for i in external}
@@ -92,7 +90,6 @@ class Exchange:
         self._encode = 0.0  # encoding time of the queued messages (charged at the flush)
         # lockstep outputs sent, kept for re-sending: (tick, publisher, payload)
         self._sent: deque[tuple[int, TypedPublisher, bytes]] = deque()
-        self.late_inputs = 0
         self.stalls = 0
         self._skip = len(svc.keys.prefix) + 1
         prefix = svc.keys.prefix + "/"
@@ -115,11 +112,9 @@ class Exchange:
         # In lockstep the waiting thread takes its inputs from ring channels itself
         # (shared/runtime/inbox.py); in realtime zenoh's thread hands each one over.
         self._inbox: Inbox | None = None
-        if not external:
-            pass
-        elif self.mode == "lockstep":
+        if external and self.mode == "lockstep":
             self._inbox = Inbox(svc, subscriptions, self._on_input)
-        else:
+        elif external:
             for g in subscriptions:
                 if g.bundle:
                     svc.subscribe_bundles(g.subscription, dict(g.keys), self._on_input)
