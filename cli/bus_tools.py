@@ -14,6 +14,7 @@ import zenoh
 from phasmid.shared.runtime import bundle
 from phasmid.shared.runtime.bundle import Unpacker
 from phasmid.shared.runtime.bus import TypedPublisher, alive_names, open_session, query
+from phasmid.shared.runtime.codec import decode_untyped
 from phasmid.shared.schema import messages as m
 from phasmid.shared.schema.keys import ROOT, Keys
 from phasmid.shared.settings.config import Config
@@ -63,9 +64,8 @@ def echo(cfg: Config, expr: str, count: int = 0, timeout: float = 0.0) -> int:
     lock = threading.Lock()
 
     def show(k: str, data: bytes) -> None:
-        try:
-            value = msgspec.json.decode(data)
-        except msgspec.DecodeError:
+        value, bad = decode_untyped(data, cfg.bus.max_payload)
+        if bad is not None:
             value = data.decode("utf-8", errors="replace")
         line = json.dumps({"key": k, "value": value}, separators=(",", ":"))
         with lock:

@@ -39,15 +39,16 @@ def demo(cfg: Config, run_dir: Path, sweep: bool = False, deployment: str | None
     print(f"phasmid demo --sweep: standing 2 s, then sweeping each leg in turn; {ticks} lockstep ticks -> {run_dir}",
           flush=True)
     try:
-        segments, wall = run_headless(cfg, run_dir, specs(["sim", "sweep", "recorder"],
-                                                          deployment=load_deployment(deployment)), ticks)
+        ran = run_headless(cfg, run_dir, specs(["sim", "sweep", "recorder"], deployment=load_deployment(deployment)),
+                           ticks)
     except (RunFailed, DeploymentError) as e:
         print(f"phasmid demo: {e}", file=sys.stderr)
         return 1
+    segments, wall = ran.segments, ran.wall
     path = display_name(segments)
     summary = summarise(segments)
     print(summary.text())
     print(f"wall time {wall:.1f} s for {SWEEP_SECONDS:.0f} s simulated (real-time factor {SWEEP_SECONDS / wall:.1f})")
     print(f"recording: {path}")
-    return 0 if summary.ok else 1
+    return ran.exit_code or (0 if summary.ok else 1)
 

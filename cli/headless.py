@@ -7,21 +7,23 @@ go side by side. With ``run.isolated`` false (``--router``) it joins ``bus.conne
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import json
 import math
 import resource
+import signal
 import sys
+import threading
 import time
 from pathlib import Path
-from typing import TextIO
+from typing import Any, TextIO
 
 import msgspec
 import zenoh
 
 from phasmid.shared.recording.segments import base_path, segments_of
 from phasmid.shared.runtime import bundle
+from phasmid.shared.runtime.codec import Decoder, decode_untyped
 from phasmid.shared.schema import messages as m
 from phasmid.shared.schema.keys import Keys
 from phasmid.shared.settings.config import Config
@@ -32,6 +34,49 @@ from .launcher import Launcher, ServiceSpec, free_port, recorder_first, tail
 # s for every service to come up: a cold start builds the motor network and compiles kernels, and
 # runs of a sweep start side by side (a sim took over 60 s to come up beside two other runs).
 STARTUP_TIMEOUT = 180.0
+
+
+@dataclasses.dataclass
+class HeadlessRun:
+    """What a headless run did: its recording's segments, the wall seconds from all processes
+    up to the end, the ticks it ran, and the signal that stopped it early (None: it ran out)."""
+
+    segments: list[Path]
+    wall: float
+    ticks: int
+    stopped_by: signal.Signals | None = None
+
+    @property
+    def exit_code(self) -> int | None:
+        """128 + the signal's number for a run stopped by one, as a shell reports it."""
+        return None if self.stopped_by is None else 128 + int(self.stopped_by)
+
+
+class StopSignals:
+    """SIGINT, SIGTERM and SIGHUP stop a run in order (recording closed, metrics computed)
+    instead of ending the runner on the spot; the first one received is kept."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+    def __init__(self) -> None:
+        self.received: signal.Signals | None = None
+        self._previous: dict[signal.Signals, Any] = {}
+
+    def __enter__(self) -> StopSignals:
+        if threading.current_thread() is threading.main_thread():  # only the main thread may
+            for sig in self.SIGNALS:
+                self._previous[sig] = signal.signal(sig, self._on)
+        return self
+
+    def _on(self, signum: int, _frame: object) -> None:
+        if self.received is None:
+            self.received = signal.Signals(signum)
+            print(f"\n{self.received.name}: stopping the run in order (the recording is closed and measured)",
+                  file=sys.stderr, flush=True)
+
+    def __exit__(self, *exc: object) -> None:
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
 
 
 class RunFailed(Exception):
@@ -72,27 +117,28 @@ class Progress:
                          for c in bundle.carriers(keys, keys.sim_clock)]
         self._unpacker = bundle.Unpacker(keys, cfg.bus.max_payload)
         self._clock_key, self._pose_key = keys.sim_clock, keys.sim_pose
+        self._clock_decoder = Decoder(m.SimClock, cfg.bus.max_payload)
+        self._pose_decoder = Decoder(m.BodyPose, cfg.bus.max_payload)
 
     def poll(self) -> None:
         """Take in the newest clock and pose."""
-        with contextlib.suppress(msgspec.DecodeError, msgspec.ValidationError):
-            clock = self._clock.try_recv()
-            pose = self._pose.try_recv()
-            clock_data = clock.payload.to_bytes() if clock is not None else None
-            pose_data = pose.payload.to_bytes() if pose is not None else None
-            for sub in self._bundles:
-                if (sample := sub.try_recv()) is not None:
-                    items = dict(self._unpacker.expand(str(sample.key_expr), sample.payload.to_bytes(),
-                                                       lambda *_bad: None))  # a progress line: nothing to report
-                    clock_data = items.get(self._clock_key, clock_data)
-                    pose_data = items.get(self._pose_key, pose_data)
-            if clock_data is not None:
-                tick = msgspec.json.decode(clock_data, type=m.SimClock).tick
-                if tick > self.tick:
-                    self.tick, self.advanced = tick, time.monotonic()
-            if pose_data is not None:
-                p = msgspec.json.decode(pose_data, type=m.BodyPose).pose.position
-                self.distance = math.hypot(p.x - self.start[0], p.y - self.start[1])
+        clock = self._clock.try_recv()
+        pose = self._pose.try_recv()
+        clock_data = clock.payload.to_bytes() if clock is not None else None
+        pose_data = pose.payload.to_bytes() if pose is not None else None
+        for sub in self._bundles:
+            if (sample := sub.try_recv()) is not None:
+                items = dict(self._unpacker.expand(str(sample.key_expr), sample.payload.to_bytes(),
+                                                   lambda *_bad: None))  # a progress line: nothing to report
+                clock_data = items.get(self._clock_key, clock_data)
+                pose_data = items.get(self._pose_key, pose_data)
+        clock_msg = self._clock_decoder.decode(clock_data)[0] if clock_data is not None else None
+        if clock_msg is not None and clock_msg.tick > self.tick:
+            self.tick, self.advanced = clock_msg.tick, time.monotonic()
+        pose_msg = self._pose_decoder.decode(pose_data)[0] if pose_data is not None else None
+        if pose_msg is not None:
+            p = pose_msg.pose.position
+            self.distance = math.hypot(p.x - self.start[0], p.y - self.start[1])
 
     def line(self, now: float) -> str:
         """The progress text now."""
@@ -127,13 +173,16 @@ class RunEvents:
         self.by_process: dict[str, dict[str, float]] = {}
         self.stalls: dict[str, str] = {}
         self.last_tick: int | None = None
+        self._decoder = Decoder(m.LogEvent, cfg.bus.max_payload)
         self._sub = session.declare_subscriber(Keys(cfg.bus.robot).key("log/*"), self._on)
 
     def _on(self, sample: zenoh.Sample) -> None:
-        with contextlib.suppress(msgspec.DecodeError, msgspec.ValidationError, json.JSONDecodeError, KeyError):
-            ev = msgspec.json.decode(sample.payload.to_bytes(), type=m.LogEvent)
+        ev = self._decoder.decode(sample.payload.to_bytes())[0]
+        if ev is not None:
             if ev.event == "timing":
-                self.by_process[ev.process] = json.loads(ev.message)["ms_per_tick"]
+                timing = decode_untyped(ev.message.encode(), len(ev.message) + 1)[0]
+                if isinstance(timing, dict) and isinstance(timing.get("ms_per_tick"), dict):
+                    self.by_process[ev.process] = timing["ms_per_tick"]
             elif ev.event == "stall":  # a node of a packed process is named beside it
                 self.stalls[ev.process if ev.node in ("", ev.process) else f"{ev.process}/{ev.node}"] = ev.message
             elif ev.event == "finished" and (ev.node or ev.process) == "sim":
@@ -165,10 +214,18 @@ def own_bus(cfg: Config, listen: list[str] | None = None) -> Config:
 
 def run_headless(cfg: Config, run_dir: Path, services: list[ServiceSpec], ticks: int,
                  extra_finished: set[str] | None = None, out: Path | None = None,
-                 listen: list[str] | None = None) -> tuple[list[Path], float]:
-    """Run ``ticks`` control ticks in lockstep and return (the recording segments this run
-    wrote, wall seconds). ``out`` names the recording (default ``run_dir/run.mcap``); ``listen``
-    puts the run's own router on those endpoints (processes elsewhere join it there)."""
+                 listen: list[str] | None = None) -> HeadlessRun:
+    """Run ``ticks`` control ticks in lockstep and return what ran. ``out`` names the recording
+    (default ``run_dir/run.mcap``); ``listen`` puts the run's own router on those endpoints
+    (processes elsewhere join it there). SIGINT, SIGTERM or SIGHUP stop it in order: the
+    processes stop, the recording is closed, and what ran is returned with the signal."""
+    with StopSignals() as signals:
+        return _run_headless(cfg, run_dir, services, ticks, extra_finished, out, listen, signals)
+
+
+def _run_headless(cfg: Config, run_dir: Path, services: list[ServiceSpec], ticks: int,
+                  extra_finished: set[str] | None, out: Path | None, listen: list[str] | None,
+                  signals: StopSignals) -> HeadlessRun:
 
     cfg = msgspec.structs.replace(cfg, time=msgspec.structs.replace(cfg.time, mode="lockstep", max_ticks=ticks))
     if cfg.run.isolated:
@@ -197,27 +254,33 @@ def run_headless(cfg: Config, run_dir: Path, services: list[ServiceSpec], ticks:
         launcher.serve_config()
         if not launcher.start(specs, timeout=STARTUP_TIMEOUT):
             raise RunFailed("not every service came up")
+        if signals.received is not None:
+            raise RunFailed(f"stopped by {signals.received.name} before the run started")
         print(f"all {len(specs)} processes up in {time.monotonic() - t0:.1f} s; running {ticks} ticks", file=sys.stderr,
               flush=True)
         t0 = time.monotonic()
         cpu_start = launcher.cpu_seconds()
         progress = Progress(launcher.serving_session, cfg, ticks)
         events = RunEvents(launcher.serving_session, cfg)
-        reason = launcher.wait(lambda: stalled(progress, cfg.run.stall_abort),
+        reason = launcher.wait(lambda: signals.received is not None or stalled(progress, cfg.run.stall_abort),
                                finished={*clock_processes(specs), *(extra_finished or set())})
+        progress.poll()
         progress.close()
         wall = time.monotonic() - t0
-        if reason == "stopped":
+        if signals.received is not None:
+            print(f"stopped by {signals.received.name} at tick {progress.tick} of {ticks}", file=sys.stderr)
+            ticks = progress.tick
+        elif reason == "stopped":
             raise RunFailed(f"the run stalled: no new tick for {cfg.run.stall_abort:g} s (run.stall_abort), at "
                             f"tick {progress.tick} of {ticks}; what the processes last waited for:\n"
                             f"{events.stall_text() or '  (no process reported a stall)'}")
-        if reason != "finished":
+        elif reason != "finished":
             name = reason.split()[0]
             child = next(c for c in launcher.children if c.spec.name == name)
             raise RunFailed(f"{reason}; end of its log:\n{tail(child.log_path)}")
     finally:
         launcher.shutdown()
-    if events is not None and events.last_tick is not None and events.last_tick < ticks:
+    if signals.received is None and events is not None and events.last_tick is not None and events.last_tick < ticks:
         print(f"the experiment ended the run after {events.last_tick} of {ticks} ticks (end_after)", file=sys.stderr)
         ticks = events.last_tick
     cpu = children_cpu() - cpu0
@@ -239,4 +302,4 @@ def run_headless(cfg: Config, run_dir: Path, services: list[ServiceSpec], ticks:
     segments = [p for p in segments_of(base) if p not in before]
     if not segments:
         raise RunFailed(f"the recorder wrote no segment of {base}")
-    return segments, wall
+    return HeadlessRun(segments, wall, ticks, signals.received)

@@ -148,7 +148,7 @@ class OutputCollector:
                 continue
             try:
                 tick = self._decoder.decode(data).get("tick")
-            except msgspec.DecodeError:
+            except Exception:  # any payload: malformed or nested too deeply
                 continue
             if isinstance(tick, int):
                 self.got[key].setdefault(tick, data)

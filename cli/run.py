@@ -139,10 +139,11 @@ def run_experiment(cfg: Config, name: str, *, variant: str | None = None, patter
     print(f"phasmid run {exp.name}: {exp.description} ({exp.duration:g} s, pattern {cfg.control.default_pattern}, "
           f"seed {cfg.run.seed}, deployment {packing.name}) -> {run_dir}", flush=True)
     try:
-        segments, wall = run_headless(cfg, run_dir, procs, ticks, out=Path(out) if out else None, listen=listen)
+        ran = run_headless(cfg, run_dir, procs, ticks, out=Path(out) if out else None, listen=listen)
     except RunFailed as e:
         print(f"phasmid run: {e}", file=sys.stderr)
         return 1
+    segments, wall = ran.segments, ran.wall
     path = display_name(segments)
     with Recording(segments) as rec:
         metrics = M.compute(rec)
@@ -150,11 +151,16 @@ def run_experiment(cfg: Config, name: str, *, variant: str | None = None, patter
     ok, rows = M.judge(metrics, exp.criteria)
     result = {"experiment": exp.name, "pattern": cfg.control.default_pattern, "seed": cfg.run.seed,
               "deployment": packing.name, "pass": ok,
-              "criteria": rows, "metrics": metrics, "recording": str(path), "wall_s": wall}
+              "criteria": rows, "metrics": metrics, "recording": str(path), "wall_s": wall,
+              "ticks": ran.ticks, "stopped_by": ran.stopped_by.name if ran.stopped_by else None}
     (run_dir / "metrics.json").write_text(json.dumps(result, indent=2) + "\n")
     print_metrics(metrics, rows, ok)
     print(f"real-time factor {metrics['real_time_factor']:.2f} (the sim's count from its first closed tick; "
           f"{wall:.1f} s wall from all services up to the end); recording {path}; metrics {run_dir / 'metrics.json'}")
+    if ran.stopped_by is not None:
+        print(f"phasmid run: stopped by {ran.stopped_by.name} after {ran.ticks} of {ticks} ticks: the verdict is of "
+              f"what ran", file=sys.stderr)
+        return ran.exit_code
     return 0 if ok else 1
 
 

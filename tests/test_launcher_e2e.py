@@ -70,3 +70,39 @@ def test_status_lists_the_live_processes(tmp_path):
     finally:
         p.send_signal(signal.SIGINT)
         p.wait(timeout=30)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP], ids=["SIGTERM", "SIGHUP"])
+def test_run_stopped_by_a_signal_closes_the_recording_and_judges_what_ran(tmp_path, sig):
+    """`phasmid run` sent SIGTERM or SIGHUP half-way stops as on Ctrl-C: the recording has its
+    footer, metrics.json has the verdict of the ticks that ran, the exit code is 128 + signal."""
+    from mcap.reader import make_reader
+
+    run_dir = tmp_path / "run"
+    log = tmp_path / "run.log"
+    with open(log, "w") as out:
+        p = subprocess.Popen([sys.executable, "-m", "phasmid.cli.main", "run", "forward", "--duration", "30",
+                              "--deployment", "packed", "--run-dir", str(run_dir), "--set", "sim.camera.enabled=false"],
+                             stdout=out, stderr=subprocess.STDOUT, text=True)
+        try:
+            deadline = time.monotonic() + 180
+            while "processes up" not in log.read_text() and time.monotonic() < deadline and p.poll() is None:
+                time.sleep(0.2)
+            assert "processes up" in log.read_text(), log.read_text()
+            time.sleep(4)  # some ticks, far from the 3000 asked for
+            p.send_signal(sig)
+            rc = p.wait(timeout=120)
+        finally:
+            if p.poll() is None:
+                p.kill()
+    text = log.read_text()
+    assert rc == 128 + sig, text
+    assert f"stopped by {sig.name}" in text
+    result = json.loads((run_dir / "metrics.json").read_text())
+    assert result["stopped_by"] == sig.name
+    assert 0 < result["ticks"] < 3000
+    assert result["pass"] is False  # 4 s of walking meet no criterion of a 30 s forward walk
+    with open(result["recording"], "rb") as f:
+        summary = make_reader(f).get_summary()  # read from the footer: the recorder closed the file
+    assert summary is not None and summary.statistics.message_count > 0
+    assert processes_mentioning(str(run_dir)) == []

@@ -7,7 +7,7 @@ import json
 import msgspec
 import pytest
 
-from phasmid.shared.runtime.codec import Decoder, encode
+from phasmid.shared.runtime.codec import Decoder, decode_untyped, encode
 from phasmid.shared.schema import messages as m
 from phasmid.shared.schema.dataflow import publisher_text
 from phasmid.shared.schema.keys import Keys
@@ -28,6 +28,26 @@ def test_decoder_rejects_unknown_fields_out_of_range_and_truncated_input():
     assert rej.path == "$.leg" and rej.value == "7"
     assert "malformed" in d.decode(b'{"tick":')[1].reason
     assert "exceeds" in Decoder(m.LegCommand, 10).decode(b"x" * 11)[1].reason
+
+
+
+@pytest.mark.parametrize("payload", [b"[" * 3000, b'{"tick": 0, "stamp": 0, "leg": 0, "q": ' + b"[" * 3000,
+                                     b'{"tick": 0, "q": [1], "x": ' + b'{"a": ' * 3000])
+def test_payloads_nested_too_deeply_are_rejected_never_raised(payload):
+    for decode in (Decoder(m.LegCommand, 100_000).decode, Decoder(m.LogEvent, 100_000).decode,
+                   lambda d: decode_untyped(d, 100_000)):
+        msg, rej = decode(payload)
+        assert msg is None and rej.reason and rej.describe()
+
+
+def test_stamps_and_ticks_past_the_runs_ceiling_are_rejected_by_the_schema():
+    d = Decoder(m.LegCommand, 10_000)
+    for field, value in (("stamp", "1e300"), ("stamp", "2e10"), ("tick", str(10**15)), ("stamp", "-1")):
+        fields = {"tick": "0", "stamp": "0", field: value}
+        rej = d.decode(f'{{"tick": {fields["tick"]}, "stamp": {fields["stamp"]}, "leg": 0, "q": [0, 0, 0, 0]}}'.encode())[1]
+        assert rej is not None and rej.path == f"$.{field}", (field, value)
+    assert d.decode(b'{"tick": 1000000000000, "stamp": 1e9, "leg": 0, "q": [0, 0, 0, 0]}')[0] is not None
+    assert m.MAX_STAMP * 1e9 < 2**64  # every admitted stamp fits MCAP's nanoseconds
 
 
 def test_a_person_sends_tiny_commands_and_omitted_fields_take_defaults():

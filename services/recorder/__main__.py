@@ -29,6 +29,7 @@ from phasmid.shared.recording.visualization import SceneDeriver
 from phasmid.shared.runtime.bundle import Unpacker
 from phasmid.shared.runtime.process_args import parse_service_args
 from phasmid.shared.runtime.service import Service
+from phasmid.shared.runtime.tick_horizon import horizon_of
 from phasmid.shared.settings.config import config_to_json
 from phasmid.shared.settings.run_config import identity
 from phasmid.shared.world import robot as R
@@ -70,7 +71,7 @@ def run(svc: Service, base: Path, command_line: str) -> int:
         # the run's version check makes it the same version) and switch to the sim's when it answers.
         viz = SceneDeriver(R.urdf(), cfg.recorder.viz_every) if cfg.recorder.viz else None
         rec = Recording(f, cfg.bus.robot, compression=cfg.recorder.compression, chunk_size=cfg.recorder.chunk_size,
-                        max_payload=cfg.bus.max_payload, on_reject=svc.reject, viz=viz)
+                        max_payload=cfg.bus.max_payload, on_reject=svc.reject, viz=viz, horizon=horizon_of(cfg))
         rec.metadata("run", {
             "config": config_to_json(cfg),  # the run's, as served on run/config (docs/deployment.md)
             **identity(cfg),

@@ -19,8 +19,9 @@ from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import CompressionType, Writer
 
 from phasmid.shared.recording.visualization import SceneDeriver
-from phasmid.shared.runtime.codec import Decoder, Rejection
+from phasmid.shared.runtime.codec import Decoder, Rejection, decode_untyped
 from phasmid.shared.runtime.recent_ticks import RecentTicks
+from phasmid.shared.runtime.tick_horizon import TickHorizon, ahead_of_clock
 from phasmid.shared.schema import messages as m
 from phasmid.shared.schema.dataflow import publisher_text
 from phasmid.shared.schema.keys import ROOT
@@ -73,7 +74,7 @@ class Recording:
 
     def __init__(self, stream: IO[bytes], robot: str, *, compression: str = "zstd", chunk_size: int = 256 * 1024,
                  max_payload: int = 4_000_000, on_reject: Callable[[str, Rejection], None] | None = None,
-                 viz: SceneDeriver | None = None) -> None:
+                 viz: SceneDeriver | None = None, horizon: TickHorizon | None = None) -> None:
         self.stream = stream
         self.prefix = f"{ROOT}/{robot}/"
         self.writer = Writer(stream, chunk_size=chunk_size, compression=_COMPRESSION[compression])
@@ -87,6 +88,7 @@ class Recording:
         self.started = time.time()
         self.messages = 0
         self.viz = viz  # derives the viz/* channels from what is recorded (None: not recorded)
+        self.horizon = horizon  # the ticks believed (None: every tick is)
         self._encoder = msgspec.json.Encoder()
         if viz is not None:
             self._write_derived([("viz/robot", viz.robot())], time.time_ns())
@@ -124,16 +126,16 @@ class Recording:
             decoded, rejection = self._decoder(t).decode(data)
             msg = decoded if decoded is not None else msg
         else:  # an undeclared key: keep it if it is at least JSON
-            rejection = None
-            try:
-                msgspec.json.decode(data)
-            except msgspec.DecodeError as e:
-                rejection = Rejection(f"malformed JSON: {e}", "", repr(data[:80]))
+            rejection = decode_untyped(data, self.max_payload)[1]
         if rejection is not None:
             stats.rejected += 1
             self.on_reject(key, rejection)
             return False
         tick, stamp = getattr(msg, "tick", None), getattr(msg, "stamp", None)
+        if tick is not None and self.horizon is not None and not self.horizon.take(tick):
+            stats.rejected += 1
+            self.on_reject(key, ahead_of_clock(tick, self.horizon))
+            return False
         if tick is not None and not stats.see_tick(tick):
             return False
         if stamp is not None:
@@ -148,7 +150,7 @@ class Recording:
         if self.viz is not None and t is not None:
             try:
                 derived = self.viz.offer(key[len(self.prefix):], msg)
-            except (ValueError, IndexError, TypeError) as e:  # what is derived never costs the recording
+            except Exception as e:  # what is derived never costs the recording
                 self.viz = None
                 self.on_reject(key, Rejection(f"cannot derive the Foxglove 3D channels from it any more: {e}", "", ""))
                 return True

@@ -17,6 +17,7 @@ import zenoh
 from phasmid.shared.runtime.bundle import Unpacker
 from phasmid.shared.runtime.process_args import parse_service_args
 from phasmid.shared.runtime.service import Service
+from phasmid.shared.runtime.tick_horizon import horizon_of
 from phasmid.shared.world import robot as R
 
 from .bridge import Bridge, ChannelLike
@@ -53,7 +54,7 @@ def run(svc: Service, host: str, port: int) -> int:
         print(f"phasmid view: cannot serve on {host}:{port}: {e}", file=sys.stderr)
         return 2
     bridge = Bridge(svc.config.bus.robot, R.urdf(), make_foxglove_channel, svc.config.bus.max_payload,
-                    on_reject=svc.reject)  # logged, rate-limited per key
+                    on_reject=svc.reject, horizon=horizon_of(svc.config))  # logged, rate-limited per key
     sub = svc.raw_subscribe(svc.keys.all, zenoh.handlers.RingChannel(RING_CAPACITY))
     unpacker = Unpacker(svc.keys, svc.config.bus.max_payload)
     urdf: dict[str, bytes | None] = {}  # the sim's, once it answers (it may start after the view)

@@ -20,6 +20,7 @@ import msgspec
 from phasmid.shared.recording.visualization import SceneDeriver
 from phasmid.shared.runtime.codec import Decoder, Rejection
 from phasmid.shared.runtime.recent_ticks import RecentTicks
+from phasmid.shared.runtime.tick_horizon import TickHorizon, ahead_of_clock
 from phasmid.shared.schema import messages as m
 from phasmid.shared.schema.keys import ROOT
 from phasmid.shared.schema.topics import TOPICS, topic_for
@@ -86,7 +87,8 @@ class Bridge:
     """Forwards one robot's bus samples to Foxglove channels and derives the 3D ones."""
 
     def __init__(self, robot: str, urdf_text: str, make_channel: ChannelFactory, max_payload: int,
-                 on_reject: Callable[[str, Rejection], None] = lambda key, why: None) -> None:
+                 on_reject: Callable[[str, Rejection], None] = lambda key, why: None,
+                 horizon: TickHorizon | None = None) -> None:
         self.prefix = f"{ROOT}/{robot}/"
         self.make_channel = make_channel
         self.deriver = SceneDeriver(urdf_text)
@@ -98,6 +100,7 @@ class Bridge:
         self.counts = BridgeCounts()
         self.world: m.SceneUpdate | None = None  # the newest world scene, re-sent to late clients
         self.recent: dict[str, RecentTicks] = {}  # per one-per-tick key: the ticks forwarded lately
+        self.horizon = horizon  # the ticks believed (None: every tick is)
         self._tick_of = msgspec.json.Decoder(_Tick)
         for suffix in known_suffixes(R.LEG_COUNT):
             self.channel(suffix)
@@ -141,7 +144,13 @@ class Bridge:
                 self.counts.rejected += 1
                 self.on_reject(key, rejection or Rejection("invalid", "", ""))
                 return
-        if t is not None and t.one_per_tick and self._seen(suffix, msg.tick if msg is not None else self._tick(data)):
+        one_per_tick = t is not None and t.one_per_tick
+        tick = getattr(msg, "tick", None) if msg is not None else self._tick(data) if one_per_tick else None
+        if tick is not None and self.horizon is not None and not self.horizon.take(tick):
+            self.counts.rejected += 1
+            self.on_reject(key, ahead_of_clock(tick, self.horizon))
+            return
+        if one_per_tick and self._seen(suffix, tick):
             self.counts.duplicates += 1  # a participant re-sent it while waiting: shown once, derived once
             return
         self.channel(suffix).log(data, log_time=log_time)
@@ -154,7 +163,7 @@ class Bridge:
     def _tick(self, data: bytes) -> int | None:
         try:
             return self._tick_of.decode(data).tick
-        except (msgspec.DecodeError, msgspec.ValidationError):
+        except Exception:  # any payload: deep nesting raises RecursionError
             return None
 
     def _seen(self, suffix: str, tick: int | None) -> bool:

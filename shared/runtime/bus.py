@@ -29,6 +29,7 @@ from phasmid.shared.settings.config import BusConfig, ConfigError
 T = TypeVar("T")
 RejectFn = Callable[[str, Rejection], None]
 
+MESSAGE_OVERHEAD = 65_536  # bytes of a zenoh message beside its payload: key expression, headers
 _log_initialised = False
 
 
@@ -57,6 +58,9 @@ def zenoh_config(bus: BusConfig, mode: str | None = None, listen: list[str] | No
             # when the router is there (a run's own bus), on every interface otherwise.
             local = all(e.split("/", 1)[-1].startswith(("127.0.0.1:", "localhost:")) for e in bus.connect)
             conf.insert_json5("listen/endpoints", json.dumps([f"tcp/{'127.0.0.1' if local else '0.0.0.0'}:0"]))
+    # zenoh reassembles a message up to this size (its default is 1 GiB) and drops a larger
+    # one on arrival, the link staying up: nothing bigger than the codec admits is assembled.
+    conf.insert_json5("transport/link/rx/max_message_size", str(bus.max_payload + MESSAGE_OVERHEAD))
     # A router that is not up yet must not make the process fail: keep trying to connect.
     conf.insert_json5("connect/timeout_ms", "-1")
     conf.insert_json5("connect/exit_on_failure", "false")

@@ -55,7 +55,8 @@ def _value_at(data: bytes, path: str) -> Any:
 
 
 def explain(data: bytes, err: Exception) -> Rejection:
-    """Turn a msgspec error into a Rejection with the path and the offending value."""
+    """Turn a decoding error into a Rejection: for a msgspec validation error with the path and
+    the offending value; never raises."""
     text = str(err)
     if isinstance(err, msgspec.ValidationError):
         m = _PATH.search(text)
@@ -65,11 +66,26 @@ def explain(data: bytes, err: Exception) -> Rejection:
         try:
             node = _value_at(data, path)
             value = _preview(node[unknown.group(1)] if unknown else node)
-        except (msgspec.DecodeError, KeyError, IndexError, TypeError):
+        except Exception:  # the preview is a courtesy: nesting elsewhere may defeat it
             value = ""
         return Rejection(reason, path, value)
-    preview = data[:VALUE_PREVIEW]
-    return Rejection(f"malformed JSON: {text}", "", repr(preview) if preview else "empty payload")
+    preview = repr(data[:VALUE_PREVIEW]) if data else "empty payload"
+    if isinstance(err, msgspec.DecodeError):
+        return Rejection(f"malformed JSON: {text}", "", preview)
+    if isinstance(err, RecursionError):
+        return Rejection(f"nested too deeply: {text}", "", preview)
+    return Rejection(f"undecodable ({type(err).__name__}): {text}", "", preview)
+
+
+def decode_untyped(data: bytes, max_payload: int) -> tuple[Any, Rejection | None]:
+    """Any JSON value (for keys without a declared type), or None and why it was rejected;
+    never raises, whatever the payload."""
+    if len(data) > max_payload:
+        return None, Rejection(f"payload of {len(data)} bytes exceeds the limit of {max_payload}")
+    try:
+        return msgspec.json.decode(data), None
+    except Exception as e:  # deep nesting raises RecursionError, not a msgspec error
+        return None, explain(data, e)
 
 
 class Decoder(Generic[T]):
@@ -86,5 +102,5 @@ class Decoder(Generic[T]):
             return None, Rejection(f"payload of {len(data)} bytes exceeds the limit of {self.max_payload}")
         try:
             return self._decoder.decode(data), None
-        except (msgspec.ValidationError, msgspec.DecodeError) as e:
+        except Exception as e:  # besides msgspec's errors, deep nesting raises RecursionError
             return None, explain(data, e)

@@ -33,6 +33,7 @@ from phasmid.shared.runtime.bus import TypedPublisher
 from phasmid.shared.runtime.codec import encode
 from phasmid.shared.runtime.inbox import Inbox, InboxGroup
 from phasmid.shared.runtime.service import Service
+from phasmid.shared.runtime.tick_horizon import ahead_of_clock, horizon_of
 from phasmid.shared.schema import dataflow
 from phasmid.shared.schema.topics import topic_for
 
@@ -91,6 +92,7 @@ class Exchange:
         # lockstep outputs sent, kept for re-sending: (tick, publisher, payload)
         self._sent: deque[tuple[int, TypedPublisher, bytes]] = deque()
         self.stalls = 0
+        self.horizon = horizon_of(svc.config)
         self._skip = len(svc.keys.prefix) + 1
         prefix = svc.keys.prefix + "/"
         self._publisher_of: dict[str, str] = {}
@@ -129,6 +131,9 @@ class Exchange:
         tick = msg.tick
         if tick is None:  # a lockstep input must say which tick it belongs to
             self.svc.log("warning", "rejected_input", f"dropped a message without a tick on {key}", key=key, path="$.tick")
+            return
+        if not self.horizon.take(tick):
+            self.svc.reject(key, ahead_of_clock(tick, self.horizon))
             return
         self._store(key, tick, msg, notify=self._inbox is None)
 
@@ -242,6 +247,7 @@ class Exchange:
         t0 = time.perf_counter()
         if (node, key) not in self._bundled:
             self.output(node, key)
+        self.horizon.note(tick)
         self._outbox.append((tick, node, key, encode(msg)))
         self._encode += time.perf_counter() - t0
 

@@ -19,8 +19,12 @@ from msgspec import Meta, Struct
 
 from phasmid.shared.model.patterns import PatternName
 
-Tick = Annotated[int, Meta(ge=0)]
-Stamp = Annotated[float, Meta(ge=0)]
+# A run's time has a ceiling, so no stamp overflows MCAP's nanosecond times (uint64: 1.8e10 s)
+# and no tick stands for more simulated time than that: 1e9 s (31 years) at a 1 ms tick.
+MAX_STAMP = 1e9
+MAX_TICK = 10**12
+Tick = Annotated[int, Meta(ge=0, le=MAX_TICK)]
+Stamp = Annotated[float, Meta(ge=0, le=MAX_STAMP)]
 Unit = Annotated[float, Meta(ge=0, le=1)]
 Signed = Annotated[float, Meta(ge=-1, le=1)]
 LegIndex = Annotated[int, Meta(ge=0, le=5)]
@@ -55,7 +59,7 @@ class Stamped(Message, kw_only=True):
 class Time(Struct, forbid_unknown_fields=True):
     """Foxglove ``Time``."""
 
-    sec: Annotated[int, Meta(ge=0)]
+    sec: Annotated[int, Meta(ge=0, le=int(MAX_STAMP))]
     nsec: Annotated[int, Meta(ge=0, lt=1_000_000_000)]
 
     @classmethod
@@ -202,11 +206,11 @@ class Log(Message, kw_only=True):
 class SimClock(Stamped, kw_only=True):
     """``sim/clock``: the tick the sim has just reached."""
 
-    physics_dt: Annotated[float, Meta(gt=0)]
-    control_dt: Annotated[float, Meta(gt=0)]
+    physics_dt: Annotated[float, Meta(gt=0, le=1)]
+    control_dt: Annotated[float, Meta(gt=0, le=1)]
     mode: Literal["lockstep", "realtime"]
-    late_inputs: Annotated[int, Meta(ge=0)] = 0  # realtime only: commands that missed their tick
-    behind: Annotated[float, Meta(ge=0)] = 0.0  # realtime only: s this tick started after its schedule
+    late_inputs: Annotated[int, Meta(ge=0, le=MAX_TICK)] = 0  # realtime only: commands that missed their tick
+    behind: Annotated[float, Meta(ge=0, le=MAX_STAMP)] = 0.0  # realtime only: s this tick started after its schedule
     camera: bool = True  # False: the sim runs physics-only (no render device), no frames will come
 
 
@@ -227,7 +231,7 @@ class FootContacts(Stamped, kw_only=True):
     """``sim/contacts``: the foot bumpers and any other contact of the robot."""
 
     contact: Annotated[list[bool], Six]
-    force: Annotated[list[Annotated[float, Meta(ge=0)]], Six]  # normal force per foot (N)
+    force: Annotated[list[Annotated[float, Meta(ge=0, le=1e9)]], Six]  # normal force per foot (N)
     body_contact: bool  # the body box touches something
     touching: list[ShortText] = msgspec.field(default_factory=list)  # "robot link:other object" pairs, non-foot
 
@@ -373,7 +377,7 @@ class PopulationActivity(Struct, forbid_unknown_fields=True):
     """Spiking activity of one neuron population over one tick."""
 
     name: ShortText
-    rate: Annotated[float, Meta(ge=0)]  # mean firing rate (Hz)
+    rate: Annotated[float, Meta(ge=0, le=1e9)]  # mean firing rate (Hz)
     counts: list[Annotated[int, Meta(ge=0)]] | None = None  # per-neuron spike counts (behind a switch)
 
 
@@ -442,7 +446,7 @@ class Drive(Stamped, kw_only=True):
 class BraitenbergNeurons(Stamped, kw_only=True):
     """``braitenberg/neurons``: the 8 neurons and their camera inputs."""
 
-    rate: Annotated[list[Annotated[float, Meta(ge=0)]], Meta(min_length=8, max_length=8)]
+    rate: Annotated[list[Annotated[float, Meta(ge=0, le=1e9)]], Meta(min_length=8, max_length=8)]
     v: Annotated[list[Finite], Meta(min_length=8, max_length=8)]  # membrane potential (mV)
     spikes: Annotated[list[Annotated[int, Meta(ge=0)]], Meta(min_length=8, max_length=8)]
     red_left: Unit
@@ -481,7 +485,7 @@ class LogEvent(Message, kw_only=True):
     path: ShortText = ""
     value: Annotated[str, Meta(max_length=512)] = ""
     tick: Tick | None = None
-    wall: float = 0.0  # unix time (log events are not part of the deterministic payloads)
+    wall: Annotated[float, Meta(ge=0, le=1e11)] = 0.0  # unix time (log events are not part of the deterministic payloads)
 
 
 class Bundle(Message, kw_only=True):

@@ -65,6 +65,13 @@ class TimeConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     # ...and re-publishes its last outputs this often while it waits, so a participant that
     # joined late (or restarted) gets the tick it needs; receivers drop the duplicates.
     resend_after: PositiveFloat = 0.25
+    # A message's tick is believed only up to the newest tick a process believes plus this
+    # lead, plus what the run can have simulated since at this many times real time
+    # (shared/runtime/tick_horizon.py). The lead covers the sim's tick ahead of the legs and
+    # bursts out of order; the fastest loop measured (the stand loop, physics only) runs ~10x
+    # real time (benchmarks: stand_loop_no_camera), a tenth of the ceiling.
+    ahead_slack: Annotated[int, Meta(ge=1)] = 100
+    max_speedup: PositiveFloat = 100.0
     # Stop the sim after this many ticks (0 = run until stopped).
     max_ticks: Annotated[int, Meta(ge=0)] = 0
     # Realtime: past a tick's scheduled start the sim waits up to this share of a control tick

@@ -97,7 +97,7 @@ def fetch_with(session: zenoh.Session, robot: str, within: float) -> ServedConfi
             continue
         try:
             s = msgspec.json.decode(reply.ok.payload.to_bytes(), type=ServedConfig)
-        except msgspec.ValidationError as e:
+        except Exception as e:  # any payload: malformed, of the wrong shape, nested too deeply
             raise ConfigMismatch(f"the run configuration served on the bus is not valid: {e}") from e
         answers[s.digest] = s
     if len(answers) > 1:

@@ -1,0 +1,88 @@
+"""Messages meant to wedge, take over or crash a run, sent to a live `phasmid up`: a tick far
+ahead of the run's clock, payloads nested too deeply for any decoder, stamps beyond MCAP's
+time. Each is rejected with a log event; the robot walks, no process dies, the recording
+keeps every key."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+
+import msgspec
+import pytest
+from bus_client import BusClient
+from conftest import assert_nothing_left, free_port, phasmid_up, stop_up
+from mcap.reader import make_reader
+
+from phasmid.shared.runtime.codec import encode
+from phasmid.shared.schema import messages as m
+from phasmid.shared.settings.config import build_config
+
+pytestmark = pytest.mark.e2e
+
+FAR_AHEAD = 10**12  # the largest tick the schema admits: valid, but no run's clock is there
+DEEP = b"[" * 3000  # deeper than msgspec's recursion limit
+
+
+def _hostile(bus: BusClient) -> None:
+    """Every hostile message of this test, on the keys the walking loop and the recorder use."""
+    bus.put("legs/0/command", m.LegCommand(tick=FAR_AHEAD, stamp=1.0, leg=0, q=[0.0, 0.5, 0.5, 0.5], walking=False))
+    joints = msgspec.json.decode(bus.samples["sim/joints"][-1], type=m.JointState)
+    bus.put("sim/joints", msgspec.structs.replace(joints, tick=FAR_AHEAD))
+    bus.put("bundle/intruder/sim", msgspec.json.encode(
+        {"tick": FAR_AHEAD, "items": {"sim/joints": msgspec.Raw(encode(msgspec.structs.replace(joints, tick=FAR_AHEAD)))}}))
+    bus.put("intruder/deep", DEEP)  # a key of no topic: the recorder decodes it untyped
+    bus.put("legs/1/command", DEEP)
+    bus.put("legs/1/command", b'{"tick": 5, "stamp": 1e300, "leg": 1, "q": [0, 0, 0, 0]}')
+    bus.put("legs/1/command", b'{"tick": 5, "stamp": 2e10, "leg": 1, "q": [0, 0, 0, 0]}')  # past MCAP's uint64 ns
+
+
+@pytest.mark.parametrize("mode", ["realtime", "lockstep"])
+def test_a_tick_far_ahead_deep_nesting_and_huge_stamps_cost_nothing(tmp_path, mode):
+    port = free_port()
+    ep = f"tcp/127.0.0.1:{port}"
+    up, _banner = phasmid_up(tmp_path, port, "--deployment", "packed", *(["--lockstep"] if mode == "lockstep" else []))
+    bus = BusClient(build_config(overrides=[f'bus.connect=["{ep}"]']))
+    try:
+        def x() -> float:
+            return bus.last("sim/pose", m.BodyPose).pose.position.x
+
+        def clock() -> int:
+            return bus.last("sim/clock", m.SimClock).tick
+
+        assert bus.wait_for(lambda: bus.count("sim/pose") > 10 and bus.count("sim/joints") > 0, timeout=60)
+        _hostile(bus)
+        spoofed_at = clock()
+        x0 = x()
+        subprocess.run([sys.executable, "-m", "phasmid.cli.main", "cmd", "forward", "--hold", "8", "--router", ep],
+                       check=True, timeout=30, capture_output=True)
+        assert bus.wait_for(lambda: clock() > spoofed_at + 300, timeout=60), f"the clock stopped at {clock()}"
+        time.sleep(2.0)
+        assert x() - x0 > 0.15, f"walked {x() - x0:.3f} m after the hostile messages"
+
+        def reasons(process: str) -> str:
+            return "\n".join(e.message for e in bus.logs(process) if e.event == "rejected_input")
+
+        assert bus.wait_for(lambda: "ahead of the run's clock" in reasons("sim"), timeout=10), reasons("sim")
+        assert "ahead of the run's clock" in reasons("brain"), reasons("brain")
+        recorder = reasons("recorder")
+        for what in ("legs/0/command", "sim/joints"):
+            assert f"{what}: tick {FAR_AHEAD} is ahead of the run's clock" in recorder, recorder
+        assert "intruder/deep: nested too deeply" in recorder, recorder
+        assert "legs/1/command: Expected `object`, got `array`" in recorder, recorder
+        assert "at $.stamp (value 1e300)" in recorder and "at $.stamp (value 20000000000.0)" in recorder, recorder
+        assert [e.value for e in bus.logs("launcher") if e.event == "restart"] == [], "a process died"
+        assert up.poll() is None
+    finally:
+        stop_up(up, bus)
+    assert_nothing_left(port)
+    ticks: dict[str, list[int]] = {"legs/0/command": [], "sim/joints": []}
+    with open(tmp_path / "run" / "run.000.mcap", "rb") as f:  # closed with its footer: the recorder lived
+        for _s, channel, message in make_reader(f).iter_messages():
+            suffix = channel.topic.split("/", 2)[-1]
+            if suffix in ticks:
+                ticks[suffix].append(msgspec.json.decode(message.data)["tick"])
+    for suffix, seen in ticks.items():
+        assert max(seen) < FAR_AHEAD, f"{suffix}: the spoofed tick was recorded"
+        assert len([t for t in seen if t > spoofed_at]) > 200, f"{suffix}: the real ticks after the spoof are missing"

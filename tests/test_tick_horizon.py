@@ -1,0 +1,50 @@
+"""The tick horizon: a tick the run's clock cannot have reached is not believed
+(shared/runtime/tick_horizon.py)."""
+
+from __future__ import annotations
+
+import io
+
+from phasmid.shared.runtime.codec import encode
+from phasmid.shared.runtime.tick_horizon import TickHorizon, ahead_of_clock
+from phasmid.shared.schema import messages as m
+from services.recorder.recording import Recording
+
+
+def test_the_first_tick_stands_and_the_next_may_lead_it_by_the_slack():
+    h = TickHorizon(tick_dt=0.01, max_speedup=100, slack=100)
+    assert h.limit() is None and h.take(5000)
+    assert h.take(5100) and not h.admits(5100 + 101 + 100)  # in less than 10 ms, at most ~100 more ticks
+    assert not h.take(10**12) and h.newest == 5100
+    assert h.take(3)  # older ticks are the receiver's business (copies, a restarted sim)
+    assert h.newest == 5100
+
+
+def test_the_horizon_moves_with_the_wall_clock_at_the_speed_ceiling():
+    h = TickHorizon(tick_dt=0.01, max_speedup=100, slack=10)
+    h.note(0)
+    at = h._at
+    assert h.limit(at + 2.0) == 10 + 2 * 100 * 100  # 2 s frozen: the run may have gone 20,000 ticks on
+    assert h.limit(at - 1.0) == 10  # a clock read before the note never narrows it
+
+
+def test_the_rejection_names_the_tick_and_the_limit():
+    h = TickHorizon(tick_dt=0.01, max_speedup=100, slack=100)
+    h.note(7)
+    r = ahead_of_clock(10**12, h)
+    assert r.path == "$.tick" and r.value == str(10**12) and "newest believed 7" in r.describe()
+
+
+def test_the_recorder_drops_a_tick_far_ahead_and_keeps_recording_the_real_ones():
+    rejected = []
+    rec = Recording(io.BytesIO(), "lauron", horizon=TickHorizon(0.01, 100, 100),
+                    on_reject=lambda key, why: rejected.append((key, why.describe())))
+    key = "phasmid/lauron/legs/0/command"
+
+    def command(tick: int) -> bytes:
+        return encode(m.LegCommand(tick=tick, stamp=min(tick, 10) * 0.01, leg=0, q=[0.0, 0.0, 0.0, 0.0]))
+
+    kept = [rec.add(key, command(t), 1000 + t) for t in (0, 1, 10**12, 2, 3)]
+    assert kept == [True, True, False, True, True]
+    assert rec.channels[key].count == 4 and rec.channels[key].last_tick == 3
+    assert rejected and "ahead of the run's clock" in rejected[0][1]
