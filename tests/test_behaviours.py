@@ -290,6 +290,17 @@ def test_arbiter_priority_handover_deadman_and_sticky_pattern():
     assert (d.source, d.direction) == ("none", "stop")  # every source silent: the deadman stops
 
 
+
+def test_made_up_sources_never_hold_more_than_max_sources_nor_push_out_a_person():
+    arb = Arbiter(ControlConfig(max_sources=4))
+    arb.offer("cli", m.ControlCommand(direction="forward", hold=100.0), 0.0)
+    for i in range(1000):  # each would otherwise be held for a day
+        arb.offer(f"made-up-{i}", m.ControlCommand(direction="left", hold=86400.0), 0.0)
+    assert len(arb.held) == 4 and "cli" in arb.held
+    assert arb.resolve(1, 0.01).source == "cli"
+    arb.offer("experiment", m.ControlCommand(direction="backward", hold=1.0), 0.0)  # ranks above every one held
+    assert "experiment" in arb.held and len(arb.held) == 4
+
 def test_a_lost_middle_leg_passes_its_across_coupling_to_its_front_and_hind_neighbours():
     lost = _behaviour(2, "swing", disabled=True)
     assert across_senders(3, {2: lost}) == [(0, True), (4, True)]  # across from the gap: both of its neighbours

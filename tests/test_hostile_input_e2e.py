@@ -23,6 +23,7 @@ pytestmark = pytest.mark.e2e
 
 FAR_AHEAD = 10**12  # the largest tick the schema admits: valid, but no run's clock is there
 DEEP = b"[" * 3000  # deeper than msgspec's recursion limit
+MADE_UP = 300  # more than recorder.max_keys_per_topic and control.max_sources
 
 
 def _hostile(bus: BusClient) -> None:
@@ -36,6 +37,10 @@ def _hostile(bus: BusClient) -> None:
     bus.put("legs/1/command", DEEP)
     bus.put("legs/1/command", b'{"tick": 5, "stamp": 1e300, "leg": 1, "q": [0, 0, 0, 0]}')
     bus.put("legs/1/command", b'{"tick": 5, "stamp": 2e10, "leg": 1, "q": [0, 0, 0, 0]}')  # past MCAP's uint64 ns
+    made_up = encode(m.ControlCommand(direction="left", hold=86400.0))
+    for i in range(MADE_UP):  # keys and command sources a sender makes up, each once
+        bus.session.put(bus.keys.key(f"made/up/{i}"), b'{"x": 1}')
+        bus.session.put(bus.keys.key(f"control/cmd/made-up-{i}"), made_up)
 
 
 @pytest.mark.parametrize("mode", ["realtime", "lockstep"])
@@ -78,11 +83,19 @@ def test_a_tick_far_ahead_deep_nesting_and_huge_stamps_cost_nothing(tmp_path, mo
         stop_up(up, bus)
     assert_nothing_left(port)
     ticks: dict[str, list[int]] = {"legs/0/command": [], "sim/joints": []}
+    unlisted: set[str] = set()
     with open(tmp_path / "run" / "run.000.mcap", "rb") as f:  # closed with its footer: the recorder lived
-        for _s, channel, message in make_reader(f).iter_messages():
+        reader = make_reader(f)
+        channels = [c.topic for c in reader.get_summary().channels.values()]
+        for _s, channel, message in reader.iter_messages():
             suffix = channel.topic.split("/", 2)[-1]
             if suffix in ticks:
                 ticks[suffix].append(msgspec.json.decode(message.data)["tick"])
+            elif suffix == "recording/unlisted":
+                unlisted.add(msgspec.json.decode(message.data, type=m.UnlistedSample).key)
+    sources = [c for c in channels if "/control/cmd/" in c]
+    assert len(sources) <= 64 and len(channels) < 120, f"{len(channels)} channels"
+    assert len(unlisted) >= 2 * MADE_UP - 64 and "phasmid/lauron/made/up/0" in unlisted
     for suffix, seen in ticks.items():
         assert max(seen) < FAR_AHEAD, f"{suffix}: the spoofed tick was recorded"
         assert len([t for t in seen if t > spoofed_at]) > 200, f"{suffix}: the real ticks after the spoof are missing"

@@ -42,6 +42,13 @@ class Arbiter:
         if command.release:
             self.held.pop(source, None)
             return
+        if source not in self.held and len(self.held) >= self.cfg.max_sources:
+            # full: the new source takes the place of the one that would lose to every other
+            # (lowest priority, oldest), or is ignored if it would lose to all of them itself
+            loser = min(self.held, key=lambda s: (self.priority(s), self.held[s].order))
+            if self.priority(source) < self.priority(loser):
+                return
+            del self.held[loser]
         self.held[source] = _Held(command, now, self._arrivals)
 
     def live(self, now: float) -> list[str]:

@@ -25,18 +25,21 @@ class ControlNode(TickNode):
         self.keys = ctx.keys
         self.arbiter = Arbiter(ctx.config.control)
         self.synced = sorted(set(ctx.config.control.lockstep_sources))
-        self.arrived: list[tuple[str, m.ControlCommand]] = []
+        # per source its newest command since the last tick, in arrival order: one per source
+        # however many come while the loop stalls (the arbiter keeps only the newest anyway)
+        self.arrived: dict[str, m.ControlCommand] = {}
         self.last_source = "none"
 
     def receive(self, key: str, msg: Any) -> None:
         source = key.rsplit("/", 1)[-1]
         if source not in self.synced:  # the paced ones come as lockstep inputs
-            self.arrived.append((source, msg))
+            self.arrived.pop(source, None)
+            self.arrived[source] = msg
 
     def step(self, tick: int, stamp: float, inputs: dict[str, Any]) -> Outputs:
         k = self.keys
-        arrived, self.arrived = self.arrived, []
-        for source, cmd in arrived:
+        arrived, self.arrived = self.arrived, {}
+        for source, cmd in arrived.items():
             self.arbiter.offer(source, cmd, stamp)
         for s in self.synced:
             cmd = inputs[k.control_cmd(s)]

@@ -71,7 +71,8 @@ def run(svc: Service, base: Path, command_line: str) -> int:
         # the run's version check makes it the same version) and switch to the sim's when it answers.
         viz = SceneDeriver(R.urdf(), cfg.recorder.viz_every) if cfg.recorder.viz else None
         rec = Recording(f, cfg.bus.robot, compression=cfg.recorder.compression, chunk_size=cfg.recorder.chunk_size,
-                        max_payload=cfg.bus.max_payload, on_reject=svc.reject, viz=viz, horizon=horizon_of(cfg))
+                        max_payload=cfg.bus.max_payload, on_reject=svc.reject, viz=viz, horizon=horizon_of(cfg),
+                        max_keys_per_topic=cfg.recorder.max_keys_per_topic)
         rec.metadata("run", {
             "config": config_to_json(cfg),  # the run's, as served on run/config (docs/deployment.md)
             **identity(cfg),

@@ -24,15 +24,10 @@ from phasmid.shared.runtime.recent_ticks import RecentTicks
 from phasmid.shared.runtime.tick_horizon import TickHorizon, ahead_of_clock
 from phasmid.shared.schema import messages as m
 from phasmid.shared.schema.dataflow import publisher_text
-from phasmid.shared.schema.keys import ROOT
+from phasmid.shared.schema.keys import ROOT, Keys
 from phasmid.shared.schema.topics import topic_for
 
 _COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
-
-
-class _TickOnly(msgspec.Struct):  # what an undeclared key's message is taken to carry
-    tick: int | None = None
-    stamp: float | None = None
 
 
 @dataclass
@@ -74,7 +69,8 @@ class Recording:
 
     def __init__(self, stream: IO[bytes], robot: str, *, compression: str = "zstd", chunk_size: int = 256 * 1024,
                  max_payload: int = 4_000_000, on_reject: Callable[[str, Rejection], None] | None = None,
-                 viz: SceneDeriver | None = None, horizon: TickHorizon | None = None) -> None:
+                 viz: SceneDeriver | None = None, horizon: TickHorizon | None = None,
+                 max_keys_per_topic: int = 64) -> None:
         self.stream = stream
         self.prefix = f"{ROOT}/{robot}/"
         self.writer = Writer(stream, chunk_size=chunk_size, compression=_COMPRESSION[compression])
@@ -89,6 +85,9 @@ class Recording:
         self.messages = 0
         self.viz = viz  # derives the viz/* channels from what is recorded (None: not recorded)
         self.horizon = horizon  # the ticks believed (None: every tick is)
+        self.max_keys_per_topic = max_keys_per_topic
+        self._keys_per_topic: dict[str, int] = {}  # topic pattern -> keys of it with a channel
+        self._unlisted_key = Keys(robot).recording_unlisted
         self._encoder = msgspec.json.Encoder()
         if viz is not None:
             self._write_derived([("viz/robot", viz.robot())], time.time_ns())
@@ -117,16 +116,44 @@ class Recording:
             self._decoders[t] = Decoder(t, self.max_payload)
         return self._decoders[t]
 
+    def _listed(self, key: str) -> bool:
+        """Whether ``key`` has (or gets) a channel of its own: a key of a topic, while its topic
+        has fewer than ``max_keys_per_topic`` channels. Keys past that are not remembered one by
+        one: they cost a topic lookup each time, never memory."""
+        if key in self.channels:
+            return True
+        topic = topic_for(key[len(self.prefix):]) if key.startswith(self.prefix) else None
+        if topic is None or (topic.derived and key != self._unlisted_key):
+            return False
+        if self._keys_per_topic.get(topic.pattern, 0) >= self.max_keys_per_topic:
+            return False
+        self._keys_per_topic[topic.pattern] = self._keys_per_topic.get(topic.pattern, 0) + 1
+        return True
+
+    def _add_unlisted(self, key: str, data: bytes, receive_ns: int) -> bool:
+        """A sample of a key without a channel of its own, on ``recording/unlisted`` with its key,
+        if it is at least JSON."""
+        stats = self._channel(self._unlisted_key)
+        rejection = decode_untyped(data, self.max_payload)[1]
+        if rejection is not None:
+            stats.rejected += 1
+            self.on_reject(key, rejection)
+            return False
+        self.writer.add_message(stats.channel_id, log_time=receive_ns, publish_time=self.last_stamp_ns,
+                                data=self._encoder.encode(m.UnlistedSample(key=key, data=msgspec.Raw(data))),
+                                sequence=stats.count)
+        stats.count += 1
+        self.messages += 1
+        return True
+
     def add(self, key: str, data: bytes, receive_ns: int) -> bool:
         """Record one sample; returns False when it was dropped (invalid or duplicate)."""
+        if not self._listed(key):
+            return self._add_unlisted(key, data, receive_ns)
         stats = self._channel(key)
         t = stats.type
-        msg: object = _TickOnly()
-        if t is not None:
-            decoded, rejection = self._decoder(t).decode(data)
-            msg = decoded if decoded is not None else msg
-        else:  # an undeclared key: keep it if it is at least JSON
-            rejection = decode_untyped(data, self.max_payload)[1]
+        assert t is not None  # a listed key has a topic
+        msg, rejection = self._decoder(t).decode(data)
         if rejection is not None:
             stats.rejected += 1
             self.on_reject(key, rejection)
@@ -147,7 +174,7 @@ class Recording:
                                 sequence=stats.count)
         stats.count += 1
         self.messages += 1
-        if self.viz is not None and t is not None:
+        if self.viz is not None:
             try:
                 derived = self.viz.offer(key[len(self.prefix):], msg)
             except Exception as e:  # what is derived never costs the recording

@@ -23,8 +23,12 @@ from phasmid.shared.runtime.recent_ticks import RecentTicks
 from phasmid.shared.runtime.tick_horizon import TickHorizon, ahead_of_clock
 from phasmid.shared.schema import messages as m
 from phasmid.shared.schema.keys import ROOT
-from phasmid.shared.schema.topics import TOPICS, topic_for
+from phasmid.shared.schema.topics import TOPICS, Topic, topic_for
 from phasmid.shared.world import robot as R
+
+# Channels a topic pattern may have beyond those made at start: a sender making up keys
+# (control/cmd/<anything>) must not grow the view one channel per key.
+MAX_KEYS_PER_TOPIC = 64
 
 
 class _Tick(msgspec.Struct):  # what the bridge reads of a per-tick payload it does not decode
@@ -57,6 +61,7 @@ class BridgeCounts:
     channels: int = 0
     skipped_viz: int = 0
     duplicates: int = 0  # lockstep re-sends of a (key, tick) already forwarded
+    unlisted: int = 0  # samples of keys of no topic, or past a topic's limit of keys: not forwarded
     by_topic: dict[str, int] = field(default_factory=dict)
 
 
@@ -101,6 +106,7 @@ class Bridge:
         self.world: m.SceneUpdate | None = None  # the newest world scene, re-sent to late clients
         self.recent: dict[str, RecentTicks] = {}  # per one-per-tick key: the ticks forwarded lately
         self.horizon = horizon  # the ticks believed (None: every tick is)
+        self._keys_per_topic: dict[str, int] = {}  # topic pattern -> keys of it with a channel
         self._tick_of = msgspec.json.Decoder(_Tick)
         for suffix in known_suffixes(R.LEG_COUNT):
             self.channel(suffix)
@@ -136,6 +142,9 @@ class Bridge:
         if t is not None and t.derived:
             self.counts.skipped_viz += 1
             return
+        if suffix not in self.channels and not self._new_channel_allowed(t):
+            self.counts.unlisted += 1  # a key of no topic, or one too many of its topic: not shown
+            return
         dec = self._decoder(suffix)
         msg = None
         if dec is not None:
@@ -159,6 +168,13 @@ class Bridge:
         if msg is not None:
             for out_suffix, out in self.deriver.offer(suffix, msg):
                 self.send(out_suffix, out, log_time)
+
+    def _new_channel_allowed(self, t: Topic | None) -> bool:
+        """A key of ``t`` may have a channel: it has a topic with fewer than MAX_KEYS_PER_TOPIC of them."""
+        if t is None or self._keys_per_topic.get(t.pattern, 0) >= MAX_KEYS_PER_TOPIC:
+            return False
+        self._keys_per_topic[t.pattern] = self._keys_per_topic.get(t.pattern, 0) + 1
+        return True
 
     def _tick(self, data: bytes) -> int | None:
         try:

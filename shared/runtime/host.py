@@ -40,6 +40,7 @@ from phasmid.shared.world import robot as R
 
 REALTIME_GRACE = 0.5  # of a control tick: how long a realtime step waits for its other unlagged inputs
 IDLE_WAIT = 0.1  # s a realtime host sleeps at most before it looks again
+QUEUE_LIMIT = 4096  # as-it-comes messages kept per node between two steps (commands, world requests)
 
 
 @dataclass
@@ -54,12 +55,21 @@ class Hosted:
     source: bool  # it owns simulated time and paces the run (the sim: dataflow Node.clock)
     tick: int = 0  # the next tick it computes
     queue: list[tuple[str, Any]] = field(default_factory=list)  # as-it-comes messages for receive()
+    dropped: int = 0  # as-it-comes messages dropped from a full queue, not yet logged
     finished: bool = False
     grace_end: float | None = None  # realtime: when a partly arrived tick runs anyway
 
     @property
     def name(self) -> str:
         return self.ctx.name
+
+    def enqueue(self, key: str, msg: Any) -> None:
+        """An as-it-comes message for the next step; past ``QUEUE_LIMIT`` the oldest goes (a
+        flood while the loop stalls must not grow the process without bound)."""
+        if len(self.queue) >= QUEUE_LIMIT:
+            del self.queue[0]
+            self.dropped += 1
+        self.queue.append((key, msg))
 
     @property
     def triggers(self) -> list[Input]:
@@ -139,7 +149,7 @@ class Host:
             if key in self.produced:
                 return  # this process's own message, handed over directly already
             with self._lock:
-                h.queue.append((key, msg))
+                h.enqueue(key, msg)
 
         return on_message
 
@@ -300,6 +310,10 @@ class Host:
             self.svc.sections.restart()  # start-up (waiting for the others) is not charged to the ticks
         with self._lock:
             arrived, h.queue = h.queue, []
+            dropped, h.dropped = h.dropped, 0
+        if dropped:
+            h.ctx.log("warning", "queue_full", f"dropped the oldest {dropped} of the messages {h.name} takes as they "
+                      f"come: more than {QUEUE_LIMIT} since its last step", tick=tick)
         for key, msg in arrived:
             h.node.receive(key, msg)
         t0 = time.thread_time()
@@ -345,7 +359,7 @@ class Host:
         if takers:
             with self._lock:
                 for h in takers:
-                    h.queue.append((key, msg))
+                    h.enqueue(key, msg)
 
     # --- realtime ------------------------------------------------------------------------------
 

@@ -39,6 +39,9 @@ from phasmid.shared.settings.run_config import identity
 T = TypeVar("T")
 
 REJECTION_LOGS_PER_SECOND = 5  # per key; the rest are counted and summarised
+REJECTION_KEYS = 256  # keys rate-limited one by one; past them, fresh keys share one limit
+OTHER_KEYS = "(other keys)"
+KEY_SHOWN = 200  # characters of a key in a log event (its field holds 256)
 
 
 def freeze_startup() -> None:
@@ -215,22 +218,38 @@ class Service:
         with contextlib.suppress(zenoh.ZError):
             self._log_pub.put(ev)
 
+    def _forget_quiet_windows(self, now: float) -> None:
+        """Drop the rejection windows older than a second (summarising what they held back)."""
+        for key, (start, _logged, suppressed) in list(self._reject_window.items()):
+            if now - start >= 1.0:
+                del self._reject_window[key]
+                if suppressed:
+                    self.log("warning", "rejected_input", f"{suppressed} more invalid messages on {key} in the last second",
+                             key=key if key != OTHER_KEYS else "")
+
     def reject(self, key: str, rejection: Rejection) -> None:
         """Log a rejected input (rate-limited per key); the message is dropped, nothing else lost."""
         now = time.monotonic()
+        if len(key) > KEY_SHOWN:  # a made-up key may be long: a log event names at most this much
+            key = key[: KEY_SHOWN - 3] + "..."
         with self._lock:
             self.counters["rejected"] += 1
-            start, logged, suppressed = self._reject_window.get(key, (now, 0, 0))
+            window = key
+            if key not in self._reject_window and len(self._reject_window) >= REJECTION_KEYS:
+                self._forget_quiet_windows(now)
+                if len(self._reject_window) >= REJECTION_KEYS:
+                    window = OTHER_KEYS  # a new key per message: one rate limit for them all
+            start, logged, suppressed = self._reject_window.get(window, (now, 0, 0))
             if now - start >= 1.0:
                 if suppressed:
-                    self.log("warning", "rejected_input", f"{suppressed} more invalid messages on {key} in the last second",
+                    self.log("warning", "rejected_input", f"{suppressed} more invalid messages on {window} in the last second",
                              key=key)
                 start, logged, suppressed = now, 0, 0
             if logged < REJECTION_LOGS_PER_SECOND:
-                self._reject_window[key] = (start, logged + 1, suppressed)
+                self._reject_window[window] = (start, logged + 1, suppressed)
                 emit = True
             else:
-                self._reject_window[key] = (start, logged, suppressed + 1)
+                self._reject_window[window] = (start, logged, suppressed + 1)
                 emit = False
         if emit:
             self.log("warning", "rejected_input", f"dropped invalid message on {key}: {rejection.describe()}",

@@ -144,5 +144,10 @@ class Keys:
         return self.key(f"viz/{name}")
 
     @property
+    def recording_unlisted(self) -> str:
+        """In recordings only: the samples of keys without a channel of their own, with their key."""
+        return self.key("recording/unlisted")
+
+    @property
     def all(self) -> str:
         return self.key("**")

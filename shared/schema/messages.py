@@ -488,6 +488,15 @@ class LogEvent(Message, kw_only=True):
     wall: Annotated[float, Meta(ge=0, le=1e11)] = 0.0  # unix time (log events are not part of the deterministic payloads)
 
 
+class UnlistedSample(Message, kw_only=True):
+    """``recording/unlisted``: in a recording, a sample on a key of no topic, or on a key past
+    its topic's limit of keys (``recorder.max_keys_per_topic``), with the key it came on. Made-up
+    keys go here, so a sender cannot give the recording one channel per key."""
+
+    key: Annotated[str, Meta(max_length=4096)]
+    data: msgspec.Raw  # the payload as it came (JSON)
+
+
 class Bundle(Message, kw_only=True):
     """``bundle/<process>/<node>[/<node>...]``: a process's per-tick messages that were ready
     together, of the nodes its key names, sent as one sample (docs/architecture.md, Bundles);

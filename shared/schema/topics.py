@@ -75,6 +75,8 @@ TOPICS: Final = (
     Topic("viz/world", m.SceneUpdate, False, True, "with sim/world"),
     Topic("viz/log", m.Log, False, True, "with log/*"),
     Topic("viz/joints", m.JointAngles, False, True, "every tick (recordings: every recorder.viz_every ticks)"),
+    # what the recorder keeps of keys no topic declares (or too many keys of one topic): one channel
+    Topic("recording/unlisted", m.UnlistedSample, False, True, "as such keys come"),
 )
 
 

@@ -162,6 +162,9 @@ class RecorderConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     # panel) halves what they cost the loop: every tick took the recorder 1.46 against 1.00 ms of
     # CPU per tick without them (benchmarks: recorder_viz, 2026-12-17). The live view sends every tick.
     viz_every: Annotated[int, Meta(ge=1, le=100)] = 2
+    # Keys of one topic pattern with a channel of their own (legs/*/command: six); the keys past
+    # them, and keys of no topic, share the recording/unlisted channel.
+    max_keys_per_topic: Annotated[int, Meta(ge=1)] = 64
 
 
 class GaitConfig(Struct, kw_only=True, forbid_unknown_fields=True):
@@ -329,6 +332,9 @@ class ControlConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     # Sources control waits for every tick in lockstep (their command of tick k - 1 acts at k);
     # the experiment runner is one, so experiment runs repeat exactly.
     lockstep_sources: list[str] = msgspec.field(default_factory=list)
+    # Sources held at once: each made-up source name would otherwise stay in memory until its
+    # hold ends (up to a day). Far more than a robot has (four named above).
+    max_sources: Annotated[int, Meta(ge=1)] = 32
 
 
 class BraitenbergConfig(Struct, kw_only=True, forbid_unknown_fields=True):

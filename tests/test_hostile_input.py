@@ -1,9 +1,11 @@
-"""The tick horizon: a tick the run's clock cannot have reached is not believed
-(shared/runtime/tick_horizon.py)."""
+"""Bounds on what a sender can do to a process: the tick horizon (a tick the run's clock cannot
+have reached is not believed, shared/runtime/tick_horizon.py) and the tables a sender can grow."""
 
 from __future__ import annotations
 
 import io
+
+import msgspec
 
 from phasmid.shared.runtime.codec import encode
 from phasmid.shared.runtime.tick_horizon import TickHorizon, ahead_of_clock
@@ -48,3 +50,36 @@ def test_the_recorder_drops_a_tick_far_ahead_and_keeps_recording_the_real_ones()
     assert kept == [True, True, False, True, True]
     assert rec.channels[key].count == 4 and rec.channels[key].last_tick == 3
     assert rejected and "ahead of the run's clock" in rejected[0][1]
+
+
+def test_made_up_keys_share_one_recording_channel_with_their_keys(tmp_path):
+    from mcap.reader import make_reader
+
+    path = tmp_path / "r.mcap"
+    with open(path, "wb") as f:
+        rec = Recording(f, "lauron", max_keys_per_topic=3)
+        for i in range(500):
+            assert rec.add(f"phasmid/lauron/made/up/{i}", b'{"any": "json"}', 1000 + i)
+        event = encode(m.LogEvent(level="info", process="x", event="e", message="m"))
+        for i in range(10):  # a declared pattern: three keys get a channel, the rest go unlisted
+            assert rec.add(f"phasmid/lauron/log/p{i}", event, 2000 + i)
+        assert not rec.add("phasmid/lauron/made/up/bad", b"[" * 3000, 3000)  # JSON at least
+        assert len(rec.channels) == 4
+        rec.finish()
+    unlisted = []
+    with open(path, "rb") as f:
+        for _s, channel, message in make_reader(f).iter_messages():
+            if channel.topic == "phasmid/lauron/recording/unlisted":
+                unlisted.append(msgspec.json.decode(message.data, type=m.UnlistedSample))
+    assert len(unlisted) == 507 and unlisted[0].key == "phasmid/lauron/made/up/0"
+    assert msgspec.json.decode(unlisted[0].data) == {"any": "json"}
+    assert unlisted[-1].key == "phasmid/lauron/log/p9"
+
+
+def test_a_node_takes_at_most_queue_limit_messages_as_they_come_between_two_steps():
+    from phasmid.shared.runtime.host import QUEUE_LIMIT, Hosted
+
+    h = Hosted(ctx=None, node=None, spec=None, inputs=[], outputs=[], source=False)  # type: ignore[arg-type]
+    for i in range(QUEUE_LIMIT + 10):
+        h.enqueue("control/cmd/x", i)
+    assert len(h.queue) == QUEUE_LIMIT and h.dropped == 10 and h.queue[0] == ("control/cmd/x", 10)
