@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import secrets
 import signal
 import sys
 import threading
@@ -28,6 +29,11 @@ from .launcher import Launcher, LaunchLog, recorder_first, tail
 from .layout import SHIPPED as LAYOUT_FILE
 from .layout import main_layout
 from .services import DEFAULT_UP, VIEW_PORT, specs
+
+
+def new_run_id() -> str:
+    """A run's identity: when it started, and a random part for two runs started in one second."""
+    return f"{datetime.now().strftime('%Y%m%d-%H%M%S')}-{secrets.token_hex(3)}"
 
 
 def _new_run_dir(base: str | None) -> Path:
@@ -481,6 +487,8 @@ def main(argv: list[str] | None = None) -> int:
         extra.append(f"sim.world={a.world}")
     if a.command in ("run", "demo") and a.router:
         extra.append("run.isolated=false")  # --router joins that bus on purpose: no router of its own
+    if a.command in ("run", "demo") or (a.command == "up" and not a.no_router):
+        extra.append(f"run.id={new_run_id()}")  # a launcher that owns a run names it; a joining one takes its name
     a.overrides = extra + a.overrides
     try:
         cfg = config_from_args(a)

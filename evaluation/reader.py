@@ -95,6 +95,13 @@ class Recording:
         except RecordingError:
             self.close()
             raise
+        runs = {file.path.name: md.get("run", {}).get("run_id", "") for file, md in
+                zip(self._files, self.segment_metadata(), strict=True)}
+        if len(set(runs.values()) - {""}) > 1:
+            self.close()
+            raise RecordingError("these segments belong to different runs: "
+                                 + ", ".join(f"{name} (run {rid or 'unnamed'})" for name, rid in runs.items())
+                                 + "; give the files of one run")
         self.robot = ""
         self.channels: dict[str, Channel] = {}
         for file in self._files:

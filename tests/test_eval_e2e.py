@@ -128,6 +128,19 @@ def test_eval_refuses_bad_files_in_one_line(tmp_path, content, message):
     assert r.returncode == 1 and "no such file" in r.stderr and "Traceback" not in r.stderr
 
 
+def test_eval_refuses_to_read_two_runs_in_one_folder_as_one_recording(tmp_path):
+    for _ in range(2):  # the second run's segment lands beside the first one's: run.001.mcap
+        _rc, result, log = phasmid_run(tmp_path, "forward", "--duration", "1", "--deployment", "packed")
+        assert result, log
+    folder = tmp_path / "forward"
+    assert sorted(p.name for p in folder.glob("run.*.mcap")) == ["run.000.mcap", "run.001.mcap"]
+    r = phasmid_eval(str(folder), "--out", str(tmp_path / "out"))
+    assert r.returncode == 1 and "Traceback" not in r.stderr
+    assert "belong to different runs" in r.stderr and "run.000.mcap (run " in r.stderr and "run.001.mcap (run " in r.stderr
+    r = phasmid_eval(str(folder / "run.001.mcap"), "--out", str(tmp_path / "out"))  # one run's file: fine
+    assert r.returncode == 0, r.stderr
+
+
 def test_eval_of_a_cut_short_file_says_what_is_missing(runs, tmp_path):
     src = runs["forward"]["recording"]
     with open(src, "rb") as f:

@@ -79,6 +79,7 @@ def run(svc: Service, base: Path, command_line: str) -> int:
             "git_revision": git_revision(),
             "command_line": command_line,
             "seed": str(cfg.run.seed),
+            "run_id": cfg.run.id,
             "robot": cfg.bus.robot,
             "host": socket.gethostname(),
             "started": datetime.now(UTC).isoformat(),

@@ -368,6 +368,10 @@ class RunConfig(Struct, kw_only=True, forbid_unknown_fields=True):
 
     seed: int = 0
     name: str = ""
+    # The run's identity, set once by the launcher that owns the run (`phasmid run`, `up`, `demo`)
+    # and carried in every recording segment's metadata, so segments of two runs in one folder
+    # are never read as one recording. Not a random source: nothing computed depends on it.
+    id: Annotated[str, Meta(max_length=64)] = ""
     # CPU wake-up latency (µs) the launcher requests from the kernel while it runs (PM QoS); 0
     # keeps idle cores polling: a cross-core hand-over costs ~9x less CPU on this VM (cli/cpu_latency.py).
     # -1 leaves the host's setting alone.
