@@ -13,7 +13,7 @@ import time
 import msgspec
 import pytest
 from bus_client import BusClient
-from conftest import free_port, phasmid_up, pid_of
+from conftest import assert_nothing_left, free_port, phasmid_up, pid_of, stop_up
 from mcap.reader import make_reader
 
 from phasmid.evaluation.reader import Recording, RecordingError
@@ -120,3 +120,55 @@ def test_a_recorder_restarted_by_up_writes_the_next_segment_and_eval_reads_both(
     assert r.returncode == 0 and "from 2 file(s)" in r.stdout, r.stderr
     with Recording(run_dir / "run.recovered.mcap") as rec:
         assert rec.channels["sim/clock"].count == evaluated["health"]["channels"]["sim/clock"]["count"]
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """A 1 MB tmpfs (root only): a disk that fills within seconds of recording."""
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(disk)], capture_output=True, text=True)
+    if r.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here: {r.stderr.strip()}")
+    try:
+        yield disk
+    finally:
+        subprocess.run(["umount", "-l", str(disk)], capture_output=True)
+
+
+def test_a_full_disk_pauses_the_recording_the_robot_walks_on_and_it_resumes_when_space_is_freed(tmp_path, small_disk):
+    filler = small_disk / "filler"
+    filler.write_bytes(b"\0" * 800_000)  # leaves ~200 KB: a few seconds of recording
+    port = free_port()
+    ep = f"tcp/127.0.0.1:{port}"
+    up, _banner = phasmid_up(tmp_path, port, "--deployment", "packed", "--out", str(small_disk / "run.mcap"))
+    bus = BusClient(build_config(overrides=[f'bus.connect=["{ep}"]']))
+    try:
+        def x() -> float:
+            return bus.last("sim/pose", m.BodyPose).pose.position.x
+
+        def events(name: str) -> list[m.LogEvent]:
+            return [e for e in bus.logs("recorder") if e.event == name]
+
+        assert bus.wait_for(lambda: bus.count("sim/pose") > 10, timeout=60)
+        subprocess.run([sys.executable, "-m", "phasmid.cli.main", "cmd", "forward", "--hold", "60", "--router", ep],
+                       check=True, timeout=30, capture_output=True)
+        assert bus.wait_for(lambda: events("disk_error"), timeout=60), "the disk never filled"
+        assert "the robot keeps running" in events("disk_error")[0].message
+        x0 = x()
+        time.sleep(3.0)
+        assert x() - x0 > 0.1, f"walked {x() - x0:.3f} m while the disk was full"
+        filler.unlink()
+        assert bus.wait_for(lambda: events("recording_resumed"), timeout=30), "the recording never resumed"
+        time.sleep(1.0)
+        assert [e for e in bus.logs("launcher") if e.event == "restart"] == [], "a process died"
+        assert up.poll() is None
+    finally:
+        stop_up(up, bus)
+    assert_nothing_left(port)
+    resumed = sorted(small_disk.glob("run.*.mcap"))[-1]
+    assert resumed.name != "run.000.mcap"
+    with Recording(resumed) as rec:  # closed with its footer and report
+        report = json.loads(rec.metadata()["recording_report"]["json"])
+        assert rec.channels["sim/pose"].count > 10
+    assert sum(report["lost"].values()) > 0 and any(k.endswith("sim/pose") for k in report["lost"]), report["lost"]

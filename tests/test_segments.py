@@ -167,3 +167,24 @@ def test_re_sent_camera_frames_and_commands_are_recorded_once_and_log_events_all
         for key, _msg, _t in rec.messages("sim/camera", "control/cmd/braitenberg", "log/sim"):
             counts[key] = counts.get(key, 0) + 1
     assert counts == {"sim/camera": 1, "control/cmd/braitenberg": 1, "log/sim": 2}
+
+
+def test_segments_split_by_size_and_read_back_as_one_recording(tmp_path):
+    from phasmid.services.recorder.segment_writer import SegmentWriter
+    from phasmid.shared.settings.config import build_config
+
+    cfg = build_config(overrides=["recorder.split_mb=0.001", "recorder.viz=false", "run.id=test-run"])
+    logs = []
+    writer = SegmentWriter(cfg, tmp_path / "run.mcap", lambda name: {"run_id": cfg.run.id, "segment": name},
+                           lambda *a, **k: logs.append(a), {}, None, lambda *a: None)
+    for tick in range(30):
+        writer.add("phasmid/lauron/sim/clock", encode(m.SimClock(tick=tick, stamp=tick * 0.01, physics_dt=0.002,
+                                                                  control_dt=0.01, mode="lockstep")), 1000 + tick)
+        if tick % 10 == 9:
+            writer.flush()  # past 1 KB: the segment ends and the next begins
+    writer.close()
+    files = sorted(tmp_path.glob("run.*.mcap"))
+    assert len(files) >= 2 and logs == []
+    with Recording(tmp_path) as rec:
+        assert rec.channels["sim/clock"].count == 30
+        assert [t for _k, msg, _t in rec.messages("sim/clock") for t in [msg.tick]] == list(range(30))

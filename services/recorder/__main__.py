@@ -4,10 +4,11 @@
 ``runs/x/run.NNN.mcap`` (segments.py), and never truncates a file: a recorder restarted after a
 crash leaves its predecessor's segment as it was.
 
-Consumes ``phasmid/<robot>/**``; publishes only its own log events. The zenoh callback only
-queues (key, bytes, receive time); the main thread validates, writes and flushes every
-``recorder.flush_interval`` seconds, so a SIGKILL loses at most that much. At stop it drains the
-queue, writes the per-channel report as metadata and prints it.
+Consumes ``phasmid/<robot>/**``; publishes only its own log events. zenoh queues the samples;
+the main thread validates them and hands them to the segment (segment_writer.py), whose own
+thread writes them (write_behind.py); every ``recorder.flush_interval`` seconds the open chunk
+goes to the disk, so a SIGKILL loses at most that much. At stop it drains the queue, writes the
+per-channel report as metadata and prints it.
 """
 
 from __future__ import annotations
@@ -24,17 +25,17 @@ from pathlib import Path
 
 import zenoh
 
-from phasmid.shared.recording.segments import base_path, open_next_segment
+from phasmid.shared.recording.segments import base_path
 from phasmid.shared.recording.visualization import SceneDeriver
 from phasmid.shared.runtime.bundle import Unpacker
 from phasmid.shared.runtime.process_args import parse_service_args
 from phasmid.shared.runtime.service import Service
-from phasmid.shared.runtime.tick_horizon import horizon_of
 from phasmid.shared.settings.config import config_to_json
 from phasmid.shared.settings.run_config import identity
 from phasmid.shared.world import robot as R
 
-from .recording import Recording, format_report
+from .recording import format_report
+from .segment_writer import SegmentWriter
 
 DRAIN_QUIET = 0.3  # s without a new sample after a stop request before the file is closed
 DRAIN_MAX = 3.0  # s after a stop request at most, even while samples keep coming
@@ -63,17 +64,12 @@ def default_out_path() -> Path:
 
 
 def run(svc: Service, base: Path, command_line: str) -> int:
-    """Record until stopped into the next segment of ``base``."""
+    """Record until stopped into the segments of ``base``, from its next free one."""
     cfg = svc.config
-    out, f = open_next_segment(base)
-    with f:
-        # The viz/* channels start from this installation's URDF (the sim's is the same code, and
-        # the run's version check makes it the same version) and switch to the sim's when it answers.
-        viz = SceneDeriver(R.urdf(), cfg.recorder.viz_every) if cfg.recorder.viz else None
-        rec = Recording(f, cfg.bus.robot, compression=cfg.recorder.compression, chunk_size=cfg.recorder.chunk_size,
-                        max_payload=cfg.bus.max_payload, on_reject=svc.reject, viz=viz, horizon=horizon_of(cfg),
-                        max_keys_per_topic=cfg.recorder.max_keys_per_topic)
-        rec.metadata("run", {
+    started = datetime.now(UTC).isoformat()
+
+    def run_metadata(segment: str) -> dict[str, str]:
+        return {
             "config": config_to_json(cfg),  # the run's, as served on run/config (docs/deployment.md)
             **identity(cfg),
             "git_revision": git_revision(),
@@ -82,73 +78,68 @@ def run(svc: Service, base: Path, command_line: str) -> int:
             "run_id": cfg.run.id,
             "robot": cfg.bus.robot,
             "host": socket.gethostname(),
-            "started": datetime.now(UTC).isoformat(),
-            "segment": out.name,
-        })
-        rec.flush()
-        # A FIFO handler (no Python callback per sample) drained in batches by this thread: the
-        # per-sample callback and thread hand-off cost ~45 µs of CPU per message here, the
-        # drain loop ~10 µs (benchmarks: recorder_bus).
-        sub = svc.raw_subscribe(svc.keys.key(cfg.recorder.keyexpr), zenoh.handlers.FifoChannel(FIFO_CAPACITY))
-        urdf: dict[str, bytes | None] = {}
-        # the sim may come up after the recorder: ask until it answers
-        urdf_thread = threading.Thread(target=lambda: urdf.update(
-            data=svc.first_answer(svc.keys.sim_urdf, URDF_QUERY_EVERY, URDF_QUERY_FOR)), daemon=True)
-        urdf_thread.start()
-        svc.status.update(out=str(out))
-        svc.announce()
-        svc.log("info", "recording", f"recording {svc.keys.key(cfg.recorder.keyexpr)} to {out}")
-        last_flush = time.monotonic()
-        last_sample = time.monotonic()
-        clock_key = svc.keys.sim_clock
-        unpacker = Unpacker(svc.keys, cfg.bus.max_payload)
-        attached = False
-        stop_by: float | None = None
-        while True:
-            got = 0
-            while got < DRAIN_BATCH:
-                sample = sub.try_recv()
-                if sample is None:
-                    break
-                t0 = time.thread_time()  # CPU time: the recorder's work in the run's work share (benchmarks)
-                receive_ns = time.time_ns()
-                # a bundle's items each on their own channel, as if they had come one by one
-                for key, data in unpacker.expand(str(sample.key_expr), sample.payload.to_bytes(),
-                                        svc.reject):
-                    rec.add(key, data, receive_ns)
-                    svc.sections.ticks += key == clock_key  # the recorder's ticks: the sim's
-                svc.sections.add("recording", time.thread_time() - t0)
-                got += 1
-            if got:
-                last_sample = time.monotonic()
-            else:
-                if svc.stopping and time.monotonic() - last_sample > DRAIN_QUIET:
-                    break
-                time.sleep(POLL_INTERVAL)
-            if svc.stopping:
-                stop_by = stop_by or time.monotonic() + DRAIN_MAX
-                if time.monotonic() > stop_by:
-                    break
-            if not attached and urdf.get("data"):
-                rec.attach("robot.urdf", "application/xml", urdf["data"])  # type: ignore[arg-type]
-                try:
-                    rec.set_urdf(urdf["data"].decode(), time.time_ns())  # type: ignore[union-attr]
-                except (ValueError, UnicodeDecodeError) as e:
-                    svc.log("warning", "urdf_unreadable", f"the sim's URDF cannot be drawn ({e}); the robot is drawn from "
-                            "this installation's URDF")
-                attached = True
-            now = time.monotonic()
-            if now - last_flush >= cfg.recorder.flush_interval:
-                with svc.sections.time("flush"):
-                    rec.flush()
-                last_flush = now
-                svc.status["messages"] = rec.messages
-        if not attached:
-            rec.attach("robot.urdf", "application/xml", R.urdf().encode())
-            rec.metadata("urdf", {"source": "recorder (the sim did not answer sim/urdf)"})
-        report = rec.finish()
-    print(format_report(report), flush=True)
-    svc.log("info", "recording_report", json.dumps(report)[:4000])
+            "started": started,
+            "segment": segment,
+        }
+
+    # The viz/* channels start from this installation's URDF (the sim's is the same code, and
+    # the run's version check makes it the same version) and switch to the sim's when it answers.
+    viz = SceneDeriver(R.urdf(), cfg.recorder.viz_every) if cfg.recorder.viz else None
+    writer = SegmentWriter(cfg, base, run_metadata, svc.log, svc.status, viz, svc.reject)
+    # A FIFO handler (no Python callback per sample) drained in batches by this thread: the
+    # per-sample callback and thread hand-off cost ~45 µs of CPU per message here, the
+    # drain loop ~10 µs (benchmarks: recorder_bus). The thread never waits for the disk
+    # (write_behind.py), so the FIFO never fills and holds up the router.
+    sub = svc.raw_subscribe(svc.keys.key(cfg.recorder.keyexpr), zenoh.handlers.FifoChannel(FIFO_CAPACITY))
+    urdf: dict[str, bytes | None] = {}
+    # the sim may come up after the recorder: ask until it answers
+    urdf_thread = threading.Thread(target=lambda: urdf.update(
+        data=svc.first_answer(svc.keys.sim_urdf, URDF_QUERY_EVERY, URDF_QUERY_FOR)), daemon=True)
+    urdf_thread.start()
+    svc.announce()
+    svc.log("info", "recording", f"recording {svc.keys.key(cfg.recorder.keyexpr)} to {writer.out}")
+    last_flush = time.monotonic()
+    last_sample = time.monotonic()
+    clock_key = svc.keys.sim_clock
+    unpacker = Unpacker(svc.keys, cfg.bus.max_payload)
+    attached = False
+    stop_by: float | None = None
+    while True:
+        got = 0
+        while got < DRAIN_BATCH:
+            sample = sub.try_recv()
+            if sample is None:
+                break
+            t0 = time.thread_time()  # CPU time: the recorder's work in the run's work share (benchmarks)
+            receive_ns = time.time_ns()
+            # a bundle's items each on their own channel, as if they had come one by one
+            for key, data in unpacker.expand(str(sample.key_expr), sample.payload.to_bytes(), svc.reject):
+                writer.add(key, data, receive_ns)
+                svc.sections.ticks += key == clock_key  # the recorder's ticks: the sim's
+            svc.sections.add("recording", time.thread_time() - t0)
+            got += 1
+        if got:
+            last_sample = time.monotonic()
+        else:
+            if svc.stopping and time.monotonic() - last_sample > DRAIN_QUIET:
+                break
+            time.sleep(POLL_INTERVAL)
+        if svc.stopping:
+            stop_by = stop_by or time.monotonic() + DRAIN_MAX
+            if time.monotonic() > stop_by:
+                break
+        if not attached and urdf.get("data"):
+            writer.set_urdf(urdf["data"])  # type: ignore[arg-type]
+            attached = True
+        now = time.monotonic()
+        if now - last_flush >= cfg.recorder.flush_interval:
+            with svc.sections.time("flush"):
+                writer.flush()
+            last_flush = now
+    report = writer.close()
+    if report is not None:
+        print(format_report(report), flush=True)
+        svc.log("info", "recording_report", json.dumps(report)[:4000])
     return 0
 
 

@@ -85,6 +85,7 @@ class Recording:
         self.messages = 0
         self.viz = viz  # derives the viz/* channels from what is recorded (None: not recorded)
         self.horizon = horizon  # the ticks believed (None: every tick is)
+        self.lost: dict[str, int] = {}  # per key, messages not recorded (the disk behind or failed)
         self.max_keys_per_topic = max_keys_per_topic
         self._keys_per_topic: dict[str, int] = {}  # topic pattern -> keys of it with a channel
         self._unlisted_key = Keys(robot).recording_unlisted
@@ -221,6 +222,7 @@ class Recording:
                       "rejected": s.rejected, "per_tick": s.per_tick}
                 for key, s in sorted(self.channels.items())
             },
+            "lost": dict(sorted(self.lost.items())),
         }
 
     def finish(self) -> dict[str, Any]:
@@ -238,4 +240,7 @@ def format_report(rep: dict[str, Any]) -> str:
         ticks = f"{c['first_tick']}..{c['last_tick']}" if c["first_tick"] is not None else "-"
         lines.append(f"{key:<44} {c['count']:>7} {ticks:>13} {c['missing_ticks']:>5} {c['duplicates']:>5} {c['rejected']:>4}")
     lines.append(f"{rep['messages']} messages in {len(rep['channels'])} channels")
+    if rep.get("lost"):
+        lines.append(f"lost (the disk behind or failing): {sum(rep['lost'].values())} messages, "
+                     + ", ".join(f"{k} {n}" for k, n in list(rep["lost"].items())[:10]))
     return "\n".join(lines)

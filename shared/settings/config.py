@@ -165,6 +165,15 @@ class RecorderConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     # Keys of one topic pattern with a channel of their own (legs/*/command: six); the keys past
     # them, and keys of no topic, share the recording/unlisted channel.
     max_keys_per_topic: Annotated[int, Meta(ge=1)] = 64
+    # A segment ends and the next begins past this size (MB) or age (s); 0: never. A long
+    # `phasmid up` then leaves files of a size one can copy and open.
+    split_mb: NonNegFloat = 0.0
+    split_s: NonNegFloat = 0.0
+    # MB the disk may be behind the recorder (services/recorder/write_behind.py); past it each
+    # message is dropped and counted as lost, so a slow disk never holds up the publishers.
+    backlog_mb: PositiveFloat = 64.0
+    # s between attempts to open a new segment after the disk failed (ENOSPC, EIO).
+    retry_s: PositiveFloat = 2.0
 
 
 class GaitConfig(Struct, kw_only=True, forbid_unknown_fields=True):
