@@ -24,6 +24,7 @@ import msgspec
 import zenoh
 
 from phasmid.shared.runtime.bus import AliveWatch, open_session, wait_connected
+from phasmid.shared.runtime.host import RESTARTED_ENV
 from phasmid.shared.schema.keys import Keys
 from phasmid.shared.settings.config import Config, config_to_json
 from phasmid.shared.settings.run_config import config_digest, serve
@@ -172,8 +173,9 @@ class Launcher:
 
     # --- starting ----------------------------------------------------------------------------
 
-    def spawn(self, spec: ServiceSpec) -> Child:
-        """Start one child process with the run's configuration."""
+    def spawn(self, spec: ServiceSpec, restarted: bool = False) -> Child:
+        """Start one child process with the run's configuration (``restarted``: again, the run
+        going on; the process is told so, shared/runtime/host.py RESTARTED_ENV)."""
         log_path = self.log_dir / f"{spec.name}.log"
         log_file = open(log_path, "ab")  # noqa: SIM115 - closed in _reap
         cmd = [sys.executable, "-u", "-m", spec.module]
@@ -183,6 +185,8 @@ class Launcher:
             cmd += ["--bus-json", msgspec.json.encode(self.cfg.bus).decode(),
                     "--expect-digest", config_digest(self.cfg), *spec.args, "--name", spec.name]
         env = dict(os.environ, PHASMID_COMMAND_LINE=self.command_line)
+        if restarted:
+            env[RESTARTED_ENV] = "1"
         proc = subprocess.Popen(cmd, stdout=log_file, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                 start_new_session=True, preexec_fn=_die_with_parent, env=env)
         child = Child(spec, proc, log_path, log_file)
@@ -251,7 +255,7 @@ class Launcher:
         """Start a dead child again (same spec, its log file appended)."""
         child.log_file.close()
         self.children.remove(child)
-        return self.spawn(child.spec)
+        return self.spawn(child.spec, restarted=True)
 
     def wait(self, stop: Callable[[], bool], finished: set[str] | None = None, restarts: int = 0,
              on_restart: Callable[[str, int, int], None] | None = None) -> str:

@@ -53,6 +53,39 @@ def test_a_killed_service_is_restarted_and_the_loop_goes_on(tmp_path, mode, proc
     assert_nothing_left(port)
 
 
+@pytest.mark.parametrize("mode", ["realtime", "--lockstep"])
+def test_a_killed_sim_resumes_the_run_at_the_others_tick_and_the_robot_walks_again(tmp_path, mode):
+    port = free_port()
+    ep = f"tcp/127.0.0.1:{port}"
+    up, _banner = phasmid_up(tmp_path, port, "--deployment", "packed", *([mode] if mode.startswith("--") else []))
+    bus = BusClient(build_config(overrides=[f'bus.connect=["{ep}"]']))
+    try:
+        def clock() -> int:
+            return bus.last("sim/clock", m.SimClock).tick
+
+        def x() -> float:
+            return bus.last("sim/pose", m.BodyPose).pose.position.x
+
+        assert bus.wait_for(lambda: bus.count("sim/clock") > 200, timeout=60)
+        os.kill(pid_of("sim", ep), signal.SIGKILL)
+        killed_at = clock()
+        assert bus.wait_for(lambda: any(e.event == "restart" and e.value == "sim" for e in bus.logs("launcher")),
+                            timeout=30)
+        assert bus.wait_for(lambda: any(e.event == "resumed" for e in bus.logs("sim")), timeout=60), bus.logs("sim")
+        resumed = next(e for e in bus.logs("sim") if e.event == "resumed")
+        assert killed_at < resumed.tick <= killed_at + 200, (killed_at, resumed.tick)  # on from where the run was
+        subprocess.run([sys.executable, "-m", "phasmid.cli.main", "cmd", "forward", "--hold", "8", "--router", ep],
+                       check=True, timeout=30, capture_output=True)
+        assert bus.wait_for(lambda: clock() > resumed.tick + 100, timeout=30), "the clock did not go on"
+        x0 = x()
+        time.sleep(4.0)
+        assert x() - x0 > 0.1, f"walked {x() - x0:.3f} m after the sim's restart"
+        assert up.poll() is None
+    finally:
+        stop_up(up, bus)
+    assert_nothing_left(port)
+
+
 def test_a_killed_router_is_restarted_and_the_pose_reaches_an_outside_subscriber_again(tmp_path):
     port = free_port()
     ep = f"tcp/127.0.0.1:{port}"

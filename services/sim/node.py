@@ -125,6 +125,13 @@ class SimNode(TickNode):
                              f"{', '.join(missing)} (sim.start_after)", value=",".join(missing))
         return [(self.keys.sim_world, self.sim.world("start"))]
 
+    def resume(self, tick: int) -> None:
+        # restarted mid-run: the clock goes on from the others' tick (step() then advances the
+        # physics to ``tick``), the world from its initial state (the old physics state is lost)
+        self.sim.tick = tick - 1
+        self.ctx.log("warning", "world_restarted", f"restarted at tick {tick}: the world starts again from its "
+                     "initial state, the robot where the run started", tick=tick)
+
     def receive(self, key: str, msg: Any) -> None:
         self.length.on_end(key, msg)  # experiment/end
 

@@ -58,9 +58,10 @@ def zenoh_config(bus: BusConfig, mode: str | None = None, listen: list[str] | No
             # when the router is there (a run's own bus), on every interface otherwise.
             local = all(e.split("/", 1)[-1].startswith(("127.0.0.1:", "localhost:")) for e in bus.connect)
             conf.insert_json5("listen/endpoints", json.dumps([f"tcp/{'127.0.0.1' if local else '0.0.0.0'}:0"]))
-    # zenoh reassembles a message up to this size (its default is 1 GiB) and drops a larger
-    # one on arrival, the link staying up: nothing bigger than the codec admits is assembled.
-    conf.insert_json5("transport/link/rx/max_message_size", str(bus.max_payload + MESSAGE_OVERHEAD))
+    # zenoh reassembles a message up to this size (its default is 1 GiB) and drops a larger one
+    # on arrival, the link staying up. Twice the codec's limit: a payload somewhat too big still
+    # reaches the codec, which names it in a rejected_input event; a huge one never takes memory.
+    conf.insert_json5("transport/link/rx/max_message_size", str(2 * bus.max_payload + MESSAGE_OVERHEAD))
     # A router that is not up yet must not make the process fail: keep trying to connect.
     conf.insert_json5("connect/timeout_ms", "-1")
     conf.insert_json5("connect/exit_on_failure", "false")
@@ -159,14 +160,17 @@ QUERYABLE_FIND_WITHIN = 2.0  # s a fresh session may take to hear of a queryable
 
 
 def query(session: zenoh.Session, key: str, payload: bytes | str | None = None, timeout: float = 10.0,
-          find_within: float = QUERYABLE_FIND_WITHIN) -> list[zenoh.Reply]:
+          find_within: float = QUERYABLE_FIND_WITHIN, every_reply: bool = False) -> list[zenoh.Reply]:
     """The replies of ``key``'s queryables, asked once they are known.
 
     A session that just opened may not have heard yet of a queryable declared by another process;
     a get sent then goes nowhere and returns no reply. So wait (at most ``find_within`` s) until
     the querier matches one, and ask once (a request such as adding an object is not repeated).
     """
-    querier = session.declare_querier(key, timeout=timeout)
+    # every_reply: each matching queryable's answer, not one per key (queryables that reply on
+    # the query's own key, as the status ones do, would otherwise be merged into one reply)
+    querier = (session.declare_querier(key, target=zenoh.QueryTarget.ALL, consolidation=zenoh.ConsolidationMode.NONE,
+                                       timeout=timeout) if every_reply else session.declare_querier(key, timeout=timeout))
     try:
         deadline = time.monotonic() + find_within
         while not querier.matching_status.matching and time.monotonic() < deadline:

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 import threading
 import time
@@ -31,13 +32,19 @@ from typing import Any
 
 import zenoh
 
+from phasmid.shared.runtime.bus import query
+from phasmid.shared.runtime.codec import decode_untyped
 from phasmid.shared.runtime.lockstep import Exchange, Input, node_inputs
 from phasmid.shared.runtime.node import SEND_NOW, NodeBuildError, NodeContext, TickNode
 from phasmid.shared.runtime.process_args import ensure_runtime_dir, parse_service_args
 from phasmid.shared.runtime.service import Service
 from phasmid.shared.schema import dataflow
+from phasmid.shared.schema.messages import MAX_TICK
 from phasmid.shared.world import robot as R
 
+# set by the launcher for a process it restarts: the run may be under way (cli/launcher.py)
+RESTARTED_ENV = "PHASMID_RESTARTED"
+RESUME_QUERY_TIMEOUT = 2.0  # s a restarted pacing node waits for the other processes' status
 REALTIME_GRACE = 0.5  # of a control tick: how long a realtime step waits for its other unlagged inputs
 IDLE_WAIT = 0.1  # s a realtime host sleeps at most before it looks again
 QUEUE_LIMIT = 4096  # as-it-comes messages kept per node between two steps (commands, world requests)
@@ -182,7 +189,7 @@ class Host:
         if t0 is None:
             return
         for h in self.nodes:
-            h.tick = 0 if h.source else t0
+            h.tick = t0
         cfg = self.config.time
         while True:
             self.exchange.drain()
@@ -220,7 +227,10 @@ class Host:
         the bus; otherwise 0 at a run's start, or the oldest tick received plus the largest lag of
         the bus inputs when joining a run under way. None when stopping first."""
         external = self.exchange.external
-        if any(h.source for h in self.nodes) or not external:
+        if any(h.source for h in self.nodes):
+            self.t0 = self._resume_tick() if os.environ.get(RESTARTED_ENV) else 0
+            return self.t0
+        if not external:
             self.t0 = 0
             return 0
         triggers = [i for i in external if i.lag == 0 and not i.conditional] or external
@@ -234,6 +244,26 @@ class Host:
                 return self.t0
             self.exchange.block(triggers[0].key)
         return None
+
+    def _resume_tick(self) -> int:
+        """For a restarted process whose node paces the run: the tick after the newest one the
+        other processes report in their status (they wait there, re-sending their last outputs),
+        handed to the pacing node's ``resume``; 0 when none has ticked yet."""
+        newest = 0
+        for reply in query(self.svc.session, self.keys.key("status/*"), timeout=RESUME_QUERY_TIMEOUT, every_reply=True):
+            status = decode_untyped(reply.ok.payload.to_bytes(), self.config.bus.max_payload)[0] if reply.ok else None
+            if isinstance(status, dict) and status.get("process") != self.svc.name:
+                tick = status.get("tick")
+                newest = max(newest, tick if isinstance(tick, int) and 0 <= tick <= MAX_TICK else 0)
+        if newest == 0:
+            return 0
+        for h in self.nodes:
+            h.tick = newest + 1
+            if h.source:
+                h.node.resume(newest + 1)
+        self.svc.log("warning", "resumed", f"the run is under way at tick {newest}: resuming it at tick {newest + 1}",
+                     tick=newest + 1)
+        return newest + 1
 
     def _want(self, i: Input, tick: int) -> int | None:
         """The tick of input ``i`` a node needs at ``tick``; None where none exists (before 0, or of
@@ -366,7 +396,9 @@ class Host:
     def _run_realtime(self) -> None:
         dt = self.config.tick_dt
         grace = self.config.time.realtime_grace * dt
-        wall0: float | None = None
+        wall0: float | None = None  # when tick 0 was (or would have been) due
+        if any(h.source for h in self.nodes) and os.environ.get(RESTARTED_ENV):
+            self.t0 = self._resume_tick()
         while not self.svc.stopping and not self._over():
             now = time.monotonic()
             wake = now + IDLE_WAIT
@@ -401,7 +433,7 @@ class Host:
                 h.tick = tick + 1
                 ran = True
                 if h.source and wall0 is None:
-                    wall0 = now
+                    wall0 = now - tick * dt  # a resumed run's first tick is due now
             if not ran:
                 self.exchange.wait(max(0.0, wake - time.monotonic()))
 

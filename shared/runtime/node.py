@@ -85,6 +85,10 @@ class TickNode:
         first (the sim's world)."""
         return ()
 
+    def resume(self, tick: int) -> None:
+        """For a node that paces the run (the sim), restarted while the run goes on: its first
+        tick is ``tick``, not 0 (the others have reached ``tick - 1``)."""
+
     def step(self, tick: int, stamp: float, inputs: dict[str, Any]) -> Outputs:
         """The outputs of ``tick`` from its inputs (``inputs[key]``: the message of tick - lag, None
         where that tick is negative or before the process joined the run)."""
