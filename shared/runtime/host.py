@@ -223,9 +223,10 @@ class Host:
                 self.exchange.drain()
 
     def _first_tick(self) -> int | None:
-        """The tick this process starts at: 0 with a node that paces the run or without inputs from
-        the bus; otherwise 0 at a run's start, or the oldest tick received plus the largest lag of
-        the bus inputs when joining a run under way. None when stopping first."""
+        """The tick this process starts at: with a node that paces the run, 0, or after a restart
+        the tick the run has reached (``_resume_tick``); without inputs from the bus, 0; otherwise
+        0 at a run's start, or the oldest tick received plus the largest lag of the bus inputs
+        when joining a run under way. None when stopping first."""
         external = self.exchange.external
         if any(h.source for h in self.nodes):
             self.t0 = self._resume_tick() if os.environ.get(RESTARTED_ENV) else 0
