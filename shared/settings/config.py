@@ -233,7 +233,7 @@ class GaitConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     # Legs beside a lost one (``--disable-leg``) step around a centre moved this far (stroke
     # units) towards the gap (services/legs/local/posture.py); 0: where they always step.
     # 0.4: with a front or middle leg lost, 24 of 24 runs (seeds 0-5) within the five-legs
-    # bounds, 22 of 24 without (README, five legs).
+    # bounds, 22 of 24 without (docs/experiments.md, Results in detail).
     gap_shift: Annotated[float, Meta(ge=0, le=0.8)] = 0.4
     # ...and the middle leg in front of a lost hind leg, which carries the rear of the body: 0.8
     # gave 12 of 12 hind-leg runs within the bounds (seeds 0-5; 1.7-2.6 m), 0.4 gave 7 and 0
