@@ -168,3 +168,16 @@ def processes_mentioning(text: str) -> list[int]:
         if text in cmdline and state != "Z":
             pids.append(int(d.name))
     return pids
+
+
+def command_forward(endpoint: str, hold: float) -> None:
+    """``phasmid cmd forward --hold HOLD`` on the router at ``endpoint`` (fails the test if it fails)."""
+    subprocess.run([sys.executable, "-m", "phasmid.cli.main", "cmd", "forward", "--hold", f"{hold:g}", "--router",
+                    endpoint], check=True, timeout=30, capture_output=True)
+
+
+def body_x(bus) -> float:
+    """The body's x (m) in the newest ``sim/pose`` a test's bus client received."""
+    from phasmid.shared.schema import messages as m
+
+    return bus.last("sim/pose", m.BodyPose).pose.position.x

@@ -13,10 +13,9 @@ from pathlib import Path
 
 import pytest
 from bus_client import BusClient
-from conftest import assert_nothing_left, free_port, phasmid_up, pid_of, stop_up
+from conftest import assert_nothing_left, body_x, command_forward, free_port, phasmid_up, pid_of, stop_up
 from mcap.reader import make_reader
 
-from phasmid.shared.schema import messages as m
 from phasmid.shared.schema.topics import topic_for
 from phasmid.shared.settings.config import build_config
 
@@ -83,25 +82,21 @@ def test_up_packed_walks_lists_its_nodes_and_a_killed_brain_is_restarted(tmp_pat
         brain = next(line for line in status.splitlines() if line.startswith("brain "))
         assert "nodes: legs-local, legs-motor, patterns, control" in brain, status
 
-        def x() -> float:
-            return bus.last("sim/pose", m.BodyPose).pose.position.x
 
         assert bus.wait_for(lambda: bus.count("sim/pose") > 10, timeout=30)
-        x0 = x()
-        subprocess.run([sys.executable, "-m", "phasmid.cli.main", "cmd", "forward", "--hold", "10", "--router", ep],
-                       check=True, timeout=30, capture_output=True)
+        x0 = body_x(bus)
+        command_forward(ep, 10)
         time.sleep(4.0)
-        assert x() - x0 > 0.1, f"walked {x() - x0:.3f} m"
+        assert body_x(bus) - x0 > 0.1, f"walked {body_x(bus) - x0:.3f} m"
         os.kill(pid_of("brain", ep), signal.SIGKILL)
         assert bus.wait_for(lambda: any(e.event == "restart" and e.value == "brain" for e in bus.logs("launcher")),
                             timeout=30)
         before = bus.count("legs/0/command")
         assert bus.wait_for(lambda: bus.count("legs/0/command") > before + 100, timeout=60)
-        x1 = x()
-        subprocess.run([sys.executable, "-m", "phasmid.cli.main", "cmd", "forward", "--hold", "6", "--router", ep],
-                       check=True, timeout=30, capture_output=True)
+        x1 = body_x(bus)
+        command_forward(ep, 6)
         time.sleep(4.0)
-        assert x() - x1 > 0.1, f"walked {x() - x1:.3f} m after the restart"
+        assert body_x(bus) - x1 > 0.1, f"walked {body_x(bus) - x1:.3f} m after the restart"
         assert up.poll() is None
     finally:
         stop_up(up, bus)

@@ -14,7 +14,7 @@ from pathlib import Path
 import msgspec
 import pytest
 from bus_client import BusClient
-from conftest import assert_nothing_left, free_port, phasmid_up, pid_of, processes_mentioning, stop_up
+from conftest import assert_nothing_left, body_x, command_forward, free_port, phasmid_up, pid_of, processes_mentioning, stop_up
 
 from phasmid.cli.launcher import wait_listening
 from phasmid.shared.schema import messages as m
@@ -63,8 +63,6 @@ def test_a_killed_sim_resumes_the_run_at_the_others_tick_and_the_robot_walks_aga
         def clock() -> int:
             return bus.last("sim/clock", m.SimClock).tick
 
-        def x() -> float:
-            return bus.last("sim/pose", m.BodyPose).pose.position.x
 
         assert bus.wait_for(lambda: bus.count("sim/clock") > 200, timeout=60)
         os.kill(pid_of("sim", ep), signal.SIGKILL)
@@ -74,12 +72,11 @@ def test_a_killed_sim_resumes_the_run_at_the_others_tick_and_the_robot_walks_aga
         assert bus.wait_for(lambda: any(e.event == "resumed" for e in bus.logs("sim")), timeout=60), bus.logs("sim")
         resumed = next(e for e in bus.logs("sim") if e.event == "resumed")
         assert killed_at < resumed.tick <= killed_at + 200, (killed_at, resumed.tick)  # on from where the run was
-        subprocess.run([sys.executable, "-m", "phasmid.cli.main", "cmd", "forward", "--hold", "8", "--router", ep],
-                       check=True, timeout=30, capture_output=True)
+        command_forward(ep, 8)
         assert bus.wait_for(lambda: clock() > resumed.tick + 100, timeout=30), "the clock did not go on"
-        x0 = x()
+        x0 = body_x(bus)
         time.sleep(4.0)
-        assert x() - x0 > 0.1, f"walked {x() - x0:.3f} m after the sim's restart"
+        assert body_x(bus) - x0 > 0.1, f"walked {body_x(bus) - x0:.3f} m after the sim's restart"
         assert up.poll() is None
     finally:
         stop_up(up, bus)

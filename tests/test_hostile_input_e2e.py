@@ -5,14 +5,12 @@ keeps every key."""
 
 from __future__ import annotations
 
-import subprocess
-import sys
 import time
 
 import msgspec
 import pytest
 from bus_client import BusClient
-from conftest import assert_nothing_left, free_port, phasmid_up, stop_up
+from conftest import assert_nothing_left, body_x, command_forward, free_port, phasmid_up, stop_up
 from mcap.reader import make_reader
 
 from phasmid.shared.runtime.codec import encode
@@ -50,8 +48,6 @@ def test_a_tick_far_ahead_deep_nesting_and_huge_stamps_cost_nothing(tmp_path, mo
     up, _banner = phasmid_up(tmp_path, port, "--deployment", "packed", *(["--lockstep"] if mode == "lockstep" else []))
     bus = BusClient(build_config(overrides=[f'bus.connect=["{ep}"]']))
     try:
-        def x() -> float:
-            return bus.last("sim/pose", m.BodyPose).pose.position.x
 
         def clock() -> int:
             return bus.last("sim/clock", m.SimClock).tick
@@ -59,12 +55,11 @@ def test_a_tick_far_ahead_deep_nesting_and_huge_stamps_cost_nothing(tmp_path, mo
         assert bus.wait_for(lambda: bus.count("sim/pose") > 10 and bus.count("sim/joints") > 0, timeout=60)
         _hostile(bus)
         spoofed_at = clock()
-        x0 = x()
-        subprocess.run([sys.executable, "-m", "phasmid.cli.main", "cmd", "forward", "--hold", "8", "--router", ep],
-                       check=True, timeout=30, capture_output=True)
+        x0 = body_x(bus)
+        command_forward(ep, 8)
         assert bus.wait_for(lambda: clock() > spoofed_at + 300, timeout=60), f"the clock stopped at {clock()}"
         time.sleep(2.0)
-        assert x() - x0 > 0.15, f"walked {x() - x0:.3f} m after the hostile messages"
+        assert body_x(bus) - x0 > 0.15, f"walked {body_x(bus) - x0:.3f} m after the hostile messages"
 
         def reasons(process: str) -> str:
             return "\n".join(e.message for e in bus.logs(process) if e.event == "rejected_input")

@@ -13,7 +13,7 @@ import time
 import msgspec
 import pytest
 from bus_client import BusClient
-from conftest import assert_nothing_left, free_port, phasmid_up, pid_of, stop_up
+from conftest import assert_nothing_left, body_x, command_forward, free_port, phasmid_up, pid_of, stop_up
 from mcap.reader import make_reader
 
 from phasmid.evaluation.reader import Recording, RecordingError
@@ -144,20 +144,17 @@ def test_a_full_disk_pauses_the_recording_the_robot_walks_on_and_it_resumes_when
     up, _banner = phasmid_up(tmp_path, port, "--deployment", "packed", "--out", str(small_disk / "run.mcap"))
     bus = BusClient(build_config(overrides=[f'bus.connect=["{ep}"]']))
     try:
-        def x() -> float:
-            return bus.last("sim/pose", m.BodyPose).pose.position.x
 
         def events(name: str) -> list[m.LogEvent]:
             return [e for e in bus.logs("recorder") if e.event == name]
 
         assert bus.wait_for(lambda: bus.count("sim/pose") > 10, timeout=60)
-        subprocess.run([sys.executable, "-m", "phasmid.cli.main", "cmd", "forward", "--hold", "60", "--router", ep],
-                       check=True, timeout=30, capture_output=True)
+        command_forward(ep, 60)
         assert bus.wait_for(lambda: events("disk_error"), timeout=60), "the disk never filled"
         assert "the robot keeps running" in events("disk_error")[0].message
-        x0 = x()
+        x0 = body_x(bus)
         time.sleep(3.0)
-        assert x() - x0 > 0.1, f"walked {x() - x0:.3f} m while the disk was full"
+        assert body_x(bus) - x0 > 0.1, f"walked {body_x(bus) - x0:.3f} m while the disk was full"
         filler.unlink()
         assert bus.wait_for(lambda: events("recording_resumed"), timeout=30), "the recording never resumed"
         time.sleep(1.0)

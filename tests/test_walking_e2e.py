@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import free_port, phasmid_up
+from conftest import command_forward, free_port, phasmid_up
 
 from phasmid.evaluation.metrics import load_series
 from phasmid.evaluation.reader import Recording
@@ -132,8 +132,7 @@ def test_phasmid_cmd_steers_a_running_robot(tmp_path):
             return json.loads(e.stdout.splitlines()[0])["value"]["pose"]["position"]["x"]
 
         x0 = pose_x()
-        subprocess.run([sys.executable, "-m", "phasmid.cli.main", "cmd", "forward", "--hold", "6", "--router", ep],
-                       check=True, timeout=30, capture_output=True)
+        command_forward(ep, 6)
         time.sleep(6.5)
         x1 = pose_x()
         assert x1 - x0 > 0.2, f"walked {x1 - x0:.3f} m"
