@@ -18,6 +18,7 @@ from typing import Any
 
 from phasmid.shared.recording.segments import open_next_segment
 from phasmid.shared.recording.visualization import SceneDeriver
+from phasmid.shared.runtime.service import OTHER_KEYS
 from phasmid.shared.runtime.tick_horizon import horizon_of
 from phasmid.shared.settings.config import Config
 from phasmid.shared.world import robot as R
@@ -27,7 +28,6 @@ from .write_behind import WriteBehind
 
 HEADER_WITHIN = 2.0  # s a new segment's header may take to reach the disk before it counts as failed
 LOST_KEYS = 256  # keys whose lost messages are counted one by one; the rest together
-OTHER_KEYS = "(other keys)"
 
 
 class SegmentWriter:
@@ -189,7 +189,3 @@ class SegmentWriter:
         if (rc.split_mb and self.file.tell() >= rc.split_mb * 1e6) or (rc.split_s and now - self.opened >= rc.split_s):
             self.close()
             self.open()
-
-    @property
-    def messages(self) -> int:
-        return self.rec.messages if self.rec is not None else 0
