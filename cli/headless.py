@@ -241,8 +241,10 @@ def _run_headless(cfg: Config, run_dir: Path, services: list[ServiceSpec], ticks
     t0 = time.monotonic()
     events: RunEvents | None = None
     try:
-        if cfg.run.isolated and not launcher.start_router():
-            raise RunFailed("the router did not start")
+        if cfg.run.isolated:
+            if not launcher.start_router(other_port_if_taken=not listen):
+                raise RunFailed("the router did not start")
+            cfg = launcher.cfg  # on another port if the chosen one was taken meanwhile
         if not cfg.run.isolated:
             try:
                 found = fetch(cfg.bus, FETCH_OPTIONAL_WITHIN)

@@ -30,10 +30,12 @@ from phasmid.shared.settings.config import Config, config_to_json
 from phasmid.shared.settings.run_config import config_digest, serve
 
 from .cpu_latency import CpuLatencyHold
+from .supervision import RestartBudget, Watchdog
 
 _PR_SET_PDEATHSIG = 1
 LOG_TAIL_LINES = 15
 ROUTER_LISTEN_WITHIN = 10.0  # s for a (re)started router to accept connections
+ROUTER_READY_LINE = "router listening on"  # what cli/router.py prints once its listeners are bound
 RECONNECT_SETTLE = 1.0  # s after reconnecting for the others' subscriptions to reach the new router
 CPU_SAMPLE_EVERY = 0.5  # s between readings of the children's CPU time while waiting
 # s between readings of their memory (and once at the stop): walking a process's page tables
@@ -73,6 +75,7 @@ class Child:
     proc: subprocess.Popen
     log_path: Path
     log_file: IO[bytes]
+    log_start: int = 0  # the log's size when this process started (a restarted one appends)
 
 
 def tail(path: Path, lines: int = LOG_TAIL_LINES) -> str:
@@ -136,17 +139,25 @@ class LaunchLog:
         if self.session is not None:
             self.session.close()
 
+    def hung(self, name: str, why: str) -> None:
+        """A process stopped answering or looping and is being killed (cli/supervision.py)."""
+        self._event("error", "hung", f"{name} hung: {why}; killed", name)
+
     def restart(self, name: str, rc: int, n: int) -> None:
-        from phasmid.shared.schema import messages as m
 
         if name == "router" and self.session is not None:
             # this session and the recorder's reconnect on their own: give them that time, or
             # the event goes to a router nobody listens through yet
             wait_connected(self.session, ROUTER_LISTEN_WITHIN)
             time.sleep(RECONNECT_SETTLE)
+        self._event("warning", "restart", f"{name} exited with {rc}; restarted ({n})", name)
+
+    def _event(self, level: str, event: str, message: str, value: str) -> None:
+        from phasmid.shared.schema import messages as m
+
         if self.pub is not None:
-            self.pub.put(m.LogEvent(process="launcher", level="warning", event="restart",
-                                    message=f"{name} exited with {rc}; restarted ({n})", value=name, wall=time.time()))
+            self.pub.put(m.LogEvent(process="launcher", level=level, event=event, message=message, value=value,
+                                    wall=time.time()))
 
 
 class Launcher:
@@ -177,6 +188,7 @@ class Launcher:
         """Start one child process with the run's configuration (``restarted``: again, the run
         going on; the process is told so, shared/runtime/host.py RESTARTED_ENV)."""
         log_path = self.log_dir / f"{spec.name}.log"
+        log_start = log_path.stat().st_size if log_path.exists() else 0
         log_file = open(log_path, "ab")  # noqa: SIM115 - closed in _reap
         cmd = [sys.executable, "-u", "-m", spec.module]
         if spec.module == "phasmid.cli.router":
@@ -189,7 +201,7 @@ class Launcher:
             env[RESTARTED_ENV] = "1"
         proc = subprocess.Popen(cmd, stdout=log_file, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                 start_new_session=True, preexec_fn=_die_with_parent, env=env)
-        child = Child(spec, proc, log_path, log_file)
+        child = Child(spec, proc, log_path, log_file, log_start)
         self.children.append(child)
         return child
 
@@ -206,13 +218,44 @@ class Launcher:
             raise RuntimeError("serve_config() has not been called")
         return self._serving
 
-    def start_router(self) -> bool:
-        """Start ``phasmid router`` on the first configured endpoint; False if it did not listen."""
-        child = self.spawn(ServiceSpec("router", "phasmid.cli.router", stop_order=100))
-        ep = self.cfg.bus.connect[0]
-        if wait_listening(ep, ROUTER_LISTEN_WITHIN) and child.proc.poll() is None:
-            return True
-        self.out(f"router did not start listening on {ep}:\n{tail(child.log_path)}")
+    def start_router(self, other_port_if_taken: bool = False) -> bool:
+        """Start ``phasmid router`` on the first configured endpoint; False if it did not listen.
+
+        It counts as listening once it says so itself: something else may hold the port (a
+        free port can be taken between choosing and binding it), and a bare connection test would
+        take that for the router. ``other_port_if_taken``: then try another free loopback port
+        (a bus of the run's own: ``self.cfg.bus.connect`` follows)."""
+        for _attempt in range(3):
+            child = self.spawn(ServiceSpec("router", "phasmid.cli.router", stop_order=100))
+            ep = self.cfg.bus.connect[0]
+            if self._router_says_listening(child) and wait_listening(ep, ROUTER_LISTEN_WITHIN):
+                return True
+            taken = "Address already in use" in tail(child.log_path)
+            self.children.remove(child)
+            child.log_file.close()
+            if not (taken and other_port_if_taken):
+                self.out(f"router did not start listening on {ep}:\n{tail(child.log_path)}")
+                return False
+            self.out(f"{ep} was taken before the router could bind it; trying another port")
+            bus = msgspec.structs.replace(self.cfg.bus, connect=[f"tcp/127.0.0.1:{free_port()}"])
+            self.cfg = msgspec.structs.replace(self.cfg, bus=bus)
+        return False
+
+    def _router_says_listening(self, child: Child) -> bool:
+        """Wait (up to ROUTER_LISTEN_WITHIN) for the router's "router listening on" line; False
+        when it exits first or never says it."""
+        deadline = time.monotonic() + ROUTER_LISTEN_WITHIN
+        while time.monotonic() < deadline:
+            with contextlib.suppress(OSError), open(child.log_path, "rb") as f:
+                f.seek(child.log_start)
+                if ROUTER_READY_LINE.encode() in f.read():
+                    return True
+            if child.proc.poll() is not None:
+                child.proc.wait()
+                return False
+            time.sleep(0.05)
+        child.proc.kill()
+        child.proc.wait()
         return False
 
     def start(self, specs: list[ServiceSpec], timeout: float = 60.0) -> bool:
@@ -258,40 +301,70 @@ class Launcher:
         return self.spawn(child.spec, restarted=True)
 
     def wait(self, stop: Callable[[], bool], finished: set[str] | None = None, restarts: int = 0,
-             on_restart: Callable[[str, int, int], None] | None = None) -> str:
-        """Block until ``stop()`` is true, a child dies, or all of ``finished`` have exited.
+             on_restart: Callable[[str, int, int], None] | None = None,
+             on_hung: Callable[[str, str], None] | None = None) -> str:
+        """Block until ``stop()`` is true, a child dies for good, or all of ``finished`` have exited.
 
-        A child that dies is started again up to ``restarts`` times: a service rejoins at the tick
-        the others are at (the lockstep re-sends), and after the router's restart every session
-        reconnects to it by itself. Returns why it returned:
-        "stopped", "finished" or "<name> exited with <rc>"."""
+        A child that dies, or hangs (cli/supervision.py: it is killed then), is started again up
+        to ``restarts`` times in a row, each after a longer delay (``supervise``); a service
+        rejoins at the tick the others are at (the lockstep re-sends), and after the router's
+        restart every session reconnects to it by itself. Returns why it returned: "stopped",
+        "finished", "<name> exited with <rc>" or "<name> hung: <why>"."""
         finished = finished or set()
-        restarted: dict[str, int] = {}
+        budget = RestartBudget(self.cfg.supervise, restarts)
+        due: dict[str, tuple[float, int, int]] = {}  # name -> (when, which restart, rc)
+        hung: dict[str, str] = {}  # name -> why it was killed
         last_sample = last_memory = 0.0
-        while not stop():
-            if time.monotonic() - last_sample > CPU_SAMPLE_EVERY:
-                self.cpu_last.update(self.cpu_seconds())  # a child's /proc entry goes when it is reaped
-                last_sample = time.monotonic()
-            if time.monotonic() - last_memory > MEMORY_SAMPLE_EVERY:
-                self._sample_memory()
-                last_memory = time.monotonic()
-            for c in list(self.children):
-                rc = c.proc.poll()
-                if rc is not None and c.spec.name not in finished:
-                    n = restarted.get(c.spec.name, 0)
-                    if n >= restarts:
-                        return f"{c.spec.name} exited with {rc}"
-                    restarted[c.spec.name] = n + 1
-                    self.out(f"{c.spec.name} exited with {rc}; restarting it ({n + 1} of {restarts})")
+        with open_session(self.cfg.bus) as session:
+            watchdog = Watchdog(session, self.keys, self.cfg.supervise)
+            while not stop():
+                now = time.monotonic()
+                if now - last_sample > CPU_SAMPLE_EVERY:
+                    self.cpu_last.update(self.cpu_seconds())  # a child's /proc entry goes when it is reaped
+                    last_sample = now
+                if now - last_memory > MEMORY_SAMPLE_EVERY:
+                    self._sample_memory()
+                    last_memory = now
+                watchdog.poll(now)
+                live = {c.proc.pid: c.spec.name for c in self.children if c.proc.poll() is None}
+                for name, why in watchdog.hung(live, now).items():
+                    child = next(c for c in self.children if c.spec.name == name)
+                    self.out(f"{name} hung: {why}; killing it")
+                    if on_hung:
+                        on_hung(name, why)
+                    hung[name] = why
+                    child.proc.kill()
+                    child.proc.wait()
+                    watchdog.forget(child.proc.pid)
+                for c in list(self.children):
+                    rc = c.proc.poll()
+                    if rc is None or c.spec.name in finished:
+                        continue
+                    name = c.spec.name
+                    if name not in due:
+                        plan = budget.next(name, now)
+                        if plan is None:
+                            return f"{name} hung: {hung[name]}" if name in hung else f"{name} exited with {rc}"
+                        n, delay = plan
+                        due[name] = (now + delay, n, rc)
+                        what = "was killed, hung" if name in hung else f"exited with {rc}"
+                        self.out(f"{name} {what}; restarting it in {delay:g} s ({n} of {restarts})")
+                    when, n, rc = due[name]
+                    if now < when:
+                        continue
+                    del due[name]
+                    hung.pop(name, None)
                     fresh = self.restart(c)
-                    # after a router restart the services' sessions reconnect by themselves
-                    if c.spec.name == "router" and not wait_listening(self.cfg.bus.connect[0], ROUTER_LISTEN_WITHIN):
-                        return f"router did not listen again after a restart; end of its log:\n{tail(fresh.log_path)}"
+                    budget.restarted(name, n, time.monotonic())
+                    if name == "router":  # after a router restart the services' sessions reconnect by themselves
+                        if not wait_listening(self.cfg.bus.connect[0], ROUTER_LISTEN_WITHIN):
+                            return f"router did not listen again after a restart; end of its log:\n{tail(fresh.log_path)}"
+                        watchdog.forget()  # nobody could answer while it was away
                     if on_restart:  # after the router is back, so the event reaches the recorder
-                        on_restart(c.spec.name, rc, n + 1)
-            if finished and all(c.proc.poll() is not None for c in self.children if c.spec.name in finished):
-                return "finished"
-            time.sleep(0.1)
+                        on_restart(name, rc, n)
+                if finished and all(c.proc.poll() is not None for c in self.children if c.spec.name in finished):
+                    return "finished"
+                time.sleep(0.1)
         return "stopped"
 
     # --- stopping ----------------------------------------------------------------------------

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import secrets
 import signal
 import sys
@@ -113,7 +114,7 @@ def cmd_up(cfg: Config, a: argparse.Namespace) -> int:
             owner = OwnerWatch(log.session, cfg) if found is not None and log.session else None
             finished = clock_processes(service_specs) if cfg.time.max_ticks and "sim" in names else None
             reason = launcher.wait(lambda: stop.is_set() or (owner is not None and owner.gone()), finished=finished,
-                                   restarts=a.restarts, on_restart=log.restart)
+                                   restarts=a.restarts, on_restart=log.restart, on_hung=log.hung)
         if reason == "stopped" and not stop.is_set():
             print(f"phasmid up: the run's owner {found.owner if found else ''} has left; stopping", flush=True)
         if reason not in ("stopped", "finished"):
@@ -217,7 +218,17 @@ def cmd_replay(cfg: Config, a: argparse.Namespace) -> int:
         run_dir = Path(a.run_dir) if a.run_dir else Path(tempfile.mkdtemp(prefix="phasmid-check-"))
         return main_check(files, a.service, run_dir, shlex.split(a.service_args))
     keyexpr = full_key(Keys(cfg.bus.robot), a.topics) if a.topics else None
-    return main_replay(cfg, files, a.rate, a.loop, keyexpr)
+    # a bus of its own unless one was named (--router, $PHASMID_ROUTER, --set bus.connect=...)
+    named = bool(a.router or os.environ.get("PHASMID_ROUTER") or _sets_bus(a))
+    if a.listen and named:
+        print("phasmid replay: --listen is for a bus of its own; leave out --router", file=sys.stderr)
+        return 2
+    return main_replay(cfg, files, a.rate, a.loop, keyexpr, own_bus=not named, listen=a.listen)
+
+
+def _sets_bus(a: argparse.Namespace) -> bool:
+    """Whether ``--set`` overrides name the bus to use."""
+    return any(o.startswith("bus.connect=") for o in a.overrides)
 
 
 def cmd_run(cfg: Config, a: argparse.Namespace) -> int:
@@ -356,6 +367,9 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("recording", nargs="+", metavar="RECORDING", help="a file, a run folder or its segments")
     rp.add_argument("--rate", type=float, default=1.0, help="speed factor (2: twice as fast)")
     rp.add_argument("--loop", action="store_true", help="start again at the end")
+    rp.add_argument("--listen", action="append", metavar="ENDPOINT", help="the endpoint of the replay's own bus "
+                    "(default: a free 127.0.0.1 port, printed); --router instead: replay on that bus (refused when it "
+                    "serves a run)")
     rp.add_argument("--topics", metavar="KEYEXPR", help="only these keys, e.g. 'sim/**' (relative to phasmid/<robot>/)")
     rp.add_argument("--check", action="store_true", help="instead: feed one service (--service) its recorded inputs "
                     "in lockstep and compare its outputs with the recorded ones, byte for byte")

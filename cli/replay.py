@@ -6,6 +6,10 @@ or any subscriber see it as if it were live. The segments of a run are one recor
 between them is kept). ``--topics`` limits it to a key expression; ``--loop`` starts again at the
 end. Metadata, attachments and the recorded schemas are not published (they are not messages),
 nor are the derived ``viz/*`` channels (``phasmid view`` derives them from the replayed topics).
+
+A replay never steers a live robot by accident: without ``--router`` it publishes on a bus of its
+own (this process is the router, on a free loopback port or ``--listen``, and says where); with
+``--router`` it refuses a bus that serves a run, as ``phasmid run`` does.
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+import msgspec
 import zenoh
 from mcap.reader import make_reader
 
@@ -84,13 +89,56 @@ def replay_once(session: zenoh.Session, files: list[Path], rate: float, keyexpr:
     return Replayed(n, ((last or 0) - (first or 0)) / 1e9)
 
 
+class BusServesARun(RuntimeError):
+    """The bus a replay was pointed at serves a live run."""
+
+
+def own_bus_session(cfg: Config, listen: list[str] | None, tries: int = 3) -> tuple[zenoh.Session, list[str]]:
+    """A session in router mode listening on ``listen`` or a free loopback port (another pick
+    when a port was taken between choosing and binding it), and its endpoints."""
+    from .launcher import free_port
+
+    for attempt in range(tries):
+        endpoints = listen or [f"tcp/127.0.0.1:{free_port()}"]
+        bus = msgspec.structs.replace(cfg.bus, connect=endpoints, listen=[])
+        try:
+            return open_session(bus, mode="router"), endpoints
+        except zenoh.ZError:
+            if listen or attempt == tries - 1:
+                raise
+    raise AssertionError("unreachable")
+
+
+def refuse_served_run(cfg: Config) -> None:
+    """Raise BusServesARun when the configured bus serves a run's configuration."""
+    from phasmid.shared.settings.run_config import FETCH_OPTIONAL_WITHIN, ConfigMismatch, fetch
+
+    try:
+        found = fetch(cfg.bus, FETCH_OPTIONAL_WITHIN)
+    except ConfigMismatch as e:  # served, if not consistently: a run all the same
+        raise BusServesARun(str(e)) from e
+    if found is not None:
+        raise BusServesARun(f"the bus on {', '.join(cfg.bus.connect)} serves a run ({found.owner}, configuration "
+                            f"{found.digest}): its services would take the replayed messages as their own inputs. "
+                            "Leave out --router to replay on a bus of its own, or stop that run")
+
+
 def replay(cfg: Config, files: list[Path], *, rate: float = 1.0, loop: bool = False, keyexpr: str | None = None,
-           stop: threading.Event | None = None, out: Callable[[str], None] = print) -> int:
-    """Republish the recording on the configured bus; the exit status."""
+           stop: threading.Event | None = None, out: Callable[[str], None] = print, own_bus: bool = False,
+           listen: list[str] | None = None) -> int:
+    """Republish the recording: on the configured bus, or (``own_bus``) on one of its own
+    (``listen``: its endpoints); the exit status."""
     stop = stop or threading.Event()
     publishers: dict[str, zenoh.Publisher] = {}
-    with open_session(cfg.bus) as session:
-        out(f"replaying {', '.join(str(f) for f in files)} on {', '.join(cfg.bus.connect)} at {rate:g}x"
+    if own_bus:
+        session, endpoints = own_bus_session(cfg, listen)
+        where = (f"a bus of its own on {', '.join(endpoints)} (subscribe there: "
+                 f"--router {endpoints[0]})")
+    else:
+        refuse_served_run(cfg)
+        session, where = open_session(cfg.bus), ", ".join(cfg.bus.connect)
+    with session:
+        out(f"replaying {', '.join(str(f) for f in files)} on {where} at {rate:g}x"
             + (f", only {keyexpr}" if keyexpr else "") + ("; looping" if loop else "") + "; Ctrl-C stops")
         passes = 0
         while not stop.is_set():
@@ -104,7 +152,8 @@ def replay(cfg: Config, files: list[Path], *, rate: float = 1.0, loop: bool = Fa
     return 0
 
 
-def main_replay(cfg: Config, files: list[Path], rate: float, loop: bool, keyexpr: str | None) -> int:
+def main_replay(cfg: Config, files: list[Path], rate: float, loop: bool, keyexpr: str | None,
+                own_bus: bool = False, listen: list[str] | None = None) -> int:
     """``phasmid replay`` with Ctrl-C/SIGTERM stopping it."""
     import signal
 
@@ -114,4 +163,11 @@ def main_replay(cfg: Config, files: list[Path], rate: float, loop: bool, keyexpr
     if rate <= 0:
         print("phasmid replay: --rate must be above 0", file=sys.stderr)
         return 2
-    return replay(cfg, files, rate=rate, loop=loop, keyexpr=keyexpr, stop=stop)
+    try:
+        return replay(cfg, files, rate=rate, loop=loop, keyexpr=keyexpr, stop=stop, own_bus=own_bus, listen=listen)
+    except BusServesARun as e:
+        print(f"phasmid replay: {e}", file=sys.stderr)
+        return 2
+    except zenoh.ZError as e:
+        print(f"phasmid replay: cannot listen on {', '.join(listen or ['a free loopback port'])}: {e}", file=sys.stderr)
+        return 1

@@ -1,5 +1,5 @@
-"""Faults: a service that dies is restarted by ``phasmid up`` and rejoins the lockstep loop; a router
-that dies is restarted and every session reconnects."""
+"""Faults: a service that dies, or hangs, is restarted by ``phasmid up`` and rejoins the loop; a
+router that dies is restarted and every session reconnects."""
 
 from __future__ import annotations
 
@@ -81,6 +81,39 @@ def test_a_killed_sim_resumes_the_run_at_the_others_tick_and_the_robot_walks_aga
     finally:
         stop_up(up, bus)
     assert_nothing_left(port)
+
+
+def test_a_stopped_process_is_named_killed_and_restarted_and_the_robot_walks_again(tmp_path):
+    # SIGSTOP: the process is alive (no exit to see) but answers nothing; the watchdog names it
+    port = free_port()
+    ep = f"tcp/127.0.0.1:{port}"
+    up, _banner = phasmid_up(tmp_path, port, "--deployment", "packed", "--set", "supervise.hang_after=3")
+    bus = BusClient(build_config(overrides=[f'bus.connect=["{ep}"]']))
+    try:
+        assert bus.wait_for(lambda: bus.count("sim/clock") > 100, timeout=60)
+        stopped = pid_of("brain", ep)
+        os.kill(stopped, signal.SIGSTOP)
+        t0 = time.monotonic()
+        assert bus.wait_for(lambda: any(e.event == "hung" and e.value == "brain" for e in bus.logs("launcher")),
+                            timeout=30), "the launcher never named the stopped brain"
+        assert time.monotonic() - t0 < 3 + 10, "named too late for a 3 s hang_after"
+        hung = next(e for e in bus.logs("launcher") if e.event == "hung")
+        assert "no status answer" in hung.message and str(stopped) in hung.message
+        assert bus.wait_for(lambda: any(e.event == "restart" and e.value == "brain" for e in bus.logs("launcher")),
+                            timeout=30)
+        assert pid_of("brain", ep) != stopped
+        before = bus.count("legs/0/command")
+        assert bus.wait_for(lambda: bus.count("legs/0/command") > before + 50, timeout=60), "the new brain never commanded"
+        command_forward(ep, 10)
+        time.sleep(2.0)  # the gait starts
+        x0 = body_x(bus)
+        time.sleep(4.0)
+        assert body_x(bus) - x0 > 0.1, f"walked {body_x(bus) - x0:.3f} m after the brain's restart"
+        assert up.poll() is None
+    finally:
+        out = stop_up(up, bus)
+    assert_nothing_left(port)
+    assert "brain hung: no status answer" in out and "restarting it in 0.5 s" in out
 
 
 def test_a_killed_router_is_restarted_and_the_pose_reaches_an_outside_subscriber_again(tmp_path):

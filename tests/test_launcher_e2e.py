@@ -4,12 +4,16 @@ from __future__ import annotations
 
 import json
 import signal
+import socket
 import subprocess
 import sys
 import time
 
 import pytest
 from conftest import free_port, phasmid_up, processes_mentioning
+
+from phasmid.cli.launcher import Launcher, wait_listening
+from phasmid.shared.settings.config import build_config
 
 pytestmark = pytest.mark.e2e
 
@@ -52,6 +56,36 @@ def test_up_names_the_service_that_did_not_come_up(tmp_path):
     assert p.returncode == 1
     assert "sim exited with" in out and "world" in out
     assert processes_mentioning(f"127.0.0.1:{port}") == []
+
+
+def test_up_refuses_a_port_another_program_listens_on(tmp_path):
+    # before: any listener on the port counted as the router, and the services waited on it for ever
+    with socket.socket() as other:
+        other.bind(("127.0.0.1", 0))
+        other.listen()
+        port = other.getsockname()[1]
+        p = _up(tmp_path, port, "--timeout", "30")
+        out, _ = p.communicate(timeout=90)
+    assert p.returncode == 1, out
+    assert f"router did not start listening on tcp/127.0.0.1:{port}" in out and "Address already in use" in out
+    assert processes_mentioning(f"127.0.0.1:{port}") == []
+
+
+def test_a_run_s_own_router_takes_another_port_when_its_pick_was_taken(tmp_path):
+    with socket.socket() as other:
+        other.bind(("127.0.0.1", 0))
+        other.listen()
+        taken = f"tcp/127.0.0.1:{other.getsockname()[1]}"
+        cfg = build_config(overrides=[f'bus.connect=["{taken}"]', "run.cpu_latency_us=-1"])
+        said: list[str] = []
+        launcher = Launcher(cfg, tmp_path / "run", out=said.append)
+        try:
+            assert launcher.start_router(other_port_if_taken=True), said
+            assert launcher.cfg.bus.connect != [taken]
+            assert wait_listening(launcher.cfg.bus.connect[0], 5)
+            assert any("was taken" in s for s in said)
+        finally:
+            launcher.shutdown()
 
 
 def test_status_lists_the_live_processes(tmp_path):

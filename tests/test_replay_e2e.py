@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import signal
 import subprocess
 import sys
 import threading
@@ -19,6 +20,8 @@ from mcap.reader import make_reader
 from mcap.writer import Writer
 
 from phasmid.shared.schema import messages as m
+from phasmid.shared.settings.config import build_config
+from phasmid.shared.settings.run_config import serve
 
 pytestmark = pytest.mark.e2e
 
@@ -60,6 +63,49 @@ def test_replay_publishes_the_segments_in_order_scaled_in_time_and_only_the_chos
         assert took >= 0.45  # 1 s of recording at 2x cannot go out faster than 0.5 s
     finally:
         bus.close()
+
+
+def test_replay_without_a_router_publishes_on_a_bus_of_its_own_and_says_where(procs, tmp_path):
+    run = tmp_path / "run"
+    run.mkdir()
+    _segment(run / "run.000.mcap", range(0, TICKS), 0.0)
+    live = BusClient(procs.config())  # a live robot's bus: the replay must not reach it
+    r = subprocess.Popen([sys.executable, "-m", "phasmid.cli.main", "replay", str(run), "--loop", "--rate", "4"],
+                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    own = None
+    try:
+        first = r.stdout.readline()
+        found = re.search(r"a bus of its own on (tcp/127\.0\.0\.1:\d+)", first)
+        assert found, first
+        own = BusClient(build_config(overrides=[f'bus.connect=["{found.group(1)}"]']))
+        assert own.wait_for(lambda: own.count("sim/clock") >= TICKS, timeout=20), "nothing on the replay's own bus"
+        assert live.count("sim/clock") == 0
+    finally:
+        r.send_signal(signal.SIGINT)
+        r.communicate(timeout=20)
+        live.close()
+        if own is not None:
+            own.close()
+    assert r.returncode == 0
+
+
+def test_replay_refuses_a_bus_that_serves_a_run(procs, tmp_path):
+    run = tmp_path / "run"
+    run.mkdir()
+    _segment(run / "run.000.mcap", range(0, TICKS), 0.0)
+    cfg = procs.config()
+    live = BusClient(cfg)
+    serving = serve(live.session, cfg)  # as a launcher that owns a run does
+    try:
+        r = subprocess.run([sys.executable, "-m", "phasmid.cli.main", "replay", str(run), "--router", procs.endpoint],
+                           capture_output=True, text=True, timeout=60)
+        assert r.returncode == 2, r.stdout + r.stderr
+        assert "serves a run" in r.stderr and "Leave out --router" in r.stderr
+        time.sleep(0.5)
+        assert live.count("sim/clock") == 0
+    finally:
+        serving.undeclare()
+        live.close()
 
 
 # --- a real run: replay to zenoh's own CLI, and one layer checked against the recording -------------------

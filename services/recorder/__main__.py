@@ -105,6 +105,7 @@ def run(svc: Service, base: Path, command_line: str) -> int:
     attached = False
     stop_by: float | None = None
     while True:
+        svc.beat()
         got = 0
         while got < DRAIN_BATCH:
             sample = sub.try_recv()
@@ -136,6 +137,7 @@ def run(svc: Service, base: Path, command_line: str) -> int:
             with svc.sections.time("flush"):
                 writer.flush()
             last_flush = now
+    svc.loop_done()  # closing the last segment can take a while: not a hung loop
     report = writer.close()
     if report is not None:
         print(format_report(report), flush=True)

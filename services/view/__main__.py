@@ -70,6 +70,7 @@ def run(svc: Service, host: str, port: int) -> int:
     urdf_used = False
     try:
         while not svc.stopping:
+            svc.beat()
             got = 0
             while got < DRAIN_BATCH and (sample := sub.try_recv()) is not None:
                 now_ns = time.time_ns()

@@ -174,6 +174,7 @@ class Host:
             else:
                 self._run_lockstep()
         finally:
+            self.svc.loop_done()
             for h in self.nodes:
                 h.ctx.stalls = self.exchange.stalls
                 h.node.finish()
@@ -192,6 +193,7 @@ class Host:
             h.tick = t0
         cfg = self.config.time
         while True:
+            self.svc.beat()
             self.exchange.drain()
             ran = self._run_ready()
             if self.svc.stopping or (self._over() and not ran):
@@ -204,6 +206,7 @@ class Host:
             start = time.monotonic()
             next_resend, next_stall = start + cfg.resend_after, start + cfg.stall_timeout
             while not self.svc.stopping:
+                self.svc.beat()
                 missing = self._missing()
                 if not missing:
                     if not self._run_ready():  # waiting only on its own nodes, which wait too
@@ -237,6 +240,7 @@ class Host:
         triggers = [i for i in external if i.lag == 0 and not i.conditional] or external
         max_lag = max(i.lag for i in external)
         while not self.svc.stopping:
+            self.svc.beat()
             self.exchange.drain()
             ticks = [t for i in triggers for t in self.exchange.received_ticks(i.key)]
             if ticks:
@@ -401,6 +405,7 @@ class Host:
         if any(h.source for h in self.nodes) and os.environ.get(RESTARTED_ENV):
             self.t0 = self._resume_tick()
         while not self.svc.stopping and not self._over():
+            self.svc.beat()
             now = time.monotonic()
             wake = now + IDLE_WAIT
             ran = False

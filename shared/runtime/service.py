@@ -73,6 +73,7 @@ class Service:
         self._token: Any = None
         self._declared: list[Any] = []
         self._reject_window: dict[str, tuple[float, int, int]] = {}
+        self._beat: float | None = None  # monotonic time of the main loop's last pass; None outside it
         self._lock = threading.Lock()
 
     # --- lifecycle ---------------------------------------------------------------------------
@@ -129,6 +130,16 @@ class Service:
     def stopping(self) -> bool:
         """True once SIGINT/SIGTERM arrived or ``stop()`` was called."""
         return self.stop_event.is_set()
+
+    def beat(self) -> None:
+        """Say the main loop made a pass: a launcher's watchdog (cli/supervision.py) kills and
+        restarts a process whose loop stops passing. Call it from the loop only, where every
+        pass takes a bounded time (waits woken at least every 0.1 s)."""
+        self._beat = time.monotonic()
+
+    def loop_done(self) -> None:
+        """The main loop has ended (finishing, closing files): its passes are no longer watched."""
+        self._beat = None
 
     def stop(self) -> None:
         """Ask the main loop to finish."""
@@ -266,6 +277,8 @@ class Service:
             "counters": dict(self.counters),
             **identity(self.config),
             "ms_per_tick": self.sections.per_tick_ms(),
+            # s since the main loop's last pass (None outside the loop: start-up, finishing)
+            "loop_age": None if self._beat is None else round(time.monotonic() - self._beat, 3),
             # objects exempt from collection since start-up, and collections per generation so far
             "gc": {"frozen": gc.get_freeze_count(), "collections": [g["collections"] for g in gc.get_stats()]},
             **self.status,

@@ -402,6 +402,22 @@ class RunConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     stall_abort: PositiveFloat = 120.0
 
 
+class SuperviseConfig(Struct, kw_only=True, forbid_unknown_fields=True):
+    """How a launcher watches its processes (cli/supervision.py), after systemd's WatchdogSec,
+    RestartSec and StartLimitBurst: a hung process is named, killed and restarted like a dead one."""
+
+    # s a process may go without answering its status query, or without a pass of its main loop
+    # (`loop_age` in its status), before it counts as hung. Generous: a process starved by a busy
+    # 2-core machine must not be killed for it. Start-up is not watched (from the first answer on).
+    hang_after: PositiveFloat = 8.0
+    check_every: PositiveFloat = 1.0  # s between status queries
+    # s before the first restart of a process, doubled at each further restart up to restart_delay_max
+    restart_delay: NonNegFloat = 0.5
+    restart_delay_max: NonNegFloat = 8.0
+    # s a restarted process must run before its restart budget (`phasmid up --restarts`) is whole again
+    healthy_after: PositiveFloat = 60.0
+
+
 class SweepConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     """The joint-sweep commander that stands in for the leg layers (services/sweep: the
     foundation demo and tests)."""
@@ -424,6 +440,7 @@ class Config(Struct, kw_only=True, forbid_unknown_fields=True):
     control: ControlConfig = msgspec.field(default_factory=ControlConfig)
     braitenberg: BraitenbergConfig = msgspec.field(default_factory=BraitenbergConfig)
     run: RunConfig = msgspec.field(default_factory=RunConfig)
+    supervise: SuperviseConfig = msgspec.field(default_factory=SuperviseConfig)
     sweep: SweepConfig = msgspec.field(default_factory=SweepConfig)
     # The run's experiment as `phasmid run` resolved it (variant, speed, placed objects, duration):
     # its node runs this schedule, and every process of the run agrees on it (the digest covers it).

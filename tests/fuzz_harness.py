@@ -1,0 +1,582 @@
+"""Fuzzing a real run: generated payloads on every key its processes consume (``make fuzz``).
+
+A run's processes are started as users start them (``phasmid run`` in lockstep, ``phasmid up`` in
+realtime) and a fuzzer joins their bus. It learns real payloads from the bus (the corpus) and
+sends, drawn by Hypothesis from the run's seed: garbage bytes, random JSON, deep nesting, real
+messages with a field of the wrong type, huge or non-finite numbers, real messages with an old or
+an unreachable tick, exact duplicates, bundles mixing good and bad items, made-up keys, and
+queries with bad payloads. What is judged: no process exits, none wedges, memory stays bounded,
+and in lockstep the ``sim/joints`` the sim publishes are byte-identical to an unfuzzed run with
+the same seed (bad input costs nothing).
+
+What it never sends: a well-formed message with a tick the run is about to reach, on a key a
+process consumes. No check can tell that one from the real publisher's; access control (who may
+put on which key) is what keeps it out, not validation.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections import Counter, defaultdict
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import msgspec
+import zenoh
+from hypothesis import HealthCheck, Phase, given, seed, settings
+from hypothesis import strategies as st
+
+from phasmid.cli.launcher import free_port, wait_listening
+from phasmid.shared.runtime.bus import open_session
+from phasmid.shared.schema import dataflow
+from phasmid.shared.schema.keys import Keys
+from phasmid.shared.schema.messages import MAX_TICK
+from phasmid.shared.schema.topics import topic_for
+from phasmid.shared.settings.config import build_config
+from phasmid.shared.world import robot as R
+
+KINDS = ("garbage", "json", "deep", "wrong_type", "extreme", "non_finite", "old_tick", "unreachable_tick",
+         "duplicate", "bundle_mixed", "unknown_key", "query")
+OLD_BY = 100  # ticks behind the newest one seen: far behind every consumer (they keep 8 to 16)
+UNREACHABLE_TICK = 10**11  # valid for the schema (MAX_TICK 10^12), beyond any run's tick horizon
+QUERIED = ("sim/world", "status/sim", "run/config")  # the queryables a run serves
+WRITABLE_AS_IT_COMES = ("control/cmd/*", "experiment/end")  # taken when they come: only invalid ones are sent
+MEMORY_GROWTH_MB = 150.0  # most a process's proportional set size may grow while fuzzed
+
+
+def consumed_keys(robot: Keys) -> list[str]:
+    """Every key a node of a walking run consumes (per-leg topics for each leg), as suffixes."""
+    out: set[str] = set()
+    for n in dataflow.NODES:
+        for c in n.consumes:
+            if c.topic == "**":
+                continue
+            if c.topic.startswith("legs/*/"):
+                out |= {c.topic.replace("*", str(i)) for i in range(R.LEG_COUNT)}
+            elif c.topic == "control/cmd/*":
+                out |= {"control/cmd/experiment", "control/cmd/cli", "control/cmd/fuzz"}
+            else:
+                out.add(c.topic)
+    return sorted(out)
+
+
+class Corpus:
+    """Real payloads seen on the bus, the newest few per key, and the newest tick seen."""
+
+    def __init__(self, session: zenoh.Session, keys: Keys) -> None:
+        self.keys = keys
+        self.samples: dict[str, list[bytes]] = defaultdict(list)
+        self.bundle_keys: set[str] = set()
+        self.newest_tick = 0
+        self._lock = threading.Lock()
+        self._sub = session.declare_subscriber(keys.all, self._on)
+
+    def _on(self, s: zenoh.Sample) -> None:
+        suffix = self.keys.suffix(str(s.key_expr))
+        data = s.payload.to_bytes()
+        if suffix.startswith("bundle/"):
+            with self._lock:
+                self.bundle_keys.add(suffix)
+            return
+        if suffix.startswith(("log/", "recording/")) or len(data) > 200_000:
+            return
+        tick = None
+        if data.startswith(b"{") and b'"tick"' in data[:200]:
+            try:
+                tick = json.loads(data).get("tick")
+            except ValueError:
+                tick = None
+        with self._lock:
+            kept = self.samples[suffix]
+            kept.append(data)
+            del kept[:-4]
+            if isinstance(tick, int):
+                self.newest_tick = max(self.newest_tick, tick)
+
+    def real(self, suffix: str) -> bytes | None:
+        with self._lock:
+            kept = self.samples.get(suffix)
+            return kept[0] if kept else None
+
+    def close(self) -> None:
+        self._sub.undeclare()
+
+
+# --- payloads -------------------------------------------------------------------------------
+
+JSON_LEAVES = st.one_of(st.none(), st.booleans(), st.integers(-(2**70), 2**70),
+                        st.floats(allow_nan=False, allow_infinity=False), st.text(max_size=30))
+JSON_VALUES = st.recursive(JSON_LEAVES, lambda inner: st.one_of(st.lists(inner, max_size=5),
+                                                               st.dictionaries(st.text(max_size=10), inner, max_size=5)),
+                           max_leaves=20)
+HUGE = st.sampled_from([10**30, -(10**30), 2**64, 1e308, -1e308, 1.8e10, 1e300, 5e-324, MAX_TICK + 1])
+NON_FINITE = st.sampled_from([b"NaN", b"Infinity", b"-Infinity", b"1e400", b"-1e400"])
+
+
+def _paths(value: Any, prefix: tuple = ()) -> list[tuple]:
+    """Every path to a leaf of a decoded JSON value."""
+    if isinstance(value, dict):
+        return [p for k, v in value.items() for p in _paths(v, (*prefix, k))] or [prefix]
+    if isinstance(value, list):
+        return [p for i, v in enumerate(value[:8]) for p in _paths(v, (*prefix, i))] or [prefix]
+    return [prefix]
+
+
+def _set(value: Any, path: tuple, new: Any) -> Any:
+    if not path:
+        return new
+    value[path[0]] = _set(value[path[0]], path[1:], new)
+    return value
+
+
+def _typed(suffix: str) -> type | None:
+    t = topic_for(suffix)
+    return t.type if t else None
+
+
+def _accepted(suffix: str, data: bytes, corpus: Corpus) -> bool:
+    """Whether a consumer could take ``data`` as the real message: valid for the topic's type
+    with no tick, or a tick the run has not left behind and can still reach."""
+    t = _typed(suffix)
+    if t is None:
+        return False
+    try:
+        msg = msgspec.json.decode(data, type=t)
+    except (msgspec.ValidationError, msgspec.DecodeError, RecursionError, OverflowError, ValueError):
+        return False
+    if any(zenoh.KeyExpr(w).intersects(zenoh.KeyExpr(suffix)) for w in WRITABLE_AS_IT_COMES):
+        return True  # taken whatever its tick
+    tick = getattr(msg, "tick", None)
+    return tick is None or corpus.newest_tick - OLD_BY < tick < UNREACHABLE_TICK
+
+
+def _spoiled(data: bytes) -> bytes:
+    """The same message in a list: the wrong type for every topic."""
+    return b"[" + data + b"]"
+
+
+@dataclass
+class Sent:
+    """What one fuzzing pass sent, per key and per kind."""
+
+    by_key: Counter = field(default_factory=Counter)
+    by_kind: Counter = field(default_factory=Counter)
+    errors: int = 0  # sends zenoh refused (the run already stopping)
+
+
+class Fuzzer:
+    """Sends the generated payloads on a run's bus."""
+
+    def __init__(self, session: zenoh.Session, keys: Keys, corpus: Corpus, rate: float) -> None:
+        self.session = session
+        self.keys = keys
+        self.corpus = corpus
+        self.targets = consumed_keys(keys)
+        self.interval = 1.0 / rate
+        self.sent = Sent()
+        self._pubs: dict[str, zenoh.Publisher] = {}
+        self._next = time.monotonic()
+
+    def _put(self, suffix: str, data: bytes, kind: str) -> None:
+        key = self.keys.key(suffix)
+        pub = self._pubs.get(key)
+        if pub is None:
+            if len(self._pubs) > 512:  # made-up keys: a bounded number of publishers
+                for p in self._pubs.values():
+                    p.undeclare()
+                self._pubs.clear()
+            pub = self._pubs[key] = self.session.declare_publisher(key)
+        now = time.monotonic()
+        if now < self._next:
+            time.sleep(self._next - now)
+        self._next = max(self._next + self.interval, time.monotonic() - 1.0)
+        try:
+            if kind == "query":
+                self.session.get(key, lambda _r: None, payload=data, timeout=1.0)
+            else:
+                pub.put(data)
+        except zenoh.ZError:
+            self.sent.errors += 1
+            return
+        self.sent.by_key[suffix if kind not in ("unknown_key",) else "(made-up keys)"] += 1
+        self.sent.by_kind[kind] += 1
+
+    def one(self, draw: Any) -> None:
+        """Draw one payload (Hypothesis's ``data.draw``) and send it."""
+        kind = draw(st.sampled_from(KINDS))
+        suffix = draw(st.sampled_from(self.targets))
+        real = self.corpus.real(suffix)
+        if kind == "garbage":
+            data = draw(st.binary(max_size=512))
+        elif kind == "json":
+            data = json.dumps(draw(JSON_VALUES)).encode()
+        elif kind == "deep":
+            depth = draw(st.integers(200, 5000))
+            data = draw(st.sampled_from([b"[" * depth, b'{"a":' * depth + b"1" + b"}" * depth]))
+        elif kind == "unknown_key":
+            suffix = "fuzz/" + "/".join(draw(st.lists(st.from_regex(r"[a-z0-9_]{1,12}", fullmatch=True), min_size=1,
+                                                      max_size=4)))
+            data = json.dumps(draw(JSON_VALUES)).encode()
+        elif kind == "query":
+            suffix = draw(st.sampled_from(QUERIED))
+            data = draw(st.one_of(st.binary(max_size=256), JSON_VALUES.map(lambda v: json.dumps(v).encode())))
+        elif kind == "bundle_mixed":
+            self._bundle(draw)
+            return
+        elif real is None:
+            data = b"{" + draw(st.binary(max_size=64))
+        else:
+            data = self._mutated(draw, kind, real)
+        if kind != "query" and _accepted(suffix, data, self.corpus):
+            data = _spoiled(data)
+        self._put(suffix, data, kind)
+
+    def _mutated(self, draw: Any, kind: str, real: bytes) -> bytes:
+        value = json.loads(real)
+        if kind == "duplicate":
+            return real  # the real bytes again (later: an old tick, or the same copy)
+        if kind in ("old_tick", "unreachable_tick") and isinstance(value, dict) and "tick" in value:
+            value["tick"] = (max(0, self.corpus.newest_tick - OLD_BY - draw(st.integers(0, 1000)))
+                             if kind == "old_tick" else draw(st.integers(UNREACHABLE_TICK, MAX_TICK)))
+            if kind == "old_tick" and self.corpus.newest_tick < OLD_BY:
+                value["tick"] = UNREACHABLE_TICK
+            return json.dumps(value).encode()
+        path = draw(st.sampled_from(_paths(value)))
+        if kind == "non_finite":
+            marker = "__fuzz_non_finite__"
+            return json.dumps(_set(value, path, marker)).encode().replace(f'"{marker}"'.encode(), draw(NON_FINITE))
+        new = draw(HUGE) if kind == "extreme" else draw(JSON_VALUES)
+        return json.dumps(_set(value, path, new)).encode()
+
+    def _bundle(self, draw: Any) -> None:
+        keys = sorted(self.corpus.bundle_keys) or ["bundle/brain/legs-motor"]
+        suffix = draw(st.one_of(st.sampled_from(keys), st.just("bundle/fuzz/legs-motor"), st.just("bundle/fuzz/sim")))
+        items: dict[str, Any] = {}
+        for item in draw(st.lists(st.sampled_from(self.targets), min_size=1, max_size=6, unique=True)):
+            real = self.corpus.real(item)
+            if real is not None and draw(st.booleans()):  # a good item: real, with an old tick
+                value = json.loads(real)
+                if isinstance(value, dict) and "tick" in value:
+                    value["tick"] = max(0, self.corpus.newest_tick - OLD_BY)
+                data = json.dumps(value).encode()
+                if _accepted(item, data, self.corpus):
+                    data = _spoiled(data)
+                items[item] = msgspec.Raw(data)
+            else:
+                items[item] = msgspec.Raw(json.dumps(draw(JSON_VALUES)).encode())
+        tick = draw(st.one_of(st.just(max(0, self.corpus.newest_tick - OLD_BY)), st.just(UNREACHABLE_TICK),
+                              st.integers(-5, 2**70)))
+        self._put(suffix, msgspec.json.encode({"tick": tick, "items": items}), "bundle_mixed")
+
+    def run(self, count: int, seed_value: int, until: threading.Event) -> Sent:
+        """Send ``count`` payloads (fewer when ``until`` is set first)."""
+
+        @seed(seed_value)
+        @settings(max_examples=count, database=None, phases=[Phase.generate], deadline=None,
+                  suppress_health_check=list(HealthCheck))
+        @given(st.data())
+        def send(data: st.DataObject) -> None:
+            if not until.is_set():
+                self.one(data.draw)
+
+        send()
+        return self.sent
+
+    def close(self) -> None:
+        for p in self._pubs.values():
+            p.undeclare()
+
+
+# --- the run's processes -------------------------------------------------------------------------
+
+def processes_on(port: int) -> list[int]:
+    """PIDs of live processes whose command line names the run's port."""
+    marker = f"127.0.0.1:{port}".encode()
+    out = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                if marker in (d / "cmdline").read_bytes():
+                    out.append(int(d.name))
+            except OSError:
+                continue
+    return out
+
+
+def pss_mb(pids: list[int]) -> dict[int, float]:
+    """Each process's proportional set size (MB)."""
+    out = {}
+    for pid in pids:
+        try:
+            for line in Path(f"/proc/{pid}/smaps_rollup").read_text().splitlines():
+                if line.startswith("Pss:"):
+                    out[pid] = int(line.split()[1]) / 1024
+        except (OSError, ValueError):
+            continue
+    return out
+
+
+class StatusWatch:
+    """The processes' status (rejections, restarts), asked every second."""
+
+    def __init__(self, session: zenoh.Session, keys: Keys) -> None:
+        self.session, self.keys = session, keys
+        self.last: dict[str, dict] = {}
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._loop, daemon=True)
+        self._thread.start()
+
+    def _on(self, reply: zenoh.Reply) -> None:
+        if reply.ok is not None:
+            try:
+                body = json.loads(reply.ok.payload.to_bytes())
+                self.last[body["process"]] = body
+            except (ValueError, KeyError, TypeError):
+                pass
+
+    def _loop(self) -> None:
+        while not self._stop.wait(1.0):
+            try:
+                self.session.get(self.keys.key("status/*"), self._on, target=zenoh.QueryTarget.ALL,
+                                 consolidation=zenoh.ConsolidationMode.NONE, timeout=1.0)
+            except zenoh.ZError:
+                return
+
+    def rejected(self) -> dict[str, int]:
+        return {p: int(b.get("counters", {}).get("rejected", 0)) for p, b in sorted(self.last.items())}
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=3)
+
+
+@dataclass
+class Verdict:
+    """One fuzzed run, judged."""
+
+    mode: str
+    sent: Sent
+    rejected: dict[str, int]
+    crashes: int  # processes that exited or were restarted while fuzzed
+    wedges: int  # runs that did not finish (lockstep) or stopped walking (realtime)
+    memory_growth_mb: dict[str, float]
+    identical: bool | None = None  # lockstep: sim/joints byte-identical to the unfuzzed run
+    walked_m: float | None = None  # realtime: distance walked while fuzzed
+    detail: str = ""
+
+    @property
+    def passed(self) -> bool:
+        bounded = all(g < MEMORY_GROWTH_MB for g in self.memory_growth_mb.values())
+        return self.crashes == 0 and self.wedges == 0 and bounded and self.identical is not False
+
+    def as_dict(self) -> dict:
+        return {"mode": self.mode, "payloads": sum(self.sent.by_kind.values()), "by_kind": dict(self.sent.by_kind),
+                "by_key": dict(sorted(self.sent.by_key.items())), "rejected_by_process": self.rejected,
+                "crashes": self.crashes, "wedges": self.wedges, "memory_growth_mb": self.memory_growth_mb,
+                "identical_sim_joints": self.identical, "walked_m": self.walked_m, "passed": self.passed,
+                "detail": self.detail}
+
+
+def _names(pids: list[int]) -> dict[int, str]:
+    out = {}
+    for pid in pids:
+        try:
+            cmd = (Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0"))
+        except OSError:
+            continue
+        name = cmd[cmd.index(b"--name") + 1].decode() if b"--name" in cmd else Path(cmd[2].decode()).name
+        out[pid] = name
+    return out
+
+
+def _growth(before: dict[int, float], after: dict[int, float], names: dict[int, str]) -> dict[str, float]:
+    return {names.get(pid, str(pid)): round(after[pid] - before[pid], 1) for pid in before if pid in after}
+
+
+def sim_joints(recording_dir: Path) -> list[bytes]:
+    """The ``sim/joints`` payloads of a run folder's recording, in order."""
+    from mcap.reader import make_reader
+
+    out = []
+    for path in sorted(recording_dir.glob("*.mcap")):
+        with open(path, "rb") as f:
+            for _s, _c, msg in make_reader(f).iter_messages(topics=["phasmid/lauron/sim/joints"], log_time_order=True):
+                out.append(msg.data)
+    return out
+
+
+RUN_ARGS = ("forward", "--deployment", "packed", "--set", "sim.camera.enabled=false")
+
+
+def lockstep_run(run_dir: Path, seed_value: int, duration: float, port: int) -> subprocess.Popen:
+    """``phasmid run forward`` on its own router at ``port`` (a fuzzer joins it there)."""
+    return subprocess.Popen([sys.executable, "-m", "phasmid.cli.main", "run", *RUN_ARGS, "--seed", str(seed_value),
+                             "--duration", f"{duration:g}", "--run-dir", str(run_dir),
+                             "--listen", f"tcp/127.0.0.1:{port}"],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def fuzz_lockstep(work: Path, count: int, seed_value: int = 3, duration: float = 4.0, rate: float = 1500.0,
+                  reference: list[bytes] | None = None) -> Verdict:
+    """A lockstep run fuzzed with ``count`` payloads, against an unfuzzed one with the same seed
+    (``reference``: its sim/joints, when already at hand)."""
+    if reference is None:
+        port = free_port()
+        ref = lockstep_run(work / "reference", seed_value, duration, port)
+        out, _ = ref.communicate(timeout=900)
+        if ref.returncode != 0:
+            raise RuntimeError(f"the unfuzzed run failed:\n{out[-3000:]}")
+        reference = sim_joints(work / "reference")
+    port = free_port()
+    ep = f"tcp/127.0.0.1:{port}"
+    run = lockstep_run(work / "fuzzed", seed_value, duration, port)
+    output: list[str] = []
+    reader = threading.Thread(target=lambda: output.extend(iter(run.stdout.readline, "")), daemon=True)
+    reader.start()
+    if not wait_listening(ep, 60):
+        run.kill()
+        raise RuntimeError("the fuzzed run's router never listened:\n" + "".join(output))
+    cfg = build_config(overrides=[f'bus.connect=["{ep}"]'])
+    keys = Keys(cfg.bus.robot)
+    ended = threading.Event()
+    threading.Thread(target=lambda: (run.wait(), ended.set()), daemon=True).start()
+    with open_session(cfg.bus) as session:
+        corpus = Corpus(session, keys)
+        status = StatusWatch(session, keys)
+        while corpus.newest_tick < 20 and not ended.is_set():  # the run has started: a corpus to mutate
+            time.sleep(0.1)
+        pids = processes_on(port)
+        names = _names(pids)
+        before = pss_mb(pids)
+        fuzzer = Fuzzer(session, keys, corpus, rate)
+        sent = fuzzer.run(count, seed_value, ended)
+        after = pss_mb(pids)
+        fuzzer.close()
+        ended.wait(900)
+        status.close()
+        corpus.close()
+    reader.join(timeout=5)
+    text = "".join(output)
+    fuzzed = sim_joints(work / "fuzzed") if run.returncode == 0 else []
+    wedged = int(run.returncode != 0 and "stalled" in text)
+    crashed = int(run.returncode != 0 and not wedged)
+    return Verdict("lockstep", sent, status.rejected(), crashed, wedged, _growth(before, after, names),
+                   identical=bool(fuzzed) and fuzzed == reference,
+                   detail=f"{len(fuzzed)} sim/joints payloads against {len(reference)}; run exit {run.returncode}"
+                   + ("" if run.returncode == 0 else "\n" + text[-3000:]))
+
+
+def fuzz_realtime(work: Path, count: int, seed_value: int = 3, rate: float = 400.0) -> Verdict:
+    """``phasmid up`` walking forward in realtime while fuzzed with ``count`` payloads."""
+    port = free_port()
+    ep = f"tcp/127.0.0.1:{port}"
+    up = subprocess.Popen([sys.executable, "-m", "phasmid.cli.main", "up", "--deployment", "packed", "--router", ep,
+                           "--run-dir", str(work / "realtime"), "--set", "sim.camera.enabled=false",
+                           "--set", f"run.seed={seed_value}"],
+                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    output: list[str] = []
+    ready = threading.Event()
+
+    def read() -> None:
+        for line in iter(up.stdout.readline, ""):
+            output.append(line)
+            if "Ctrl-C stops" in line:
+                ready.set()
+
+    threading.Thread(target=read, daemon=True).start()
+    if not ready.wait(120):
+        up.kill()
+        raise RuntimeError("phasmid up did not get ready:\n" + "".join(output))
+    cfg = build_config(overrides=[f'bus.connect=["{ep}"]'])
+    keys = Keys(cfg.bus.robot)
+    never = threading.Event()
+    pids = processes_on(port)
+    names = _names(pids)
+    with open_session(cfg.bus) as session:
+        corpus = Corpus(session, keys)
+        status = StatusWatch(session, keys)
+        hold = max(10.0, count / rate + 5.0)
+        subprocess.run([sys.executable, "-m", "phasmid.cli.main", "cmd", "forward", "--hold", f"{hold:g}", "--router",
+                        ep], check=True, timeout=30, capture_output=True)
+        time.sleep(2.0)  # the gait starts
+        x0 = _x(corpus)
+        before = pss_mb(pids)
+        fuzzer = Fuzzer(session, keys, corpus, rate)
+        sent = fuzzer.run(count, seed_value, never)
+        time.sleep(1.0)
+        walked = _x(corpus) - x0
+        after = pss_mb(pids)
+        alive = [pid for pid in pids if Path(f"/proc/{pid}").exists()]
+        fuzzer.close()
+        status.close()
+        corpus.close()
+    up.send_signal(signal.SIGINT)
+    try:
+        up.wait(timeout=60)
+    except subprocess.TimeoutExpired:
+        up.kill()
+    text = "".join(output)
+    crashes = (len(pids) - len(alive)) + text.count("restarting it")
+    # walking on: at least a third of the unfuzzed speed (~0.15 m/s forward) on average
+    wedged = int(walked < 0.05 * (count / rate))
+    return Verdict("realtime", sent, status.rejected(), crashes, wedged, _growth(before, after, names),
+                   walked_m=round(walked, 3), detail=text[-2000:] if crashes else "")
+
+
+def _x(corpus: Corpus) -> float:
+    real = corpus.samples.get("sim/pose")
+    return json.loads(real[-1])["pose"]["position"]["x"] if real else 0.0
+
+
+def report(verdicts: list[Verdict]) -> str:
+    """A table of what was sent and how the run took it."""
+    lines = ["mode      payloads  rejected  crashes  wedges  identical  walked  memory growth (MB, most)"]
+    for v in verdicts:
+        grow = max(v.memory_growth_mb.values(), default=0.0)
+        lines.append(f"{v.mode:<9} {sum(v.sent.by_kind.values()):>8}  {sum(v.rejected.values()):>8}  {v.crashes:>7}  "
+                     f"{v.wedges:>6}  {'-' if v.identical is None else v.identical!s:>9}  "
+                     f"{'-' if v.walked_m is None else f'{v.walked_m:.2f} m':>6}  {grow:.1f}")
+    kinds = Counter()
+    keys = Counter()
+    for v in verdicts:
+        kinds.update(v.sent.by_kind)
+        keys.update(v.sent.by_key)
+    lines.append("by kind: " + ", ".join(f"{k} {n}" for k, n in sorted(kinds.items())))
+    lines.append("by key:  " + ", ".join(f"{k} {n}" for k, n in sorted(keys.items())))
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--payloads", type=int, default=100_000, help="in all, split between lockstep and realtime")
+    p.add_argument("--seed", type=int, default=3)
+    p.add_argument("--out", default="runs/fuzz", help="folder for the runs and fuzz.json")
+    a = p.parse_args(argv)
+    work = Path(a.out)
+    work.mkdir(parents=True, exist_ok=True)
+    lock_n = a.payloads * 3 // 5
+    rate = 1500.0
+    # simulated s enough for the payloads at the fuzzer's rate: lockstep runs up to ~2.4x realtime here
+    duration = max(4.0, lock_n / rate * 2.5)
+    verdicts = [fuzz_lockstep(work, lock_n, a.seed, duration=duration, rate=rate),
+                fuzz_realtime(work, a.payloads - lock_n, a.seed)]
+    (work / "fuzz.json").write_text(json.dumps([v.as_dict() for v in verdicts], indent=2))
+    print(report(verdicts))
+    for v in verdicts:
+        if not v.passed:
+            print(f"{v.mode}: FAILED\n{v.detail}", file=sys.stderr)
+    print(f"details: {work / 'fuzz.json'}")
+    return 0 if all(v.passed for v in verdicts) else 1
+
+
+if __name__ == "__main__":
+    os.environ.setdefault("PYTHONUNBUFFERED", "1")
+    sys.exit(main())
