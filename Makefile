@@ -3,7 +3,7 @@
 VENV := .venv
 BIN := $(VENV)/bin
 
-.PHONY: setup demo test bench lint clean
+.PHONY: setup demo test bench fuzz lint clean
 
 setup:
 	@scripts/setup.sh
@@ -18,6 +18,11 @@ test:
 # REFERENCE=<git revision>: also that revision, alternated with this one: walking loop, command to verdict, memory, Braitenberg loop
 bench: setup
 	$(BIN)/python benchmarks/run.py $(if $(REFERENCE),--reference $(REFERENCE))
+
+# 100,000 generated payloads on every consumed key of a lockstep and a realtime run (tests/fuzz_harness.py)
+fuzz:
+	@scripts/setup.sh --test
+	cd tests && ../$(BIN)/python fuzz_harness.py --out ../runs/fuzz $(FUZZ_ARGS)
 
 lint: setup
 	$(BIN)/ruff check .

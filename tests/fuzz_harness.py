@@ -86,14 +86,13 @@ class Corpus:
             with self._lock:
                 self.bundle_keys.add(suffix)
             return
-        if suffix.startswith(("log/", "recording/")) or len(data) > 200_000:
+        t = _typed(suffix)
+        if t is None or suffix.startswith(("log/", "recording/")) or len(data) > 200_000:
             return
-        tick = None
-        if data.startswith(b"{") and b'"tick"' in data[:200]:
-            try:
-                tick = json.loads(data).get("tick")
-            except ValueError:
-                tick = None
+        try:  # real messages only (what another fuzzer or a test put is not a model)
+            tick = getattr(msgspec.json.decode(data, type=t), "tick", None)
+        except (msgspec.ValidationError, msgspec.DecodeError, RecursionError, OverflowError, ValueError):
+            return
         with self._lock:
             kept = self.samples[suffix]
             kept.append(data)
@@ -119,6 +118,29 @@ JSON_VALUES = st.recursive(JSON_LEAVES, lambda inner: st.one_of(st.lists(inner, 
                            max_leaves=20)
 HUGE = st.sampled_from([10**30, -(10**30), 2**64, 1e308, -1e308, 1.8e10, 1e300, 5e-324, MAX_TICK + 1])
 NON_FINITE = st.sampled_from([b"NaN", b"Infinity", b"-Infinity", b"1e400", b"-1e400"])
+
+
+PLAN = st.fixed_dictionaries({
+    "kind": st.sampled_from(KINDS),
+    "target": st.integers(0, 2**20),  # an index into the keys, taken modulo their number
+    "blob": st.binary(max_size=512),
+    "value": JSON_VALUES,
+    "depth": st.integers(200, 5000),
+    "flag": st.booleans(),
+    "name": st.lists(st.from_regex(r"[a-z0-9_]{1,12}", fullmatch=True), min_size=1, max_size=4),
+    "path": st.integers(0, 2**20),
+    "huge": HUGE,
+    "non_finite": NON_FINITE,
+    "old_by": st.integers(0, 1000),
+    "far_tick": st.integers(UNREACHABLE_TICK, MAX_TICK),
+    "bundle_key": st.integers(0, 2**20),
+    "items": st.lists(st.tuples(st.integers(0, 2**20), st.booleans(), JSON_VALUES), min_size=1, max_size=6),
+    "bundle_tick": st.one_of(st.sampled_from(["old", "unreachable"]), st.integers(-5, 2**70)),
+})
+
+
+def _pick(options: list | tuple, index: int) -> Any:
+    return options[index % len(options)]
 
 
 def _paths(value: Any, prefix: tuple = ()) -> list[tuple]:
@@ -193,14 +215,16 @@ class Fuzzer:
                 for p in self._pubs.values():
                     p.undeclare()
                 self._pubs.clear()
-            pub = self._pubs[key] = self.session.declare_publisher(key)
+            # never to this session's own corpus subscriber: it learns from the run alone
+            pub = self._pubs[key] = self.session.declare_publisher(key, allowed_destination=zenoh.Locality.REMOTE)
         now = time.monotonic()
         if now < self._next:
             time.sleep(self._next - now)
         self._next = max(self._next + self.interval, time.monotonic() - 1.0)
         try:
             if kind == "query":
-                self.session.get(key, lambda _r: None, payload=data, timeout=1.0)
+                self.session.get(key, lambda _r: None, payload=data, timeout=1.0,
+                                 allowed_destination=zenoh.Locality.REMOTE)
             else:
                 pub.put(data)
         except zenoh.ZError:
@@ -209,83 +233,86 @@ class Fuzzer:
         self.sent.by_key[suffix if kind not in ("unknown_key",) else "(made-up keys)"] += 1
         self.sent.by_kind[kind] += 1
 
-    def one(self, draw: Any) -> None:
-        """Draw one payload (Hypothesis's ``data.draw``) and send it."""
-        kind = draw(st.sampled_from(KINDS))
-        suffix = draw(st.sampled_from(self.targets))
+    def one(self, plan: dict[str, Any]) -> None:
+        """Build one payload from a drawn ``plan`` (PLAN) and the corpus, and send it."""
+        kind = plan["kind"]
+        suffix = _pick(self.targets, plan["target"])
         real = self.corpus.real(suffix)
         if kind == "garbage":
-            data = draw(st.binary(max_size=512))
+            data = plan["blob"]
         elif kind == "json":
-            data = json.dumps(draw(JSON_VALUES)).encode()
+            data = json.dumps(plan["value"]).encode()
         elif kind == "deep":
-            depth = draw(st.integers(200, 5000))
-            data = draw(st.sampled_from([b"[" * depth, b'{"a":' * depth + b"1" + b"}" * depth]))
+            depth = plan["depth"]
+            data = b'{"a":' * depth + b"1" + b"}" * depth if plan["flag"] else b"[" * depth
         elif kind == "unknown_key":
-            suffix = "fuzz/" + "/".join(draw(st.lists(st.from_regex(r"[a-z0-9_]{1,12}", fullmatch=True), min_size=1,
-                                                      max_size=4)))
-            data = json.dumps(draw(JSON_VALUES)).encode()
+            suffix = "fuzz/" + "/".join(plan["name"])
+            data = json.dumps(plan["value"]).encode()
         elif kind == "query":
-            suffix = draw(st.sampled_from(QUERIED))
-            data = draw(st.one_of(st.binary(max_size=256), JSON_VALUES.map(lambda v: json.dumps(v).encode())))
+            suffix = _pick(QUERIED, plan["target"])
+            data = plan["blob"] if plan["flag"] else json.dumps(plan["value"]).encode()
         elif kind == "bundle_mixed":
-            self._bundle(draw)
+            self._bundle(plan)
             return
         elif real is None:
-            data = b"{" + draw(st.binary(max_size=64))
+            data = b"{" + plan["blob"][:64]
         else:
-            data = self._mutated(draw, kind, real)
+            data = self._mutated(plan, kind, real)
         if kind != "query" and _accepted(suffix, data, self.corpus):
             data = _spoiled(data)
         self._put(suffix, data, kind)
 
-    def _mutated(self, draw: Any, kind: str, real: bytes) -> bytes:
+    def _old_tick(self, plan: dict[str, Any]) -> int:
+        if self.corpus.newest_tick < OLD_BY:
+            return UNREACHABLE_TICK  # nothing is old yet
+        return max(0, self.corpus.newest_tick - OLD_BY - plan["old_by"])
+
+    def _mutated(self, plan: dict[str, Any], kind: str, real: bytes) -> bytes:
         value = json.loads(real)
         if kind == "duplicate":
             return real  # the real bytes again (later: an old tick, or the same copy)
         if kind in ("old_tick", "unreachable_tick") and isinstance(value, dict) and "tick" in value:
-            value["tick"] = (max(0, self.corpus.newest_tick - OLD_BY - draw(st.integers(0, 1000)))
-                             if kind == "old_tick" else draw(st.integers(UNREACHABLE_TICK, MAX_TICK)))
-            if kind == "old_tick" and self.corpus.newest_tick < OLD_BY:
-                value["tick"] = UNREACHABLE_TICK
+            value["tick"] = self._old_tick(plan) if kind == "old_tick" else plan["far_tick"]
             return json.dumps(value).encode()
-        path = draw(st.sampled_from(_paths(value)))
+        path = _pick(_paths(value), plan["path"])
         if kind == "non_finite":
             marker = "__fuzz_non_finite__"
-            return json.dumps(_set(value, path, marker)).encode().replace(f'"{marker}"'.encode(), draw(NON_FINITE))
-        new = draw(HUGE) if kind == "extreme" else draw(JSON_VALUES)
+            return json.dumps(_set(value, path, marker)).encode().replace(f'"{marker}"'.encode(), plan["non_finite"])
+        new = plan["huge"] if kind == "extreme" else plan["value"]
         return json.dumps(_set(value, path, new)).encode()
 
-    def _bundle(self, draw: Any) -> None:
-        keys = sorted(self.corpus.bundle_keys) or ["bundle/brain/legs-motor"]
-        suffix = draw(st.one_of(st.sampled_from(keys), st.just("bundle/fuzz/legs-motor"), st.just("bundle/fuzz/sim")))
+    def _bundle(self, plan: dict[str, Any]) -> None:
+        keys = [*sorted(self.corpus.bundle_keys), "bundle/fuzz/legs-motor", "bundle/fuzz/sim"]
+        suffix = _pick(keys, plan["bundle_key"])
         items: dict[str, Any] = {}
-        for item in draw(st.lists(st.sampled_from(self.targets), min_size=1, max_size=6, unique=True)):
+        for index, good, junk in plan["items"]:
+            item = _pick(self.targets, index)
             real = self.corpus.real(item)
-            if real is not None and draw(st.booleans()):  # a good item: real, with an old tick
+            if real is not None and good:  # a good item: real, with an old tick
                 value = json.loads(real)
                 if isinstance(value, dict) and "tick" in value:
-                    value["tick"] = max(0, self.corpus.newest_tick - OLD_BY)
+                    value["tick"] = self._old_tick(plan)
                 data = json.dumps(value).encode()
                 if _accepted(item, data, self.corpus):
                     data = _spoiled(data)
                 items[item] = msgspec.Raw(data)
             else:
-                items[item] = msgspec.Raw(json.dumps(draw(JSON_VALUES)).encode())
-        tick = draw(st.one_of(st.just(max(0, self.corpus.newest_tick - OLD_BY)), st.just(UNREACHABLE_TICK),
-                              st.integers(-5, 2**70)))
+                items[item] = msgspec.Raw(json.dumps(junk).encode())
+        tick = {"old": self._old_tick(plan), "unreachable": UNREACHABLE_TICK}.get(plan["bundle_tick"], plan["bundle_tick"])
         self._put(suffix, msgspec.json.encode({"tick": tick, "items": items}), "bundle_mixed")
 
     def run(self, count: int, seed_value: int, until: threading.Event) -> Sent:
         """Send ``count`` payloads (fewer when ``until`` is set first)."""
 
+        # the plan is drawn whatever the corpus holds (Hypothesis requires draws that do not
+        # depend on outside state); the corpus only shapes what a plan becomes
         @seed(seed_value)
         @settings(max_examples=count, database=None, phases=[Phase.generate], deadline=None,
                   suppress_health_check=list(HealthCheck))
-        @given(st.data())
-        def send(data: st.DataObject) -> None:
+        @given(PLAN)
+        def send(plan: dict[str, Any]) -> None:
             if not until.is_set():
-                self.one(data.draw)
+                self.one(plan)
 
         send()
         return self.sent
@@ -309,6 +336,29 @@ def processes_on(port: int) -> list[int]:
             except OSError:
                 continue
     return out
+
+
+class PeakMemory:
+    """Each process's largest proportional set size, sampled every half second meanwhile."""
+
+    def __init__(self, pids: list[int]) -> None:
+        self.pids = pids
+        self.before = pss_mb(pids)
+        self.peak = dict(self.before)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._loop, daemon=True)
+        self._thread.start()
+
+    def _loop(self) -> None:
+        while not self._stop.wait(0.5):
+            for pid, mb in pss_mb(self.pids).items():
+                self.peak[pid] = max(self.peak.get(pid, 0.0), mb)
+
+    def growth(self, names: dict[int, str]) -> dict[str, float]:
+        """Peak less the first sample, per process name (MB)."""
+        self._stop.set()
+        self._thread.join(timeout=3)
+        return {names.get(pid, str(pid)): round(self.peak[pid] - mb, 1) for pid, mb in self.before.items()}
 
 
 def pss_mb(pids: list[int]) -> dict[int, float]:
@@ -397,10 +447,6 @@ def _names(pids: list[int]) -> dict[int, str]:
     return out
 
 
-def _growth(before: dict[int, float], after: dict[int, float], names: dict[int, str]) -> dict[str, float]:
-    return {names.get(pid, str(pid)): round(after[pid] - before[pid], 1) for pid in before if pid in after}
-
-
 def sim_joints(recording_dir: Path) -> list[bytes]:
     """The ``sim/joints`` payloads of a run folder's recording, in order."""
     from mcap.reader import make_reader
@@ -424,6 +470,13 @@ def lockstep_run(run_dir: Path, seed_value: int, duration: float, port: int) -> 
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
+def _finished(run_dir: Path, output: str) -> bool:
+    """Whether ``phasmid run`` ran all its ticks and judged them (its verdict, pass or fail, is
+    about the walk, not about the run)."""
+    metrics = run_dir / "metrics.json"
+    return metrics.exists() and json.loads(metrics.read_text()).get("stopped_by") is None and "verdict:" in output
+
+
 def fuzz_lockstep(work: Path, count: int, seed_value: int = 3, duration: float = 4.0, rate: float = 1500.0,
                   reference: list[bytes] | None = None) -> Verdict:
     """A lockstep run fuzzed with ``count`` payloads, against an unfuzzed one with the same seed
@@ -432,7 +485,7 @@ def fuzz_lockstep(work: Path, count: int, seed_value: int = 3, duration: float =
         port = free_port()
         ref = lockstep_run(work / "reference", seed_value, duration, port)
         out, _ = ref.communicate(timeout=900)
-        if ref.returncode != 0:
+        if not _finished(work / "reference", out):
             raise RuntimeError(f"the unfuzzed run failed:\n{out[-3000:]}")
         reference = sim_joints(work / "reference")
     port = free_port()
@@ -455,23 +508,24 @@ def fuzz_lockstep(work: Path, count: int, seed_value: int = 3, duration: float =
             time.sleep(0.1)
         pids = processes_on(port)
         names = _names(pids)
-        before = pss_mb(pids)
+        memory = PeakMemory(pids)
         fuzzer = Fuzzer(session, keys, corpus, rate)
         sent = fuzzer.run(count, seed_value, ended)
-        after = pss_mb(pids)
+        growth = memory.growth(names)
         fuzzer.close()
         ended.wait(900)
         status.close()
         corpus.close()
     reader.join(timeout=5)
     text = "".join(output)
-    fuzzed = sim_joints(work / "fuzzed") if run.returncode == 0 else []
-    wedged = int(run.returncode != 0 and "stalled" in text)
-    crashed = int(run.returncode != 0 and not wedged)
-    return Verdict("lockstep", sent, status.rejected(), crashed, wedged, _growth(before, after, names),
+    finished = _finished(work / "fuzzed", text)
+    fuzzed = sim_joints(work / "fuzzed") if finished else []
+    wedged = int(not finished and "stalled" in text)
+    crashed = int(not finished and not wedged)
+    return Verdict("lockstep", sent, status.rejected(), crashed, wedged, growth,
                    identical=bool(fuzzed) and fuzzed == reference,
                    detail=f"{len(fuzzed)} sim/joints payloads against {len(reference)}; run exit {run.returncode}"
-                   + ("" if run.returncode == 0 else "\n" + text[-3000:]))
+                   + ("" if finished else "\n" + text[-3000:]))
 
 
 def fuzz_realtime(work: Path, count: int, seed_value: int = 3, rate: float = 400.0) -> Verdict:
@@ -508,12 +562,12 @@ def fuzz_realtime(work: Path, count: int, seed_value: int = 3, rate: float = 400
                         ep], check=True, timeout=30, capture_output=True)
         time.sleep(2.0)  # the gait starts
         x0 = _x(corpus)
-        before = pss_mb(pids)
+        memory = PeakMemory(pids)
         fuzzer = Fuzzer(session, keys, corpus, rate)
         sent = fuzzer.run(count, seed_value, never)
         time.sleep(1.0)
         walked = _x(corpus) - x0
-        after = pss_mb(pids)
+        growth = memory.growth(names)
         alive = [pid for pid in pids if Path(f"/proc/{pid}").exists()]
         fuzzer.close()
         status.close()
@@ -527,7 +581,7 @@ def fuzz_realtime(work: Path, count: int, seed_value: int = 3, rate: float = 400
     crashes = (len(pids) - len(alive)) + text.count("restarting it")
     # walking on: at least a third of the unfuzzed speed (~0.15 m/s forward) on average
     wedged = int(walked < 0.05 * (count / rate))
-    return Verdict("realtime", sent, status.rejected(), crashes, wedged, _growth(before, after, names),
+    return Verdict("realtime", sent, status.rejected(), crashes, wedged, growth,
                    walked_m=round(walked, 3), detail=text[-2000:] if crashes else "")
 
 

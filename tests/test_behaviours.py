@@ -301,6 +301,14 @@ def test_made_up_sources_never_hold_more_than_max_sources_nor_push_out_a_person(
     arb.offer("experiment", m.ControlCommand(direction="backward", hold=1.0), 0.0)  # ranks above every one held
     assert "experiment" in arb.held and len(arb.held) == 4
 
+def test_a_hold_longer_than_its_source_may_hold_is_cut():
+    arb = Arbiter(ControlConfig(max_holds={"cli": 600.0}, default_max_hold=60.0))
+    assert arb.offer("cli", m.ControlCommand(direction="forward", hold=86400.0), 0.0) == 86400.0
+    assert arb.offer("gamepad", m.ControlCommand(direction="left", hold=10.0), 0.0) is None
+    assert arb.resolve(1, 599.0).source == "cli"
+    assert arb.resolve(2, 601.0).source == "none"  # released after 600 s, not a day
+
+
 def test_a_lost_middle_leg_passes_its_across_coupling_to_its_front_and_hind_neighbours():
     lost = _behaviour(2, "swing", disabled=True)
     assert across_senders(3, {2: lost}) == [(0, True), (4, True)]  # across from the gap: both of its neighbours

@@ -53,6 +53,12 @@ def test_priority_override_hand_back_garbage_and_deadman(procs):
         t0 = time.monotonic()
         _wait_source(bus, "none", "stop", timeout=10)  # every source silent: the deadman stops the robot
         assert time.monotonic() - t0 < 5
+        # a day-long hold is cut to what the source may hold, and said
+        bus.put("control/cmd/gamepad", m.ControlCommand(direction="forward", hold=86400.0))
+        _wait_source(bus, "gamepad", "forward")
+        assert bus.wait_for(lambda: any(e.event == "hold_cut" for e in bus.logs("control")))
+        cut = next(e for e in bus.logs("control") if e.event == "hold_cut")
+        assert "gamepad asked to hold its command 86400 s; cut to 60 s" in cut.message
         assert procs.procs["control"].poll() is None
     finally:
         bus.close()

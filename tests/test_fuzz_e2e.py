@@ -10,7 +10,7 @@ pytestmark = pytest.mark.e2e
 
 
 def test_fuzzed_lockstep_run_finishes_with_the_same_sim_joints_as_an_unfuzzed_one(tmp_path):
-    v = fuzz_lockstep(tmp_path, count=1500, duration=4.0)
+    v = fuzz_lockstep(tmp_path, count=1500, duration=20.0)  # at up to 4.3x realtime: ~5 s to fuzz in
     print(report([v]))
     assert sum(v.sent.by_kind.values()) > 1000, v.sent.by_kind  # most were sent before the run ended
     assert v.crashes == 0 and v.wedges == 0, v.detail

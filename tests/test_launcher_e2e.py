@@ -123,7 +123,9 @@ def test_run_stopped_by_a_signal_closes_the_recording_and_judges_what_ran(tmp_pa
             while "processes up" not in log.read_text() and time.monotonic() < deadline and p.poll() is None:
                 time.sleep(0.2)
             assert "processes up" in log.read_text(), log.read_text()
-            time.sleep(4)  # some ticks, far from the 3000 asked for
+            # some ticks, far from the 3000 asked for: lockstep ran up to 4.3x realtime here, so
+            # 1.5 s are at most ~7 s simulated, well short of the 2 m the criteria ask
+            time.sleep(1.5)
             p.send_signal(sig)
             rc = p.wait(timeout=120)
         finally:
@@ -135,7 +137,7 @@ def test_run_stopped_by_a_signal_closes_the_recording_and_judges_what_ran(tmp_pa
     result = json.loads((run_dir / "metrics.json").read_text())
     assert result["stopped_by"] == sig.name
     assert 0 < result["ticks"] < 3000
-    assert result["pass"] is False  # 4 s of walking meet no criterion of a 30 s forward walk
+    assert result["pass"] is False  # a few s of walking do not meet a 30 s forward walk's criteria
     with open(result["recording"], "rb") as f:
         summary = make_reader(f).get_summary()  # read from the footer: the recorder closed the file
     assert summary is not None and summary.statistics.message_count > 0

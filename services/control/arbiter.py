@@ -7,6 +7,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import msgspec
+
 from phasmid.shared.schema import messages as m
 from phasmid.shared.settings.config import ControlConfig
 
@@ -36,20 +38,29 @@ class Arbiter:
     def priority(self, source: str) -> int:
         return self.cfg.priorities.get(source, self.cfg.default_priority)
 
-    def offer(self, source: str, command: m.ControlCommand, now: float) -> None:
-        """A command arrived from ``source`` at simulated time ``now``."""
+    def max_hold(self, source: str) -> float:
+        return self.cfg.max_holds.get(source, self.cfg.default_max_hold)
+
+    def offer(self, source: str, command: m.ControlCommand, now: float) -> float | None:
+        """A command arrived from ``source`` at simulated time ``now``; the hold it asked for
+        when that was longer than the source may hold (and was cut), else None."""
         self._arrivals += 1
+        asked = None
+        if command.hold is not None and command.hold > self.max_hold(source):
+            asked = command.hold
+            command = msgspec.structs.replace(command, hold=self.max_hold(source))
         if command.release:
             self.held.pop(source, None)
-            return
+            return None
         if source not in self.held and len(self.held) >= self.cfg.max_sources:
             # full: the new source takes the place of the one that would lose to every other
             # (lowest priority, oldest), or is ignored if it would lose to all of them itself
             loser = min(self.held, key=lambda s: (self.priority(s), self.held[s].order))
             if self.priority(source) < self.priority(loser):
-                return
+                return asked
             del self.held[loser]
         self.held[source] = _Held(command, now, self._arrivals)
+        return asked
 
     def live(self, now: float) -> list[str]:
         """Sources whose newest command is still valid, best first."""

@@ -39,12 +39,12 @@ class ControlNode(TickNode):
     def step(self, tick: int, stamp: float, inputs: dict[str, Any]) -> Outputs:
         k = self.keys
         arrived, self.arrived = self.arrived, {}
-        for source, cmd in arrived.items():
-            self.arbiter.offer(source, cmd, stamp)
-        for s in self.synced:
-            cmd = inputs[k.control_cmd(s)]
-            if cmd is not None:
-                self.arbiter.offer(s, cmd, stamp)
+        offered = [*arrived.items(), *((s, inputs[k.control_cmd(s)]) for s in self.synced)]
+        for source, cmd in offered:
+            if cmd is not None and (asked := self.arbiter.offer(source, cmd, stamp)) is not None:
+                self.ctx.log("warning", "hold_cut", f"{source} asked to hold its command {asked:g} s; cut to "
+                             f"{self.arbiter.max_hold(source):g} s (control.max_holds)", key=k.control_cmd(source),
+                             tick=tick)
         with self.ctx.sections.time("arbitration"):
             drive = self.arbiter.resolve(tick, stamp)
         if drive.source != self.last_source:

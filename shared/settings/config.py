@@ -337,6 +337,11 @@ class ControlConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     default_priority: int = 0
     # Deadman: a command without "hold" stays valid this long (simulated seconds).
     default_hold: PositiveFloat = 1.0
+    # The longest hold (simulated s) a source's command may ask for; a longer one is cut to it,
+    # with a log event: a held command must not latch the robot for a day. The experiment's
+    # schedule holds a step for up to its whole run; people renew theirs (`phasmid cmd` repeats).
+    max_holds: dict[str, PositiveFloat] = msgspec.field(default_factory=lambda: {"experiment": 3600.0, "cli": 600.0})
+    default_max_hold: PositiveFloat = 60.0
     default_pattern: PatternName = "cpg"
     # Sources control waits for every tick in lockstep (their command of tick k - 1 acts at k);
     # the experiment runner is one, so experiment runs repeat exactly.
