@@ -163,8 +163,12 @@ class LaunchLog:
 class Launcher:
     """Owns the child processes of one ``phasmid up`` (or ``run``/``demo``)."""
 
-    def __init__(self, cfg: Config, run_dir: Path, *, out: Callable[[str], None] = print) -> None:
+    def __init__(self, cfg: Config, run_dir: Path, *, out: Callable[[str], None] = print,
+                 router_zenoh_config: str = "") -> None:
         self.cfg = cfg
+        # the router's own zenoh file when it differs from the services' (phasmid up --secure:
+        # its listening certificate and the access list; cli/security.py)
+        self.router_zenoh_config = router_zenoh_config
         self.keys = Keys(cfg.bus.robot)
         self.run_dir = run_dir
         self.log_dir = run_dir / "logs"
@@ -192,7 +196,8 @@ class Launcher:
         log_file = open(log_path, "ab")  # noqa: SIM115 - closed in _reap
         cmd = [sys.executable, "-u", "-m", spec.module]
         if spec.module == "phasmid.cli.router":
-            cmd += ["--config-json", config_to_json(self.cfg), *spec.args]
+            cmd += ["--config-json", config_to_json(self.cfg), *spec.args,
+                    *(["--zenoh-config", self.router_zenoh_config] if self.router_zenoh_config else [])]
         else:  # a service fetches the run's configuration from the bus (shared/settings/run_config.py)
             cmd += ["--bus-json", msgspec.json.encode(self.cfg.bus).decode(),
                     "--expect-digest", config_digest(self.cfg), *spec.args, "--name", spec.name]

@@ -20,7 +20,7 @@ from phasmid.shared.recording.segments import SegmentError, base_path, group, re
 from phasmid.shared.runtime.process_args import add_config_arguments, config_from_args, has_own_config
 from phasmid.shared.schema import messages as m
 from phasmid.shared.schema.keys import Keys
-from phasmid.shared.settings.config import Config, ConfigError
+from phasmid.shared.settings.config import DEFAULT_ROUTER, Config, ConfigError
 from phasmid.shared.settings.deployment import DeploymentError, load_deployment, role, role_nodes, shipped
 from phasmid.shared.settings.run_config import FETCH_EXPECTED_WITHIN, ConfigMismatch, fetch, join, phasmid_version
 
@@ -94,7 +94,7 @@ def cmd_up(cfg: Config, a: argparse.Namespace) -> int:
               flush=True)
     if found is None:  # this launcher owns the run's configuration
         cfg = recorder_first(cfg, names)
-    launcher = Launcher(cfg, run_dir)
+    launcher = Launcher(cfg, run_dir, router_zenoh_config=getattr(a, "router_zenoh_config", ""))
     try:
         if not a.no_router and not launcher.start_router():
             return 1
@@ -194,6 +194,23 @@ def cmd_recover(cfg: Config, a: argparse.Namespace) -> int:
         return 1
     print(f"recovered {res.messages} messages from {len(srcs)} file(s) in {res.channels} channels ({res.metadata} metadata, "
           f"{res.attachments} attachments) into {dst}" + (f"; the tail was cut: {res.stopped_by}" if res.stopped_by else ""))
+    return 0
+
+
+def cmd_secure(_cfg: None, a: argparse.Namespace) -> int:
+    from .security import ROLES, init
+
+    folder = Path(a.folder)
+    try:
+        made = init(folder, a.address or ["127.0.0.1"], days=a.days)
+    except (RuntimeError, OSError) as e:
+        print(f"phasmid secure: {e}", file=sys.stderr)
+        return 1
+    print(f"wrote an authority, the router's certificate ({', '.join(a.address or ['127.0.0.1'])}) and one per role "
+          f"({', '.join(ROLES)}) with their zenoh files to {folder}:\n"
+          f"  phasmid up --secure {folder}                                  # the robot\n"
+          f"  phasmid cmd forward --router tls/127.0.0.1:7447 --zenoh-config {made.role('operator')}\n"
+          f"  phasmid echo sim/pose --router tls/127.0.0.1:7447 --zenoh-config {made.role('viewer')}")
     return 0
 
 
@@ -333,6 +350,9 @@ def build_parser() -> argparse.ArgumentParser:
     up.add_argument("--run-dir", help="folder for logs and the recording (default runs/<time>)")
     up.add_argument("--timeout", type=float, default=60.0, help="seconds to wait for liveliness")
     up.add_argument("--restarts", type=int, default=3, help="restart a service that dies up to N times (0: stop all)")
+    up.add_argument("--secure", metavar="FOLDER", help="access by role over mutual TLS with the files of phasmid secure "
+                    "init FOLDER: the router admits only its authority's certificates, the services run as robot "
+                    "(tcp/ endpoints become tls/)")
     up.set_defaults(func=cmd_up)
 
     r = with_config(sub.add_parser("router", help="run the zenoh router"))
@@ -383,6 +403,15 @@ def build_parser() -> argparse.ArgumentParser:
     vw.add_argument("--host", default="127.0.0.1", help="address to serve on (0.0.0.0: every interface)")
     vw.add_argument("--port", type=int, default=VIEW_PORT, help=f"port (default {VIEW_PORT})")
     vw.set_defaults(func=cmd_view)
+
+    sc = sub.add_parser("secure", help="make the certificates and zenoh files of access by role (robot, operator, "
+                        "viewer) over mutual TLS")
+    sc.add_argument("action", choices=["init"])
+    sc.add_argument("folder", help="where to write them (then: phasmid up --secure FOLDER)")
+    sc.add_argument("--address", action="append", metavar="ADDR",
+                    help="an address or host name the router is reached at (repeatable; default 127.0.0.1)")
+    sc.add_argument("--days", type=int, default=365, help="how long the certificates are valid")
+    sc.set_defaults(func=cmd_secure)
 
     ly = sub.add_parser("layout", help="the Foxglove layout for a robot (import it in Foxglove)")
     ly.add_argument("--robot", default=None, help="robot id (default: the configuration's, lauron)")
@@ -491,8 +520,22 @@ def main(argv: list[str] | None = None) -> int:
     # a configuration the user asked for, which must agree with a run this process joins
     a.own_config = bool((hasattr(a, "overrides") and has_own_config(a)) or getattr(a, "lockstep", False)
                         or getattr(a, "world", None))
-    if a.command in ("eval", "sweep", "layout", "compose"):
+    if a.command in ("eval", "sweep", "layout", "compose", "secure"):
         return a.func(None, a)
+    if getattr(a, "secure", None):
+        from .security import SecureFolder, as_tls
+
+        secure = SecureFolder(Path(a.secure))
+        if why := secure.check():
+            print(f"phasmid {a.command}: {why}", file=sys.stderr)
+            return 2
+        if a.zenoh_config:
+            print(f"phasmid {a.command}: give --secure or --zenoh-config, not both", file=sys.stderr)
+            return 2
+        a.zenoh_config = str(secure.role("robot"))  # the services' identity; the router's is its own
+        a.router_zenoh_config = str(secure.router)
+        a.router = as_tls(a.router or [DEFAULT_ROUTER])
+        a.listen = as_tls(a.listen) if a.listen else None
     if getattr(a, "lockstep", False):
         extra.append("time.mode=lockstep")
     elif a.command == "up":

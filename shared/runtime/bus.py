@@ -54,10 +54,7 @@ def zenoh_config(bus: BusConfig, mode: str | None = None, listen: list[str] | No
         if eps:
             conf.insert_json5("listen/endpoints", json.dumps(eps))
         elif (mode or bus.mode) == "peer":
-            # Peers listen on an ephemeral port so others can reach them directly: on loopback
-            # when the router is there (a run's own bus), on every interface otherwise.
-            local = all(e.split("/", 1)[-1].startswith(("127.0.0.1:", "localhost:")) for e in bus.connect)
-            conf.insert_json5("listen/endpoints", json.dumps([f"tcp/{'127.0.0.1' if local else '0.0.0.0'}:0"]))
+            conf.insert_json5("listen/endpoints", json.dumps(peer_listeners(bus, conf)))
     # zenoh reassembles a message up to this size (its default is 1 GiB) and drops a larger one
     # on arrival, the link staying up. Twice the codec's limit: a payload somewhat too big still
     # reaches the codec, which names it in a rejected_input event; a huge one never takes memory.
@@ -68,19 +65,60 @@ def zenoh_config(bus: BusConfig, mode: str | None = None, listen: list[str] | No
     return conf
 
 
+def peer_listeners(bus: BusConfig, conf: zenoh.Config) -> list[str]:
+    """Where a peer listens so others can reach it directly: an ephemeral port on loopback when
+    the router is there (a run's own bus), on every interface otherwise. Over TLS only when the
+    bus is TLS (never a plaintext listener beside it): with the file's listening certificate, or
+    none at all (the peer is then reached through the links it opens)."""
+    local = all(e.split("/", 1)[-1].startswith(("127.0.0.1:", "localhost:")) for e in bus.connect)
+    host = "127.0.0.1" if local else "0.0.0.0"
+    if any(e.startswith(("tls/", "quic/")) for e in bus.connect):
+        has_certificate = json.loads(conf.get_json("transport/link/tls/listen_certificate")) is not None
+        return [f"tls/{host}:0"] if has_certificate else []
+    return [f"tcp/{host}:0"]
+
+
 def open_session(bus: BusConfig, mode: str | None = None, wait_router: float = 10.0) -> zenoh.Session:
     """Open a zenoh session on this bus. Always close it (``with`` or ``close()``).
 
     A client or peer waits up to ``wait_router`` seconds until it is connected to a router, so
     what it declares and publishes next reaches the others (zenoh keeps retrying after that).
     """
-    session = zenoh.open(zenoh_config(bus, mode))
-    if (mode or bus.mode) != "router" and not wait_connected(session, wait_router):
-        # zenoh keeps trying; say once why nothing arrives yet (a refused handshake is only in zenoh's log)
-        print(f"phasmid: no router answered on {', '.join(bus.connect)} within {wait_router:g} s (still trying): "
-              "is it running, and does it accept this process's credentials (--zenoh-config)?",
-              file=sys.stderr, flush=True)
-    return session
+    conf = zenoh_config(bus, mode)
+    if (mode or bus.mode) == "router":
+        return zenoh.open(conf)
+    # a client's open itself waits until a router accepts it (for ever: connect/timeout_ms -1),
+    # as when a TLS router refuses its certificate: say so once while it keeps trying
+    opened: list[zenoh.Session] = []
+    failed: list[BaseException] = []
+
+    def open_it() -> None:
+        try:
+            opened.append(zenoh.open(conf))
+        except BaseException as e:  # handed to the caller's thread
+            failed.append(e)
+
+    opener = threading.Thread(target=open_it, name="zenoh-open", daemon=True)
+    opener.start()
+    opener.join(wait_router)
+    if opener.is_alive():
+        _say_no_router(bus, wait_router)
+        opener.join()
+        if failed:
+            raise failed[0]
+        return opened[0]
+    if failed:
+        raise failed[0]
+    if not wait_connected(opened[0], wait_router):
+        _say_no_router(bus, wait_router)
+    return opened[0]
+
+
+def _say_no_router(bus: BusConfig, waited: float) -> None:
+    # zenoh keeps trying; say once why nothing arrives yet (a refused handshake is only in zenoh's log)
+    print(f"phasmid: no router answered on {', '.join(bus.connect)} within {waited:g} s (still trying): "
+          "is it running, and does it accept this process's credentials (--zenoh-config)?",
+          file=sys.stderr, flush=True)
 
 
 def alive_names(session: zenoh.Session, keys: Keys, timeout: float = 0.5) -> set[str]:
