@@ -132,7 +132,7 @@ class LaunchLog:
         from phasmid.shared.runtime.bus import TypedPublisher
 
         self.session = open_session(self.cfg.bus)
-        self.pub = TypedPublisher(self.session, self.keys.log("launcher"))
+        self.pub = TypedPublisher(self.session, self.keys.log("launcher"), self.cfg.run.id)
         return self
 
     def __exit__(self, *exc: object) -> None:

@@ -17,6 +17,7 @@ put on which key) is what keeps it out, not validation.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import signal
@@ -185,6 +186,13 @@ def _spoiled(data: bytes) -> bytes:
     return b"[" + data + b"]"
 
 
+BATCH = 2000  # examples per Hypothesis run
+
+
+class _RunOver(Exception):
+    """The run ended: stop drawing."""
+
+
 @dataclass
 class Sent:
     """What one fuzzing pass sent, per key and per kind."""
@@ -302,20 +310,32 @@ class Fuzzer:
         self._put(suffix, msgspec.json.encode({"tick": tick, "items": items}), "bundle_mixed")
 
     def run(self, count: int, seed_value: int, until: threading.Event) -> Sent:
-        """Send ``count`` payloads (fewer when ``until`` is set first)."""
+        """Send ``count`` payloads (fewer when ``until`` is set first), drawn in batches of
+        ``BATCH`` examples, each batch seeded from ``seed_value``: Hypothesis keeps a tree of
+        every example it drew, which grows slower to search with every one."""
+        done = 0
+        batch = 0
+        while done < count and not until.is_set():
+            n = min(BATCH, count - done)
+            with contextlib.suppress(_RunOver):
+                self._batch(n, seed_value * 1_000_003 + batch, until)
+            done += n
+            batch += 1
+        return self.sent
 
+    def _batch(self, count: int, seed_value: int, until: threading.Event) -> None:
         # the plan is drawn whatever the corpus holds (Hypothesis requires draws that do not
         # depend on outside state); the corpus only shapes what a plan becomes
         @seed(seed_value)
         @settings(max_examples=count, database=None, phases=[Phase.generate], deadline=None,
-                  suppress_health_check=list(HealthCheck))
+                  suppress_health_check=list(HealthCheck), report_multiple_bugs=False)
         @given(PLAN)
         def send(plan: dict[str, Any]) -> None:
-            if not until.is_set():
-                self.one(plan)
+            if until.is_set():
+                raise _RunOver
+            self.one(plan)
 
         send()
-        return self.sent
 
     def close(self) -> None:
         for p in self._pubs.values():
@@ -501,21 +521,29 @@ def fuzz_lockstep(work: Path, count: int, seed_value: int = 3, duration: float =
     keys = Keys(cfg.bus.robot)
     ended = threading.Event()
     threading.Thread(target=lambda: (run.wait(), ended.set()), daemon=True).start()
-    with open_session(cfg.bus) as session:
-        corpus = Corpus(session, keys)
-        status = StatusWatch(session, keys)
-        while corpus.newest_tick < 20 and not ended.is_set():  # the run has started: a corpus to mutate
-            time.sleep(0.1)
-        pids = processes_on(port)
-        names = _names(pids)
-        memory = PeakMemory(pids)
-        fuzzer = Fuzzer(session, keys, corpus, rate)
-        sent = fuzzer.run(count, seed_value, ended)
-        growth = memory.growth(names)
-        fuzzer.close()
-        ended.wait(900)
-        status.close()
-        corpus.close()
+    try:
+        with open_session(cfg.bus) as session:
+            corpus = Corpus(session, keys)
+            status = StatusWatch(session, keys)
+            while corpus.newest_tick < 20 and not ended.is_set():  # the run has started: a corpus to mutate
+                time.sleep(0.1)
+            pids = processes_on(port)
+            names = _names(pids)
+            memory = PeakMemory(pids)
+            fuzzer = Fuzzer(session, keys, corpus, rate)
+            sent = fuzzer.run(count, seed_value, ended)
+            growth = memory.growth(names)
+            fuzzer.close()
+            ended.wait(900)
+            status.close()
+            corpus.close()
+    finally:
+        if run.poll() is None:  # the harness failed: the run must not outlive it
+            run.send_signal(signal.SIGINT)
+            try:
+                run.wait(timeout=60)
+            except subprocess.TimeoutExpired:
+                run.kill()
     reader.join(timeout=5)
     text = "".join(output)
     finished = _finished(work / "fuzzed", text)
@@ -554,29 +582,31 @@ def fuzz_realtime(work: Path, count: int, seed_value: int = 3, rate: float = 400
     never = threading.Event()
     pids = processes_on(port)
     names = _names(pids)
-    with open_session(cfg.bus) as session:
-        corpus = Corpus(session, keys)
-        status = StatusWatch(session, keys)
-        hold = max(10.0, count / rate + 5.0)
-        subprocess.run([sys.executable, "-m", "phasmid.cli.main", "cmd", "forward", "--hold", f"{hold:g}", "--router",
-                        ep], check=True, timeout=30, capture_output=True)
-        time.sleep(2.0)  # the gait starts
-        x0 = _x(corpus)
-        memory = PeakMemory(pids)
-        fuzzer = Fuzzer(session, keys, corpus, rate)
-        sent = fuzzer.run(count, seed_value, never)
-        time.sleep(1.0)
-        walked = _x(corpus) - x0
-        growth = memory.growth(names)
-        alive = [pid for pid in pids if Path(f"/proc/{pid}").exists()]
-        fuzzer.close()
-        status.close()
-        corpus.close()
-    up.send_signal(signal.SIGINT)
     try:
-        up.wait(timeout=60)
-    except subprocess.TimeoutExpired:
-        up.kill()
+        with open_session(cfg.bus) as session:
+            corpus = Corpus(session, keys)
+            status = StatusWatch(session, keys)
+            hold = max(10.0, count / rate + 5.0)
+            subprocess.run([sys.executable, "-m", "phasmid.cli.main", "cmd", "forward", "--hold", f"{hold:g}",
+                            "--router", ep], check=True, timeout=30, capture_output=True)
+            time.sleep(2.0)  # the gait starts
+            x0 = _x(corpus)
+            memory = PeakMemory(pids)
+            fuzzer = Fuzzer(session, keys, corpus, rate)
+            sent = fuzzer.run(count, seed_value, never)
+            time.sleep(1.0)
+            walked = _x(corpus) - x0
+            growth = memory.growth(names)
+            alive = [pid for pid in pids if Path(f"/proc/{pid}").exists()]
+            fuzzer.close()
+            status.close()
+            corpus.close()
+    finally:
+        up.send_signal(signal.SIGINT)
+        try:
+            up.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            up.kill()
     text = "".join(output)
     crashes = (len(pids) - len(alive)) + text.count("restarting it")
     # walking on: at least a third of the unfuzzed speed (~0.15 m/s forward) on average

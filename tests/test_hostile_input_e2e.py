@@ -1,6 +1,6 @@
 """Messages meant to wedge, take over or crash a run, sent to a live `phasmid up`: a tick far
-ahead of the run's clock, payloads nested too deeply for any decoder, stamps beyond MCAP's
-time. Each is rejected with a log event; the robot walks, no process dies, the recording
+ahead of the run's clock, messages of another run, payloads nested too deeply for any decoder,
+stamps beyond MCAP's time. Each is rejected with a log event; the robot walks, no process dies, the recording
 keeps every key."""
 
 from __future__ import annotations
@@ -22,6 +22,8 @@ pytestmark = pytest.mark.e2e
 FAR_AHEAD = 10**12  # the largest tick the schema admits: valid, but no run's clock is there
 DEEP = b"[" * 3000  # deeper than msgspec's recursion limit
 MADE_UP = 300  # more than recorder.max_keys_per_topic and control.max_sources
+STRAY_RUN = b"an-earlier-run"
+STRAY_Q = [0.0, 0.77, 0.77, 0.77]
 
 
 def _hostile(bus: BusClient) -> None:
@@ -35,6 +37,11 @@ def _hostile(bus: BusClient) -> None:
     bus.put("legs/1/command", DEEP)
     bus.put("legs/1/command", b'{"tick": 5, "stamp": 1e300, "leg": 1, "q": [0, 0, 0, 0]}')
     bus.put("legs/1/command", b'{"tick": 5, "stamp": 2e10, "leg": 1, "q": [0, 0, 0, 0]}')  # past MCAP's uint64 ns
+    # well-formed, on a tick the run is about to reach, but sent by a process of another run
+    soon = msgspec.json.decode(bus.samples["sim/clock"][-1], type=m.SimClock).tick + 5
+    for t in range(soon, soon + 5):
+        bus.session.put(bus.keys.key("legs/0/command"), encode(m.LegCommand(tick=t, stamp=t * 0.01, leg=0, q=STRAY_Q)),
+                        attachment=b"run=" + STRAY_RUN)
     made_up = encode(m.ControlCommand(direction="left", hold=86400.0))
     for i in range(MADE_UP):  # keys and command sources a sender makes up, each once
         bus.session.put(bus.keys.key(f"made/up/{i}"), b'{"x": 1}')
@@ -66,10 +73,12 @@ def test_a_tick_far_ahead_deep_nesting_and_huge_stamps_cost_nothing(tmp_path, mo
 
         assert bus.wait_for(lambda: "ahead of the run's clock" in reasons("sim"), timeout=10), reasons("sim")
         assert "ahead of the run's clock" in reasons("brain"), reasons("brain")
+        assert "from another run (an-earlier-run" in reasons("sim"), reasons("sim")
         recorder = reasons("recorder")
         for what in ("legs/0/command", "sim/joints"):
             assert f"{what}: tick {FAR_AHEAD} is ahead of the run's clock" in recorder, recorder
         assert "intruder/deep: nested too deeply" in recorder, recorder
+        assert "legs/0/command: from another run (an-earlier-run" in recorder, recorder
         assert "legs/1/command: Expected `object`, got `array`" in recorder, recorder
         assert "at $.stamp (value 1e300)" in recorder and "at $.stamp (value 20000000000.0)" in recorder, recorder
         assert [e.value for e in bus.logs("launcher") if e.event == "restart"] == [], "a process died"
@@ -86,6 +95,7 @@ def test_a_tick_far_ahead_deep_nesting_and_huge_stamps_cost_nothing(tmp_path, mo
             suffix = channel.topic.split("/", 2)[-1]
             if suffix in ticks:
                 ticks[suffix].append(msgspec.json.decode(message.data)["tick"])
+                assert msgspec.json.decode(message.data).get("q") != STRAY_Q, "another run's command was recorded"
             elif suffix == "recording/unlisted":
                 unlisted.add(msgspec.json.decode(message.data, type=m.UnlistedSample).key)
     sources = [c for c in channels if "/control/cmd/" in c]

@@ -29,6 +29,7 @@ from phasmid.shared.recording.segments import base_path
 from phasmid.shared.recording.visualization import SceneDeriver
 from phasmid.shared.runtime.bundle import Unpacker
 from phasmid.shared.runtime.process_args import parse_service_args
+from phasmid.shared.runtime.run_identity import foreign_run
 from phasmid.shared.runtime.service import Service
 from phasmid.shared.settings.config import config_to_json
 from phasmid.shared.settings.run_config import identity
@@ -101,6 +102,7 @@ def run(svc: Service, base: Path, command_line: str) -> int:
     last_flush = time.monotonic()
     last_sample = time.monotonic()
     clock_key = svc.keys.sim_clock
+    run_id = cfg.run.id
     unpacker = Unpacker(svc.keys, cfg.bus.max_payload)
     attached = False
     stop_by: float | None = None
@@ -111,6 +113,10 @@ def run(svc: Service, base: Path, command_line: str) -> int:
             sample = sub.try_recv()
             if sample is None:
                 break
+            got += 1
+            if (foreign := foreign_run(sample, run_id)) is not None:  # not this run's: never recorded as its own
+                svc.reject(str(sample.key_expr), foreign)
+                continue
             t0 = time.thread_time()  # CPU time: the recorder's work in the run's work share (benchmarks)
             receive_ns = time.time_ns()
             # a bundle's items each on their own channel, as if they had come one by one
@@ -118,7 +124,6 @@ def run(svc: Service, base: Path, command_line: str) -> int:
                 writer.add(key, data, receive_ns)
                 svc.sections.ticks += key == clock_key  # the recorder's ticks: the sim's
             svc.sections.add("recording", time.thread_time() - t0)
-            got += 1
         if got:
             last_sample = time.monotonic()
         else:

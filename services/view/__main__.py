@@ -16,6 +16,7 @@ import zenoh
 
 from phasmid.shared.runtime.bundle import Unpacker
 from phasmid.shared.runtime.process_args import parse_service_args
+from phasmid.shared.runtime.run_identity import foreign_run
 from phasmid.shared.runtime.service import Service
 from phasmid.shared.runtime.tick_horizon import horizon_of
 from phasmid.shared.world import robot as R
@@ -73,10 +74,13 @@ def run(svc: Service, host: str, port: int) -> int:
             svc.beat()
             got = 0
             while got < DRAIN_BATCH and (sample := sub.try_recv()) is not None:
+                got += 1
+                if (foreign := foreign_run(sample, svc.config.run.id)) is not None:
+                    svc.reject(str(sample.key_expr), foreign)
+                    continue
                 now_ns = time.time_ns()
                 for key, data in unpacker.expand(str(sample.key_expr), sample.payload.to_bytes(), svc.reject):
                     bridge.offer(key, data, now_ns)  # a bundle's items one by one
-                got += 1
             if not urdf_used and urdf.get("urdf"):
                 try:
                     bridge.set_urdf(urdf["urdf"].decode(), time.time_ns())  # type: ignore[union-attr]

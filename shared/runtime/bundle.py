@@ -28,6 +28,7 @@ import msgspec
 import zenoh
 
 from phasmid.shared.runtime.codec import Decoder, Rejection, encode
+from phasmid.shared.runtime.run_identity import foreign_run
 from phasmid.shared.schema import dataflow
 from phasmid.shared.schema import messages as m
 from phasmid.shared.schema.keys import Keys
@@ -127,10 +128,14 @@ class Unpacker:
 
 def deliver(sample: zenoh.Sample, unpacker: Unpacker, decoder_for: Callable[[str], Decoder | None],
             on_message: Callable[[str, Any], None], on_reject: Callable[[str, Rejection], None],
-            sections: Any = None) -> list[str]:
+            sections: Any = None, run_id: str = "") -> list[str]:
     """Decode the items of one bundle sample that ``decoder_for`` has a decoder for (None: not
-    wanted, left undecoded) and hand each message to ``on_message(key, msg)``, bad ones to
-    ``on_reject``; decoding time charged to ``sections`` as ``decode``. Returns the keys handed over."""
+    wanted, left undecoded) and hand each message to ``on_message(key, msg)``, bad ones (and a
+    bundle of another run than ``run_id``) to ``on_reject``; decoding time charged to
+    ``sections`` as ``decode``. Returns the keys handed over."""
+    if (foreign := foreign_run(sample, run_id)) is not None:
+        on_reject(str(sample.key_expr), foreign)
+        return []
     t0 = time.perf_counter()
     messages = []
     for key, raw in unpacker.items(sample.payload.to_bytes(), on_reject, str(sample.key_expr)):

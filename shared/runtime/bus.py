@@ -20,6 +20,7 @@ import zenoh
 
 from phasmid.shared.runtime import bundle
 from phasmid.shared.runtime.codec import Decoder, Rejection, encode
+from phasmid.shared.runtime.run_identity import foreign_run, run_attachment
 from phasmid.shared.runtime.timing import Sections
 from phasmid.shared.schema import messages as m
 from phasmid.shared.schema.keys import ROOT, Keys, keys_of
@@ -227,20 +228,22 @@ def encoding_for(key: str) -> zenoh.Encoding:
 
 
 class TypedPublisher:
-    """Publishes msgspec messages as JSON on one key (the encoding names the schema)."""
+    """Publishes msgspec messages as JSON on one key (the encoding names the schema), each
+    sample with the run's id attached (``run_id``, shared/runtime/bus.py ``foreign_run``)."""
 
-    def __init__(self, session: zenoh.Session, key: str) -> None:
+    def __init__(self, session: zenoh.Session, key: str, run_id: str = "") -> None:
         self.key = key
         self._pub = session.declare_publisher(
             key,
             encoding=encoding_for(key),
             congestion_control=zenoh.CongestionControl.BLOCK,
         )
+        self._attachment = run_attachment(run_id)
 
     def put(self, msg: Any) -> bytes:
         """Encode and publish; returns the bytes sent."""
         data = encode(msg)
-        self._pub.put(data)
+        self._pub.put(data, attachment=self._attachment)
         return data
 
     def wait_matched(self, timeout: float) -> bool:
@@ -254,7 +257,7 @@ class TypedPublisher:
 
     def put_bytes(self, data: bytes) -> None:
         """Publish already-encoded bytes (a re-send)."""
-        self._pub.put(data)
+        self._pub.put(data, attachment=self._attachment)
 
     def undeclare(self) -> None:
         self._pub.undeclare()
@@ -280,7 +283,7 @@ def keep_thread_state() -> None:
 
 def subscribe(session: zenoh.Session, key: str, t: type[T], on_message: Callable[[str, T], None],
               on_reject: RejectFn, max_payload: int, sections: Sections | None = None,
-              bundles: bool = True) -> list[zenoh.Subscriber]:
+              bundles: bool = True, run_id: str = "") -> list[zenoh.Subscriber]:
     """Subscribe to ``key`` (may be a wildcard); valid messages go to ``on_message(key, msg)``
     (decoding time charged to ``sections`` as ``decode``), whether they come as samples of their
     own or (``bundles``) inside the bundles of the nodes that publish them (shared/runtime/bundle.py).
@@ -289,7 +292,7 @@ def subscribe(session: zenoh.Session, key: str, t: type[T], on_message: Callable
 
     def callback(sample: zenoh.Sample) -> None:
         keep_thread_state()
-        deliver(sample, decoder, on_message, on_reject, sections)
+        deliver(sample, decoder, on_message, on_reject, sections, run_id)
 
     subs = [session.declare_subscriber(key, zenoh.handlers.Callback(callback, indirect=False))]
     keys = keys_of(key)
@@ -299,14 +302,14 @@ def subscribe(session: zenoh.Session, key: str, t: type[T], on_message: Callable
         def decoder_for(item_key: str) -> Decoder | None:
             return decoder if wanted.intersects(zenoh.KeyExpr(item_key)) else None
 
-        subs += [subscribe_bundles(session, keys, c, decoder_for, on_message, on_reject, max_payload, sections)
+        subs += [subscribe_bundles(session, keys, c, decoder_for, on_message, on_reject, max_payload, sections, run_id)
                  for c in bundle.carriers(keys, key)]
     return subs
 
 
 def subscribe_bundles(session: zenoh.Session, keys: Keys, key_expr: str, decoder_for: Callable[[str], Decoder | None],
                       on_message: Callable[[str, Any], None], on_reject: RejectFn, max_payload: int,
-                      sections: Sections | None = None) -> zenoh.Subscriber:
+                      sections: Sections | None = None, run_id: str = "") -> zenoh.Subscriber:
     """Subscribe to bundles on ``key_expr``: each item ``decoder_for`` has a decoder for goes, decoded,
     to ``on_message(item key, msg)``; the others are not decoded."""
     unpacker = bundle.Unpacker(keys, max_payload)
@@ -314,7 +317,7 @@ def subscribe_bundles(session: zenoh.Session, keys: Keys, key_expr: str, decoder
     def on_bundle(sample: zenoh.Sample) -> None:
         keep_thread_state()
         if not is_nudge(sample):
-            bundle.deliver(sample, unpacker, decoder_for, on_message, on_reject, sections)
+            bundle.deliver(sample, unpacker, decoder_for, on_message, on_reject, sections, run_id)
 
     return session.declare_subscriber(key_expr, zenoh.handlers.Callback(on_bundle, indirect=False))
 
@@ -329,12 +332,16 @@ def is_nudge(sample: zenoh.Sample) -> bool:
 
 
 def deliver(sample: zenoh.Sample, decoder: Decoder, on_message: Callable[[str, Any], None], on_reject: RejectFn,
-            sections: Sections | None = None) -> None:
-    """Decode one sample: the message to ``on_message(key, msg)``, bad input to ``on_reject``
-    (decoding time charged to ``sections`` as ``decode``); an inbox's nudge is skipped."""
+            sections: Sections | None = None, run_id: str = "") -> None:
+    """Decode one sample: the message to ``on_message(key, msg)``, bad input and a sample of
+    another run than ``run_id`` to ``on_reject`` (decoding time charged to ``sections`` as
+    ``decode``); an inbox's nudge is skipped."""
     if is_nudge(sample):
         return
     k = str(sample.key_expr)
+    if (foreign := foreign_run(sample, run_id)) is not None:
+        on_reject(k, foreign)
+        return
     t0 = time.perf_counter()
     msg, rejection = decoder.decode(sample.payload.to_bytes())
     if sections is not None:

@@ -116,13 +116,13 @@ class Inbox:
             return
         channel = self._channels[index]
         if channel.decoder is not None:
-            deliver(sample, channel.decoder, self._on_message, self.svc.reject, self.svc.sections)
+            deliver(sample, channel.decoder, self._on_message, self.svc.reject, self.svc.sections, self.svc.config.run.id)
             key = str(sample.key_expr)
             if key in self._channel_of:  # an input of this inbox (a wildcard also brings others' keys)
                 self._channel_of[key] = index
         else:
             for key in bundle.deliver(sample, self._unpacker, channel.items.get, self._on_message, self.svc.reject,
-                                      self.svc.sections):
+                                      self.svc.sections, self.svc.config.run.id):
                 self._channel_of[key] = index
 
     def _watch(self) -> None:

@@ -83,7 +83,7 @@ class Service:
             signal.signal(signal.SIGINT, self._on_signal)
             signal.signal(signal.SIGTERM, self._on_signal)
         self._session = open_session(self.config.bus)
-        self._log_pub = TypedPublisher(self._session, self.keys.log(self.name))
+        self._log_pub = TypedPublisher(self._session, self.keys.log(self.name), self.config.run.id)
         self._declared.append(self._session.declare_queryable(self.keys.status(self.name), self._on_status_query))
         return self
 
@@ -155,7 +155,7 @@ class Service:
 
     def publisher(self, key: str) -> TypedPublisher:
         """A JSON publisher on ``key``."""
-        pub = TypedPublisher(self.session, key)
+        pub = TypedPublisher(self.session, key, self.config.run.id)
         self._declared.append(pub)
         return pub
 
@@ -163,7 +163,7 @@ class Service:
         """A validating subscriber (of the key's own samples and, with ``bundles``, of the bundles
         that carry it); bad input is logged, and errors in ``on_message`` too."""
         self._declared += subscribe(self.session, key, t, self.guarded(on_message), self.reject,
-                                    self.config.bus.max_payload, self.sections, bundles)
+                                    self.config.bus.max_payload, self.sections, bundles, self.config.run.id)
 
     def subscribe_bundles(self, key_expr: str, types: dict[str, type], on_message: Callable[[str, Any], None]) -> None:
         """A subscriber of bundles on ``key_expr`` that hands over the items on the keys of ``types``
@@ -171,7 +171,7 @@ class Service:
         decoders = {k: Decoder(t, self.config.bus.max_payload) for k, t in types.items()}
         self._declared.append(subscribe_bundles(self.session, self.keys, key_expr, decoders.get,
                                                 self.guarded(on_message), self.reject, self.config.bus.max_payload,
-                                                self.sections))
+                                                self.sections, self.config.run.id))
 
     def guarded(self, on_message: Callable[[str, T], None]) -> Callable[[str, T], None]:
         """``on_message`` with its errors logged as ``handler_failed`` instead of raised."""
