@@ -101,8 +101,8 @@ def bench_latency(tmp: Path, mode: str, n: int = 2000) -> dict:
             "one_way_p99_us": round(rtts[int(0.99 * len(rtts))] / 2 * 1e6, 1), "samples": n}
 
 
-def bench_recorder_write(n: int = 60_000) -> dict:
-    """Recorder write path in-process: validate + dedupe + MCAP (zstd) per message."""
+def _recorded_messages(n: int) -> list[tuple[str, bytes]]:
+    """``n`` encoded messages of a walking run's mix (clock, joints, contacts, six commands, state per tick)."""
     msgs = []
     for tick in range(n // 10):
         stamp = tick * 0.01
@@ -116,17 +116,44 @@ def bench_recorder_write(n: int = 60_000) -> dict:
             msgs.append((f"legs/{i}/command", m.LegCommand(tick=tick, stamp=stamp, leg=i, q=list(R.STANDING_POSE))))
         msgs.append(("patterns/state", m.PatternState(tick=tick, stamp=stamp, active="cpg", walking=True,
                                                       patterns={"cpg": m.BehaviourTrace(1, 1, 0.5)})))
-    encoded = [(f"phasmid/lauron/{k}", msgspec.json.encode(v)) for k, v in msgs]
+    return [(f"phasmid/lauron/{k}", msgspec.json.encode(v)) for k, v in msgs]
+
+
+def _write(encoded: list[tuple[str, bytes]], compression: str) -> tuple[float, int]:
+    """(s of CPU to record ``encoded``, bytes written) with that chunk compression."""
     buf = io.BytesIO()
-    rec = Recording(buf, "lauron")
-    t0 = time.perf_counter()
+    rec = Recording(buf, "lauron", compression=compression)
+    t0 = time.thread_time()
     for i, (k, data) in enumerate(encoded):
         rec.add(k, data, i)
         if i % 5000 == 0:
             rec.flush()
     rec.finish()
-    dt = time.perf_counter() - t0
-    return {"messages_per_s": round(len(encoded) / dt), "messages": len(encoded), "bytes": buf.tell()}
+    return time.thread_time() - t0, buf.tell()
+
+
+def bench_recorder_write(n: int = 60_000) -> dict:
+    """Recorder write path in-process: validate + dedupe + MCAP (zstd) per message."""
+    encoded = _recorded_messages(n)
+    dt, size = _write(encoded, "zstd")
+    return {"messages_per_s": round(len(encoded) / dt), "messages": len(encoded), "bytes": size}
+
+
+def bench_recorder_compression(n: int = 60_000, rounds: int = 3) -> dict:
+    """Recorder write path in-process with each chunk compression (recorder.compression), alternated
+    round by round in one process: CPU µs per message and bytes per message, ratios to none."""
+    encoded = _recorded_messages(n)
+    cpu: dict[str, list[float]] = {c: [] for c in ("none", "lz4", "zstd")}
+    size: dict[str, int] = {}
+    for _ in range(rounds):
+        for c in cpu:
+            dt, size[c] = _write(encoded, c)
+            cpu[c].append(dt)
+    us = {c: statistics.median(v) / len(encoded) * 1e6 for c, v in cpu.items()}
+    return {"messages": len(encoded), **{f"{c}_us_per_msg": round(us[c], 2) for c in cpu},
+            **{f"{c}_bytes_per_msg": round(size[c] / len(encoded), 1) for c in cpu},
+            "zstd_cpu_vs_none": round(us["zstd"] / us["none"], 2), "zstd_size_vs_none": round(size["zstd"] / size["none"], 3),
+            "lz4_cpu_vs_none": round(us["lz4"] / us["none"], 2), "lz4_size_vs_none": round(size["lz4"] / size["none"], 3)}
 
 
 def bench_recorder_bus(tmp: Path, n: int = 30_000) -> dict:
@@ -760,7 +787,8 @@ def bench_eval_30min(tmp: Path) -> dict:
 BENCH_FUNCTIONS: dict[str, Callable[..., dict]] = {
     "stand_loop_camera": bench_stand_loop, "stand_loop_no_camera": bench_stand_loop,
     "zenoh_latency_peer": bench_latency, "zenoh_latency_client": bench_latency,
-    "recorder_write": bench_recorder_write, "recorder_bus": bench_recorder_bus, "motor_network": bench_motor_network,
+    "recorder_write": bench_recorder_write, "recorder_compression": bench_recorder_compression,
+    "recorder_bus": bench_recorder_bus, "motor_network": bench_motor_network,
     "wakeup": bench_wakeup, "walking_loop_camera": bench_walking_loop, "walking_loop_no_camera": bench_walking_loop,
     "walking_loop_latency_hold": bench_walking_latency_hold, "walking_loop_bus_modes": bench_walking_bus_modes,
     "startup": bench_startup, "forward_end_to_end": bench_forward_end_to_end, "recorder_viz": bench_recorder_viz,
@@ -783,6 +811,7 @@ def main() -> int:
         "zenoh_latency_peer": lambda: bench_latency(tmp / "lat_peer", "peer"),
         "zenoh_latency_client": lambda: bench_latency(tmp / "lat_client", "client"),
         "recorder_write": bench_recorder_write,
+        "recorder_compression": bench_recorder_compression,
         "recorder_bus": lambda: bench_recorder_bus(tmp / "rec_bus"),
         "motor_network": bench_motor_network,
         "wakeup": bench_wakeup,

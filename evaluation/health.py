@@ -60,7 +60,12 @@ class HealthBuilder:
             if report and ch.topic in report.get("channels", {}):
                 c = report["channels"][ch.topic]
                 row.update(missing_ticks=c["missing_ticks"], duplicates=c["duplicates"], rejected=c["rejected"])
+            if report:
+                row["lost"] = report["lost"].get(ch.topic, 0)
             channels[suffix] = row
+        for key, n in sorted((report or {}).get("lost", {}).items()):  # lost entirely: no channel of its own
+            if key not in {ch.topic for ch in rec.channels.values()}:
+                channels[key.split("/", 2)[-1]] = {"count": 0, "schema": "", "lost": n}
         out: dict[str, Any] = {"channels": channels, "stalls": self.stalls, "rejected_inputs": self.rejected,
                                "errors": self.errors, "recorder_report": report is not None}
         out["mode"] = rec.run_config().get("time", {}).get("mode", "unknown")
@@ -90,12 +95,15 @@ def recorder_report(rec: Recording) -> dict[str, Any] | None:
     if not reports:
         return None
     channels: dict[str, dict[str, int]] = {}
+    lost: dict[str, int] = {}  # per key, what a full or failing disk cost (rosbag2's lost messages)
     for r in reports:
         for topic, c in r.get("channels", {}).items():
             row = channels.setdefault(topic, {"missing_ticks": 0, "duplicates": 0, "rejected": 0})
             for k in row:
                 row[k] += c.get(k, 0)
-    return {"messages": sum(r.get("messages", 0) for r in reports), "channels": channels}
+        for key, n in r.get("lost", {}).items():
+            lost[key] = lost.get(key, 0) + n
+    return {"messages": sum(r.get("messages", 0) for r in reports), "channels": channels, "lost": lost}
 
 
 def segment_rows(rec: Recording) -> list[dict[str, Any]]:

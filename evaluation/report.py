@@ -197,8 +197,9 @@ def report_html(ev: Evaluation) -> str:
     parts.append("<h2>Recording health</h2>")
     h = ev.health
     parts.append(_table([[k, v.get("count"), v.get("missing_ticks", "-"), v.get("duplicates", "-"), v.get("rejected", "-"),
-                          v.get("schema")] for k, v in h["channels"].items()],
-                        ["channel", "messages", "missing ticks", "duplicates dropped", "rejected", "schema"]))
+                          v.get("lost", "-"), v.get("schema")] for k, v in h["channels"].items()],
+                        ["channel", "messages", "missing ticks", "duplicates dropped", "rejected",
+                         "lost (disk)", "schema"]))
     parts.append(_table([["mode", h.get("mode")], ["real-time factor", h.get("real_time_factor", "n/a")],
                          ["lockstep stalls", len(h["stalls"])], ["rejected inputs (log events)", h["rejected_inputs"]],
                          ["errors", len(h["errors"])]], ["", ""]))

@@ -204,7 +204,7 @@ def test_bad_leg_commands_are_logged_with_key_path_and_value_and_cost_nothing_el
 
 
 def test_world_queryable_adds_lists_removes_and_rejects_bad_requests(procs):
-    procs.start("sim", "phasmid.services.sim", overrides=(*NO_CAMERA, "time.mode=realtime"))
+    procs.start("sim", "phasmid.services.sim", overrides=(*NO_CAMERA, "time.mode=realtime", "sim.max_objects=2"))
     procs.wait_alive("sim")
     bus = BusClient(procs.config())
     try:
@@ -217,7 +217,13 @@ def test_world_queryable_adds_lists_removes_and_rejects_bad_requests(procs):
         assert not bad.ok and "explode" in bad.error
         assert bus.wait_for(lambda: any(w.startswith(b'{"tick"') and b"added crate" in w
                                         for w in bus.samples.get("sim/world", [])))
-        gone = msgspec.json.decode(bus.query("sim/world", '{"op": "remove", "name": "crate"}')[0], type=m.WorldReply)
+        for name in ("second", "third"):  # the world holds at most sim.max_objects
+            box["object"]["name"] = name
+            added = msgspec.json.decode(bus.query("sim/world", json.dumps(box))[0], type=m.WorldReply)
+        assert not added.ok and "the most it may (sim.max_objects)" in added.error
+        for name in ("crate", "second"):
+            gone = msgspec.json.decode(bus.query("sim/world", json.dumps({"op": "remove", "name": name}))[0],
+                                       type=m.WorldReply)
         assert gone.ok and gone.objects == []
         assert any(e.event == "rejected_input" for e in bus.logs("sim"))
         assert bus.last("sim/clock", m.SimClock).mode == "realtime"

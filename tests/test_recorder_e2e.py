@@ -16,6 +16,7 @@ from bus_client import BusClient
 from conftest import assert_nothing_left, body_x, command_forward, free_port, phasmid_up, pid_of, stop_up
 from mcap.reader import make_reader
 
+from phasmid.evaluation.health import health
 from phasmid.evaluation.reader import Recording, RecordingError
 from phasmid.shared.recording.segments import segment_path
 from phasmid.shared.schema import messages as m
@@ -169,3 +170,6 @@ def test_a_full_disk_pauses_the_recording_the_robot_walks_on_and_it_resumes_when
         report = json.loads(rec.metadata()["recording_report"]["json"])
         assert rec.channels["sim/pose"].count > 10
     assert sum(report["lost"].values()) > 0 and any(k.endswith("sim/pose") for k in report["lost"]), report["lost"]
+    with Recording(resumed) as rec:  # the health table counts them per channel
+        table = health(rec)["channels"]
+    assert table["sim/pose"]["lost"] == sum(n for k, n in report["lost"].items() if k.endswith("/sim/pose")) > 0

@@ -107,6 +107,13 @@ def test_pairing_joins_joints_and_pose_of_one_tick_in_either_order_and_forgets_s
     assert pair.pose(pose(7)) is None  # its joints were dropped as stale
 
 
+def test_pairing_keeps_a_bounded_number_of_halves_when_ticks_keep_decreasing():
+    pair = V.TickPairing()
+    for t in range(10_000, 0, -1):  # each older than the last: none is ever "stale"
+        pair.joints(joints(t))
+    assert len(pair._joints) <= 2 * V.PAIRING_WINDOW
+
+
 def test_world_objects_become_primitives_of_their_shape_and_size_replacing_the_previous_scene():
     world = m.WorldState(tick=0, stamp=0.0, ground_friction=1.0, objects=[
         m.WorldObject(name="box", shape="box", size=[0.1, 0.2, 0.3], position=[1, 0, 0.15]),

@@ -72,7 +72,7 @@ class WorldRequests:
                 if r.op == "add":
                     if r.object is None:
                         raise ValueError("op 'add' needs an object")
-                    sim.scene.add(r.object)
+                    sim.scene.add(r.object, self.ctx.config.sim.max_objects)
                     changed = f"added {r.object.name}"
                 elif r.op == "remove":
                     sim.scene.remove(r.name)

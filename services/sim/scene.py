@@ -61,10 +61,13 @@ class Scene:
         """The static objects now in the world, in the order they were added."""
         return [o for o, _ in self._objects.values()]
 
-    def add(self, obj: WorldObject) -> None:
-        """Add a static object; raises ValueError if its name is taken."""
+    def add(self, obj: WorldObject, max_objects: int | None = None) -> None:
+        """Add a static object; raises ValueError if its name is taken or the world holds
+        ``max_objects`` already."""
         if obj.name in self._objects or obj.name == "ground":
             raise ValueError(f"an object named {obj.name!r} exists already")
+        if max_objects is not None and len(self._objects) >= max_objects:
+            raise ValueError(f"the world holds {len(self._objects)} objects, the most it may (sim.max_objects)")
         b = self.scene.create_actor_builder()
         sx, sy, sz = obj.size
         mat = self.material

@@ -332,6 +332,8 @@ class TickPairing:
         for d in (self._joints, self._poses):
             for t in [t for t in d if t < tick - PAIRING_WINDOW]:
                 del d[t]
+            while len(d) > 2 * PAIRING_WINDOW:  # ticks that keep decreasing are never "old": the first in go
+                del d[next(iter(d))]
 
     def _offer(self, msg: Any, mine: dict[int, Any], theirs: dict[int, Any]) -> Any | None:
         """Keep ``msg`` until its tick's other half comes; that half when it is already here."""

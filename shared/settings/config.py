@@ -144,6 +144,9 @@ class SimConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     # standing pose until commands come again (a lost link must not freeze a leg mid-swing).
     # 0.5 s: commands lagged up to 0.3 s here with a sweep of runs beside a realtime walk.
     stale_command_after: PositiveFloat = 0.5
+    # Objects a world may hold at once (sim/world add): each is an actor in every physics step, so
+    # a sender adding without end would slow the run and grow the sim. The shipped worlds have <= 6.
+    max_objects: Annotated[int, Meta(ge=1)] = 64
 
 
 class RecorderConfig(Struct, kw_only=True, forbid_unknown_fields=True):
