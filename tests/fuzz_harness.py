@@ -20,6 +20,7 @@ import argparse
 import contextlib
 import json
 import os
+import random
 import signal
 import subprocess
 import sys
@@ -112,32 +113,48 @@ class Corpus:
 
 # --- payloads -------------------------------------------------------------------------------
 
-JSON_LEAVES = st.one_of(st.none(), st.booleans(), st.integers(-(2**70), 2**70),
-                        st.floats(allow_nan=False, allow_infinity=False), st.text(max_size=30))
-JSON_VALUES = st.recursive(JSON_LEAVES, lambda inner: st.one_of(st.lists(inner, max_size=5),
-                                                               st.dictionaries(st.text(max_size=10), inner, max_size=5)),
-                           max_leaves=20)
 HUGE = st.sampled_from([10**30, -(10**30), 2**64, 1e308, -1e308, 1.8e10, 1e300, 5e-324, MAX_TICK + 1])
 NON_FINITE = st.sampled_from([b"NaN", b"Infinity", b"-Infinity", b"1e400", b"-1e400"])
 
 
-PLAN = st.fixed_dictionaries({
-    "kind": st.sampled_from(KINDS),
-    "target": st.integers(0, 2**20),  # an index into the keys, taken modulo their number
-    "blob": st.binary(max_size=512),
-    "value": JSON_VALUES,
-    "depth": st.integers(200, 5000),
-    "flag": st.booleans(),
-    "name": st.lists(st.from_regex(r"[a-z0-9_]{1,12}", fullmatch=True), min_size=1, max_size=4),
-    "path": st.integers(0, 2**20),
-    "huge": HUGE,
-    "non_finite": NON_FINITE,
-    "old_by": st.integers(0, 1000),
-    "far_tick": st.integers(UNREACHABLE_TICK, MAX_TICK),
-    "bundle_key": st.integers(0, 2**20),
-    "items": st.lists(st.tuples(st.integers(0, 2**20), st.booleans(), JSON_VALUES), min_size=1, max_size=6),
-    "bundle_tick": st.one_of(st.sampled_from(["old", "unreachable"]), st.integers(-5, 2**70)),
-})
+def _plan(kind: str, **fields: st.SearchStrategy) -> st.SearchStrategy[dict[str, Any]]:
+    """What one payload of ``kind`` is drawn from: only the fields that kind uses (drawing the
+    others too made generation the fuzzer's bottleneck beside a lockstep run)."""
+    return st.fixed_dictionaries({"kind": st.just(kind), "target": st.integers(0, 2**20), **fields})
+
+
+PATH = st.integers(0, 2**20)  # a leaf of the real message, taken modulo their number
+CONTENT = st.integers(0, 2**64 - 1)  # seeds the bulky content (JSON values, bytes): drawing those with
+# Hypothesis itself cost ~1.3 ms a payload, five times what a lockstep run left the fuzzer
+PLAN = st.one_of(
+    _plan("garbage", content=CONTENT),
+    _plan("json", content=CONTENT),
+    _plan("deep", depth=st.integers(200, 5000), flag=st.booleans()),
+    _plan("wrong_type", path=PATH, content=CONTENT),
+    _plan("extreme", path=PATH, huge=HUGE),
+    _plan("non_finite", path=PATH, non_finite=NON_FINITE),
+    _plan("old_tick", old_by=st.integers(0, 1000)),
+    _plan("unreachable_tick", far_tick=st.integers(UNREACHABLE_TICK, MAX_TICK)),
+    _plan("duplicate"),
+    _plan("bundle_mixed", bundle_key=st.integers(0, 2**20), old_by=st.integers(0, 1000), content=CONTENT,
+          bundle_tick=st.one_of(st.sampled_from(["old", "unreachable"]), st.integers(-5, 2**70))),
+    _plan("unknown_key", content=CONTENT),
+    _plan("query", content=CONTENT, flag=st.booleans()),
+)
+
+EXTREMES = [None, True, False, 0, -1, 2**63, -(2**63), 10**30, 1e308, -1e308, 5e-324, "", "\u0000", "x" * 300]
+
+
+def json_value(rng: random.Random, depth: int = 0) -> Any:
+    """A random JSON value (nested at most 4 deep), extremes among its leaves."""
+    roll = rng.random()
+    if depth < 4 and roll < 0.25:
+        return [json_value(rng, depth + 1) for _ in range(rng.randrange(6))]
+    if depth < 4 and roll < 0.45:
+        return {"".join(rng.choices("abctikq_", k=rng.randrange(1, 8))): json_value(rng, depth + 1)
+                for _ in range(rng.randrange(6))}
+    return rng.choice([rng.choice(EXTREMES), rng.randint(-(2**40), 2**40), rng.uniform(-1e6, 1e6),
+                       "".join(rng.choices("abc xyz/{}[]\"", k=rng.randrange(12)))])
 
 
 def _pick(options: list | tuple, index: int) -> Any:
@@ -186,7 +203,8 @@ def _spoiled(data: bytes) -> bytes:
     return b"[" + data + b"]"
 
 
-BATCH = 2000  # examples per Hypothesis run
+BATCH = 2000  # payloads per Hypothesis run
+PER_EXAMPLE = 25  # payloads per Hypothesis example: its own cost per example (~0.7 ms) shared
 
 
 class _RunOver(Exception):
@@ -246,26 +264,28 @@ class Fuzzer:
         kind = plan["kind"]
         suffix = _pick(self.targets, plan["target"])
         real = self.corpus.real(suffix)
+        rng = random.Random(plan.get("content", 0))
         if kind == "garbage":
-            data = plan["blob"]
+            data = rng.randbytes(rng.randrange(513))
         elif kind == "json":
-            data = json.dumps(plan["value"]).encode()
+            data = json.dumps(json_value(rng)).encode()
         elif kind == "deep":
             depth = plan["depth"]
             data = b'{"a":' * depth + b"1" + b"}" * depth if plan["flag"] else b"[" * depth
         elif kind == "unknown_key":
-            suffix = "fuzz/" + "/".join(plan["name"])
-            data = json.dumps(plan["value"]).encode()
+            suffix = "fuzz/" + "/".join("".join(rng.choices("abcdefgh0123_", k=rng.randrange(1, 12)))
+                                        for _ in range(rng.randrange(1, 5)))
+            data = json.dumps(json_value(rng)).encode()
         elif kind == "query":
             suffix = _pick(QUERIED, plan["target"])
-            data = plan["blob"] if plan["flag"] else json.dumps(plan["value"]).encode()
+            data = rng.randbytes(rng.randrange(257)) if plan["flag"] else json.dumps(json_value(rng)).encode()
         elif kind == "bundle_mixed":
             self._bundle(plan)
             return
-        elif real is None:
-            data = b"{" + plan["blob"][:64]
+        elif real is None:  # nothing real seen on this key yet: a broken object instead
+            data = b'{"tick": ' + kind.encode()
         else:
-            data = self._mutated(plan, kind, real)
+            data = self._mutated(plan, kind, real, rng)
         if kind != "query" and _accepted(suffix, data, self.corpus):
             data = _spoiled(data)
         self._put(suffix, data, kind)
@@ -275,7 +295,7 @@ class Fuzzer:
             return UNREACHABLE_TICK  # nothing is old yet
         return max(0, self.corpus.newest_tick - OLD_BY - plan["old_by"])
 
-    def _mutated(self, plan: dict[str, Any], kind: str, real: bytes) -> bytes:
+    def _mutated(self, plan: dict[str, Any], kind: str, real: bytes, rng: random.Random) -> bytes:
         value = json.loads(real)
         if kind == "duplicate":
             return real  # the real bytes again (later: an old tick, or the same copy)
@@ -286,15 +306,16 @@ class Fuzzer:
         if kind == "non_finite":
             marker = "__fuzz_non_finite__"
             return json.dumps(_set(value, path, marker)).encode().replace(f'"{marker}"'.encode(), plan["non_finite"])
-        new = plan["huge"] if kind == "extreme" else plan["value"]
+        new = plan["huge"] if kind == "extreme" else json_value(rng)
         return json.dumps(_set(value, path, new)).encode()
 
     def _bundle(self, plan: dict[str, Any]) -> None:
         keys = [*sorted(self.corpus.bundle_keys), "bundle/fuzz/legs-motor", "bundle/fuzz/sim"]
         suffix = _pick(keys, plan["bundle_key"])
         items: dict[str, Any] = {}
-        for index, good, junk in plan["items"]:
-            item = _pick(self.targets, index)
+        rng = random.Random(plan["content"])
+        for _ in range(rng.randrange(1, 7)):
+            item, good, junk = rng.choice(self.targets), rng.random() < 0.5, json_value(rng)
             real = self.corpus.real(item)
             if real is not None and good:  # a good item: real, with an old tick
                 value = json.loads(real)
@@ -318,7 +339,7 @@ class Fuzzer:
         while done < count and not until.is_set():
             n = min(BATCH, count - done)
             with contextlib.suppress(_RunOver):
-                self._batch(n, seed_value * 1_000_003 + batch, until)
+                self._batch(-(-n // PER_EXAMPLE), seed_value * 1_000_003 + batch, until)
             done += n
             batch += 1
         return self.sent
@@ -329,11 +350,12 @@ class Fuzzer:
         @seed(seed_value)
         @settings(max_examples=count, database=None, phases=[Phase.generate], deadline=None,
                   suppress_health_check=list(HealthCheck), report_multiple_bugs=False)
-        @given(PLAN)
-        def send(plan: dict[str, Any]) -> None:
-            if until.is_set():
-                raise _RunOver
-            self.one(plan)
+        @given(st.lists(PLAN, min_size=PER_EXAMPLE, max_size=PER_EXAMPLE))
+        def send(plans: list[dict[str, Any]]) -> None:
+            for plan in plans:
+                if until.is_set():
+                    raise _RunOver
+                self.one(plan)
 
         send()
 
@@ -490,11 +512,14 @@ def lockstep_run(run_dir: Path, seed_value: int, duration: float, port: int) -> 
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
-def _finished(run_dir: Path, output: str) -> bool:
-    """Whether ``phasmid run`` ran all its ticks and judged them (its verdict, pass or fail, is
-    about the walk, not about the run)."""
+def _finished(run_dir: Path, output: str, stopped: bool = False) -> bool:
+    """Whether ``phasmid run`` ran all its ticks (or, ``stopped``: until the fuzzer stopped it
+    with SIGINT) and judged them; its verdict, pass or fail, is about the walk, not the run."""
     metrics = run_dir / "metrics.json"
-    return metrics.exists() and json.loads(metrics.read_text()).get("stopped_by") is None and "verdict:" in output
+    if not metrics.exists():
+        return False
+    by = json.loads(metrics.read_text()).get("stopped_by")
+    return (by == "SIGINT" if stopped else by is None) and "verdict:" in output
 
 
 def fuzz_lockstep(work: Path, count: int, seed_value: int = 3, duration: float = 4.0, rate: float = 1500.0,
@@ -534,6 +559,9 @@ def fuzz_lockstep(work: Path, count: int, seed_value: int = 3, duration: float =
             sent = fuzzer.run(count, seed_value, ended)
             growth = memory.growth(names)
             fuzzer.close()
+            stopped = not ended.is_set()
+            if stopped:  # every payload sent: the rest of the run would prove nothing more
+                run.send_signal(signal.SIGINT)
             ended.wait(900)
             status.close()
             corpus.close()
@@ -546,13 +574,14 @@ def fuzz_lockstep(work: Path, count: int, seed_value: int = 3, duration: float =
                 run.kill()
     reader.join(timeout=5)
     text = "".join(output)
-    finished = _finished(work / "fuzzed", text)
+    finished = _finished(work / "fuzzed", text, stopped)
     fuzzed = sim_joints(work / "fuzzed") if finished else []
     wedged = int(not finished and "stalled" in text)
     crashed = int(not finished and not wedged)
     return Verdict("lockstep", sent, status.rejected(), crashed, wedged, growth,
-                   identical=bool(fuzzed) and fuzzed == reference,
-                   detail=f"{len(fuzzed)} sim/joints payloads against {len(reference)}; run exit {run.returncode}"
+                   identical=bool(fuzzed) and fuzzed == reference[:len(fuzzed)],
+                   detail=f"{len(fuzzed)} sim/joints payloads, the first of {len(reference)} unfuzzed"
+                   f"{' (stopped once every payload was sent)' if stopped else ''}; run exit {run.returncode}"
                    + ("" if finished else "\n" + text[-3000:]))
 
 
@@ -648,8 +677,9 @@ def main(argv: list[str] | None = None) -> int:
     work.mkdir(parents=True, exist_ok=True)
     lock_n = a.payloads * 3 // 5
     rate = 1500.0
-    # simulated s enough for the payloads at the fuzzer's rate: lockstep runs up to ~2.4x realtime here
-    duration = max(4.0, lock_n / rate * 2.5)
+    # simulated s enough for the payloads (the fuzzer stops the run once it has sent them): a
+    # fuzzed run went 1.3x realtime here, and the fuzzer got ~1,000 a s beside it
+    duration = max(20.0, lock_n / 400)
     verdicts = [fuzz_lockstep(work, lock_n, a.seed, duration=duration, rate=rate),
                 fuzz_realtime(work, a.payloads - lock_n, a.seed)]
     (work / "fuzz.json").write_text(json.dumps([v.as_dict() for v in verdicts], indent=2))
