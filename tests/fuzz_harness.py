@@ -484,7 +484,10 @@ def _names(pids: list[int]) -> dict[int, str]:
             cmd = (Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0"))
         except OSError:
             continue
-        name = cmd[cmd.index(b"--name") + 1].decode() if b"--name" in cmd else Path(cmd[2].decode()).name
+        if b"--name" in cmd:
+            name = cmd[cmd.index(b"--name") + 1].decode()
+        else:  # the launcher and the router: the module they run
+            name = cmd[cmd.index(b"-m") + 1].decode().rsplit(".", 1)[-1] if b"-m" in cmd else str(pid)
         out[pid] = name
     return out
 
