@@ -30,12 +30,12 @@ from phasmid.shared.settings.config import Config, config_to_json
 from phasmid.shared.settings.run_config import config_digest, serve
 
 from .cpu_latency import CpuLatencyHold
+from .router import READY_LINE as ROUTER_READY_LINE
 from .supervision import RestartBudget, Watchdog
 
 _PR_SET_PDEATHSIG = 1
 LOG_TAIL_LINES = 15
 ROUTER_LISTEN_WITHIN = 10.0  # s for a (re)started router to accept connections
-ROUTER_READY_LINE = "router listening on"  # what cli/router.py prints once its listeners are bound
 RECONNECT_SETTLE = 1.0  # s after reconnecting for the others' subscriptions to reach the new router
 CPU_SAMPLE_EVERY = 0.5  # s between readings of the children's CPU time while waiting
 # s between readings of their memory (and once at the stop): walking a process's page tables
@@ -144,7 +144,7 @@ class LaunchLog:
         self._event("error", "hung", f"{name} hung: {why}; killed", name)
 
     def restart(self, name: str, rc: int, n: int) -> None:
-
+        """A process exited and was started again (its ``n``-th restart)."""
         if name == "router" and self.session is not None:
             # this session and the recorder's reconnect on their own: give them that time, or
             # the event goes to a router nobody listens through yet

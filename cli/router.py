@@ -14,6 +14,8 @@ import threading
 from phasmid.shared.runtime.bus import open_session
 from phasmid.shared.runtime.process_args import parse_service_args
 
+READY_LINE = "router listening on"  # printed once its listeners are bound (the launcher waits for it)
+
 
 def main(argv: list[str] | None = None) -> int:
     def extra(p):
@@ -29,7 +31,7 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     with open_session(bus, mode="router"):
-        print(f"router listening on {', '.join(bus.connect)}", flush=True)
+        print(f"{READY_LINE} {', '.join(bus.connect)}", flush=True)
         stop.wait()
     return 0
 
