@@ -27,6 +27,7 @@ from phasmid.shared.settings.experiment import Bound
 
 from . import figures as F
 from .health import HealthBuilder, control_dt
+from .metric_catalogue import grouped
 from .metrics import SeriesBuilder, compute_series, judge
 from .reader import Recording, RecordingError
 from .rundata import RunData, RunDataBuilder, spike_thinning
@@ -171,8 +172,6 @@ def report_html(ev: Evaluation) -> str:
         parts.append(f"<h2>Criteria: {verdict}</h2>")
         parts.append(_table([[c["metric"], c["value"] if c["value"] is not None else "missing", c["bound"],
                               "pass" if c["pass"] else "FAIL"] for c in ev.criteria], ["metric", "value", "bound", "verdict"]))
-    parts.append("<h2>Metrics</h2>")
-    parts.append(_table([[k, v] for k, v in sorted(ev.metrics.items())], ["metric", "value"]))
     parts.append("<h2>Figures</h2>")
     parts.append(_figure(F.trajectory([(name, d)]), "Body trajectory from above: start (circle), end (square), "
                          "objects, and the commanded direction changes with their source."))
@@ -194,6 +193,11 @@ def report_html(ev: Evaluation) -> str:
     if len(d.brait_t):
         parts.append(_figure(F.braitenberg(d), "Braitenberg: red fractions of the camera halves (top) and the "
                              "spikes of the 8 neurons (bottom)."))
+    # the metrics that mean something for this run, by kind (metrics.json keeps every one)
+    parts.append("<h2>Metrics</h2>")
+    for group, rows in grouped(ev.metrics, name, ev.criteria).items():
+        parts.append(f"<h3>{html.escape(group)}</h3>")
+        parts.append(_table(rows, ["metric", "value", "unit", "meaning"]))
     parts.append("<h2>Recording health</h2>")
     h = ev.health
     parts.append(_table([[k, v.get("count"), v.get("missing_ticks", "-"), v.get("duplicates", "-"), v.get("rejected", "-"),

@@ -75,6 +75,12 @@ def test_eval_reports_every_experiment_and_chromium_renders_it(runs, name, tmp_p
     for b64 in images:
         assert base64.b64decode(b64)[:8] == b"\x89PNG\r\n\x1a\n"
     assert "Recording health" in dom and "Criteria" in dom
+    # what matters first: the verdict, then the trajectory, then the metrics by kind, with units
+    assert dom.index("Criteria") < dom.index("Body trajectory") < dom.index("<h2>Metrics</h2>") \
+        < dom.index("Recording health")
+    assert "<h3>progress</h3>" in dom and "<th>unit</th>" in dom
+    if name == "forward":  # metrics of other experiments are left out of its report
+        assert "circle_radius" not in dom and "zigzag" not in dom and "surface_distance" not in dom
 
 
 def test_every_figure_has_labelled_axes_with_units(runs):
