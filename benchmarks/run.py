@@ -588,7 +588,7 @@ def bench_realtime(tmp: Path, seconds: float = 300.0, sets: tuple[str, ...] = ()
     up.communicate(timeout=120)
     late_prev, late_ticks, behind, n = 0, 0, [], 0
     stamps: list[int] = []
-    with RecordingReader(next(run_dir.glob("run.*.mcap"))) as rec:
+    with RecordingReader(run_dir / "run.mcap") as rec:
         for _s, msg, t_ns in rec.messages("sim/clock"):
             n += 1
             late_ticks += msg.late_inputs > late_prev
@@ -772,7 +772,7 @@ def bench_eval_30min(tmp: Path) -> dict:
                     "--set", "sim.camera.enabled=false"],
                    capture_output=True, text=True, timeout=900)
     big = tmp / "thirty_minutes.mcap"
-    n = tile_recording(src_dir / "run.000.mcap", big, 30.0)
+    n = tile_recording(src_dir / "run.mcap", big, 30.0)
     before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
     t0 = time.perf_counter()
     r = subprocess.run([sys.executable, "-m", "phasmid.cli.main", "eval", str(big), "--out", str(tmp / "eval_out")],

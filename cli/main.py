@@ -72,7 +72,7 @@ def cmd_up(cfg: Config, a: argparse.Namespace) -> int:
     if a.view and "view" not in names:
         names.append("view")
     run_dir = _new_run_dir(a.run_dir)
-    out = a.out or str(run_dir / "run.mcap")  # segments run.NNN.mcap: a restarted recorder writes the next
+    out = a.out or str(run_dir / "run.mcap")  # then run.001.mcap, …: a restarted recorder writes the next
     try:
         service_specs = specs(names, out, view_port=a.view_port, deployment=deployment, split_legs=a.split_legs)
     except ValueError as e:
@@ -338,7 +338,7 @@ def build_parser() -> argparse.ArgumentParser:
     up.add_argument("--split-legs", action="store_true", help="legs-local and legs-motor as one node per leg")
     up.add_argument("--lockstep", action="store_true", help="lockstep time (default for up: realtime)")
     up.add_argument("--world", help="world file or name")
-    up.add_argument("--out", help="recording base X.mcap: segments X.000.mcap, X.001.mcap after a restart")
+    up.add_argument("--out", help="the recording X.mcap (X.001.mcap, … after a restart)")
     up.add_argument("--no-record", action="store_true", help="do not start the recorder")
     up.add_argument("--view", action="store_true", help="also serve the live view to Foxglove (phasmid view)")
     up.add_argument("--view-port", type=int, default=VIEW_PORT, help=f"the live view's port (default {VIEW_PORT})")
@@ -424,7 +424,7 @@ def build_parser() -> argparse.ArgumentParser:
     rn.add_argument("--variant", help="a variant of the experiment")
     rn.add_argument("--pattern", choices=PATTERN_NAMES)
     rn.add_argument("--seed", type=int)
-    rn.add_argument("--out", help="the recording: X.mcap gives X.000.mcap (default <run-dir>/run.mcap)")
+    rn.add_argument("--out", help="the recording X.mcap (default <run-dir>/run.mcap)")
     rn.add_argument("--run-dir", help="folder for logs, recording and metrics.json")
     rn.add_argument("--disable-leg", type=int, choices=range(6), metavar="LEG", help="hold this leg lifted")
     rn.add_argument("--duration", type=float, help="override the experiment's duration (s)")
@@ -460,7 +460,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     ev = sub.add_parser("eval", help="metrics.json and report.html from a recording (two: a comparison)")
     ev.add_argument("recordings", nargs="+", metavar="RECORDING",
-                    help="a file, a run folder or segment files (run.000.mcap run.001.mcap: one recording)")
+                    help="a file (its restart segments X.001.mcap, … follow), a run folder or segment files: one recording")
     ev.add_argument("--out", help="folder for the report (default: <folder>/eval, or next to the file, <name>_eval)")
     ev.add_argument("--leg", type=int, default=0, choices=range(6), help="the leg of the joint and spike plots")
     ev.set_defaults(func=cmd_eval)

@@ -55,7 +55,7 @@ def _usable(path: Path, notes: list[str], workdir: Path) -> Path:
     """``path`` if it reads as a finished MCAP file, else its salvage (``phasmid recover``)
     in ``workdir``, noted; EvalError when there is nothing to salvage."""
     try:
-        Recording(path).close()
+        Recording([path]).close()  # this file alone (a base name would bring its later segments)
         return path
     except RecordingError as e:
         if not path.exists() or path.stat().st_size == 0:

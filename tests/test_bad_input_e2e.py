@@ -6,6 +6,8 @@ from __future__ import annotations
 import pytest
 from bus_client import BusClient
 
+from phasmid.shared.recording.segments import segments_of
+
 pytestmark = pytest.mark.e2e
 
 # process -> (module, topics it consumes)
@@ -93,7 +95,7 @@ def test_lockstep_services_and_the_recorder_reject_bad_bundles_and_keep_the_good
         bus.close()
     assert procs.stop("recorder") == 0
     recorded = {}
-    for path in sorted(tmp_path.glob("bad.*.mcap")):
+    for path in segments_of(tmp_path / "bad.mcap"):
         with open(path, "rb") as f:
             for _s, channel, message in make_reader(f).iter_messages():
                 recorded.setdefault(channel.topic, []).append(message.data)

@@ -16,6 +16,7 @@ from bus_client import BusClient
 from conftest import assert_nothing_left, body_x, command_forward, free_port, phasmid_up, pid_of, stop_up
 from mcap.reader import make_reader
 
+from phasmid.shared.recording.segments import segments_of
 from phasmid.shared.schema.topics import topic_for
 from phasmid.shared.settings.config import build_config
 
@@ -34,7 +35,7 @@ def per_tick_payloads(run_dir: Path) -> dict[str, list[bytes]]:
     """Every message of the per-tick channels (and the lockstep outputs of some ticks: camera
     frames, command sources) in the order recorded, read with the mcap library's own reader."""
     out: dict[str, list[bytes]] = {}
-    for path in sorted(run_dir.glob("run.*.mcap")):
+    for path in segments_of(run_dir / "run.mcap"):
         with open(path, "rb") as f:
             for _schema, channel, message in make_reader(f).iter_messages(log_time_order=False):
                 t = topic_for(channel.topic.split("/", 2)[2])

@@ -19,6 +19,7 @@ from phasmid.evaluation import figures as F
 from phasmid.evaluation.reader import Recording
 from phasmid.evaluation.report import evaluate
 from phasmid.evaluation.rundata import load
+from phasmid.shared.recording.segments import segments_of
 from phasmid.shared.settings.config import RecorderConfig
 
 pytestmark = pytest.mark.e2e
@@ -139,10 +140,10 @@ def test_eval_refuses_to_read_two_runs_in_one_folder_as_one_recording(tmp_path):
         _rc, result, log = phasmid_run(tmp_path, "forward", "--duration", "1", "--deployment", "packed")
         assert result, log
     folder = tmp_path / "forward"
-    assert sorted(p.name for p in folder.glob("run.*.mcap")) == ["run.000.mcap", "run.001.mcap"]
+    assert sorted(p.name for p in folder.glob("run*.mcap")) == ["run.001.mcap", "run.mcap"]
     r = phasmid_eval(str(folder), "--out", str(tmp_path / "out"))
     assert r.returncode == 1 and "Traceback" not in r.stderr
-    assert "belong to different runs" in r.stderr and "run.000.mcap (run " in r.stderr and "run.001.mcap (run " in r.stderr
+    assert "belong to different runs" in r.stderr and "run.mcap (run " in r.stderr and "run.001.mcap (run " in r.stderr
     r = phasmid_eval(str(folder / "run.001.mcap"), "--out", str(tmp_path / "out"))  # one run's file: fine
     assert r.returncode == 0, r.stderr
 
@@ -219,7 +220,7 @@ def test_a_run_recording_opens_in_3d_with_transforms_and_scenes_that_match_foxgl
 
     seen: dict[str, list[dict]] = {}
     schemas: dict[str, tuple[str, dict]] = {}
-    for path in sorted(Path(runs[name]["recording"]).parent.glob("run.*.mcap")):
+    for path in segments_of(Path(runs[name]["recording"]).parent / "run.mcap"):
         with open(path, "rb") as f:
             for schema, channel, message in make_reader(f).iter_messages():
                 suffix = channel.topic.removeprefix("phasmid/lauron/")
@@ -238,3 +239,14 @@ def test_a_run_recording_opens_in_3d_with_transforms_and_scenes_that_match_foxgl
     assert objects and all(e["frame_id"] == "world" for e in objects)
     links = {t["child_frame_id"] for t in seen["viz/transforms"][-1]["transforms"]}
     assert {e["frame_id"] for s in seen["viz/robot"] for e in s["entities"]} <= links
+
+
+def test_a_run_told_to_write_walk_mcap_leaves_walk_mcap_and_eval_reads_it(tmp_path):
+    out = tmp_path / "walk.mcap"
+    _rc, result, log = phasmid_run(tmp_path, "forward", "--duration", "1", "--deployment", "packed", "--out", str(out))
+    assert result, log
+    assert out.is_file() and not list(tmp_path.glob("walk.0*.mcap")), sorted(p.name for p in tmp_path.rglob("*.mcap"))
+    assert result["recording"] == str(out)
+    r = phasmid_eval(str(out), "--out", str(tmp_path / "eval"))
+    assert r.returncode == 0, r.stderr
+    assert json.loads((tmp_path / "eval" / "metrics.json").read_text())["recording"] == str(out)

@@ -21,7 +21,7 @@ NO_CAMERA = ("sim.camera.enabled=false",)
 
 
 def test_robot_stands_at_spec_height_and_every_key_is_recorded_with_a_schema(procs, tmp_path):
-    out = tmp_path / "run.mcap"  # the recorder writes its first segment, run.000.mcap
+    out = tmp_path / "run.mcap"  # the recorder writes the recording under that name
     ticks = 250  # 2.5 s at 10 ms
     procs.start("recorder", "phasmid.services.recorder", "--out", str(out))
     procs.start("legs-motor", "phasmid.services.sweep", "--hold")

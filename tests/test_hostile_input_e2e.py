@@ -88,7 +88,7 @@ def test_a_tick_far_ahead_deep_nesting_and_huge_stamps_cost_nothing(tmp_path, mo
     assert_nothing_left(port)
     ticks: dict[str, list[int]] = {"legs/0/command": [], "sim/joints": []}
     unlisted: set[str] = set()
-    with open(tmp_path / "run" / "run.000.mcap", "rb") as f:  # closed with its footer: the recorder lived
+    with open(tmp_path / "run" / "run.mcap", "rb") as f:  # closed with its footer: the recorder lived
         reader = make_reader(f)
         channels = [c.topic for c in reader.get_summary().channels.values()]
         for _s, channel, message in reader.iter_messages():

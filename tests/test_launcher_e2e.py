@@ -46,7 +46,7 @@ def test_up_leaves_no_process_behind(tmp_path, sig):
     if sig != signal.SIGKILL:
         rest = p.stdout.read()
         assert "messages in" in rest  # the recorder's stop report
-        assert (tmp_path / "run" / "run.000.mcap").stat().st_size > 0
+        assert (tmp_path / "run" / "run.mcap").stat().st_size > 0
 
 
 def test_up_names_the_service_that_did_not_come_up(tmp_path):

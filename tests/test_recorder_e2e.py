@@ -18,7 +18,7 @@ from mcap.reader import make_reader
 
 from phasmid.evaluation.health import health
 from phasmid.evaluation.reader import Recording, RecordingError
-from phasmid.shared.recording.segments import segment_path
+from phasmid.shared.recording.segments import segment_path, segments_of
 from phasmid.shared.schema import messages as m
 from phasmid.shared.settings.config import build_config
 
@@ -93,7 +93,7 @@ def test_a_recorder_restarted_by_up_writes_the_next_segment_and_eval_reads_both(
         out, _ = up.communicate(timeout=60)
     assert up.returncode == 0, out
     first = segment_path(run_dir / "run.mcap", 0)
-    assert sorted(p.name for p in run_dir.glob("*.mcap")) == ["run.000.mcap", "run.001.mcap"]
+    assert sorted(p.name for p in run_dir.glob("*.mcap")) == ["run.001.mcap", "run.mcap"]
     with pytest.raises(RecordingError, match="recover"):  # killed: no footer, but not truncated by the restart
         Recording(first)
     with Recording(second) as rec:  # stopped cleanly
@@ -102,14 +102,14 @@ def test_a_recorder_restarted_by_up_writes_the_next_segment_and_eval_reads_both(
     r = subprocess.run([sys.executable, "-m", "phasmid.cli.main", "eval", str(run_dir)], capture_output=True, text=True,
                        timeout=120)
     assert r.returncode == 0, r.stderr
-    assert "cut short" in r.stderr and "run.000" in r.stderr  # the killed segment was salvaged
+    assert "cut short" in r.stderr and "run.mcap" in r.stderr  # the killed segment was salvaged
     evaluated = json.loads((run_dir / "eval" / "metrics.json").read_text())
     segs = evaluated["health"]["segments"]
-    assert [s["file"] for s in segs] == ["run.000.recovered.mcap", "run.001.mcap"]
+    assert [s["file"] for s in segs] == ["run.recovered.mcap", "run.001.mcap"]
     gap = segs[1]["gap_before_s"]  # from the last message of the first segment to the first of the second
     assert 0 < gap < 20, segs
     assert "gap before (s)" in (run_dir / "eval" / "report.html").read_text()
-    with Recording(run_dir / "eval" / "run.000.recovered.mcap") as rec:
+    with Recording(run_dir / "eval" / "run.recovered.mcap") as rec:
         end = rec.segments()[0].end_ns
     lost = (killed_at - end) / 1e9
     assert lost <= 0.5, f"the first segment ends {lost:.2f} s before the kill"
@@ -164,8 +164,8 @@ def test_a_full_disk_pauses_the_recording_the_robot_walks_on_and_it_resumes_when
     finally:
         stop_up(up, bus)
     assert_nothing_left(port)
-    resumed = sorted(small_disk.glob("run.*.mcap"))[-1]
-    assert resumed.name != "run.000.mcap"
+    resumed = segments_of(small_disk / "run.mcap")[-1]
+    assert resumed.name != "run.mcap"
     with Recording(resumed) as rec:  # closed with its footer and report
         report = json.loads(rec.metadata()["recording_report"]["json"])
         assert rec.channels["sim/pose"].count > 10

@@ -19,6 +19,7 @@ from bus_client import BusClient
 from mcap.reader import make_reader
 from mcap.writer import Writer
 
+from phasmid.shared.recording.segments import segments_of
 from phasmid.shared.schema import messages as m
 from phasmid.shared.settings.config import build_config
 from phasmid.shared.settings.run_config import serve
@@ -48,7 +49,7 @@ def _segment(path, ticks: range, offset_s: float) -> list[bytes]:
 def test_replay_publishes_the_segments_in_order_scaled_in_time_and_only_the_chosen_keys(procs, tmp_path):
     run = tmp_path / "run"
     run.mkdir()
-    expected = _segment(run / "run.000.mcap", range(0, 6), 0.0) + _segment(run / "run.001.mcap", range(6, TICKS), 0.0)
+    expected = _segment(run / "run.mcap", range(0, 6), 0.0) + _segment(run / "run.001.mcap", range(6, TICKS), 0.0)
     bus = BusClient(procs.config())
     try:
         t0 = time.monotonic()
@@ -68,7 +69,7 @@ def test_replay_publishes_the_segments_in_order_scaled_in_time_and_only_the_chos
 def test_replay_without_a_router_publishes_on_a_bus_of_its_own_and_says_where(procs, tmp_path):
     run = tmp_path / "run"
     run.mkdir()
-    _segment(run / "run.000.mcap", range(0, TICKS), 0.0)
+    _segment(run / "run.mcap", range(0, TICKS), 0.0)
     live = BusClient(procs.config())  # a live robot's bus: the replay must not reach it
     r = subprocess.Popen([sys.executable, "-m", "phasmid.cli.main", "replay", str(run), "--loop", "--rate", "4"],
                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
@@ -92,7 +93,7 @@ def test_replay_without_a_router_publishes_on_a_bus_of_its_own_and_says_where(pr
 def test_replay_refuses_a_bus_that_serves_a_run(procs, tmp_path):
     run = tmp_path / "run"
     run.mkdir()
-    _segment(run / "run.000.mcap", range(0, TICKS), 0.0)
+    _segment(run / "run.mcap", range(0, TICKS), 0.0)
     cfg = procs.config()
     live = BusClient(cfg)
     serving = serve(live.session, cfg)  # as a launcher that owns a run does
@@ -118,7 +119,7 @@ def recorded_run(tmp_path_factory) -> Path:
     r = subprocess.run([sys.executable, "-m", "phasmid.cli.main", "run", "forward", "--duration", "3",
                         "--run-dir", str(run_dir), "--set", "sim.camera.enabled=false"],
                        capture_output=True, text=True, timeout=600)
-    segments = sorted(run_dir.glob("run.*.mcap"))
+    segments = segments_of(run_dir / "run.mcap")
     assert segments, r.stdout + r.stderr
     return segments[0]
 

@@ -29,10 +29,11 @@ from phasmid.shared.schema import messages as m
 CLOCK = "phasmid/lauron/sim/clock"
 
 
-def test_segment_names_follow_the_base():
+def test_a_recording_is_the_name_given_and_a_restart_adds_numbered_segments():
     assert base_path("runs/x/run.mcap") == Path("runs/x/run.mcap")
-    assert base_path("runs/x") == Path("runs/x/run.mcap")  # a folder: run.NNN.mcap inside it
+    assert base_path("runs/x") == Path("runs/x/run.mcap")  # a folder: run.mcap inside it
     assert base_path("runs/x/walk.004.mcap") == Path("runs/x/walk.mcap")  # a segment's own base
+    assert segment_path(Path("runs/x/walk.mcap"), 0) == Path("runs/x/walk.mcap")  # the name given
     assert segment_path(Path("runs/x/run.mcap"), 7) == Path("runs/x/run.007.mcap")
     assert split(Path("a/run.012.mcap")) == (Path("a/run.mcap"), 12)
     assert split(Path("a/run.recovered.mcap")) is None and split(Path("a/run.mcap")) is None
@@ -46,8 +47,8 @@ def test_a_new_segment_never_truncates_an_existing_file(tmp_path):
     segment_path(base, 3).write_bytes(b"fourth")  # a gap: the next one follows the last, not the gap
     p4, f4 = open_next_segment(base)
     f4.close()
-    (tmp_path / "other.000.mcap").write_bytes(b"")  # another base's segment is not ours
-    assert (p0.name, p4.name) == ("run.000.mcap", "run.004.mcap")
+    (tmp_path / "other.001.mcap").write_bytes(b"")  # another base's segment is not ours
+    assert (p0.name, p4.name) == ("run.mcap", "run.004.mcap")
     assert p0.read_bytes() == b"first" and segment_path(base, 3).read_bytes() == b"fourth"
     assert segments_of(base) == [p0, segment_path(base, 3), p4]
 
@@ -59,14 +60,24 @@ def test_resolve_and_group_name_one_recording(tmp_path):
     assert resolve(tmp_path) == expected  # a folder
     assert resolve(tmp_path / "run.mcap") == expected  # the base
     assert resolve(expected[1]) == [expected[1]]  # one file is itself
-    assert group([str(expected[1]), str(expected[0]), "other/run.000.mcap"]) == [expected[:2],
-                                                                               [Path("other/run.000.mcap")]]
-    (tmp_path / "walk.000.mcap").write_bytes(b"")
+    assert group([str(expected[1]), str(expected[0]), "other/run.mcap"]) == [expected[:2],
+                                                                           [Path("other/run.mcap")]]
+    (tmp_path / "run.recovered.mcap").write_bytes(b"")  # what `phasmid recover` wrote beside it
+    assert resolve(tmp_path) == expected
+    (tmp_path / "walk.mcap").write_bytes(b"")
     with pytest.raises(SegmentError, match="several recordings"):
         resolve(tmp_path)
     (tmp_path / "logs").mkdir()
-    with pytest.raises(SegmentError, match="no recording segments"):
+    with pytest.raises(SegmentError, match="no recording"):
         resolve(tmp_path / "logs")
+
+
+def test_a_first_segment_named_the_old_way_is_read_as_the_first(tmp_path):
+    old = [tmp_path / "run.000.mcap", tmp_path / "run.001.mcap"]
+    for p in old:
+        p.write_bytes(b"")
+    assert resolve(tmp_path) == old and resolve(tmp_path / "run.mcap") == old
+    assert open_next_segment(tmp_path / "run.mcap")[0].name == "run.002.mcap"
 
 
 def _write_segment(path: Path, ticks: range, t0_ns: int, finish: bool = True) -> None:
@@ -93,7 +104,7 @@ def _write_segment(path: Path, ticks: range, t0_ns: int, finish: bool = True) ->
 
 @pytest.fixture
 def two_segments(tmp_path) -> Path:
-    """run.000 (ticks 0..99) and run.001 (ticks 150..199) 2 s later: a recorder restarted."""
+    """run.mcap (ticks 0..99) and run.001.mcap (ticks 150..199) 2 s later: a recorder restarted."""
     base = tmp_path / "run.mcap"
     _write_segment(segment_path(base, 0), range(0, 100), 1_000_000_000)
     _write_segment(segment_path(base, 1), range(150, 200), 1_000_000_000 + 99 * 10_000_000 + 2_000_000_000)
@@ -107,16 +118,16 @@ def test_segments_read_as_one_recording_in_order(two_segments):
         scanned: list[int] = []
         rec.scan([("sim/clock", lambda _s, msg, _r: scanned.append(msg.tick), False)])
         assert ticks == scanned == [*range(0, 100), *range(150, 200)]
-        assert rec.metadata()["run"]["segment"] == "run.000.mcap"  # the first segment's run metadata
+        assert rec.metadata()["run"]["segment"] == "run.mcap"  # the first segment's run metadata
         h = health(rec)
-    assert [s["file"] for s in h["segments"]] == ["run.000.mcap", "run.001.mcap"]
+    assert [s["file"] for s in h["segments"]] == ["run.mcap", "run.001.mcap"]
     assert h["segments"][0]["gap_before_s"] is None
     assert h["segments"][1]["gap_before_s"] == pytest.approx(2.0)  # last of one to first of the next
     assert h["segments"][1]["messages"] == 100
 
 
 def test_a_list_of_files_is_one_recording_and_a_missing_one_is_named(two_segments):
-    files = sorted(two_segments.glob("run.*.mcap"))
+    files = segments_of(two_segments / "run.mcap")
     with Recording(files) as rec:
         assert rec.path == two_segments / "run.mcap" and rec.channels["sim/pose"].count == 150
     with pytest.raises(RecordingError, match=r"run\.005\.mcap"):
@@ -130,15 +141,16 @@ def test_eval_salvages_a_killed_segment_and_reports_the_gap(tmp_path):
     with pytest.raises(RecordingError, match="recover"):
         Recording(tmp_path)
     ev = evaluate(tmp_path, workdir=tmp_path / "eval")
-    assert any("cut short" in n and "run.000" in n for n in ev.notes)
+    assert any("cut short" in n and "run.mcap" in n for n in ev.notes)
     files = [s["file"] for s in ev.health["segments"]]
-    assert files == ["run.000.recovered.mcap", "run.001.mcap"]
+    assert files == ["run.recovered.mcap", "run.001.mcap"]
     assert ev.health["segments"][1]["gap_before_s"] > 2.0
     assert ev.health["channels"]["sim/clock"]["count"] >= 100 + 250  # at most the open chunk lost
 
 
 def test_recover_merges_the_segments_of_a_folder(two_segments, tmp_path):
-    out = tmp_path / "merged.mcap"
+    out = tmp_path / "elsewhere" / "merged.mcap"  # beside them it would be a second recording of the folder
+    out.parent.mkdir()
     res = recover(resolve(two_segments), out)
     assert res.messages == 300 and res.channels == 2 and res.stopped_by == ""
     with Recording(out) as rec:
@@ -183,8 +195,8 @@ def test_segments_split_by_size_and_read_back_as_one_recording(tmp_path):
         if tick % 10 == 9:
             writer.flush()  # past 1 KB: the segment ends and the next begins
     writer.close()
-    files = sorted(tmp_path.glob("run.*.mcap"))
-    assert len(files) >= 2 and logs == []
+    files = segments_of(tmp_path / "run.mcap")
+    assert len(files) >= 2 and files[0].name == "run.mcap" and logs == []
     with Recording(tmp_path) as rec:
         assert rec.channels["sim/clock"].count == 30
         assert [t for _k, msg, _t in rec.messages("sim/clock") for t in [msg.tick]] == list(range(30))

@@ -1,8 +1,8 @@
 """recorder: every topic under phasmid/<robot>/ into MCAP (docs/recording-and-evaluation.md).
 
-``--out runs/x/run.mcap`` names the recording; this process writes its next free segment,
-``runs/x/run.NNN.mcap`` (segments.py), and never truncates a file: a recorder restarted after a
-crash leaves its predecessor's segment as it was.
+``--out runs/x/run.mcap`` names the recording; this process writes its next free segment (that
+file first, then ``runs/x/run.001.mcap``, …: segments.py), and never truncates a file: a recorder
+restarted after a crash leaves its predecessor's segment as it was.
 
 Consumes ``phasmid/<robot>/**``; publishes only its own log events. zenoh queues the samples;
 the main thread validates them and hands them to the segment (segment_writer.py), whose own
@@ -153,7 +153,7 @@ def run(svc: Service, base: Path, command_line: str) -> int:
 def main(argv: list[str] | None = None) -> int:
     """Entry point: ``python -m phasmid.services.recorder [--out FILE]``."""
     def extra(p):
-        p.add_argument("--out", help="recording to write: X.mcap gives segments X.NNN.mcap, a folder DIR/run.NNN.mcap "
+        p.add_argument("--out", help="recording to write: X.mcap (X.001.mcap, … after a restart), a folder DIR/run.mcap "
                                     "(default: recorder.out or runs/<time>/run.mcap)")
         p.add_argument("--command-line", default=os.environ.get("PHASMID_COMMAND_LINE", " ".join(sys.argv)),
                        help="the command line to store as metadata")

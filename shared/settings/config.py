@@ -152,7 +152,7 @@ class SimConfig(Struct, kw_only=True, forbid_unknown_fields=True):
 class RecorderConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     """MCAP recording (docs/recording-and-evaluation.md)."""
 
-    out: str = ""  # recording base X.mcap (segments X.NNN.mcap) or a folder; empty: runs/<timestamp>/run.mcap
+    out: str = ""  # the recording X.mcap (X.001.mcap, … after a restart) or a folder; empty: runs/<timestamp>/run.mcap
     keyexpr: str = "**"  # below phasmid/<robot>/
     # At least every 0.5 s (docs/recording-and-evaluation.md); half that keeps the loss of a SIGKILL well under.
     flush_interval: PositiveFloat = 0.25
