@@ -6,15 +6,12 @@ user sees and the documented table cannot disagree with what the services and th
 
 from __future__ import annotations
 
-import ast
 import inspect
-import io
 import json
 import re
 import sys
-import textwrap
-import tokenize
 import types
+import typing
 from collections.abc import Iterable
 from typing import Annotated, Any, Literal, Union, get_args, get_origin
 
@@ -142,25 +139,14 @@ def type_text(tp: Any) -> str:
 
 
 def _field_notes(struct: type) -> dict[str, str]:
-    """The comment at the end of each field's line, or else the comment lines right above it,
-    in the Struct's source: the units and meanings the code states next to the field."""
-    source = textwrap.dedent(inspect.getsource(struct))
-    comments = {tok.start[0]: tok.string.lstrip("#").strip()
-                for tok in tokenize.generate_tokens(io.StringIO(source).readline) if tok.type == tokenize.COMMENT}
-    lines = source.splitlines()
+    """Each field's description, its msgspec ``Meta(description=...)``: the units and meanings the
+    schema states, which the JSON Schema of every recording's channel carries too."""
     notes: dict[str, str] = {}
-    for node in ast.parse(source).body[0].body:  # type: ignore[attr-defined]
-        if not (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name)):
-            continue
-        note = comments.get(node.end_lineno or node.lineno, "")
-        if not note:  # a block of whole-line comments directly above the field
-            above, n = [], node.lineno - 1
-            while n in comments and lines[n - 1].lstrip().startswith("#"):
-                above.insert(0, comments[n])
-                n -= 1
-            note = " ".join(above)
-        if note:
-            notes[node.target.id] = note
+    for name, tp in typing.get_type_hints(struct, include_extras=True).items():
+        if get_origin(tp) is Annotated:
+            found = [meta.description for meta in tp.__metadata__ if isinstance(meta, msgspec.Meta) and meta.description]
+            if found:
+                notes[name] = found[-1]
     return notes
 
 

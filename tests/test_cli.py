@@ -76,6 +76,14 @@ def test_topics_schema_is_the_recorders_json_schema(capsys):
     assert json.loads(capsys.readouterr().out) == {"phasmid/lauron/sim/pose": m.json_schema(m.BodyPose)}
 
 
+def test_field_descriptions_reach_the_json_schemas_and_the_topic_table(capsys):
+    assert main(["topics", "sim/imu", "--schema"]) == 0
+    imu = json.loads(capsys.readouterr().out)["phasmid/lauron/sim/imu"]["properties"]
+    assert imu["angular_velocity"]["description"] == "rad/s" and imu["angular_velocity"]["type"] == "object"
+    hold = m.json_schema(m.ControlCommand)["properties"]["hold"]
+    assert hold["description"] == "seconds the command stays valid"
+
+
 def test_a_held_command_reaches_the_control_in_copies_and_says_so_when_nobody_listens(procs):
     import threading
     import time

@@ -209,9 +209,9 @@ class SimClock(Stamped, kw_only=True):
     physics_dt: Annotated[float, Meta(gt=0, le=1)]
     control_dt: Annotated[float, Meta(gt=0, le=1)]
     mode: Literal["lockstep", "realtime"]
-    late_inputs: Annotated[int, Meta(ge=0, le=MAX_TICK)] = 0  # realtime only: commands that missed their tick
-    behind: Annotated[float, Meta(ge=0, le=MAX_STAMP)] = 0.0  # realtime only: s this tick started after its schedule
-    camera: bool = True  # False: the sim runs physics-only (no render device), no frames will come
+    late_inputs: Annotated[int, Meta(ge=0, le=MAX_TICK), Meta(description="realtime only: commands that missed their tick")] = 0
+    behind: Annotated[float, Meta(ge=0, le=MAX_STAMP), Meta(description="realtime only: s this tick started after its schedule")] = 0.0
+    camera: Annotated[bool, Meta(description="False: the sim runs physics-only (no render device), no frames will come")] = True
 
 
 class JointState(Stamped, kw_only=True):
@@ -231,9 +231,10 @@ class FootContacts(Stamped, kw_only=True):
     """``sim/contacts``: the foot bumpers and any other contact of the robot."""
 
     contact: Annotated[list[bool], Six]
-    force: Annotated[list[Annotated[float, Meta(ge=0, le=1e9)]], Six]  # normal force per foot (N)
-    body_contact: bool  # the body box touches something
-    touching: list[ShortText] = msgspec.field(default_factory=list)  # "robot link:other object" pairs, non-foot
+    force: Annotated[list[Annotated[float, Meta(ge=0, le=1e9)]], Six, Meta(description="normal force per foot (N)")]
+    body_contact: Annotated[bool, Meta(description="the body box touches something")]
+    touching: Annotated[list[ShortText], Meta(
+        description="\"robot link:other object\" pairs, non-foot")] = msgspec.field(default_factory=list)
 
 
 class BodyPose(Stamped, kw_only=True):
@@ -273,8 +274,8 @@ class ImuReading(Stamped, kw_only=True):
 
     frame_id: ShortText = "base"
     orientation: Quaternion
-    angular_velocity: Vector3  # rad/s
-    linear_acceleration: Vector3  # m/s^2, specific force (at rest: +9.81 up)
+    angular_velocity: Annotated[Vector3, Meta(description="rad/s")]
+    linear_acceleration: Annotated[Vector3, Meta(description="m/s^2, specific force (at rest: +9.81 up)")]
 
 
 class CameraImage(Stamped, kw_only=True):
@@ -338,7 +339,7 @@ class LegCommand(Stamped, kw_only=True):
 
     leg: LegIndex
     q: LegJoints
-    walking: bool = False  # False: the legs hold the standing pose
+    walking: Annotated[bool, Meta(description="False: the legs hold the standing pose")] = False
     primitive: Literal["swing", "stance", "none"] = "none"
 
 
@@ -361,24 +362,24 @@ class LegBehaviour(Stamped, kw_only=True):
     step_width: Signed = 1.0
     walking: bool = False
     contact: bool = False
-    foot: Vec3 = msgspec.field(default_factory=lambda: [0.0, 0.0, 0.0])  # body frame (m)
-    # where the foot is along its stroke, sensed (forward kinematics of the measured joints), in
-    # units of the step width: +1 its front end (AEP), -1 its rear end
-    stroke: Annotated[float, Meta(ge=-1.5, le=1.5)] = 0.0
-    disabled: bool = False  # held lifted (--disable-leg): out of the gait
-    pep: Annotated[float, Meta(ge=-10, le=1)] = -1.0  # Cruse: where this leg's stance may end (its own rules)
-    elevate: Unit = 0.0  # elevator reflex: extra lift of the swing after meeting an obstacle
-    # where the stroke is centred, stroke units from the standing pose's foot (+ forward): the legs
-    # beside a lost leg step towards the gap (services/legs/local/posture.py); ``stroke`` is relative to it
-    centre: Annotated[float, Meta(ge=-1, le=1)] = 0.0
+    foot: Annotated[Vec3, Meta(description="body frame (m)")] = msgspec.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    stroke: Annotated[float, Meta(ge=-1.5, le=1.5), Meta(
+        description="where the foot is along its stroke, sensed (forward kinematics of the measured joints), in units of the step width: "
+                    "+1 its front end (AEP), -1 its rear end")] = 0.0
+    disabled: Annotated[bool, Meta(description="held lifted (--disable-leg): out of the gait")] = False
+    pep: Annotated[float, Meta(ge=-10, le=1), Meta(description="Cruse: where this leg's stance may end (its own rules)")] = -1.0
+    elevate: Annotated[Unit, Meta(description="elevator reflex: extra lift of the swing after meeting an obstacle")] = 0.0
+    centre: Annotated[float, Meta(ge=-1, le=1), Meta(
+        description="where the stroke is centred, stroke units from the standing pose's foot (+ forward): the legs beside a lost leg step "
+                    "towards the gap (services/legs/local/posture.py); ``stroke`` is relative to it")] = 0.0
 
 
 class PopulationActivity(Struct, forbid_unknown_fields=True):
     """Spiking activity of one neuron population over one tick."""
 
     name: ShortText
-    rate: Annotated[float, Meta(ge=0, le=1e9)]  # mean firing rate (Hz)
-    counts: list[Annotated[int, Meta(ge=0)]] | None = None  # per-neuron spike counts (behind a switch)
+    rate: Annotated[float, Meta(ge=0, le=1e9), Meta(description="mean firing rate (Hz)")]
+    counts: Annotated[list[Annotated[int, Meta(ge=0)]] | None, Meta(description="per-neuron spike counts (behind a switch)")] = None
 
 
 class LegSpikes(Stamped, kw_only=True):
@@ -396,7 +397,7 @@ class LegMotivation(Struct, forbid_unknown_fields=True):
 
     swing: Unit
     stance: Unit
-    step_width: Signed  # fore-aft amplitude; negative = min and max swapped (backwards)
+    step_width: Annotated[Signed, Meta(description="fore-aft amplitude; negative = min and max swapped (backwards)")]
 
 
 class PatternMotivation(Stamped, kw_only=True):
@@ -423,9 +424,9 @@ class ControlCommand(Message, kw_only=True):
     direction: Direction = "stop"
     pattern: PatternName | None = None
     speed: Speed = 1.0
-    turn: Unit = 1.0  # how strongly left/right turn: 1 on the spot, smaller for an arc
-    hold: Annotated[float, Meta(gt=0, le=86400)] | None = None  # seconds the command stays valid
-    release: bool = False  # "nothing from me now": the source gives up control (it still ticks in lockstep)
+    turn: Annotated[Unit, Meta(description="how strongly left/right turn: 1 on the spot, smaller for an arc")] = 1.0
+    hold: Annotated[Annotated[float, Meta(gt=0, le=86400)] | None, Meta(description="seconds the command stays valid")] = None
+    release: Annotated[bool, Meta(description="\"nothing from me now\": the source gives up control (it still ticks in lockstep)")] = False
     tick: Tick | None = None
     stamp: Stamp | None = None
 
@@ -447,7 +448,7 @@ class BraitenbergNeurons(Stamped, kw_only=True):
     """``braitenberg/neurons``: the 8 neurons and their camera inputs."""
 
     rate: Annotated[list[Annotated[float, Meta(ge=0, le=1e9)]], Meta(min_length=8, max_length=8)]
-    v: Annotated[list[Finite], Meta(min_length=8, max_length=8)]  # membrane potential (mV)
+    v: Annotated[list[Finite], Meta(min_length=8, max_length=8), Meta(description="membrane potential (mV)")]
     spikes: Annotated[list[Annotated[int, Meta(ge=0)]], Meta(min_length=8, max_length=8)]
     red_left: Unit
     red_right: Unit
@@ -478,14 +479,14 @@ class LogEvent(Message, kw_only=True):
 
     process: ShortText
     level: Literal["debug", "info", "warning", "error"]
-    node: ShortText = ""  # the node of the process that logged it ("": the process itself)
+    node: Annotated[ShortText, Meta(description="the node of the process that logged it (\"\": the process itself)")] = ""
     event: ShortText
     message: Annotated[str, Meta(max_length=4096)]
     key: ShortText = ""
     path: ShortText = ""
     value: Annotated[str, Meta(max_length=512)] = ""
     tick: Tick | None = None
-    wall: Annotated[float, Meta(ge=0, le=1e11)] = 0.0  # unix time (log events are not part of the deterministic payloads)
+    wall: Annotated[float, Meta(ge=0, le=1e11), Meta(description="unix time (log events are not part of the deterministic payloads)")] = 0.0
 
 
 class UnlistedSample(Message, kw_only=True):
@@ -494,7 +495,7 @@ class UnlistedSample(Message, kw_only=True):
     keys go here, so a sender cannot give the recording one channel per key."""
 
     key: Annotated[str, Meta(max_length=4096)]
-    data: msgspec.Raw  # the payload as it came (JSON)
+    data: Annotated[msgspec.Raw, Meta(description="the payload as it came (JSON)")]
 
 
 class Bundle(Message, kw_only=True):
@@ -515,9 +516,10 @@ def schema_name(t: type[Message]) -> str:
 
 def _inline_refs(node: Any, defs: dict[str, Any]) -> Any:
     if isinstance(node, dict):
-        if "$ref" in node and len(node) == 1:
+        if "$ref" in node:  # the definition in its place, with what stands beside the ref (a description)
             name = node["$ref"].rsplit("/", 1)[-1]
-            return _inline_refs(defs[name], defs)
+            beside = {k: v for k, v in node.items() if k != "$ref"}
+            return {**_inline_refs(defs[name], defs), **beside}
         return {k: _inline_refs(v, defs) for k, v in node.items()}
     if isinstance(node, list):
         return [_inline_refs(v, defs) for v in node]
