@@ -102,15 +102,13 @@ def open_session(bus: BusConfig, mode: str | None = None, wait_router: float = 1
     opener = threading.Thread(target=open_it, name="zenoh-open", daemon=True)
     opener.start()
     opener.join(wait_router)
-    if opener.is_alive():
+    still_opening = opener.is_alive()
+    if still_opening:
         _say_no_router(bus, wait_router)
         opener.join()
-        if failed:
-            raise failed[0]
-        return opened[0]
     if failed:
         raise failed[0]
-    if not wait_connected(opened[0], wait_router):
+    if not still_opening and not wait_connected(opened[0], wait_router):
         _say_no_router(bus, wait_router)
     return opened[0]
 
@@ -229,7 +227,7 @@ def encoding_for(key: str) -> zenoh.Encoding:
 
 class TypedPublisher:
     """Publishes msgspec messages as JSON on one key (the encoding names the schema), each
-    sample with the run's id attached (``run_id``, shared/runtime/bus.py ``foreign_run``)."""
+    sample with the run's id attached (``run_id``, shared/runtime/run_identity.py)."""
 
     def __init__(self, session: zenoh.Session, key: str, run_id: str = "") -> None:
         self.key = key

@@ -6,6 +6,8 @@ alone."""
 
 from __future__ import annotations
 
+import functools
+
 import zenoh
 
 from phasmid.shared.runtime.codec import Rejection
@@ -13,6 +15,7 @@ from phasmid.shared.runtime.codec import Rejection
 RUN_ATTACHMENT = b"run="  # then the run's id
 
 
+@functools.cache
 def run_attachment(run_id: str) -> bytes | None:
     """What a run's samples carry beside their payload (None outside a run: nothing)."""
     return RUN_ATTACHMENT + run_id.encode() if run_id else None
@@ -24,7 +27,7 @@ def foreign_run(sample: zenoh.Sample, run_id: str) -> Rejection | None:
     if not run_id or attachment is None:
         return None
     data = attachment.to_bytes()
-    if not data.startswith(RUN_ATTACHMENT) or data[len(RUN_ATTACHMENT):] == run_id.encode():
+    if data == run_attachment(run_id) or not data.startswith(RUN_ATTACHMENT):
         return None
     other = data[len(RUN_ATTACHMENT):][:64].decode(errors="replace")
     return Rejection(f"from another run ({other}; this run is {run_id})", "attachment", other)
