@@ -2,8 +2,8 @@
 
 Runs the paper's first experiment (walk forward 30 s, CPG tripod) headless in lockstep with the
 whole hierarchy (SAPIEN sim with camera, spiking motor primitives, leg behaviours, patterns,
-control interface, experiment schedule, MCAP recorder), then measures the recording and judges
-it against the experiment's criteria. ``--sweep`` runs the foundation's joint sweep instead.
+control interface, experiment schedule, MCAP recorder), then measures the recording, judges
+it against the experiment's criteria and films it (``phasmid render``). ``--sweep`` runs the foundation's joint sweep instead.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from phasmid.shared.recording.segments import display_name
 from phasmid.shared.settings.config import Config
 from phasmid.shared.settings.deployment import DeploymentError, load_deployment
 
-from .evaluate import evaluate_recordings
+from .evaluate import VIDEO_NAME, evaluate_recordings
 from .headless import RunFailed, run_headless
 from .run import run_experiment
 from .services import specs
@@ -32,9 +32,13 @@ def demo(cfg: Config, run_dir: Path, sweep: bool = False, deployment: str | None
         rc = run_experiment(cfg, "forward", run_dir=run_dir, deployment=deployment)
         if rc != 0:
             return rc
-        # then the report, as `phasmid eval` writes it, beside the recording the run names
+        # then the report with the walk on video, as `phasmid eval --video` writes it
         recording = json.loads((run_dir / "metrics.json").read_text())["recording"]
-        return evaluate_recordings([recording], run_dir / "eval")
+        rc = evaluate_recordings([recording], run_dir / "eval", film=cfg)
+        video = run_dir / "eval" / VIDEO_NAME
+        if rc == 0 and video.exists():
+            print(f"the walk on video: {video}")
+        return rc
     ticks = round(SWEEP_SECONDS / cfg.time.control_dt)
     print(f"phasmid demo --sweep: standing 2 s, then sweeping each leg in turn; {ticks} lockstep ticks -> {run_dir}",
           flush=True)

@@ -5,6 +5,11 @@ from __future__ import annotations
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from phasmid.evaluation.report import Evaluation
+    from phasmid.shared.settings.config import Config
 
 
 def _describe(recording: str | Path | list[Path]) -> str | None:
@@ -48,11 +53,32 @@ class ReadProgress:
             print(text, file=sys.stderr, flush=True)
 
 
-def evaluate_recordings(recordings: list[str | Path | list[Path]], out: Path, leg: int = 0) -> int:
+VIDEO_NAME = "walk.mp4"  # the film of ``--video``, beside the report that shows it
+
+
+def _film(cfg: Config, recording: str | Path | list[Path], folder: Path, ev: Evaluation) -> None:
+    """Render ``recording`` into ``folder``/walk.mp4 for the report ``ev`` (``cfg.render``: how);
+    a render that fails (no render device, say) becomes a note of the report, which is written anyway."""
+    from phasmid.evaluation.report import Video
+
+    from .render import FrameProgress, RenderError, render
+
+    out = folder / VIDEO_NAME
+    try:
+        done = render(cfg, recording, out, progress=FrameProgress(out))
+    except RenderError as e:
+        ev.notes.append(f"no video: {e}")
+        return
+    print(f"  filmed {done.frames} frames in {done.wall_s:.1f} s", file=sys.stderr, flush=True)
+    ev.video = Video(VIDEO_NAME, done.still_png)
+
+
+def evaluate_recordings(recordings: list[str | Path | list[Path]], out: Path, leg: int = 0, film: Config | None = None) -> int:
     """Write metrics.json and report.html for one recording (or a comparison of two) into
     ``out``; print what was written, notes and verdicts. 0 when written, 1 when not. A
-    recording is a file, a run folder, or a list of its segment files."""
-    from phasmid.evaluation.report import EvalError, evaluate, write
+    recording is a file, a run folder, or a list of its segment files. ``film``: each run is
+    also filmed (with its ``render`` settings) into walk.mp4 beside its report, which shows it."""
+    from phasmid.evaluation.report import EvalError, evaluate, report_folder, write
 
     try:
         evs = []
@@ -64,6 +90,9 @@ def evaluate_recordings(recordings: list[str | Path | list[Path]], out: Path, le
             evs.append(evaluate(p, leg=leg, workdir=out, progress=ReadProgress()))
             if what:
                 print(f"  read and measured in {time.monotonic() - t0:.1f} s", file=sys.stderr, flush=True)
+        if film is not None:
+            for k, (p, ev) in enumerate(zip(recordings, evs, strict=True)):
+                _film(film, p, report_folder(out, k, len(evs)), ev)
         written = write(evs, out)
     except EvalError as e:
         print(f"phasmid eval: {e}", file=sys.stderr)
@@ -74,6 +103,9 @@ def evaluate_recordings(recordings: list[str | Path | list[Path]], out: Path, le
         return 1
     for path in written:
         print(path)
+    for k, ev in enumerate(evs):
+        if ev.video is not None:
+            print(report_folder(out, k, len(evs)) / ev.video.name)
     for ev in evs:
         for n in ev.notes:
             print(f"note: {n}", file=sys.stderr)

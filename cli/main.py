@@ -297,7 +297,66 @@ def cmd_eval(cfg: Config, a: argparse.Namespace) -> int:
     else:
         base = base_path(first) if len(recordings[0]) > 1 else first
         out = base.parent / (base.stem + "_eval")
-    return evaluate_recordings([r if len(r) > 1 else r[0] for r in recordings], out, leg=a.leg)
+    film = _render_config(a, "eval") if a.video else None
+    if a.video and film is None:
+        return 2
+    return evaluate_recordings([r if len(r) > 1 else r[0] for r in recordings], out, leg=a.leg, film=film)
+
+
+def _one_recording(recordings: list[str], command: str) -> str | list[Path] | None:
+    """The one recording named on a command line (segment files of one base are one), or None
+    after saying why not."""
+    grouped = group(recordings)
+    if len(grouped) != 1:
+        print(f"phasmid {command}: give one recording (a file, a run folder or the segment files of one run)",
+              file=sys.stderr)
+        return None
+    return grouped[0] if len(grouped[0]) > 1 else str(grouped[0][0])
+
+
+def _default_video(recording: str | list[Path]) -> Path:
+    """walk.mp4 beside a recording file, or inside a run folder."""
+    first = Path(recording if isinstance(recording, str) else recording[0])
+    if first.is_dir():
+        return first / "walk.mp4"
+    base = base_path(first) if isinstance(recording, list) else first
+    return base.parent / (base.stem + ".mp4")
+
+
+def _render_config(a: argparse.Namespace, command: str) -> Config | None:
+    """The configuration of ``--set`` overrides (``render.*``: the film), or None after saying why not."""
+    from phasmid.shared.settings.config import build_config
+
+    try:
+        return build_config(overrides=a.film_settings)
+    except ConfigError as e:
+        print(f"phasmid {command}: {e}", file=sys.stderr)
+        return None
+
+
+def cmd_render(_cfg: None, a: argparse.Namespace) -> int:
+    from .render import main_render, parse_size
+
+    recording = _one_recording(a.recordings, "render")
+    cfg = _render_config(a, "render")
+    if recording is None or cfg is None:
+        return 2
+    try:
+        size = parse_size(a.size) if a.size else None
+    except ValueError as e:
+        print(f"phasmid render: {e}", file=sys.stderr)
+        return 2
+    out = Path(a.out) if a.out else _default_video(recording)
+    return main_render(cfg, recording, out, camera=a.camera, size=size, rate=a.rate, start=a.start, duration=a.duration)
+
+
+def cmd_export(_cfg: None, a: argparse.Namespace) -> int:
+    from .export_ros2 import main_export
+
+    recording = _one_recording(a.recordings, "export")
+    if recording is None:
+        return 2
+    return main_export(recording, Path(a.ros2))
 
 
 def cmd_demo(cfg: Config, a: argparse.Namespace) -> int:
@@ -463,7 +522,30 @@ def build_parser() -> argparse.ArgumentParser:
                     help="a file (its restart segments X.001.mcap, … follow), a run folder or segment files: one recording")
     ev.add_argument("--out", help="folder for the report (default: <folder>/eval, or next to the file, <name>_eval)")
     ev.add_argument("--leg", type=int, default=0, choices=range(6), help="the leg of the joint and spike plots")
+    ev.add_argument("--video", action="store_true", help="also film the walk (phasmid render) into walk.mp4 beside "
+                    "the report, which shows it")
+    ev.add_argument("--set", dest="film_settings", action="append", default=[], metavar="render.KEY=VALUE",
+                    help="with --video: a setting of the film, e.g. render.camera=side (repeatable)")
     ev.set_defaults(func=cmd_eval)
+
+    rd = sub.add_parser("render", help="the walk on video: the recorded joints and pose played back into the "
+                        "sim's scene, filmed offscreen (MP4 or GIF)")
+    rd.add_argument("recordings", nargs="+", metavar="RECORDING", help="a file, a run folder or segment files: one recording")
+    rd.add_argument("--out", help="the video, .mp4 or .gif (default: walk.mp4 in a run folder, X.mp4 beside X.mcap)")
+    rd.add_argument("--camera", choices=("chase", "side", "top", "head"),
+                    help="chase (behind, default), side, top, or head (the robot's own camera)")
+    rd.add_argument("--size", metavar="WxH", help="picture size (default 640x360)")
+    rd.add_argument("--rate", type=float, help="frames per second (default 25)")
+    rd.add_argument("--start", type=float, default=0.0, help="s into the walk to begin at (default 0)")
+    rd.add_argument("--duration", type=float, help="s of walk to film (default: to the end)")
+    rd.add_argument("--set", dest="film_settings", action="append", default=[], metavar="render.KEY=VALUE",
+                    help="any other setting of the film, e.g. render.shader=default (repeatable; shared/settings/config.py)")
+    rd.set_defaults(func=cmd_render)
+
+    ex = sub.add_parser("export", help="a recording for ROS 2 tools: a rosbag2 folder (MCAP, CDR, ROS 2 messages)")
+    ex.add_argument("recordings", nargs="+", metavar="RECORDING", help="a file, a run folder or segment files: one recording")
+    ex.add_argument("--ros2", required=True, metavar="OUT", help="the rosbag2 folder to write (new, or empty)")
+    ex.set_defaults(func=cmd_export)
 
     tp = with_config(sub.add_parser("topics", help="list the topics: key, message type, schema, publisher"))
     tp.add_argument("keyexpr", nargs="?", help="only the topics this key expression matches, e.g. 'sim/*' or "
@@ -520,7 +602,7 @@ def main(argv: list[str] | None = None) -> int:
     # a configuration the user asked for, which must agree with a run this process joins
     a.own_config = bool((hasattr(a, "overrides") and has_own_config(a)) or getattr(a, "lockstep", False)
                         or getattr(a, "world", None))
-    if a.command in ("eval", "sweep", "layout", "compose", "secure"):
+    if a.command in ("eval", "sweep", "layout", "compose", "secure", "render", "export"):
         return a.func(None, a)
     if getattr(a, "secure", None):
         from .security import SecureFolder, as_tls

@@ -36,6 +36,14 @@ NEEDED = ("sim/pose", "sim/clock")  # without these nothing can be measured
 
 
 @dataclass
+class Video:
+    """A film of the run beside its report (``phasmid eval --video``): its file name and a still (PNG)."""
+
+    name: str
+    still_png: bytes
+
+
+@dataclass
 class Evaluation:
     path: Path
     metrics: dict[str, Any]
@@ -45,6 +53,7 @@ class Evaluation:
     data: RunData
     notes: list[str] = field(default_factory=list)
     info: dict[str, str] = field(default_factory=dict)
+    video: Video | None = None
 
 
 class EvalError(Exception):
@@ -175,6 +184,13 @@ def report_html(ev: Evaluation) -> str:
     parts.append("<h2>Figures</h2>")
     parts.append(_figure(F.trajectory([(name, d)]), "Body trajectory from above: start (circle), end (square), "
                          "objects, and the commanded direction changes with their source."))
+    if ev.video is not None:
+        still = base64.b64encode(ev.video.still_png).decode()
+        caption = (f"The walk on video ({ev.video.name}, beside this report): the recorded joints and pose played back "
+                   "into the sim's scene, with the time, the command and the pattern.")
+        parts.append(f'<figure><video controls width="640" src="{html.escape(ev.video.name)}" '
+                     f'poster="data:image/png;base64,{still}"></video>'
+                     f"<figcaption>{html.escape(caption)}</figcaption></figure>")
     if len(d.series.phase_t):
         parts.append(_figure(F.footfall(d), "Footfall diagram: stance of each leg as bars."))
         parts.append(_figure(F.coordination(d, ev.metrics), "Coordination: legs in stance over the walk, duty "
@@ -244,12 +260,17 @@ def compare_html(a: Evaluation, b: Evaluation) -> str:
     return _page(f"phasmid comparison: {na} vs {nb}", "".join(body))
 
 
+def report_folder(out: Path, k: int, n: int) -> Path:
+    """Where the ``k``-th of ``n`` evaluated runs has its report: out/, or out/A and out/B."""
+    return out if n == 1 else out / "AB"[k]
+
+
 def write(evs: list[Evaluation], out: Path) -> list[Path]:
     """metrics.json and report.html per run (in out/, or out/A and out/B), compare.html for two."""
     out.mkdir(parents=True, exist_ok=True)
     written = []
     for k, ev in enumerate(evs):
-        d = out if len(evs) == 1 else out / "AB"[k]
+        d = report_folder(out, k, len(evs))
         d.mkdir(parents=True, exist_ok=True)
         (d / "metrics.json").write_text(json.dumps({"recording": str(ev.path), "pass": ev.passed, "criteria": ev.criteria,
                                                     "metrics": ev.metrics, "health": ev.health, "notes": ev.notes},

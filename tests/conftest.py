@@ -103,6 +103,25 @@ def cpu_latency_hold() -> Iterator[None]:
         yield
 
 
+EXPERIMENT_RUNS = ("forward", "circle", "zigzag", "obstacle", "braitenberg")
+
+
+@pytest.fixture(scope="session")
+def experiment_runs(tmp_path_factory) -> dict[str, dict]:
+    """Short runs of the five experiments (12 s each; the Braitenberg one with its camera): their
+    metrics.json by name, shared by the evaluation, rendering and export tests."""
+    from test_walking_e2e import phasmid_run
+
+    base = tmp_path_factory.mktemp("runs")
+    out = {}
+    for name in EXPERIMENT_RUNS:
+        extra = ["--duration", "12"] + (["--set", "sim.camera.enabled=true"] if name == "braitenberg" else [])
+        _rc, result, log = phasmid_run(base, name, *extra)
+        assert result, log
+        out[name] = result
+    return out
+
+
 @pytest.fixture
 def procs(tmp_path: Path) -> Iterator[Processes]:
     ps = Processes(tmp_path)

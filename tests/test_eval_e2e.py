@@ -32,17 +32,10 @@ def phasmid_eval(*args: str) -> subprocess.CompletedProcess:
                           timeout=300)
 
 
-@pytest.fixture(scope="module")
-def runs(tmp_path_factory):
-    """Short runs of the five experiments (12 s each; the Braitenberg one with its camera)."""
-    base = tmp_path_factory.mktemp("runs")
-    out = {}
-    for name in EXPERIMENTS:
-        extra = ["--duration", "12"] + (["--set", "sim.camera.enabled=true"] if name == "braitenberg" else [])
-        _rc, result, log = phasmid_run(base, name, *extra)
-        assert result, log
-        out[name] = result
-    return out
+@pytest.fixture
+def runs(experiment_runs):
+    """The five experiments' short runs, shared by the whole session (tests/conftest.py)."""
+    return experiment_runs
 
 
 def chromium() -> str:

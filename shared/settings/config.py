@@ -435,6 +435,29 @@ class SweepConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     hold: bool = False  # never sweep: stand still
 
 
+class RenderConfig(Struct, kw_only=True, forbid_unknown_fields=True):
+    """``phasmid render``: a recording played back into the sim's scene and filmed offscreen
+    (services/sim/playback.py, cli/render.py)."""
+
+    width: PositiveInt = 640
+    height: PositiveInt = 360
+    rate: PositiveFloat = 25.0  # frames per second of video
+    camera: Literal["chase", "side", "top", "head"] = "chase"
+    # lit like the sim's "minimal" pictures; "trivial" (flat colours) renders about twice as fast
+    shader: Literal["minimal", "default", "trivial"] = "minimal"
+    fovy_deg: PositiveFloat = 45.0  # vertical field of view of the film cameras
+    look_height: NonNegFloat = 0.1  # m above the base the film cameras aim at
+    chase_distance: PositiveFloat = 2.2  # m behind the robot: its 0.85 m body and a stride each side in view
+    chase_height: PositiveFloat = 1.1
+    chase_smoothing: PositiveFloat = 1.0  # s, time constant of the chase camera's heading (a gait sways the body)
+    side_distance: PositiveFloat = 2.6
+    side_height: PositiveFloat = 0.6
+    top_height: PositiveFloat = 4.0
+    grid_spacing: PositiveFloat = 0.5  # m between the ground's grid lines, which show the motion
+    grid_margin: PositiveFloat = 6.0  # m of grid beyond the walk's extent, up to the picture's edges
+    quality: Annotated[float, Meta(ge=0, le=10)] = 7.0  # imageio-ffmpeg's H.264 quality (10 best)
+
+
 class Config(Struct, kw_only=True, forbid_unknown_fields=True):
     """The whole configuration of a phasmid run."""
 
@@ -450,6 +473,7 @@ class Config(Struct, kw_only=True, forbid_unknown_fields=True):
     run: RunConfig = msgspec.field(default_factory=RunConfig)
     supervise: SuperviseConfig = msgspec.field(default_factory=SuperviseConfig)
     sweep: SweepConfig = msgspec.field(default_factory=SweepConfig)
+    render: RenderConfig = msgspec.field(default_factory=RenderConfig)
     # The run's experiment as `phasmid run` resolved it (variant, speed, placed objects, duration):
     # its node runs this schedule, and every process of the run agrees on it (the digest covers it).
     experiment: Experiment | None = None

@@ -1,0 +1,279 @@
+"""``phasmid render``: a recording on video, the robot walking with the time, the command and the pattern.
+
+The recording's measured joints and base pose are played back into the sim's scene of the same
+world (services/sim/playback.py), filmed offscreen on the CPU renderer and written by
+imageio-ffmpeg (imageio's ffmpeg plugin; its wheel brings an ffmpeg binary): H.264 MP4, or GIF
+with a palette made for the clip. ``read_walk`` and ``frame_ticks`` are plain functions of the
+recording, testable without a renderer.
+"""
+
+from __future__ import annotations
+
+import bisect
+import io
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from phasmid.shared.schema import messages as m
+from phasmid.shared.settings.config import Config
+
+FORMATS = (".mp4", ".gif")
+PROGRESS_EVERY = 5.0  # s between progress lines when not on a terminal
+PROGRESS_EVERY_TTY = 0.3  # s between updates of the progress line on a terminal
+_FONT_PX = 15  # overlay text height at 360 rows; scaled with the picture's height
+
+
+class RenderError(Exception):
+    """The recording cannot be rendered (the message says why, in one line)."""
+
+
+@dataclass
+class Walk:
+    """What a video needs of a recording, by tick: where the body and joints were, what was commanded."""
+
+    ticks: list[int] = field(default_factory=list)  # ticks with both sim/joints and sim/pose, ascending
+    stamps: list[float] = field(default_factory=list)  # their sim time (s)
+    bodies: dict[int, Any] = field(default_factory=dict)  # tick -> BodyFrame
+    drives: list[tuple[int, m.Drive]] = field(default_factory=list)  # control/drive changes (tick, drive)
+    worlds: list[tuple[int, m.WorldState]] = field(default_factory=list)  # sim/world as it changed
+    experiment: str = ""
+
+    def drive_at(self, tick: int) -> m.Drive | None:
+        """The drive in force at ``tick`` (the last change at or before it)."""
+        k = bisect.bisect_right([t for t, _ in self.drives], tick) - 1
+        return self.drives[k][1] if k >= 0 else None
+
+    def world_at(self, tick: int) -> m.WorldState | None:
+        k = bisect.bisect_right([t for t, _ in self.worlds], tick) - 1
+        return self.worlds[k][1] if k >= 0 else (self.worlds[0][1] if self.worlds else None)
+
+    def extent(self) -> tuple[float, float, float, float]:
+        """(x0, y0, x1, y1): the ground the body covered (m)."""
+        xy = np.array([b.position[:2] for b in self.bodies.values()])
+        return float(xy[:, 0].min()), float(xy[:, 1].min()), float(xy[:, 0].max()), float(xy[:, 1].max())
+
+
+def read_walk(recording: str | Path | list[Path]) -> Walk:
+    """One pass over a recording for its bodies (``sim/joints`` + ``sim/pose`` of each tick), the
+    drive changes, the world and the experiment's name. RenderError when it cannot be read or
+    lacks the body."""
+    from phasmid.evaluation.reader import Recording, RecordingError
+    from phasmid.services.sim.playback import BodyFrame
+
+    joints: dict[int, m.JointState] = {}
+    poses: dict[int, m.BodyPose] = {}
+    walk = Walk()
+
+    def on_drive(_s: str, d: m.Drive, _r: object) -> None:
+        last = walk.drives[-1][1] if walk.drives else None
+        if last is None or (d.direction, d.pattern, d.speed, d.source) != (last.direction, last.pattern, last.speed, last.source):
+            walk.drives.append((d.tick, d))
+
+    def on_event(_s: str, e: m.ExperimentEvent, _r: object) -> None:
+        if e.event == "start" and not walk.experiment:
+            walk.experiment = str(e.detail.get("experiment", ""))
+
+    try:
+        with Recording(recording) as rec:
+            missing = [s for s in ("sim/joints", "sim/pose") if not rec.has(s)]
+            if missing:
+                raise RenderError(f"{rec.path}: no {' and no '.join(missing)}: nothing to play back")
+            rec.scan([("sim/joints", lambda _s, j, _r: joints.setdefault(j.tick, j), False),
+                      ("sim/pose", lambda _s, p, _r: poses.setdefault(p.tick, p), False),
+                      ("sim/world", lambda _s, w, _r: walk.worlds.append((w.tick, w)), False),
+                      ("control/drive", on_drive, False), ("experiment/events", on_event, False)])
+    except RecordingError as e:
+        raise RenderError(str(e)) from e
+    for tick in sorted(joints.keys() & poses.keys()):
+        j, p = joints[tick], poses[tick]
+        pos, q = p.pose.position, p.pose.orientation
+        walk.ticks.append(tick)
+        walk.stamps.append(p.stamp)
+        walk.bodies[tick] = BodyFrame((pos.x, pos.y, pos.z), (q.x, q.y, q.z, q.w), j.position, j.head)
+    if not walk.ticks:
+        raise RenderError("the recording has no tick with both sim/joints and sim/pose: nothing to play back")
+    return walk
+
+
+def frame_ticks(stamps: list[float], ticks: list[int], rate: float, start: float = 0.0,
+                duration: float | None = None) -> list[tuple[float, int]]:
+    """(time since the walk's first tick, tick shown) for each frame at ``rate`` per second, from
+    ``start`` s for ``duration`` s (default: to the end): the last recorded tick at or before each
+    frame's time, so a gap in the recording holds the picture rather than inventing motion."""
+    t0, t_end = stamps[0], stamps[-1]
+    first = t0 + max(0.0, start)
+    last = t_end if duration is None else min(t_end, first + duration)
+    n = int(np.floor((last - first) * rate + 1e-9)) + 1 if last >= first else 0
+    out = []
+    for k in range(n):
+        t = first + k / rate
+        i = max(0, bisect.bisect_right(stamps, t + 1e-9) - 1)
+        out.append((t - t0, ticks[i]))
+    return out
+
+
+def overlay_text(t: float, drive: m.Drive | None, experiment: str) -> str:
+    """The caption of one frame: the time, the experiment, the command and the pattern."""
+    head = f"t = {t:5.1f} s" + (f"  |  {experiment}" if experiment else "")
+    if drive is None:
+        return head + "  |  no command yet"
+    return f"{head}  |  {drive.direction}, speed {drive.speed:.2f}, from {drive.source}  |  pattern {drive.pattern}"
+
+
+class Overlay:
+    """Draws a caption on a frame, in a dark band at the top."""
+
+    def __init__(self, height: int) -> None:
+        from PIL import ImageFont
+
+        self.px = max(9, round(_FONT_PX * height / 360))
+        try:
+            self.font = ImageFont.load_default(size=self.px)
+        except (TypeError, OSError):  # a Pillow without FreeType: its small bitmap font
+            self.font = ImageFont.load_default()
+
+    def draw(self, frame: np.ndarray, text: str) -> np.ndarray:
+        from PIL import Image, ImageDraw
+
+        img = Image.fromarray(frame)
+        band = round(self.px * 1.7)
+        shade = Image.new("RGB", (img.width, band), (0, 0, 0))
+        img.paste(Image.blend(img.crop((0, 0, img.width, band)), shade, 0.6), (0, 0))
+        ImageDraw.Draw(img).text((round(self.px * 0.6), round(self.px * 0.3)), text, fill=(255, 255, 255), font=self.font)
+        return np.asarray(img)
+
+
+def open_writer(out: Path, size: tuple[int, int], rate: float, quality: float):
+    """An imageio-ffmpeg writer (a generator to ``send`` frames to) for ``out``'s format."""
+    import imageio_ffmpeg
+
+    if out.suffix.lower() == ".gif":
+        # one palette for the whole clip (ffmpeg buffers it), ordered dither: far smaller and
+        # cleaner than the web-safe palette ffmpeg uses by default
+        params = ["-filter_complex", "split[a][b];[a]palettegen=stats_mode=diff[p];[b][p]paletteuse=dither=bayer",
+                  "-loop", "0"]
+        writer = imageio_ffmpeg.write_frames(str(out), size, fps=rate, codec="gif", pix_fmt_out="rgb8",
+                                             macro_block_size=1, output_params=params, ffmpeg_log_level="error")
+    else:
+        # x264's "veryfast" preset halves the encoder's CPU per frame for a file ~20 % larger: the
+        # encoder shares the machine's cores with the renderer
+        writer = imageio_ffmpeg.write_frames(str(out), size, fps=rate, codec="libx264", quality=quality,
+                                             macro_block_size=2, ffmpeg_log_level="error",
+                                             output_params=["-preset", "veryfast"])
+    writer.send(None)  # start ffmpeg
+    return writer
+
+
+class FrameProgress:
+    """``progress(done, total)``: a line rewritten in place on a terminal, a plain line every
+    ``PROGRESS_EVERY`` s otherwise."""
+
+    def __init__(self, out: Path) -> None:
+        self.out, self.tty = out, sys.stderr.isatty()
+        self.t0 = self.last = time.monotonic()
+
+    def __call__(self, done: int, total: int) -> None:
+        now = time.monotonic()
+        final = done >= total
+        if not final and now - self.last < (PROGRESS_EVERY_TTY if self.tty else PROGRESS_EVERY):
+            return
+        self.last = now
+        text = f"  rendering {self.out.name}: frame {done} of {total} ({100 * done / max(total, 1):.0f} %) in {now - self.t0:.0f} s"
+        print(("\r" if self.tty else "") + text, end="\n" if final or not self.tty else "", file=sys.stderr, flush=True)
+
+
+@dataclass
+class Rendered:
+    """What ``render`` wrote: the video, its frames, the time they span, how long it took, and a
+    still (PNG) from the middle of the walk for reports."""
+
+    path: Path
+    frames: int
+    walked_s: float
+    wall_s: float
+    still_png: bytes
+
+
+def render(cfg: Config, recording: str | Path | list[Path], out: Path, camera: str | None = None,
+           size: tuple[int, int] | None = None, rate: float | None = None, start: float = 0.0,
+           duration: float | None = None, progress: Callable[[int, int], None] | None = None) -> Rendered:
+    """Film a recording into ``out`` (.mp4 or .gif); the options default to ``cfg.render``."""
+    from PIL import Image
+
+    from phasmid.services.sim.playback import Playback, RenderUnavailable
+
+    t_begin = time.monotonic()
+    r = cfg.render
+    camera = camera or r.camera
+    width, height = size or (r.width, r.height)
+    rate = rate or r.rate
+    if out.suffix.lower() not in FORMATS:
+        raise RenderError(f"{out}: give a .mp4 or .gif file name (the format follows it)")
+    if out.suffix.lower() == ".mp4" and (width % 2 or height % 2):
+        raise RenderError(f"--size {width}x{height}: H.264 needs an even width and height")
+    walk = read_walk(recording)
+    frames = frame_ticks(walk.stamps, walk.ticks, rate, start, duration)
+    if not frames:
+        raise RenderError(f"nothing to render from {start} s: the walk lasts {walk.stamps[-1] - walk.stamps[0]:.1f} s")
+    world = walk.world_at(frames[0][1])
+    try:
+        play = Playback(cfg, list(world.objects) if world else [], world.ground_friction if world else 1.0,
+                        camera, (width, height), walk.extent())  # type: ignore[arg-type]
+    except RenderUnavailable as e:
+        raise RenderError(str(e)) from e
+    overlay = Overlay(height)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    writer = open_writer(out, (width, height), rate, r.quality)
+    still = b""
+    shown_world = world
+    try:
+        for k, (t, tick) in enumerate(frames):
+            now_world = walk.world_at(tick)
+            if now_world is not shown_world and now_world is not None:  # `sim/world add/remove` during the run
+                play.scene.clear()
+                for obj in now_world.objects:
+                    play.scene.add(obj)
+                shown_world = now_world
+            picture = overlay.draw(play.frame(walk.bodies[tick], 1.0 / rate), overlay_text(t, walk.drive_at(tick), walk.experiment))
+            writer.send(np.ascontiguousarray(picture))
+            if k == len(frames) // 2:
+                buf = io.BytesIO()
+                Image.fromarray(picture).save(buf, format="PNG")
+                still = buf.getvalue()
+            if progress is not None:
+                progress(k + 1, len(frames))
+    finally:
+        writer.close()
+    return Rendered(out, len(frames), frames[-1][0] - frames[0][0] + 1.0 / rate, time.monotonic() - t_begin, still)
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    """``WxH`` -> (W, H); ValueError naming the expected form."""
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise ValueError(f"--size {text!r}: give WIDTHxHEIGHT, e.g. 640x360") from None
+    if not (16 <= w <= 3840 and 16 <= h <= 2160):
+        raise ValueError(f"--size {text!r}: between 16x16 and 3840x2160")
+    return w, h
+
+
+def main_render(cfg: Config, recording: str | Path | list[Path], out: Path, **options: Any) -> int:
+    """``phasmid render``: 0 and the video's path on stdout, or 1 and one line saying why."""
+    try:
+        done = render(cfg, recording, out, progress=FrameProgress(out), **options)
+    except RenderError as e:
+        print(f"phasmid render: {e}", file=sys.stderr)
+        return 1
+    except Exception as e:  # the renderer or ffmpeg failing in a way nobody foresaw: one line
+        print(f"phasmid render: cannot render {recording}: {type(e).__name__}: {e}", file=sys.stderr)
+        return 1
+    print(f"rendered {done.frames} frames ({done.walked_s:.1f} s of walking) in {done.wall_s:.1f} s", file=sys.stderr)
+    print(done.path)
+    return 0
