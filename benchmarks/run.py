@@ -783,6 +783,31 @@ def bench_eval_30min(tmp: Path) -> dict:
             "eval_peak_rss_mb": round(max(peak, before) / 1024, 1), "ok": r.returncode == 0}
 
 
+def bench_render(tmp: Path, runs: int = 2) -> dict:
+    """`phasmid render` of a 30 s forward walk (camera off in the run) at 640x360, 25 frames/s, as
+    a user runs it: wall time from the command to the written MP4, against the 30 s walked;
+    medians of ``runs`` renders of one recording."""
+    import subprocess
+
+    src_dir = tmp / "render_src"
+    subprocess.run([sys.executable, "-m", "phasmid.cli.main", "run", "forward", "--run-dir", str(src_dir),
+                    "--deployment", "packed", "--set", "sim.camera.enabled=false"],
+                   capture_output=True, text=True, timeout=900)
+    walls = []
+    for i in range(runs):
+        out = tmp / f"render{i}.mp4"
+        t0 = time.perf_counter()
+        r = subprocess.run([sys.executable, "-m", "phasmid.cli.main", "render", str(src_dir), "--out", str(out),
+                            "--size", "640x360", "--rate", "25"], capture_output=True, text=True, timeout=900)
+        walls.append(round(time.perf_counter() - t0, 2))
+        if r.returncode != 0:
+            return {"ok": False, "error": r.stderr[-500:]}
+    walked = 30.0
+    wall = statistics.median(walls)
+    return {"ok": True, "walked_s": walked, "render_wall_s": walls, "render_wall_median_s": wall,
+            "render_vs_walked": round(wall / walked, 2), "video_mb": round(out.stat().st_size / 1e6, 2)}
+
+
 # Each benchmark's function, by the name `--only` takes (its docstring says how it measures).
 BENCH_FUNCTIONS: dict[str, Callable[..., dict]] = {
     "stand_loop_camera": bench_stand_loop, "stand_loop_no_camera": bench_stand_loop,
@@ -795,7 +820,7 @@ BENCH_FUNCTIONS: dict[str, Callable[..., dict]] = {
     "view_cost": bench_view_cost, "realtime": bench_realtime, "realtime_grace": bench_realtime_grace,
     "braitenberg": bench_braitenberg, "walking_loop_vs_reference": bench_walking_vs_reference,
     "deployments": bench_deployments, "packed_bus_modes": bench_walking_bus_modes,
-    "sweep_throughput": bench_sweep_throughput, "eval_30min": bench_eval_30min,
+    "sweep_throughput": bench_sweep_throughput, "eval_30min": bench_eval_30min, "render": bench_render,
 }
 
 
@@ -831,6 +856,7 @@ def main() -> int:
         "packed_bus_modes": lambda: bench_walking_bus_modes(tmp, deployment="packed"),
         "sweep_throughput": lambda: bench_sweep_throughput(tmp),
         "eval_30min": lambda: bench_eval_30min(tmp),
+        "render": lambda: bench_render(tmp),
     }
     only = set(a.only.split(",")) if a.only else set(benches)
     if not a.reference:

@@ -531,7 +531,7 @@ def build_parser() -> argparse.ArgumentParser:
     rd = sub.add_parser("render", help="the walk on video: the recorded joints and pose played back into the "
                         "sim's scene, filmed offscreen (MP4 or GIF)")
     rd.add_argument("recordings", nargs="+", metavar="RECORDING", help="a file, a run folder or segment files: one recording")
-    rd.add_argument("--out", help="the video, .mp4 or .gif (default: walk.mp4 in a run folder, X.mp4 beside X.mcap)")
+    rd.add_argument("--out", help="the video, .mp4 or .gif, or one still, .png (default: walk.mp4 in a run folder, X.mp4 beside X.mcap)")
     rd.add_argument("--camera", choices=("chase", "side", "top", "head"),
                     help="chase (behind, default), side, top, or head (the robot's own camera)")
     rd.add_argument("--size", metavar="WxH", help="picture size (default 640x360)")

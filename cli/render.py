@@ -3,7 +3,7 @@
 The recording's measured joints and base pose are played back into the sim's scene of the same
 world (services/sim/playback.py), filmed offscreen on the CPU renderer and written by
 imageio-ffmpeg (imageio's ffmpeg plugin; its wheel brings an ffmpeg binary): H.264 MP4, or GIF
-with a palette made for the clip. ``read_walk`` and ``frame_ticks`` are plain functions of the
+with a palette made for the clip; or one still as PNG. ``read_walk`` and ``frame_ticks`` are plain functions of the
 recording, testable without a renderer.
 """
 
@@ -23,7 +23,7 @@ import numpy as np
 from phasmid.shared.schema import messages as m
 from phasmid.shared.settings.config import Config
 
-FORMATS = (".mp4", ".gif")
+FORMATS = (".mp4", ".gif", ".png")  # .png: one still, the frame at --start
 PROGRESS_EVERY = 5.0  # s between progress lines when not on a terminal
 PROGRESS_EVERY_TTY = 0.3  # s between updates of the progress line on a terminal
 _FONT_PX = 15  # overlay text height at 360 rows; scaled with the picture's height
@@ -214,11 +214,13 @@ def render(cfg: Config, recording: str | Path | list[Path], out: Path, camera: s
     width, height = size or (r.width, r.height)
     rate = rate or r.rate
     if out.suffix.lower() not in FORMATS:
-        raise RenderError(f"{out}: give a .mp4 or .gif file name (the format follows it)")
+        raise RenderError(f"{out}: give a .mp4, .gif or .png file name (the format follows it; .png: one still)")
     if out.suffix.lower() == ".mp4" and (width % 2 or height % 2):
         raise RenderError(f"--size {width}x{height}: H.264 needs an even width and height")
     walk = read_walk(recording)
     frames = frame_ticks(walk.stamps, walk.ticks, rate, start, duration)
+    still_only = out.suffix.lower() == ".png"
+    frames = frames[:1] if still_only else frames
     if not frames:
         raise RenderError(f"nothing to render from {start} s: the walk lasts {walk.stamps[-1] - walk.stamps[0]:.1f} s")
     world = walk.world_at(frames[0][1])
@@ -229,7 +231,7 @@ def render(cfg: Config, recording: str | Path | list[Path], out: Path, camera: s
         raise RenderError(str(e)) from e
     overlay = Overlay(height)
     out.parent.mkdir(parents=True, exist_ok=True)
-    writer = open_writer(out, (width, height), rate, r.quality)
+    writer = None if still_only else open_writer(out, (width, height), rate, r.quality)
     still = b""
     shown_world = world
     try:
@@ -241,7 +243,8 @@ def render(cfg: Config, recording: str | Path | list[Path], out: Path, camera: s
                     play.scene.add(obj)
                 shown_world = now_world
             picture = overlay.draw(play.frame(walk.bodies[tick], 1.0 / rate), overlay_text(t, walk.drive_at(tick), walk.experiment))
-            writer.send(np.ascontiguousarray(picture))
+            if writer is not None:
+                writer.send(np.ascontiguousarray(picture))
             if k == len(frames) // 2:
                 buf = io.BytesIO()
                 Image.fromarray(picture).save(buf, format="PNG")
@@ -249,7 +252,10 @@ def render(cfg: Config, recording: str | Path | list[Path], out: Path, camera: s
             if progress is not None:
                 progress(k + 1, len(frames))
     finally:
-        writer.close()
+        if writer is not None:
+            writer.close()
+    if still_only:
+        out.write_bytes(still)
     return Rendered(out, len(frames), frames[-1][0] - frames[0][0] + 1.0 / rate, time.monotonic() - t_begin, still)
 
 

@@ -181,10 +181,15 @@ def test_eval_of_a_recording_without_leg_channels_states_what_is_missing(tmp_pat
 def test_demo_walks_judges_and_writes_the_report(tmp_path):
     run_dir = tmp_path / "demo"  # the demo's run has a bus of its own (a free port)
     r = subprocess.run([sys.executable, "-m", "phasmid.cli.main", "demo", "--run-dir", str(run_dir),
-                        "--set", "sim.camera.enabled=false"],
+                        "--set", "sim.camera.enabled=false",
+                        # a small, sparse film: the render's own tests (test_render.py) look at pictures
+                        "--set", "render.width=160", "--set", "render.height=90", "--set", "render.rate=2"],
                        capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "verdict: PASS" in r.stdout
+    # it ends with the film of the walk
+    assert r.stdout.strip().splitlines()[-1] == f"the walk on video: {run_dir / 'eval' / 'walk.mp4'}"
+    assert '<video controls' in (run_dir / "eval" / "report.html").read_text()
     judged = json.loads((run_dir / "metrics.json").read_text())
     report = json.loads((run_dir / "eval" / "metrics.json").read_text())
     assert (run_dir / "eval" / "report.html").stat().st_size > 10_000

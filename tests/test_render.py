@@ -110,7 +110,7 @@ def test_render_makes_a_gif_from_above_and_refuses_what_it_cannot_write(experime
     assert len(frames) == 61 and frames[0].shape == (120, 160, 3)  # 12 s at 5 per second, both ends
     assert np.abs(frames[0].astype(int) - frames[-1].astype(int)).mean() > 1.0
     r = phasmid("render", rec, "--out", str(tmp_path / "walk.avi"))
-    assert r.returncode == 1 and "give a .mp4 or .gif" in r.stderr and "Traceback" not in r.stderr
+    assert r.returncode == 1 and "give a .mp4, .gif or .png" in r.stderr and "Traceback" not in r.stderr
     r = phasmid("render", str(tmp_path / "missing.mcap"))
     assert r.returncode == 1 and "no such file" in r.stderr.lower() and "Traceback" not in r.stderr
     r = phasmid("render", rec, "--size", "321x180")

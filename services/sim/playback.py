@@ -28,6 +28,7 @@ CameraName = Literal["chase", "side", "top", "head"]
 CAMERAS: tuple[CameraName, ...] = ("chase", "side", "top", "head")
 _GRID_COLOR = [0.33, 0.37, 0.31, 1.0]  # a little darker than the ground (scene.py)
 _GRID_LINE = 0.012  # m, width of a grid line: a pixel or two at the chase camera's distance
+_SKY_TOP, _SKY_HORIZON = (150, 180, 215), (215, 225, 232)  # RGB: where nothing was drawn (the renderer leaves it black)
 
 
 class RenderUnavailable(RuntimeError):
@@ -115,6 +116,10 @@ class Playback:
             self.scene.scene.add_entity(self._rig)
         self._heading: float | None = None
         self._start_heading = 0.0
+        # a vertical gradient, top to bottom, painted where the picture's alpha says nothing was drawn
+        rows = np.linspace(0.0, 1.0, height)[:, None, None]
+        self._sky = np.broadcast_to(np.asarray(_SKY_TOP) * (1 - rows) + np.asarray(_SKY_HORIZON) * rows,
+                                    (height, width, 3)).astype(np.uint8)
 
     def _grid(self, extent: tuple[float, float, float, float]) -> None:
         """Thin lines on the ground every ``render.grid_spacing`` m over the walk's extent."""
@@ -154,4 +159,8 @@ class Playback:
                                            self._start_heading, self.cfg))
         self.scene.scene.update_render()
         self.camera.take_picture()
-        return np.ascontiguousarray(self.camera.get_picture("Color")[:, :, :3])
+        rgba = self.camera.get_picture("Color")
+        picture = np.ascontiguousarray(rgba[:, :, :3])
+        empty = rgba[:, :, 3] == 0
+        picture[empty] = self._sky[empty]
+        return picture
