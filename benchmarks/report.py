@@ -75,7 +75,7 @@ FIGURES: list[tuple[str, str, str, str]] = [
     ("zenoh_latency_client", "one_way_median_us", "one hop through the router, median", "µs"),
     ("wakeup", "round_trip_ratio", "cross-core hand-over, latency hold off / on", ""),
     ("eval_30min", "eval_wall_s", "`phasmid eval` of a 30-minute recording", "s"),
-    ("render", "render_wall_median_s", "`phasmid render` of a 30 s walk, 640x360 at 25 frames/s", "s"),
+    ("render", "render_wall_median_s", "`phasmid render` of a 30 s walk, 640x360 at 20 frames/s", "s"),
     ("render", "render_vs_walked", "`phasmid render`: its wall time / the 30 s walked", "×"),
 ]
 

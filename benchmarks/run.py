@@ -784,7 +784,7 @@ def bench_eval_30min(tmp: Path) -> dict:
 
 
 def bench_render(tmp: Path, runs: int = 2) -> dict:
-    """`phasmid render` of a 30 s forward walk (camera off in the run) at 640x360, 25 frames/s, as
+    """`phasmid render` of a 30 s forward walk (camera off in the run) at 640x360, 20 frames/s (the defaults), as
     a user runs it: wall time from the command to the written MP4, against the 30 s walked;
     medians of ``runs`` renders of one recording."""
     import subprocess
@@ -798,7 +798,7 @@ def bench_render(tmp: Path, runs: int = 2) -> dict:
         out = tmp / f"render{i}.mp4"
         t0 = time.perf_counter()
         r = subprocess.run([sys.executable, "-m", "phasmid.cli.main", "render", str(src_dir), "--out", str(out),
-                            "--size", "640x360", "--rate", "25"], capture_output=True, text=True, timeout=900)
+                            "--size", "640x360", "--rate", "20"], capture_output=True, text=True, timeout=900)
         walls.append(round(time.perf_counter() - t0, 2))
         if r.returncode != 0:
             return {"ok": False, "error": r.stderr[-500:]}

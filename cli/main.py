@@ -535,7 +535,7 @@ def build_parser() -> argparse.ArgumentParser:
     rd.add_argument("--camera", choices=("chase", "side", "top", "head"),
                     help="chase (behind, default), side, top, or head (the robot's own camera)")
     rd.add_argument("--size", metavar="WxH", help="picture size (default 640x360)")
-    rd.add_argument("--rate", type=float, help="frames per second (default 25)")
+    rd.add_argument("--rate", type=float, help="frames per second (default 20)")
     rd.add_argument("--start", type=float, default=0.0, help="s into the walk to begin at (default 0)")
     rd.add_argument("--duration", type=float, help="s of walk to film (default: to the end)")
     rd.add_argument("--set", dest="film_settings", action="append", default=[], metavar="render.KEY=VALUE",

@@ -27,6 +27,8 @@ FORMATS = (".mp4", ".gif", ".png")  # .png: one still, the frame at --start
 PROGRESS_EVERY = 5.0  # s between progress lines when not on a terminal
 PROGRESS_EVERY_TTY = 0.3  # s between updates of the progress line on a terminal
 _FONT_PX = 15  # overlay text height at 360 rows; scaled with the picture's height
+_BAND_ALPHA = 150  # of 255: the caption's band darkens the picture under it
+_SKY_TOP, _SKY_HORIZON = (150, 180, 215), (215, 225, 232)  # RGB, top of the picture to its bottom
 
 
 class RenderError(Exception):
@@ -126,31 +128,37 @@ def overlay_text(t: float, drive: m.Drive | None, experiment: str) -> str:
     return f"{head}  |  {drive.direction}, speed {drive.speed:.2f}, from {drive.source}  |  pattern {drive.pattern}"
 
 
-class Overlay:
-    """Draws a caption on a frame, in a dark band at the top."""
+class Composer:
+    """A film frame from a rendered picture: a sky where nothing was drawn (alpha 0), and the
+    caption in a dark band at the top. Works on Pillow images, in C: about 2 ms a 640x360 frame."""
 
-    def __init__(self, height: int) -> None:
-        from PIL import ImageFont
+    def __init__(self, width: int, height: int) -> None:
+        from PIL import Image, ImageFont
 
+        rows = np.linspace(0.0, 1.0, height)[:, None, None]
+        sky = np.asarray(_SKY_TOP) * (1 - rows) + np.asarray(_SKY_HORIZON) * rows
+        self.sky = Image.fromarray(np.broadcast_to(np.concatenate([sky, np.full((height, 1, 1), 255)], axis=2),
+                                                   (height, width, 4)).astype(np.uint8), "RGBA")
         self.px = max(9, round(_FONT_PX * height / 360))
+        self.band = round(self.px * 1.7)
         try:
             self.font = ImageFont.load_default(size=self.px)
         except (TypeError, OSError):  # a Pillow without FreeType: its small bitmap font
             self.font = ImageFont.load_default()
 
-    def draw(self, frame: np.ndarray, text: str) -> np.ndarray:
+    def compose(self, picture: np.ndarray, text: str):
+        """The frame (a Pillow RGB image) of an RGBA picture with its caption."""
         from PIL import Image, ImageDraw
 
-        img = Image.fromarray(frame)
-        band = round(self.px * 1.7)
-        shade = Image.new("RGB", (img.width, band), (0, 0, 0))
-        img.paste(Image.blend(img.crop((0, 0, img.width, band)), shade, 0.6), (0, 0))
-        ImageDraw.Draw(img).text((round(self.px * 0.6), round(self.px * 0.3)), text, fill=(255, 255, 255), font=self.font)
-        return np.asarray(img)
+        img = Image.alpha_composite(self.sky, Image.fromarray(picture, "RGBA")).convert("RGB")
+        draw = ImageDraw.Draw(img, "RGBA")  # RGBA colours on an RGB image: blended into it
+        draw.rectangle((0, 0, img.width, self.band), fill=(0, 0, 0, _BAND_ALPHA))
+        draw.text((round(self.px * 0.6), round(self.px * 0.3)), text, fill=(255, 255, 255), font=self.font)
+        return img
 
 
 def open_writer(out: Path, size: tuple[int, int], rate: float, quality: float):
-    """An imageio-ffmpeg writer (a generator to ``send`` frames to) for ``out``'s format."""
+    """An imageio-ffmpeg writer (a generator to ``send`` RGB frames to) for ``out``'s format."""
     import imageio_ffmpeg
 
     if out.suffix.lower() == ".gif":
@@ -204,8 +212,6 @@ def render(cfg: Config, recording: str | Path | list[Path], out: Path, camera: s
            size: tuple[int, int] | None = None, rate: float | None = None, start: float = 0.0,
            duration: float | None = None, progress: Callable[[int, int], None] | None = None) -> Rendered:
     """Film a recording into ``out`` (.mp4 or .gif); the options default to ``cfg.render``."""
-    from PIL import Image
-
     from phasmid.services.sim.playback import Playback, RenderUnavailable
 
     t_begin = time.monotonic()
@@ -229,7 +235,7 @@ def render(cfg: Config, recording: str | Path | list[Path], out: Path, camera: s
                         camera, (width, height), walk.extent())  # type: ignore[arg-type]
     except RenderUnavailable as e:
         raise RenderError(str(e)) from e
-    overlay = Overlay(height)
+    composer = Composer(width, height)
     out.parent.mkdir(parents=True, exist_ok=True)
     writer = None if still_only else open_writer(out, (width, height), rate, r.quality)
     still = b""
@@ -242,12 +248,13 @@ def render(cfg: Config, recording: str | Path | list[Path], out: Path, camera: s
                 for obj in now_world.objects:
                     play.scene.add(obj)
                 shown_world = now_world
-            picture = overlay.draw(play.frame(walk.bodies[tick], 1.0 / rate), overlay_text(t, walk.drive_at(tick), walk.experiment))
+            frame = composer.compose(play.frame(walk.bodies[tick], 1.0 / rate),
+                                     overlay_text(t, walk.drive_at(tick), walk.experiment))
             if writer is not None:
-                writer.send(np.ascontiguousarray(picture))
+                writer.send(frame.tobytes())
             if k == len(frames) // 2:
                 buf = io.BytesIO()
-                Image.fromarray(picture).save(buf, format="PNG")
+                frame.save(buf, format="PNG")
                 still = buf.getvalue()
             if progress is not None:
                 progress(k + 1, len(frames))

@@ -3,7 +3,8 @@
 Nothing is simulated: each frame puts the robot where the recording says it was (the measured
 joint angles of ``sim/joints`` and the base pose of ``sim/pose``) and takes a picture offscreen,
 on the CPU renderer. The scene is the sim's own (``Scene``, ``RobotModel``), so the robot and the
-objects look as the sim's camera sees them; a grid drawn on the ground shows the motion.
+objects look as the sim's camera sees them; a grid drawn on the ground shows the motion. The
+picture's alpha marks where nothing was drawn, for the film to put a sky there.
 
 ``camera_pose`` is plain geometry, testable without a renderer.
 """
@@ -11,7 +12,9 @@ objects look as the sim's camera sees them; a grid drawn on the ground shows the
 from __future__ import annotations
 
 import math
+import tempfile
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Literal
 
 import numpy as np
@@ -28,7 +31,6 @@ CameraName = Literal["chase", "side", "top", "head"]
 CAMERAS: tuple[CameraName, ...] = ("chase", "side", "top", "head")
 _GRID_COLOR = [0.33, 0.37, 0.31, 1.0]  # a little darker than the ground (scene.py)
 _GRID_LINE = 0.012  # m, width of a grid line: a pixel or two at the chase camera's distance
-_SKY_TOP, _SKY_HORIZON = (150, 180, 215), (215, 225, 232)  # RGB: where nothing was drawn (the renderer leaves it black)
 
 
 class RenderUnavailable(RuntimeError):
@@ -116,24 +118,27 @@ class Playback:
             self.scene.scene.add_entity(self._rig)
         self._heading: float | None = None
         self._start_heading = 0.0
-        # a vertical gradient, top to bottom, painted where the picture's alpha says nothing was drawn
-        rows = np.linspace(0.0, 1.0, height)[:, None, None]
-        self._sky = np.broadcast_to(np.asarray(_SKY_TOP) * (1 - rows) + np.asarray(_SKY_HORIZON) * rows,
-                                    (height, width, 3)).astype(np.uint8)
 
     def _grid(self, extent: tuple[float, float, float, float]) -> None:
-        """Thin lines on the ground every ``render.grid_spacing`` m over the walk's extent."""
+        """Thin lines on the ground every ``render.grid_spacing`` m over the walk's extent, as one
+        mesh: one draw instead of one per line (55 boxes cost lavapipe 6 ms a 640x360 frame)."""
         s, margin = self.cfg.grid_spacing, self.cfg.grid_margin
         x0, x1 = math.floor((extent[0] - margin) / s) * s, math.ceil((extent[2] + margin) / s) * s
         y0, y1 = math.floor((extent[1] - margin) / s) * s, math.ceil((extent[3] + margin) / s) * s
-        b = self.scene.scene.create_actor_builder()
-        for x in np.arange(x0, x1 + s / 2, s):
-            b.add_box_visual(sapien.Pose([x, (y0 + y1) / 2, 0.0005]), half_size=[_GRID_LINE / 2, (y1 - y0) / 2, 0.0005],
-                             material=_GRID_COLOR)
-        for y in np.arange(y0, y1 + s / 2, s):
-            b.add_box_visual(sapien.Pose([(x0 + x1) / 2, y, 0.0005]), half_size=[(x1 - x0) / 2, _GRID_LINE / 2, 0.0005],
-                             material=_GRID_COLOR)
-        b.build_static(name="grid")
+        h, z = _GRID_LINE / 2, 0.001
+        quads = [((x - h, y0), (x + h, y0), (x + h, y1), (x - h, y1)) for x in np.arange(x0, x1 + s / 2, s)]
+        quads += [((x0, y - h), (x1, y - h), (x1, y + h), (x0, y + h)) for y in np.arange(y0, y1 + s / 2, s)]
+        lines = ["vn 0 0 1"]
+        for k, quad in enumerate(quads):
+            lines += [f"v {x:.4f} {y:.4f} {z}" for x, y in quad]
+            a = 4 * k + 1
+            lines += [f"f {a}//1 {a + 1}//1 {a + 2}//1", f"f {a}//1 {a + 2}//1 {a + 3}//1"]
+        with tempfile.TemporaryDirectory(prefix="phasmid-grid-") as folder:
+            mesh = Path(folder) / "grid.obj"
+            mesh.write_text("\n".join(lines) + "\n")
+            b = self.scene.scene.create_actor_builder()
+            b.add_visual_from_file(str(mesh), material=_GRID_COLOR)
+            b.build_static(name="grid")  # the mesh is read here
 
     def pose_robot(self, body: BodyFrame) -> None:
         """Put the robot where ``body`` says (joints first: setting the root pose then places every link)."""
@@ -145,8 +150,9 @@ class Playback:
         self.robot.articulation.set_root_pose(sapien.Pose(list(body.position), [w, x, y, z]))
 
     def frame(self, body: BodyFrame, dt: float) -> np.ndarray:
-        """The picture (height x width x 3, uint8) of the robot posed as ``body``; ``dt`` (s) since
-        the previous frame smooths the chase camera's heading (a gait sways the body)."""
+        """The picture (height x width x 4, RGBA uint8; alpha 0 where nothing was drawn: the sky)
+        of the robot posed as ``body``; ``dt`` (s) since the previous frame smooths the chase
+        camera's heading (a gait sways the body)."""
         self.pose_robot(body)
         if self.camera_name != "head":
             yaw = yaw_of(body.orientation)
@@ -159,8 +165,4 @@ class Playback:
                                            self._start_heading, self.cfg))
         self.scene.scene.update_render()
         self.camera.take_picture()
-        rgba = self.camera.get_picture("Color")
-        picture = np.ascontiguousarray(rgba[:, :, :3])
-        empty = rgba[:, :, 3] == 0
-        picture[empty] = self._sky[empty]
-        return picture
+        return self.camera.get_picture("Color")

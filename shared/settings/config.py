@@ -441,7 +441,9 @@ class RenderConfig(Struct, kw_only=True, forbid_unknown_fields=True):
 
     width: PositiveInt = 640
     height: PositiveInt = 360
-    rate: PositiveFloat = 25.0  # frames per second of video
+    # frames per second of video. 20: a 30 s walk films in ~0.7 of the time walked on 2 cores
+    # (25: ~0.85, too close to the walk on a slow day; benchmarks/run.py --only render)
+    rate: PositiveFloat = 20.0
     camera: Literal["chase", "side", "top", "head"] = "chase"
     # lit like the sim's "minimal" pictures; "trivial" (flat colours) renders about twice as fast
     shader: Literal["minimal", "default", "trivial"] = "minimal"
