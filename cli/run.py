@@ -68,8 +68,8 @@ def experiment_config(cfg: Config, exp: Experiment, pattern: str | None, seed: i
         cfg = r(cfg, gait=r(cfg.gait, random_start=True))
     if disable_leg is not None:
         cfg = r(cfg, gait=r(cfg.gait, disabled_leg=disable_leg))
-    sim = r(cfg.sim, world=exp.world, objects=[*cfg.sim.objects, *exp.objects],
-            start_position=list(exp.start.position), start_yaw=exp.start.yaw)
+    sim = r(cfg.sim, world=exp.world, objects=[*cfg.sim.objects, *exp.objects], stairs=[*cfg.sim.stairs, *exp.stairs],
+            rough=[*cfg.sim.rough, *exp.rough], start_position=list(exp.start.position), start_yaw=exp.start.yaw)
     sources = {"experiment", "braitenberg"} if exp.kind == "braitenberg" else {"experiment"}
     control = r(cfg.control, default_pattern=pattern or exp.pattern,
                 lockstep_sources=sorted({*cfg.control.lockstep_sources, *sources}))
@@ -108,11 +108,12 @@ def only_here(services: list[ServiceSpec], names: list[str] | None) -> list[Serv
 
 
 def print_metrics(metrics: dict[str, Any], rows: list[dict[str, Any]], ok: bool) -> None:
-    print(f"{'criterion':<24} {'value':>12}  {'bound':<16} verdict")
+    width = max([24, *(len(r["metric"]) for r in rows)])  # the longer terrain metric names keep the columns
+    print(f"{'criterion':<{width}} {'value':>12}  {'bound':<16} verdict")
     for r in rows:
         v = r["value"]
         shown = f"{v:.4g}" if isinstance(v, int | float) else "missing"
-        print(f"{r['metric']:<24} {shown:>12}  {r['bound']:<16} {'pass' if r['pass'] else 'FAIL'}")
+        print(f"{r['metric']:<{width}} {shown:>12}  {r['bound']:<16} {'pass' if r['pass'] else 'FAIL'}")
     print(f"verdict: {'PASS' if ok else 'FAIL'}")
 
 

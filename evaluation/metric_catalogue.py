@@ -19,7 +19,7 @@ class MetricInfo:
     family: str = ""  # "" applies to every run; else only to runs of that kind (see applies)
 
 
-GROUPS = ("progress", "gait and coordination", "stability", "turning", "obstacle", "target", "run")
+GROUPS = ("progress", "gait and coordination", "stability", "turning", "obstacle", "terrain", "target", "run")
 
 CATALOGUE = (
     MetricInfo("duration", "progress", "s", "simulated time the run lasted"),
@@ -65,6 +65,21 @@ CATALOGUE = (
     MetricInfo("obstacle_cleared", "obstacle", "", "1 when the whole body got past it", "obstacle"),
     MetricInfo("obstacle_body_contact_ticks", "obstacle", "ticks", "ticks the body touched it", "obstacle"),
     MetricInfo("obstacle_leg_contact_ticks", "obstacle", "ticks", "ticks any link touched it", "obstacle"),
+    MetricInfo("height_gain", "terrain", "m", "body height at the end over that at the start (last second, first settled second)",
+               "terrain"),
+    MetricInfo("lateral_abs_max", "terrain", "m", "largest sideways offset from the start heading's line during the run",
+               "terrain"),
+    MetricInfo("ground_height_max", "terrain", "m", "highest ground under the standing feet (their mean) during the run",
+               "terrain"),
+    MetricInfo("ground_height_final", "terrain", "m", "height of the ground under the standing feet at the end", "terrain"),
+    MetricInfo("height_above_ground_final", "terrain", "m", "body height over that ground at the end", "terrain"),
+    MetricInfo("height_above_ground_dev_final", "terrain", "m", "its deviation from the standing height", "terrain"),
+    MetricInfo("body_rear_x_final", "terrain", "m", "world x of the body box's rear at the end", "terrain"),
+    MetricInfo("pitch_rel_ground_abs_max", "terrain", "deg", "largest pitch relative to the ground's slope under the feet",
+               "terrain"),
+    MetricInfo("roll_rel_ground_abs_max", "terrain", "deg", "largest roll relative to the ground's tilt under the feet",
+               "terrain"),
+    MetricInfo("ground_pitch_abs_max", "terrain", "deg", "steepest slope of the ground under the feet", "terrain"),
     MetricInfo("{role}_surface_distance_min", "target", "m", "closest approach of the body's front to the {role}",
                "braitenberg"),
     MetricInfo("{role}_surface_distance_start", "target", "m", "that distance at the start", "braitenberg"),

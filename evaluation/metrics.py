@@ -13,15 +13,22 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+import msgspec
 import numpy as np
 
+from phasmid.shared.schema.messages import WorldObject
 from phasmid.shared.world import robot as R
+from phasmid.shared.world.world import ground_height, standing_feet
 
 from .columns import Columns
 from .reader import Recording
 
 SETTLE = 1.0  # s at the start excluded from attitude and height statistics (the robot settles)
 SYNC_WINDOW = 10.0  # s per tripod-synchrony window
+# s averaged at the start (after SETTLE) and at the end of a run for its height and final place:
+# about one step cycle (0.9 s), so a step's bob averages out
+FINAL_WINDOW = 1.0
+FRONT_LEGS, HIND_LEGS = (0, 1), (4, 5)  # R.LEG_NAMES: front left, front right, middle ..., hind left, hind right
 
 
 def quat_rpy(x: float, y: float, z: float, w: float) -> tuple[float, float, float]:
@@ -83,7 +90,7 @@ class SeriesBuilder:
 
     def _world(self, _s: str, msg: Any, _r: Any) -> None:
         self.objects = [{"name": o.name, "shape": o.shape, "size": list(o.size), "position": list(o.position),
-                         "color": list(o.color)} for o in msg.objects]
+                         "yaw": o.yaw, "roll": o.roll, "pitch": o.pitch, "color": list(o.color)} for o in msg.objects]
 
     def _pattern(self, _s: str, msg: Any, _r: Any) -> None:
         if not self.pattern or self.pattern[-1] != (msg.active or "none"):  # the changes are enough
@@ -245,6 +252,62 @@ def obstacle(s: Series) -> dict[str, float]:
     }
 
 
+def world_objects(s: Series) -> list[WorldObject]:
+    """The recorded world's objects as ``WorldObject``s (the geometry of shared/world/world.py)."""
+    return [msgspec.convert(o, WorldObject) for o in s.objects]
+
+
+def terrain(s: Series) -> dict[str, float]:
+    """How the body came over the ground the world's objects make (ground truth, from the
+    recorded world and pose): the height it gained, where it ended, and its attitude relative to
+    the ground under its feet (docs/experiments.md, "terrain").
+
+    The ground under the body is read at the feet of the standing pose, placed by the body's
+    position and heading (not the feet's recorded positions: the stroke moves those), with
+    ``ground_height`` (the highest object above a point, or 0). Its slope: the front feet's mean
+    height against the hind feet's over their fore-aft distance (pitch), the left feet's against
+    the right feet's over their distance across (roll); a body parallel to that line has a relative
+    pitch (roll) of 0. On a 15 degree ramp the body's own pitch is ~15 degrees, its relative pitch ~0."""
+    if len(s.t) < 2:
+        return {}
+    objects = world_objects(s)
+    feet = standing_feet(s.xyz[:, :2], s.rpy[:, 2])  # (n, 6, 2)
+    under = ground_height(objects, feet.reshape(-1, 2)).reshape(len(s.t), R.LEG_COUNT)
+    local = np.array([R.foot_in_body_frame(leg, R.STANDING_POSE)[:2] for leg in R.LEGS])
+    front, hind = list(FRONT_LEGS), list(HIND_LEGS)
+    left, right = [leg.index for leg in R.LEGS if leg.is_left], [leg.index for leg in R.LEGS if not leg.is_left]
+    fore_aft = local[front, 0].mean() - local[hind, 0].mean()
+    side_to_side = local[left, 1].mean() - local[right, 1].mean()
+    # rising ahead tips the nose up, a negative pitch (R = Rz Ry Rx); higher on the left, a positive roll
+    ground_pitch = -np.arctan2(under[:, front].mean(axis=1) - under[:, hind].mean(axis=1), fore_aft)
+    ground_roll = np.arctan2(under[:, left].mean(axis=1) - under[:, right].mean(axis=1), side_to_side)
+    ground = under.mean(axis=1)
+    settled = s.t >= s.t[0] + SETTLE
+    if not settled.any():
+        settled = np.ones(len(s.t), dtype=bool)
+    first = settled & (s.t < s.t[settled][0] + FINAL_WINDOW)
+    last = s.t >= s.t[-1] - FINAL_WINDOW
+    rel_pitch = np.degrees(s.rpy[settled, 1] - ground_pitch[settled])
+    rel_roll = np.degrees(s.rpy[settled, 0] - ground_roll[settled])
+    above = s.xyz[:, 2] - ground
+    rear = R.BODY_BOX_CENTRE[0] - R.BODY_BOX_SIZE[0] / 2  # rear of the body box in the base frame
+    final_above = float(above[last].mean())
+    yaw0 = s.rpy[0, 2]
+    across = (s.xyz[:, :2] - s.xyz[0, :2]) @ np.array([-math.sin(yaw0), math.cos(yaw0)])
+    return {
+        "height_gain": float(s.xyz[last, 2].mean() - s.xyz[first, 2].mean()),
+        "lateral_abs_max": float(np.abs(across).max()),
+        "ground_height_max": float(ground[settled].max()),
+        "ground_height_final": float(ground[last].mean()),
+        "height_above_ground_final": final_above,
+        "height_above_ground_dev_final": abs(final_above - R.standing_height()),
+        "body_rear_x_final": float(s.xyz[-1, 0] + rear * math.cos(s.rpy[-1, 2])),
+        "pitch_rel_ground_abs_max": float(np.abs(rel_pitch).max()),
+        "roll_rel_ground_abs_max": float(np.abs(rel_roll).max()),
+        "ground_pitch_abs_max": float(np.degrees(np.abs(ground_pitch[settled])).max()),
+    }
+
+
 def targets(s: Series) -> dict[str, float]:
     """Braitenberg: closest approach of the body's front to the target (and distractor) surface,
     when it got within 1 m, and how far the robot had turned before it first saw red."""
@@ -259,7 +322,7 @@ def targets(s: Series) -> dict[str, float]:
         obj = next((o for o in s.objects if o["name"] == role), None)
         if obj is None:
             continue
-        wo = msgs.WorldObject(name=obj["name"], shape=obj["shape"], size=obj["size"], position=obj["position"])
+        wo = msgspec.convert(obj, msgs.WorldObject)
         d = np.array([surface_distance(fx, fy, wo) for fx, fy in fronts])
         out[f"{role}_surface_distance_min"] = float(d.min())
         out[f"{role}_surface_distance_start"] = float(d[0])
@@ -374,6 +437,7 @@ def compute_series(s: Series) -> dict[str, Any]:
     out.update(circle(s))
     out.update(zigzag(s))
     out.update(obstacle(s))
+    out.update(terrain(s))
     out.update(gait(s))
     out.update(targets(s))
     return out

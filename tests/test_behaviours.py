@@ -10,7 +10,7 @@ import pytest
 
 from phasmid.services.control.arbiter import Arbiter
 from phasmid.services.legs.local.cruse import CruseRules, across_senders, lifting_first
-from phasmid.services.legs.local.leg import WAITING_FOR_CONTACT, LegBehaviours, LegSense, stroke_of, u_of
+from phasmid.services.legs.local.leg import LegBehaviours, LegSense, stroke_of, u_of
 from phasmid.services.legs.local.pattern_behaviours import CruseLegBehaviour, LegContext
 from phasmid.services.legs.local.posture import gap_centre
 from phasmid.services.legs.local.stability import centre_of_mass, convex_hull, standing_feet, support_margin
@@ -116,30 +116,70 @@ def test_stance_slows_with_the_speed_and_the_swing_does_not():
     assert ticks_to_done("swing", 0.3) == ticks_to_done("swing", 1.0)
 
 
-def test_swing_without_touchdown_waits_then_ends_late():
+def test_a_swing_without_contact_never_reports_done_before_its_search_has_ended():
+    """The edge of a platform: no ground under the foot. Every tick of the approach, of the swing's
+    end and of the search, the swing is not done; only the search's end makes it a missed step."""
     leg = LegBehaviours(1, GAIT, DT)
     _run_leg(leg, (0.0, 1.0), 80, contact=True)
-    _run_leg(leg, (1.0, 0.0), int(GAIT.swing_time / DT) + 5, contact=False)
-    assert leg.swing.reflection == WAITING_FOR_CONTACT and not leg.done("swing")  # the late touch-down
-    _run_leg(leg, (1.0, 0.0), int((GAIT.swing_extension + 0.5) * GAIT.swing_time / DT) + 2, contact=False)
-    assert leg.done("swing")  # extension over: ends anyway (a safety limit)
+    reaches = []
+    search_ticks = math.ceil(GAIT.search_time / DT)
+    for _ in range(int(GAIT.swing_time / DT) + search_ticks + 20):
+        out = _step(leg, (1.0, 0.0), contact=False)
+        if leg.done("swing"):
+            break
+        assert leg.swing.reflection > GAIT.done_below  # never "done" on the clock, at u 0.98 … 1 neither
+        reaches.append(out.elevate)
+    assert leg.done("swing") and leg.missed and leg.missed_steps == 1
+    assert leg.search >= 1.0  # the search ran to the leg's reach first
+    searching = [e for e in reaches if e < 0]
+    assert len(searching) >= search_ticks - 1  # the foot reached lower, tick by tick, down to the reach
+    assert searching == sorted(searching, reverse=True) and searching[-1] <= -0.95
+    _run_leg(leg, (0.0, 1.0), 60, contact=True)  # the next swing begins afresh
+    _run_leg(leg, (1.0, 0.0), 3, contact=False)
+    assert leg.phase == "swing" and leg.search == 0.0 and not leg.missed and leg.missed_steps == 1
 
 
-def test_a_swing_that_meets_an_obstacle_retracts_and_lifts_higher():
+def test_a_swing_ends_where_the_ground_is_found_higher_or_lower_than_expected():
+    def swing_until_contact(contact_at_u: float | None, search_fraction: float = 0.0) -> LegBehaviours:
+        leg = LegBehaviours(2, GAIT, DT)
+        _run_leg(leg, (0.0, 1.0), 80, contact=True)
+        for _ in range(200):
+            found = contact_at_u is not None and leg.u >= contact_at_u and leg.search >= search_fraction
+            _step(leg, (1.0, 0.0), contact=found)
+            if leg.done("swing"):
+                return leg
+        raise AssertionError("the swing never ended")
+
+    higher = swing_until_contact(0.8)  # ground higher than expected: touch-down before the swing's end
+    assert higher.touched_down and higher.u < 1.0 and higher.search == 0.0 and not higher.missed
+    lower = swing_until_contact(1.0, search_fraction=0.5)  # a step down: found half-way down the search
+    assert lower.touched_down and 0.5 <= lower.search < 0.6 and not lower.missed and lower.missed_steps == 0
+
+
+def test_a_swing_that_meets_an_obstacle_retracts_and_lifts_higher_at_each_try():
     leg = LegBehaviours(0, GAIT, DT)
     _run_leg(leg, (0.0, 1.0), 80, contact=True)
     _run_leg(leg, (1.0, 0.0), 25, contact=False)  # lifted, on its way forward
-    before = leg.u
-    assert GAIT.elevator_from < before < GAIT.touchdown_after
-    out = _step(leg, (1.0, 0.0), contact=True)  # the foot hits something mid-swing
-    assert leg.u == pytest.approx(before - GAIT.elevator_retract) and out.elevate == 1.0
-    assert leg.phase == "swing" and not leg.done("swing")
+    lifts = []
+    for _ in range(GAIT.elevator_tries):
+        before = leg.u
+        assert GAIT.elevator_from < before < GAIT.touchdown_after
+        out = _step(leg, (1.0, 0.0), contact=True)  # the foot hits something mid-swing
+        assert leg.u == pytest.approx(max(0.0, before - GAIT.elevator_retract))
+        assert leg.phase == "swing" and not leg.done("swing")
+        lifts.append(out.elevate)
+        while leg.u <= GAIT.elevator_from + 0.05:  # on its way forward again, higher
+            _step(leg, (1.0, 0.0), contact=False)
+    assert lifts == sorted(lifts) and len(set(lifts)) == len(lifts) and lifts[-1] == 1.0  # grows to the full range
+    _step(leg, (1.0, 0.0), contact=True)  # the last try meets it again: the foot stands on what it found
+    assert leg.done("swing") and leg.touched_down and not leg.missed
     leg2 = LegBehaviours(0, GAIT, DT)
     _run_leg(leg2, (0.0, 1.0), 80, contact=True)
     _run_leg(leg2, (1.0, 0.0), 12, contact=False)
     stuck = stroke_of("swing", leg2.u)
-    outs = [_step(leg2, (1.0, 0.0), stroke=stuck, contact=False) for _ in range(40)]
-    assert max(o.elevate for o in outs) == 1.0  # held back: the same reflex
+    outs = [_step(leg2, (1.0, 0.0), stroke=stuck, contact=False) for _ in range(200)]
+    assert max(o.elevate for o in outs) == 1.0  # held back: the same reflex, to the full range
+    assert leg2.done("swing") and leg2.missed and leg2.missed_steps == 1  # held back after the last try: given up
 
 
 def _behaviour(leg: int, phase: str, stroke: float = 0.0, disabled: bool = False) -> m.LegBehaviour:

@@ -41,7 +41,7 @@ def test_leg_inputs_are_expanded_for_the_process_s_own_legs_and_the_others():
     assert {k for k in keys if "/behaviour" in k} == {K.leg_behaviour(i) for i in (1, 2, 4, 5)}
     motor = D.inputs("legs-motor", K, legs=[2])
     assert [(k, t, lag) for k, t, lag, _p, _c in motor] == [(K.leg_behaviour(2), m.LegBehaviour, 1)]
-    assert len(D.inputs("legs-local", K)) == 3  # all six legs in one process: no neighbours to wait for
+    assert len(D.inputs("legs-local", K)) == 4  # joints, contacts, IMU, motivation: no neighbours to wait for
 
 
 def test_control_waits_for_its_paced_sources_or_else_for_the_clock():

@@ -1,14 +1,18 @@
-"""Experiment files and the schedule, without a network: the early end of a run."""
+"""Experiment files and the schedule, without a network: the early end of a run, every shipped
+experiment loading with its criteria, the terrain experiments' ground."""
 
 from __future__ import annotations
 
 import msgspec
+import numpy as np
 import pytest
 
+from phasmid.evaluation.metric_catalogue import describe
 from phasmid.services.experiment.schedule import ScheduleRunner
 from phasmid.services.sim.run_length import RunLength
 from phasmid.shared.schema import messages as m
-from phasmid.shared.settings.experiment import Experiment, Step, load_experiment
+from phasmid.shared.settings.experiment import Experiment, Step, list_experiments, load_experiment
+from phasmid.shared.world.world import World, expand, ground_height
 
 
 def _end(end_tick: int, tick: int = 0) -> m.RunEnd:
@@ -75,3 +79,44 @@ def test_the_braitenberg_experiment_ends_3_s_after_it_reached_the_target():
     exp = load_experiment("braitenberg", "far")
     assert exp.end_after == 3.0 and exp.duration == 120.0
     assert exp.schedule[-1].within == 1.0 and exp.schedule[-1].command.direction == "stop"
+
+
+def test_every_shipped_experiment_loads_with_criteria_on_metrics_the_evaluation_describes():
+    names = list_experiments()
+    assert {"stairs", "step_down", "ramp", "rough"} <= set(names)
+    for name in names:
+        exp = load_experiment(name)
+        assert exp.description and exp.schedule and exp.criteria, name
+        for metric in exp.criteria:
+            assert describe(metric) is not None, f"{name}: criterion on {metric!r}, which no metric is"
+        for variant in exp.variants:
+            load_experiment(name, variant)
+
+
+def test_the_terrain_experiments_build_their_terrain_and_judge_attitude_and_where_the_body_ended():
+    def ground(name: str, xs: list[float]) -> list[float]:
+        exp = load_experiment(name)
+        objects = expand(World(objects=exp.objects, stairs=exp.stairs, rough=exp.rough), 0).objects
+        return ground_height(objects, [[x, 0.0] for x in xs]).round(4).tolist()
+
+    assert ground("stairs", [0.5, 1.1, 1.4, 2.0, 3.0]) == [0.0, 0.05, 0.1, 0.15, 0.15]
+    assert ground("step_down", [-0.5, 0.0, 0.5, 0.7]) == [0.08, 0.08, 0.08, 0.0]
+    assert ground("ramp", [0.9, 1.5, 2.5, 3.7, 4.3]) == pytest.approx([0.0, 0.134, 0.2679, 0.134, 0.0], abs=2e-4)
+    rough = load_experiment("rough").rough[0]
+    assert (rough.min_height, rough.max_height) == (0.03, 0.08) and rough.area[2] - rough.area[0] == pytest.approx(3.0)
+    for name in ("stairs", "step_down", "ramp", "rough"):
+        exp = load_experiment(name)
+        assert exp.criteria["roll_abs_max"].max == 15.0, name
+        pitch = "pitch_rel_ground_abs_max" if name == "ramp" else "pitch_abs_max"
+        assert exp.criteria[pitch].max == 15.0, name
+        assert exp.criteria["body_contact_ticks"].max == 0, name
+        assert exp.criteria["lateral_abs_max"].max == 0.5, name  # on the 2 m wide terrain, not round it
+    assert load_experiment("rough").criteria["heading_change"].min == -20.0
+
+
+def test_the_ramps_surface_runs_on_without_a_step_at_its_joints():
+    exp = load_experiment("ramp")
+    objects = expand(World(objects=exp.objects), 0).objects
+    xs = np.linspace(0.5, 4.7, 4201)  # 1 mm apart
+    profile = ground_height(objects, np.c_[xs, np.zeros_like(xs)])
+    assert np.abs(np.diff(profile)).max() < 1e-3  # a 15 degree slope rises 0.27 mm per mm

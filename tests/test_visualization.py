@@ -17,6 +17,7 @@ from phasmid.shared.recording import visualization as V
 from phasmid.shared.schema import messages as m
 from phasmid.shared.schema.topics import TOPICS, topic_for
 from phasmid.shared.world import robot as R
+from phasmid.shared.world.geometry import rpy_quaternion
 
 P = "phasmid/lauron/"
 
@@ -126,6 +127,15 @@ def test_world_objects_become_primitives_of_their_shape_and_size_replacing_the_p
     assert (box.cubes[0].size.x, box.cubes[0].size.z) == (0.1, 0.3)
     assert (can.cylinders[0].size.x, can.cylinders[0].size.z, can.cylinders[0].color.r) == (0.1, 0.2, 1.0)
     assert ball.spheres[0].size.y == 0.2
+
+
+def test_world_objects_keep_their_roll_pitch_and_yaw_in_the_scene():
+    world = m.WorldState(tick=0, stamp=0.0, ground_friction=1.0, objects=[
+        m.WorldObject(name="ramp", shape="box", size=[1.0, 2.0, 0.1], position=[1, 0, 0.1], roll=0.1, pitch=-0.26, yaw=0.5),
+    ])
+    q = V.world_scene(world).entities[0].cubes[0].pose.orientation
+    w, x, y, z = rpy_quaternion(0.1, -0.26, 0.5)
+    assert (q.x, q.y, q.z, q.w) == pytest.approx((x, y, z, w))
 
 
 def test_log_events_become_foxglove_log_lines_with_their_level_and_process():

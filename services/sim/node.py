@@ -72,7 +72,8 @@ class WorldRequests:
                 if r.op == "add":
                     if r.object is None:
                         raise ValueError("op 'add' needs an object")
-                    sim.scene.add(r.object, self.ctx.config.sim.max_objects)
+                    # the cap is on what senders add: the world files' own objects (a rough patch) are not counted
+                    sim.scene.add(r.object, len(sim.world_file.objects) + self.ctx.config.sim.max_objects)
                     changed = f"added {r.object.name}"
                 elif r.op == "remove":
                     sim.scene.remove(r.name)
@@ -97,9 +98,9 @@ class SimNode(TickNode):
         self.keys = k = ctx.keys
         try:
             world = load_world(cfg.sim.world)
-        except WorldError as e:
+            self.sim = sim = Simulation(cfg, world, lambda level, event, msg: ctx.log(level, event, msg))
+        except WorldError as e:  # the file, or the file's and the experiment's objects together
             raise NodeBuildError(str(e)) from e
-        self.sim = sim = Simulation(cfg, world, lambda level, event, msg: ctx.log(level, event, msg))
         self.requests = WorldRequests(ctx)
         ctx.queryable(k.sim_world, self.requests.on_query)
         urdf = urdf_text()

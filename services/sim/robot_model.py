@@ -19,7 +19,8 @@ _DECIMALS = 6  # joint values are published rounded to 1 µrad: compact JSON, st
 class RobotModel:
     """The articulation, its drives and its state, indexed leg-major like the messages."""
 
-    def __init__(self, scene: sapien.Scene, sim: SimConfig, render: bool) -> None:
+    def __init__(self, scene: sapien.Scene, sim: SimConfig, render: bool, ground: float = 0.0) -> None:
+        """``ground``: the height (m) the feet stand on at the start (a platform under the start)."""
         fd, path = tempfile.mkstemp(suffix=".urdf", prefix="phasmid-")
         try:
             with os.fdopen(fd, "w") as f:
@@ -51,13 +52,14 @@ class RobotModel:
         self._lower, self._upper = limits[:, 0], limits[:, 1]
         self.target = np.zeros(len(self.joints))
         self.start_pose = sapien.Pose()
-        self.reset(sim.start_position, sim.start_yaw)
+        self.reset(sim.start_position, sim.start_yaw, ground)
 
-    def reset(self, xy: list[float], yaw: float) -> None:
-        """Put the robot in the standing pose at (x, y) with heading ``yaw``, at rest."""
+    def reset(self, xy: list[float], yaw: float, ground: float = 0.0) -> None:
+        """Put the robot in the standing pose at (x, y) with heading ``yaw``, at rest, its feet
+        5 mm above ``ground`` (m: the height of what stands under them)."""
         q = np.zeros(len(self.joints))
         q[self.leg_index] = np.array(R.standing_targets())
-        self.start_pose = sapien.Pose([xy[0], xy[1], R.standing_height() + 0.005],
+        self.start_pose = sapien.Pose([xy[0], xy[1], ground + R.standing_height() + 0.005],
                                       [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
         self.articulation.set_root_pose(self.start_pose)
         self.articulation.set_qpos(q)

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-import numpy as np
 import sapien
 
 from phasmid.shared.schema.messages import WorldObject
 from phasmid.shared.settings.config import TimeConfig
+from phasmid.shared.world.geometry import rpy_quaternion
 
 _UPRIGHT = [0.7071068, 0.0, -0.7071068, 0.0]  # rotates PhysX's +x (cylinder/plane axis) onto +z
 _GROUND_COLOR = [0.45, 0.5, 0.42, 1.0]
@@ -85,9 +85,8 @@ class Scene:
             b.add_sphere_collision(radius=sx, material=mat)
             if self.render:
                 b.add_sphere_visual(radius=sx, material=obj.color)
-        half_yaw = obj.yaw / 2
         entity = b.build_static(name=obj.name)
-        entity.set_pose(sapien.Pose(obj.position, [float(np.cos(half_yaw)), 0.0, 0.0, float(np.sin(half_yaw))]))
+        entity.set_pose(sapien.Pose(obj.position, list(rpy_quaternion(obj.roll, obj.pitch, obj.yaw))))  # (w, x, y, z)
         self._objects[obj.name] = (obj, entity)
 
     def remove(self, name: str) -> None:

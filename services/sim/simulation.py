@@ -7,10 +7,12 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+import numpy as np
+
 from phasmid.shared.schema import messages as m
 from phasmid.shared.settings.config import Config
 from phasmid.shared.world import robot as R
-from phasmid.shared.world.world import World
+from phasmid.shared.world.world import World, expand, ground_height, standing_feet
 
 from .imu import Imu
 from .robot_model import RobotModel
@@ -34,6 +36,13 @@ def standing_if_stale(commands: list[m.LegCommand | None], tick: int, max_age: i
     return out, stale
 
 
+def start_ground(objects: list[m.WorldObject], xy: list[float], yaw: float) -> float:
+    """The height (m) of the highest thing under the robot's standing feet at its start pose: it
+    starts standing on a platform there, not inside it. Feet over lower ground than that hang
+    until the robot settles (a start half over a step's edge)."""
+    return float(ground_height(objects, standing_feet(np.array(xy[:2]), np.array([yaw]))[0]).max())
+
+
 class Simulation:
     """SAPIEN physics (and camera) of one robot in one world, advanced in control ticks."""
 
@@ -48,11 +57,16 @@ class Simulation:
                 log("warning", "camera_disabled",
                     f"no render device ({self.camera_problem}): running physics-only, the camera is disabled. "
                     "Install Mesa >= 24.3 Vulkan (lavapipe) to enable it.")
+        # The world as the run builds it: the world file's objects and terrain, the configuration's
+        # (an experiment's), the generators expanded with the run's seed (raises WorldError).
+        self.world_file = expand(World(ground_friction=world.ground_friction, objects=[*world.objects, *cfg.sim.objects],
+                                       stairs=[*world.stairs, *cfg.sim.stairs], rough=[*world.rough, *cfg.sim.rough]),
+                                 cfg.run.seed)
         self.scene = Scene(world.ground_friction, cfg.time, render)
-        self.world_file = World(ground_friction=world.ground_friction, objects=[*world.objects, *cfg.sim.objects])
         for obj in self.world_file.objects:
             self.scene.add(obj)
-        self.robot = RobotModel(self.scene.scene, cfg.sim, self.scene.render)
+        self.start_ground = start_ground(self.world_file.objects, cfg.sim.start_position, cfg.sim.start_yaw)
+        self.robot = RobotModel(self.scene.scene, cfg.sim, self.scene.render, self.start_ground)
         self.contacts = ContactSensor(self.scene.scene, self.robot.links)
         self.camera = HeadCamera(cfg.sim.camera, self.robot.links["head_tilt"]) if self.scene.render else None
         if self.camera is not None:
@@ -84,7 +98,7 @@ class Simulation:
         self.scene.clear()
         for obj in self.world_file.objects:
             self.scene.add(obj)
-        self.robot.reset(self.cfg.sim.start_position, self.cfg.sim.start_yaw)
+        self.robot.reset(self.cfg.sim.start_position, self.cfg.sim.start_yaw, self.start_ground)
 
     # --- messages ------------------------------------------------------------------------------
 

@@ -17,7 +17,6 @@ messages from the bus, with the functions here:
 
 from __future__ import annotations
 
-import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from typing import Any, Final
@@ -26,6 +25,7 @@ import numpy as np
 
 from phasmid.shared.schema import messages as m
 from phasmid.shared.world import robot as R
+from phasmid.shared.world.geometry import rpy_matrix, rpy_quaternion
 
 WORLD_FRAME: Final = "world"
 CAMERA_FRAME: Final = "head_camera"  # CameraImage.frame_id
@@ -35,16 +35,6 @@ CAMERA_PARENT: Final = "head_tilt"
 _OPTICAL: Final = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
 STATE_ORDER: Final = tuple(R.all_joint_names())  # the URDF joint names in sim/joints' order: legs, then head
 PAIRING_WINDOW: Final = 8  # ticks a half-received pair is kept waiting for its other half
-
-
-def _rpy_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    """URDF rpy: R = Rz(yaw) Ry(pitch) Rx(roll)."""
-    cr, sr, cp, sp, cy, sy = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch), math.cos(yaw), math.sin(yaw)
-    return np.array([
-        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-        [-sp, cp * sr, cp * cr],
-    ])
 
 
 def quaternions(r: np.ndarray) -> np.ndarray:
@@ -155,7 +145,7 @@ class UrdfModel:
                 name=j.get("name", ""), kind=j.get("type", "fixed"), parent=parent.get("link", ""),
                 child=child.get("link", ""),
                 xyz=_numbers(origin.get("xyz") if origin is not None else None, (0.0, 0.0, 0.0)),  # type: ignore[arg-type]
-                rotation=_rpy_matrix(*_numbers(origin.get("rpy") if origin is not None else None, (0.0, 0.0, 0.0))),
+                rotation=rpy_matrix(*_numbers(origin.get("rpy") if origin is not None else None, (0.0, 0.0, 0.0))),
                 axis=_numbers(axis.get("xyz") if axis is not None else None, (1.0, 0.0, 0.0)),  # type: ignore[arg-type]
             ))
         children = {j.child for j in joints}
@@ -198,7 +188,7 @@ def _link_visuals(link: ET.Element, colors: dict[str, tuple[float, ...]]) -> lis
         else:  # meshes are not drawn: the scene holds primitives only
             continue
         origin = vis.find("origin")
-        rot = _rpy_matrix(*_numbers(origin.get("rpy") if origin is not None else None, (0.0, 0.0, 0.0)))
+        rot = rpy_matrix(*_numbers(origin.get("rpy") if origin is not None else None, (0.0, 0.0, 0.0)))
         mat = vis.find("material")
         rgba = (0.7, 0.7, 0.7, 1.0)
         if mat is not None:
@@ -297,8 +287,8 @@ def world_scene(world: m.WorldState) -> m.SceneUpdate:
     entities = []
     for obj in world.objects:
         e = m.SceneEntity(timestamp=t, frame_id=WORLD_FRAME, id=f"world/{obj.name}")
-        half = obj.yaw / 2
-        q = (0.0, 0.0, math.sin(half), math.cos(half))
+        w, x, y, z = rpy_quaternion(obj.roll, obj.pitch, obj.yaw)
+        q = (x, y, z, w)  # Foxglove's order
         if obj.shape == "box":
             size = (obj.size[0], obj.size[1], obj.size[2])
         elif obj.shape == "cylinder":

@@ -303,7 +303,10 @@ class WorldObject(Struct, kw_only=True, forbid_unknown_fields=True):
     shape: Shape
     size: Annotated[list[Annotated[float, Meta(gt=0, le=100)]], Meta(min_length=3, max_length=3)]
     position: Vec3
-    yaw: Angle = 0.0
+    yaw: Annotated[Angle, Meta(description="rad about +z (heading), applied last: R = Rz(yaw) Ry(pitch) Rx(roll)")] = 0.0
+    roll: Annotated[Angle, Meta(description="rad about the object's x axis, applied first")] = 0.0
+    pitch: Annotated[Angle, Meta(
+        description="rad about y, between roll and yaw; positive tips +x down (a ramp rising along +x: negative)")] = 0.0
     color: Color = msgspec.field(default_factory=lambda: [0.5, 0.5, 0.5, 1.0])
 
 
@@ -368,7 +371,17 @@ class LegBehaviour(Stamped, kw_only=True):
                     "+1 its front end (AEP), -1 its rear end")] = 0.0
     disabled: Annotated[bool, Meta(description="held lifted (--disable-leg): out of the gait")] = False
     pep: Annotated[float, Meta(ge=-10, le=1), Meta(description="Cruse: where this leg's stance may end (its own rules)")] = -1.0
-    elevate: Annotated[Unit, Meta(description="elevator reflex: extra lift of the swing after meeting an obstacle")] = 0.0
+    elevate: Annotated[Signed, Meta(description="the swing's extra lift input: + the elevator reflex after meeting an obstacle "
+                                                "(units of gait.elevator_lift), - the search for the ground below the swing's end "
+                                                "(units of gait.search_depth)")] = 0.0
+    height: Annotated[float, Meta(ge=-1, le=1), Meta(
+        description="posture height from the posture behaviours (lift units, 0.12 m: + the leg shorter, - extended), "
+                    "in the lift input of both primitives")] = 0.0
+    posture: Annotated[dict[str, BehaviourTrace], Meta(
+        description="the posture behaviours (body_height, levelling, load) as this leg's node rates them")] = msgspec.field(
+        default_factory=dict)
+    missed_steps: Annotated[int, Meta(ge=0, le=MAX_TICK), Meta(
+        description="swings since the start whose search for the ground ended without contact")] = 0
     centre: Annotated[float, Meta(ge=-1, le=1), Meta(
         description="where the stroke is centred, stroke units from the standing pose's foot (+ forward): the legs beside a lost leg step "
                     "towards the gap (services/legs/local/posture.py); ``stroke`` is relative to it")] = 0.0

@@ -19,6 +19,7 @@ from msgspec import Meta, Struct
 from phasmid.shared.model.patterns import PatternName
 from phasmid.shared.schema.messages import WorldObject
 from phasmid.shared.settings.experiment import Experiment
+from phasmid.shared.world.terrain import Rough, Stairs
 
 PositiveFloat = Annotated[float, Meta(gt=0)]
 NonNegFloat = Annotated[float, Meta(ge=0)]
@@ -128,6 +129,10 @@ class SimConfig(Struct, kw_only=True, forbid_unknown_fields=True):
 
     world: str = "flat"  # a world file name under experiments/worlds/ or a path to a TOML file
     objects: list[WorldObject] = msgspec.field(default_factory=list)  # added to the world file's
+    # Terrain generators added to the world file's (shared/world/terrain.py); the sim expands them
+    # into boxes with the run's seed. The robot starts on whatever stands under its feet.
+    stairs: list[Stairs] = msgspec.field(default_factory=list)
+    rough: list[Rough] = msgspec.field(default_factory=list)
     start_position: list[float] = msgspec.field(default_factory=lambda: [0.0, 0.0])
     start_yaw: float = 0.0
     drives: DriveConfig = msgspec.field(default_factory=DriveConfig)
@@ -144,8 +149,10 @@ class SimConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     # standing pose until commands come again (a lost link must not freeze a leg mid-swing).
     # 0.5 s: commands lagged up to 0.3 s here with a sweep of runs beside a realtime walk.
     stale_command_after: PositiveFloat = 0.5
-    # Objects a world may hold at once (sim/world add): each is an actor in every physics step, so
-    # a sender adding without end would slow the run and grow the sim. The shipped worlds have <= 6.
+    # Objects ``sim/world add`` may put into a world beyond those its files built: each is an actor
+    # in every physics step, so a sender adding without end would slow the run and grow the sim.
+    # The files' own objects do not count against it (a rough patch is ~60 blocks; the terrain
+    # generators have their own bound, terrain.MAX_ROUGH_BLOCKS).
     max_objects: Annotated[int, Meta(ge=1)] = 64
 
 
@@ -202,16 +209,20 @@ class GaitConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     straight_stroke: Fraction = 0.5
     lift_beta: Annotated[float, Meta(ge=0, le=0.7)] = 0.6  # rad added to beta at mid-swing (1.5 -> 2.1)
     lift_gamma: Annotated[float, Meta(ge=0, le=0.65)] = 0.6  # rad taken from gamma at mid-swing (-2.0 -> -2.6)
-    stance_press: Annotated[float, Meta(ge=0, le=0.3)] = 0.0  # rad taken from beta at mid-stance (push down)
+    stance_press: Annotated[float, Meta(ge=0, le=0.5)] = 0.0  # lift units the stance foot presses down at mid-stance
     # The swing ends this far (in units of lift_beta) below the standing foot height, so the foot
     # searches for the ground instead of hovering over it: 0.05 -> 1 cm at the foot. Without it
     # the decoded lift (noise ~0.02 around 0) often left the foot a few mm short of contact.
     touchdown_reach: Annotated[float, Meta(ge=0, le=0.3)] = 0.05
     # Touch-down ends a swing once u passed this (earlier contacts are brushes, not steps).
     touchdown_after: Fraction = 0.7
-    # A swing without touch-down is extended by at most this fraction of swing_time (a "late"
-    # touch-down), then it ends anyway, so a leg over a hole cannot stall the gait forever.
-    swing_extension: Fraction = 0.3
+    # A swing at its end without touch-down searches for the ground: the foot reaches up to
+    # ``search_depth`` (lift units: 1 = the swing's lift, 0.12 m at the foot) further down over
+    # ``search_time`` s, then the swing ends as a missed step. 0.8: an 8 cm step down is 0.67 of
+    # the lift; the rest is the body sinking on its stance legs. 0.3 s: the search moves the foot
+    # down at ~0.3 m/s, about the swing's own touch-down speed.
+    search_depth: Annotated[float, Meta(ge=0, le=1)] = 0.8
+    search_time: PositiveFloat = 0.3
     # Loss of contact extends a stance (docs/behaviours.md): without ground contact a stance leg carries
     # nothing, so its goal (the body carried through its stroke) advances at this rate only.
     stance_without_contact: Fraction = 0.8  # 0.5 slowed the CPG tripod by a third (front legs)
@@ -230,9 +241,11 @@ class GaitConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     elevator_from: Fraction = 0.2
     elevator_retract: Fraction = 0.3
     elevator_tries: Annotated[int, Meta(ge=0)] = 3
-    # ...lifting by this much more (units of the lift amplitude) until the last quarter of the swing,
-    # where it fades out so the foot still comes down (on or beyond the obstacle).
-    elevator_lift: Annotated[float, Meta(ge=0, le=1)] = 0.5
+    # ...lifting by up to this much more (units of the lift amplitude; a third of it more at each
+    # try) until the last quarter of the swing, where it fades out so the foot still comes down
+    # (on or beyond the obstacle). 1: the last try reaches the leg's whole lift range (the joint
+    # limits stop beta at 1.19 lift units, 0.14 m at the foot).
+    elevator_lift: Annotated[float, Meta(ge=0, le=1)] = 1.0
     # Legs beside a lost one (``--disable-leg``) step around a centre moved this far (stroke
     # units) towards the gap (services/legs/local/posture.py); 0: where they always step.
     # 0.4: with a front or middle leg lost, 24 of 24 runs (seeds 0-5) within the five-legs
@@ -256,6 +269,31 @@ class GaitConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     done_below: Fraction = 0.02
     # A leg held lifted, out of the gait (``phasmid run --disable-leg``): its neighbours bridge it.
     disabled_leg: Annotated[int, Meta(ge=0, le=5)] | None = None
+
+
+class PostureConfig(Struct, kw_only=True, forbid_unknown_fields=True):
+    """The posture behaviours: body height, levelling and load (services/legs/local/body_posture.py,
+    docs/behaviours.md). Corrections are in lift units (0.12 m at the foot)."""
+
+    enabled: bool = True
+    activity_tau: PositiveFloat = 0.05  # s: the behaviours wake when walking starts, a few ticks
+    # s: the body height's integrator; half a step, so a step up or down is taken up within it
+    height_tau: PositiveFloat = 0.5
+    height_tolerance: PositiveFloat = 0.01  # m of height error the reflection rates as 1 (far from the goal)
+    # s: the levelling's integrator. Slower than the body's sway in a step (~1°, 0.9 s cycle) by
+    # half, so it follows the ground's slope and not each step
+    level_tau: PositiveFloat = 0.4
+    level_tolerance: PositiveFloat = 0.05  # rad of tilt the reflection rates as 1
+    lever: PositiveFloat = 0.45  # m: the feet's typical distance from the body's centre (rates the tilt)
+    # lift units per s per unit of load error: slow, the load follows the terrain, not the gait
+    load_rate: NonNegFloat = 0.3
+    load_band: Annotated[float, Meta(ge=0, le=1)] = 0.5  # a foot within ±50 % of its share of the weight is fine
+    load_tolerance: PositiveFloat = 1.0  # load error the reflection rates as 1
+    # lift units the body rises on its supporting legs while a swing's elevator reflex is on
+    # (scaled by its growing extra lift): the hip, and with it the foot, comes higher over what it hit
+    rise: Annotated[float, Meta(ge=0, le=1)] = 0.5
+    max_extend: Annotated[float, Meta(ge=0, le=1)] = 0.8  # lift units a leg may extend (0.096 m)
+    max_shorten: Annotated[float, Meta(ge=0, le=1)] = 0.8  # ...and shorten
 
 
 class MotorConfig(Struct, kw_only=True, forbid_unknown_fields=True):
@@ -468,6 +506,7 @@ class Config(Struct, kw_only=True, forbid_unknown_fields=True):
     sim: SimConfig = msgspec.field(default_factory=SimConfig)
     recorder: RecorderConfig = msgspec.field(default_factory=RecorderConfig)
     gait: GaitConfig = msgspec.field(default_factory=GaitConfig)
+    posture: PostureConfig = msgspec.field(default_factory=PostureConfig)
     motor: MotorConfig = msgspec.field(default_factory=MotorConfig)
     patterns: PatternsConfig = msgspec.field(default_factory=PatternsConfig)
     control: ControlConfig = msgspec.field(default_factory=ControlConfig)

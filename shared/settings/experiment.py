@@ -5,7 +5,7 @@ name = "zigzag"
 description = "Experiment 3: alternate left and right arcs"
 duration = 40.0
 pattern = "cpg"
-world = "flat"                       # a world file; [[objects]] below are added to it
+world = "flat"                       # a world file; [[objects]], [[stairs]], [[rough]] below are added to it
 start = { position = [0.0, 0.0], yaw = 0.0 }
 
 [[schedule]]                          # time-triggered: at (s) or after (s since the last step)
@@ -35,6 +35,8 @@ import msgspec
 from msgspec import Meta, Struct
 
 from phasmid.shared.schema.messages import ControlCommand, PatternName, WorldObject
+from phasmid.shared.world.terrain import Rough, Stairs
+from phasmid.shared.world.world import World, WorldError, check_names
 
 EXPERIMENTS_DIR = Path(__file__).resolve().parents[2] / "experiments"
 
@@ -88,6 +90,8 @@ class Experiment(Struct, forbid_unknown_fields=True, kw_only=True):
     pattern: PatternName = "cpg"
     world: str = "flat"
     objects: list[WorldObject] = msgspec.field(default_factory=list)
+    stairs: list[Stairs] = msgspec.field(default_factory=list)  # terrain generators (shared/world/terrain.py)
+    rough: list[Rough] = msgspec.field(default_factory=list)  # ...expanded by the sim with the run's seed
     start: Start = msgspec.field(default_factory=Start)
     schedule: list[Step]
     repeat: Annotated[int, Meta(ge=0)] = 0  # extra passes over the last `cycle` steps
@@ -141,9 +145,14 @@ def load_experiment(name: str, variant: str | None = None) -> Experiment:
         tree = _merge(tree, variants[variant])
         tree["name"] = f"{tree.get('name', name)}:{variant}"
     try:
-        return msgspec.convert(tree, Experiment)
+        exp = msgspec.convert(tree, Experiment)
     except msgspec.ValidationError as e:
         raise ExperimentError(f"experiment {path}: {e}") from e
+    try:  # its own objects and generators; the world file's join them in the sim, which checks the whole
+        check_names(World(objects=exp.objects, stairs=exp.stairs, rough=exp.rough), f"experiment {path}")
+    except WorldError as e:
+        raise ExperimentError(str(e)) from e
+    return exp
 
 
 def with_speed(exp: Experiment, speed: float) -> Experiment:

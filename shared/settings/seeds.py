@@ -7,10 +7,13 @@ the same seed and schedule therefore repeat exactly (tested), whatever the deplo
 
 from __future__ import annotations
 
+import zlib
+
 import numpy as np
 
 IMU_STREAM = 7  # the IMU's noise
 RANDOM_START_STREAM = 11  # each foot's stroke position before walking (gait.random_start)
+TERRAIN_STREAM = 13  # the blocks of a rough patch (shared/world/terrain.py)
 NEST_SEED_RANGE = 2**31 - 1  # NEST takes rng seeds 1 ... 2^31 - 1
 LEG_SEED_FACTOR = 1000  # a leg's motor sub-network: seed x 1000 + leg (one network per leg and seed)
 
@@ -23,6 +26,13 @@ def imu(seed: int) -> np.random.Generator:
 def random_start(seed: int, leg: int) -> np.random.Generator:
     """A leg's random start position (services/legs/local/layer.py)."""
     return np.random.default_rng([seed, RANDOM_START_STREAM, leg])
+
+
+def terrain(seed: int, patch: str) -> np.random.Generator:
+    """The generator of one rough patch's blocks (shared/world/terrain.py), by the patch's name:
+    adding or moving another patch leaves this one's ground as it was. CRC-32, not ``hash``:
+    Python salts string hashes per process, and every process must build the same ground."""
+    return np.random.default_rng([seed, TERRAIN_STREAM, zlib.crc32(patch.encode())])
 
 
 def motor_evaluation_points(seed: int) -> np.random.Generator:

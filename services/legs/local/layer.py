@@ -12,6 +12,7 @@ from phasmid.shared.schema import messages as m
 from phasmid.shared.settings import seeds
 from phasmid.shared.settings.config import Config
 
+from .body_posture import PostureBehaviours
 from .cruse import Neighbours
 from .kinematics import feet_in_body_frame, sensed_strokes, stroke_scales
 from .leg import LegBehaviours, LegSense, normalised, stroke_of, u_of
@@ -50,12 +51,15 @@ class LocalLayer:
         self.scales = stroke_scales(gait.protraction, gait.straight_stroke)
         self.gap_shift, self.gap_shift_hind, self.dt = gait.gap_shift, gait.gap_shift_hind, dt
         self.centre = dict.fromkeys(legs, 0.0)  # each leg's stroke centre (posture.py)
+        self.posture = PostureBehaviours(cfg.posture, dt)
         self.previous: dict[int, m.LegBehaviour] = {}
         self.in_use: dict[int, str] = {}  # the pattern that drove each leg last tick
 
     def step(self, tick: int, stamp: float, joints: m.JointState, contacts: m.FootContacts,
-             motivation: m.PatternMotivation | None, others: Neighbours | None = None) -> list[m.LegBehaviour]:
-        """One tick of every leg of this layer; ``others``: the other processes' legs of tick - 1."""
+             motivation: m.PatternMotivation | None, others: Neighbours | None = None,
+             imu: m.ImuReading | None = None) -> list[m.LegBehaviour]:
+        """One tick of every leg of this layer; ``others``: the other processes' legs of tick - 1;
+        ``imu``: the body's attitude for the levelling."""
         walking = bool(motivation and motivation.walking)
         starting = walking and not self.walking
         self.walking = walking
@@ -67,6 +71,11 @@ class LocalLayer:
         feet = np.round(feet_array, 5).tolist()
         neighbours: Neighbours = {**(others or {}), **self.previous}
         placing = self.random_start and not self.has_walked  # hold the random start's posture
+        lost = frozenset({self.disabled} if self.disabled is not None else ())
+        # the elevator reflexes of tick - 1, of every leg, as every node of this layer sees them
+        rise = max((b.elevate for b in neighbours.values() if b.phase == "swing"), default=0.0)
+        heights = self.posture.step(joints, contacts, imu, walking, lost, max(0.0, rise))
+        posture = self.posture.traces()
         out = []
         for i in self.legs:
             asked = motivation.legs[i] if motivation else _IDLE
@@ -104,7 +113,8 @@ class LocalLayer:
                 tick=tick, stamp=stamp, leg=i, swing=res.swing.trace(), stance=res.stance.trace(), phase=res.phase,  # type: ignore[arg-type]
                 u=round(min(1.0, max(0.0, res.u)), 6), step_width=width, walking=walking,
                 contact=contacts.contact[i], foot=feet[i], stroke=round(res.position, 5),
-                pep=round(max(-10.0, min(1.0, pep)), 4), elevate=res.elevate, centre=round(centre, 6)))
+                pep=round(max(-10.0, min(1.0, pep)), 4), elevate=res.elevate, centre=round(centre, 6),
+                height=round(float(heights[i]), 5), posture=posture, missed_steps=leg.missed_steps))
         self.previous = {b.leg: b for b in out}
         return out
 

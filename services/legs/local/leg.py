@@ -20,16 +20,23 @@ u = 1 - r.
 * A phase starts where the foot is: u begins where the ending phase had commanded the foot (the
   sensed position when nothing was running), so a stance that ends early (a Cruse PEP ahead of
   the stroke end) lifts off from there, without a jump back.
-* Ground contact modulates the phases: a touch-down after ``touchdown_after`` of the swing ends
-  it (early touch-down: r = 0 at once); a swing that reached its end without contact is
-  extended (r held just above "done") for up to ``swing_extension`` of its time — the late
-  touch-down, the foot searching lower for the ground — and ends anyway after that (a safety
-  limit, not the clock that runs the step). Loss of contact in stance slows the stance (the
-  foot carries nothing): its anticipation advances at ``stance_without_contact`` of the rate.
+* A swing ends with ground contact, never on the clock: a touch-down after ``touchdown_after``
+  of the swing ends it (early touch-down: r = 0 at once). Until then its reflection stays above
+  "done" (``WAITING_FOR_CONTACT``), even as u reaches 1. A swing at its end without contact
+  searches: the foot reaches lower, by ``search_depth`` (lift units) over ``search_time`` (the
+  late touch-down: the edge of a platform, a hole), through the motor network's lift input (a
+  negative ``elevate``). A search that reaches the leg's reach without contact ends the swing as
+  a *missed step*: counted (``missed_steps``) and logged, and the leg stands on what it finds.
+  Loss of contact in stance slows the stance (the foot carries nothing): its anticipation
+  advances at ``stance_without_contact`` of the rate.
 * Elevator reflex: a swinging foot that meets an obstacle — ground contact before
   ``touchdown_after``, or a foot stopped short of its commanded path for ``blocked_ticks`` —
-  retracts (u back by ``elevator_retract``), lifts higher (``elevate`` = 1 for the rest of the
-  swing: the motor network's extra lift input) and tries again, at most ``elevator_tries`` times.
+  retracts (u back by ``elevator_retract``), lifts higher and tries again, at most
+  ``elevator_tries`` times. The extra lift grows with each try (``elevate`` = try / tries, in
+  units of ``elevator_lift``: the last try uses the leg's whole lift range), and while it lasts
+  the posture behaviours raise the body on the other legs (``PostureConfig.rise``), so the foot
+  can step onto what it hit. When the last try meets the obstacle again, the foot stands on
+  what it touches (a touch-down), or, held back without contact, the swing ends as a missed step.
 * Where the step width is too small for the stroke to say anything (turning on the spot with
   a narrow inner side), progress runs at the nominal rate alone.
 """
@@ -42,9 +49,9 @@ from dataclasses import dataclass, field
 from phasmid.shared.model.behaviour import Behaviour, step_complementary
 from phasmid.shared.settings.config import GaitConfig
 
-# Reflection of a swing whose end came without ground contact: just above "done", so the
-# patterns keep waiting for the late touch-down, and low enough that the primitive (u = 0.97)
-# keeps the foot below the standing height, searching for the ground.
+# Reflection of a swing without ground contact near and at its end: just above "done", so the
+# patterns wait for the touch-down, and low enough that the primitive (u = 0.97) keeps the foot
+# below the standing height while the search lowers it further.
 WAITING_FOR_CONTACT = 0.03
 # Below this |step width| (stroke units) the stroke is too short to sense progress along it.
 MIN_SENSED_WIDTH = 0.15
@@ -105,8 +112,11 @@ class LegBehaviours:
     stance: Behaviour = field(default_factory=lambda: Behaviour("stance"))
     phase: str = "stance"
     u: float = 0.5  # input of the active primitive (its progress, anticipated)
-    swing_ticks: int = 0  # ticks in the current swing (the late touch-down's safety limit)
+    swing_ticks: int = 0  # ticks in the current swing
     touched_down: bool = False
+    search: float = 0.0  # progress of the downward search for the ground at the swing's end (0 … 1)
+    missed: bool = False  # this swing's search ended without contact: a missed step
+    missed_steps: int = 0  # missed steps since the start
     blocked: int = 0  # consecutive swing ticks with the foot held back from its command
     tries: int = 0  # elevator reflexes in this swing
     lifted: bool = False  # the swinging foot has left the ground (for LIFTED_TICKS in a row)
@@ -143,9 +153,17 @@ class LegBehaviours:
             # is, and takes over without first swinging the foot to where it ended last time
             other.reflection = 1.0 - u_of(other.name, position)
         shown = position if position is not None else stroke_of(self.phase, self.u)
-        # the extra lift fades over the last quarter of the swing, so the foot still comes down
-        elevate = self.elevate * min(1.0, max(0.0, (1.0 - self.u) / ELEVATE_FADE)) if self.phase == "swing" else 0.0
-        return LegOutput(self.phase, 1.0 - current.reflection, self.swing, self.stance, shown, round(elevate, 4))
+        return LegOutput(self.phase, 1.0 - current.reflection, self.swing, self.stance, shown, round(self._lift_input(), 4))
+
+    def _lift_input(self) -> float:
+        """The swing's extra lift (units of ``elevator_lift``): the elevator reflex's, faded over the
+        last quarter of the swing so the foot still comes down, or, negative, the search's reach
+        below the swing's end (units of ``search_depth``)."""
+        if self.phase != "swing":
+            return 0.0
+        if self.search > 0.0:
+            return -min(1.0, self.search)
+        return self.elevate * min(1.0, max(0.0, (1.0 - self.u) / ELEVATE_FADE))
 
     def _begin(self, phase: str, position: float | None) -> None:
         # Start where the ending phase had commanded the foot, not where it is sensed: during the
@@ -156,9 +174,9 @@ class LegBehaviours:
         self.phase = phase
         start = u_of(phase, commanded) if commanded is not None else 0.0
         self.u = min(start, SWING_START_MAX) if phase == "swing" else start
-        self.touched_down = self.lifted = False
+        self.touched_down = self.lifted = self.missed = False
         self.swing_ticks = self.blocked = self.tries = self.airborne = 0
-        self.elevate = 0.0
+        self.elevate = self.search = 0.0
 
     def _advance(self, position: float | None, contact: bool, speed: float, swing_pace: float) -> None:
         if self.phase == "swing":
@@ -169,8 +187,17 @@ class LegBehaviours:
     def _advance_swing(self, position: float | None, contact: bool, pace: float) -> None:
         g = self.gait
         self.swing_ticks += 1
+        if self.touched_down or self.missed:  # this swing has ended: it waits for the stance to take over
+            return
         if contact and self.u >= g.touchdown_after:
             self.touched_down = True
+        if self.u >= 1.0 and not self.touched_down and not self.missed:
+            # at the swing's end without the ground: reach lower for it, up to the leg's reach
+            self.search += self.dt / g.search_time
+            if self.search >= 1.0:
+                self.missed = True
+                self.missed_steps += 1
+            return
         nominal = self.u + pace * self.dt / g.swing_time  # near-constant swing duration at every speed
         if position is None:
             self.u = min(1.0, nominal)
@@ -200,24 +227,27 @@ class LegBehaviours:
         self.blocked = self.blocked + 1 if held_back and self.u < g.touchdown_after else 0
         # a contact counts once the foot has left the ground: at lift-off it is still down
         early_contact = contact and self.lifted and g.elevator_from < self.u < g.touchdown_after
-        if not (early_contact or self.blocked >= g.blocked_ticks) or self.tries >= g.elevator_tries:
+        if not (early_contact or self.blocked >= g.blocked_ticks):
             return False
+        if self.tries >= g.elevator_tries:  # no try left: stand on what the foot found, or give the step up
+            if contact:
+                self.touched_down = True
+            else:
+                self.missed = True
+                self.missed_steps += 1
+            return True
         self.tries += 1
         self.blocked = 0
-        self.elevate = 1.0
+        self.elevate = self.tries / g.elevator_tries
         self.u = max(0.0, self.u - g.elevator_retract)
         return True
 
     def _reflection(self) -> float:
-        g = self.gait
         if self.phase == "stance":
             return max(0.0, 1.0 - self.u)
-        late = self.swing_ticks * self.dt >= (1.0 + g.swing_extension) * g.swing_time + self.tries * g.swing_time
-        if self.touched_down or (self.u >= 1.0 and late):
+        if self.touched_down or self.missed:
             return 0.0
-        if self.u >= 1.0:
-            return WAITING_FOR_CONTACT
-        return 1.0 - self.u
+        return max(WAITING_FOR_CONTACT, 1.0 - self.u)
 
     def done(self, phase: str) -> bool:
         """This leg is in ``phase`` and has reached its goal."""

@@ -1,7 +1,7 @@
 """The legs-local node: the low-level control layer, the leg-local behaviours (docs/behaviours.md).
 
-Consumes sim/joints and sim/contacts (lag 0), patterns/motivation (lag 1) and the behaviours of
-the legs other nodes run (lag 1); publishes legs/<i>/behaviour every tick for its legs (all
+Consumes sim/joints, sim/contacts and sim/imu (lag 0), patterns/motivation (lag 1) and the
+behaviours of the legs other nodes run (lag 1); publishes legs/<i>/behaviour every tick for its legs (all
 six, or a subset: legs-local-0-3-4).
 Delays: the pattern's motivation of tick k - 1 acts at tick k; a leg sees its neighbours' states
 of tick k - 1 at tick k, in one node as across several.
@@ -26,6 +26,7 @@ class LegsLocalNode(TickNode):
         self.keys = ctx.keys
         self.layer = LocalLayer(ctx.legs, ctx.config)
         self.others = [j for j in range(R.LEG_COUNT) if j not in ctx.legs]
+        self.missed = dict.fromkeys(ctx.legs, 0)
         ctx.status.update(legs=list(ctx.legs))
 
     def step(self, tick: int, stamp: float, inputs: dict[str, Any]) -> Outputs:
@@ -33,7 +34,13 @@ class LegsLocalNode(TickNode):
         joints = inputs[k.sim_joints]
         seen = {j: inputs[k.leg_behaviour(j)] for j in self.others}
         with self.ctx.sections.time("behaviours"):  # forward kinematics, the behaviours, the Cruse rules
-            out = self.layer.step(tick, joints.stamp, joints, inputs[k.sim_contacts], inputs[k.pattern_motivation], seen)
+            out = self.layer.step(tick, joints.stamp, joints, inputs[k.sim_contacts], inputs[k.pattern_motivation], seen,
+                                  inputs.get(k.sim_imu))
+        for msg in out:
+            if msg.missed_steps > self.missed[msg.leg]:  # a swing whose search found no ground
+                self.missed[msg.leg] = msg.missed_steps
+                self.ctx.log("warning", "missed_step", f"leg {msg.leg}: its swing found no ground within its reach "
+                             f"({msg.missed_steps} missed so far)", key=k.leg_behaviour(msg.leg), tick=tick)
         return [(k.leg_behaviour(msg.leg), msg) for msg in out]
 
 

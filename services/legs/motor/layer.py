@@ -14,7 +14,7 @@ from phasmid.shared.world import robot as R
 
 from .executor import POPS, FastExecutor, NengoExecutor
 from .model_cache import leg_parameters
-from .network import KINDS, describe
+from .network import KINDS, LIFT_RADIUS, describe
 
 STANDING = np.asarray(R.STANDING_POSE)
 
@@ -61,9 +61,18 @@ class MotorLayer:
                     trace = b.swing if kind == "swing" else b.stance
                     n.u[p] = 1.0 - trace.reflection
                     n.inhibition[p] = 1.0 - trace.activity  # standing: both inactive, the standing pose
-                    n.elevate[p] = b.elevate
+                    n.elevate[p] = self.lift_input(kind, b)
             n.step_width[li] = b.step_width if b is not None else 1.0
             self._centre[li] = b.centre if b is not None else 0.0
+
+    def lift_input(self, kind: str, b: m.LegBehaviour) -> float:
+        """A primitive's lift input (lift units): the leg's posture height, and for the swing the
+        elevator reflex's extra lift (+) or the search's reach below the swing's end (-)."""
+        g = self.cfg.gait
+        extra = 0.0
+        if kind == "swing":
+            extra = g.elevator_lift * b.elevate if b.elevate > 0 else g.search_depth * b.elevate
+        return float(np.clip(b.height + extra, -LIFT_RADIUS, LIFT_RADIUS))
 
     def step(self) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """Run one control tick of the network: joint targets (L, 4) and spike counts. The

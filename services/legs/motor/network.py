@@ -4,7 +4,7 @@ Per leg there is a swing and a stance primitive (docs/motor-primitives.md). Each
 
     u --b(u)--> f --> g_plus  = (x + s)/2 --square--> goal-out    (x = 2 b_fa - 1, s = step width)
                   --> g_minus = (x - s)/2 --square--> goal-out
-                  --> g_lift  = b_lift -------------> goal-out
+                  --> g_lift  = b_lift + h ---------> goal-out      (h: the lift input)
 
 * ``u`` represents the primitive's input u = 1 - r (r: reflection of its behaviour);
 * ``f`` represents the base trajectories b(u): fore-aft (1 - cos pi u)/2 and lift
@@ -16,7 +16,10 @@ Per leg there is a swing and a stance primitive (docs/motor-primitives.md). Each
   a smaller one the inner side of a turn. (A 2-D population decoding x·s directly was 5-8x less
   accurate at the corners x, s = ±1, where the feet wait between phases: rmse 0.09-0.14 against
   0.016 for the squares, measured with Nengo's rate decoders, 150 neurons.)
-* ``g_lift`` represents b_lift.
+* ``g_lift`` represents b_lift plus the primitive's lift input h (lift units): for a swing the
+  elevator reflex's extra lift or the search's reach below the swing's end, for both the leg's
+  posture height from the posture behaviours, so the body's height and level are decoded from
+  spikes too.
 The decoders of the g populations carry the joint scaling (stroke amplitude, lift amplitudes)
 and the left/right mirroring from ``shared.robot``, so what reaches the goal-out node is the
 joint command relative to the standing pose, decoded from spikes.
@@ -44,24 +47,27 @@ KINDS = ("swing", "stance")
 POPULATIONS = ("u", "f", "plus", "minus", "lift")
 GATED = ("plus", "minus", "lift")  # the g populations, inhibited when their primitive is not active
 F_RADIUS = 1.5  # f holds two values in [0, 1]: |(1, 1)| = 1.41
-# g_lift holds the lift (0 … 1) plus the elevator reflex's extra lift; past 1.2 the joint limits
-# (beta 2.2166 = 1.5 + 1.19 · 0.6) cut the command anyway, so the population need not hold more.
+# g_lift holds the lift (0 … 1) plus the lift input: the elevator reflex's extra lift, the
+# search's reach below the swing's end, the posture's height (legs/local/body_posture.py); past
+# ±1.2 the joint limits (beta 2.2166 = 1.5 + 1.19 · 0.6) or the leg's reach cut the command anyway,
+# so the population need not hold more.
 LIFT_RADIUS = 1.2
 HALF_RADIUS = 1.1  # (x ± s)/2 lies in [-1, 1]; a little margin keeps ±1 off the tuning edge
 EVAL_POINTS = 1500
 
 
 def lift_value(kind: str, f: np.ndarray, gait: GaitConfig) -> float:
-    """What g_lift represents: the lift trajectory, and for swing the touch-down reach that
-    takes the foot a little below the standing height at the end of the swing."""
+    """What g_lift represents of the trajectory (the lift input adds to it): for swing the lift,
+    and the touch-down reach that takes the foot a little below the standing height at the end of
+    the swing; for stance the press (down, at mid-stance)."""
     if kind == "swing":
         return float(f[1] - gait.touchdown_reach * f[0])
-    return float(f[1])
+    return float(-gait.stance_press * f[1])
 
 
-def elevate_gain(kind: str, gait: GaitConfig) -> float:
-    """Weight of the elevate input onto a primitive's lift: extra lift for a swing, none in stance."""
-    return gait.elevator_lift if kind == "swing" else 0.0
+# Weight of the lift input onto each primitive's g_lift: the input is already in lift units
+# (services/legs/motor/layer.py computes it from the leg's elevate, search and posture height).
+LIFT_INPUT_GAIN = 1.0
 
 
 def base_trajectories(u: np.ndarray | float) -> np.ndarray:
@@ -91,10 +97,9 @@ INHIBITION = 3.0
 def joint_transforms(leg: R.Leg, kind: str, gait: GaitConfig) -> tuple[np.ndarray, np.ndarray]:
     """(fore-aft 4x1, lift 4x1) transforms from decoded values to (delta, alpha, beta, gamma)."""
     fore_aft = R.fore_aft_joints(leg, gait.protraction, gait.straight_stroke).reshape(4, 1)
-    if kind == "swing":
-        lift = np.array([[0.0], [0.0], [gait.lift_beta], [-gait.lift_gamma]])
-    else:
-        lift = np.array([[0.0], [0.0], [-gait.stance_press], [0.0]])
+    # both primitives move the foot up (+) and down (-) along the same joint direction: nearly
+    # vertical, 0.12 m per unit at the standing pose (docs/motor-primitives.md)
+    lift = np.array([[0.0], [0.0], [gait.lift_beta], [-gait.lift_gamma]])
     return fore_aft, lift
 
 
@@ -120,7 +125,7 @@ class MotorNetwork:
     """The motor network of the legs one process runs, with its input and output nodes.
 
     Inputs are plain arrays the nodes read (set them before stepping): ``u``, ``inhibition`` and
-    ``elevate`` per primitive, ``step_width`` per leg. Primitive p belongs to leg ``legs[p // 2]``, kind
+    ``elevate`` (the lift input h, lift units) per primitive, ``step_width`` per leg. Primitive p belongs to leg ``legs[p // 2]``, kind
     ``KINDS[p % 2]``."""
 
     net: nengo.Network
@@ -163,7 +168,7 @@ def describe(legs: tuple[int, ...], motor: MotorConfig, gait: GaitConfig, seed: 
     f_points = base_trajectories(u_samples) + rng.normal(0, 0.03, (EVAL_POINTS, 2))
     half_points = rng.uniform(-1.05, 1.05, (EVAL_POINTS, 1))
     u_points = rng.uniform(-0.05, 1.05, (EVAL_POINTS, 1))
-    lift_points = rng.uniform(-0.05 - gait.touchdown_reach, LIFT_RADIUS, (EVAL_POINTS, 1))
+    lift_points = rng.uniform(-LIFT_RADIUS, LIFT_RADIUS, (EVAL_POINTS, 1))
 
     net = nengo.Network(label="motor primitives", seed=seeds.motor_network(seed))
     primitives: list[Primitive] = []
@@ -202,8 +207,8 @@ def describe(legs: tuple[int, ...], motor: MotorConfig, gait: GaitConfig, seed: 
                     c["s_minus"] = nengo.Connection(s_node[li], prim.minus, transform=-0.5, synapse=tau)
                     c["f_lift"] = nengo.Connection(prim.f, prim.lift, function=lambda x, k=kind: [lift_value(k, x, gait)],
                                                    synapse=tau)
-                    # the elevator reflex lifts a swing higher (a stance's input weight is 0)
-                    c["e_lift"] = nengo.Connection(e_node[p], prim.lift, transform=elevate_gain(kind, gait), synapse=tau)
+                    # the lift input: elevator and search (swing), the posture's height (both)
+                    c["e_lift"] = nengo.Connection(e_node[p], prim.lift, transform=LIFT_INPUT_GAIN, synapse=tau)
                     sign = kind_sign(kind)
                     square = lambda x: [x[0] * x[0]]  # noqa: E731
                     c["plus_out"] = nengo.Connection(prim.plus, out, function=square, transform=sign * t_fa, synapse=tau)

@@ -1,0 +1,133 @@
+"""The posture behaviours: the body's height, its level and the legs' load (docs/behaviours.md).
+
+Beside the leg behaviours, LAURON's behaviour-based control has behaviours for the body as a
+whole. Here there are three, in the same formalism (motivation, activation, activity,
+reflection), each giving every leg a height correction in lift units (+ the foot higher under
+the body, the leg shorter; - the leg extended; 1 unit = 0.12 m at the foot, the swing's lift):
+
+* **body height** keeps the body at its standing height above the feet on the ground: the mean
+  height of the supporting feet under the body (forward kinematics of the measured joints)
+  against the standing pose's, raised while a swing's elevator reflex tries to step onto an
+  obstacle (``PostureConfig.rise``);
+* **levelling** turns the body level: roll and pitch from the sensed IMU attitude, each leg
+  extended or shortened by its distance along the tilt (the leg on the low side extends);
+* **load** evens the load over the supporting legs: a foot bearing much less than its share of
+  the weight (sensed contact force) extends its leg, one bearing much more shortens it.
+
+Each behaviour integrates its correction while its error persists (so the body stays where the
+behaviour put it when the error is gone), at a rate scaled by its activity. Its reflection
+rates the error (0: at the goal). The corrections add up to a leg's ``height``. Both of its
+primitives take the height in their lift input, so the posture is decoded from spikes with the
+step (services/legs/motor). The legs in the air keep their correction: their next touch-down is
+then aimed at the ground the posture expects.
+
+Every node of the legs-local layer computes the same from the same sensors (all six legs'
+joints and contacts, and the IMU, are in every tick's messages), so one process and six agree.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from phasmid.shared.model.behaviour import Behaviour
+from phasmid.shared.schema import messages as m
+from phasmid.shared.settings.config import PostureConfig
+from phasmid.shared.world import robot as R
+
+from .kinematics import feet_in_body_frame
+
+NAMES = ("body_height", "levelling", "load")
+LIFT_M = 0.12  # m of foot height per lift unit at the standing pose (network.joint_transforms; docs/robot.md)
+_STANDING_FEET = feet_in_body_frame([list(R.STANDING_POSE)] * R.LEG_COUNT)
+STANDING_FOOT_Z = float(np.mean(_STANDING_FEET[:, 2]))  # m, body frame: the feet's height under the body standing
+
+
+def roll_pitch(q: m.Quaternion) -> tuple[float, float]:
+    """Roll and pitch (rad) of an (x, y, z, w) attitude, Z-Y-X convention (the heading left out)."""
+    x, y, z, w = q.x, q.y, q.z, q.w
+    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
+    return roll, pitch
+
+
+@dataclass
+class PostureBehaviours:
+    """The three posture behaviours and each leg's accumulated corrections (lift units)."""
+
+    cfg: PostureConfig
+    dt: float
+    behaviours: dict[str, Behaviour] = field(default_factory=lambda: {n: Behaviour(n) for n in NAMES})
+    corrections: dict[str, np.ndarray] = field(default_factory=lambda: {n: np.zeros(R.LEG_COUNT) for n in NAMES})
+
+    @property
+    def height(self) -> np.ndarray:
+        """Each leg's posture height (lift units), the sum of the three, within the leg's range."""
+        c = self.cfg
+        return np.clip(sum(self.corrections.values()), -c.max_extend, c.max_shorten)
+
+    def step(self, joints: m.JointState, contacts: m.FootContacts, imu: m.ImuReading | None, walking: bool,
+             disabled: frozenset[int] = frozenset(), rise: float = 0.0) -> np.ndarray:
+        """One tick: update the behaviours from the sensed feet, loads and attitude; the legs' heights.
+        ``rise`` (0 … 1): a swing's elevator reflex asks the body to rise by that share of ``cfg.rise``."""
+        c = self.cfg
+        alpha = min(1.0, self.dt / c.activity_tau)
+        feet = feet_in_body_frame(joints.position)
+        support = [i for i in range(R.LEG_COUNT) if contacts.contact[i] and i not in disabled]
+        enough = len(support) >= 3  # fewer feet on the ground carry no posture worth correcting
+        errors = {
+            "body_height": self._height_error(feet, support, rise * c.rise) if enough else np.zeros(R.LEG_COUNT),
+            "levelling": self._level_error(feet, imu) if enough and imu is not None else np.zeros(R.LEG_COUNT),
+            "load": self._load_error(contacts, support) if enough else np.zeros(R.LEG_COUNT),
+        }
+        scale = {"body_height": c.height_tolerance / LIFT_M, "levelling": c.level_tolerance * c.lever / LIFT_M,
+                 "load": c.load_tolerance}
+        rate = {"body_height": 1.0 / c.height_tau, "levelling": 1.0 / c.level_tau, "load": c.load_rate}
+        for name, b in self.behaviours.items():
+            b.motivation = 1.0 if (walking and c.enabled) else 0.0
+            b.follow(alpha)
+            err = errors[name]
+            b.reflection = min(1.0, float(np.max(np.abs(err))) / scale[name]) if np.any(err) else 0.0
+            if name in ("body_height", "load"):  # the supporting legs carry the body: a swing keeps its height
+                self.corrections[name][support] += b.activity * rate[name] * self.dt * err[support]
+            else:
+                self.corrections[name] += b.activity * rate[name] * self.dt * err
+            np.clip(self.corrections[name], -c.max_extend, c.max_shorten, out=self.corrections[name])
+        return self.height
+
+    def _height_error(self, feet: np.ndarray, support: list[int], rise: float) -> np.ndarray:
+        """How much higher (lift units) the body stands over its supporting feet than standing
+        (raised by ``rise`` lift units), for every leg: + shortens the legs, lowering the body."""
+        above = -float(np.mean(feet[support, 2]))  # m: the body above its feet on the ground
+        return np.full(R.LEG_COUNT, (above - (-STANDING_FOOT_Z + rise * LIFT_M)) / LIFT_M)
+
+    def _level_error(self, feet: np.ndarray, imu: m.ImuReading) -> np.ndarray:
+        """Per leg, how far (lift units) its foot stands below where a level body would have it:
+        pitch nose-down lowers the front feet relative to the body, roll left-up the right feet.
+        + shortens the leg (its side comes down)."""
+        roll, pitch = roll_pitch(imu.orientation)
+        x, y = feet[:, 0], feet[:, 1]
+        # a level body has every foot at the same world height: the body frame's tilt makes a
+        # foot at (x, y) stand x·sin(pitch) lower and y·sin(roll) higher than level
+        return (y * math.sin(roll) - x * math.sin(pitch)) / LIFT_M
+
+    def _load_error(self, contacts: m.FootContacts, support: list[int]) -> np.ndarray:
+        """Per supporting leg, its load against its share, outside a dead band: + it bears too much
+        (shorten it), - too little (extend it, press it down)."""
+        c = self.cfg
+        force = np.asarray(contacts.force, dtype=float)
+        share = float(np.mean(force[support]))
+        out = np.zeros(R.LEG_COUNT)
+        if share <= 0.0:
+            return out
+        ratio = force / share - 1.0
+        for i in support:
+            if abs(ratio[i]) > c.load_band:
+                out[i] = math.copysign(abs(ratio[i]) - c.load_band, ratio[i])
+        return out
+
+    def traces(self) -> dict[str, m.BehaviourTrace]:
+        """The posture behaviours' traces, as published in every leg's behaviour message."""
+        return {name: b.trace() for name, b in self.behaviours.items()}
