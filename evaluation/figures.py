@@ -15,7 +15,7 @@ from matplotlib.patches import Circle, Rectangle
 
 from phasmid.shared.world import robot as R
 
-from .rundata import RunData
+from .rundata import POSTURE_NAMES, RunData
 
 SWING_COLOUR, STANCE_COLOUR = "tab:orange", "tab:blue"
 DETAIL_WINDOW = 8.0  # s of walking shown in the detail plots (behaviours, joints, spikes)
@@ -106,8 +106,14 @@ def footfall(data: RunData) -> Figure:
 
 def behaviours(data: RunData) -> Figure:
     """The paper's behaviour plot: motivation, activity and reflection of swing and stance of
-    the chosen leg, stacked, over the first gait cycles."""
-    fig, axes = plt.subplots(3, 1, figsize=(9, 5.5), sharex=True)
+    the chosen leg, stacked, over the first gait cycles; below, over the whole run, the posture
+    behaviours (activity solid, reflection dashed) and the posture height each leg is given."""
+    posture = len(data.posture_t) > 0
+    rows = 5 if posture else 3
+    fig = plt.figure(figsize=(9, 9.0 if posture else 5.5))
+    grid = fig.add_gridspec(rows, 1, height_ratios=[1.0] * rows)
+    top = fig.add_subplot(grid[0])
+    axes = [top] + [fig.add_subplot(grid[k], sharex=top) for k in (1, 2)]
     lt = data.legs.get(data.leg)
     a, b = _window(data)
     for row, (ax, name) in enumerate(zip(axes, ("motivation", "activity", "reflection"), strict=True)):
@@ -118,7 +124,31 @@ def behaviours(data: RunData) -> Figure:
         ax.set_ylabel(f"{name} (0-1)")
         ax.set_ylim(-0.05, 1.05)
         ax.grid(alpha=0.3)
-    return _finish_time_stack(fig, axes, f"Leg {data.leg} swing and stance behaviours")
+    axes[0].legend(fontsize=8, loc="upper right")
+    axes[2].set_xlabel("time (s)")
+    axes[0].set_title(f"Leg {data.leg} swing and stance behaviours" + (", and the posture behaviours" if posture else ""))
+    if posture:
+        pa = fig.add_subplot(grid[3])
+        colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+        for k, name in enumerate(POSTURE_NAMES):
+            pa.plot(data.posture_t, data.posture[:, k], color=colours[k + 2], lw=1, label=f"{name} activity")
+            pa.plot(data.posture_t, data.posture[:, 3 + k], color=colours[k + 2], lw=1, ls="--", label=f"{name} reflection")
+        pa.set_ylabel("posture (0-1)")
+        pa.set_ylim(-0.05, 1.05)
+        pa.grid(alpha=0.3)
+        pa.legend(fontsize=7, loc="upper right", ncol=3)
+        ha = fig.add_subplot(grid[4], sharex=pa)
+        for leg in range(data.heights.shape[1]):
+            ha.plot(data.heights_t, data.heights[:, leg] * R.LIFT_UNIT_M * 100, lw=1, label=f"leg {leg}")
+        ha.set_ylabel("leg height (cm)")
+        ha.set_xlabel("time (s), whole run")
+        ha.grid(alpha=0.3)
+        ha.legend(fontsize=7, loc="upper right", ncol=6)
+        plt.setp(pa.get_xticklabels(), visible=False)
+    for ax in axes[:2]:
+        plt.setp(ax.get_xticklabels(), visible=False)
+    fig.tight_layout()
+    return fig
 
 
 def pattern_timeline(data: RunData) -> Figure:

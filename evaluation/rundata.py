@@ -21,6 +21,7 @@ from .reader import Recording
 
 MAX_SPIKE_SAMPLES = 6000  # ticks of population rates kept per leg (a minute at 10 ms, thinned beyond)
 TRACE_FIELDS = ("motivation", "activity", "reflection")
+POSTURE_NAMES = ("body_height", "levelling", "load")  # services/legs/local/body_posture.py
 
 
 @dataclass
@@ -54,6 +55,12 @@ class RunData:
     criteria: dict[str, dict[str, float]] = field(default_factory=dict)
     experiment: str = ""
     leg: int = 0
+    # the posture behaviours (body_height, levelling, load) as the chosen leg's node rated them:
+    # (n, 6) activity of each, then reflection of each; and every leg's posture height (n, 6, lift units)
+    posture_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    posture: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
+    heights_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    heights: np.ndarray = field(default_factory=lambda: np.zeros((0, R.LEG_COUNT)))
 
 
 class RunDataBuilder:
@@ -63,6 +70,9 @@ class RunDataBuilder:
         self.leg = leg
         self.spike_every = max(1, spike_every)
         self.legs = {i: Columns(8) for i in range(R.LEG_COUNT)}
+        self.posture = Columns(7)
+        self.heights: dict[int, list[float]] = {}  # tick -> six legs' heights (a leg that never said: 0)
+        self.height_t: dict[int, float] = {}
         self.pat_t = Columns(1)
         self.pat: dict[str, Columns] = {}
         self.joints = Columns(5)
@@ -84,6 +94,11 @@ class RunDataBuilder:
     def _behaviour(self, _s: str, b: Any, _r: Any) -> None:
         self.legs[b.leg].add(b.stamp, b.swing.motivation, b.swing.activity, b.swing.reflection,
                              b.stance.motivation, b.stance.activity, b.stance.reflection, b.u)
+        if b.leg == self.leg and b.posture:
+            p = [b.posture.get(n) for n in POSTURE_NAMES]
+            self.posture.add(b.stamp, *(x.activity if x else 0.0 for x in p), *(x.reflection if x else 0.0 for x in p))
+        self.heights.setdefault(b.tick, [0.0] * R.LEG_COUNT)[b.leg] = b.height
+        self.height_t[b.tick] = b.stamp
 
     def _pattern(self, _s: str, st: Any, _r: Any) -> None:
         self.pat_t.add(st.stamp)
@@ -122,6 +137,14 @@ class RunDataBuilder:
                 a = r.numpy()
                 a = a[np.argsort(a[:, 0], kind="stable")]
                 data.legs[i] = LegTraces(a[:, 0], a[:, 1:4], a[:, 4:7], a[:, 7])
+        if len(self.posture):
+            pa = self.posture.numpy()
+            pa = pa[np.argsort(pa[:, 0], kind="stable")]
+            data.posture_t, data.posture = pa[:, 0], pa[:, 1:7]
+        if self.heights:
+            ticks = sorted(self.heights)
+            data.heights_t = np.array([self.height_t[k] for k in ticks])
+            data.heights = np.array([self.heights[k] for k in ticks])
         data.patterns_t = self.pat_t.numpy()[:, 0]
         data.patterns = {k: v.numpy() for k, v in self.pat.items()}
         j = self.joints.numpy()

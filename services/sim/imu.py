@@ -1,10 +1,13 @@
 """The body's inertial measurement unit: what a real robot's IMU reports, errors included.
 
-Gyro: the body-frame angular velocity plus a constant bias and white noise. Accelerometer: the
-body-frame specific force (linear acceleration minus gravity, so a robot at rest reads +9.81 m/s^2
-up) plus bias and noise. Orientation: what the unit's own filter reports: the true attitude with
-its heading drifting by the integrated gyro bias and a little white noise on each angle. The
-noise comes from one generator seeded by the run's seed, so lockstep runs repeat exactly.
+Gyro: the body-frame angular velocity plus a bias and white noise; the bias is the residual
+after the start-up calibration (drawn once) plus a random walk (the in-run drift). Accelerometer:
+the body-frame specific force (linear acceleration minus gravity, so a robot at rest reads +9.81
+m/s^2 up) plus bias and noise. Orientation: what the unit's own filter reports: roll and pitch
+from gravity, so tilted by the accelerometer's bias (bias / g), and a heading that drifts by the
+integrated z bias (no compass), with a little white noise on each angle. All of it comes from one
+generator seeded by the run's seed, so lockstep runs repeat exactly. The unit class and its
+figures: ``ImuConfig``.
 """
 
 from __future__ import annotations
@@ -51,6 +54,8 @@ class Imu:
         self.cfg = cfg
         self.dt = dt
         self.rng = seeds.imu(seed)
+        self.gyro_bias = np.asarray(cfg.gyro_bias, dtype=float) + self.rng.normal(0.0, cfg.gyro_bias_sigma, 3)
+        self.accel_bias = np.asarray(cfg.accel_bias, dtype=float) + self.rng.normal(0.0, cfg.accel_bias_sigma, 3)
         self.heading_drift = 0.0
         self.last_velocity: np.ndarray | None = None
 
@@ -60,12 +65,15 @@ class Imu:
         rot = quat_to_matrix(*q_wxyz)
         accel = (v_world - self.last_velocity) / self.dt if self.last_velocity is not None else np.zeros(3)
         self.last_velocity = np.array(v_world, dtype=float)
-        gyro = rot.T @ np.asarray(w_world) + np.asarray(c.gyro_bias) + self.rng.normal(0.0, c.gyro_noise, 3)
-        specific = rot.T @ (accel - GRAVITY) + np.asarray(c.accel_bias) + self.rng.normal(0.0, c.accel_noise, 3)
-        self.heading_drift += c.gyro_bias[2] * self.dt
+        self.gyro_bias += self.rng.normal(0.0, c.gyro_bias_walk * np.sqrt(self.dt), 3)
+        gyro = rot.T @ np.asarray(w_world) + self.gyro_bias + self.rng.normal(0.0, c.gyro_noise, 3)
+        specific = rot.T @ (accel - GRAVITY) + self.accel_bias + self.rng.normal(0.0, c.accel_noise, 3)
+        self.heading_drift += self.gyro_bias[2] * self.dt
         noise = self.rng.normal(0.0, c.orientation_noise, 3)
+        # the filter's "down" is the accelerometer's: its bias tilts roll and pitch by bias / g
+        tilt = small_rotation(self.accel_bias[1] / -GRAVITY[2], -self.accel_bias[0] / -GRAVITY[2], 0.0)
         reported = quat_multiply(small_rotation(0.0, 0.0, self.heading_drift),
-                                 quat_multiply(np.asarray(q_wxyz, dtype=float), small_rotation(*noise)))
+                                 quat_multiply(np.asarray(q_wxyz, dtype=float), quat_multiply(tilt, small_rotation(*noise))))
         reported /= np.linalg.norm(reported)
         w, x, y, z = (round(float(v), 7) for v in reported)
         return m.ImuReading(

@@ -113,14 +113,20 @@ class CameraConfig(Struct, kw_only=True, forbid_unknown_fields=True):
 class ImuConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     """The body's IMU (``sim/imu``): what a real robot's inertial unit reports, with its errors.
 
-    Defaults after a consumer-grade MEMS unit: gyro noise 0.005 rad/s per sample, accelerometer
-    noise 0.05 m/s^2; the orientation's heading drifts with the gyro bias (0: none by default) and
-    carries the same white noise as the gyro, scaled to one tick. All noise is seeded by the run."""
+    Defaults after a MEMS unit of the Bosch BMI088 class with the unit's own attitude filter,
+    sampled at the control rate (100 Hz, ~50 Hz bandwidth): gyro noise density 0.014 °/s/√Hz,
+    accelerometer 175 µg/√Hz; the gyro bias left after the start-up calibration (the robot stands
+    still first) and its in-run drift as a random walk; the filter's roll and pitch follow gravity
+    (tilted by the accelerometer's bias), its heading integrates the gyro's bias (no compass).
+    All of it is seeded by the run."""
 
-    gyro_noise: NonNegFloat = 0.005  # rad/s, standard deviation per sample
-    gyro_bias: list[float] = msgspec.field(default_factory=lambda: [0.0, 0.0, 0.0])  # rad/s, constant
-    accel_noise: NonNegFloat = 0.05  # m/s^2, standard deviation per sample
-    accel_bias: list[float] = msgspec.field(default_factory=lambda: [0.0, 0.0, 0.0])  # m/s^2
+    gyro_noise: NonNegFloat = 0.0017  # rad/s per sample: 0.014 °/s/√Hz over 50 Hz
+    gyro_bias_sigma: NonNegFloat = 3.5e-4  # rad/s (0.02 °/s) per axis: residual bias after calibration, seeded
+    gyro_bias_walk: NonNegFloat = 2.6e-5  # rad/s/√s: the bias's random walk (~2 °/h instability over a run)
+    gyro_bias: list[float] = msgspec.field(default_factory=lambda: [0.0, 0.0, 0.0])  # rad/s: a fixed bias on top
+    accel_noise: NonNegFloat = 0.012  # m/s^2 per sample: 175 µg/√Hz over 50 Hz
+    accel_bias_sigma: NonNegFloat = 0.02  # m/s^2 per axis (2 mg after calibration), seeded
+    accel_bias: list[float] = msgspec.field(default_factory=lambda: [0.0, 0.0, 0.0])  # m/s^2: a fixed bias on top
     orientation_noise: NonNegFloat = 0.001  # rad, standard deviation per sample (roll, pitch, yaw)
 
 
@@ -279,11 +285,11 @@ class PostureConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     activity_tau: PositiveFloat = 0.05  # s: the behaviours wake when walking starts, a few ticks
     # s: the body height's integrator; half a step, so a step up or down is taken up within it
     height_tau: PositiveFloat = 0.5
-    height_tolerance: PositiveFloat = 0.01  # m of height error the reflection rates as 1 (far from the goal)
+    height_tolerance: PositiveFloat = 0.03  # m of height error the reflection rates as 1 (far from the goal)
     # s: the levelling's integrator. Slower than the body's sway in a step (~1°, 0.9 s cycle) by
     # half, so it follows the ground's slope and not each step
     level_tau: PositiveFloat = 0.4
-    level_tolerance: PositiveFloat = 0.05  # rad of tilt the reflection rates as 1
+    level_tolerance: PositiveFloat = 0.1  # rad of tilt (6°) the reflection rates as 1
     lever: PositiveFloat = 0.45  # m: the feet's typical distance from the body's centre (rates the tilt)
     # lift units per s per unit of load error: slow, the load follows the terrain, not the gait
     load_rate: NonNegFloat = 0.3

@@ -86,6 +86,10 @@ BASE_COM: Final = (-0.014, 0.0, 0.025)
 HEAD_PAN_ORIGIN: Final = (0.28, 0.0, 0.155)  # on top of the body box, at its front
 HEAD_TILT_OFFSET: Final = (0.0, 0.0, 0.05)
 CAMERA_OFFSET: Final = (0.05, 0.0, 0.0)  # from the tilt joint, looking along +x
+# m the foot moves up per unit of the motor primitives' lift at the standing pose (beta +0.6 rad,
+# gamma -0.6 rad: gait.lift_beta, lift_gamma), nearly vertical: 0.12 m measured by the forward
+# kinematics of -0.8 … +0.8 units (docs/motor-primitives.md)
+LIFT_UNIT_M: Final = 0.12
 CAMERA_HFOV: Final = 1.047  # rad (60 degrees), horizontal
 
 

@@ -40,7 +40,7 @@ from phasmid.shared.world import robot as R
 from .kinematics import feet_in_body_frame
 
 NAMES = ("body_height", "levelling", "load")
-LIFT_M = 0.12  # m of foot height per lift unit at the standing pose (network.joint_transforms; docs/robot.md)
+LIFT_M = R.LIFT_UNIT_M  # m of foot height per lift unit
 _STANDING_FEET = feet_in_body_frame([list(R.STANDING_POSE)] * R.LEG_COUNT)
 STANDING_FOOT_Z = float(np.mean(_STANDING_FEET[:, 2]))  # m, body frame: the feet's height under the body standing
 
@@ -89,7 +89,8 @@ class PostureBehaviours:
             b.motivation = 1.0 if (walking and c.enabled) else 0.0
             b.follow(alpha)
             err = errors[name]
-            b.reflection = min(1.0, float(np.max(np.abs(err))) / scale[name]) if np.any(err) else 0.0
+            if enough:  # with fewer feet down nothing is measured: the rating stands
+                b.reflection = min(1.0, float(np.max(np.abs(err))) / scale[name])
             if name in ("body_height", "load"):  # the supporting legs carry the body: a swing keeps its height
                 self.corrections[name][support] += b.activity * rate[name] * self.dt * err[support]
             else:
