@@ -247,11 +247,14 @@ class GaitConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     elevator_from: Fraction = 0.2
     elevator_retract: Fraction = 0.3
     elevator_tries: Annotated[int, Meta(ge=0)] = 3
-    # ...lifting by up to this much more (units of the lift amplitude; a third of it more at each
-    # try) until the last quarter of the swing, where it fades out so the foot still comes down
-    # (on or beyond the obstacle). 1: the last try reaches the leg's whole lift range (the joint
+    # ...lifting by up to this much more (units of the lift amplitude; more at each try) until the
+    # last quarter of the swing, where it fades out so the foot still comes down (on or beyond the
+    # obstacle). 1: the last try reaches the leg's whole lift range (the joint
     # limits stop beta at 1.19 lift units, 0.14 m at the foot).
     elevator_lift: Annotated[float, Meta(ge=0, le=1)] = 1.0
+    # ...of which the first try lifts this share (0.5: half the lift amplitude, what clears the
+    # 8 cm box at the first try), the last all of it
+    elevator_first: Annotated[float, Meta(ge=0, le=1)] = 0.5
     # Legs beside a lost one (``--disable-leg``) step around a centre moved this far (stroke
     # units) towards the gap (services/legs/local/posture.py); 0: where they always step.
     # 0.4: with a front or middle leg lost, 24 of 24 runs (seeds 0-5) within the five-legs

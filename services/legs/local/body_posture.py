@@ -59,8 +59,11 @@ class PostureBehaviours:
 
     cfg: PostureConfig
     dt: float
+    search_depth: float = 0.0  # lift units of a swing's search at its end (GaitConfig.search_depth)
     behaviours: dict[str, Behaviour] = field(default_factory=lambda: {n: Behaviour(n) for n in NAMES})
     corrections: dict[str, np.ndarray] = field(default_factory=lambda: {n: np.zeros(R.LEG_COUNT) for n in NAMES})
+    # each leg's last behaviour message seen: (phase, elevate), for the search's hand-over
+    _last: dict[int, tuple[str, float]] = field(default_factory=dict)
 
     @property
     def height(self) -> np.ndarray:
@@ -69,10 +72,14 @@ class PostureBehaviours:
         return np.clip(sum(self.corrections.values()), -c.max_extend, c.max_shorten)
 
     def step(self, joints: m.JointState, contacts: m.FootContacts, imu: m.ImuReading | None, walking: bool,
-             disabled: frozenset[int] = frozenset(), rise: float = 0.0) -> np.ndarray:
+             disabled: frozenset[int] = frozenset(), rise: float = 0.0,
+             previous: dict[int, m.LegBehaviour] | None = None) -> np.ndarray:
         """One tick: update the behaviours from the sensed feet, loads and attitude; the legs' heights.
-        ``rise`` (0 … 1): a swing's elevator reflex asks the body to rise by that share of ``cfg.rise``."""
+        ``rise`` (0 … 1): a swing's elevator reflex asks the body to rise by that share of ``cfg.rise``.
+        ``previous``: every leg's behaviour message of tick - 1, where a swing that found the ground
+        lower than expected hands its search's reach on to the leg's height."""
         c = self.cfg
+        self._take_over_searches(previous or {})
         alpha = min(1.0, self.dt / c.activity_tau)
         feet = feet_in_body_frame(joints.position)
         support = [i for i in range(R.LEG_COUNT) if contacts.contact[i] and i not in disabled]
@@ -97,6 +104,16 @@ class PostureBehaviours:
                 self.corrections[name] += b.activity * rate[name] * self.dt * err
             np.clip(self.corrections[name], -c.max_extend, c.max_shorten, out=self.corrections[name])
         return self.height
+
+    def _take_over_searches(self, previous: dict[int, m.LegBehaviour]) -> None:
+        """A swing that ended in its search stood on ground that much lower: its leg keeps the
+        reach in stance (no jump back to the expected height at the hand-over), and the body
+        height and levelling take it from there."""
+        for j, b in previous.items():
+            before = self._last.get(j)
+            if before is not None and before[0] == "swing" and b.phase == "stance" and before[1] < 0.0:
+                self.corrections["body_height"][j] += before[1] * self.search_depth  # elevate < 0: extend
+            self._last[j] = (b.phase, b.elevate)
 
     def _height_error(self, feet: np.ndarray, support: list[int], rise: float) -> np.ndarray:
         """How much higher (lift units) the body stands over its supporting feet than standing

@@ -51,7 +51,7 @@ class LocalLayer:
         self.scales = stroke_scales(gait.protraction, gait.straight_stroke)
         self.gap_shift, self.gap_shift_hind, self.dt = gait.gap_shift, gait.gap_shift_hind, dt
         self.centre = dict.fromkeys(legs, 0.0)  # each leg's stroke centre (posture.py)
-        self.posture = PostureBehaviours(cfg.posture, dt)
+        self.posture = PostureBehaviours(cfg.posture, dt, gait.search_depth)
         self.previous: dict[int, m.LegBehaviour] = {}
         self.in_use: dict[int, str] = {}  # the pattern that drove each leg last tick
 
@@ -74,7 +74,7 @@ class LocalLayer:
         lost = frozenset({self.disabled} if self.disabled is not None else ())
         # the elevator reflexes of tick - 1, of every leg, as every node of this layer sees them
         rise = max((b.elevate for b in neighbours.values() if b.phase == "swing"), default=0.0)
-        heights = self.posture.step(joints, contacts, imu, walking, lost, max(0.0, rise))
+        heights = self.posture.step(joints, contacts, imu, walking, lost, max(0.0, rise), neighbours)
         posture = self.posture.traces()
         out = []
         for i in self.legs:

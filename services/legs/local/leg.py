@@ -32,8 +32,8 @@ u = 1 - r.
 * Elevator reflex: a swinging foot that meets an obstacle — ground contact before
   ``touchdown_after``, or a foot stopped short of its commanded path for ``blocked_ticks`` —
   retracts (u back by ``elevator_retract``), lifts higher and tries again, at most
-  ``elevator_tries`` times. The extra lift grows with each try (``elevate`` = try / tries, in
-  units of ``elevator_lift``: the last try uses the leg's whole lift range), and while it lasts
+  ``elevator_tries`` times. The extra lift grows with each try (``elevate`` from
+  ``elevator_first`` to 1, in units of ``elevator_lift``: the last try uses the leg's whole lift range), and while it lasts
   the posture behaviours raise the body on the other legs (``PostureConfig.rise``), so the foot
   can step onto what it hit. When the last try meets the obstacle again, the foot stands on
   what it touches (a touch-down), or, held back without contact, the swing ends as a missed step.
@@ -238,7 +238,9 @@ class LegBehaviours:
             return True
         self.tries += 1
         self.blocked = 0
-        self.elevate = self.tries / g.elevator_tries
+        # the first try lifts by elevator_first, the last by the whole elevator_lift
+        growth = (self.tries - 1) / (g.elevator_tries - 1) if g.elevator_tries > 1 else 1.0
+        self.elevate = g.elevator_first + (1.0 - g.elevator_first) * growth
         self.u = max(0.0, self.u - g.elevator_retract)
         return True
 
