@@ -23,6 +23,7 @@ from phasmid.shared.schema.keys import Keys
 from phasmid.shared.settings.config import DEFAULT_ROUTER, Config, ConfigError
 from phasmid.shared.settings.deployment import DeploymentError, load_deployment, role, role_nodes, shipped
 from phasmid.shared.settings.run_config import FETCH_EXPECTED_WITHIN, ConfigMismatch, fetch, join, phasmid_version
+from phasmid.shared.world import robot as R
 
 from . import bus_tools
 from .headless import clock_processes
@@ -257,7 +258,7 @@ def cmd_run(cfg: Config, a: argparse.Namespace) -> int:
         print("phasmid run: name an experiment (phasmid run --list shows them)", file=sys.stderr)
         return 2
     return run_experiment(cfg, a.experiment, variant=a.variant, pattern=a.pattern, seed=a.seed, out=a.out,
-                          run_dir=_new_run_dir(a.run_dir), disable_leg=a.disable_leg, duration=a.duration,
+                          run_dir=_new_run_dir(a.run_dir), disable_legs=a.disable_leg or (), duration=a.duration,
                           speed=a.speed, random_start=a.random_start, split_legs=a.split_legs, place=a.place,
                           services=_names(a.services) if a.services else None, listen=a.listen,
                           deployment=a.deployment)
@@ -485,7 +486,8 @@ def build_parser() -> argparse.ArgumentParser:
     rn.add_argument("--seed", type=int)
     rn.add_argument("--out", help="the recording X.mcap (default <run-dir>/run.mcap)")
     rn.add_argument("--run-dir", help="folder for logs, recording and metrics.json")
-    rn.add_argument("--disable-leg", type=int, choices=range(6), metavar="LEG", help="hold this leg lifted")
+    rn.add_argument("--disable-leg", type=R.leg_list, metavar="LEGS", help="hold these legs lifted: 2, or 0,5 (any set "
+                    "that leaves a statically stable stance)")
     rn.add_argument("--duration", type=float, help="override the experiment's duration (s)")
     rn.add_argument("--speed", type=float, help="walking speed of every command, 0.1 to 1 (default: the schedule's)")
     rn.add_argument("--random-start", action="store_true", help="each foot at a random (seeded) stroke position first")

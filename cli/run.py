@@ -60,14 +60,14 @@ def resolve_experiment(name: str, variant: str | None = None, place: list[str] |
 
 
 def experiment_config(cfg: Config, exp: Experiment, pattern: str | None, seed: int | None,
-                      random_start: bool = False, disable_leg: int | None = None) -> Config:
+                      random_start: bool = False, disable_legs: tuple[int, ...] = ()) -> Config:
     """The run's configuration: the experiment itself, its world and start pose, pattern, lockstep
     experiment source, seed, a leg held out of the gait."""
     r = msgspec.structs.replace
     if random_start:
         cfg = r(cfg, gait=r(cfg.gait, random_start=True))
-    if disable_leg is not None:
-        cfg = r(cfg, gait=r(cfg.gait, disabled_leg=disable_leg))
+    if disable_legs:
+        cfg = r(cfg, gait=r(cfg.gait, disabled_legs=sorted(disable_legs)))
     sim = r(cfg.sim, world=exp.world, objects=[*cfg.sim.objects, *exp.objects], stairs=[*cfg.sim.stairs, *exp.stairs],
             rough=[*cfg.sim.rough, *exp.rough], start_position=list(exp.start.position), start_yaw=exp.start.yaw)
     sources = {"experiment", "braitenberg"} if exp.kind == "braitenberg" else {"experiment"}
@@ -117,9 +117,21 @@ def print_metrics(metrics: dict[str, Any], rows: list[dict[str, Any]], ok: bool)
     print(f"verdict: {'PASS' if ok else 'FAIL'}")
 
 
+def unstable_without(lost: tuple[int, ...]) -> str:
+    """Why the legs left after losing ``lost`` cannot stand (statically), or "" when they can."""
+    from phasmid.services.legs.local.stability import STABLE_MARGIN, standing_margin_without
+
+    margin = standing_margin_without(set(lost))
+    if margin >= STABLE_MARGIN:
+        return ""
+    where = "outside" if margin < 0 else f"only {margin * 100:.1f} cm inside"
+    return (f"the body's centre of mass stands {where} the remaining feet (at least {STABLE_MARGIN * 100:.0f} cm "
+            "are needed for a statically stable stance)")
+
+
 def run_experiment(cfg: Config, name: str, *, variant: str | None = None, pattern: str | None = None,
                    seed: int | None = None, out: str | None = None, run_dir: Path,
-                   disable_leg: int | None = None, duration: float | None = None, speed: float | None = None,
+                   disable_legs: tuple[int, ...] = (), duration: float | None = None, speed: float | None = None,
                    random_start: bool = False, split_legs: bool = False, place: list[str] | None = None,
                    services: list[str] | None = None, listen: list[str] | None = None,
                    deployment: str | None = None) -> int:
@@ -135,7 +147,10 @@ def run_experiment(cfg: Config, name: str, *, variant: str | None = None, patter
     except (ExperimentError, DeploymentError) as e:
         print(f"phasmid run: {e}", file=sys.stderr)
         return 2
-    cfg = experiment_config(cfg, exp, pattern, seed, random_start, disable_leg)
+    if disable_legs and (why := unstable_without(disable_legs)):
+        print(f"phasmid run: --disable-leg {','.join(map(str, disable_legs))}: {why}", file=sys.stderr)
+        return 2
+    cfg = experiment_config(cfg, exp, pattern, seed, random_start, disable_legs)
     ticks = round(exp.duration / cfg.time.control_dt)
     print(f"phasmid run {exp.name}: {exp.description} ({exp.duration:g} s, pattern {cfg.control.default_pattern}, "
           f"seed {cfg.run.seed}, deployment {packing.name}) -> {run_dir}", flush=True)

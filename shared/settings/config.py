@@ -276,8 +276,10 @@ class GaitConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     activity_tau: PositiveFloat = 0.01
     # A reflection at or below this counts as "goal reached" for the patterns.
     done_below: Fraction = 0.02
-    # A leg held lifted, out of the gait (``phasmid run --disable-leg``): its neighbours bridge it.
-    disabled_leg: Annotated[int, Meta(ge=0, le=5)] | None = None
+    # Legs held lifted, out of the gait (``phasmid run --disable-leg 2`` or ``--disable-leg 0,5``):
+    # their neighbours bridge them. Any set that leaves a statically stable stance (checked when a
+    # run starts: cli/run.py).
+    disabled_legs: list[Annotated[int, Meta(ge=0, le=5)]] = msgspec.field(default_factory=list)
 
 
 class PostureConfig(Struct, kw_only=True, forbid_unknown_fields=True):

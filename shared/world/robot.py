@@ -151,6 +151,18 @@ def protraction_to_joints(leg: Leg, protraction: float, roll: float = 0.0) -> tu
     return (roll - yaw) / (2 * _S), (roll + yaw) / (2 * _S)
 
 
+def leg_list(text: str) -> tuple[int, ...]:
+    """Legs named on a command line, ``2`` or ``0,5`` (numbering of docs/robot.md); ValueError
+    naming what is wrong (argparse shows it)."""
+    try:
+        legs = tuple(sorted({int(v) for v in text.split(",") if v.strip()}))
+    except ValueError:
+        raise ValueError(f"{text!r}: give leg numbers 0-5, comma-separated (e.g. 0,5)") from None
+    if not legs or any(not 0 <= leg < LEG_COUNT for leg in legs):
+        raise ValueError(f"{text!r}: legs are numbered 0-5 (docs/robot.md)")
+    return legs
+
+
 def all_joint_names() -> list[str]:
     """Every actuated joint, legs first (leg-major, delta..gamma), then the head."""
     return [n for leg in LEGS for n in leg.joint_names()] + list(HEAD_JOINTS)

@@ -38,7 +38,7 @@ class LocalLayer:
     def __init__(self, legs: tuple[int, ...], cfg: Config) -> None:
         gait, dt = cfg.gait, cfg.time.control_dt
         self.legs = legs
-        self.disabled = gait.disabled_leg
+        self.disabled = frozenset(gait.disabled_legs)
         self.leg = {i: LegBehaviours(i, gait, dt) for i in legs}
         self.patterns = {i: make_pattern_behaviours(i, gait, cfg.patterns) for i in legs}
         self.alpha = min(1.0, dt / cfg.patterns.switch_tau)  # the per-pattern behaviours hand over like the patterns
@@ -71,15 +71,14 @@ class LocalLayer:
         feet = np.round(feet_array, 5).tolist()
         neighbours: Neighbours = {**(others or {}), **self.previous}
         placing = self.random_start and not self.has_walked  # hold the random start's posture
-        lost = frozenset({self.disabled} if self.disabled is not None else ())
         # the elevator reflexes of tick - 1, of every leg, as every node of this layer sees them
         rise = max((b.elevate for b in neighbours.values() if b.phase == "swing"), default=0.0)
-        heights = self.posture.step(joints, contacts, imu, walking, lost, max(0.0, rise), neighbours)
+        heights = self.posture.step(joints, contacts, imu, walking, self.disabled, max(0.0, rise), neighbours)
         posture = self.posture.traces()
         out = []
         for i in self.legs:
             asked = motivation.legs[i] if motivation else _IDLE
-            if i == self.disabled:
+            if i in self.disabled:
                 out.append(held_lifted(tick, stamp, i, contacts.contact[i], feet[i], walking))
                 continue
             leg, pbs = self.leg[i], self.patterns[i]
@@ -120,7 +119,7 @@ class LocalLayer:
 
 
 def held_lifted(tick: int, stamp: float, leg: int, contact: bool, foot: list[float], walking: bool) -> m.LegBehaviour:
-    """A disabled leg (``gait.disabled_leg``): its swing primitive held at mid-swing, the foot up."""
+    """A disabled leg (``gait.disabled_legs``): its swing primitive held at mid-swing, the foot up."""
     up = m.BehaviourTrace(motivation=1.0, activity=1.0, reflection=1.0 - HELD_LIFTED_U)
     down = m.BehaviourTrace(motivation=0.0, activity=0.0, reflection=1.0)
     return m.LegBehaviour(tick=tick, stamp=stamp, leg=leg, swing=up, stance=down, phase="swing", u=HELD_LIFTED_U,

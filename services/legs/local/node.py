@@ -46,13 +46,13 @@ class LegsLocalNode(TickNode):
 
 def add_options(p: argparse.ArgumentParser) -> None:
     """The legs-local service's own option (``python -m phasmid.services.legs.local``)."""
-    p.add_argument("--disable-leg", type=int, choices=range(6), help="hold this leg lifted, out of the gait "
-                   "(gait.disabled_leg)")
+    p.add_argument("--disable-leg", type=R.leg_list, metavar="LEGS", help="hold these legs lifted, out of the gait: "
+                   "2, or 0,5 (gait.disabled_legs)")
 
 
 def options_settings(a: argparse.Namespace) -> list[str]:
     """The configuration the option stands for."""
-    return [f"gait.disabled_leg={a.disable_leg}"] if a.disable_leg is not None else []
+    return [f"gait.disabled_legs={list(a.disable_leg)}"] if a.disable_leg else []
 
 
 def build(ctx: NodeContext) -> LegsLocalNode:

@@ -79,3 +79,18 @@ def centre_of_mass(states: dict[int, m.LegBehaviour | None]) -> Point:
         my += leg_mass * (leg.mount[1] + fy) / 2.0
     total = R.total_mass()
     return mx / total, my / total
+
+
+# m the body's centre of mass must stand inside the standing feet of the legs kept: a few cm, so
+# that a stance with the lost legs' gap is stable at rest (the gait then lifts one leg at a time)
+STABLE_MARGIN = 0.03
+
+
+def standing_margin_without(lost: set[int] | frozenset[int]) -> float:
+    """How far (m) the body's centre of mass stands inside the support polygon of the standing
+    pose's feet, all legs but ``lost`` down (> 0: statically stable at rest)."""
+    from .kinematics import feet_in_body_frame
+
+    feet = feet_in_body_frame([list(R.STANDING_POSE)] * R.LEG_COUNT)
+    kept = [(float(feet[i, 0]), float(feet[i, 1])) for i in range(R.LEG_COUNT) if i not in lost]
+    return support_margin(kept, (R.BASE_COM[0], R.BASE_COM[1]))
