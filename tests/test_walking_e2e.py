@@ -75,7 +75,7 @@ def test_joint_commands_come_from_spikes_that_follow_the_primitive_input(forward
     with Recording(result["recording"]) as rec:
         phase_u: dict[int, tuple[str, float, float]] = {}
         for _s, b, _ in rec.messages("legs/0/behaviour"):
-            phase_u[b.tick] = (b.phase, b.u, b.elevate)
+            phase_u[b.tick] = (b.phase, b.u, b.elevate, b.height)
         lift_rate, b_lift, stance_g = [], [], []
         rates_all = []
         for _s, sp, _ in rec.messages("legs/0/spikes"):
@@ -84,14 +84,18 @@ def test_joint_commands_come_from_spikes_that_follow_the_primitive_input(forward
             prev = phase_u.get(sp.tick - 1)  # the motor layer runs on the behaviour of the previous tick
             if prev is None:
                 continue
-            phase, u, elevate = prev
-            if phase == "swing":  # what g_lift represents: the lift trajectory and the reflex's extra lift
+            phase, u, elevate, height = prev
+            if phase == "swing":
+                # what g_lift represents: the lift trajectory plus its lift input (the posture's height, the
+                # reflex's extra lift or the search's reach); its encoders point both ways, so the
+                # population's mean rate follows the represented value's magnitude
+                lift_input = height + (GAIT.elevator_lift * elevate if elevate > 0 else GAIT.search_depth * elevate)
                 lift_rate.append(rates["swing.lift"])
-                b_lift.append(lift_value("swing", base_trajectories(u), GAIT) + elevate * GAIT.elevator_lift)
+                b_lift.append(abs(lift_value("swing", base_trajectories(u), GAIT) + lift_input))
             else:
                 stance_g.append(rates["swing.lift"] + rates["swing.plus"] + rates["swing.minus"])
     assert min(rates_all) > 0  # the network is always spiking
-    assert np.corrcoef(lift_rate, b_lift)[0, 1] > 0.5  # the swing lift population follows b(2u)
+    assert np.corrcoef(lift_rate, b_lift)[0, 1] > 0.5  # the swing lift population follows b(2u) and its input
     assert np.median(stance_g) < 1.0  # in stance the swing primitive's g populations are inhibited
 
 

@@ -296,8 +296,11 @@ class PostureConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     level_tau: PositiveFloat = 0.4
     level_tolerance: PositiveFloat = 0.1  # rad of tilt (6°) the reflection rates as 1
     lever: PositiveFloat = 0.45  # m: the feet's typical distance from the body's centre (rates the tilt)
-    # lift units per s per unit of load error: slow, the load follows the terrain, not the gait
-    load_rate: NonNegFloat = 0.3
+    # lift units per s per unit of load error. 0: the load behaviour rates the load (its reflection,
+    # recorded) but corrects nothing, because its corrections pushed five legs sideways: forward,
+    # Cruse, seed 0, leg 5 lost: lateral drift 35 % at 0.3, 19 % at 0.05, 3 % at 0 (leg 3: 21 %, 19 %,
+    # 12 %); stairs, step down and the 12 cm box passed at 0.3.
+    load_rate: NonNegFloat = 0.0
     load_band: Annotated[float, Meta(ge=0, le=1)] = 0.5  # a foot within ±50 % of its share of the weight is fine
     load_tolerance: PositiveFloat = 1.0  # load error the reflection rates as 1
     # lift units the body rises on its supporting legs while a swing's elevator reflex is on

@@ -28,6 +28,7 @@ joints and contacts, and the IMU, are in every tick's messages), so one process 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -73,7 +74,7 @@ class PostureBehaviours:
 
     def step(self, joints: m.JointState, contacts: m.FootContacts, imu: m.ImuReading | None, walking: bool,
              disabled: frozenset[int] = frozenset(), rise: float = 0.0,
-             previous: dict[int, m.LegBehaviour] | None = None) -> np.ndarray:
+             previous: Mapping[int, m.LegBehaviour | None] | None = None) -> np.ndarray:
         """One tick: update the behaviours from the sensed feet, loads and attitude; the legs' heights.
         ``rise`` (0 … 1): a swing's elevator reflex asks the body to rise by that share of ``cfg.rise``.
         ``previous``: every leg's behaviour message of tick - 1, where a swing that found the ground
@@ -105,11 +106,13 @@ class PostureBehaviours:
             np.clip(self.corrections[name], -c.max_extend, c.max_shorten, out=self.corrections[name])
         return self.height
 
-    def _take_over_searches(self, previous: dict[int, m.LegBehaviour]) -> None:
+    def _take_over_searches(self, previous: Mapping[int, m.LegBehaviour | None]) -> None:
         """A swing that ended in its search stood on ground that much lower: its leg keeps the
         reach in stance (no jump back to the expected height at the hand-over), and the body
         height and levelling take it from there."""
         for j, b in previous.items():
+            if b is None:  # not heard yet
+                continue
             before = self._last.get(j)
             if before is not None and before[0] == "swing" and b.phase == "stance" and before[1] < 0.0:
                 self.corrections["body_height"][j] += before[1] * self.search_depth  # elevate < 0: extend
