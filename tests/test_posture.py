@@ -70,11 +70,14 @@ def test_body_height_lowers_a_body_that_stands_too_high_over_its_feet():
     assert np.allclose(h, h[0])  # alike: the height is the body's, not one leg's
 
 
-def test_load_extends_a_foot_that_carries_too_little():
+def test_load_extends_a_foot_that_carries_too_little_where_it_may_correct():
     force = [120.0, 120.0, 10.0, 120.0, 120.0, 120.0]  # leg 2 barely touches
-    p = PostureBehaviours(PostureConfig(), DT)
+    p = PostureBehaviours(PostureConfig(load_rate=0.3), DT)
     h = _run(p, 1.0, contacts=_contacts(force))
     assert h[2] < -0.1 and all(abs(h[i]) < 0.05 for i in (0, 1, 3, 4, 5))
+    rating = PostureBehaviours(PostureConfig(), DT)  # the default: it rates the load, corrects nothing
+    assert np.allclose(_run(rating, 1.0, contacts=_contacts(force)), 0.0)
+    assert rating.behaviours["load"].reflection > 0.5
 
 
 def test_a_swing_that_found_lower_ground_hands_its_reach_to_its_leg():
