@@ -77,7 +77,8 @@ def test_load_extends_a_foot_that_carries_too_little_where_it_may_correct():
     assert h[2] < -0.1 and all(abs(h[i]) < 0.05 for i in (0, 1, 3, 4, 5))
     rating = PostureBehaviours(PostureConfig(), DT)  # the default: it rates the load, corrects nothing
     assert np.allclose(_run(rating, 1.0, contacts=_contacts(force)), 0.0)
-    assert rating.behaviours["load"].reflection > 0.5
+    share = sum(force) / len(force)
+    assert rating.behaviours["load"].reflection == pytest.approx((1 - 10.0 / share) - 0.5)  # beyond its band
 
 
 def test_a_swing_that_found_lower_ground_hands_its_reach_to_its_leg():
