@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -29,24 +30,31 @@ PROGRESS_EVERY = 5.0  # s between progress lines when not on a terminal
 PROGRESS_EVERY_TTY = 0.3  # s between updates of the progress line on a terminal
 
 
-class ReadProgress:
-    """``progress(done, total)`` for one evaluation: a line rewritten in place on a terminal,
-    a plain line every ``PROGRESS_EVERY`` s otherwise."""
+def _read_text(done: int, total: int, seconds: float) -> str:
+    return f"  read {100 * done / max(total, 1):.0f} % ({done / 1e6:.0f} of {total / 1e6:.0f} MB) in {seconds:.0f} s"
 
-    def __init__(self) -> None:
+
+class ReadProgress:
+    """``progress(done, total)``: a line rewritten in place on a terminal, a plain line every
+    ``PROGRESS_EVERY`` s otherwise. ``text(done, total, seconds)`` says it (default: bytes of a
+    recording read); ``quiet_when_quick``: a job done before its first line shows none (the
+    caller's closing line says it all)."""
+
+    def __init__(self, text: Callable[[int, int, float], str] = _read_text, quiet_when_quick: bool = True) -> None:
         self.tty = sys.stderr.isatty()
         self.t0 = self.last = time.monotonic()
         self.shown = False
+        self.text, self.quiet_when_quick = text, quiet_when_quick
 
     def __call__(self, done: int, total: int) -> None:
         now = time.monotonic()
         final = done >= total
         if not final and now - self.last < (PROGRESS_EVERY_TTY if self.tty else PROGRESS_EVERY):
             return
-        if final and not self.shown:
+        if final and not self.shown and self.quiet_when_quick:
             return  # a quick file: the closing line says it all
         self.last, self.shown = now, True
-        text = f"  read {100 * done / max(total, 1):.0f} % ({done / 1e6:.0f} of {total / 1e6:.0f} MB) in {now - self.t0:.0f} s"
+        text = self.text(done, total, now - self.t0)
         if self.tty:
             print("\r" + text, end="\n" if final else "", file=sys.stderr, flush=True)
         else:
@@ -61,11 +69,11 @@ def _film(cfg: Config, recording: str | Path | list[Path], folder: Path, ev: Eva
     a render that fails (no render device, say) becomes a note of the report, which is written anyway."""
     from phasmid.evaluation.report import Video
 
-    from .render import FrameProgress, RenderError, render
+    from .render import RenderError, frame_progress, render
 
     out = folder / VIDEO_NAME
     try:
-        done = render(cfg, recording, out, progress=FrameProgress(out))
+        done = render(cfg, recording, out, progress=frame_progress(out))
     except RenderError as e:
         ev.notes.append(f"no video: {e}")
         return

@@ -23,9 +23,9 @@ import numpy as np
 from phasmid.shared.schema import messages as m
 from phasmid.shared.settings.config import Config
 
+from .evaluate import ReadProgress
+
 FORMATS = (".mp4", ".gif", ".png")  # .png: one still, the frame at --start
-PROGRESS_EVERY = 5.0  # s between progress lines when not on a terminal
-PROGRESS_EVERY_TTY = 0.3  # s between updates of the progress line on a terminal
 _FONT_PX = 15  # overlay text height at 360 rows; scaled with the picture's height
 _BAND_ALPHA = 150  # of 255: the caption's band darkens the picture under it
 _SKY_TOP, _SKY_HORIZON = (150, 180, 215), (215, 225, 232)  # RGB, top of the picture to its bottom
@@ -48,17 +48,22 @@ class Walk:
 
     def drive_at(self, tick: int) -> m.Drive | None:
         """The drive in force at ``tick`` (the last change at or before it)."""
-        k = bisect.bisect_right([t for t, _ in self.drives], tick) - 1
-        return self.drives[k][1] if k >= 0 else None
+        return _in_force(self.drives, tick)
 
     def world_at(self, tick: int) -> m.WorldState | None:
-        k = bisect.bisect_right([t for t, _ in self.worlds], tick) - 1
-        return self.worlds[k][1] if k >= 0 else (self.worlds[0][1] if self.worlds else None)
+        """The world at ``tick``; before its first message, the first one."""
+        return _in_force(self.worlds, tick) or (self.worlds[0][1] if self.worlds else None)
 
     def extent(self) -> tuple[float, float, float, float]:
         """(x0, y0, x1, y1): the ground the body covered (m)."""
         xy = np.array([b.position[:2] for b in self.bodies.values()])
         return float(xy[:, 0].min()), float(xy[:, 1].min()), float(xy[:, 0].max()), float(xy[:, 1].max())
+
+
+def _in_force(changes: list[tuple[int, Any]], tick: int) -> Any:
+    """The value of the last (tick, value) change at or before ``tick``, or None."""
+    k = bisect.bisect_right(changes, tick, key=lambda c: c[0]) - 1
+    return changes[k][1] if k >= 0 else None
 
 
 def read_walk(recording: str | Path | list[Path]) -> Walk:
@@ -178,22 +183,11 @@ def open_writer(out: Path, size: tuple[int, int], rate: float, quality: float):
     return writer
 
 
-class FrameProgress:
-    """``progress(done, total)``: a line rewritten in place on a terminal, a plain line every
-    ``PROGRESS_EVERY`` s otherwise."""
-
-    def __init__(self, out: Path) -> None:
-        self.out, self.tty = out, sys.stderr.isatty()
-        self.t0 = self.last = time.monotonic()
-
-    def __call__(self, done: int, total: int) -> None:
-        now = time.monotonic()
-        final = done >= total
-        if not final and now - self.last < (PROGRESS_EVERY_TTY if self.tty else PROGRESS_EVERY):
-            return
-        self.last = now
-        text = f"  rendering {self.out.name}: frame {done} of {total} ({100 * done / max(total, 1):.0f} %) in {now - self.t0:.0f} s"
-        print(("\r" if self.tty else "") + text, end="\n" if final or not self.tty else "", file=sys.stderr, flush=True)
+def frame_progress(out: Path) -> ReadProgress:
+    """``progress(frames done, frames in all)`` of one film: the evaluation's progress line, with
+    every render's closing line shown."""
+    return ReadProgress(lambda done, total, seconds: f"  rendering {out.name}: frame {done} of {total} "
+                        f"({100 * done / max(total, 1):.0f} %) in {seconds:.0f} s", quiet_when_quick=False)
 
 
 @dataclass
@@ -280,7 +274,7 @@ def parse_size(text: str) -> tuple[int, int]:
 def main_render(cfg: Config, recording: str | Path | list[Path], out: Path, **options: Any) -> int:
     """``phasmid render``: 0 and the video's path on stdout, or 1 and one line saying why."""
     try:
-        done = render(cfg, recording, out, progress=FrameProgress(out), **options)
+        done = render(cfg, recording, out, progress=frame_progress(out), **options)
     except RenderError as e:
         print(f"phasmid render: {e}", file=sys.stderr)
         return 1
