@@ -35,16 +35,18 @@ def test_a_run_that_misses_its_criteria_exits_nonzero(tmp_path):
     assert "FAIL" in out
 
 
-def test_cpg_local_stays_out_of_sync_while_cpg_stays_locked(tmp_path):
+def test_cpg_local_drifts_out_of_sync_while_cpg_stays_locked(tmp_path):
     _rc, local, _out_l = packed_run(tmp_path, "forward_long", "--pattern", "cpg-local")
     _rc, cpg, out_c = packed_run(tmp_path / "cpg", "forward_long", "--pattern", "cpg")
     lw, cw = local["metrics"]["tripod_sync_windows"], cpg["metrics"]["tripod_sync_windows"]
     assert min(cw) > 0.9, out_c  # the tripod re-synchronises every half cycle
-    # CPG Local never locks like the CPG. With timers it also drifted further apart over the run
-    # (0.7 -> 0.2-0.3 in 60 s); with sensed reflections the stance feet, planted on one ground
-    # and carried by one body, pull the legs' phases together and that drift is gone (0.68 ->
-    # 0.72, seed 0): a known regression, to be restored.
-    assert max(lw) < min(cw) - 0.15, f"cpg-local synchrony per 10 s: {lw}, cpg: {cw}"
+    # CPG Local starts as a tripod and drifts out of it: each leg alternates on its own sensed
+    # reflections, no leg hears another, so nothing pulls the phases back. Measured over 10 s
+    # windows (seeds 0/1/2): first 0.88/0.54/0.82, lowest 0.33/0.28/0.20, mean 0.66/0.44/0.51;
+    # it wanders back part-way at times (a chance alignment, not a lock).
+    assert min(lw[1:]) < lw[0] - 0.2, f"cpg-local synchrony per 10 s: {lw} (no drift from its start)"
+    assert min(lw) < min(cw) - 0.3, f"cpg-local synchrony per 10 s: {lw}, cpg: {cw}"
+    assert sum(lw) / len(lw) < min(cw) - 0.15, f"cpg-local synchrony per 10 s: {lw}, cpg: {cw}"
 
 
 def test_switching_patterns_mid_run_keeps_the_robot_walking(tmp_path):
