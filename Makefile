@@ -3,7 +3,7 @@
 VENV := .venv
 BIN := $(VENV)/bin
 
-.PHONY: setup demo test bench fuzz lint clean
+.PHONY: setup demo test bench fuzz terrain lint clean
 
 setup:
 	@scripts/setup.sh
@@ -23,6 +23,10 @@ bench: setup
 fuzz:
 	@scripts/setup.sh --test
 	cd tests && ../$(BIN)/python fuzz_harness.py --out ../runs/fuzz $(FUZZ_ARGS)
+
+# The body on uneven ground and with legs lost: ~50 judged runs, one table (tests/terrain_profile.py)
+terrain: setup
+	$(BIN)/python tests/terrain_profile.py --out runs/terrain $(TERRAIN_ARGS)
 
 lint: setup
 	$(BIN)/ruff check .

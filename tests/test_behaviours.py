@@ -219,6 +219,17 @@ def test_rule2_a_touchdown_moves_the_pep_forward_for_a_window(receiver, sender, 
     assert _pep(receiver, down, t=1.02 + PC.cruse_rule2_window, rules=rules) == pytest.approx(PC.cruse_pep)
 
 
+def test_rule2_opens_its_window_after_its_delay():
+    pc = msgspec.structs.replace(PC, cruse_rule2_delay=0.37, cruse_rule2_window=0.05)  # Walknet's 0.37-0.42 s
+    rules = CruseRules(2, pc)
+    rules.observe({4: _behaviour(4, "swing")}, 1.0)
+    down = _behaviour(4, "stance", 0.9)
+    rules.observe({4: down}, 1.0)
+    before, inside, after = (_pep(2, down, t=1.0 + dt, rules=rules) for dt in (0.2, 0.4, 0.45))
+    assert before == pytest.approx(pc.cruse_pep) and after == pytest.approx(pc.cruse_pep)
+    assert inside == pytest.approx(pc.cruse_pep + pc.cruse_rule2_same)
+
+
 @pytest.mark.parametrize(("receiver", "sender", "weight"), [
     (2, 0, PC.cruse_rule3_same_front), (4, 2, PC.cruse_rule3_same_hind),  # anterior -> posterior
     (1, 0, PC.cruse_rule3_across_front), (0, 1, PC.cruse_rule3_across_front),  # across, both ways

@@ -9,8 +9,14 @@ import numpy as np
 import pytest
 
 from phasmid.services.legs.local.body_posture import LIFT_M, PostureBehaviours
+from phasmid.services.legs.local.kinematics import feet_in_body_frame
 from phasmid.services.legs.local.layer import LocalLayer
-from phasmid.services.legs.local.stability import STABLE_MARGIN, standing_margin_without
+from phasmid.services.legs.local.stability import (
+    STABLE_MARGIN,
+    centre_of_mass_of,
+    standing_margin_without,
+    static_shares,
+)
 from phasmid.shared.schema import messages as m
 from phasmid.shared.settings.config import Config, GaitConfig, PostureConfig
 from phasmid.shared.world import robot as R
@@ -77,8 +83,28 @@ def test_load_extends_a_foot_that_carries_too_little_where_it_may_correct():
     assert h[2] < -0.1 and all(abs(h[i]) < 0.05 for i in (0, 1, 3, 4, 5))
     rating = PostureBehaviours(PostureConfig(), DT)  # the default: it rates the load, corrects nothing
     assert np.allclose(_run(rating, 1.0, contacts=_contacts(force)), 0.0)
-    share = sum(force) / len(force)
-    assert rating.behaviours["load"].reflection == pytest.approx((1 - 10.0 / share) - 0.5)  # beyond its band
+    # leg 2 carries 1.6 % of the weight where the polygon gives it ~16.6 %: 0.9 of an even share
+    # short, 0.4 beyond the band
+    assert rating.behaviours["load"].reflection == pytest.approx(0.4, abs=0.01)
+
+
+def test_load_expects_the_feet_beside_a_lost_leg_to_carry_more():
+    feet = feet_in_body_frame(STANDING)
+    kept = [0, 1, 2, 3, 4]  # the right hind leg lost
+    com = centre_of_mass_of({i: (float(feet[i, 0]), float(feet[i, 1])) for i in range(R.LEG_COUNT)})
+    shares = static_shares([(float(feet[i, 0]), float(feet[i, 1])) for i in kept], com)
+    assert sum(shares) == pytest.approx(1.0)
+    assert shares[3] > 0.25 and shares[4] > 0.25 and shares[0] < 0.1  # the diagonal beside the gap carries it
+    # feet loaded as the statics says are not corrected, even at a rate that corrects
+    force = [600.0 * x for x in shares] + [0.0]
+    p = PostureBehaviours(PostureConfig(load_rate=0.3), DT)
+    h = _run(p, 1.0, contacts=_contacts(force))
+    assert np.allclose(h, 0.0, atol=1e-9) and p.behaviours["load"].reflection < 0.05
+    # loaded evenly instead, the front foot across the gap carries too much and is shortened
+    even = [120.0] * 5 + [0.0]
+    p = PostureBehaviours(PostureConfig(load_rate=0.3), DT)
+    h = _run(p, 1.0, contacts=_contacts(even))
+    assert h[0] > 0.03
 
 
 def test_a_swing_that_found_lower_ground_hands_its_reach_to_its_leg():

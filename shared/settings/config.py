@@ -361,7 +361,9 @@ class PatternsConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     cruse_rule1_backward: float = 2.0
     cruse_rule2_same: float = 0.8  # sender (posterior, same side) just touched down: PEP forward
     cruse_rule2_across: float = 0.2
-    cruse_rule2_window: PositiveFloat = 0.15  # s after the sender's touch-down (a quarter of a stance here)
+    # rule 2 acts from this long (s) after the sender's touch-down...
+    cruse_rule2_delay: NonNegFloat = 0.0
+    cruse_rule2_window: PositiveFloat = 0.15  # ...for this long (s): a third of a stance here
     cruse_rule3_same_front: float = 0.45  # sender (anterior, same side) far back in its stance: PEP forward
     cruse_rule3_same_hind: float = 0.6
     cruse_rule3_across_front: float = 1.0

@@ -12,7 +12,9 @@ the body, the leg shorter; - the leg extended; 1 unit = 0.12 m at the foot, the 
 * **levelling** turns the body level: roll and pitch from the sensed IMU attitude, each leg
   extended or shortened by its distance along the tilt (the leg on the low side extends);
 * **load** evens the load over the supporting legs: a foot bearing much less than its share of
-  the weight (sensed contact force) extends its leg, one bearing much more shortens it.
+  the weight (sensed contact force) extends its leg, one bearing much more shortens it. A foot's
+  share is what the support polygon gives it (the feet's statics about the centre of mass), so
+  the feet beside a lost leg are expected to carry more.
 
 Each behaviour integrates its correction while its error persists (so the body stays where the
 behaviour put it when the error is gone), at a rate scaled by its activity. Its reflection
@@ -39,6 +41,7 @@ from phasmid.shared.settings.config import PostureConfig
 from phasmid.shared.world import robot as R
 
 from .kinematics import feet_in_body_frame
+from .stability import centre_of_mass_of, static_shares
 
 NAMES = ("body_height", "levelling", "load")
 LIFT_M = R.LIFT_UNIT_M  # m of foot height per lift unit
@@ -52,6 +55,17 @@ def roll_pitch(q: m.Quaternion) -> tuple[float, float]:
     roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
     pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
     return roll, pitch
+
+
+def _levelled(points: np.ndarray, imu: m.ImuReading | None) -> np.ndarray:
+    """Body-frame points (n x 3) turned by the sensed roll and pitch: their x, y are then
+    horizontal (the heading left out; without an IMU, the body frame's)."""
+    if imu is None:
+        return points[:, :2]
+    roll, pitch = roll_pitch(imu.orientation)
+    cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
+    rot = np.array([[cp, sp * sr, sp * cr], [0.0, cr, -sr], [-sp, cp * sr, cp * cr]])  # Ry(pitch)·Rx(roll)
+    return (points @ rot.T)[:, :2]
 
 
 @dataclass
@@ -88,7 +102,7 @@ class PostureBehaviours:
         errors = {
             "body_height": self._height_error(feet, support, rise * c.rise) if enough else np.zeros(R.LEG_COUNT),
             "levelling": self._level_error(feet, imu) if enough and imu is not None else np.zeros(R.LEG_COUNT),
-            "load": self._load_error(contacts, support) if enough else np.zeros(R.LEG_COUNT),
+            "load": self._load_error(contacts, support, feet, imu) if enough else np.zeros(R.LEG_COUNT),
         }
         scale = {"body_height": c.height_tolerance / LIFT_M, "levelling": c.level_tolerance * c.lever / LIFT_M,
                  "load": c.load_tolerance}
@@ -134,19 +148,28 @@ class PostureBehaviours:
         # foot at (x, y) stand x·sin(pitch) lower and y·sin(roll) higher than level
         return (y * math.sin(roll) - x * math.sin(pitch)) / LIFT_M
 
-    def _load_error(self, contacts: m.FootContacts, support: list[int]) -> np.ndarray:
-        """Per supporting leg, its load against its share, outside a dead band: + it bears too much
-        (shorten it), - too little (extend it, press it down)."""
+    def _load_error(self, contacts: m.FootContacts, support: list[int], feet: np.ndarray,
+                    imu: m.ImuReading | None) -> np.ndarray:
+        """Per supporting leg, its sensed load against the share the support polygon gives it
+        (``stability.static_shares``: the feet beside a gap carry more), outside a dead band, in
+        units of an even share: + it bears too much (shorten it), - too little (extend it, press
+        it down). Measured against even shares instead, the legs beside a lost one were always
+        "overloaded" and shortened, and the body leant into the gap: five legs drifted sideways."""
         c = self.cfg
         force = np.asarray(contacts.force, dtype=float)
-        share = float(np.mean(force[support]))
+        total = float(np.sum(force[support]))
         out = np.zeros(R.LEG_COUNT)
-        if share <= 0.0:
+        if total <= 0.0:
             return out
-        ratio = force / share - 1.0
-        for i in support:
-            if abs(ratio[i]) > c.load_band:
-                out[i] = math.copysign(abs(ratio[i]) - c.load_band, ratio[i])
+        level = _levelled(feet, imu)  # the balance is about the horizontal plane
+        com_body = centre_of_mass_of({i: (float(feet[i, 0]), float(feet[i, 1])) for i in range(R.LEG_COUNT)})
+        com = _levelled(np.array([[com_body[0], com_body[1], R.BASE_COM[2]]]), imu)[0]
+        shares = static_shares([(float(level[i, 0]), float(level[i, 1])) for i in support], (float(com[0]), float(com[1])))
+        even = 1.0 / len(support)
+        for i, expected in zip(support, shares, strict=True):
+            err = (force[i] / total - expected) / even
+            if abs(err) > c.load_band:
+                out[i] = math.copysign(abs(err) - c.load_band, err)
         return out
 
     def traces(self) -> dict[str, m.BehaviourTrace]:

@@ -130,7 +130,7 @@ class CruseRules:
                 middle = SEGMENT[r] == "middle" and s not in bridged
                 pep -= c.cruse_rule1_same if same else (c.cruse_rule1_across_middle if middle else c.cruse_rule1_across)
             td = self.touchdown_at.get(s)
-            if td is not None and 0.0 <= t - td <= c.cruse_rule2_window:
+            if td is not None and c.cruse_rule2_delay <= t - td <= c.cruse_rule2_delay + c.cruse_rule2_window:
                 pep += c.cruse_rule2_same if same else c.cruse_rule2_across
         for s, same in ((neighbour(ANTERIOR, r, states), True), *across):  # rule 3
             b = states.get(s) if s is not None else None

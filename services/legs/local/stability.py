@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from phasmid.shared.schema import messages as m
 from phasmid.shared.world import robot as R
 
@@ -68,17 +70,44 @@ def centre_of_mass(states: dict[int, m.LegBehaviour | None]) -> Point:
     where the model has them, each leg's mass half-way between its mount and its sensed foot
     (the links spread evenly along it). A held-up leg moves it: the lifted middle leg's 4 kg put
     it ~2 cm towards the gap, onto the wrong side of the diagonal that carries the body."""
+    feet = {j: (b.foot[0], b.foot[1]) for j, b in states.items() if b is not None}
+    return centre_of_mass_of(feet)
+
+
+def centre_of_mass_of(feet: dict[int, Point]) -> Point:
+    """``centre_of_mass`` from the feet themselves (body frame x, y; a leg not given counts at its
+    mount)."""
     head = R.HEAD_PAN_MASS + R.HEAD_TILT_MASS
     leg_mass = R.JOINTS_PER_LEG * R.LEG_LINK_MASS
     mx = R.BASE_MASS * R.BASE_COM[0] + head * R.HEAD_PAN_ORIGIN[0]
     my = R.BASE_MASS * R.BASE_COM[1] + head * R.HEAD_PAN_ORIGIN[1]
     for leg in R.LEGS:
-        b = states.get(leg.index)
-        fx, fy = (b.foot[0], b.foot[1]) if b is not None else (leg.mount[0], leg.mount[1])
+        fx, fy = feet.get(leg.index, (leg.mount[0], leg.mount[1]))
         mx += leg_mass * (leg.mount[0] + fx) / 2.0
         my += leg_mass * (leg.mount[1] + fy) / 2.0
     total = R.total_mass()
     return mx / total, my / total
+
+
+def static_shares(feet: list[Point], centre: Point) -> list[float]:
+    """Each standing foot's share of the weight (summing to 1) when the feet carry the body at
+    rest with the centre of mass over ``centre``: the forces balance the weight and its moments
+    about both horizontal axes, and of the many distributions that do (four feet and more), the
+    most even one (least squares). A foot the balance would have pull is given none, and the rest
+    are scaled to carry it all. Beside a lost leg the feet next to the gap carry more than the
+    others: that is their share, not an overload."""
+    n = len(feet)
+    if n == 0:
+        return []
+    if n < 3:
+        return [1.0 / n] * n
+    a = np.array([[1.0] * n, [p[0] for p in feet], [p[1] for p in feet]])
+    if np.linalg.matrix_rank(a) < 3:  # the feet on one line: no moment about it can be balanced
+        return [1.0 / n] * n
+    # the least-norm forces meeting the three balances: f = pinv(A) b
+    f = np.clip(np.linalg.pinv(a) @ np.array([1.0, centre[0], centre[1]]), 0.0, None)
+    total = float(f.sum())
+    return [float(x) / total for x in f] if total > 0.0 else [1.0 / n] * n
 
 
 # m the body's centre of mass must stand inside the standing feet of the legs kept: a few cm, so

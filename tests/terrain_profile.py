@@ -1,0 +1,122 @@
+"""The terrain and lost-legs profile (``make terrain``): every case of the body on uneven ground,
+each a real ``phasmid run`` (packed, lockstep) as a case of ``phasmid sweep``, judged against its
+bounds, as one table.
+
+* terrain: ``stairs``, ``step_down``, ``ramp`` and ``rough`` with both patterns, the 12 cm box
+  (``obstacle --variant high``) with both, and the 14 cm one (``tall``) with Cruse: each by its
+  experiment's own criteria, and roll and pitch within ±15° (the ramp's pitch relative to its
+  slope);
+* two legs lost, Cruse, 30 s forward: both middle legs (``2,3``) and a diagonal pair (``0,5``):
+  at least 1 m, roll and pitch within ±15°, heading within ±20°;
+* five legs, Cruse, 30 s forward: every leg lost in turn, on seeds that no setting was tuned on
+  (10-15 by default): at least 1.2 m, lateral drift at most 20 % of the distance, heading within
+  ±20°.
+
+Writes ``summary.md`` (and the sweep's own results, one run folder per case) into ``--out``;
+a profile started again in the same folder runs only the cases it has no result for. Exits 1 when
+a case is outside its bounds. Long (~50 runs, 15-20 min on two cores): not part of ``make test``,
+whose tests/test_terrain_e2e.py runs a few of these cases.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from phasmid.cli.sweep import Case, sweep
+
+BOUND_DEG = 15.0
+TERRAIN = [("stairs", None, "cpg"), ("stairs", None, "cruse"), ("step_down", None, "cpg"), ("step_down", None, "cruse"),
+           ("ramp", None, "cpg"), ("ramp", None, "cruse"), ("rough", None, "cpg"), ("rough", None, "cruse"),
+           ("obstacle", "high", "cpg"), ("obstacle", "high", "cruse"), ("obstacle", "tall", "cruse")]
+TWO_LOST = ("2,3", "0,5")
+
+
+@dataclass(frozen=True)
+class ProfileCase:
+    """A run and how it is judged: a list of (what, passed) from its metrics.json."""
+
+    group: str
+    case: Case
+    judge: Callable[[dict[str, Any]], list[tuple[str, bool]]]
+
+
+def _tilt(mt: dict[str, Any]) -> list[tuple[str, bool]]:
+    pitch = mt.get("pitch_rel_ground_abs_max", mt["pitch_abs_max"])
+    return [(f"roll {mt['roll_abs_max']:.1f}°", mt["roll_abs_max"] <= BOUND_DEG),
+            (f"pitch {pitch:.1f}°", pitch <= BOUND_DEG)]
+
+
+def _terrain(result: dict[str, Any]) -> list[tuple[str, bool]]:
+    failed = [c["metric"] for c in result.get("criteria", []) if not c["pass"]]
+    verdict = ("criteria" if not failed else "failed: " + " ".join(failed), bool(result.get("pass")))
+    return [verdict, *_tilt(result["metrics"])]
+
+
+def _two_lost(result: dict[str, Any]) -> list[tuple[str, bool]]:
+    mt = result["metrics"]
+    return [(f"{mt['distance']:.2f} m", mt["distance"] >= 1.0), *_tilt(mt),
+            (f"heading {mt['heading_change']:+.1f}°", abs(mt["heading_change"]) <= 20)]
+
+
+def _five_legs(result: dict[str, Any]) -> list[tuple[str, bool]]:
+    mt = result["metrics"]
+    return [(f"{mt['distance']:.2f} m", mt["distance"] >= 1.2),
+            (f"drift {100 * mt['lateral_ratio']:.0f} %", mt["lateral_ratio"] <= 0.2),
+            (f"heading {mt['heading_change']:+.1f}°", abs(mt["heading_change"]) <= 20)]
+
+
+def profile_cases(seeds: list[int], sets: tuple[str, ...] = ()) -> list[ProfileCase]:
+    """Every case of the profile, in a fixed order; ``sets``: configuration changes for all."""
+    out = [ProfileCase("terrain", Case(e, v, p, sets=sets), _terrain) for e, v, p in TERRAIN]
+    out += [ProfileCase("two legs lost", Case("forward", None, "cruse", sets=(f"gait.disabled_legs=[{legs}]", *sets)),
+                        _two_lost) for legs in TWO_LOST]
+    out += [ProfileCase("five legs", Case("forward", None, "cruse", s, (f"gait.disabled_legs=[{leg}]", *sets)), _five_legs)
+            for s in seeds for leg in range(6)]
+    return out
+
+
+def judged(pc: ProfileCase, folder: Path) -> tuple[bool, str]:
+    """Whether the case is within its bounds, and what was measured; a run without metrics fails."""
+    metrics = folder / "runs" / pc.case.id / "metrics.json"
+    if not metrics.exists():
+        return False, "no result (see its run.log)"
+    checks = pc.judge(json.loads(metrics.read_text()))
+    return all(ok for _w, ok in checks), ", ".join(w if ok else f"**{w}**" for w, ok in checks)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", default="runs/terrain", help="profile folder (the same folder resumes)")
+    ap.add_argument("--seeds", default="10,11,12,13,14,15", help="the five-legs seeds")
+    ap.add_argument("--workers", type=int, default=2, help="runs at once")
+    ap.add_argument("--only", choices=("terrain", "two", "five"), help="one group of cases")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a setting for every run (repeatable)")
+    a = ap.parse_args(argv)
+    folder = Path(a.out)
+    pcs = profile_cases([int(s) for s in a.seeds.split(",") if s.strip()], tuple(a.set))
+    if a.only:
+        pcs = [pc for pc in pcs if pc.group.startswith(a.only)]
+    sweep([pc.case for pc in pcs], folder, a.workers, None)
+    lines = ["| group | case | within bounds | measured |", "|---|---|---|---|"]
+    passed = 0
+    for pc in pcs:
+        ok, what = judged(pc, folder)
+        passed += ok
+        lines.append(f"| {pc.group} | {pc.case.id} | {'yes' if ok else 'NO'} | {what} |")
+    groups = dict.fromkeys(pc.group for pc in pcs)
+    tally = [f"{g}: {sum(judged(pc, folder)[0] for pc in pcs if pc.group == g)}/{sum(pc.group == g for pc in pcs)}"
+             for g in groups]
+    text = "\n".join([f"# terrain profile: {passed}/{len(pcs)} within bounds ({'; '.join(tally)})", "", *lines, ""])
+    (folder / "summary.md").write_text(text)
+    print(text)
+    return 0 if passed == len(pcs) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

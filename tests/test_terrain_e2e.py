@@ -1,0 +1,61 @@
+"""The body on uneven ground through real processes: stairs climbed and an 8 cm step walked down
+with the posture behaviours (the stairs' report shows them in its behaviour plot), and both
+middle legs lost. The rest of the terrain set (ramp, rough, both patterns each) is the longer
+``make terrain`` profile (benchmarks/terrain.py), measured in docs/experiments.md."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from test_walking_e2e import packed_run
+
+from phasmid.evaluation.reader import Recording
+from phasmid.evaluation.rundata import POSTURE_NAMES, load
+
+pytestmark = pytest.mark.e2e
+
+BOUND_DEG = 15.0  # the terrain experiments' roll and pitch bound (experiments/*.toml)
+
+
+@pytest.fixture(scope="module")
+def stairs_run(tmp_path_factory):
+    rc, result, out = packed_run(tmp_path_factory.mktemp("stairs"), "stairs", "--pattern", "cruse")
+    assert result, out
+    return rc, result, out
+
+
+def test_cruse_climbs_the_stairs_within_the_roll_and_pitch_bound(stairs_run):
+    rc, result, out = stairs_run
+    assert rc == 0 and result["pass"], out
+    mt = result["metrics"]
+    assert mt["height_gain"] >= 0.12 and mt["body_rear_x_final"] >= 1.6
+    assert mt["roll_abs_max"] <= BOUND_DEG and mt["pitch_abs_max"] <= BOUND_DEG
+
+
+def test_the_stairs_posture_behaviours_act_and_the_report_plots_them(stairs_run):
+    _rc, result, _out = stairs_run
+    data = load(result["recording"])
+    assert len(data.posture_t) > 100 and data.posture.shape[1] == 2 * len(POSTURE_NAMES)
+    activity = data.posture[:, : len(POSTURE_NAMES)]
+    assert np.all(activity.max(axis=0) > 0.9)  # every posture behaviour woke while walking
+    # climbing, the body height behaviour had something to do: its reflection left its goal
+    assert data.posture[:, len(POSTURE_NAMES)].max() > 0.3
+    with Recording(result["recording"]) as rec:
+        heights = [b.height for _s, b, _ in rec.messages("legs/0/behaviour") if b.walking]
+    assert max(abs(h) for h in heights) > 0.05  # lift units: leg 0's height was corrected on the way
+
+
+def test_the_cpg_walks_off_a_platform_onto_lower_ground(tmp_path):
+    rc, result, out = packed_run(tmp_path, "step_down", "--pattern", "cpg")
+    assert rc == 0 and result["pass"], out
+    mt = result["metrics"]
+    assert mt["roll_abs_max"] <= BOUND_DEG and mt["pitch_abs_max"] <= BOUND_DEG
+
+
+def test_cruse_walks_on_four_legs_with_both_middle_legs_lost(tmp_path):
+    _rc, result, out = packed_run(tmp_path, "forward", "--pattern", "cruse", "--disable-leg", "2,3")
+    mt = result["metrics"]
+    assert mt["distance"] >= 1.0, out
+    assert mt["roll_abs_max"] <= BOUND_DEG and mt["pitch_abs_max"] <= BOUND_DEG
+    assert abs(mt["heading_change"]) <= 20 and mt["body_contact_ticks"] == 0
+    assert mt["duty_factor_2"] == 0.0 and mt["duty_factor_3"] == 0.0  # both held up the whole run
