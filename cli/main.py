@@ -38,8 +38,22 @@ def new_run_id() -> str:
     return f"{datetime.now().strftime('%Y%m%d-%H%M%S')}-{secrets.token_hex(3)}"
 
 
-def _new_run_dir(base: str | None) -> Path:
-    return Path(base) if base else Path("runs") / datetime.now().strftime("%Y%m%d-%H%M%S")
+def _new_run_dir(base: str | None, runs: Path = Path("runs")) -> Path:
+    """``base``, or a new folder under ``runs`` named by the time, made here: a second run started
+    in the same second gets the name with ``-2`` (and so on) instead of sharing the folder (its
+    logs and metrics.json would overwrite the first's)."""
+    if base:
+        return Path(base)
+    stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
+    runs.mkdir(parents=True, exist_ok=True)
+    n = 1
+    while True:
+        folder = runs / (stamp if n == 1 else f"{stamp}-{n}")
+        try:
+            folder.mkdir()  # atomic: of two runs racing for a name, one gets it
+            return folder
+        except FileExistsError:
+            n += 1
 
 
 def _install_stop() -> threading.Event:

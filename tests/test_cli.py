@@ -197,3 +197,11 @@ def test_eval_read_progress_counts_bytes_and_says_nothing_for_a_quick_file(capsy
     slow.last = 0.0
     slow(50_000_000, 200_000_000)
     assert "read 25 % (50 of 200 MB)" in capsys.readouterr().err
+
+
+def test_two_runs_started_in_one_second_get_folders_of_their_own(tmp_path):
+    from phasmid.cli.main import _new_run_dir
+
+    folders = [_new_run_dir(None, tmp_path / "runs") for _ in range(3)]
+    assert len(set(folders)) == 3 and all(f.is_dir() for f in folders)
+    assert _new_run_dir(str(tmp_path / "mine"), tmp_path / "runs") == tmp_path / "mine"
