@@ -5,10 +5,12 @@ middle legs lost. The rest of the terrain set (ramp, rough, both patterns each) 
 
 from __future__ import annotations
 
+import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 from test_walking_e2e import packed_run
 
+from phasmid.evaluation import figures as F
 from phasmid.evaluation.reader import Recording
 from phasmid.evaluation.rundata import POSTURE_NAMES, load
 
@@ -34,15 +36,20 @@ def test_cruse_climbs_the_stairs_within_the_roll_and_pitch_bound(stairs_run):
 
 def test_the_stairs_posture_behaviours_act_and_the_report_plots_them(stairs_run):
     _rc, result, _out = stairs_run
-    data = load(result["recording"])
+    with Recording(result["recording"]) as rec:
+        data = load(rec)
+        heights = [b.height for _s, b, _ in rec.messages("legs/0/behaviour") if b.walking]
     assert len(data.posture_t) > 100 and data.posture.shape[1] == 2 * len(POSTURE_NAMES)
     activity = data.posture[:, : len(POSTURE_NAMES)]
     assert np.all(activity.max(axis=0) > 0.9)  # every posture behaviour woke while walking
     # climbing, the body height behaviour had something to do: its reflection left its goal
     assert data.posture[:, len(POSTURE_NAMES)].max() > 0.3
-    with Recording(result["recording"]) as rec:
-        heights = [b.height for _s, b, _ in rec.messages("legs/0/behaviour") if b.walking]
     assert max(abs(h) for h in heights) > 0.05  # lift units: leg 0's height was corrected on the way
+    fig = F.behaviours(data)  # the report's behaviour plot: the posture rows below the leg's
+    labels = {t.get_text() for ax in fig.axes if ax.get_legend() for t in ax.get_legend().get_texts()}
+    assert {f"{n} activity" for n in POSTURE_NAMES} <= labels and {f"{n} reflection" for n in POSTURE_NAMES} <= labels
+    assert any(ax.get_ylabel() == "leg height (cm)" for ax in fig.axes)
+    plt.close(fig)
 
 
 def test_the_cpg_walks_off_a_platform_onto_lower_ground(tmp_path):
