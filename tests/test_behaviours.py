@@ -215,8 +215,9 @@ def test_rule2_a_touchdown_moves_the_pep_forward_for_a_window(receiver, sender, 
     rules.observe({sender: _behaviour(sender, "swing")}, 1.0)
     down = _behaviour(sender, "stance", 0.9)
     rules.observe({sender: down}, 1.01)
-    assert _pep(receiver, down, t=1.01 + PC.cruse_rule2_window / 2, rules=rules) == pytest.approx(PC.cruse_pep + rise)
-    assert _pep(receiver, down, t=1.02 + PC.cruse_rule2_window, rules=rules) == pytest.approx(PC.cruse_pep)
+    opens = 1.01 + PC.cruse_rule2_delay
+    assert _pep(receiver, down, t=opens + PC.cruse_rule2_window / 2, rules=rules) == pytest.approx(PC.cruse_pep + rise)
+    assert _pep(receiver, down, t=opens + 0.01 + PC.cruse_rule2_window, rules=rules) == pytest.approx(PC.cruse_pep)
 
 
 def test_rule2_opens_its_window_after_its_delay():

@@ -306,6 +306,9 @@ class PostureConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     # lift units the body rises on its supporting legs while a swing's elevator reflex is on
     # (scaled by its growing extra lift): the hip, and with it the foot, comes higher over what it hit
     rise: Annotated[float, Meta(ge=0, le=1)] = 0.5
+    # lift units of a swing's search that its leg does not keep at the hand-over: the body height
+    # takes up a touch-down this little lower (the decoding noise and the body's sway in a step)
+    handover_band: Annotated[float, Meta(ge=0, le=0.8)] = 0.0
     max_extend: Annotated[float, Meta(ge=0, le=1)] = 0.8  # lift units a leg may extend (0.096 m)
     max_shorten: Annotated[float, Meta(ge=0, le=1)] = 0.8  # ...and shorten
 
@@ -361,9 +364,15 @@ class PatternsConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     cruse_rule1_backward: float = 2.0
     cruse_rule2_same: float = 0.8  # sender (posterior, same side) just touched down: PEP forward
     cruse_rule2_across: float = 0.2
-    # rule 2 acts from this long (s) after the sender's touch-down...
+    # rule 2 acts from this long (s) after the sender's touch-down, for ``cruse_rule2_window``.
+    # Walknet's published timing is 0.37-0.42 s (delay 0.37, window 0.05). Measured against this
+    # default of 0-0.15 s (seed 0 unless said): speed 1 alike (3.77 against 3.78 m, tripod
+    # coordination 0.89 both); speed 0.5 1.89 against 1.24 m; speed 0.3 0.52 against 0.48 m and
+    # less tetrapod-like (0.25 against 0.57); five legs on seeds 10-15, 26 of 36 within the bounds
+    # against 25; but the hind left leg lost on seed 0 drifted 52 % sideways (11 % here), so the
+    # default stays the window that starts at the touch-down.
     cruse_rule2_delay: NonNegFloat = 0.0
-    cruse_rule2_window: PositiveFloat = 0.15  # ...for this long (s): a third of a stance here
+    cruse_rule2_window: PositiveFloat = 0.15  # a third of a stance at speed 1
     cruse_rule3_same_front: float = 0.45  # sender (anterior, same side) far back in its stance: PEP forward
     cruse_rule3_same_hind: float = 0.6
     cruse_rule3_across_front: float = 1.0

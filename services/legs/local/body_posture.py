@@ -129,7 +129,8 @@ class PostureBehaviours:
                 continue
             before = self._last.get(j)
             if before is not None and before[0] == "swing" and b.phase == "stance" and before[1] < 0.0:
-                self.corrections["body_height"][j] += before[1] * self.search_depth  # elevate < 0: extend
+                reach = before[1] * self.search_depth  # lift units, < 0: the leg extends
+                self.corrections["body_height"][j] += min(0.0, reach + self.cfg.handover_band)
             self._last[j] = (b.phase, b.elevate)
 
     def _height_error(self, feet: np.ndarray, support: list[int], rise: float) -> np.ndarray:
