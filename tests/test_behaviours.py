@@ -457,3 +457,15 @@ def test_a_lift_off_waits_a_tick_and_for_support():
     unsupported = {**legs, 2: lost, 4: _standing(4, "swing"), 1: _standing(1, "swing")}
     pb.was_ready = True
     assert not pb.lift_off(leg, _ctx(unsupported, position=-0.9))  # two feet would be left
+
+
+def test_a_swing_at_its_end_waits_for_its_foot_before_it_searches():
+    g = GaitConfig(search_delay=0.1)
+    leg = LegBehaviours(0, g, 0.01)
+    leg.phase, leg.u, leg.was_active = "swing", 1.0, True
+    for _ in range(9):  # 0.09 s at the end without contact: waiting, not yet reaching down
+        leg._advance_swing(1.0, False, 1.0)
+    assert leg.search == 0.0 and leg._lift_input() == 0.0
+    for _ in range(5):
+        leg._advance_swing(1.0, False, 1.0)
+    assert leg.search > 0.0 and leg._lift_input() < 0.0

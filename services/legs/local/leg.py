@@ -115,6 +115,7 @@ class LegBehaviours:
     swing_ticks: int = 0  # ticks in the current swing
     touched_down: bool = False
     search: float = 0.0  # progress of the downward search for the ground at the swing's end (0 … 1)
+    at_end: float = 0.0  # s this swing has stood at its end (u = 1) without contact
     missed: bool = False  # this swing's search ended without contact: a missed step
     missed_steps: int = 0  # missed steps since the start
     blocked: int = 0  # consecutive swing ticks with the foot held back from its command
@@ -176,7 +177,7 @@ class LegBehaviours:
         self.u = min(start, SWING_START_MAX) if phase == "swing" else start
         self.touched_down = self.lifted = self.missed = False
         self.swing_ticks = self.blocked = self.tries = self.airborne = 0
-        self.elevate = self.search = 0.0
+        self.elevate = self.search = self.at_end = 0.0
 
     def _advance(self, position: float | None, contact: bool, speed: float, swing_pace: float) -> None:
         if self.phase == "swing":
@@ -192,7 +193,11 @@ class LegBehaviours:
         if contact and self.u >= g.touchdown_after:
             self.touched_down = True
         if self.u >= 1.0 and not self.touched_down and not self.missed:
-            # at the swing's end without the ground: reach lower for it, up to the leg's reach
+            # at the swing's end without the ground: wait for the foot to arrive, then reach lower
+            # for it, up to the leg's reach
+            self.at_end += self.dt
+            if self.at_end < g.search_delay:
+                return
             self.search += self.dt / g.search_time
             if self.search >= 1.0:
                 self.missed = True
