@@ -231,9 +231,10 @@ class GaitConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     search_time: PositiveFloat = 0.3
     # s a swing at its end waits for contact before it searches: the foot is still coming down
     # when its command has arrived, and its contact flickers as it lands (the servo presses it
-    # onto stiff ground). 0.1 against 0 (forward, seed 0): CPG at speed 0.6 1.53 m in 30 s against
-    # 0.83, Cruse at 0.3 0.68 against 0.48; 0.2 no better (1.49, 0.60).
-    search_delay: NonNegFloat = 0.1
+    # onto stiff ground). Forward, seed 0, 30 s, CPG at speed 0.6 / Cruse at 0.3: 0.83 / 0.48 m
+    # without the wait, 1.14 / 0.54 m at 0.05, 1.53 / 0.68 m at 0.1 (0.2 no better), but at 0.1
+    # Cruse slid off the ramp's side (it passes at 0 and 0.05).
+    search_delay: NonNegFloat = 0.05
     # Loss of contact extends a stance (docs/behaviours.md): without ground contact a stance leg carries
     # nothing, so its goal (the body carried through its stroke) advances at this rate only.
     stance_without_contact: Fraction = 0.8  # 0.5 slowed the CPG tripod by a third (front legs)
