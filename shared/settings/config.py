@@ -232,9 +232,10 @@ class GaitConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     # s a swing at its end waits for contact before it searches: the foot is still coming down
     # when its command has arrived, and its contact flickers as it lands (the servo presses it
     # onto stiff ground). Forward, seed 0, 30 s, CPG at speed 0.6 / Cruse at 0.3: 0.83 / 0.48 m
-    # without the wait, 1.14 / 0.54 m at 0.05, 1.53 / 0.68 m at 0.1 (0.2 no better), but at 0.1
-    # Cruse slid off the ramp's side (it passes at 0 and 0.05).
-    search_delay: NonNegFloat = 0.05
+    # without the wait, 1.14 / 0.54 m at 0.05, 1.53 / 0.68 m at 0.1 (0.2 no better). But the
+    # 12 cm box with Cruse, seeds 0-2, stays within its ±25° at 0 (roll 21, 20, 16°) and not at
+    # 0.05 (26°, tipped over, 31°), and at 0.1 Cruse slid off the ramp's side: no wait by default.
+    search_delay: NonNegFloat = 0.0
     # Loss of contact extends a stance (docs/behaviours.md): without ground contact a stance leg carries
     # nothing, so its goal (the body carried through its stroke) advances at this rate only.
     stance_without_contact: Fraction = 0.8  # 0.5 slowed the CPG tripod by a third (front legs)
