@@ -25,8 +25,9 @@ u = 1 - r.
   "done" (``WAITING_FOR_CONTACT``), even as u reaches 1. A swing at its end without contact
   waits ``search_delay`` (0 by default) for its foot to arrive, then searches: the foot reaches
   lower, by ``search_depth`` (lift units) over ``search_time`` (the late touch-down: the edge of
-  a platform, a hole), through the motor network's lift input (a negative ``elevate``). A search that reaches the leg's reach without contact ends the swing as
-  a *missed step*: counted (``missed_steps``) and logged, and the leg stands on what it finds.
+  a platform, a hole), through the motor network's lift input (a negative ``elevate``). A
+  search that reaches the leg's reach without contact ends the swing as a *missed step*:
+  counted (``missed_steps``) and logged, and the leg stands on what it finds.
   Loss of contact in stance slows the stance (the foot carries nothing): its anticipation
   advances at ``stance_without_contact`` of the rate.
 * Elevator reflex: a swinging foot that meets an obstacle — ground contact before
