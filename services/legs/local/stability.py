@@ -102,10 +102,11 @@ def static_shares(feet: list[Point], centre: Point) -> list[float]:
     if n < 3:
         return [1.0 / n] * n
     a = np.array([[1.0] * n, [p[0] for p in feet], [p[1] for p in feet]])
-    if np.linalg.matrix_rank(a) < 3:  # the feet on one line: no moment about it can be balanced
+    gram = a @ a.T
+    if abs(np.linalg.det(gram)) < 1e-9:  # the feet on one line: no moment about it can be balanced
         return [1.0 / n] * n
-    # the least-norm forces meeting the three balances: f = pinv(A) b
-    f = np.clip(np.linalg.pinv(a) @ np.array([1.0, centre[0], centre[1]]), 0.0, None)
+    # the least-norm forces meeting the three balances: f = Aᵀ (A Aᵀ)⁻¹ b
+    f = np.clip(a.T @ np.linalg.solve(gram, np.array([1.0, centre[0], centre[1]])), 0.0, None)
     total = float(f.sum())
     return [float(x) / total for x in f] if total > 0.0 else [1.0 / n] * n
 
