@@ -103,15 +103,12 @@ def main(argv: list[str] | None = None) -> int:
     if a.only:
         pcs = [pc for pc in pcs if pc.group.startswith(a.only)]
     sweep([pc.case for pc in pcs], folder, a.workers, None)
+    verdicts = [(pc, *judged(pc, folder)) for pc in pcs]
     lines = ["| group | case | within bounds | measured |", "|---|---|---|---|"]
-    passed = 0
-    for pc in pcs:
-        ok, what = judged(pc, folder)
-        passed += ok
-        lines.append(f"| {pc.group} | {pc.case.id} | {'yes' if ok else 'NO'} | {what} |")
+    lines += [f"| {pc.group} | {pc.case.id} | {'yes' if ok else 'NO'} | {what} |" for pc, ok, what in verdicts]
+    passed = sum(ok for _pc, ok, _w in verdicts)
     groups = dict.fromkeys(pc.group for pc in pcs)
-    tally = [f"{g}: {sum(judged(pc, folder)[0] for pc in pcs if pc.group == g)}/{sum(pc.group == g for pc in pcs)}"
-             for g in groups]
+    tally = [f"{g}: {sum(ok for pc, ok, _w in verdicts if pc.group == g)}/{sum(pc.group == g for pc in pcs)}" for g in groups]
     text = "\n".join([f"# terrain profile: {passed}/{len(pcs)} within bounds ({'; '.join(tally)})", "", *lines, ""])
     (folder / "summary.md").write_text(text)
     print(text)

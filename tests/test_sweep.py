@@ -48,3 +48,21 @@ def test_sweep_runs_isolated_runs_on_dask_and_resumes(tmp_path):
     rows = json.loads((tmp_path / "results.json").read_text())
     assert sorted(row["seed"] for row in rows) == [0, 1] and all(row["rc"] in (0, 1) for row in rows)
     assert all((tmp_path / "runs" / row["case"] / "metrics.json").exists() for row in rows)
+
+
+def test_the_terrain_profile_has_every_acceptance_case_and_judges_each_by_its_bounds(tmp_path):
+    from terrain_profile import judged, profile_cases  # tests/terrain_profile.py (make terrain)
+
+    pcs = profile_cases([10, 11])
+    assert [sum(pc.group == g for pc in pcs) for g in ("terrain", "two legs lost", "five legs")] == [11, 2, 12]
+    five = next(pc for pc in pcs if pc.group == "five legs")
+    assert five.case.seed == 10 and five.case.sets == ("gait.disabled_legs=[0]",)
+    assert judged(five, tmp_path) == (False, "no result (see its run.log)")
+    run = tmp_path / "runs" / five.case.id
+    run.mkdir(parents=True)
+    metrics = {"distance": 1.5, "lateral_ratio": 0.25, "heading_change": 3.0}
+    (run / "metrics.json").write_text(json.dumps({"metrics": metrics}))
+    ok, what = judged(five, tmp_path)
+    assert not ok and "**drift 25 %**" in what and "1.50 m" in what  # the bound it misses, marked
+    (run / "metrics.json").write_text(json.dumps({"metrics": {**metrics, "lateral_ratio": 0.1}}))
+    assert judged(five, tmp_path)[0]
