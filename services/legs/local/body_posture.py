@@ -162,9 +162,10 @@ class PostureBehaviours:
         out = np.zeros(R.LEG_COUNT)
         if total <= 0.0:
             return out
-        level = _levelled(feet, imu)  # the balance is about the horizontal plane
         com_body = centre_of_mass_of({i: (float(feet[i, 0]), float(feet[i, 1])) for i in range(R.LEG_COUNT)})
-        com = _levelled(np.array([[com_body[0], com_body[1], R.BASE_COM[2]]]), imu)[0]
+        # the balance is about the horizontal plane: the feet and the centre of mass turned level at once
+        points = _levelled(np.vstack([feet, [com_body[0], com_body[1], R.BASE_COM[2]]]), imu)
+        level, com = points[:-1], points[-1]
         shares = static_shares([(float(level[i, 0]), float(level[i, 1])) for i in support], (float(com[0]), float(com[1])))
         even = 1.0 / len(support)
         for i, expected in zip(support, shares, strict=True):
