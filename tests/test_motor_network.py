@@ -57,7 +57,7 @@ def test_decoded_commands_follow_the_base_trajectories():
     for kind in ("swing", "stance"):
         for u in np.linspace(0.05, 0.95, 10):
             _drive(mn, u, kind, 1.0)
-            fast.run(60)  # let the 5 ms synapses settle
+            fast.run(200)  # let the synapses settle (5 ms, the lift's output 30 ms)
             out = np.mean([fast.run(1)[0] for _ in range(40)], axis=0)  # average the spike noise
             errs.append(np.abs(STAND + out - ideal_command(1, kind, u, 1.0, GAIT)).max())
     assert max(errs) < 0.06, f"decoded command off by up to {max(errs):.3f} rad"
@@ -76,6 +76,19 @@ def test_fewer_neurons_make_the_commands_noisier():
     assert noise(12) > 2 * noise(200)
 
 
+def test_the_lift_synapse_filters_a_stance_foots_spike_noise():
+    # a stance foot held by its posture height: the lift's spike noise moves it on a stiff servo
+    def beta_noise(lift_synapse):
+        motor = MotorConfig(lift_synapse=lift_synapse)
+        mn, fast = _fast((0,), motor, seed=2)
+        _drive(mn, 0.5, "stance", 1.0)
+        mn.elevate[:] = -0.1
+        fast.run(200)
+        return float(np.std([fast.run(10)[0][2] for _ in range(100)]))  # per 10 ms tick
+
+    assert beta_noise(0.03) < 0.4 * beta_noise(0.005)
+
+
 def test_goal_out_passes_the_active_primitive_and_holds_the_standing_pose_when_none_is():
     mn, fast = _fast((4,))
     _drive(mn, 0.5, "swing", 1.0)  # mid-swing: the lift is at its top
@@ -86,7 +99,7 @@ def test_goal_out_passes_the_active_primitive_and_holds_the_standing_pose_when_n
     fast.run(80)
     assert abs(fast.run(10)[0][2]) < 0.06
     _drive(mn, 0.5, None, 1.0)  # neither active (not walking): both g stages silent
-    fast.run(100)
+    fast.run(500)  # the lift's 30 ms output synapse empties too
     fast.take_counts()
     assert np.abs(fast.run(10)[0]).max() < 1e-6
     counts = fast.take_counts()

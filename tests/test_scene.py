@@ -82,6 +82,21 @@ def test_the_robot_starts_standing_on_the_platform_under_it():
     assert sim.pose().pose.position.z == pytest.approx(0.08 + R.standing_height() + 0.005, abs=1e-4)
 
 
+def test_the_foot_sensors_report_each_ticks_mean_force_and_a_standing_robot_weighs_its_mass():
+    sim = _sim("forward")
+    for _ in range(100):  # a second: settled on its six feet
+        sim.step()
+    totals = []
+    for _ in range(10):
+        sim.step()
+        reading = sim.foot_contacts()
+        assert all(reading.contact)
+        totals.append(sum(reading.force))
+    # the mean over the tick's physics steps: the weight to within 1 %, tick after tick
+    assert np.asarray(totals) == pytest.approx(R.total_mass() * 9.81, rel=0.01)
+    assert sim.contacts._samples == 0  # read: the next tick starts afresh
+
+
 def test_objects_added_at_runtime_are_capped_beyond_those_the_files_built():
     sim = _sim("rough", max_objects=2)
     cfg = sim.cfg

@@ -25,18 +25,25 @@ class ContactReading:
 
 
 class ContactSensor:
-    """Foot contacts per leg, body contact, and other robot-link contacts, from the last step."""
+    """Foot contacts per leg, body contact, and other robot-link contacts, over a control tick.
+
+    A foot's force is the mean over the tick's physics steps (``sample`` after each one), what a
+    force sensor read at the control rate reports. Read from the last physics step alone, a stance
+    foot on stiff ground showed contact in 35-59 % of its stance ticks (forward, CPG, speed 0.6):
+    it touches in some of the five 2 ms steps and not in others, and a tick saw only one of them."""
 
     def __init__(self, scene: sapien.Scene, links: dict[str, sapien.physx.PhysxArticulationLinkComponent]) -> None:
         self.scene = scene
         self._foot_of = {links[f"{leg.prefix}_shank"]: leg.index for leg in R.LEGS}
         self._robot = set(links.values())
         self._base = links["base"]
+        self._force = np.zeros(R.LEG_COUNT)  # summed over this tick's physics steps, N
+        self._others: dict[str, float] = {}  # "link:object" -> summed force
+        self._body = 0.0  # summed force on the body box
+        self._samples = 0
 
-    def read(self) -> ContactReading:
-        force = [0.0] * R.LEG_COUNT
-        body = False
-        touching: set[str] = set()
+    def sample(self) -> None:
+        """Add the contacts of the physics step just taken to this tick's."""
         dt = self.scene.timestep
         for c in self.scene.get_contacts():
             b0, b1 = c.bodies
@@ -53,17 +60,35 @@ class ContactSensor:
             f = impulse / dt
             leg = self._foot_of.get(mine)
             if leg is not None:
-                force[leg] += f
-            elif f > CONTACT_THRESHOLD_N:
+                self._force[leg] += f
+            else:
+                name = f"{mine.entity.name}:{other.entity.name}"
+                self._others[name] = self._others.get(name, 0.0) + f
                 if mine is self._base:
-                    body = True
-                touching.add(f"{mine.entity.name}:{other.entity.name}")
-        return ContactReading(
-            contact=[f > CONTACT_THRESHOLD_N for f in force],
-            force=[round(f, 3) for f in force],
-            body_contact=body,
-            touching=sorted(touching),
+                    self._body += f
+        self._samples += 1
+
+    def read(self) -> ContactReading:
+        """This tick's mean contact forces (the current physics step's where none was sampled), and
+        start the next tick's."""
+        if self._samples == 0:
+            self.sample()
+        n = self._samples
+        force = self._force / n
+        touching = sorted(name for name, f in self._others.items() if f / n > CONTACT_THRESHOLD_N)
+        reading = ContactReading(
+            contact=[bool(f > CONTACT_THRESHOLD_N) for f in force],
+            force=[round(float(f), 3) for f in force],
+            body_contact=self._body / n > CONTACT_THRESHOLD_N,
+            touching=touching,
         )
+        self.clear()
+        return reading
+
+    def clear(self) -> None:
+        """Forget the contacts sampled so far (a reset: they were of the world before it)."""
+        self._force = np.zeros(R.LEG_COUNT)
+        self._others, self._body, self._samples = {}, 0.0, 0
 
 
 class HeadCamera:

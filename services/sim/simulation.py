@@ -89,8 +89,10 @@ class Simulation:
         self.robot.set_targets(legs, head if head is not None else [0.0, 0.0])
 
     def step(self) -> None:
-        """Advance one control tick."""
-        self.scene.step(self.substeps)
+        """Advance one control tick; the foot sensors sample every physics step of it."""
+        for _ in range(self.substeps):
+            self.scene.step(1)
+            self.contacts.sample()
         self.tick += 1
 
     def reset(self) -> None:
@@ -99,6 +101,7 @@ class Simulation:
         for obj in self.world_file.objects:
             self.scene.add(obj)
         self.robot.reset(self.cfg.sim.start_position, self.cfg.sim.start_yaw, self.start_ground)
+        self.contacts.clear()
 
     # --- messages ------------------------------------------------------------------------------
 

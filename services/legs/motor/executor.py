@@ -67,6 +67,12 @@ def built_parameters(mn: MotorNetwork, model: Model) -> Parameters:
     return out
 
 
+def _lowpass(tau: float, dt: float) -> tuple[float, float]:
+    """(a, b) of Nengo's zero-order-hold low-pass x <- a x + b u for time constant ``tau``."""
+    a, b, c, _d = nengo.Lowpass(tau)._get_ss(dt)
+    return float(a.item()), float(c.item() * b.item())
+
+
 _JIT = {"cache": True, "error_model": "numpy"}  # numpy error model: no per-division checks, so loops vectorise
 
 
@@ -133,14 +139,16 @@ def _run(steps, dt, decay_full, n_refractory, syn_a, syn_b,
          enc_f, bias_f, v_f, r_f, q_f, cnt_f, J_f, s_f,
          g_enc, g_bias, g_v, g_r, g_q, g_cnt, g_J, g_s, g_w, g_bound, g_silent, g_dec,
          dec_uf, dec_fp, dec_fm, dec_fl,
-         x_u, x_f, x_g, x_inh, y_out, y_seen, u_in, inh_in, s_in, e_in, k_e):  # pragma: no cover - compiled
+         x_u, x_f, x_g, x_inh, y_out, y_lift, y_seen, u_in, inh_in, s_in, e_in, k_e, lift_a, lift_b):  # pragma: no cover - compiled
     """``steps`` 1 ms steps of all primitives. The gated populations (plus, minus, lift) are
     stacked on the leading axis of the g_* arrays; x_g holds their input states: plus from f,
     plus from s, minus from f, minus from s, lift from f, lift from the elevate input (Nengo keeps
-    one per connection)."""
+    one per connection). The lift's output has its own synapse per primitive (``lift_a``,
+    ``lift_b``; y_lift), the fore-aft squares' share ``syn_a``, ``syn_b`` (y_out)."""
     n_prim = v_u.shape[0]
     inv_dt = 1.0 / dt
     d_o = np.zeros(4)
+    d_lo = np.zeros(4)
     for _ in range(steps):
         for p in range(n_prim):
             # currents from last step's synapse states, then the neurons
@@ -153,13 +161,14 @@ def _run(steps, dt, decay_full, n_refractory, syn_a, syn_b,
             inh = x_inh[p]
             for j in range(4):
                 d_o[j] = 0.0
+                d_lo[j] = 0.0
             xs = (x_g[p, 0] + x_g[p, 1], x_g[p, 2] + x_g[p, 3], x_g[p, 4] + x_g[p, 5])
             for g in range(3):
                 x = xs[g]
                 if not (g_silent[g, p] and g_bound[g, p, 0] + g_bound[g, p, 1] * abs(x) + g_bound[g, p, 2] * inh < 0.0):
                     g_silent[g, p] = _gated(g_v[g, p], g_r[g, p], g_q[g, p], g_J[g, p], g_s[g, p], g_cnt[g, p],
                                             g_enc[g, p], g_bias[g, p], g_w[g, p], x, inh, g_dec[g, p],
-                                            d_o, decay_full, n_refractory)
+                                            d_lo if g == 2 else d_o, decay_full, n_refractory)
             d_f0 = _decode(dec_uf[p], s_u[p], 0)
             d_f1 = _decode(dec_uf[p], s_u[p], 1)
             d_p = _decode(dec_fp[p], s_f[p], 0)
@@ -177,8 +186,9 @@ def _run(steps, dt, decay_full, n_refractory, syn_a, syn_b,
             x_g[p, 5] = syn_a * x_g[p, 5] + syn_b * (k_e[p] * e_in[p])
             x_inh[p] = syn_a * x_inh[p] + syn_b * inh_in[p]
             for j in range(4):
-                y_seen[p, j] = y_out[p, j]  # what the goal-out node reads this step (as in Nengo)
+                y_seen[p, j] = y_out[p, j] + y_lift[p, j]  # what the goal-out node reads this step (as in Nengo)
                 y_out[p, j] = syn_a * y_out[p, j] + syn_b * (d_o[j] * inv_dt)
+                y_lift[p, j] = lift_a[p] * y_lift[p, j] + lift_b[p] * (d_lo[j] * inv_dt)
 
 
 class FastExecutor:
@@ -187,15 +197,17 @@ class FastExecutor:
     def __init__(self, mn: MotorNetwork, dt: float, tau_rc: float, tau_ref: float, synapse: float,
                  model: Model | None = None, params: Parameters | None = None) -> None:
         """``params`` (``built_parameters``, or the cache's copy of them) or ``model`` (Nengo's
-        build of ``mn``); with neither, the network is built here."""
+        build of ``mn``); with neither, the network is built here. Each primitive's lift output
+        has the synapse ``mn`` describes for it (``network.lift_synapse``)."""
         self.mn = mn
         self.dt, self.tau_rc, self.tau_ref = dt, tau_rc, tau_ref
         if params is None:
             params = built_parameters(mn, model or build_model(mn, dt))
         self.P = len(mn.primitives)
-        a, b, c, _d = nengo.Lowpass(synapse)._get_ss(dt)
-        self.syn_a = float(a.item())
-        self.syn_b = float(c.item() * b.item())
+        self.syn_a, self.syn_b = _lowpass(synapse, dt)
+        lift = [_lowpass(p.lift_synapse, dt) for p in mn.primitives]
+        self.lift_a = np.array([a for a, _b in lift])
+        self.lift_b = np.array([b for _a, b in lift])
         m = tau_ref / dt
         if abs(m - round(m)) > 1e-9 or round(m) < 1:
             raise ValueError(f"the fast executor needs tau_ref a whole number of steps (tau_ref {tau_ref}, dt {dt})")
@@ -239,6 +251,7 @@ class FastExecutor:
         self.k_e = np.array(params["k_e"], dtype=np.float64)
         self.x_inh = np.zeros(self.P)
         self.y_out = np.zeros((self.P, 4))
+        self.y_lift = np.zeros((self.P, 4))
         self.y_seen = np.zeros((self.P, 4))
         self.leg_of = np.repeat(np.arange(len(mn.legs)), 2)
         self._s = np.zeros(self.P)
@@ -259,9 +272,9 @@ class FastExecutor:
              self.g_enc, self.g_bias, self.g_v, self.g_rs, self.g_q, self.g_cnt, self.g_J, self.g_spk, self.g_w,
              self.g_bound, self.g_silent, self.g_dec,
              d["u_f"], d["f_plus"], d["f_minus"], d["f_lift"],
-             self.x_u, self.x_f, self.x_g, self.x_inh, self.y_out, self.y_seen,
+             self.x_u, self.x_f, self.x_g, self.x_inh, self.y_out, self.y_lift, self.y_seen,
              np.ascontiguousarray(mn.u, dtype=np.float64), np.ascontiguousarray(mn.inhibition, dtype=np.float64), self._s,
-             np.ascontiguousarray(mn.elevate, dtype=np.float64), self.k_e)
+             np.ascontiguousarray(mn.elevate, dtype=np.float64), self.k_e, self.lift_a, self.lift_b)
         return self.goal_out()
 
     def goal_out(self) -> np.ndarray:

@@ -70,6 +70,11 @@ def lift_value(kind: str, f: np.ndarray, gait: GaitConfig) -> float:
 LIFT_INPUT_GAIN = 1.0
 
 
+def lift_synapse(kind: str, motor: MotorConfig) -> float:
+    """The output synapse of a primitive's lift (``MotorConfig.lift_synapse``)."""
+    return motor.lift_synapse
+
+
 def base_trajectories(u: np.ndarray | float) -> np.ndarray:
     """The base trajectories: [fore-aft (1 - cos pi u)/2, lift (1 - cos 2 pi u)/2]."""
     u = np.asarray(u, dtype=float)
@@ -114,6 +119,7 @@ class Primitive:
     plus: nengo.Ensemble
     minus: nengo.Ensemble
     lift: nengo.Ensemble
+    lift_synapse: float  # s: the lift output's synapse (``lift_synapse``)
     connections: dict[str, nengo.Connection] = field(default_factory=dict)
 
     def population(self, name: str) -> nengo.Ensemble:
@@ -195,6 +201,7 @@ def describe(legs: tuple[int, ...], motor: MotorConfig, gait: GaitConfig, seed: 
                                         label=f"{kind} g minus"),
                         lift=_ensemble(motor.n_lift, 1, motor, radius=LIFT_RADIUS, eval_points=lift_points,
                                        label=f"{kind} g lift"),
+                        lift_synapse=lift_synapse(kind, motor),
                     )
                     t_fa, t_lift = joint_transforms(leg, kind, gait)
                     c = prim.connections
@@ -213,7 +220,7 @@ def describe(legs: tuple[int, ...], motor: MotorConfig, gait: GaitConfig, seed: 
                     square = lambda x: [x[0] * x[0]]  # noqa: E731
                     c["plus_out"] = nengo.Connection(prim.plus, out, function=square, transform=sign * t_fa, synapse=tau)
                     c["minus_out"] = nengo.Connection(prim.minus, out, function=square, transform=-sign * t_fa, synapse=tau)
-                    c["lift_out"] = nengo.Connection(prim.lift, out, transform=t_lift, synapse=tau)
+                    c["lift_out"] = nengo.Connection(prim.lift, out, transform=t_lift, synapse=prim.lift_synapse)
                     for pop in (prim.plus, prim.minus, prim.lift):
                         c[f"inh_{pop.label}"] = nengo.Connection(
                             inh_node[p], pop.neurons, transform=-k_inh * np.ones((pop.n_neurons, 1)), synapse=tau)
