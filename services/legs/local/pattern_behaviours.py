@@ -15,7 +15,6 @@ of the active pattern drives the leg. All behind one interface, ``PatternLegBeha
 from __future__ import annotations
 
 import math
-
 from dataclasses import dataclass, field
 from typing import ClassVar
 
