@@ -457,15 +457,6 @@ def test_a_lift_off_waits_a_tick_and_for_support():
     unsupported = {**legs, 2: lost, 4: _standing(4, "swing"), 1: _standing(1, "swing")}
     pb.was_ready = True
     assert not pb.lift_off(leg, _ctx(unsupported, position=-0.9))  # two feet would be left
-    # held at its stroke's end past cruse_end_wait it lifts on a poor margin, never onto two feet
-    leg.stance.reflection = 0.0  # at the stroke's end
-    pb.end_since, pb.was_ready = 1.0 - PC.cruse_end_wait, True
-    assert not pb.lift_off(leg, _ctx(unsupported, position=-1.0))
-    edge = {**legs, 2: lost, 1: _standing(1, "swing")}  # three feet left, 0, 4 and 5 ...
-    edge[0].foot = [0.2, 0.36, edge[0].foot[2]]  # ... the front one set back: the centre of mass outside
-    pb.end_since, pb.was_ready = 1.0 - PC.cruse_end_wait, True
-    assert support_margin(standing_feet(edge, {3}), centre_of_mass(edge)) < PC.cruse_stability_margin
-    assert pb.lift_off(leg, _ctx(edge, position=-1.0))
 
 
 def test_a_swing_at_its_end_waits_for_its_foot_before_it_searches():

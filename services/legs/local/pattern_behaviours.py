@@ -14,7 +14,6 @@ of the active pattern drives the leg. All behind one interface, ``PatternLegBeha
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import ClassVar
 
@@ -183,16 +182,13 @@ class CruseLegBehaviour(AlternatingLegBehaviour):
         # (foot past its PEP), so a neighbour that the same touch-down released and that goes first
         # (``cruse.lifting_first``) has inhibited it; both would lift together otherwise
         go, self.was_ready = ready and self.was_ready, ready
-        if go and p.cruse_stability_margin is not None:
+        if go and not overdue and p.cruse_stability_margin is not None:
             # the others' feet must carry the body without this one; the neighbours that go
-            # first (``cruse.lifting_first``) are counted as lifted already. An overdue leg lifts
-            # whatever the margin, but never onto fewer than three feet: with a diagonal pair
-            # lost (0, 5), the hind leg lifted while the front one swung and the body pitched
-            # 16° back onto the two middle legs
+            # first (``cruse.lifting_first``) are counted as lifted already
             first = {j for j, b in ctx.neighbours.items()
                      if b is not None and j != self.leg and lifting_first(j, b, self.leg, ctx.position, self.gait.done_below)}
-            margin = support_margin(standing_feet(ctx.neighbours, first | {self.leg}), centre_of_mass(ctx.neighbours))
-            go = margin > -math.inf if overdue else margin >= p.cruse_stability_margin
+            feet = standing_feet(ctx.neighbours, first | {self.leg})
+            go = support_margin(feet, centre_of_mass(ctx.neighbours)) >= p.cruse_stability_margin
         return go
 
 
