@@ -153,7 +153,12 @@ def test_a_swing_ends_where_the_ground_is_found_higher_or_lower_than_expected():
     higher = swing_until_contact(0.8)  # ground higher than expected: touch-down before the swing's end
     assert higher.touched_down and higher.u < 1.0 and higher.search == 0.0 and not higher.missed
     lower = swing_until_contact(1.0, search_fraction=0.5)  # a step down: found half-way down the search
-    assert lower.touched_down and 0.5 <= lower.search < 0.6 and not lower.missed and lower.missed_steps == 0
+    assert lower.touched_down and not lower.missed and lower.missed_steps == 0
+    # the search's command had led the foot by the servo's lag: it goes back to where the foot touched
+    lag = GAIT.search_lag / GAIT.search_time
+    assert 0.5 - lag <= lower.search < 0.6 - lag and lower._lift_input() == pytest.approx(-lower.search)
+    flat = swing_until_contact(1.0, search_fraction=0.05)  # flat ground, met early in the search
+    assert flat.touched_down and flat.search == 0.0  # no reach kept: the ground was where expected
 
 
 def test_a_swing_that_meets_an_obstacle_retracts_and_lifts_higher_at_each_try():

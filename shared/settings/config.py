@@ -229,6 +229,11 @@ class GaitConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     # down at ~0.3 m/s, about the swing's own touch-down speed.
     search_depth: Annotated[float, Meta(ge=0, le=1)] = 0.8
     search_time: PositiveFloat = 0.3
+    # s the search's command leads its foot (the lift's 30 ms synapse and the servo): a touch-down
+    # in the search takes the reach back by this much, to where the foot touched. Held where it
+    # had got to, the command pressed the foot 1.5-2 cm further on flat ground and lifted the
+    # body by as much at every step (CPG, speed 0.6).
+    search_lag: NonNegFloat = 0.05
     # s a swing at its end waits for contact before it searches: the foot is still coming down
     # when its command has arrived, and its contact flickers as it lands (the servo presses it
     # onto stiff ground). Forward, seed 0, 30 s, CPG at speed 0.6 / Cruse at 0.3: 0.83 / 0.48 m

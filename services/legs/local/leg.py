@@ -26,6 +26,9 @@ u = 1 - r.
   waits ``search_delay`` (0 by default) for its foot to arrive, then searches: the foot reaches
   lower, by ``search_depth`` (lift units) over ``search_time`` (the late touch-down: the edge of
   a platform, a hole), through the motor network's lift input (a negative ``elevate``). A
+  touch-down in the search takes the reach back by ``search_lag`` (the command leads the foot
+  by the servo's lag: held there it would press the foot on and lift the body), so the leg keeps
+  the reach where its foot touched. A
   search that reaches the leg's reach without contact ends the swing as a *missed step*:
   counted (``missed_steps``) and logged, and the leg stands on what it finds.
   Loss of contact in stance slows the stance (the foot carries nothing): its anticipation
@@ -193,6 +196,9 @@ class LegBehaviours:
             return
         if contact and self.u >= g.touchdown_after:
             self.touched_down = True
+            # found in the search: its command has run ahead of the foot by the servo's lag, and
+            # held there it presses the foot on and lifts the body; it goes back to where the foot touched
+            self.search = max(0.0, self.search - g.search_lag / g.search_time) if self.search > 0.0 else 0.0
         if self.u >= 1.0 and not self.touched_down and not self.missed:
             # at the swing's end without the ground: wait for the foot to arrive, then reach lower
             # for it, up to the leg's reach
