@@ -217,8 +217,10 @@ class Host:
                     self.exchange.resend()
                     next_resend = now + cfg.resend_after
                 if now >= next_stall:
-                    h, tick, lacking = missing[0]
-                    self.exchange.report_stall(tick, lacking, now - start, h.name)
+                    # every waiting node, not the first alone: in a packed process the one that
+                    # holds the run up may be any of them
+                    for h, tick, lacking in missing:
+                        self.exchange.report_stall(tick, lacking, now - start, h.name)
                     next_stall = now + cfg.stall_timeout
                 blocked = time.perf_counter()
                 self.exchange.block(lacking_key(missing))  # woken at least every 0.1 s

@@ -240,6 +240,7 @@ class GaitConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     # without the wait, 1.14 / 0.54 m at 0.05, 1.53 / 0.68 m at 0.1 (0.2 no better). But the
     # 12 cm box with Cruse, seeds 0-2, stays within its ±25° at 0 (roll 21, 20, 16°) and not at
     # 0.05 (26°, tipped over, 31°), and at 0.1 Cruse slid off the ramp's side: no wait by default.
+    # (Measured with the lift's 5 ms synapse, whose spike noise bounced the feet; not since.)
     search_delay: NonNegFloat = 0.0
     # Loss of contact extends a stance (docs/behaviours.md): without ground contact a stance leg carries
     # nothing, so its goal (the body carried through its stroke) advances at this rate only.
