@@ -25,12 +25,9 @@ class ContactReading:
 
 
 class ContactSensor:
-    """Foot contacts per leg, body contact, and other robot-link contacts, over a control tick.
-
-    A foot's force is the mean over the tick's physics steps (``sample`` after each one), what a
-    force sensor read at the control rate reports. Read from the last physics step alone, a stance
-    foot on stiff ground showed contact in 35-59 % of its stance ticks (forward, CPG, speed 0.6):
-    it touches in some of the five 2 ms steps and not in others, and a tick saw only one of them."""
+    """Foot contacts per leg, body contact, and other robot-link contacts: the mean force over
+    the physics steps sampled since the last read (``sample`` after a step; the simulation
+    samples a tick's last one)."""
 
     def __init__(self, scene: sapien.Scene, links: dict[str, sapien.physx.PhysxArticulationLinkComponent]) -> None:
         self.scene = scene

@@ -41,7 +41,7 @@ from phasmid.shared.settings.config import PostureConfig
 from phasmid.shared.world import robot as R
 
 from .kinematics import feet_in_body_frame
-from .stability import centre_of_mass_of, static_shares
+from .stability import centre_of_mass_xy, static_shares
 
 NAMES = ("body_height", "levelling", "load")
 LIFT_M = R.LIFT_UNIT_M  # m of foot height per lift unit
@@ -57,12 +57,12 @@ def roll_pitch(q: m.Quaternion) -> tuple[float, float]:
     return roll, pitch
 
 
-def _levelled(points: np.ndarray, imu: m.ImuReading | None) -> np.ndarray:
-    """Body-frame points (n x 3) turned by the sensed roll and pitch: their x, y are then
+def _levelled(points: np.ndarray, attitude: tuple[float, float] | None) -> np.ndarray:
+    """Body-frame points (n x 3) turned by the sensed (roll, pitch): their x, y are then
     horizontal (the heading left out; without an IMU, the body frame's)."""
-    if imu is None:
+    if attitude is None:
         return points[:, :2]
-    roll, pitch = roll_pitch(imu.orientation)
+    roll, pitch = attitude
     cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
     rot = np.array([[cp, sp * sr, sp * cr], [0.0, cr, -sr], [-sp, cp * sr, cp * cr]])  # Ry(pitch)·Rx(roll)
     return (points @ rot.T)[:, :2]
@@ -88,21 +88,23 @@ class PostureBehaviours:
 
     def step(self, joints: m.JointState, contacts: m.FootContacts, imu: m.ImuReading | None, walking: bool,
              disabled: frozenset[int] = frozenset(), rise: float = 0.0,
-             previous: Mapping[int, m.LegBehaviour | None] | None = None) -> np.ndarray:
+             previous: Mapping[int, m.LegBehaviour | None] | None = None, feet: np.ndarray | None = None) -> np.ndarray:
         """One tick: update the behaviours from the sensed feet, loads and attitude; the legs' heights.
         ``rise`` (0 … 1): a swing's elevator reflex asks the body to rise by that share of ``cfg.rise``.
         ``previous``: every leg's behaviour message of tick - 1, where a swing that found the ground
-        lower than expected hands its search's reach on to the leg's height."""
+        lower than expected hands its search's reach on to the leg's height. ``feet``: the feet
+        in the body frame from ``joints`` where the caller has them already."""
         c = self.cfg
         self._take_over_searches(previous or {})
         alpha = min(1.0, self.dt / c.activity_tau)
-        feet = feet_in_body_frame(joints.position)
+        feet = feet_in_body_frame(joints.position) if feet is None else feet
+        attitude = roll_pitch(imu.orientation) if imu is not None else None
         support = [i for i in range(R.LEG_COUNT) if contacts.contact[i] and i not in disabled]
         enough = len(support) >= 3  # fewer feet on the ground carry no posture worth correcting
         errors = {
             "body_height": self._height_error(feet, support, rise * c.rise) if enough else np.zeros(R.LEG_COUNT),
-            "levelling": self._level_error(feet, imu) if enough and imu is not None else np.zeros(R.LEG_COUNT),
-            "load": self._load_error(contacts, support, feet, imu) if enough else np.zeros(R.LEG_COUNT),
+            "levelling": self._level_error(feet, attitude) if enough and attitude is not None else np.zeros(R.LEG_COUNT),
+            "load": self._load_error(contacts, support, feet, attitude) if enough else np.zeros(R.LEG_COUNT),
         }
         scale = {"body_height": c.height_tolerance / LIFT_M, "levelling": c.level_tolerance * c.lever / LIFT_M,
                  "load": c.load_tolerance}
@@ -139,18 +141,18 @@ class PostureBehaviours:
         above = -float(np.mean(feet[support, 2]))  # m: the body above its feet on the ground
         return np.full(R.LEG_COUNT, (above - (-STANDING_FOOT_Z + rise * LIFT_M)) / LIFT_M)
 
-    def _level_error(self, feet: np.ndarray, imu: m.ImuReading) -> np.ndarray:
+    def _level_error(self, feet: np.ndarray, attitude: tuple[float, float]) -> np.ndarray:
         """Per leg, how far (lift units) its foot stands below where a level body would have it:
         pitch nose-down lowers the front feet relative to the body, roll left-up the right feet.
         + shortens the leg (its side comes down)."""
-        roll, pitch = roll_pitch(imu.orientation)
+        roll, pitch = attitude
         x, y = feet[:, 0], feet[:, 1]
         # a level body has every foot at the same world height: the body frame's tilt makes a
         # foot at (x, y) stand x·sin(pitch) lower and y·sin(roll) higher than level
         return (y * math.sin(roll) - x * math.sin(pitch)) / LIFT_M
 
     def _load_error(self, contacts: m.FootContacts, support: list[int], feet: np.ndarray,
-                    imu: m.ImuReading | None) -> np.ndarray:
+                    attitude: tuple[float, float] | None) -> np.ndarray:
         """Per supporting leg, its sensed load against the share the support polygon gives it
         (``stability.static_shares``: the feet beside a gap carry more), outside a dead band, in
         units of an even share: + it bears too much (shorten it), - too little (extend it, press
@@ -162,16 +164,13 @@ class PostureBehaviours:
         out = np.zeros(R.LEG_COUNT)
         if total <= 0.0:
             return out
-        com_body = centre_of_mass_of({i: (float(feet[i, 0]), float(feet[i, 1])) for i in range(R.LEG_COUNT)})
+        com_body = centre_of_mass_xy(feet)
         # the balance is about the horizontal plane: the feet and the centre of mass turned level at once
-        points = _levelled(np.vstack([feet, [com_body[0], com_body[1], R.BASE_COM[2]]]), imu)
+        points = _levelled(np.vstack([feet, [com_body[0], com_body[1], R.BASE_COM[2]]]), attitude)
         level, com = points[:-1], points[-1]
-        shares = static_shares([(float(level[i, 0]), float(level[i, 1])) for i in support], (float(com[0]), float(com[1])))
-        even = 1.0 / len(support)
-        for i, expected in zip(support, shares, strict=True):
-            err = (force[i] / total - expected) / even
-            if abs(err) > c.load_band:
-                out[i] = math.copysign(abs(err) - c.load_band, err)
+        shares = np.asarray(static_shares(level[support], com))
+        err = (force[support] / total - shares) * len(support)  # in units of an even share
+        out[support] = np.sign(err) * np.maximum(np.abs(err) - c.load_band, 0.0)
         return out
 
     def traces(self) -> dict[str, m.BehaviourTrace]:

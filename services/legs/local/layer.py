@@ -73,7 +73,8 @@ class LocalLayer:
         placing = self.random_start and not self.has_walked  # hold the random start's posture
         # the elevator reflexes of tick - 1, of every leg, as every node of this layer sees them
         rise = max((b.elevate for b in neighbours.values() if b is not None and b.phase == "swing"), default=0.0)
-        heights = self.posture.step(joints, contacts, imu, walking, self.disabled, max(0.0, rise), neighbours)
+        heights = self.posture.step(joints, contacts, imu, walking, self.disabled, max(0.0, rise), neighbours,
+                                    feet=feet_array)
         posture = self.posture.traces()
         out = []
         for i in self.legs:

@@ -74,22 +74,30 @@ def centre_of_mass(states: dict[int, m.LegBehaviour | None]) -> Point:
     return centre_of_mass_of(feet)
 
 
+_LEG_MASS = R.JOINTS_PER_LEG * R.LEG_LINK_MASS
+_MOUNTS = np.array([[leg.mount[0], leg.mount[1]] for leg in R.LEGS])
+# the base's and the head's moments (kg·m, x and y) and every leg's mount half, which do not move
+_FIXED_MOMENT = (R.BASE_MASS * np.array(R.BASE_COM[:2]) + (R.HEAD_PAN_MASS + R.HEAD_TILT_MASS)
+                 * np.array(R.HEAD_PAN_ORIGIN[:2]) + _LEG_MASS / 2.0 * _MOUNTS.sum(axis=0))
+
+
 def centre_of_mass_of(feet: dict[int, Point]) -> Point:
     """``centre_of_mass`` from the feet themselves (body frame x, y; a leg not given counts at its
     mount)."""
-    head = R.HEAD_PAN_MASS + R.HEAD_TILT_MASS
-    leg_mass = R.JOINTS_PER_LEG * R.LEG_LINK_MASS
-    mx = R.BASE_MASS * R.BASE_COM[0] + head * R.HEAD_PAN_ORIGIN[0]
-    my = R.BASE_MASS * R.BASE_COM[1] + head * R.HEAD_PAN_ORIGIN[1]
-    for leg in R.LEGS:
-        fx, fy = feet.get(leg.index, (leg.mount[0], leg.mount[1]))
-        mx += leg_mass * (leg.mount[0] + fx) / 2.0
-        my += leg_mass * (leg.mount[1] + fy) / 2.0
-    total = R.total_mass()
-    return mx / total, my / total
+    xy = _MOUNTS.copy()
+    for j, f in feet.items():
+        xy[j] = f
+    x, y = centre_of_mass_xy(xy)
+    return float(x), float(y)
 
 
-def static_shares(feet: list[Point], centre: Point) -> list[float]:
+def centre_of_mass_xy(feet: np.ndarray) -> np.ndarray:
+    """The centre of mass (x, y) in the body frame from every leg's foot (6 x 2 or more columns,
+    leg-major): each leg's mass half-way between its mount and its foot."""
+    return (_FIXED_MOMENT + _LEG_MASS / 2.0 * feet[:, :2].sum(axis=0)) / R.total_mass()
+
+
+def static_shares(feet: list[Point] | np.ndarray, centre: Point | np.ndarray) -> list[float]:
     """Each standing foot's share of the weight (summing to 1) when the feet carry the body at
     rest with the centre of mass over ``centre``: the forces balance the weight and its moments
     about both horizontal axes, and of the many distributions that do (four feet and more), the
@@ -101,14 +109,15 @@ def static_shares(feet: list[Point], centre: Point) -> list[float]:
         return []
     if n < 3:
         return [1.0 / n] * n
-    a = np.array([[1.0] * n, [p[0] for p in feet], [p[1] for p in feet]])
+    xy = np.asarray(feet, dtype=float).reshape(n, -1)
+    a = np.vstack([np.ones(n), xy[:, 0], xy[:, 1]])
     gram = a @ a.T
     if abs(np.linalg.det(gram)) < 1e-9:  # the feet on one line: no moment about it can be balanced
         return [1.0 / n] * n
     # the least-norm forces meeting the three balances: f = Aᵀ (A Aᵀ)⁻¹ b
     f = np.clip(a.T @ np.linalg.solve(gram, np.array([1.0, centre[0], centre[1]])), 0.0, None)
     total = float(f.sum())
-    return [float(x) / total for x in f] if total > 0.0 else [1.0 / n] * n
+    return (f / total).tolist() if total > 0.0 else [1.0 / n] * n
 
 
 # m the body's centre of mass must stand inside the standing feet of the legs kept: a few cm, so
