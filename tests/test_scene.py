@@ -92,8 +92,8 @@ def test_the_foot_sensors_weigh_a_standing_robot_at_its_mass_tick_after_tick():
         reading = sim.foot_contacts()
         assert all(reading.contact)
         totals.append(sum(reading.force))
-    # one physics step's contact impulses: within 3 % (one tick in ten read 2 % light)
-    assert np.asarray(totals) == pytest.approx(R.total_mass() * 9.81, rel=0.03)
+    # the mean over the tick's physics steps: within 1 % (one step's read up to 2 % light)
+    assert np.asarray(totals) == pytest.approx(R.total_mass() * 9.81, rel=0.01)
     assert sim.contacts._samples == 0  # read: the next tick starts afresh
 
 

@@ -89,11 +89,11 @@ class Simulation:
         self.robot.set_targets(legs, head if head is not None else [0.0, 0.0])
 
     def step(self) -> None:
-        """Advance one control tick; the foot sensors read its last physics step. (Averaged over
-        all of the tick's steps, the stance feet's contact moved by 1-3 points of their stance
-        ticks, and the sampling cost ~0.2 ms per tick on the walking loop's critical path.)"""
-        self.scene.step(self.substeps)
-        self.contacts.sample()
+        """Advance one control tick; the foot sensors sample every physics step of it (a force
+        sensor read at the control rate: the mean force over the tick)."""
+        for _ in range(self.substeps):
+            self.scene.step(1)
+            self.contacts.sample()
         self.tick += 1
 
     def reset(self) -> None:
