@@ -198,7 +198,7 @@ class LegBehaviours:
             self.touched_down = True
             # found in the search: its command has run ahead of the foot by the servo's lag, and
             # held there it presses the foot on and lifts the body; it goes back to where the foot touched
-            self.search = max(0.0, self.search - g.search_lag / g.search_time) if self.search > 0.0 else 0.0
+            self.search = max(0.0, self.search - g.search_lag / g.search_time)
         if self.u >= 1.0 and not self.touched_down and not self.missed:
             # at the swing's end without the ground: wait for the foot to arrive, then reach lower
             # for it, up to the leg's reach

@@ -198,7 +198,7 @@ class FastExecutor:
                  model: Model | None = None, params: Parameters | None = None) -> None:
         """``params`` (``built_parameters``, or the cache's copy of them) or ``model`` (Nengo's
         build of ``mn``); with neither, the network is built here. Each primitive's lift output
-        has the synapse ``mn`` describes for it (``network.lift_synapse``)."""
+        has the synapse ``mn`` describes for it (``Primitive.lift_synapse``)."""
         self.mn = mn
         self.dt, self.tau_rc, self.tau_ref = dt, tau_rc, tau_ref
         if params is None:

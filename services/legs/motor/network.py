@@ -70,11 +70,6 @@ def lift_value(kind: str, f: np.ndarray, gait: GaitConfig) -> float:
 LIFT_INPUT_GAIN = 1.0
 
 
-def lift_synapse(kind: str, motor: MotorConfig) -> float:
-    """The output synapse of a primitive's lift (``MotorConfig.lift_synapse``)."""
-    return motor.lift_synapse
-
-
 def base_trajectories(u: np.ndarray | float) -> np.ndarray:
     """The base trajectories: [fore-aft (1 - cos pi u)/2, lift (1 - cos 2 pi u)/2]."""
     u = np.asarray(u, dtype=float)
@@ -119,7 +114,7 @@ class Primitive:
     plus: nengo.Ensemble
     minus: nengo.Ensemble
     lift: nengo.Ensemble
-    lift_synapse: float  # s: the lift output's synapse (``lift_synapse``)
+    lift_synapse: float  # s: the lift output's synapse (``MotorConfig.lift_synapse``)
     connections: dict[str, nengo.Connection] = field(default_factory=dict)
 
     def population(self, name: str) -> nengo.Ensemble:
@@ -201,7 +196,7 @@ def describe(legs: tuple[int, ...], motor: MotorConfig, gait: GaitConfig, seed: 
                                         label=f"{kind} g minus"),
                         lift=_ensemble(motor.n_lift, 1, motor, radius=LIFT_RADIUS, eval_points=lift_points,
                                        label=f"{kind} g lift"),
-                        lift_synapse=lift_synapse(kind, motor),
+                        lift_synapse=motor.lift_synapse,
                     )
                     t_fa, t_lift = joint_transforms(leg, kind, gait)
                     c = prim.connections
