@@ -22,7 +22,7 @@ from phasmid.shared.schema import messages as m
 from phasmid.shared.schema.keys import Keys
 from phasmid.shared.settings.config import DEFAULT_ROUTER, Config, ConfigError
 from phasmid.shared.settings.deployment import DeploymentError, load_deployment, role, role_nodes, shipped
-from phasmid.shared.settings.run_config import FETCH_EXPECTED_WITHIN, ConfigMismatch, fetch, join, phasmid_version
+from phasmid.shared.settings.run_config import FETCH_ROUTER_WITHIN, ConfigMismatch, fetch, join, phasmid_version
 from phasmid.shared.world import robot as R
 
 from . import bus_tools
@@ -99,7 +99,7 @@ def cmd_up(cfg: Config, a: argparse.Namespace) -> int:
     found = None
     if a.no_router:  # join the run this router serves, or own one if it serves none
         try:
-            found = fetch(cfg.bus, FETCH_EXPECTED_WITHIN)
+            found = fetch(cfg.bus, FETCH_ROUTER_WITHIN)
             cfg = join(cfg, found, explicit=a.own_config, who="phasmid up")
         except ConfigMismatch as e:
             print(e, file=sys.stderr)

@@ -142,3 +142,31 @@ def test_run_stopped_by_a_signal_closes_the_recording_and_judges_what_ran(tmp_pa
         summary = make_reader(f).get_summary()  # read from the footer: the recorder closed the file
     assert summary is not None and summary.statistics.message_count > 0
     assert processes_mentioning(str(run_dir)) == []
+
+
+def test_a_launcher_s_child_asks_again_for_a_configuration_its_first_ask_did_not_get(procs):
+    """A first ask can find the owner's queryable and still get no answer (a loaded host): a
+    process told that a configuration is served asks until one comes; one started by hand does not."""
+    import msgspec
+
+    from phasmid.shared.runtime.bus import open_session
+    from phasmid.shared.schema.keys import Keys
+    from phasmid.shared.settings.run_config import fetch_with, served
+
+    cfg = procs.config()
+    body = msgspec.json.encode(served(cfg))
+    key = Keys(cfg.bus.robot).run_config
+    asks = []
+
+    def answer_from_the_second_ask(q) -> None:
+        asks.append(time.monotonic())
+        if len(asks) > 1:
+            q.reply(key, body)
+
+    with open_session(cfg.bus) as owner, open_session(cfg.bus) as child:
+        owner.declare_queryable(key, answer_from_the_second_ask)
+        assert fetch_with(child, cfg.bus.robot, within=3.0) is None  # asked once, unanswered
+        asks.clear()
+        found = fetch_with(child, cfg.bus.robot, within=30.0, persist=True)
+        assert found is not None and found.config == cfg
+        assert len(asks) == 2

@@ -98,7 +98,7 @@ def parse_service_args(name: str, argv: list[str] | None = None,
         cfg = config_from_args(a)
         if join_run:
             within = FETCH_EXPECTED_WITHIN if a.expect_digest else FETCH_OPTIONAL_WITHIN
-            cfg = join(cfg, fetch(cfg.bus, within), explicit=has_own_config(a), expect=a.expect_digest,
+            cfg = join(cfg, fetch(cfg.bus, within, persist=bool(a.expect_digest)), explicit=has_own_config(a), expect=a.expect_digest,
                        who=a.name)
     except (ConfigError, ConfigMismatch) as e:
         print(f"{name}: {e}", file=sys.stderr)

@@ -16,6 +16,7 @@ import hashlib
 import importlib.metadata
 import os
 import socket
+import time
 
 import msgspec
 import zenoh
@@ -24,10 +25,14 @@ from phasmid.shared.runtime.bus import open_session, query
 from phasmid.shared.schema.keys import Keys
 from phasmid.shared.settings.config import BusConfig, Config
 
-# s a process waits for the served configuration when it was told one is served (a launcher's
-# child) and when it only looks whether one is (a process started by hand).
-FETCH_EXPECTED_WITHIN = 10.0
+# s a process waits for the served configuration: when it was told one is served (a launcher's
+# child, which asks again until then), when it joins a router that may serve one (phasmid up
+# --no-router), and when it only looks whether one is (a process started by hand).
+FETCH_EXPECTED_WITHIN = 30.0
+FETCH_ROUTER_WITHIN = 10.0
 FETCH_OPTIONAL_WITHIN = 1.0
+QUERY_TIMEOUT = 5.0  # s one ask waits for its answers
+QUERY_RETRY_PAUSE = 0.2  # s between asks while one is expected
 
 
 class ServedConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
@@ -87,29 +92,37 @@ def with_local_bus(run: Config, local: Config) -> Config:
     return msgspec.structs.replace(run, bus=bus)
 
 
-def fetch_with(session: zenoh.Session, robot: str, within: float) -> ServedConfig | None:
+def fetch_with(session: zenoh.Session, robot: str, within: float, persist: bool = False) -> ServedConfig | None:
     """The configuration served on this session's bus, or None if nobody serves one.
 
+    ``persist``: one is known to be served (a launcher's child), so ask again until ``within`` s
+    have passed: on a loaded host a first ask can find the queryable and still get no answer
+    (seen once in ~450 launcher runs). Asking is read-only, so repeating it is safe.
     Raises ConfigMismatch when two owners serve different configurations."""
-    answers: dict[str, ServedConfig] = {}
-    for reply in query(session, Keys(robot).run_config, timeout=5.0, find_within=within):
-        if reply.ok is None:
-            continue
-        try:
-            s = msgspec.json.decode(reply.ok.payload.to_bytes(), type=ServedConfig)
-        except Exception as e:  # any payload: malformed, of the wrong shape, nested too deeply
-            raise ConfigMismatch(f"the run configuration served on the bus is not valid: {e}") from e
-        answers[s.digest] = s
-    if len(answers) > 1:
-        raise ConfigMismatch("two runs serve a configuration on this bus: "
-                             + ", ".join(f"{s.owner} (digest {d})" for d, s in answers.items()))
-    return next(iter(answers.values()), None)
+    deadline = time.monotonic() + within
+    while True:
+        left = max(deadline - time.monotonic(), QUERY_RETRY_PAUSE)
+        answers: dict[str, ServedConfig] = {}
+        for reply in query(session, Keys(robot).run_config, timeout=min(QUERY_TIMEOUT, left), find_within=left):
+            if reply.ok is None:
+                continue
+            try:
+                s = msgspec.json.decode(reply.ok.payload.to_bytes(), type=ServedConfig)
+            except Exception as e:  # any payload: malformed, of the wrong shape, nested too deeply
+                raise ConfigMismatch(f"the run configuration served on the bus is not valid: {e}") from e
+            answers[s.digest] = s
+        if len(answers) > 1:
+            raise ConfigMismatch("two runs serve a configuration on this bus: "
+                                 + ", ".join(f"{s.owner} (digest {d})" for d, s in answers.items()))
+        if answers or not persist or time.monotonic() >= deadline:
+            return next(iter(answers.values()), None)
+        time.sleep(QUERY_RETRY_PAUSE)
 
 
-def fetch(bus: BusConfig, within: float) -> ServedConfig | None:
-    """Open a session on ``bus`` just to fetch the served configuration."""
+def fetch(bus: BusConfig, within: float, persist: bool = False) -> ServedConfig | None:
+    """Open a session on ``bus`` just to fetch the served configuration (``persist``: fetch_with)."""
     with open_session(bus) as session:
-        return fetch_with(session, bus.robot, within)
+        return fetch_with(session, bus.robot, within, persist)
 
 
 def join(local: Config, found: ServedConfig | None, *, explicit: bool, expect: str | None = None,
