@@ -4,6 +4,7 @@ the control interface's arbitration: plain functions of ticks, tested without a 
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import msgspec
 import pytest
@@ -462,6 +463,19 @@ def test_a_lift_off_waits_a_tick_and_for_support():
     unsupported = {**legs, 2: lost, 4: _standing(4, "swing"), 1: _standing(1, "swing")}
     pb.was_ready = True
     assert not pb.lift_off(leg, _ctx(unsupported, position=-0.9))  # two feet would be left
+
+
+
+def test_a_lift_off_does_not_count_on_a_stance_foot_that_stands_in_the_air():
+    leg = LegBehaviours(3, GAIT, DT)
+    leg.phase = "stance"
+    pb = _cruse(3)
+    pb.stance_since, pb.pep, pb.was_ready = 0.0, PC.cruse_pep, True
+    legs = {**{i: _standing(i) for i in range(6)}, 1: _standing(1, "swing"), 4: _standing(4, "swing")}
+    assert pb.lift_off(leg, _ctx(legs, position=-0.9))  # 0, 2, 5 carry it
+    pb.was_ready = True
+    # the front left foot has had no ground contact for a while (posture.ground_after): 2 and 5 left
+    assert not pb.lift_off(leg, replace(_ctx(legs, position=-0.9), airborne=frozenset({0})))
 
 
 def test_a_swing_at_its_end_waits_for_its_foot_before_it_searches():

@@ -3,8 +3,10 @@ search's reach handed on to its leg, any set of lost legs and whether the rest c
 
 from __future__ import annotations
 
+import itertools
 import math
 
+import msgspec
 import numpy as np
 import pytest
 
@@ -119,6 +121,67 @@ def test_a_swing_that_found_lower_ground_hands_its_reach_to_its_leg():
     h = p.step(_joints(), _contacts(), _imu(), True, previous=msg("stance", 0.0))  # and stands there
     assert h[3] == pytest.approx(-0.4)  # extended by what it reached (lift units): no jump back
     assert h[3] * LIFT_M == pytest.approx(-0.048)
+
+
+def _stance_messages(phase: str = "stance") -> dict[int, m.LegBehaviour]:
+    t = m.BehaviourTrace(motivation=1.0, activity=1.0, reflection=0.0)
+    return {i: m.LegBehaviour(tick=0, stamp=0.0, leg=i, swing=t, stance=t, phase=phase, u=0.5)  # type: ignore[arg-type]
+            for i in range(R.LEG_COUNT)}
+
+
+def test_a_stance_foot_off_the_ground_reaches_down_until_it_finds_it_where_it_may():
+    cfg = PostureConfig(ground_rate=1.0)  # the default is 0: counted as in the air, not reached
+    p = PostureBehaviours(cfg, DT)
+    lifted = _contacts([120.0, 0.0, 120.0, 120.0, 120.0, 120.0])  # leg 1 stands in the air
+    tilted = _imu(roll=math.radians(-6))  # left side down: the levelling would shorten the right legs
+    waited = round(cfg.ground_after / DT)
+    heights = [p.step(_joints(), lifted, _imu(), True, previous=_stance_messages())[1] for _ in range(waited)]
+    assert p.airborne() == frozenset() and all(abs(h) < 1e-6 for h in heights)  # a contact's flicker costs nothing
+    heights = [p.step(_joints(), lifted, tilted, True, previous=_stance_messages())[1] for _ in range(40)]
+    assert p.airborne() == {1}
+    assert -heights[-1] == pytest.approx(cfg.ground_rate * 40 * DT, rel=0.15)  # extended (lift units)
+    assert all(b <= a + 1e-9 for a, b in itertools.pairwise(heights))  # never shortened while it seeks
+    # found: it stops there, and the other right legs still follow the levelling
+    h_found = p.step(_joints(), _contacts(), tilted, True, previous=_stance_messages())
+    assert p.airborne() == frozenset() and h_found[1] == pytest.approx(heights[-1], abs=0.02)
+    # a swing's foot in the air is no stance foot: nothing reaches
+    q = PostureBehaviours(cfg, DT)
+    for _ in range(50):
+        h = q.step(_joints(), lifted, _imu(), True, previous=_stance_messages("swing"))
+    assert q.airborne() == frozenset() and abs(h[1]) < 1e-6
+    # a missed step: the swing's search found nothing, so its stance is in the air from its start
+    searching = {i: msgspec.structs.replace(b, elevate=-0.5) for i, b in _stance_messages("swing").items()}
+    for _ in range(round(cfg.ground_after / DT) + 1):
+        q.step(_joints(), lifted, _imu(), True, previous=searching)
+    q.step(_joints(), lifted, _imu(), True, previous=_stance_messages())
+    assert q.airborne() == {1}
+    # by default the foot counts as in the air, and its leg is left as it is
+    d = PostureBehaviours(PostureConfig(), DT)
+    for _ in range(50):
+        h = d.step(_joints(), lifted, _imu(), True, previous=_stance_messages())
+    assert d.airborne() == {1} and abs(h[1]) < 1e-6
+
+
+def test_a_leg_beyond_its_range_lowers_the_body_instead_of_tipping_it():
+    cfg = PostureConfig()
+    p = PostureBehaviours(cfg, DT)
+    p.corrections["levelling"][:] = [-0.6, -0.6, -0.2, -0.2, 0.2, 0.2]  # nose up: the front legs extended
+    p.corrections["body_height"][:] = -0.5  # ...and the body raised: the front legs 0.3 beyond the range
+    clipped = np.clip(sum(p.corrections.values()), -cfg.max_extend, cfg.max_shorten)
+    for _ in range(300):
+        p._follow_excess(frozenset())
+    h = p.height
+    assert p.shift == pytest.approx(0.3, abs=1e-3)
+    assert h[0] == pytest.approx(-cfg.max_extend, abs=1e-3)
+    # every leg shortened by the excess: the attitude the levelling asks for is kept
+    assert h[0] - h[4] == pytest.approx(-0.8, abs=1e-3) and clipped[0] - clipped[4] == pytest.approx(-0.5)
+    # a lost leg's corrections do not lower the body
+    q = PostureBehaviours(cfg, DT)
+    q.corrections["body_height"][:] = -0.5
+    q.corrections["levelling"][3] = -0.9
+    for _ in range(300):
+        q._follow_excess(frozenset({3}))
+    assert q.shift == pytest.approx(0.0)
 
 
 def test_a_leg_set_is_parsed_and_checked_for_a_stable_stance():

@@ -315,6 +315,18 @@ class PostureConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     # 12 %); stairs, step down and the 12 cm box passed at 0.3.
     load_rate: NonNegFloat = 0.0
     load_band: Annotated[float, Meta(ge=0, le=1)] = 0.5  # a foot within ±50 % of its share of the weight is fine
+    # s a foot may be without ground contact, in stance or in the search before it (a missed step),
+    # before it counts as standing in the air: the Cruse lift-off's support check leaves it out
+    # (legs/local/pattern_behaviours.py). On flat ground a stance foot's contact flickers for 1-5
+    # ticks, a few times up to 0.2 s (the stiff servo): the wait passes over most of it.
+    ground_after: NonNegFloat = 0.1
+    # lift units per s a leg whose stance foot stands in the air reaches down (the levelling not
+    # shortening it meanwhile), given back over ``ground_release`` once the foot is down. 0 (off):
+    # at 1.0 the 14 cm box passed on all of seeds 0-5 (5 without), but the 12 cm box stopped the
+    # CPG on seeds 1 and 2, and five legs drifted sideways (11-16 % with a middle leg lost, 2-11 %
+    # without): the lightly loaded feet beside the gap were extended, as the load's corrections did.
+    ground_rate: NonNegFloat = 0.0
+    ground_release: PositiveFloat = 1.0  # s: a foot back on the ground gives its reach back (time constant)
     load_tolerance: PositiveFloat = 1.0  # load error the reflection rates as 1
     # lift units the body rises on its supporting legs while a swing's elevator reflex is on
     # (scaled by its growing extra lift): the hip, and with it the foot, comes higher over what it hit

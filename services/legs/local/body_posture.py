@@ -15,6 +15,9 @@ the body, the leg shorter; - the leg extended; 1 unit = 0.12 m at the foot, the 
   the weight (sensed contact force) extends its leg, one bearing much more shortens it. A foot's
   share is what the support polygon gives it (the feet's statics about the centre of mass), so
   the feet beside a lost leg are expected to carry more.
+  A stance foot that has had no ground contact for a while (``PostureConfig.ground_after``)
+  stands in the air and bears nothing (``airborne``); with ``ground_rate`` > 0 its leg reaches
+  down until the foot finds ground, and the levelling does not shorten it meanwhile.
 
 Each behaviour integrates its correction while its error persists (so the body stays where the
 behaviour put it when the error is gone), at a rate scaled by its activity. Its reflection
@@ -79,12 +82,30 @@ class PostureBehaviours:
     corrections: dict[str, np.ndarray] = field(default_factory=lambda: {n: np.zeros(R.LEG_COUNT) for n in NAMES})
     # each leg's last behaviour message seen: (phase, elevate), for the search's hand-over
     _last: dict[int, tuple[str, float]] = field(default_factory=dict)
+    # s each leg has been in stance without ground contact (``airborne``)
+    airborne_for: np.ndarray = field(default_factory=lambda: np.zeros(R.LEG_COUNT))
+    reach: np.ndarray = field(default_factory=lambda: np.zeros(R.LEG_COUNT))  # lift units, the ground contact reach
+    shift: float = 0.0  # lift units every leg is shortened by, for the legs beyond their range (height)
 
     @property
     def height(self) -> np.ndarray:
-        """Each leg's posture height (lift units), the sum of the three, within the leg's range."""
+        """Each leg's posture height (lift units), the sum of the three, within the leg's range.
+
+        Where a leg would extend beyond its range, every leg shortens by the excess instead
+        (``shift``, followed at the levelling's pace): the body comes lower and keeps its attitude
+        (the level before the height). Clipped alone, the legs at their limit stopped following
+        the levelling and the body tipped towards them (the 12 cm box, Cruse, seed 2, reach on: pitch 19.8°,
+        8.4° with the shift). Taken at once, a search's hand-over jerked every leg by 3 cm."""
         c = self.cfg
-        return np.clip(sum(self.corrections.values()), -c.max_extend, c.max_shorten)
+        return np.clip(sum(self.corrections.values()) + self.reach + self.shift, -c.max_extend, c.max_shorten)
+
+    def _follow_excess(self, disabled: frozenset[int]) -> None:
+        """``shift`` towards how far the most extended leg is beyond its range."""
+        c = self.cfg
+        h = sum(self.corrections.values()) + self.reach
+        used = [i for i in range(R.LEG_COUNT) if i not in disabled]
+        excess = max(0.0, -float(np.min(h[used])) - c.max_extend) if used else 0.0
+        self.shift += (excess - self.shift) * min(1.0, self.dt / c.level_tau)
 
     def step(self, joints: m.JointState, contacts: m.FootContacts, imu: m.ImuReading | None, walking: bool,
              disabled: frozenset[int] = frozenset(), rise: float = 0.0,
@@ -101,6 +122,7 @@ class PostureBehaviours:
         attitude = roll_pitch(imu.orientation) if imu is not None else None
         support = [i for i in range(R.LEG_COUNT) if contacts.contact[i] and i not in disabled]
         enough = len(support) >= 3  # fewer feet on the ground carry no posture worth correcting
+        reaching = self._reaching(contacts, disabled, previous or {}, walking)
         errors = {
             "body_height": self._height_error(feet, support, rise * c.rise) if enough else np.zeros(R.LEG_COUNT),
             "levelling": self._level_error(feet, attitude) if enough and attitude is not None else np.zeros(R.LEG_COUNT),
@@ -118,9 +140,39 @@ class PostureBehaviours:
             if name in ("body_height", "load"):  # the supporting legs carry the body: a swing keeps its height
                 self.corrections[name][support] += b.activity * rate[name] * self.dt * err[support]
             else:
-                self.corrections[name] += b.activity * rate[name] * self.dt * err
+                step = b.activity * rate[name] * self.dt * err
+                step[reaching] = np.minimum(step[reaching], 0.0)  # never lift a foot that seeks the ground
+                self.corrections[name] += step
+            if name == "load":  # the ground contact reach: a foot in the air bears nothing
+                self.reach[reaching] -= b.activity * c.ground_rate * self.dt
             np.clip(self.corrections[name], -c.max_extend, c.max_shorten, out=self.corrections[name])
+        # a foot on the ground gives its reach back: flicker's reaches do not add up over a walk
+        self.reach[support] *= 1.0 - min(1.0, self.dt / c.ground_release)
+        np.clip(self.reach, -c.max_extend, 0.0, out=self.reach)
+        self._follow_excess(disabled)
         return self.height
+
+    def airborne(self) -> frozenset[int]:
+        """The legs whose feet have had no ground contact for longer than ``cfg.ground_after``,
+        in stance or in the search before it (the Cruse lift-off counts only stance legs)."""
+        return frozenset(int(i) for i in np.flatnonzero(self.airborne_for > self.cfg.ground_after + 1e-9))
+
+    def _reaching(self, contacts: m.FootContacts, disabled: frozenset[int],
+                  previous: Mapping[int, m.LegBehaviour | None], walking: bool) -> np.ndarray:
+        """The legs whose stance foot has had no ground contact for longer than
+        ``cfg.ground_after`` (a mask): each leg's phase is its behaviour message of tick - 1."""
+        c = self.cfg
+        stance = np.zeros(R.LEG_COUNT, dtype=bool)
+        for i in range(R.LEG_COUNT):
+            b = previous.get(i)
+            # a swing's search counts too: a missed step is a stance foot in the air from its start
+            seeking = b is not None and (b.phase == "stance" or b.elevate < 0.0)
+            in_air = walking and seeking and not contacts.contact[i] and i not in disabled
+            self.airborne_for[i] = self.airborne_for[i] + self.dt if in_air else 0.0
+            stance[i] = b is not None and b.phase == "stance"
+        if c.ground_rate <= 0.0:
+            return np.zeros(R.LEG_COUNT, dtype=bool)
+        return stance & (self.airborne_for > c.ground_after + 1e-9)
 
     def _take_over_searches(self, previous: Mapping[int, m.LegBehaviour | None]) -> None:
         """A swing that ended in its search stood on ground that much lower: its leg keeps the

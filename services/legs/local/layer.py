@@ -76,6 +76,7 @@ class LocalLayer:
         heights = self.posture.step(joints, contacts, imu, walking, self.disabled, max(0.0, rise), neighbours,
                                     feet=feet_array)
         posture = self.posture.traces()
+        airborne = self.posture.airborne()
         out = []
         for i in self.legs:
             asked = motivation.legs[i] if motivation else _IDLE
@@ -97,7 +98,8 @@ class LocalLayer:
                 position = sensed if sensed is not None else stroke_of(leg.phase, leg.u)
                 handover = not starting and self.in_use.get(i, active.name) != active.name
                 ctx = LegContext(t=stamp, starting=starting, position=position, neighbours=neighbours,
-                                 stance_start=self.random_start and first_walk, handover=handover)
+                                 stance_start=self.random_start and first_walk, handover=handover,
+                                 airborne=airborne)
                 self.in_use[i] = active.name
                 sw, st = pb.request(leg, asked, ctx)
                 want = (sw * active.activity, st * active.activity)

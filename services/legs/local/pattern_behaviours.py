@@ -39,6 +39,9 @@ class LegContext:
     neighbours: Neighbours  # the other legs' behaviour messages of the previous tick
     stance_start: bool  # every leg starts in stance (the random start), no tripod start
     handover: bool = False  # this pattern took over from another while walking: adopt the leg's phase
+    # stance legs whose feet have been off the ground for a while (posture.ground_after): they
+    # carry nothing, so the stability check does not count them
+    airborne: frozenset[int] = frozenset()
 
 
 @dataclass
@@ -187,7 +190,7 @@ class CruseLegBehaviour(AlternatingLegBehaviour):
             # first (``cruse.lifting_first``) are counted as lifted already
             first = {j for j, b in ctx.neighbours.items()
                      if b is not None and j != self.leg and lifting_first(j, b, self.leg, ctx.position, self.gait.done_below)}
-            feet = standing_feet(ctx.neighbours, first | {self.leg})
+            feet = standing_feet(ctx.neighbours, first | {self.leg} | ctx.airborne)
             go = support_margin(feet, centre_of_mass(ctx.neighbours)) >= p.cruse_stability_margin
         return go
 
