@@ -162,8 +162,13 @@ def test_a_stance_foot_off_the_ground_reaches_down_until_it_finds_it_where_it_ma
     assert d.airborne() == {1} and abs(h[1]) < 1e-6
 
 
-def test_a_leg_beyond_its_range_lowers_the_body_instead_of_tipping_it():
-    cfg = PostureConfig()
+def test_a_leg_beyond_its_range_lowers_the_body_instead_of_tipping_it_where_asked():
+    off = PostureBehaviours(PostureConfig(), DT)  # the default: the leg is clipped alone
+    off.corrections["body_height"][:] = -0.5
+    off.corrections["levelling"][0] = -0.6
+    _run(off, 0.5)
+    assert off.shift == 0.0
+    cfg = PostureConfig(level_first=True)
     p = PostureBehaviours(cfg, DT)
     p.corrections["levelling"][:] = [-0.6, -0.6, -0.2, -0.2, 0.2, 0.2]  # nose up: the front legs extended
     p.corrections["body_height"][:] = -0.5  # ...and the body raised: the front legs 0.3 beyond the range

@@ -316,8 +316,8 @@ class PostureConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     load_rate: NonNegFloat = 0.0
     load_band: Annotated[float, Meta(ge=0, le=1)] = 0.5  # a foot within ±50 % of its share of the weight is fine
     # s a foot may be without ground contact, in stance or in the search before it (a missed step),
-    # before it counts as standing in the air: the Cruse lift-off's support check leaves it out
-    # (legs/local/pattern_behaviours.py). On flat ground a stance foot's contact flickers for 1-5
+    # before it counts as standing in the air: for the Cruse lift-off's support check
+    # (``patterns.cruse_support_needs_ground``) and the reach below. On flat ground a stance foot's contact flickers for 1-5
     # ticks, a few times up to 0.2 s (the stiff servo): the wait passes over most of it.
     ground_after: NonNegFloat = 0.1
     # lift units per s a leg whose stance foot stands in the air reaches down (the levelling not
@@ -334,6 +334,11 @@ class PostureConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     # lift units of a swing's search that its leg does not keep at the hand-over: the body height
     # takes up a touch-down this little lower (the decoding noise and the body's sway in a step)
     handover_band: Annotated[float, Meta(ge=0, le=0.8)] = 0.0
+    # Where a leg would extend beyond ``max_extend``, every leg shortens by the excess (the body
+    # lower, its attitude kept) instead of the leg being clipped alone. Off: measured with Cruse,
+    # the 12 cm box on seeds 0-3 within ±15° on 3 (2 off), but with the CPG seed 0 pitched 16.5°
+    # (14.5° off); docs/experiments.md, obstacles.
+    level_first: bool = False
     max_extend: Annotated[float, Meta(ge=0, le=1)] = 0.8  # lift units a leg may extend (0.096 m)
     max_shorten: Annotated[float, Meta(ge=0, le=1)] = 0.8  # ...and shorten
 
@@ -420,6 +425,10 @@ class PatternsConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     # Not a Cruse rule: a lift-off waits while the other standing feet would leave the centre of
     # mass less than this (m) inside their polygon (services/legs/local/stability.py); None: off.
     cruse_stability_margin: float | None = -0.01
+    # ...counting only the stance feet that have not been in the air for posture.ground_after
+    # (the search before a missed step included). Off: the 14 cm box passed on 5 of seeds 0-5
+    # with it (2 off), but the stairs failed on seed 0 (pitch 18.0°; docs/experiments.md, obstacles).
+    cruse_support_needs_ground: bool = False
     cruse_end_wait: NonNegFloat = 0.5  # s a stance leg may stand at its stroke's end held back, then it lifts
     # ...and a swing is faster, up to this many times, the closer the body's centre of mass is to
     # the edge of the other standing feet (pattern_behaviours.CruseLegBehaviour.swing_pace); 1: off.

@@ -91,8 +91,8 @@ class PostureBehaviours:
     def height(self) -> np.ndarray:
         """Each leg's posture height (lift units), the sum of the three, within the leg's range.
 
-        Where a leg would extend beyond its range, every leg shortens by the excess instead
-        (``shift``, followed at the levelling's pace): the body comes lower and keeps its attitude
+        With ``cfg.level_first``, where a leg would extend beyond its range, every leg shortens
+        by the excess instead (``shift``, followed at the levelling's pace): the body comes lower and keeps its attitude
         (the level before the height). Clipped alone, the legs at their limit stopped following
         the levelling and the body tipped towards them (the 12 cm box, Cruse, seed 2, reach on: pitch 19.8°,
         8.4° with the shift). Taken at once, a search's hand-over jerked every leg by 3 cm."""
@@ -149,7 +149,8 @@ class PostureBehaviours:
         # a foot on the ground gives its reach back: flicker's reaches do not add up over a walk
         self.reach[support] *= 1.0 - min(1.0, self.dt / c.ground_release)
         np.clip(self.reach, -c.max_extend, 0.0, out=self.reach)
-        self._follow_excess(disabled)
+        if c.level_first:
+            self._follow_excess(disabled)
         return self.height
 
     def airborne(self) -> frozenset[int]:

@@ -52,6 +52,7 @@ class LocalLayer:
         self.gap_shift, self.gap_shift_hind, self.dt = gait.gap_shift, gait.gap_shift_hind, dt
         self.centre = dict.fromkeys(legs, 0.0)  # each leg's stroke centre (posture.py)
         self.posture = PostureBehaviours(cfg.posture, dt, gait.search_depth)
+        self.support_needs_ground = cfg.patterns.cruse_support_needs_ground
         self.previous: dict[int, m.LegBehaviour] = {}
         self.in_use: dict[int, str] = {}  # the pattern that drove each leg last tick
 
@@ -76,7 +77,7 @@ class LocalLayer:
         heights = self.posture.step(joints, contacts, imu, walking, self.disabled, max(0.0, rise), neighbours,
                                     feet=feet_array)
         posture = self.posture.traces()
-        airborne = self.posture.airborne()
+        airborne = self.posture.airborne() if self.support_needs_ground else frozenset()
         out = []
         for i in self.legs:
             asked = motivation.legs[i] if motivation else _IDLE

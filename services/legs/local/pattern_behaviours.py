@@ -40,7 +40,7 @@ class LegContext:
     stance_start: bool  # every leg starts in stance (the random start), no tripod start
     handover: bool = False  # this pattern took over from another while walking: adopt the leg's phase
     # stance legs whose feet have been off the ground for a while (posture.ground_after): they
-    # carry nothing, so the stability check does not count them
+    # carry nothing, so the stability check does not count them (patterns.cruse_support_needs_ground)
     airborne: frozenset[int] = frozenset()
 
 
