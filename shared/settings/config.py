@@ -317,8 +317,9 @@ class PostureConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     load_band: Annotated[float, Meta(ge=0, le=1)] = 0.5  # a foot within ±50 % of its share of the weight is fine
     # s a foot may be without ground contact, in stance or in the search before it (a missed step),
     # before it counts as standing in the air: for the Cruse lift-off's support check
-    # (``patterns.cruse_support_needs_ground``) and the reach below. On flat ground a stance foot's contact flickers for 1-5
-    # ticks, a few times up to 0.2 s (the stiff servo): the wait passes over most of it.
+    # (``patterns.cruse_support_needs_ground``) and the reach below. On flat ground a stance
+    # foot's contact flickers for 1-5 ticks, a few times up to 0.2 s (the stiff servo): the wait
+    # passes over most of it.
     ground_after: NonNegFloat = 0.1
     # lift units per s a leg whose stance foot stands in the air reaches down (the levelling not
     # shortening it meanwhile), given back over ``ground_release`` once the foot is down. 0 (off):

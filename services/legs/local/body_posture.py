@@ -78,6 +78,9 @@ class PostureBehaviours:
     cfg: PostureConfig
     dt: float
     search_depth: float = 0.0  # lift units of a swing's search at its end (GaitConfig.search_depth)
+    # time the feet in the air (``airborne``): only where something asks (the Cruse support check,
+    # the ground reach), so the default tick does not pay for it
+    count_air: bool = True
     behaviours: dict[str, Behaviour] = field(default_factory=lambda: {n: Behaviour(n) for n in NAMES})
     corrections: dict[str, np.ndarray] = field(default_factory=lambda: {n: np.zeros(R.LEG_COUNT) for n in NAMES})
     # each leg's last behaviour message seen: (phase, elevate), for the search's hand-over
@@ -122,7 +125,7 @@ class PostureBehaviours:
         attitude = roll_pitch(imu.orientation) if imu is not None else None
         support = [i for i in range(R.LEG_COUNT) if contacts.contact[i] and i not in disabled]
         enough = len(support) >= 3  # fewer feet on the ground carry no posture worth correcting
-        reaching = self._reaching(contacts, disabled, previous or {}, walking)
+        reaching = self._reaching(contacts, disabled, previous or {}, walking) if self.count_air else None
         errors = {
             "body_height": self._height_error(feet, support, rise * c.rise) if enough else np.zeros(R.LEG_COUNT),
             "levelling": self._level_error(feet, attitude) if enough and attitude is not None else np.zeros(R.LEG_COUNT),
@@ -141,14 +144,15 @@ class PostureBehaviours:
                 self.corrections[name][support] += b.activity * rate[name] * self.dt * err[support]
             else:
                 step = b.activity * rate[name] * self.dt * err
-                step[reaching] = np.minimum(step[reaching], 0.0)  # never lift a foot that seeks the ground
+                if reaching is not None:  # never lift a foot that seeks the ground
+                    step[reaching] = np.minimum(step[reaching], 0.0)
                 self.corrections[name] += step
-            if name == "load":  # the ground contact reach: a foot in the air bears nothing
+            if name == "load" and reaching is not None:  # the ground reach: a foot in the air bears nothing
                 self.reach[reaching] -= b.activity * c.ground_rate * self.dt
             np.clip(self.corrections[name], -c.max_extend, c.max_shorten, out=self.corrections[name])
-        # a foot on the ground gives its reach back: flicker's reaches do not add up over a walk
-        self.reach[support] *= 1.0 - min(1.0, self.dt / c.ground_release)
-        np.clip(self.reach, -c.max_extend, 0.0, out=self.reach)
+        if reaching is not None:  # a foot on the ground gives its reach back: flicker's reaches do not add up
+            self.reach[support] *= 1.0 - min(1.0, self.dt / c.ground_release)
+            np.clip(self.reach, -c.max_extend, 0.0, out=self.reach)
         if c.level_first:
             self._follow_excess(disabled)
         return self.height
@@ -159,9 +163,10 @@ class PostureBehaviours:
         return frozenset(int(i) for i in np.flatnonzero(self.airborne_for > self.cfg.ground_after + 1e-9))
 
     def _reaching(self, contacts: m.FootContacts, disabled: frozenset[int],
-                  previous: Mapping[int, m.LegBehaviour | None], walking: bool) -> np.ndarray:
-        """The legs whose stance foot has had no ground contact for longer than
-        ``cfg.ground_after`` (a mask): each leg's phase is its behaviour message of tick - 1."""
+                  previous: Mapping[int, m.LegBehaviour | None], walking: bool) -> np.ndarray | None:
+        """Time the feet in the air; the legs whose stance foot has had no ground contact for
+        longer than ``cfg.ground_after`` (a mask), None without the reach. Each leg's phase is
+        its behaviour message of tick - 1."""
         c = self.cfg
         stance = np.zeros(R.LEG_COUNT, dtype=bool)
         for i in range(R.LEG_COUNT):
@@ -172,7 +177,7 @@ class PostureBehaviours:
             self.airborne_for[i] = self.airborne_for[i] + self.dt if in_air else 0.0
             stance[i] = b is not None and b.phase == "stance"
         if c.ground_rate <= 0.0:
-            return np.zeros(R.LEG_COUNT, dtype=bool)
+            return None
         return stance & (self.airborne_for > c.ground_after + 1e-9)
 
     def _take_over_searches(self, previous: Mapping[int, m.LegBehaviour | None]) -> None:

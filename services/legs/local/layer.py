@@ -51,8 +51,9 @@ class LocalLayer:
         self.scales = stroke_scales(gait.protraction, gait.straight_stroke)
         self.gap_shift, self.gap_shift_hind, self.dt = gait.gap_shift, gait.gap_shift_hind, dt
         self.centre = dict.fromkeys(legs, 0.0)  # each leg's stroke centre (posture.py)
-        self.posture = PostureBehaviours(cfg.posture, dt, gait.search_depth)
         self.support_needs_ground = cfg.patterns.cruse_support_needs_ground
+        self.posture = PostureBehaviours(cfg.posture, dt, gait.search_depth,
+                                         count_air=self.support_needs_ground or cfg.posture.ground_rate > 0.0)
         self.previous: dict[int, m.LegBehaviour] = {}
         self.in_use: dict[int, str] = {}  # the pattern that drove each leg last tick
 
