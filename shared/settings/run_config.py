@@ -103,7 +103,7 @@ def fetch_with(session: zenoh.Session, robot: str, within: float, persist: bool 
     while True:
         left = max(deadline - time.monotonic(), QUERY_RETRY_PAUSE)
         answers: dict[str, ServedConfig] = {}
-        for reply in query(session, Keys(robot).run_config, timeout=min(QUERY_TIMEOUT, left), find_within=left):
+        for reply in query(session, Keys(robot).run_config, timeout=QUERY_TIMEOUT, find_within=left):
             if reply.ok is None:
                 continue
             try:

@@ -85,7 +85,7 @@ class PostureBehaviours:
     corrections: dict[str, np.ndarray] = field(default_factory=lambda: {n: np.zeros(R.LEG_COUNT) for n in NAMES})
     # each leg's last behaviour message seen: (phase, elevate), for the search's hand-over
     _last: dict[int, tuple[str, float]] = field(default_factory=dict)
-    # s each leg has been in stance without ground contact (``airborne``)
+    # s each leg's foot has been without ground contact in stance or in its search (``airborne``)
     airborne_for: np.ndarray = field(default_factory=lambda: np.zeros(R.LEG_COUNT))
     reach: np.ndarray = field(default_factory=lambda: np.zeros(R.LEG_COUNT))  # lift units, the ground contact reach
     shift: float = 0.0  # lift units every leg is shortened by, for the legs beyond their range (height)
@@ -95,10 +95,11 @@ class PostureBehaviours:
         """Each leg's posture height (lift units), the sum of the three, within the leg's range.
 
         With ``cfg.level_first``, where a leg would extend beyond its range, every leg shortens
-        by the excess instead (``shift``, followed at the levelling's pace): the body comes lower and keeps its attitude
-        (the level before the height). Clipped alone, the legs at their limit stopped following
-        the levelling and the body tipped towards them (the 12 cm box, Cruse, seed 2, reach on: pitch 19.8°,
-        8.4° with the shift). Taken at once, a search's hand-over jerked every leg by 3 cm."""
+        by the excess instead (``shift``, followed at the levelling's pace): the body comes lower
+        and keeps its attitude (the level before the height). Clipped alone, the legs at their
+        limit stopped following the levelling and the body tipped towards them (the 12 cm box,
+        Cruse, seed 2, reach on: pitch 19.8°, 8.4° with the shift). Taken at once, a search's
+        hand-over jerked every leg by 3 cm."""
         c = self.cfg
         return np.clip(sum(self.corrections.values()) + self.reach + self.shift, -c.max_extend, c.max_shorten)
 
