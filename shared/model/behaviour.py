@@ -39,9 +39,13 @@ class Behaviour:
     def follow(self, alpha: float) -> None:
         """Let the activity approach the activation (first order, factor ``alpha`` per tick);
         it never exceeds the activation, so a falling activation cuts it at once."""
-        target = self.activation
+        # the activation inlined: every leg steps two complementary sets per tick
+        m, i = self.motivation, self.inhibition
+        target = (0.0 if m < 0.0 else 1.0 if m > 1.0 else m) * (1.0 - (0.0 if i < 0.0 else 1.0 if i > 1.0 else i))
         a = self.activity + alpha * (target - self.activity)
-        self.activity = _clip01(min(a, target))
+        if target < a:
+            a = target
+        self.activity = 0.0 if a < 0.0 else 1.0 if a > 1.0 else a
 
     def trace(self) -> BehaviourTrace:
         """The three traces of this behaviour (as published)."""
@@ -51,15 +55,29 @@ class Behaviour:
 
 def complementary(behaviours: Sequence[Behaviour], weight: float = 1.0) -> None:
     """Each behaviour is inhibited by the largest activity among its rivals."""
-    for b in behaviours:
-        b.inhibition = _clip01(weight * max((o.activity for o in behaviours if o is not b), default=0.0))
+    if len(behaviours) < 2:
+        for b in behaviours:
+            b.inhibition = 0.0
+        return
+    # the largest activity and the largest of the others: one pass, not one per behaviour
+    top, first, second = -1, -float("inf"), -float("inf")
+    for k, b in enumerate(behaviours):
+        a = b.activity
+        if a > first:
+            top, first, second = k, a, first
+        elif a > second:
+            second = a
+    for k, b in enumerate(behaviours):
+        b.inhibition = _clip01(weight * (second if k == top else first))
 
 
 def step_complementary(behaviours: Sequence[Behaviour], alpha: float) -> Behaviour | None:
     """One tick of a complementary set: inhibitions from the rivals' activities, then the
     activities follow. Returns the most active behaviour (None if none is active)."""
     complementary(behaviours)
+    best = None
     for b in behaviours:
         b.follow(alpha)
-    best = max(behaviours, key=lambda b: b.activity)
-    return best if best.activity > 0.0 else None
+        if best is None or b.activity > best.activity:  # the first of the most active, as max() gives
+            best = b
+    return best if best is not None and best.activity > 0.0 else None

@@ -33,7 +33,7 @@ joints and contacts, and the IMU, are in every tick's messages), so one process 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -60,15 +60,15 @@ def roll_pitch(q: m.Quaternion) -> tuple[float, float]:
     return roll, pitch
 
 
-def _levelled(points: np.ndarray, attitude: tuple[float, float] | None) -> np.ndarray:
-    """Body-frame points (n x 3) turned by the sensed (roll, pitch): their x, y are then
-    horizontal (the heading left out; without an IMU, the body frame's)."""
+def _level_rows(attitude: tuple[float, float] | None) -> Callable[[float, float, float], tuple[float, float]]:
+    """A body-frame point's (x, y) turned by the sensed (roll, pitch): then horizontal (the
+    heading left out; without an IMU, the body frame's)."""
     if attitude is None:
-        return points[:, :2]
+        return lambda x, y, z: (x, y)
     roll, pitch = attitude
     cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
-    rot = np.array([[cp, sp * sr, sp * cr], [0.0, cr, -sr], [-sp, cp * sr, cp * cr]])  # Ry(pitch)·Rx(roll)
-    return (points @ rot.T)[:, :2]
+    # the first two rows of Ry(pitch)·Rx(roll)
+    return lambda x, y, z: (cp * x + sp * sr * y + sp * cr * z, cr * y - sr * z)
 
 
 @dataclass
@@ -140,7 +140,7 @@ class PostureBehaviours:
             b.follow(alpha)
             err = errors[name]
             if enough:  # with fewer feet down nothing is measured: the rating stands
-                b.reflection = min(1.0, float(np.max(np.abs(err))) / scale[name])
+                b.reflection = min(1.0, float(np.abs(err).max()) / scale[name])
             if name in ("body_height", "load"):  # the supporting legs carry the body: a swing keeps its height
                 self.corrections[name][support] += b.activity * rate[name] * self.dt * err[support]
             else:
@@ -150,7 +150,7 @@ class PostureBehaviours:
                 self.corrections[name] += step
             if name == "load" and reaching is not None:  # the ground reach: a foot in the air bears nothing
                 self.reach[reaching] -= b.activity * c.ground_rate * self.dt
-            np.clip(self.corrections[name], -c.max_extend, c.max_shorten, out=self.corrections[name])
+            self.corrections[name].clip(-c.max_extend, c.max_shorten, out=self.corrections[name])
         if reaching is not None:  # a foot on the ground gives its reach back: flicker's reaches do not add up
             self.reach[support] *= 1.0 - min(1.0, self.dt / c.ground_release)
             np.clip(self.reach, -c.max_extend, 0.0, out=self.reach)
@@ -197,7 +197,8 @@ class PostureBehaviours:
     def _height_error(self, feet: np.ndarray, support: list[int], rise: float) -> np.ndarray:
         """How much higher (lift units) the body stands over its supporting feet than standing
         (raised by ``rise`` lift units), for every leg: + shortens the legs, lowering the body."""
-        above = -float(np.mean(feet[support, 2]))  # m: the body above its feet on the ground
+        z = feet[:, 2].tolist()
+        above = -sum(z[i] for i in support) / len(support)  # m: the body above its feet on the ground
         return np.full(R.LEG_COUNT, (above - (-STANDING_FOOT_Z + rise * LIFT_M)) / LIFT_M)
 
     def _level_error(self, feet: np.ndarray, attitude: tuple[float, float]) -> np.ndarray:
@@ -218,18 +219,22 @@ class PostureBehaviours:
         it down). Measured against even shares instead, the legs beside a lost one were always
         "overloaded" and shortened, and the body leant into the gap: five legs drifted sideways."""
         c = self.cfg
-        force = np.asarray(contacts.force, dtype=float)
-        total = float(np.sum(force[support]))
         out = np.zeros(R.LEG_COUNT)
+        force = contacts.force
+        total = float(sum(force[i] for i in support))
         if total <= 0.0:
             return out
-        com_body = centre_of_mass_xy(feet)
+        cx, cy = centre_of_mass_xy(feet).tolist()
         # the balance is about the horizontal plane: the feet and the centre of mass turned level at once
-        points = _levelled(np.vstack([feet, [com_body[0], com_body[1], R.BASE_COM[2]]]), attitude)
-        level, com = points[:-1], points[-1]
-        shares = np.asarray(static_shares(level[support], com))
-        err = (force[support] / total - shares) * len(support)  # in units of an even share
-        out[support] = np.sign(err) * np.maximum(np.abs(err) - c.load_band, 0.0)
+        # (plain floats: six points, where numpy's per-call cost was most of the posture's tick)
+        turn = _level_rows(attitude)
+        rows = feet.tolist()
+        level = [turn(*rows[i]) for i in support]
+        shares = static_shares(level, turn(cx, cy, R.BASE_COM[2]))
+        n, band = len(support), c.load_band
+        for i, share in zip(support, shares, strict=True):
+            err = (force[i] / total - share) * n  # in units of an even share
+            out[i] = math.copysign(max(abs(err) - band, 0.0), err) if err != 0.0 else 0.0
         return out
 
     def traces(self) -> dict[str, m.BehaviourTrace]:

@@ -104,20 +104,32 @@ def static_shares(feet: list[Point] | np.ndarray, centre: Point | np.ndarray) ->
     most even one (least squares). A foot the balance would have pull is given none, and the rest
     are scaled to carry it all. Beside a lost leg the feet next to the gap carry more than the
     others: that is their share, not an overload."""
-    n = len(feet)
+    pts = [(float(p[0]), float(p[1])) for p in feet]
+    n = len(pts)
     if n == 0:
         return []
     if n < 3:
         return [1.0 / n] * n
-    xy = np.asarray(feet, dtype=float).reshape(n, -1)
-    a = np.vstack([np.ones(n), xy[:, 0], xy[:, 1]])
-    gram = a @ a.T
-    if abs(np.linalg.det(gram)) < 1e-9:  # the feet on one line: no moment about it can be balanced
+    # plain floats: six feet at most, and numpy's per-call cost was most of the posture's tick
+    sx = sum(x for x, _ in pts)
+    sy = sum(y for _, y in pts)
+    sxx = sum(x * x for x, _ in pts)
+    sxy = sum(x * y for x, y in pts)
+    syy = sum(y * y for _, y in pts)
+    # the Gram matrix A Aᵀ of A = [1; x; y] and its cofactors (symmetric)
+    c00, c01, c02 = sxx * syy - sxy * sxy, sxy * sy - sx * syy, sx * sxy - sxx * sy
+    det = n * c00 + sx * c01 + sy * c02
+    if abs(det) < 1e-9:  # the feet on one line: no moment about it can be balanced
         return [1.0 / n] * n
-    # the least-norm forces meeting the three balances: f = Aᵀ (A Aᵀ)⁻¹ b
-    f = np.clip(a.T @ np.linalg.solve(gram, np.array([1.0, centre[0], centre[1]])), 0.0, None)
-    total = float(f.sum())
-    return (f / total).tolist() if total > 0.0 else [1.0 / n] * n
+    c11, c12, c22 = n * syy - sy * sy, sx * sy - n * sxy, n * sxx - sx * sx
+    cx, cy = float(centre[0]), float(centre[1])
+    # the least-norm forces meeting the three balances: f = Aᵀ (A Aᵀ)⁻¹ b, b = (1, cx, cy)
+    l0 = (c00 + c01 * cx + c02 * cy) / det
+    l1 = (c01 + c11 * cx + c12 * cy) / det
+    l2 = (c02 + c12 * cx + c22 * cy) / det
+    f = [max(0.0, l0 + l1 * x + l2 * y) for x, y in pts]
+    total = sum(f)
+    return [v / total for v in f] if total > 0.0 else [1.0 / n] * n
 
 
 # m the body's centre of mass must stand inside the standing feet of the legs kept: a few cm, so
