@@ -374,9 +374,10 @@ class LegBehaviour(Stamped, kw_only=True):
     elevate: Annotated[Signed, Meta(description="the swing's extra lift input: + the elevator reflex after meeting an obstacle "
                                                 "(units of gait.elevator_lift), - the search for the ground below the swing's end "
                                                 "(units of gait.search_depth)")] = 0.0
-    height: Annotated[float, Meta(ge=-1, le=1), Meta(
+    height: Annotated[float, Meta(ge=-1.2, le=1.2), Meta(
         description="posture height from the posture behaviours (lift units, 0.12 m: + the leg shorter, - extended), "
-                    "in the lift input of both primitives")] = 0.0
+                    "with a swing's anticipated footing (posture.footing), in the lift input of both primitives; "
+                    "within the motor network's lift range")] = 0.0
     posture: Annotated[dict[str, BehaviourTrace], Meta(
         description="the posture behaviours (body_height, levelling, load) as this leg's node rates them")] = msgspec.field(
         default_factory=dict)

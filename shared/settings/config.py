@@ -340,6 +340,16 @@ class PostureConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     # the 12 cm box on seeds 0-3 within ±15° on 3 (2 off), but with the CPG seed 0 pitched 16.5°
     # (14.5° off); docs/experiments.md, obstacles.
     level_first: bool = False
+    # Rule 4, as this body allows (services/legs/local/footing.py): a swing lands at the height a
+    # leg in front of it found where it comes down (leg odometry and the touch-downs seen). On:
+    # the 14 cm box with Cruse passed on 12 of seeds 0-11 (7 off), the 12 cm box within ±15° on
+    # 5 of seeds 0-7 with Cruse (3 off) and 5 of 0-4 with the CPG (3 off); docs/experiments.md, obstacles.
+    footing: bool = True
+    footing_window: PositiveFloat = 0.06  # m: a remembered touch-down counts this near a swing's landing (~half a step)
+    footing_band: NonNegFloat = 0.02  # m: a smaller step is the odometry's and the ground's noise
+    footing_ramp: Annotated[float, Meta(gt=0, le=1)] = 0.5  # of u: the swing takes its anticipation on over its first half
+    # lift units a swing may anticipate up or down: the motor network's lift range (0.144 m)
+    footing_max: Annotated[float, Meta(ge=0, le=1.2)] = 1.2
     max_extend: Annotated[float, Meta(ge=0, le=1)] = 0.8  # lift units a leg may extend (0.096 m)
     max_shorten: Annotated[float, Meta(ge=0, le=1)] = 0.8  # ...and shorten
 

@@ -43,6 +43,7 @@ from phasmid.shared.schema import messages as m
 from phasmid.shared.settings.config import PostureConfig
 from phasmid.shared.world import robot as R
 
+from .footing import Footing
 from .kinematics import feet_in_body_frame
 from .stability import centre_of_mass_xy, static_shares
 
@@ -89,6 +90,8 @@ class PostureBehaviours:
     airborne_for: np.ndarray = field(default_factory=lambda: np.zeros(R.LEG_COUNT))
     reach: np.ndarray = field(default_factory=lambda: np.zeros(R.LEG_COUNT))  # lift units, the ground contact reach
     shift: float = 0.0  # lift units every leg is shortened by, for the legs beyond their range (height)
+    # where the legs in front found footing (``cfg.footing``, rule 4): each swing's anticipated height
+    footing: Footing | None = None
 
     @property
     def height(self) -> np.ndarray:
@@ -101,7 +104,10 @@ class PostureBehaviours:
         Cruse, seed 2, reach on: pitch 19.8°, 8.4° with the shift). Taken at once, a search's
         hand-over jerked every leg by 3 cm."""
         c = self.cfg
-        return np.clip(sum(self.corrections.values()) + self.reach + self.shift, -c.max_extend, c.max_shorten)
+        h = np.clip(sum(self.corrections.values()) + self.reach + self.shift, -c.max_extend, c.max_shorten)
+        if self.footing is None:
+            return h
+        return np.clip(h + self.footing.anticipated, -c.footing_max, c.footing_max)
 
     def _follow_excess(self, disabled: frozenset[int]) -> None:
         """``shift`` towards how far the most extended leg is beyond its range."""
@@ -127,6 +133,9 @@ class PostureBehaviours:
         support = [i for i in range(R.LEG_COUNT) if contacts.contact[i] and i not in disabled]
         enough = len(support) >= 3  # fewer feet on the ground carry no posture worth correcting
         reaching = self._reaching(contacts, disabled, previous or {}, walking) if self.count_air else None
+        if self.footing is not None:  # a swing that anticipated its footing keeps it in stance
+            for j, kept in self.footing.step(feet, contacts, attitude, previous or {}, walking, disabled).items():
+                self.corrections["body_height"][j] += kept
         errors = {
             "body_height": self._height_error(feet, support, rise * c.rise) if enough else np.zeros(R.LEG_COUNT),
             "levelling": self._level_error(feet, attitude) if enough and attitude is not None else np.zeros(R.LEG_COUNT),

@@ -14,6 +14,7 @@ from phasmid.shared.settings.config import Config
 
 from .body_posture import PostureBehaviours
 from .cruse import Neighbours
+from .footing import Footing, stroke_line
 from .kinematics import feet_in_body_frame, sensed_strokes, stroke_scales
 from .leg import LegBehaviours, LegSense, normalised, stroke_of, u_of
 from .pattern_behaviours import LegContext, make_pattern_behaviours
@@ -54,6 +55,9 @@ class LocalLayer:
         self.support_needs_ground = cfg.patterns.cruse_support_needs_ground
         self.posture = PostureBehaviours(cfg.posture, dt, gait.search_depth,
                                          count_air=self.support_needs_ground or cfg.posture.ground_rate > 0.0)
+        if cfg.posture.footing:
+            self.posture.footing = Footing(cfg.posture, *stroke_line(gait.protraction, gait.straight_stroke),
+                                           swing_time=gait.swing_time, dt=dt)
         self.previous: dict[int, m.LegBehaviour] = {}
         self.in_use: dict[int, str] = {}  # the pattern that drove each leg last tick
 

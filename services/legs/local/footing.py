@@ -1,0 +1,161 @@
+"""Where the legs in front found footing: leg odometry and a memory of touch-downs, so that a
+swing of a leg behind lands on the ground its front neighbours stood on (Cruse's rule 4, in the
+form this body allows; docs/behaviours.md).
+
+Walknet's rule 4 aims a swing at where the leg in front stands: the stick insect's ranges touch,
+so the hind foot can be put down just behind the middle one. LAURON's do not: at full stroke the
+front feet stand 0.41-0.51 m ahead of the body's centre, the middle 0.00-0.11, the hind -0.48 to
+-0.38 m, so a foot can never reach where its anterior neighbour stands (30-38 cm further on). What
+the rule carries here is the footing itself: where on its path and at what height a front leg
+touched down, so that the legs behind, arriving there a few steps later, expect that ground —
+higher on a box or a step, lower past its edge — instead of meeting it with the elevator reflex
+or searching for it.
+
+Everything is sensed like a robot senses it: the feet from the joints (forward kinematics), the
+contacts, the IMU's roll and pitch. The odometry is the legs': the body's travel is how far the
+feet on the ground have moved back (levelled), its height over the start's ground the mean of
+the stance feet's ground less their height under the body. Every node of the legs-local layer
+computes the same from the same messages.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from phasmid.shared.schema import messages as m
+from phasmid.shared.settings.config import PostureConfig
+from phasmid.shared.world import robot as R
+
+from .cruse import ANTERIOR
+from .kinematics import feet_in_body_frame
+
+LIFT_M = R.LIFT_UNIT_M  # m of foot height per lift unit
+MEMORY = 12  # touch-downs remembered per leg: the ~4 s its neighbour behind takes to arrive there
+SPEED_TAU = 0.5  # s: the odometry's speed is smoothed over about a step
+
+
+def levelled(feet: np.ndarray, attitude: tuple[float, float] | None) -> list[tuple[float, float, float]]:
+    """Body-frame feet (n x 3) turned by the sensed (roll, pitch): x forward and z up are then
+    horizontal and vertical (the heading left out)."""
+    rows = feet.tolist()
+    if attitude is None:
+        return [(x, y, z) for x, y, z in rows]
+    roll, pitch = attitude
+    cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
+    # Ry(pitch)·Rx(roll)
+    return [(cp * x + sp * sr * y + sp * cr * z, cr * y - sr * z, -sp * x + cp * sr * y + cp * cr * z)
+            for x, y, z in rows]
+
+
+@dataclass
+class Footing:
+    """Leg odometry, the touch-downs seen, and the height each swing anticipates."""
+
+    cfg: PostureConfig
+    mid_x: list[float]  # m: each leg's foot ahead of the body's centre at mid-stroke (standing)
+    per_stroke_x: list[float]  # m the foot moves forward per stroke unit
+    swing_time: float = 0.5  # s of a swing at its nominal pace (GaitConfig.swing_time)
+    dt: float = 0.01
+    travel: float = 0.0  # m the body has walked forward, from the stance feet
+    speed: float = 0.0  # m/s forward, the travel's rate (smoothed over ``SPEED_TAU``)
+    body_z: float = 0.0  # m the body stands over the start's ground, from the stance feet
+    ground: dict[int, float] = field(default_factory=dict)  # m: the ground each stance foot stands on
+    # each leg's touch-downs: (m along the path walked, m of ground height), the latest last
+    found: dict[int, deque[tuple[float, float]]] = field(
+        default_factory=lambda: {i: deque(maxlen=MEMORY) for i in range(R.LEG_COUNT)})
+    anticipated: np.ndarray = field(default_factory=lambda: np.zeros(R.LEG_COUNT))  # lift units, per swing
+    _feet: list[tuple[float, float, float]] | None = None
+    _phase: dict[int, str] = field(default_factory=dict)
+
+    def step(self, feet: np.ndarray, contacts: m.FootContacts, attitude: tuple[float, float] | None,
+             previous: Mapping[int, m.LegBehaviour | None], walking: bool, disabled: frozenset[int]) -> dict[int, float]:
+        """One tick: the odometry, the touch-downs of tick - 1 (``previous``: every leg's behaviour
+        message), and each swinging leg's anticipated height (``anticipated``, lift units: + the
+        foot lands higher than it stood). Returns the legs that touched down and the anticipation
+        their swing had reached: their stance keeps it (the caller adds it to the leg's height)."""
+        now = levelled(feet, attitude)
+        before, self._feet = self._feet, now
+        # the feet on the ground that stood last tick too (one touching down now still has its
+        # last stance's ground, and its move since then was its swing's)
+        stance = [i for i in range(R.LEG_COUNT) if i not in disabled and contacts.contact[i]
+                  and (b := previous.get(i)) is not None and b.phase == "stance" and self._phase.get(i) == "stance"]
+        if walking and before is not None and stance:  # they moved back by what the body walked
+            moved = sum(before[i][0] - now[i][0] for i in stance) / len(stance)
+            self.travel += moved
+            self.speed += (moved / self.dt - self.speed) * min(1.0, self.dt / SPEED_TAU)
+        known = [i for i in stance if i in self.ground]
+        if known:
+            self.body_z = sum(self.ground[i] - now[i][2] for i in known) / len(known)
+        landed: dict[int, float] = {}
+        for i in range(R.LEG_COUNT):
+            b = previous.get(i)
+            if b is None or i in disabled:
+                continue
+            was = self._phase.get(i)
+            self._phase[i] = b.phase
+            if b.phase == "stance" and (was == "swing" or i not in self.ground):
+                # a touch-down (or the first stance seen): the ground under this foot, remembered
+                z = self.body_z + now[i][2]
+                if was == "swing" and walking:
+                    self.found[i].append((self.travel + now[i][0], z))
+                    if self.anticipated[i] != 0.0:
+                        landed[i] = float(self.anticipated[i])
+                self.ground[i] = z
+                self.anticipated[i] = 0.0
+            elif b.phase == "swing":
+                self.anticipated[i] = self._anticipate(i, b, disabled) if walking else 0.0
+        return landed
+
+    def _anticipate(self, leg: int, b: m.LegBehaviour, disabled: frozenset[int]) -> float:
+        """Lift units this swing (its message ``b`` of tick - 1) lands higher (+) or lower (-)
+        than its foot stood: how much higher the leg in front of it (on its side, a lost one
+        bridged) found the ground where this foot will come down than where this foot stood,
+        taken on over the swing's first part (``footing_ramp``) so the foot does not jump at
+        lift-off. Both heights are that one leg's touch-downs, a step or two apart: the
+        odometry's height drifts (~2 cm in the 4 s between a front foot's touch-down and the
+        middle one's there, on flat ground), a step's does not."""
+        c = self.cfg
+        front = ANTERIOR.get(leg)
+        while front is not None and front in disabled:
+            front = ANTERIOR.get(front)
+        last = self.found[leg]
+        if front is None or not last:
+            return 0.0
+        # the swing's end: the stroke's front (+ the step width) about the leg's centre, where the
+        # body will have walked on to by then
+        ahead = self.speed * max(0.0, 1.0 - b.u) * self.swing_time
+        lands = self.travel + ahead + self.mid_x[leg] + (b.centre + b.step_width) * self.per_stroke_x[leg]
+        there, here = self._ground_near(front, lands), self._ground_near(front, last[-1][0])
+        if there is None or here is None:
+            return 0.0
+        step = there - here
+        if abs(step) < c.footing_band:  # the ground's and the odometry's noise: no step there
+            return 0.0
+        share = min(1.0, max(0.0, b.u) / c.footing_ramp)
+        return share * max(-c.footing_max, min(c.footing_max, step / LIFT_M))
+
+    def _ground_near(self, leg: int, along: float) -> float | None:
+        """The ground ``leg`` found within ``footing_window`` of ``along``, or None: nothing
+        there, or an edge (ground of two heights within the window). At an edge the swing meets
+        what is there as before (the elevator reflex, the search): taking the nearest instead put
+        feet down before a box with its top's height anticipated, where the search could not
+        reach the ground (a missed step)."""
+        c = self.cfg
+        near = [z for x, z in self.found[leg] if abs(x - along) <= c.footing_window]
+        if not near or max(near) - min(near) > c.footing_band:
+            return None
+        return sum(near) / len(near)
+
+
+def stroke_line(protraction: float, straight: float) -> tuple[list[float], list[float]]:
+    """Each leg's foot x (body frame, m) standing at mid-stroke, and how far it moves forward
+    per stroke unit (forward kinematics of the standing pose and one stroke unit ahead)."""
+    q0 = np.asarray(R.STANDING_POSE, dtype=float)
+    ahead = np.array([q0 + R.fore_aft_joints(leg, protraction, straight) for leg in R.LEGS])
+    mid = feet_in_body_frame(np.array([q0] * R.LEG_COUNT))[:, 0]
+    return mid.tolist(), (feet_in_body_frame(ahead)[:, 0] - mid).tolist()
