@@ -1,9 +1,12 @@
 """The body on uneven ground through real processes: stairs climbed and an 8 cm step walked down
-with the posture behaviours (the stairs' report shows them in its behaviour plot), and both
-middle legs lost. The rest of the terrain set (ramp, rough, both patterns each) is the longer
-``make terrain`` profile (benchmarks/terrain.py), measured in docs/experiments.md."""
+with the posture behaviours (the stairs' report shows them in its behaviour plot; the legs
+behind land at the height the front legs found), and both middle legs lost.
+The rest of the terrain set (ramp, rough, both patterns each) is the longer
+``make terrain`` profile (tests/terrain_profile.py), measured in docs/experiments.md."""
 
 from __future__ import annotations
+
+import itertools
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -50,6 +53,32 @@ def test_the_stairs_posture_behaviours_act_and_the_report_plots_them(stairs_run)
     assert {f"{n} activity" for n in POSTURE_NAMES} <= labels and {f"{n} reflection" for n in POSTURE_NAMES} <= labels
     assert any(ax.get_ylabel() == "leg height (cm)" for ax in fig.axes)
     plt.close(fig)
+
+
+def _swing_rises(rec: Recording, leg: int) -> list[float]:
+    """How much higher (lift units) each of the leg's walking swings ended than it began."""
+    msgs = [b for _s, b, _ in rec.messages(f"legs/{leg}/behaviour") if b.walking]
+    rises, start = [], None
+    for a, b in itertools.pairwise(msgs):
+        if a.phase == "stance" and b.phase == "swing":
+            start = a.height
+        elif a.phase == "swing" and b.phase == "stance" and start is not None:
+            rises.append(a.height - start)
+            start = None
+    return rises
+
+
+def test_on_the_stairs_the_legs_behind_land_at_the_height_the_front_legs_found(stairs_run):
+    _rc, result, _out = stairs_run
+    with Recording(result["recording"]) as rec:
+        rises = {i: _swing_rises(rec, i) for i in range(6)}
+    step = 0.05 / 0.12  # a 5 cm rise in lift units
+    # the middle and hind legs' swings took a rise on: they came down higher than they lifted off
+    # (seeds 0-2: 8, 11 and 6 swings over 0.6 of a rise; none without the footing, whose swings
+    # rose by 0.14 units at most); the front legs have nobody in front of them and meet each step
+    # with the elevator reflex
+    behind = [r for i in (2, 3, 4, 5) for r in rises[i] if r > step * 0.6]
+    assert len(behind) >= 4, rises
 
 
 def test_the_cpg_walks_off_a_platform_onto_lower_ground(tmp_path):

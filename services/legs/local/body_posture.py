@@ -33,7 +33,7 @@ joints and contacts, and the IMU, are in every tick's messages), so one process 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -44,7 +44,7 @@ from phasmid.shared.settings.config import PostureConfig
 from phasmid.shared.world import robot as R
 
 from .footing import Footing
-from .kinematics import feet_in_body_frame
+from .kinematics import feet_in_body_frame, levelled
 from .stability import centre_of_mass_xy, static_shares
 
 NAMES = ("body_height", "levelling", "load")
@@ -59,17 +59,6 @@ def roll_pitch(q: m.Quaternion) -> tuple[float, float]:
     roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
     pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
     return roll, pitch
-
-
-def _level_rows(attitude: tuple[float, float] | None) -> Callable[[float, float, float], tuple[float, float]]:
-    """A body-frame point's (x, y) turned by the sensed (roll, pitch): then horizontal (the
-    heading left out; without an IMU, the body frame's)."""
-    if attitude is None:
-        return lambda x, y, z: (x, y)
-    roll, pitch = attitude
-    cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
-    # the first two rows of Ry(pitch)·Rx(roll)
-    return lambda x, y, z: (cp * x + sp * sr * y + sp * cr * z, cr * y - sr * z)
 
 
 @dataclass
@@ -236,10 +225,9 @@ class PostureBehaviours:
         cx, cy = centre_of_mass_xy(feet).tolist()
         # the balance is about the horizontal plane: the feet and the centre of mass turned level at once
         # (plain floats: six points, where numpy's per-call cost was most of the posture's tick)
-        turn = _level_rows(attitude)
         rows = feet.tolist()
-        level = [turn(*rows[i]) for i in support]
-        shares = static_shares(level, turn(cx, cy, R.BASE_COM[2]))
+        *level, com = levelled([rows[i] for i in support] + [[cx, cy, R.BASE_COM[2]]], attitude)
+        shares = static_shares(level, com)
         n, band = len(support), c.load_band
         for i, share in zip(support, shares, strict=True):
             err = (force[i] / total - share) * n  # in units of an even share

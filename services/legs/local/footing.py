@@ -20,7 +20,6 @@ computes the same from the same messages.
 
 from __future__ import annotations
 
-import math
 from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -32,24 +31,11 @@ from phasmid.shared.settings.config import PostureConfig
 from phasmid.shared.world import robot as R
 
 from .cruse import ANTERIOR
-from .kinematics import feet_in_body_frame
+from .kinematics import feet_in_body_frame, levelled
 
 LIFT_M = R.LIFT_UNIT_M  # m of foot height per lift unit
 MEMORY = 12  # touch-downs remembered per leg: the ~4 s its neighbour behind takes to arrive there
 SPEED_TAU = 0.5  # s: the odometry's speed is smoothed over about a step
-
-
-def levelled(feet: np.ndarray, attitude: tuple[float, float] | None) -> list[tuple[float, float, float]]:
-    """Body-frame feet (n x 3) turned by the sensed (roll, pitch): x forward and z up are then
-    horizontal and vertical (the heading left out)."""
-    rows = feet.tolist()
-    if attitude is None:
-        return [(x, y, z) for x, y, z in rows]
-    roll, pitch = attitude
-    cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
-    # Ry(pitch)·Rx(roll)
-    return [(cp * x + sp * sr * y + sp * cr * z, cr * y - sr * z, -sp * x + cp * sr * y + cp * cr * z)
-            for x, y, z in rows]
 
 
 @dataclass
@@ -78,7 +64,7 @@ class Footing:
         message), and each swinging leg's anticipated height (``anticipated``, lift units: + the
         foot lands higher than it stood). Returns the legs that touched down and the anticipation
         their swing had reached: their stance keeps it (the caller adds it to the leg's height)."""
-        now = levelled(feet, attitude)
+        now = levelled(feet.tolist(), attitude)
         before, self._feet = self._feet, now
         # the feet on the ground that stood last tick too (one touching down now still has its
         # last stance's ground, and its move since then was its swing's)
