@@ -346,7 +346,9 @@ class PostureConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     # 5 of seeds 0-7 with Cruse (3 off) and 5 of 0-4 with the CPG (3 off); docs/experiments.md, obstacles.
     footing: bool = True
     footing_window: PositiveFloat = 0.06  # m: a remembered touch-down counts this near a swing's landing (~half a step)
-    footing_band: NonNegFloat = 0.02  # m: a smaller step is the odometry's and the ground's noise
+    # m: a smaller step is the odometry's and the ground's noise (the height odometry drifts up to
+    # 1 cm per step on flat ground, the CPG at speed 1)
+    footing_band: NonNegFloat = 0.03
     footing_ramp: Annotated[float, Meta(gt=0, le=1)] = 0.5  # of u: the swing takes its anticipation on over its first half
     # lift units a swing may anticipate up or down: the motor network's lift range (0.144 m)
     footing_max: Annotated[float, Meta(ge=0, le=1.2)] = 1.2

@@ -57,6 +57,8 @@ class Footing:
     anticipated: np.ndarray = field(default_factory=lambda: np.zeros(R.LEG_COUNT))  # lift units, per swing
     _feet: list[tuple[float, float, float]] | None = None
     _phase: dict[int, str] = field(default_factory=dict)
+    _contact: list[bool] = field(default_factory=lambda: [False] * R.LEG_COUNT)
+    _seeking: set[int] = field(default_factory=set)  # legs whose foot has not found ground since their swing
 
     def step(self, feet: np.ndarray, contacts: m.FootContacts, attitude: tuple[float, float] | None,
              previous: Mapping[int, m.LegBehaviour | None], walking: bool, disabled: frozenset[int]) -> dict[int, float]:
@@ -66,15 +68,16 @@ class Footing:
         their swing had reached: their stance keeps it (the caller adds it to the leg's height)."""
         now = levelled(feet.tolist(), attitude)
         before, self._feet = self._feet, now
-        # the feet on the ground that stood last tick too (one touching down now still has its
-        # last stance's ground, and its move since then was its swing's)
-        stance = [i for i in range(R.LEG_COUNT) if i not in disabled and contacts.contact[i]
+        # the feet that stood on the ground last tick too: their move since then is the body's
+        # (one touching down now moved with its swing, one without contact may slide)
+        stance = [i for i in range(R.LEG_COUNT) if i not in disabled and contacts.contact[i] and self._contact[i]
                   and (b := previous.get(i)) is not None and b.phase == "stance" and self._phase.get(i) == "stance"]
+        self._contact = list(contacts.contact)
         if walking and before is not None and stance:  # they moved back by what the body walked
             moved = sum(before[i][0] - now[i][0] for i in stance) / len(stance)
             self.travel += moved
             self.speed += (moved / self.dt - self.speed) * min(1.0, self.dt / SPEED_TAU)
-        known = [i for i in stance if i in self.ground]
+        known = [i for i in stance if i in self.ground and i not in self._seeking]
         if known:
             self.body_z = sum(self.ground[i] - now[i][2] for i in known) / len(known)
         landed: dict[int, float] = {}
@@ -84,17 +87,24 @@ class Footing:
                 continue
             was = self._phase.get(i)
             self._phase[i] = b.phase
-            if b.phase == "stance" and (was == "swing" or i not in self.ground):
-                # a touch-down (or the first stance seen): the ground under this foot, remembered
-                z = self.body_z + now[i][2]
-                if was == "swing" and walking:
-                    self.found[i].append((self.travel + now[i][0], z))
-                    if self.anticipated[i] != 0.0:
-                        landed[i] = float(self.anticipated[i])
-                self.ground[i] = z
-                self.anticipated[i] = 0.0
-            elif b.phase == "swing":
+            if b.phase == "swing":
+                self._seeking.add(i)  # the ground its foot finds next is a footing
                 self.anticipated[i] = self._anticipate(i, b, disabled) if walking else 0.0
+                continue
+            if was == "swing" and self.anticipated[i] != 0.0:  # the touch-down: its stance keeps the anticipation
+                landed[i] = float(self.anticipated[i])
+            self.anticipated[i] = 0.0
+            if contacts.contact[i] and (i in self._seeking or i not in self.ground):
+                # the foot's first ground contact since its swing, at the touch-down or later (a
+                # missed step, a stance a pattern switch began in the air): the ground under it.
+                # Taken at the phase's change alone, a switch's stance begun 10 cm up was
+                # remembered as a footing 10 cm high (switching, seed 0: an 11 cm step down
+                # anticipated on flat ground)
+                z = self.body_z + now[i][2]
+                if i in self._seeking and walking:
+                    self.found[i].append((self.travel + now[i][0], z))
+                self._seeking.discard(i)
+                self.ground[i] = z
         return landed
 
     def _anticipate(self, leg: int, b: m.LegBehaviour, disabled: frozenset[int]) -> float:
