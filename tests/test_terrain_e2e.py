@@ -74,7 +74,7 @@ def test_on_the_stairs_the_legs_behind_land_at_the_height_the_front_legs_found(s
         rises = {i: _swing_rises(rec, i) for i in range(6)}
     step = 0.05 / 0.12  # a 5 cm rise in lift units
     # the middle and hind legs' swings took a rise on: they came down higher than they lifted off
-    # (seeds 0-2: 8, 11 and 6 swings over 0.6 of a rise; none without the footing, whose swings
+    # (seeds 0-2: 9, 6 and 6 swings over 0.6 of a rise; none without the footing, whose swings
     # rose by 0.14 units at most); the front legs have nobody in front of them and meet each step
     # with the elevator reflex
     behind = [r for i in (2, 3, 4, 5) for r in rises[i] if r > step * 0.6]
