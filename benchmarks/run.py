@@ -631,8 +631,8 @@ def reference_python(rev: str) -> str:
 def bench_walking_vs_reference(tmp: Path, rev: str, rounds: int = 3) -> dict:
     """This revision and ``rev`` alternated ``rounds`` times in one run, so drifting machine load
     hits both alike: the walking loop (camera on, latency hold on; `phasmid run forward`, so also
-    its command-to-verdict time and memory) and the Braitenberg loop (`phasmid run braitenberg`);
-    medians and ratios."""
+    its command-to-verdict time, memory and CPU per tick, all processes' and the legs-local
+    layer's) and the Braitenberg loop (`phasmid run braitenberg`); medians and ratios."""
     ref = reference_python(rev)
     runs: dict[str, dict[str, list[float]]] = {"new": {}, "ref": {}}
 
@@ -645,6 +645,10 @@ def bench_walking_vs_reference(tmp: Path, rev: str, rounds: int = 3) -> dict:
             note(side, "real_time_factor", walk["real_time_factor"])
             note(side, "command_to_verdict_s", walk["command_to_verdict_s"])
             note(side, "memory_pss_mb", walk["memory_pss_mb"])
+            # CPU per tick, all processes and the legs-local layer's: what a change costs, less
+            # scattered by the scheduling than the real-time factor
+            note(side, "cpu_ms_per_tick", walk["cpu_ms_per_tick"])
+            note(side, "legs_local_cpu_ms_per_tick", walk["cpu_ms_per_tick_by_process"].get("legs-local", 0.0))
             note(side, "braitenberg_real_time_factor",
                  braitenberg_loop(tmp, tag=f"_{side}{i}", python=python)["real_time_factor"])
     med = statistics.median
