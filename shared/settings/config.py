@@ -343,7 +343,8 @@ class PostureConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     # Rule 4, as this body allows (services/legs/local/footing.py): a swing lands at the height a
     # leg in front of it found where it comes down (leg odometry and the touch-downs seen). On:
     # the 14 cm box with Cruse passed on 12 of seeds 0-11 (7 off); the 12 cm box within ±15° on
-    # 4 of seeds 0-7 with Cruse (3 off) and 3 of 0-4 with the CPG (3 off); docs/experiments.md, obstacles.
+    # 4 of seeds 0-7 with Cruse (3 off) and 3 of 0-4 with the CPG (3 off); `make terrain` 48 of 49
+    # (46 off), the step down with Cruse out (16.3° relative pitch); docs/experiments.md, obstacles, terrain.
     footing: bool = True
     footing_window: PositiveFloat = 0.06  # m: a remembered touch-down counts this near a swing's landing (~half a step)
     # m: a smaller step is the odometry's and the ground's noise (the height odometry drifts up to
