@@ -39,13 +39,9 @@ class Behaviour:
     def follow(self, alpha: float) -> None:
         """Let the activity approach the activation (first order, factor ``alpha`` per tick);
         it never exceeds the activation, so a falling activation cuts it at once."""
-        # the activation inlined: every leg steps two complementary sets per tick
-        m, i = self.motivation, self.inhibition
-        target = (0.0 if m < 0.0 else 1.0 if m > 1.0 else m) * (1.0 - (0.0 if i < 0.0 else 1.0 if i > 1.0 else i))
+        target = self.activation
         a = self.activity + alpha * (target - self.activity)
-        if target < a:
-            a = target
-        self.activity = 0.0 if a < 0.0 else 1.0 if a > 1.0 else a
+        self.activity = _clip01(min(a, target))
 
     def trace(self) -> BehaviourTrace:
         """The three traces of this behaviour (as published)."""

@@ -102,4 +102,3 @@ def levelled(points: list[list[float]], attitude: tuple[float, float] | None) ->
     # Ry(pitch)·Rx(roll)
     return [(cp * x + sp * sr * y + sp * cr * z, cr * y - sr * z, -sp * x + cp * sr * y + cp * cr * z)
             for x, y, z in points]
-
