@@ -168,7 +168,7 @@ def bench_recorder_bus(tmp: Path, n: int = 30_000) -> dict:
         from phasmid.shared.runtime.bus import TypedPublisher
 
         with open_session(cfg.bus) as s:
-            pubs = [TypedPublisher(s, keys.leg_command(i)) for i in range(6)]
+            pubs = [TypedPublisher(s, keys.key(f"legs/{i}/command")) for i in range(6)]
             time.sleep(0.5)
             for tick in range(n // 6):
                 for i, p in enumerate(pubs):

@@ -101,15 +101,15 @@ def cmd(cfg: Config, command: m.ControlCommand, source: str = "cli") -> int:
     the command is repeated until Ctrl-C, each copy valid for CMD_KEEPALIVE_HOLD seconds, so the
     source stays alive while this runs and the control deadman stops the robot when it ends.
     """
-    keys = Keys(cfg.bus.robot)
+    key = Keys(cfg.bus.robot).key(f"control/cmd/{source}")
     stop = threading.Event()
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     one_shot = command.hold is not None or command.direction == "stop"
     with open_session(cfg.bus) as s:
-        pub = TypedPublisher(s, keys.control_cmd(source))
+        pub = TypedPublisher(s, key)
         if not pub.wait_matched(CMD_FIND_CONTROL_WITHIN):
-            print(f"phasmid cmd: nothing on {', '.join(cfg.bus.connect)} subscribes to {keys.control_cmd(source)} "
+            print(f"phasmid cmd: nothing on {', '.join(cfg.bus.connect)} subscribes to {key} "
                   f"(is the control service of robot {cfg.bus.robot!r} running?)", file=sys.stderr)
             if one_shot:
                 return 1
@@ -124,10 +124,10 @@ def cmd(cfg: Config, command: m.ControlCommand, source: str = "cli") -> int:
                 pub.put(msgspec.structs.replace(command, hold=left))
                 time.sleep(CMD_REPEAT)
             print(f"sent {msgspec.json.encode(msgspec.structs.replace(command, hold=hold)).decode()} "
-                  f"on {keys.control_cmd(source)}")
+                  f"on {key}")
             return 0
         held = msgspec.structs.replace(command, hold=CMD_KEEPALIVE_HOLD)
-        print(f"sending {msgspec.json.encode(held).decode()} on {keys.control_cmd(source)} until Ctrl-C",
+        print(f"sending {msgspec.json.encode(held).decode()} on {key} until Ctrl-C",
               file=sys.stderr)
         while not stop.is_set():
             pub.put(held)

@@ -11,7 +11,7 @@ import json
 import sys
 from pathlib import Path
 
-from phasmid.shared.schema.dataflow import parse_instance
+from phasmid.shared.schema import dataflow
 from phasmid.shared.settings.deployment import Deployment, DeploymentError, Process, load_deployment, processes, role_nodes
 
 from .services import spec
@@ -52,10 +52,11 @@ def render(d: Deployment) -> str:
         "    PHASMID_ROUTER: tcp/router:7447",
         "",
     ]
+    df = dataflow.active()
     for role_name in d.roles:
-        extras = sorted({EXTRAS_OF_NODE[parse_instance(n)[0].name] for p in role_processes(d, role_name)
-                         for n in p.nodes})
-        mesa = "1" if any(parse_instance(n)[0].name == "sim" for p in role_processes(d, role_name) for n in p.nodes) else "0"
+        nodes = [df.parse_instance(n)[0].name for p in role_processes(d, role_name) for n in p.nodes]
+        extras = sorted({EXTRAS_OF_NODE.get(n, "brain") for n in nodes})  # a user's node: the brain's
+        mesa = "1" if "sim" in nodes else "0"
         lines += [f"x-{role_name}: &{role_name}", "  <<: *phasmid", f"  image: phasmid-{role_name}:latest",
                   f"  build: {{ context: ., args: {{ EXTRAS: \"{','.join(extras)}\", MESA: \"{mesa}\" }} }}", ""]
     lines += ["services:", "  router:", f"    image: {ROUTER_IMAGE}",

@@ -110,13 +110,13 @@ class Progress:
         self.distance = 0.0
         self.t0 = self.last = self.advanced = time.monotonic()
         keys = Keys(cfg.bus.robot)
-        self._clock = session.declare_subscriber(keys.sim_clock, zenoh.handlers.RingChannel(1))
-        self._pose = session.declare_subscriber(keys.sim_pose, zenoh.handlers.RingChannel(1))
+        self._clock = session.declare_subscriber(keys.key("sim/clock"), zenoh.handlers.RingChannel(1))
+        self._pose = session.declare_subscriber(keys.key("sim/pose"), zenoh.handlers.RingChannel(1))
         # both also come inside the sim's bundles (shared/runtime/bundle.py)
         self._bundles = [session.declare_subscriber(c, zenoh.handlers.RingChannel(1))
-                         for c in bundle.carriers(keys, keys.sim_clock)]
+                         for c in bundle.carriers(keys, keys.key("sim/clock"))]
         self._unpacker = bundle.Unpacker(keys, cfg.bus.max_payload)
-        self._clock_key, self._pose_key = keys.sim_clock, keys.sim_pose
+        self._clock_key, self._pose_key = keys.key("sim/clock"), keys.key("sim/pose")
         self._clock_decoder = Decoder(m.SimClock, cfg.bus.max_payload)
         self._pose_decoder = Decoder(m.BodyPose, cfg.bus.max_payload)
 

@@ -18,6 +18,7 @@ import zenoh
 from phasmid.shared.model.patterns import PATTERN_NAMES
 from phasmid.shared.recording.segments import SegmentError, base_path, group, resolve, segment_pattern
 from phasmid.shared.runtime.process_args import add_config_arguments, config_from_args, has_own_config
+from phasmid.shared.schema import dataflow
 from phasmid.shared.schema import messages as m
 from phasmid.shared.schema.keys import Keys
 from phasmid.shared.settings.config import DEFAULT_ROUTER, Config, ConfigError
@@ -30,7 +31,7 @@ from .headless import clock_processes
 from .launcher import Launcher, LaunchLog, recorder_first, tail
 from .layout import SHIPPED as LAYOUT_FILE
 from .layout import main_layout
-from .services import DEFAULT_UP, VIEW_PORT, specs
+from .services import VIEW_PORT, default_up, specs
 
 
 def new_run_id() -> str:
@@ -81,7 +82,7 @@ def cmd_up(cfg: Config, a: argparse.Namespace) -> int:
     except DeploymentError as e:
         print(f"phasmid up: {e}", file=sys.stderr)
         return 2
-    names = _names(a.services) if a.services else list(DEFAULT_UP)
+    names = _names(a.services) if a.services else default_up()
     if a.no_record and "recorder" in names:
         names.remove("recorder")
     if a.view and "view" not in names:
@@ -405,7 +406,8 @@ def build_parser() -> argparse.ArgumentParser:
         return sp
 
     up = with_config(sub.add_parser("up", help="launch the services, wait for them, stop them cleanly"))
-    up.add_argument("--services", help=f"comma-separated nodes (default: {','.join(DEFAULT_UP)})")
+    up.add_argument("--services", help="comma-separated nodes (default: those the dataflow starts always: sim, "
+                    "legs-local, legs-motor, patterns, control, recorder)")
     up.add_argument("--role", help="start one host's share of a deployment, e.g. sim or brain (its processes; "
                     "a role without the router joins --router)")
     add_deployment_argument(up)
@@ -650,7 +652,21 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as e:
         print(f"phasmid: {e}", file=sys.stderr)
         return 2
+    if (why := use_dataflow(cfg.dataflow)) is not None:
+        print(f"phasmid {a.command}: {why}", file=sys.stderr)
+        return 2
     return a.func(cfg, a)
+
+
+def use_dataflow(spec: dataflow.DataflowSpec | None) -> str | None:
+    """Check the run's dataflow and make it this process's; what is wrong with it (the first
+    problem, one line naming the file and the node), or None."""
+    df = dataflow.from_spec(spec)
+    problems = df.check()
+    if problems:
+        return problems[0] + (f" (and {len(problems) - 1} more)" if len(problems) > 1 else "")
+    dataflow.use(df)
+    return None
 
 
 if __name__ == "__main__":

@@ -28,7 +28,7 @@ from mcap.reader import make_reader
 from phasmid.shared.runtime.bundle import Unpacker
 from phasmid.shared.runtime.bundle import carriers as carriers_of
 from phasmid.shared.runtime.bus import open_session
-from phasmid.shared.schema.dataflow import NODES, parse_instance
+from phasmid.shared.schema import dataflow
 from phasmid.shared.schema.keys import Keys
 from phasmid.shared.settings.config import ConfigError, config_from_json
 from phasmid.shared.settings.deployment import Process
@@ -172,10 +172,11 @@ def _status(session: zenoh.Session, key: str, within: float) -> dict[str, Any]:
 def check(files: list[Path], service: str, run_dir: Path, service_args: list[str] | None = None,
           out: Callable[[str], None] = print) -> Difference | None:
     """Run the check; the first difference, or None when every output is the recorded one."""
-    layers = [n.name for n in NODES if not n.clock and not n.own_loop]
+    df = dataflow.active()
+    layers = [n.name for n in df.nodes if not n.clock and not n.own_loop]
     nodes = [n.strip() for n in service.split(",") if n.strip()]
     try:
-        bad = [n for n in nodes if parse_instance(n)[0].name not in layers]
+        bad = [n for n in nodes if df.parse_instance(n)[0].name not in layers]
     except KeyError:
         bad = nodes
     if not nodes or bad:

@@ -17,14 +17,14 @@ from phasmid.evaluation import metrics as M
 from phasmid.evaluation.health import health
 from phasmid.evaluation.reader import Recording
 from phasmid.shared.recording.segments import display_name
-from phasmid.shared.schema.dataflow import parse_instance
+from phasmid.shared.schema import dataflow
 from phasmid.shared.settings.config import Config
 from phasmid.shared.settings.deployment import Deployment, DeploymentError, load_deployment
 from phasmid.shared.settings.experiment import Experiment, ExperimentError, list_experiments, load_experiment, with_speed
 
 from .headless import RunFailed, run_headless
 from .launcher import ServiceSpec
-from .services import WALKING, specs
+from .services import default_up, specs
 
 
 def placed(exp: Experiment, placements: list[str]) -> Experiment:
@@ -78,9 +78,9 @@ def experiment_config(cfg: Config, exp: Experiment, pattern: str | None, seed: i
 
 
 def experiment_nodes(exp: Experiment) -> list[str]:
-    """The nodes of an experiment run: the walking robot, the recorder, the experiment runner and,
-    for the Braitenberg experiment, the vehicle."""
-    return [*WALKING, "recorder", *(["braitenberg"] if exp.kind == "braitenberg" else []), "experiment"]
+    """The nodes of an experiment run: the walking robot and the recorder (every node the dataflow
+    starts always), the experiment runner and, for the Braitenberg experiment, the vehicle."""
+    return [*default_up(), *(["braitenberg"] if exp.kind == "braitenberg" else []), "experiment"]
 
 
 def experiment_services(exp: Experiment, split_legs: bool = False, deployment: Deployment | None = None
@@ -104,7 +104,7 @@ def only_here(services: list[ServiceSpec], names: list[str] | None) -> list[Serv
     if unknown:
         raise ExperimentError(f"--services: {', '.join(unknown)} not among this run's processes ({', '.join(known)})")
     return [s for s in services if s.name in names or s.name.rsplit("-", 1)[0] in names
-            or any(parse_instance(n)[0].name in RUN_OWNER_NODES for n in s.nodes)]
+            or any(dataflow.active().parse_instance(n)[0].name in RUN_OWNER_NODES for n in s.nodes)]
 
 
 def print_metrics(metrics: dict[str, Any], rows: list[dict[str, Any]], ok: bool) -> None:

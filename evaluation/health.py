@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from phasmid.shared.schema.dataflow import hops
+from phasmid.shared.schema import dataflow
 from phasmid.shared.world import robot as R
 
 from .reader import Recording
@@ -18,7 +18,6 @@ from .reader import Recording
 # Hops of the lockstep loop, from the dataflow: (name, upstream topic, downstream topic, tick offset
 # of the downstream). The receive-time difference of a tick's two messages is the hop's latency
 # (transport + compute).
-HOPS = tuple(hops())
 
 
 class HealthBuilder:
@@ -33,7 +32,7 @@ class HealthBuilder:
         self.sim_rtf: float | None = None
 
     def registrations(self) -> list[tuple[str, Any, bool]]:
-        topics = {"sim/clock", *(t for _n, up, down, _o in HOPS for t in (up, down))}
+        topics = {"sim/clock", *(t for _n, up, down, _o in dataflow.active().hops() for t in (up, down))}
         return [("log/*", self._log, False)] + [(t, self._time, True) for t in sorted(topics)]
 
     def _log(self, _s: str, ev: Any, _r: Any) -> None:
@@ -77,7 +76,7 @@ class HealthBuilder:
             span = (clock[ticks[-1]] - clock[ticks[0]]) / 1e9
             out["real_time_factor"] = (ticks[-1] - ticks[0]) * self.dt / span if span > 0 else 0.0
         latencies = {}
-        for name, up, down, offset in HOPS:
+        for name, up, down, offset in dataflow.active().hops():
             a, b = self.times.get(up, {}), self.times.get(down, {})
             d = [(b[k + offset] - a[k]) / 1e6 for k in a if k + offset in b]
             if d:

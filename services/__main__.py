@@ -1,5 +1,7 @@
-"""A process hosting several nodes: ``python -m phasmid.services --nodes legs-local,legs-motor,patterns``
-(shared/runtime/host.py). A deployment (shared/settings/deployment.py) says which nodes share a process."""
+"""Every phasmid process: ``python -m phasmid.services --nodes sim`` hosts the sim alone,
+``--nodes legs-local,legs-motor,patterns`` several nodes in one process (shared/runtime/host.py).
+A deployment (shared/settings/deployment.py) says which nodes share a process; the launcher
+starts every process this way."""
 
 import sys
 

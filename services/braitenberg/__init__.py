@@ -1,0 +1,12 @@
+"""braitenberg: camera -> the spiking Braitenberg vehicle -> the control interface (node.py)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+
+def build(ctx: Any) -> Any:
+    """The node for this run (shared/runtime/node.py)."""
+    from .node import BraitenbergNode
+
+    return BraitenbergNode(ctx)

@@ -41,30 +41,30 @@ class BraitenbergNode(TickNode):
 
     def wants(self, key: str, tick: int, inputs: dict[str, Any]) -> bool:
         """The camera's frame on the ticks that carry one, when the sim has a camera."""
-        clock = inputs[self.keys.sim_clock]
+        clock = inputs["sim/clock"]
         return clock is not None and clock.camera and tick % self.every == 0
 
     def step(self, tick: int, stamp: float, inputs: dict[str, Any]) -> Outputs:
         k, ctx = self.keys, self.ctx
-        clock = inputs[k.sim_clock]
+        clock = inputs["sim/clock"]
         problem = ""
         if not clock.camera:
             problem = "the sim has no camera (no render device): no frames, no commands from the Braitenberg vehicle"
             self.view = None
         elif tick % self.every == 0:
-            img = inputs[k.sim_camera]
+            img = inputs["sim/camera"]
             if img is None:
                 problem = "no camera frame"
             else:
                 bad = frame_problem(img)
                 if bad:
                     ctx.log("warning", "rejected_input", f"unusable camera frame of tick {tick}: {bad}",
-                            key=k.sim_camera, tick=tick)
+                            key=k.key("sim/camera"), tick=tick)
                     problem = f"unusable camera frames ({bad})"
                 else:
                     self.view = fractions(img)
         if problem and (problem != self.reported or clock.stamp - self.reported_at >= REPEAT_PROBLEM_EVERY):
-            ctx.log("error", "camera_lost", problem, key=k.sim_camera, tick=tick)
+            ctx.log("error", "camera_lost", problem, key=k.key("sim/camera"), tick=tick)
             self.reported_at = clock.stamp
         self.reported = problem
         view = self.view
@@ -80,9 +80,4 @@ class BraitenbergNode(TickNode):
                m.ControlCommand(direction=direction, turn=turn, hold=COMMAND_HOLD, tick=tick, stamp=clock.stamp))  # type: ignore[arg-type]
         ctx.status.update(tick=tick, direction=direction if view else "released", left=reading.left,
                           right=reading.right)
-        return [(k.braitenberg_neurons, neurons), (k.control_cmd("braitenberg"), cmd)]
-
-
-def build(ctx: NodeContext) -> BraitenbergNode:
-    """The node for this run (shared/runtime/node.py)."""
-    return BraitenbergNode(ctx)
+        return [("braitenberg/neurons", neurons), ("control/cmd/braitenberg", cmd)]

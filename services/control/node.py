@@ -37,13 +37,12 @@ class ControlNode(TickNode):
             self.arrived[source] = msg
 
     def step(self, tick: int, stamp: float, inputs: dict[str, Any]) -> Outputs:
-        k = self.keys
         arrived, self.arrived = self.arrived, {}
-        offered = [*arrived.items(), *((s, inputs[k.control_cmd(s)]) for s in self.synced)]
+        offered = [*arrived.items(), *((s, inputs[f"control/cmd/{s}"]) for s in self.synced)]
         for source, cmd in offered:
             if cmd is not None and (asked := self.arbiter.offer(source, cmd, stamp)) is not None:
                 self.ctx.log("warning", "hold_cut", f"{source} asked to hold its command {asked:g} s; cut to "
-                             f"{self.arbiter.max_hold(source):g} s (control.max_holds)", key=k.control_cmd(source),
+                             f"{self.arbiter.max_hold(source):g} s (control.max_holds)", key=self.keys.key(f"control/cmd/{source}"),
                              tick=tick)
         with self.ctx.sections.time("arbitration"):
             drive = self.arbiter.resolve(tick, stamp)
@@ -52,9 +51,4 @@ class ControlNode(TickNode):
                          tick=tick)
             self.last_source = drive.source
         self.ctx.status.update(source=drive.source, direction=drive.direction)
-        return [(k.control_drive, drive)]
-
-
-def build(ctx: NodeContext) -> ControlNode:
-    """The node for this run (shared/runtime/node.py)."""
-    return ControlNode(ctx)
+        return [("control/drive", drive)]

@@ -21,19 +21,12 @@ class PatternsNode(TickNode):
     def __init__(self, ctx: NodeContext) -> None:
         cfg = ctx.config
         self.ctx = ctx
-        self.keys = ctx.keys
         self.coord = Coordinator(cfg.gait, cfg.time.control_dt, cfg.patterns)
 
     def step(self, tick: int, stamp: float, inputs: dict[str, Any]) -> Outputs:
-        k = self.keys
-        legs = [inputs[k.leg_behaviour(i)] for i in range(R.LEG_COUNT)]
+        legs = [inputs[f"legs/{i}/behaviour"] for i in range(R.LEG_COUNT)]
         stamp = next((b.stamp for b in legs if b is not None), stamp)
         with self.ctx.sections.time("coordination"):
-            motivation, state = self.coord.step(tick, stamp, inputs[k.control_drive], legs, inputs[k.sim_imu])
+            motivation, state = self.coord.step(tick, stamp, inputs["control/drive"], legs, inputs["sim/imu"])
         self.ctx.status.update(walking=state.walking, pattern=state.active, flips=getattr(self.coord.cpg, "flips", 0))
-        return [(k.pattern_motivation, motivation), (k.pattern_state, state)]
-
-
-def build(ctx: NodeContext) -> PatternsNode:
-    """The node for this run (shared/runtime/node.py)."""
-    return PatternsNode(ctx)
+        return [("patterns/motivation", motivation), ("patterns/state", state)]

@@ -22,8 +22,8 @@ from phasmid.shared.recording.visualization import SceneDeriver
 from phasmid.shared.runtime.codec import Decoder, Rejection, decode_untyped
 from phasmid.shared.runtime.recent_ticks import RecentTicks
 from phasmid.shared.runtime.tick_horizon import TickHorizon, ahead_of_clock
+from phasmid.shared.schema import dataflow
 from phasmid.shared.schema import messages as m
-from phasmid.shared.schema.dataflow import publisher_text
 from phasmid.shared.schema.keys import ROOT, Keys
 from phasmid.shared.schema.topics import topic_for
 
@@ -106,7 +106,8 @@ class Recording:
             topic = topic_for(key[len(self.prefix):]) if key.startswith(self.prefix) else None
             schema_id = self._schema_id(topic.type) if topic else 0
             cid = self.writer.register_channel(topic=key, message_encoding=MessageEncoding.JSON, schema_id=schema_id,
-                                               metadata={"publisher": publisher_text(topic) if topic else "unknown"})
+                                               metadata={"publisher": dataflow.active().publisher_text(topic) if topic
+                                                         else "unknown"})
             stats = ChannelStats(channel_id=cid, per_tick=bool(topic and topic.per_tick),
                                  one_per_tick=bool(topic and topic.one_per_tick), type=topic.type if topic else None)
             self.channels[key] = stats

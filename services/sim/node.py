@@ -84,7 +84,7 @@ class WorldRequests:
                 p.reply = m.WorldReply(ok=True, objects=sim.scene.objects)
             except (ValueError, KeyError) as e:
                 msg = str(e).strip("'\"")
-                self.ctx.log("warning", "world_request_failed", f"{r.op}: {msg}", key=self.ctx.keys.sim_world)
+                self.ctx.log("warning", "world_request_failed", f"{r.op}: {msg}", key=self.ctx.keys.key("sim/world"))
                 p.reply = m.WorldReply(ok=False, error=msg[:256], objects=sim.scene.objects)
             p.done.set()
 
@@ -102,9 +102,9 @@ class SimNode(TickNode):
         except WorldError as e:  # the file, or the file's and the experiment's objects together
             raise NodeBuildError(str(e)) from e
         self.requests = WorldRequests(ctx)
-        ctx.queryable(k.sim_world, self.requests.on_query)
+        ctx.queryable(k.key("sim/world"), self.requests.on_query)
         urdf = urdf_text()
-        ctx.queryable(k.sim_urdf, lambda q: q.reply(q.key_expr, urdf))
+        ctx.queryable(k.key("sim/urdf"), lambda q: q.reply(q.key_expr, urdf))
         ctx.status.update(mode=cfg.time.mode, camera=sim.camera is not None, tick=0)
         self.every = cfg.sim.camera.every
         self.length = RunLength(cfg.time.max_ticks, lambda: sim.tick, ctx.log)
@@ -124,7 +124,7 @@ class SimNode(TickNode):
             if missing:
                 self.ctx.log("warning", "started_without", f"started after {time.monotonic() - t0:.1f} s without "
                              f"{', '.join(missing)} (sim.start_after)", value=",".join(missing))
-        return [(self.keys.sim_world, self.sim.world("start"))]
+        return [("sim/world", self.sim.world("start"))]
 
     def resume(self, tick: int) -> None:
         # restarted mid-run: the clock goes on from the others' tick (step() then advances the
@@ -140,11 +140,11 @@ class SimNode(TickNode):
         return tick > 0 and not self.length.running(tick - 1)
 
     def step(self, tick: int, stamp: float, inputs: dict[str, Any]) -> Outputs:
-        sim, k = self.sim, self.keys
+        sim = self.sim
         if tick > 0:
             if self.loop0 is None:  # the loop has closed: from here on the ticks' time is the loop's
                 self.loop0 = (time.monotonic(), sim.tick)
-            commands = [inputs[k.leg_command(i)] for i in range(6)]
+            commands = [inputs[f"legs/{i}/command"] for i in range(6)]
             if self.realtime:
                 commands, stale = standing_if_stale(commands, sim.tick, self.stale_ticks)
                 if bool(stale) != bool(self.stale_legs):
@@ -157,16 +157,16 @@ class SimNode(TickNode):
                 sim.step()
             changed = self.requests.process(sim)
             if changed:
-                yield k.sim_world, sim.world(changed)
-        yield k.sim_clock, sim.clock(self.ctx.late_inputs, self.ctx.behind)
-        yield k.sim_joints, sim.joints()
-        yield k.sim_contacts, sim.foot_contacts()
-        yield k.sim_pose, sim.pose()
-        yield k.sim_imu, sim.imu_reading()
+                yield "sim/world", sim.world(changed)
+        yield "sim/clock", sim.clock(self.ctx.late_inputs, self.ctx.behind)
+        yield "sim/joints", sim.joints()
+        yield "sim/contacts", sim.foot_contacts()
+        yield "sim/pose", sim.pose()
+        yield "sim/imu", sim.imu_reading()
         yield SEND_NOW  # the per-tick state first: rendering must not delay it
         if sim.camera is not None and sim.tick % self.every == 0:
             with self.ctx.sections.time("camera"):
-                yield k.sim_camera, sim.image()
+                yield "sim/camera", sim.image()
         self.ctx.status["tick"] = sim.tick
         if tick == 0:
             self.wall0 = time.monotonic()
@@ -181,8 +181,3 @@ class SimNode(TickNode):
                      f"({loop_wall:.2f} s since the loop closed): "
                      f"real-time factor {rtf:.2f}; {self.ctx.stalls} stall events, {self.ctx.late_inputs} late inputs",
                      value=f"{rtf:.4f}", tick=sim.tick)
-
-
-def build(ctx: NodeContext) -> SimNode:
-    """The node for this run (shared/runtime/node.py)."""
-    return SimNode(ctx)

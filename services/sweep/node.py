@@ -9,7 +9,6 @@ configuration: ``stand``, ``per_leg``, ``hold``).
 
 from __future__ import annotations
 
-import argparse
 import math
 from typing import Any
 
@@ -41,28 +40,10 @@ class SweepNode(TickNode):
 
     def __init__(self, ctx: NodeContext) -> None:
         s = ctx.config.sweep
-        self.keys = [ctx.keys.leg_command(i) for i in range(R.LEG_COUNT)]
+        self.topics = [f"legs/{i}/command" for i in range(R.LEG_COUNT)]
         self.stand = math.inf if s.hold else s.stand
         self.per_leg = s.per_leg
 
     def step(self, tick: int, stamp: float, inputs: dict[str, Any]) -> Outputs:
-        return [(self.keys[i], m.LegCommand(tick=tick, stamp=stamp, leg=i, q=q, walking=False))
+        return [(self.topics[i], m.LegCommand(tick=tick, stamp=stamp, leg=i, q=q, walking=False))
                 for i, q in enumerate(sweep_targets(stamp, self.stand, self.per_leg))]
-
-
-def add_options(p: argparse.ArgumentParser) -> None:
-    """The sweep service's own options (``python -m phasmid.services.sweep``)."""
-    p.add_argument("--stand", type=float, help="seconds of standing before the sweep (sweep.stand)")
-    p.add_argument("--per-leg", type=float, help="seconds per leg (sweep.per_leg)")
-    p.add_argument("--hold", action="store_true", help="never sweep: stand still (sweep.hold)")
-
-
-def options_settings(a: argparse.Namespace) -> list[str]:
-    """The configuration the options stand for."""
-    return ([f"sweep.stand={a.stand}"] if a.stand is not None else []) + (
-        [f"sweep.per_leg={a.per_leg}"] if a.per_leg is not None else []) + (["sweep.hold=true"] if a.hold else [])
-
-
-def build(ctx: NodeContext) -> SweepNode:
-    """The node for this run (shared/runtime/node.py)."""
-    return SweepNode(ctx)

@@ -57,9 +57,9 @@ def carriers(keys: Keys, key_expr: str) -> list[str]:
     if not key_expr.startswith(keys.prefix + "/"):
         return []
     wanted = zenoh.KeyExpr(keys.suffix(key_expr))
-    nodes = {n.name for n in dataflow.NODES}
+    df = dataflow.active()
     found = sorted({p for t in all_topics() if t.per_tick and wanted.intersects(zenoh.KeyExpr(t.pattern))
-                    for p in dataflow.publishers_of(t.pattern) if p in nodes})
+                    for p in df.publishers_of(t.pattern) if df.has(p)})
     return [keys.key(f"bundle/*/**/{n}/**") for n in found]
 
 

@@ -21,7 +21,6 @@ nodes of ticks before that do not exist, as ticks before 0 do not at a run's sta
 from __future__ import annotations
 
 import argparse
-import importlib
 import os
 import sys
 import threading
@@ -40,6 +39,7 @@ from phasmid.shared.runtime.process_args import ensure_runtime_dir, parse_servic
 from phasmid.shared.runtime.service import Service
 from phasmid.shared.schema import dataflow
 from phasmid.shared.schema.messages import MAX_TICK
+from phasmid.shared.settings.config import node_params
 from phasmid.shared.world import robot as R
 
 # set by the launcher for a process it restarts: the run may be under way (cli/launcher.py)
@@ -60,6 +60,8 @@ class Hosted:
     inputs: list[Input]
     outputs: list[str]
     source: bool  # it owns simulated time and paces the run (the sim: dataflow Node.clock)
+    out_keys: dict[str, str] = field(default_factory=dict)  # the topics it may publish -> their keys
+    undeclared: set[str] = field(default_factory=set)  # topics it published without declaring them (logged once)
     tick: int = 0  # the next tick it computes
     queue: list[tuple[str, Any]] = field(default_factory=list)  # as-it-comes messages for receive()
     dropped: int = 0  # as-it-comes messages dropped from a full queue, not yet logged
@@ -85,9 +87,14 @@ class Hosted:
 
 
 def build_node(spec: dataflow.Node, ctx: NodeContext) -> TickNode:
-    """A node built from its service's ``node`` module (``build(ctx)``)."""
-    module = importlib.import_module(f"{spec.module}.node")
-    return module.build(ctx)
+    """A node built by its module's ``build(ctx)``; NodeBuildError naming the node for anything it
+    raises (a user's module: one line, not a traceback)."""
+    try:
+        return spec.source.build(ctx)  # type: ignore[union-attr]
+    except NodeBuildError:
+        raise
+    except Exception as e:
+        raise NodeBuildError(f"node {ctx.name}: build(ctx) of {spec.module} failed: {type(e).__name__}: {e}") from e
 
 
 class Host:
@@ -99,9 +106,10 @@ class Host:
         self.keys = svc.keys
         self.realtime = svc.config.time.mode == "realtime"
         self.nodes: list[Hosted] = []
+        self.dataflow = df = dataflow.active()
         specs = []
         for text in instances:
-            spec, legs = dataflow.parse_instance(text)
+            spec, legs = df.parse_instance(text)
             if spec.own_loop:
                 raise ValueError(f"{spec.name} runs a loop of its own: it cannot share a process (run it alone)")
             specs.append((text, spec, legs))
@@ -113,20 +121,22 @@ class Host:
         if many:
             svc.status["node_status"] = {}
         for text, spec, legs in specs:
+            params = node_params(self.config, spec.section, spec.params) if spec.params is not None else None
             ctx = NodeContext(name=text, node=spec.name, config=self.config, legs=legs, log_fn=svc.log,
                               reject_fn=svc.reject, sections=svc.sections, queryable_fn=svc.queryable,
                               wait_alive_fn=svc.wait_alive, stop_requested=lambda: svc.stopping,
-                              status=svc.status if not many else {})
+                              status=svc.status if not many else {}, params=params)
             if many:
                 svc.status["node_status"][text] = ctx.status
             inputs = node_inputs(self.keys, spec.name, legs=legs, sources=sources)
-            outputs = dataflow.outputs(spec.name, self.keys, legs=legs)
-            self.nodes.append(Hosted(ctx, build_node(spec, ctx), spec, inputs, outputs, source=spec.clock))
+            outputs = df.outputs(spec.name, self.keys, legs=legs)
+            self.nodes.append(Hosted(ctx, build_node(spec, ctx), spec, inputs, outputs, source=spec.clock,
+                                     out_keys={self.keys.suffix(k): k for k in outputs}))
         self.produced = {k: h for h in self.nodes for k in h.outputs}  # key -> the node that publishes it
         # outputs a node elsewhere waits for: sent at once; the rest go out in one batch per pass
         here = {h.spec.name for h in self.nodes}
         self._awaited = {k for h in self.nodes for k in h.outputs
-                         if any(n not in here for n in dataflow.waiting_consumers(self.keys.suffix(k)))}
+                         if any(n not in here for n in df.waiting_consumers(self.keys.suffix(k)))}
         external: dict[str, Input] = {}
         for h in self.nodes:
             for i in h.inputs:
@@ -142,7 +152,7 @@ class Host:
         self._as_it_comes: list[tuple[zenoh.KeyExpr, Hosted]] = []
         self._takers: dict[str, list[Hosted]] = {}  # output key -> the nodes here that take it as it comes
         for h in self.nodes:
-            for key_expr, t in dataflow.as_it_comes(h.spec.name, self.keys):
+            for key_expr, t in df.as_it_comes(h.spec.name, self.keys):
                 self._as_it_comes.append((zenoh.KeyExpr(key_expr), h))
                 svc.subscribe(key_expr, t, self._from_bus(h))
         flow = svc.status.setdefault("lockstep", {"inputs": [], "outputs": []})
@@ -291,18 +301,18 @@ class Host:
             if i.conditional:
                 conditional.append((i, t))
             elif t is None:
-                out[i.key] = None
+                out[i.topic] = None
             elif self.exchange.has(i.key, t):
-                out[i.key] = self.exchange.get(i.key, t)
+                out[i.topic] = self.exchange.get(i.key, t)
             else:
                 lacking.append((i, t))
         if lacking:
             return None, lacking
         for i, t in conditional:
-            if t is None or not h.node.wants(i.key, tick, out):
-                out[i.key] = None
+            if t is None or not h.node.wants(i.topic, tick, out):
+                out[i.topic] = None
             elif self.exchange.has(i.key, t):
-                out[i.key] = self.exchange.get(i.key, t)
+                out[i.topic] = self.exchange.get(i.key, t)
             else:
                 lacking.append((i, t))
         return (None, lacking) if lacking else (out, [])
@@ -351,8 +361,9 @@ class Host:
         if dropped:
             h.ctx.log("warning", "queue_full", f"dropped the oldest {dropped} of the messages {h.name} takes as they "
                       f"come: more than {QUEUE_LIMIT} since its last step", tick=tick)
+        skip = len(self.keys.prefix) + 1
         for key, msg in arrived:
-            h.node.receive(key, msg)
+            h.node.receive(key[skip:], msg)
         t0 = time.thread_time()
         self._send(h, h.node.step(tick, round(tick * self._dt, 9), inputs), tick, t0)
         if lead:
@@ -374,7 +385,11 @@ class Host:
             if item is SEND_NOW:
                 self.exchange.flush()
             else:
-                key, msg = item
+                topic, msg = item
+                key = h.out_keys.get(topic)
+                if key is None:  # as dora does: a node publishes only what it declared
+                    self._undeclared(h, topic, tick)
+                    continue
                 t = getattr(msg, "tick", None)
                 t = tick if t is None else t
                 self.exchange.publish(h.spec.name, t, key, msg)
@@ -386,6 +401,15 @@ class Host:
         self.svc.sections.add(f"node:{h.name}", max(0.0, time.thread_time() - t0 - handing))
         if urgent:
             self.exchange.flush()
+
+    def _undeclared(self, h: Hosted, topic: str, tick: int) -> None:
+        """A step's output on a topic its node did not declare: dropped, logged once per topic."""
+        if topic not in h.undeclared:
+            h.undeclared.add(topic)
+            outputs = ", ".join(h.spec.publishes) or "none"
+            h.ctx.log("error", "undeclared_output", f"node {h.name} published {topic!r}, which its dataflow entry "
+                      f"({h.spec.file or self.dataflow.name}) does not list among its outputs ({outputs}): dropped",
+                      key=str(topic), tick=tick)
 
     def _hand_over(self, key: str, msg: Any) -> None:
         """An output to the nodes here that take it as it comes."""
@@ -477,40 +501,59 @@ def lacking_key(missing: list[tuple[Hosted, int, list[tuple[Input, int]]]]) -> s
     return missing[0][2][0][0].key
 
 
-def host_main(default: list[str] | None = None, argv: list[str] | None = None) -> int:
-    """Entry point of a process that hosts nodes: ``python -m phasmid.services --nodes a,b`` or a
-    service's own ``python -m phasmid.services.<name>`` (its node alone; ``--legs`` for a leg node,
-    and the node's own options where its module declares them: ``add_options(parser)`` and
-    ``options_settings(args)``, the configuration overrides they stand for)."""
+def host_main(argv: list[str] | None = None) -> int:
+    """Entry point of every phasmid process: ``python -m phasmid.services --nodes a,b`` hosts
+    those node instances (``legs-local-3`` for one leg of a leg node, ``--legs`` for the leg nodes
+    of a process); a node with a loop of its own (the recorder) runs alone. The nodes' modules may
+    add options of their own (``add_options(parser)``, ``options_settings(args)``: the configuration
+    overrides they stand for), which the process takes once it knows its run's dataflow."""
     ensure_runtime_dir()
-    alone = dataflow.node(default[0]) if default else None
-    module = importlib.import_module(f"{alone.module}.node") if alone else None
+    chosen: dict[str, Any] = {}
 
     def extra(p: argparse.ArgumentParser) -> None:
-        if alone is None:
-            p.add_argument("--nodes", required=True, help="comma-separated node instances, e.g. "
-                           "legs-local,legs-motor,patterns or legs-local-3,legs-motor-3")
-            return
-        if alone.per_leg:
-            p.add_argument("--legs", default="0,1,2,3,4,5", help="the legs this process runs")
-        if hasattr(module, "add_options"):
-            module.add_options(p)
+        p.add_argument("--nodes", required=True, help="comma-separated node instances, e.g. "
+                       "legs-local,legs-motor,patterns or legs-local-3,legs-motor-3")
+        p.add_argument("--legs", help="the legs of the leg nodes this process hosts, e.g. 0,3,4")
 
-    settings = getattr(module, "options_settings", None)
-    cfg, args = parse_service_args(alone.name if alone else "host", argv, extra, settings=settings)
+    def node_options(cfg: Any, a: argparse.Namespace) -> tuple[Callable[[argparse.ArgumentParser], None],
+                                                               Callable[[argparse.Namespace], list[str]]]:
+        df = dataflow.use(dataflow.from_spec(cfg.dataflow))
+        if problems := df.check():
+            raise ValueError(problems[0])
+        names = [n.strip() for n in a.nodes.split(",") if n.strip()]
+        if a.legs:
+            legs = R.parse_leg_subset(a.legs)
+            names = [df.instance(n, legs) if df.has(n) and df.node(n).per_leg else n for n in names]
+        specs = [df.parse_instance(n)[0] for n in names]
+        chosen.update(instances=names, specs=specs)
+        modules = [s.source for s in dict.fromkeys(specs)]
+
+        def add(p: argparse.ArgumentParser) -> None:
+            for mod in modules:
+                if hasattr(mod, "add_options"):
+                    mod.add_options(p)
+
+        def settings(b: argparse.Namespace) -> list[str]:
+            return [o for mod in modules if hasattr(mod, "options_settings") for o in mod.options_settings(b)]
+
+        return add, settings
+
     try:
-        if alone is None:
-            instances = [n.strip() for n in args.nodes.split(",") if n.strip()]
-        elif alone.per_leg:
-            instances = [dataflow.instance(alone.name, R.parse_leg_subset(args.legs))]
-        else:
-            instances = [alone.name]
-        for text in instances:
-            dataflow.parse_instance(text)
+        cfg, args = parse_service_args("host", argv, extra, node_options=node_options)
     except (KeyError, ValueError) as e:
         print(f"phasmid: {str(e).strip(chr(39))}", file=sys.stderr)
         return 2
+    instances, specs = chosen["instances"], chosen["specs"]
+    if args.name == "host":
+        args.name = instances[0] if len(instances) == 1 else "-".join(instances)
+    own = [s for s in specs if s.own_loop]
     with Service(args.name, cfg) as svc:
+        if own:
+            if len(specs) > 1:
+                print(f"phasmid: {own[0].name} runs a loop of its own: it cannot share a process (run it alone)",
+                      file=sys.stderr)
+                return 2
+            return own[0].source.own_loop(svc, args)  # type: ignore[union-attr]
         try:
             host = Host(svc, instances)
         except NodeBuildError as e:

@@ -37,11 +37,6 @@ from phasmid.shared.runtime.tick_horizon import ahead_of_clock, horizon_of
 from phasmid.shared.schema import dataflow
 from phasmid.shared.schema.topics import topic_for
 
-# Ticks of outputs kept for re-sending: a stuck consumer lets its publisher run at most this many
-# ticks ahead (dataflow.loop_lag), so what it waits for is always among them. Three, the one-tick
-# lags between neighbouring layers, is too few for a consumer at the far end of the loop
-# (braitenberg waiting for the sim's tick k while the sim has published up to k + 4).
-RESEND_TICKS = dataflow.loop_lag()
 KEEP_TICKS = 8  # received ticks kept per input
 
 
@@ -52,6 +47,7 @@ class Input:
     key: str
     type: type
     lag: int = 0
+    topic: str = ""  # the key below phasmid/<robot>/, as the node sees it (its step's inputs)
     publisher: str = ""  # who should publish it; default: from the dataflow
     conditional: bool = False  # waited for only on the ticks its node wants it (TickNode.wants)
 
@@ -59,8 +55,16 @@ class Input:
 def node_inputs(keys: Any, node: str, **expand: Any) -> list[Input]:
     """The lockstep inputs the dataflow declares for ``node`` (``legs=``, ``sources=`` as in
     ``dataflow.inputs``)."""
-    return [Input(key, t, lag, publisher, conditional)
-            for key, t, lag, publisher, conditional in dataflow.inputs(node, keys, **expand)]
+    return [Input(key, t, lag, keys.suffix(key), publisher, conditional)
+            for key, t, lag, publisher, conditional in dataflow.active().inputs(node, keys, **expand)]
+
+
+def resend_ticks() -> int:
+    """Ticks of outputs kept for re-sending: a stuck consumer lets its publisher run at most this
+    many ticks ahead (the dataflow's loop lag), so what it waits for is always among them. The
+    one-tick lags between neighbouring layers are too few for a consumer at the far end of the loop
+    (braitenberg waiting for the sim's tick k while the sim has published up to k + 4)."""
+    return max(1, dataflow.active().loop_lag())
 
 
 @dataclass
@@ -92,6 +96,7 @@ class Exchange:
         # lockstep outputs sent, kept for re-sending: (tick, publisher, payload)
         self._sent: deque[tuple[int, TypedPublisher, bytes]] = deque()
         self.stalls = 0
+        self._resend_ticks = resend_ticks()
         self.horizon = horizon_of(svc.config)
         self._skip = len(svc.keys.prefix) + 1
         prefix = svc.keys.prefix + "/"
@@ -100,7 +105,8 @@ class Exchange:
         carried: dict[str, list[Input]] = {}  # bundle key expression -> the inputs its bundles carry
         for i in external:
             t = topic_for(i.key[len(prefix):]) if i.key.startswith(prefix) else None
-            self._publisher_of[i.key] = i.publisher or (", ".join(dataflow.publishers_of(t.pattern)) if t else "unknown")
+            self._publisher_of[i.key] = i.publisher or (", ".join(dataflow.active().publishers_of(t.pattern)) if t
+                                                        else "unknown")
             groups.setdefault(svc.keys.key(t.pattern) if t else i.key, []).append(i)
             for c in bundle.carriers(svc.keys, i.key) if bundle.bundled(svc.keys, i.key) else []:
                 carried.setdefault(c, []).append(i)
@@ -291,7 +297,7 @@ class Exchange:
         for tick, pub, data, keep in out:
             if keep:
                 self._sent.append((tick, pub, data))
-        while self._sent and self._sent[0][0] < newest - RESEND_TICKS:
+        while self._sent and self._sent[0][0] < newest - self._resend_ticks:
             self._sent.popleft()
 
     def resend(self) -> None:

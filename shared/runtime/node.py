@@ -49,6 +49,7 @@ class NodeContext:
     late_inputs: int = 0
     behind: float = 0.0
     stalls: int = 0  # the process's stall events so far (its host counts them)
+    params: Any = None  # the node's own parameters: its module's Params, from the run's configuration
 
     @property
     def keys(self) -> Keys:

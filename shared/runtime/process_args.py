@@ -41,6 +41,13 @@ def add_config_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--robot", help="robot id (key prefix phasmid/<robot>/)")
     p.add_argument("--zenoh-config", metavar="FILE",
                    help="zenoh configuration file (json5) for TLS, credentials, access control ($PHASMID_ZENOH_CONFIG)")
+    add_dataflow_argument(p)
+
+
+def add_dataflow_argument(p: argparse.ArgumentParser) -> None:
+    """``--dataflow FILE``: the run's dataflow (a file extending phasmid's; docs/dataflow.md)."""
+    p.add_argument("--dataflow", metavar="FILE", help="the run's dataflow: a file that extends phasmid's own, adding, "
+                   "replacing or removing nodes (default: phasmid's)")
 
 
 def config_from_args(a: argparse.Namespace) -> Config:
@@ -60,6 +67,8 @@ def config_from_args(a: argparse.Namespace) -> Config:
         extra.append("bus.zenoh_config=" + json.dumps(str(Path(zenoh_file).resolve())))
     if a.robot:
         extra.append(f"bus.robot={a.robot}")
+    if getattr(a, "dataflow", None):
+        extra.append("dataflow=" + json.dumps(str(Path(a.dataflow).resolve())))
     if a.config_json:
         base = config_from_json(a.config_json)
         return build_config(a.config, extra, base=msgspec.to_builtins(base))
@@ -73,33 +82,47 @@ HOST_LOCAL = ("bus.connect", "bus.listen", "bus.mode", "bus.zenoh_config")
 def has_own_config(a: argparse.Namespace) -> bool:
     """True when the command line gives a configuration of its own (not just the way onto the bus)."""
     run_wide = [o for o in a.overrides if o.split("=", 1)[0].strip() not in HOST_LOCAL]
-    return bool(a.config or a.config_json or run_wide)
+    return bool(a.config or a.config_json or run_wide or getattr(a, "dataflow", None))
+
+
+NodeOptions = Callable[[Config, argparse.Namespace],
+                       tuple[Callable[[argparse.ArgumentParser], None], Callable[[argparse.Namespace], list[str]]]]
 
 
 def parse_service_args(name: str, argv: list[str] | None = None,
                        extra: Callable[[argparse.ArgumentParser], None] | None = None,
-                       join_run: bool = True,
-                       settings: Callable[[argparse.Namespace], list[str]] | None = None
+                       join_run: bool = True, node_options: NodeOptions | None = None
                        ) -> tuple[Config, argparse.Namespace]:
-    """Parse a service's command line and take the run's configuration from the bus
+    """Parse a process's command line and take the run's configuration from the bus
     (``join_run``); exits with a one-line message on a bad or mismatching configuration.
-    ``settings``: the configuration overrides a service's own options stand for (``--hold`` is
-    ``sweep.hold=true``), applied like ``--set``."""
-    p = argparse.ArgumentParser(prog=f"phasmid-{name}", description=f"phasmid {name} service")
+    ``node_options``: given the run's configuration (the served one, else this process's own),
+    the options of the nodes it hosts and the configuration overrides they stand for (``--hold``
+    is ``sweep.hold=true``), applied like ``--set``: the nodes, and so their options, are known
+    only once the run's dataflow is."""
+    p = argparse.ArgumentParser(prog=f"phasmid-{name}", description=f"phasmid {name} process")
     add_config_arguments(p)
     p.add_argument("--name", default=name, help="process name (liveliness token, log topic)")
     p.add_argument("--expect-digest", help=argparse.SUPPRESS)  # the run configuration its launcher serves
     if extra:
         extra(p)
-    a = p.parse_args(argv)
+    a, rest = p.parse_known_args(argv) if node_options else (p.parse_args(argv), [])
     try:
-        if settings:
-            a.overrides = [*settings(a), *a.overrides]
         cfg = config_from_args(a)
+        found = None
         if join_run:
             within = FETCH_EXPECTED_WITHIN if a.expect_digest else FETCH_OPTIONAL_WITHIN
-            cfg = join(cfg, fetch(cfg.bus, within, persist=bool(a.expect_digest)), explicit=has_own_config(a), expect=a.expect_digest,
-                       who=a.name)
+            found = fetch(cfg.bus, within, persist=bool(a.expect_digest))
+        if node_options:
+            add, settings = node_options(found.config if found else cfg, a)
+            own = argparse.ArgumentParser(prog=p.prog, parents=[], add_help=False)
+            add(own)
+            b = own.parse_args(rest)
+            vars(a).update(vars(b))
+            if more := settings(a):
+                a.overrides = [*more, *a.overrides]
+                cfg = config_from_args(a)
+        if join_run:
+            cfg = join(cfg, found, explicit=has_own_config(a), expect=a.expect_digest, who=a.name)
     except (ConfigError, ConfigMismatch) as e:
         print(f"{name}: {e}", file=sys.stderr)
         raise SystemExit(2) from e

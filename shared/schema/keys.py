@@ -1,7 +1,9 @@
 """Key expressions of phasmid: ``phasmid/<robot>/<topic>``, built for one robot.
 
-The services use these builders instead of spelling keys by hand; a test checks each builder
-against the topic table (shared/schema/topics.py), so a builder cannot name a topic nobody declared.
+A topic is named once, as its pattern in the topic table (shared/schema/topics.py) and the
+dataflow; ``Keys.key`` puts the robot's prefix before it (nodes never do: their host adds it).
+The builders below are the keys of the processes themselves, which are no topics of the table:
+bundles, logs, liveliness, status and the run's configuration.
 """
 
 from __future__ import annotations
@@ -37,78 +39,6 @@ class Keys:
         if not key.startswith(head):
             raise ValueError(f"{key} is not below {self.prefix}")
         return key[len(head):]
-
-    # sim
-    @property
-    def sim_clock(self) -> str:
-        return self.key("sim/clock")
-
-    @property
-    def sim_joints(self) -> str:
-        return self.key("sim/joints")
-
-    @property
-    def sim_contacts(self) -> str:
-        return self.key("sim/contacts")
-
-    @property
-    def sim_pose(self) -> str:
-        return self.key("sim/pose")
-
-    @property
-    def sim_imu(self) -> str:
-        return self.key("sim/imu")
-
-    @property
-    def sim_camera(self) -> str:
-        return self.key("sim/camera")
-
-    @property
-    def sim_world(self) -> str:
-        return self.key("sim/world")
-
-    @property
-    def sim_urdf(self) -> str:
-        """Queryable: the robot's URDF."""
-        return self.key("sim/urdf")
-
-    # legs
-    def leg_command(self, leg: int) -> str:
-        return self.key(f"legs/{leg}/command")
-
-    def leg_spikes(self, leg: int) -> str:
-        return self.key(f"legs/{leg}/spikes")
-
-    def leg_behaviour(self, leg: int) -> str:
-        return self.key(f"legs/{leg}/behaviour")
-
-    # patterns, control
-    @property
-    def pattern_motivation(self) -> str:
-        return self.key("patterns/motivation")
-
-    @property
-    def pattern_state(self) -> str:
-        return self.key("patterns/state")
-
-    @property
-    def control_drive(self) -> str:
-        return self.key("control/drive")
-
-    def control_cmd(self, source: str) -> str:
-        return self.key(f"control/cmd/{source}")
-
-    @property
-    def braitenberg_neurons(self) -> str:
-        return self.key("braitenberg/neurons")
-
-    @property
-    def experiment_events(self) -> str:
-        return self.key("experiment/events")
-
-    @property
-    def experiment_end(self) -> str:
-        return self.key("experiment/end")
 
     def bundle(self, process: str, nodes: list[str]) -> str:
         """Where ``process`` sends the per-tick messages of these nodes (dataflow names) as one bundle."""

@@ -1,12 +1,16 @@
 """The topics of phasmid: every key pattern below ``phasmid/<robot>/`` with its message type and rate.
 
-``TOPICS`` is the one table of what flows (docs/topics.md is generated from it): the recorder
-picks a channel's schema from it, bundles carry its per-tick topics, and the dataflow
-(shared/schema/dataflow.py) says who publishes and consumes each.
+``TOPICS`` is the table of the topics phasmid's layers exchange (its interface, as a ROS 2
+interface package is: any node may publish or read them); a node brings topics of its own in its
+module's ``TOPICS`` (shared/runtime/node.py), and a run's dataflow (shared/schema/dataflow.py)
+adds them to this table: the one table of what flows in that run (docs/topics.md is generated
+from phasmid's). The recorder picks a channel's schema from it, bundles carry its per-tick
+topics, and the dataflow says who publishes and consumes each.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Final
 
@@ -80,32 +84,45 @@ TOPICS: Final = (
 )
 
 
-# Every message type that travels, derived from the table: each has a channel in a recording.
+# Every message type of phasmid's own topics: each has a channel in a recording.
 ALL_MESSAGES: Final = tuple(dict.fromkeys(t.type for t in TOPICS))
 
-
-# Topics a node brings with it (``dataflow.Node.topics``): a new layer's own messages, declared
-# beside the node rather than in the table above.
-_introduced: list[Topic] = []
+CLOCK_TOPIC: Final = "sim/clock"  # the run's clock: a node with no waited-for input steps once per tick of it
 
 
-def introduce(topic: Topic) -> None:
-    """Declare a topic a node brings with it (once; a pattern already declared is an error)."""
-    if any(t.pattern == topic.pattern for t in all_topics()):
-        if topic in all_topics():
-            return
-        raise ValueError(f"topic {topic.pattern} is declared twice")
-    _introduced.append(topic)
+def topic(type: type[m.Message], *, per_tick: bool = True, rate: str = "", resent: bool = False) -> Topic:
+    """A topic a node brings, for its module's ``TOPICS`` (``{"body/load": topic(BodyLoad)}``; a bare
+    message type means the same): one message per tick by default; ``per_tick=False`` for one that
+    comes on some ticks only, with ``rate`` saying how often, for people."""
+    return Topic("", type, per_tick, rate=rate, resent=resent)
+
+
+# The table of the dataflow in use (shared/schema/dataflow.py ``use``); phasmid's own until then.
+_lookup: Callable[[str], Topic | None] | None = None
+_table: tuple[Topic, ...] = TOPICS
+
+
+def use_table(lookup: Callable[[str], Topic | None], table: tuple[Topic, ...]) -> None:
+    """The topic table of this process's dataflow: its lookup and its topics."""
+    global _lookup, _table
+    _lookup, _table = lookup, table
 
 
 def all_topics() -> tuple[Topic, ...]:
-    """The table's topics and those the nodes brought."""
-    return (*TOPICS, *_introduced)
+    """The topics of this process's dataflow: phasmid's and those its nodes brought."""
+    if _lookup is None:
+        _activate()
+    return _table
 
 
 def topic_for(suffix: str) -> Topic | None:
     """The topic a key suffix belongs to, or None for a key no one declared."""
-    for t in all_topics():
-        if t.matches(suffix):
-            return t
-    return None
+    if _lookup is None:
+        _activate()
+    return _lookup(suffix)  # type: ignore[misc]
+
+
+def _activate() -> None:
+    from phasmid.shared.schema import dataflow  # the dataflow imports this module
+
+    dataflow.active()

@@ -1,9 +1,15 @@
-"""Typed configuration of a phasmid run: every tunable number, with its default, in one place.
+"""Typed configuration of a phasmid run: its run-wide sections here, each node's own parameters
+in its module (``Params``), validated and digested together once per run.
 
 A run's configuration is one ``Config`` value. It is built from the defaults below, then an
 optional TOML file, then ``--set section.key=value`` overrides, and validated by msgspec. The
-launcher hands the resolved configuration to every child process as JSON, so all processes of a
-run agree, and the recorder stores it as MCAP metadata.
+sections below are the run's own: what several layers, the launcher or the evaluation read (the
+bus, time, the world, the gait and the patterns' rules, the control interface). A node's own
+parameters are its module's ``Params`` Struct, in the section of the node's name
+(``--set body-load.scale=2``; ``Config.params``), validated against it here. The run's
+dataflow (``--dataflow FILE``, ``Config.dataflow``) says which nodes there are. The launcher
+serves the resolved configuration to every process of the run, so all agree, and the recorder
+stores it as MCAP metadata.
 """
 
 from __future__ import annotations
@@ -17,6 +23,8 @@ import msgspec
 from msgspec import Meta, Struct
 
 from phasmid.shared.model.patterns import PatternName
+from phasmid.shared.schema import dataflow as dataflows
+from phasmid.shared.schema.dataflow import DataflowError, DataflowSpec
 from phasmid.shared.schema.messages import WorldObject
 from phasmid.shared.settings.experiment import Experiment
 from phasmid.shared.world.terrain import Rough, Stairs
@@ -600,6 +608,12 @@ class Config(Struct, kw_only=True, forbid_unknown_fields=True):
     # The run's experiment as `phasmid run` resolved it (variant, speed, placed objects, duration):
     # its node runs this schedule, and every process of the run agrees on it (the digest covers it).
     experiment: Experiment | None = None
+    # The run's dataflow, resolved from its files (shared/schema/dataflow.py): None is phasmid's own.
+    # A path given here (``--dataflow FILE``) is resolved when the configuration is built.
+    dataflow: DataflowSpec | None = None
+    # Each node's own parameters by section (its module's Params; --set <node>.<key>=value), with
+    # their defaults filled in.
+    params: dict[str, dict[str, Any]] = msgspec.field(default_factory=dict)
 
     @property
     def substeps(self) -> int:
@@ -642,7 +656,8 @@ def _merge(base: dict[str, Any], extra: dict[str, Any]) -> dict[str, Any]:
 
 def build_config(file: str | Path | None = None, overrides: list[str] | None = None,
                  base: dict[str, Any] | None = None) -> Config:
-    """Defaults, then ``base``, then a TOML file, then ``key=value`` overrides; validated."""
+    """Defaults, then ``base``, then a TOML file, then ``key=value`` overrides; validated, the
+    dataflow resolved and each node's parameters checked against its module's ``Params``."""
     tree: dict[str, Any] = msgspec.to_builtins(Config())
     if base:
         tree = _merge(tree, base)
@@ -656,10 +671,48 @@ def build_config(file: str | Path | None = None, overrides: list[str] | None = N
             raise ConfigError(f"override {item!r} is not section.key=value")
         k, v = item.split("=", 1)
         _set_path(tree, k.strip(), _parse_value(v.strip()))
+    if isinstance(tree.get("dataflow"), str):  # a file (or "phasmid"): resolved into the spec it makes
+        try:
+            spec = dataflows.load(tree["dataflow"])
+        except DataflowError as e:
+            raise ConfigError(str(e)) from e
+        tree["dataflow"] = None if spec.name == dataflows.SHIPPED else msgspec.to_builtins(spec)
+    fields = set(Config.__struct_fields__)
+    for section in [k for k in tree if k not in fields]:  # a node's parameters
+        value = tree.pop(section)
+        tree["params"] = _merge(tree.get("params") or {}, {section: value})
     try:
-        return msgspec.convert(tree, Config)
+        cfg = msgspec.convert(tree, Config)
     except msgspec.ValidationError as e:
         raise ConfigError(f"invalid configuration: {e}") from e
+    return _with_params(cfg)
+
+
+def _with_params(cfg: Config) -> Config:
+    """``cfg`` with each node's parameters validated against its ``Params``, defaults filled in;
+    ConfigError for a section no node has or a value its Params refuse."""
+    df = dataflows.from_spec(cfg.dataflow)
+    owners = {n.section: n for n in df.nodes if n.params is not None}
+    failed = {n.section for n in df.nodes if n.source is None}  # the dataflow's check names those
+    params: dict[str, dict[str, Any]] = {}
+    for section in cfg.params:
+        if section not in owners and section not in failed:
+            known = ", ".join(sorted({*Config.__struct_fields__} - {"params", "dataflow"} | set(owners)))
+            raise ConfigError(f"invalid configuration: no section [{section}]: no node of the dataflow "
+                              f"({df.describe()}) has parameters there (sections: {known})")
+    for section, n in owners.items():
+        try:
+            value = msgspec.convert(cfg.params.get(section, {}), n.params)
+        except msgspec.ValidationError as e:
+            raise ConfigError(f"invalid configuration: [{section}] (node {n.name}'s Params): {e}") from e
+        params[section] = msgspec.to_builtins(value)
+    params.update({k: v for k, v in cfg.params.items() if k in failed and k not in params})
+    return msgspec.structs.replace(cfg, params=params)
+
+
+def node_params(cfg: Config, section: str, params: type[Any]) -> Any:
+    """A node's parameters from a configuration ``build_config`` made."""
+    return msgspec.convert(cfg.params.get(section, {}), params)
 
 
 def config_to_json(cfg: Config) -> str:
@@ -668,8 +721,9 @@ def config_to_json(cfg: Config) -> str:
 
 
 def config_from_json(text: str) -> Config:
-    """Inverse of ``config_to_json``, validated."""
+    """Inverse of ``config_to_json``, validated (a node's section of an older recording, at the top
+    level, is taken as its parameters)."""
     try:
-        return msgspec.json.decode(text, type=Config)
-    except msgspec.ValidationError as e:
+        return build_config(base=msgspec.json.decode(text))
+    except msgspec.DecodeError as e:
         raise ConfigError(f"invalid configuration: {e}") from e

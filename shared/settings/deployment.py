@@ -30,7 +30,6 @@ from phasmid.shared.schema import dataflow
 from phasmid.shared.world import robot as R
 
 DEFAULT = "layers"
-LEG_SPLIT = ("legs-local", "legs-motor")  # the nodes --split-legs runs one per leg
 
 
 def deployments_dir() -> Path:
@@ -79,7 +78,7 @@ class Process:
     @property
     def stop_order(self) -> int:
         """When the launcher stops it: with the first of its nodes to stop."""
-        return min(dataflow.parse_instance(n)[0].stop_order for n in self.nodes)
+        return min(dataflow.active().parse_instance(n)[0].stop_order for n in self.nodes)
 
 
 def resolve(name_or_file: str | Path | None = None) -> Path:
@@ -111,7 +110,8 @@ def check(d: Deployment) -> list[str]:
     """What is wrong with a deployment ([] when nothing)."""
     problems = []
     seen: dict[str, str] = {}
-    names = {n.name for n in dataflow.NODES}
+    df = dataflow.active()
+    names = {n.name for n in df.nodes}
     for proc, nodes in d.processes.items():
         if not nodes:
             problems.append(f"process {proc} hosts no node")
@@ -124,7 +124,7 @@ def check(d: Deployment) -> list[str]:
                 problems.append(f"node {n} is in two processes ({seen[n]}, {proc})")
             else:
                 seen[n] = proc
-                if dataflow.node(n).own_loop and len(nodes) > 1:
+                if df.node(n).own_loop and len(nodes) > 1:
                     problems.append(f"process {proc}: {n} runs a loop of its own and must run alone")
     everywhere: dict[str, str] = {}
     for role_name, r in d.roles.items():
@@ -157,12 +157,14 @@ def processes(deployment: Deployment, nodes: list[str], split_legs: bool = False
     nodes of the list it hosts, in the deployment's order), every other node alone.
     ``split_legs``: legs-local and legs-motor as one node per leg, in the process that hosts
     them, or six processes of their own (legs-local-0 ... legs-local-5)."""
-    unknown = [n for n in nodes if n not in {x.name for x in dataflow.NODES}]
+    df = dataflow.active()
+    unknown = [n for n in nodes if not df.has(n)]
     if unknown:
-        raise DeploymentError(f"no node {', '.join(unknown)} (known: {', '.join(x.name for x in dataflow.NODES)})")
+        raise DeploymentError(f"no node {', '.join(unknown)} (known: {', '.join(x.name for x in df.nodes)})")
 
     def expand(n: str) -> list[str]:
-        return [dataflow.instance(n, (i,)) for i in range(R.LEG_COUNT)] if split_legs and n in LEG_SPLIT else [n]
+        split = split_legs and df.node(n).per_leg
+        return [df.instance(n, (i,)) for i in range(R.LEG_COUNT)] if split else [n]
 
     wanted = set(nodes)
     out: list[Process] = []

@@ -9,7 +9,6 @@ of tick k - 1 at tick k, in one node as across several.
 
 from __future__ import annotations
 
-import argparse
 from typing import Any
 
 from phasmid.shared.runtime.node import NodeContext, Outputs, TickNode
@@ -23,38 +22,20 @@ class LegsLocalNode(TickNode):
 
     def __init__(self, ctx: NodeContext) -> None:
         self.ctx = ctx
-        self.keys = ctx.keys
         self.layer = LocalLayer(ctx.legs, ctx.config)
         self.others = [j for j in range(R.LEG_COUNT) if j not in ctx.legs]
         self.missed = dict.fromkeys(ctx.legs, 0)
         ctx.status.update(legs=list(ctx.legs))
 
     def step(self, tick: int, stamp: float, inputs: dict[str, Any]) -> Outputs:
-        k = self.keys
-        joints = inputs[k.sim_joints]
-        seen = {j: inputs[k.leg_behaviour(j)] for j in self.others}
+        joints = inputs["sim/joints"]
+        seen = {j: inputs[f"legs/{j}/behaviour"] for j in self.others}
         with self.ctx.sections.time("behaviours"):  # forward kinematics, the behaviours, the Cruse rules
-            out = self.layer.step(tick, joints.stamp, joints, inputs[k.sim_contacts], inputs[k.pattern_motivation], seen,
-                                  inputs.get(k.sim_imu))
+            out = self.layer.step(tick, joints.stamp, joints, inputs["sim/contacts"], inputs["patterns/motivation"], seen,
+                                  inputs.get("sim/imu"))
         for msg in out:
             if msg.missed_steps > self.missed[msg.leg]:  # a swing whose search found no ground
                 self.missed[msg.leg] = msg.missed_steps
                 self.ctx.log("warning", "missed_step", f"leg {msg.leg}: its swing found no ground within its reach "
-                             f"({msg.missed_steps} missed so far)", key=k.leg_behaviour(msg.leg), tick=tick)
-        return [(k.leg_behaviour(msg.leg), msg) for msg in out]
-
-
-def add_options(p: argparse.ArgumentParser) -> None:
-    """The legs-local service's own option (``python -m phasmid.services.legs.local``)."""
-    p.add_argument("--disable-leg", type=R.leg_list, metavar="LEGS", help="hold these legs lifted, out of the gait: "
-                   "2, or 0,5 (gait.disabled_legs)")
-
-
-def options_settings(a: argparse.Namespace) -> list[str]:
-    """The configuration the option stands for."""
-    return [f"gait.disabled_legs={list(a.disable_leg)}"] if a.disable_leg else []
-
-
-def build(ctx: NodeContext) -> LegsLocalNode:
-    """The node for this run (shared/runtime/node.py)."""
-    return LegsLocalNode(ctx)
+                             f"({msg.missed_steps} missed so far)", key=self.ctx.keys.key(f"legs/{msg.leg}/behaviour"), tick=tick)
+        return [(f"legs/{msg.leg}/behaviour", msg) for msg in out]

@@ -10,7 +10,6 @@ All legs, or a subset (legs-motor-0-3-4): a leg's neurons do not depend on the s
 
 from __future__ import annotations
 
-import argparse
 import time
 from typing import Any
 
@@ -26,7 +25,6 @@ class LegsMotorNode(TickNode):
     def __init__(self, ctx: NodeContext) -> None:
         cfg, legs = ctx.config, ctx.legs
         self.ctx = ctx
-        self.keys = ctx.keys
         t0 = time.monotonic()
         self.layer = MotorLayer(legs, cfg, say=lambda s: ctx.log("info", "building", s))
         cached = [i for i in legs if i not in self.layer.built]
@@ -36,8 +34,8 @@ class LegsMotorNode(TickNode):
         ctx.status.update(legs=list(legs), backend=cfg.motor.backend)
 
     def step(self, tick: int, stamp: float, inputs: dict[str, Any]) -> Outputs:
-        k, layer, legs = self.keys, self.layer, self.ctx.legs
-        behaviours = {i: inputs[k.leg_behaviour(i)] for i in legs}
+        layer, legs = self.layer, self.ctx.legs
+        behaviours = {i: inputs[f"legs/{i}/behaviour"] for i in legs}
         with self.ctx.sections.time("snn"):
             layer.set_inputs(behaviours)
             q, counts = layer.step()
@@ -45,23 +43,8 @@ class LegsMotorNode(TickNode):
         for i, target in zip(legs, layer.targets(q), strict=True):
             b = behaviours[i]
             walking = bool(b and b.walking)
-            out.append((k.leg_command(i), m.LegCommand(
+            out.append((f"legs/{i}/command", m.LegCommand(
                 tick=tick, stamp=stamp, leg=i, q=target,
                 walking=walking, primitive=(b.phase if walking else "none"))))  # type: ignore[arg-type]
-        out += [(k.leg_spikes(msg.leg), msg) for msg in layer.spikes(tick, stamp, counts, self.ctx.config.motor.spike_counts)]
+        out += [(f"legs/{msg.leg}/spikes", msg) for msg in layer.spikes(tick, stamp, counts, self.ctx.config.motor.spike_counts)]
         return out
-
-
-def add_options(p: argparse.ArgumentParser) -> None:
-    """The legs-motor service's own option (``python -m phasmid.services.legs.motor``)."""
-    p.add_argument("--snn-backend", choices=["fast", "nengo"], help="the network's simulator (motor.backend)")
-
-
-def options_settings(a: argparse.Namespace) -> list[str]:
-    """The configuration the option stands for."""
-    return [f"motor.backend={a.snn_backend}"] if a.snn_backend else []
-
-
-def build(ctx: NodeContext) -> LegsMotorNode:
-    """The node for this run (shared/runtime/node.py)."""
-    return LegsMotorNode(ctx)

@@ -1,4 +1,4 @@
-"""view: a Foxglove WebSocket server showing one robot live, in 3D (docs/recording-and-evaluation.md).
+"""The view's own loop: a Foxglove WebSocket server showing one robot live, in 3D (docs/recording-and-evaluation.md).
 
 Consumes ``phasmid/<robot>/**`` (never a lockstep participant: it cannot slow the loop down, and
 misses nothing it is fast enough for); publishes nothing on the bus but its log events. Every
@@ -15,7 +15,6 @@ import time
 import zenoh
 
 from phasmid.shared.runtime.bundle import Unpacker
-from phasmid.shared.runtime.process_args import parse_service_args
 from phasmid.shared.runtime.run_identity import foreign_run
 from phasmid.shared.runtime.service import Service
 from phasmid.shared.runtime.tick_horizon import horizon_of
@@ -23,7 +22,6 @@ from phasmid.shared.world import robot as R
 
 from .bridge import Bridge, ChannelLike
 
-DEFAULT_PORT = 8765  # Foxglove's own default for a WebSocket data source
 # Samples zenoh may queue for us (~1 s of a walking run at full speed). A ring, not a FIFO: a
 # view that falls behind drops its oldest samples instead of blocking zenoh (and, with the
 # publishers' blocking congestion control, the run).
@@ -59,7 +57,7 @@ def run(svc: Service, host: str, port: int) -> int:
     sub = svc.raw_subscribe(svc.keys.all, zenoh.handlers.RingChannel(RING_CAPACITY))
     unpacker = Unpacker(svc.keys, svc.config.bus.max_payload)
     urdf: dict[str, bytes | None] = {}  # the sim's, once it answers (it may start after the view)
-    threading.Thread(target=lambda: urdf.update(urdf=svc.first_answer(svc.keys.sim_urdf, URDF_QUERY_EVERY)),
+    threading.Thread(target=lambda: urdf.update(urdf=svc.first_answer(svc.keys.key("sim/urdf"), URDF_QUERY_EVERY)),
                      daemon=True).start()
     url = f"ws://{host}:{server.port}"
     print(f"view: Foxglove WebSocket on {url}; open {server.app_url() or url} (or Foxglove > Open connection > {url})",
@@ -98,30 +96,3 @@ def run(svc: Service, host: str, port: int) -> int:
     finally:
         server.stop()
     return 0
-
-
-def missing_sdk() -> str:
-    """Why the view cannot run here ("" when it can): foxglove-sdk is the `view` extra."""
-    import importlib.util
-
-    if importlib.util.find_spec("foxglove") is None:
-        return "the live view needs the foxglove-sdk package: pip install 'phasmid[view]'"
-    return ""
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Entry point: ``python -m phasmid.services.view [--host H] [--port P]``."""
-    def extra(p):
-        p.add_argument("--host", default="127.0.0.1", help="address to serve on (0.0.0.0: every interface)")
-        p.add_argument("--port", type=int, default=DEFAULT_PORT, help=f"port (default {DEFAULT_PORT}; 0: any free one)")
-
-    cfg, args = parse_service_args("view", argv, extra)
-    if why := missing_sdk():
-        print(f"view: {why}", file=sys.stderr)
-        return 2
-    with Service(args.name, cfg) as svc:
-        return run(svc, args.host, args.port)
-
-
-if __name__ == "__main__":
-    sys.exit(main())

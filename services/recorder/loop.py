@@ -1,4 +1,4 @@
-"""recorder: every topic under phasmid/<robot>/ into MCAP (docs/recording-and-evaluation.md).
+"""The recorder's own loop: every topic under phasmid/<robot>/ into MCAP (docs/recording-and-evaluation.md).
 
 ``--out runs/x/run.mcap`` names the recording; this process writes its next free segment (that
 file first, then ``runs/x/run.001.mcap``, …: segments.py), and never truncates a file: a recorder
@@ -14,10 +14,8 @@ per-channel report as metadata and prints it.
 from __future__ import annotations
 
 import json
-import os
 import socket
 import subprocess
-import sys
 import threading
 import time
 from datetime import UTC, datetime
@@ -25,10 +23,8 @@ from pathlib import Path
 
 import zenoh
 
-from phasmid.shared.recording.segments import base_path
 from phasmid.shared.recording.visualization import SceneDeriver
 from phasmid.shared.runtime.bundle import Unpacker
-from phasmid.shared.runtime.process_args import parse_service_args
 from phasmid.shared.runtime.run_identity import foreign_run
 from phasmid.shared.runtime.service import Service
 from phasmid.shared.settings.config import config_to_json
@@ -95,13 +91,13 @@ def run(svc: Service, base: Path, command_line: str) -> int:
     urdf: dict[str, bytes | None] = {}
     # the sim may come up after the recorder: ask until it answers
     urdf_thread = threading.Thread(target=lambda: urdf.update(
-        data=svc.first_answer(svc.keys.sim_urdf, URDF_QUERY_EVERY, URDF_QUERY_FOR)), daemon=True)
+        data=svc.first_answer(svc.keys.key("sim/urdf"), URDF_QUERY_EVERY, URDF_QUERY_FOR)), daemon=True)
     urdf_thread.start()
     svc.announce()
     svc.log("info", "recording", f"recording {svc.keys.key(cfg.recorder.keyexpr)} to {writer.out}")
     last_flush = time.monotonic()
     last_sample = time.monotonic()
-    clock_key = svc.keys.sim_clock
+    clock_key = svc.keys.key("sim/clock")
     run_id = cfg.run.id
     unpacker = Unpacker(svc.keys, cfg.bus.max_payload)
     attached = False
@@ -148,21 +144,3 @@ def run(svc: Service, base: Path, command_line: str) -> int:
         print(format_report(report), flush=True)
         svc.log("info", "recording_report", json.dumps(report)[:4000])
     return 0
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Entry point: ``python -m phasmid.services.recorder [--out FILE]``."""
-    def extra(p):
-        p.add_argument("--out", help="recording to write: X.mcap (X.001.mcap, … after a restart), a folder DIR/run.mcap "
-                                    "(default: recorder.out or runs/<time>/run.mcap)")
-        p.add_argument("--command-line", default=os.environ.get("PHASMID_COMMAND_LINE", " ".join(sys.argv)),
-                       help="the command line to store as metadata")
-
-    cfg, args = parse_service_args("recorder", argv, extra)
-    base = base_path(args.out or cfg.recorder.out or default_out_path())
-    with Service(args.name, cfg) as svc:
-        return run(svc, base, args.command_line)
-
-
-if __name__ == "__main__":
-    sys.exit(main())
