@@ -34,30 +34,30 @@ services:
 
   sim:
     <<: *sim
-    command: ["phasmid.services.sim", "--name", "sim", "--router", "tcp/router:7447", "--set", "time.mode=realtime"]
+    command: ["phasmid.services", "--nodes", "sim", "--name", "sim", "--router", "tcp/router:7447", "--set", "time.mode=realtime"]
 
   recorder:
     <<: *sim
-    command: ["phasmid.services.recorder", "--name", "recorder", "--router", "tcp/router:7447", "--set", "time.mode=realtime", "--out", "/runs/run.mcap"]
+    command: ["phasmid.services", "--nodes", "recorder", "--name", "recorder", "--router", "tcp/router:7447", "--set", "time.mode=realtime", "--out", "/runs/run.mcap"]
     volumes: ["./runs:/runs"]
 
   legs-local:
     <<: *brain
-    command: ["phasmid.services.legs.local", "--name", "legs-local", "--router", "tcp/router:7447", "--set", "time.mode=realtime"]
+    command: ["phasmid.services", "--nodes", "legs-local", "--name", "legs-local", "--router", "tcp/router:7447", "--set", "time.mode=realtime"]
 
   legs-motor:
     <<: *brain
-    command: ["phasmid.services.legs.motor", "--name", "legs-motor", "--router", "tcp/router:7447", "--set", "time.mode=realtime"]
+    command: ["phasmid.services", "--nodes", "legs-motor", "--name", "legs-motor", "--router", "tcp/router:7447", "--set", "time.mode=realtime"]
 
   patterns:
     <<: *brain
-    command: ["phasmid.services.patterns", "--name", "patterns", "--router", "tcp/router:7447", "--set", "time.mode=realtime"]
+    command: ["phasmid.services", "--nodes", "patterns", "--name", "patterns", "--router", "tcp/router:7447", "--set", "time.mode=realtime"]
 
   control:
     <<: *brain
-    command: ["phasmid.services.control", "--name", "control", "--router", "tcp/router:7447", "--set", "time.mode=realtime"]
+    command: ["phasmid.services", "--nodes", "control", "--name", "control", "--router", "tcp/router:7447", "--set", "time.mode=realtime"]
 
   braitenberg:
     <<: *vision
-    command: ["phasmid.services.braitenberg", "--name", "braitenberg", "--router", "tcp/router:7447", "--set", "time.mode=realtime"]
+    command: ["phasmid.services", "--nodes", "braitenberg", "--name", "braitenberg", "--router", "tcp/router:7447", "--set", "time.mode=realtime"]
     profiles: ["braitenberg"]

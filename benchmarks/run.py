@@ -53,10 +53,10 @@ def bench_stand_loop(tmp: Path, camera: bool, ticks: int = 3000) -> dict:
     b = Bench(tmp, f"sim.camera.enabled={'true' if camera else 'false'}")
     try:
         out = tmp / "stand.mcap"
-        b.start("recorder", "phasmid.services.recorder", "--out", str(out))
-        b.start("legs-motor", "phasmid.services.sweep", "--set", "sweep.hold=true")
+        b.start("recorder", "phasmid.services", "--nodes", "recorder", "--out", str(out))
+        b.start("legs-motor", "phasmid.services", "--nodes", "sweep", "--set", "sweep.hold=true")
         time.sleep(1.5)
-        sim = b.start("sim", "phasmid.services.sim", "--set", f"time.max_ticks={ticks}")
+        sim = b.start("sim", "phasmid.services", "--nodes", "sim", "--set", f"time.max_ticks={ticks}")
         wait_exit(sim, 300)
         time.sleep(0.5)
     finally:
@@ -161,7 +161,7 @@ def bench_recorder_bus(tmp: Path, n: int = 30_000) -> dict:
     b = Bench(tmp)
     out = tmp / "blast.mcap"
     try:
-        rec = b.start("recorder", "phasmid.services.recorder", "--out", str(out))
+        rec = b.start("recorder", "phasmid.services", "--nodes", "recorder", "--out", str(out))
         time.sleep(2.0)
         cfg = b.config()
         keys = Keys(cfg.bus.robot)
@@ -191,7 +191,8 @@ def bench_motor_network(seconds: float = 3.0) -> dict:
 
     from phasmid.services.legs.motor.executor import FastExecutor, NengoExecutor, build_model
     from phasmid.services.legs.motor.network import describe
-    from phasmid.shared.settings.config import GaitConfig, MotorConfig
+    from phasmid.services.legs.motor.params import MotorParams as MotorConfig
+    from phasmid.shared.settings.config import GaitConfig
 
     motor, gait = MotorConfig(), GaitConfig()
     legs = tuple(range(6))
@@ -688,8 +689,8 @@ def bench_braitenberg(tmp: Path) -> dict:
     import numpy as np
 
     from phasmid.services.braitenberg.circuit import BraitenbergCircuit
+    from phasmid.services.braitenberg.params import BraitenbergParams as BraitenbergConfig
     from phasmid.services.braitenberg.vision import fractions
-    from phasmid.shared.settings.config import BraitenbergConfig
 
     rng = np.random.default_rng(0)
     img = rng.integers(0, 256, (48, 64, 3), dtype=np.uint8)

@@ -61,15 +61,20 @@ def render(d: Deployment) -> str:
                   f"  build: {{ context: ., args: {{ EXTRAS: \"{','.join(extras)}\", MESA: \"{mesa}\" }} }}", ""]
     lines += ["services:", "  router:", f"    image: {ROUTER_IMAGE}",
               '    command: ["--listen", "tcp/0.0.0.0:7447", "--no-multicast-scouting"]', '    ports: ["7447:7447"]', ""]
+    df = dataflow.active()
+    folders = sorted({str(Path(f).parent) for f in df.spec.files[1:]})  # a user's dataflow and its modules
     for role_name in d.roles:
         for p in role_processes(d, role_name):
             s = spec(p)
             command = [s.module, *s.args, "--name", s.name, "--router", "tcp/router:7447", "--set", "time.mode=realtime"]
+            if folders:  # every container reads the same file, at the same path, from the folder mounted there
+                command += ["--dataflow", df.spec.name]
             if "recorder" in p.nodes:
                 command += ["--out", "/runs/run.mcap"]
             lines += [f"  {p.name}:", f"    <<: *{role_name}", f"    command: {_q(command)}"]
-            if "recorder" in p.nodes:
-                lines.append('    volumes: ["./runs:/runs"]')
+            volumes = (["./runs:/runs"] if "recorder" in p.nodes else []) + [f"{f}:{f}:ro" for f in folders]
+            if volumes:
+                lines.append(f"    volumes: {_q(volumes)}")
             if role_name in OPTIONAL_ROLES:
                 lines.append(f'    profiles: ["{OPTIONAL_ROLES[role_name]}"]')
             lines.append("")

@@ -258,12 +258,16 @@ NODES_END = "<!-- end of nodes -->"
 
 def _reads(n: Node) -> str:
     parts = []
+    paced = {c.topic for c in n.consumes if c.paced}
     for c in n.consumes:
+        if c.implicit or (c.lag is None and c.topic in paced):
+            continue  # the run's clock a node without inputs steps by; a paced input's other sources
         lag = "as it comes" if c.lag is None else f"lag {c.lag}"
         extra = [x for x in ("others' legs" if c.legs == "others" else "", "if unpaced" if c.unless_paced else "",
-                             "on some ticks" if c.conditional else "") if x]
+                             "on some ticks" if c.conditional else "",
+                             "from the paced sources, the others as they come" if c.paced else "") if x]
         parts.append(f"`{c.topic}` ({', '.join([lag, *extra])})")
-    return ", ".join(parts)
+    return ", ".join(parts) or "— (a step per tick of the run's clock)"
 
 
 def render_nodes_table() -> str:

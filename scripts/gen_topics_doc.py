@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Write docs/topics.md and the nodes table of docs/architecture.md from the code: shared/schema/topics.py's
-TOPICS, shared/schema/messages.py's Structs and shared/schema/dataflow.py's NODES.
+TOPICS, shared/schema/messages.py's Structs and phasmid's dataflow, services/dataflow.toml.
 
 Run it after changing a topic, a message or a node (``.venv/bin/python scripts/gen_topics_doc.py``);
 ``--check`` only compares and exits 1 when a committed file is out of date. tests/test_docs.py

@@ -200,3 +200,34 @@ def body_x(bus) -> float:
     from phasmid.shared.schema import messages as m
 
     return bus.last("sim/pose", m.BodyPose).pose.position.x
+
+
+@pytest.fixture
+def user_dataflow(tmp_path: Path) -> Iterator:
+    """Write a user's folder outside the package (``dataflow.toml`` and modules) and make its
+    dataflow this process's; phasmid's own again afterwards."""
+    import sys as _sys
+
+    from phasmid.shared.schema import dataflow
+
+    folder = tmp_path / "mine"
+    written: list[str] = []
+
+    def make(text: str, **modules: str) -> dataflow.Dataflow:
+        folder.mkdir(exist_ok=True)
+        (folder / "dataflow.toml").write_text(text)
+        for name, source in modules.items():
+            (folder / f"{name}.py").write_text(source)
+            written.append(name)
+            _sys.modules.pop(name, None)
+        return dataflow.use(dataflow.Dataflow(dataflow.load(folder / "dataflow.toml")))
+
+    make.folder = folder  # type: ignore[attr-defined]
+    try:
+        yield make
+    finally:
+        dataflow.use(dataflow.shipped_dataflow())
+        for name in written:
+            _sys.modules.pop(name, None)
+        if str(folder) in _sys.path:
+            _sys.path.remove(str(folder))

@@ -10,31 +10,31 @@ from phasmid.shared.recording.segments import segments_of
 
 pytestmark = pytest.mark.e2e
 
-# process -> (module, topics it consumes)
+# process (its node) -> the topics it consumes
 CONSUMERS = {
     # one leg in this process: the others' behaviours are inputs too
-    "legs-local": ("phasmid.services.legs.local", ["sim/joints", "sim/contacts", "patterns/motivation", "legs/4/behaviour"]),
-    "legs-motor": ("phasmid.services.legs.motor", [f"legs/{i}/behaviour" for i in range(6)]),
-    "patterns": ("phasmid.services.patterns", ["legs/3/behaviour", "control/drive", "sim/imu"]),
-    "control": ("phasmid.services.control", ["sim/clock", "control/cmd/gamepad"]),
-    "experiment": ("phasmid.services.experiment", ["sim/pose"]),
-    "braitenberg": ("phasmid.services.braitenberg", ["sim/clock", "sim/camera"]),
+    "legs-local": ["sim/joints", "sim/contacts", "patterns/motivation", "legs/4/behaviour"],
+    "legs-motor": [f"legs/{i}/behaviour" for i in range(6)],
+    "patterns": ["legs/3/behaviour", "control/drive", "sim/imu"],
+    "control": ["sim/clock", "control/cmd/gamepad"],
+    "experiment": ["sim/pose"],
+    "braitenberg": ["sim/clock", "sim/camera"],
 }
 GARBAGE = [b'{"tick": "soon"}', b"\xff\xfe not json", b'{"tick": 1, "stamp": 0.01, "surprise": true}']
 
 
 def test_every_consumed_topic_rejects_garbage_and_the_service_survives(procs):
-    for name, (module, _topics) in CONSUMERS.items():
+    for name in CONSUMERS:
         extra = {"experiment": ("--experiment", "forward"), "legs-local": ("--legs", "0")}.get(name, ())
-        procs.start(name, module, *extra, overrides=("time.mode=realtime",))
+        procs.start(name, "phasmid.services", "--nodes", name, *extra, overrides=("time.mode=realtime",))
     procs.wait_alive(*CONSUMERS, timeout=60)
     bus = BusClient(procs.config())
     try:
-        for _name, (_module, topics) in CONSUMERS.items():
+        for topics in CONSUMERS.values():
             for topic in topics:
                 for g in GARBAGE:
                     bus.put(topic, g)
-        for name, (_module, topics) in CONSUMERS.items():
+        for name, topics in CONSUMERS.items():
             def rejected(name=name, topics=topics) -> set[str]:
                 return {e.key.split("/", 2)[-1] for e in bus.logs(name) if e.event == "rejected_input"}
 
@@ -63,9 +63,9 @@ def test_lockstep_services_and_the_recorder_reject_bad_bundles_and_keep_the_good
     from phasmid.shared.schema import messages as m
 
     out = tmp_path / "bad.mcap"
-    procs.start("recorder", "phasmid.services.recorder", "--out", str(out))
-    procs.start("legs-motor", "phasmid.services.legs.motor")
-    procs.start("experiment", "phasmid.services.experiment", "--experiment", "forward")
+    procs.start("recorder", "phasmid.services", "--nodes", "recorder", "--out", str(out))
+    procs.start("legs-motor", "phasmid.services", "--nodes", "legs-motor")
+    procs.start("experiment", "phasmid.services", "--nodes", "experiment", "--experiment", "forward")
     procs.wait_alive("recorder", "legs-motor", "experiment", timeout=120)
     bus = BusClient(procs.config())
     good = encode(m.LegCommand(tick=0, stamp=0.0, leg=0, q=[0.0, 0.1, 0.2, 0.3]))

@@ -10,9 +10,9 @@ from test_walking_e2e import packed_run
 
 from phasmid.evaluation.reader import Recording
 from phasmid.services.braitenberg.circuit import BraitenbergCircuit, command
+from phasmid.services.braitenberg.params import BraitenbergParams as BraitenbergConfig
 from phasmid.services.braitenberg.vision import Fractions, fractions, frame_problem, red_mask
 from phasmid.shared.schema import messages as m
-from phasmid.shared.settings.config import BraitenbergConfig
 
 CFG = BraitenbergConfig()
 
@@ -145,10 +145,10 @@ def test_a_run_that_ends_early_is_reproducible_tick_for_tick(tmp_path):
 @pytest.mark.e2e
 def test_malformed_frames_and_a_lost_camera_are_reported_and_send_no_motion(procs):
     over = ("time.mode=realtime",)
-    procs.start("braitenberg", "phasmid.services.braitenberg", overrides=over)
+    procs.start("braitenberg", "phasmid.services", "--nodes", "braitenberg", overrides=over)
     procs.wait_alive("braitenberg")
     bus = BusClient(procs.config())
-    procs.start("sim", "phasmid.services.sim", overrides=over, env={"VK_ICD_FILENAMES": "/nonexistent.json"})
+    procs.start("sim", "phasmid.services", "--nodes", "sim", overrides=over, env={"VK_ICD_FILENAMES": "/nonexistent.json"})
     try:
         # the sim found no render device: the vehicle says so and releases control
         assert bus.wait_for(lambda: any(e.event == "camera_lost" for e in bus.logs("braitenberg")), timeout=20)

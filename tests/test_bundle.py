@@ -34,7 +34,7 @@ def test_an_unpacked_bundle_gives_each_message_byte_for_byte_under_its_own_key()
 
 def test_a_sample_that_is_no_bundle_passes_through_expand_unchanged():
     data = _command(0)
-    assert bundle.Unpacker(K, 1 << 20).expand(K.leg_command(0), data, print) == [(K.leg_command(0), data)]
+    assert bundle.Unpacker(K, 1 << 20).expand(K.key("legs/0/command"), data, print) == [(K.key("legs/0/command"), data)]
 
 
 def test_a_malformed_bundle_is_rejected_with_what_was_wrong_and_gives_nothing():
@@ -52,7 +52,7 @@ def test_an_item_of_no_per_tick_topic_is_rejected_and_the_others_still_count():
                                                      msgspec.Raw(_command(0, 3))}})
     key = K.key("bundle/x/legs-motor")
     out = bundle.Unpacker(K, 1 << 20).items(data, reject, key)
-    assert [k for k, _raw in out] == [K.leg_command(0)]
+    assert [k for k, _raw in out] == [K.key("legs/0/command")]
     assert sorted(p for _k, p, _d in seen) == ["$.items.made/up", "$.items.sim/camera"]
     assert all("per-tick" in d for _k, _p, d in seen)
 
@@ -65,10 +65,10 @@ def test_a_bundle_larger_than_the_payload_limit_is_rejected():
 
 
 def test_the_carriers_of_a_key_are_the_bundles_of_the_nodes_that_publish_it_in_any_process():
-    assert bundle.carriers(K, K.sim_joints) == [K.key("bundle/*/**/sim/**")]
-    assert bundle.carriers(K, K.leg_command(2)) == [K.key("bundle/*/**/legs-motor/**"), K.key("bundle/*/**/sweep/**")]
+    assert bundle.carriers(K, K.key("sim/joints")) == [K.key("bundle/*/**/sim/**")]
+    assert bundle.carriers(K, K.key("legs/2/command")) == [K.key("bundle/*/**/legs-motor/**"), K.key("bundle/*/**/sweep/**")]
     assert bundle.carriers(K, K.key("legs/*/behaviour")) == [K.key("bundle/*/**/legs-local/**")]
-    motor = zenoh.KeyExpr(bundle.carriers(K, K.leg_command(2))[0])
+    motor = zenoh.KeyExpr(bundle.carriers(K, K.key("legs/2/command"))[0])
     # a process of its own, a packed process whose bundle carries legs-motor's items, a split leg
     for key in ("bundle/legs-motor/legs-motor", "bundle/brain/legs-local/legs-motor", "bundle/legs-motor-3/legs-motor"):
         assert motor.intersects(zenoh.KeyExpr(K.key(key))), key
@@ -76,16 +76,16 @@ def test_the_carriers_of_a_key_are_the_bundles_of_the_nodes_that_publish_it_in_a
     for key in ("bundle/brain/patterns/control", "bundle/legs-motor/sweep"):
         assert not motor.intersects(zenoh.KeyExpr(K.key(key))), key
     assert motor.intersects(zenoh.KeyExpr(bundle.nudge_key(str(motor))))
-    assert bundle.carriers(K, K.sim_camera) == []  # on some ticks only: a sample of its own
-    assert bundle.carriers(K, K.control_cmd("cli")) == []
+    assert bundle.carriers(K, K.key("sim/camera")) == []  # on some ticks only: a sample of its own
+    assert bundle.carriers(K, K.key("control/cmd/cli")) == []
     assert bundle.carriers(K, "other/thing") == []
 
 
 def test_only_per_tick_topics_are_bundled():
-    assert bundle.bundled(K, K.sim_clock) and bundle.bundled(K, K.pattern_state)
-    assert not bundle.bundled(K, K.sim_camera) and not bundle.bundled(K, K.control_cmd("cli"))
-    assert bundle.bundled(K, K.control_cmd("experiment"))  # the machine sources send one every tick
-    assert not bundle.bundled(K, K.experiment_end) and not bundle.bundled(K, "elsewhere/sim/clock")
+    assert bundle.bundled(K, K.key("sim/clock")) and bundle.bundled(K, K.key("patterns/state"))
+    assert not bundle.bundled(K, K.key("sim/camera")) and not bundle.bundled(K, K.key("control/cmd/cli"))
+    assert bundle.bundled(K, K.key("control/cmd/experiment"))  # the machine sources send one every tick
+    assert not bundle.bundled(K, K.key("experiment/end")) and not bundle.bundled(K, "elsewhere/sim/clock")
 
 
 def test_bundles_are_sent_in_lockstep_runs_by_default_and_where_configured():

@@ -26,9 +26,9 @@ def _wait_source(bus: BusClient, source: str, direction: str, timeout: float = 1
 
 def test_priority_override_hand_back_garbage_and_deadman(procs):
     over = ("time.mode=realtime", "sim.camera.enabled=false")
-    procs.start("control", "phasmid.services.control", overrides=over)
-    procs.start("legs-motor", "phasmid.services.sweep", "--hold", overrides=over)
-    procs.start("sim", "phasmid.services.sim", overrides=over)
+    procs.start("control", "phasmid.services", "--nodes", "control", overrides=over)
+    procs.start("legs-motor", "phasmid.services", "--nodes", "sweep", "--hold", overrides=over)
+    procs.start("sim", "phasmid.services", "--nodes", "sim", overrides=over)
     procs.wait_alive("control", "sim", "legs-motor")
     bus = BusClient(procs.config())
     try:

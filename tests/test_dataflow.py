@@ -1,5 +1,6 @@
-"""The dataflow declaration (shared/schema/dataflow.py): consistent with the topic table, expanded into
-the right lockstep inputs, and what the running services actually wait for and publish."""
+"""The dataflow (services/dataflow.toml, shared/schema/dataflow.py): consistent with the topic
+table, expanded into the right lockstep inputs, and what the running services actually wait for
+and publish."""
 
 from __future__ import annotations
 
@@ -9,27 +10,29 @@ import time
 import pytest
 from conftest import free_port, phasmid_up, stop_up
 
-from phasmid.cli.services import STARTABLE, specs
+from phasmid.cli.services import HOST_MODULE, specs, startable
 from phasmid.shared.runtime.bus import open_session
-from phasmid.shared.schema import dataflow as D
+from phasmid.shared.runtime.lockstep import resend_ticks
+from phasmid.shared.schema import dataflow
 from phasmid.shared.schema import messages as m
 from phasmid.shared.schema.keys import Keys
 from phasmid.shared.schema.topics import TOPICS
 from phasmid.shared.settings.config import build_config
 
 K = Keys("lauron")
+D = dataflow.shipped_dataflow()
 
 
 def test_every_consumed_and_published_topic_is_declared_and_every_topic_has_a_publisher():
     assert D.check() == []
-    assert {t.pattern for t in TOPICS} <= {p for n in D.NODES for p in n.publishes} | set(D.OTHER_PUBLISHERS) | {
-        "control/cmd/*"}
+    assert {t.pattern for t in TOPICS} <= {p for n in D.nodes for p in n.publishes} | set(dataflow.OTHER_PUBLISHERS)
 
 
-def test_the_launcher_starts_the_declared_modules_in_the_declared_stop_order():
-    for spec in specs(STARTABLE):
+def test_the_launcher_starts_every_process_through_the_host_entry_in_the_declared_stop_order():
+    for spec in specs(startable()):
         n = D.node(spec.name)
-        assert (spec.module, spec.stop_order, spec.nodes) == (n.module, n.stop_order, [n.name])
+        assert (spec.module, spec.args, spec.stop_order, spec.nodes) == (HOST_MODULE, ["--nodes", n.name, *spec.args[2:]],
+                                                                         n.stop_order, [n.name])
     with pytest.raises(KeyError, match="known"):
         D.node("nonesuch")
 
@@ -37,18 +40,19 @@ def test_the_launcher_starts_the_declared_modules_in_the_declared_stop_order():
 def test_leg_inputs_are_expanded_for_the_process_s_own_legs_and_the_others():
     local = D.inputs("legs-local", K, legs=[0, 3])
     keys = {k: lag for k, _t, lag, _p, _c in local}
-    assert keys[K.sim_joints] == 0 and keys[K.pattern_motivation] == 1
-    assert {k for k in keys if "/behaviour" in k} == {K.leg_behaviour(i) for i in (1, 2, 4, 5)}
+    assert keys[K.key("sim/joints")] == 0 and keys[K.key("patterns/motivation")] == 1
+    assert {k for k in keys if "/behaviour" in k} == {K.key(f"legs/{i}/behaviour") for i in (1, 2, 4, 5)}
     motor = D.inputs("legs-motor", K, legs=[2])
-    assert [(k, t, lag) for k, t, lag, _p, _c in motor] == [(K.leg_behaviour(2), m.LegBehaviour, 1)]
+    assert [(k, t, lag) for k, t, lag, _p, _c in motor] == [(K.key("legs/2/behaviour"), m.LegBehaviour, 1)]
     assert len(D.inputs("legs-local", K)) == 4  # joints, contacts, IMU, motivation: no neighbours to wait for
 
 
 def test_control_waits_for_its_paced_sources_or_else_for_the_clock():
     paced = D.inputs("control", K, sources=["experiment", "braitenberg"])
-    assert [(k, lag, p) for k, _t, lag, p, _c in paced] == [(K.control_cmd("braitenberg"), 1, "braitenberg"),
-                                                         (K.control_cmd("experiment"), 1, "experiment")]
-    assert [(k, lag) for k, _t, lag, _p, _c in D.inputs("control", K)] == [(K.sim_clock, 0)]
+    assert [(k, lag, p) for k, _t, lag, p, _c in paced] == [(K.key("control/cmd/braitenberg"), 1, "braitenberg"),
+                                                         (K.key("control/cmd/experiment"), 1, "experiment")]
+    assert [(k, lag) for k, _t, lag, _p, _c in D.inputs("control", K)] == [(K.key("sim/clock"), 0)]
+    assert D.as_it_comes("control", K) == [(K.key("control/cmd/*"), m.ControlCommand)]
 
 
 def test_the_topic_table_names_publishers_and_consumers_from_the_dataflow():
@@ -57,6 +61,17 @@ def test_the_topic_table_names_publishers_and_consumers_from_the_dataflow():
     assert "recorder" in D.publisher_text(t["viz/transforms"]) and "derived" in D.publisher_text(t["viz/transforms"])
     assert ("sim", 1) in D.consumers_of("legs/*/command")
     assert ("legs-local", 1) in D.consumers_of("patterns/motivation")
+
+
+def test_the_shipped_nodes_describe_themselves_in_their_modules():
+    assert [n.name for n in D.nodes if n.clock] == ["sim"]
+    assert {n.name for n in D.nodes if n.per_leg} == {"legs-local", "legs-motor"}
+    assert {n.name for n in D.nodes if n.own_loop} == {"recorder", "view"}
+    assert {n.name for n in D.nodes if n.start == "always"} == {"sim", "legs-local", "legs-motor", "patterns", "control",
+                                                               "recorder"}
+    assert {(n.name, n.section) for n in D.nodes if n.params is not None} == {
+        ("legs-local", "posture"), ("legs-motor", "motor"), ("braitenberg", "braitenberg"), ("sweep", "sweep"),
+        ("recorder", "recorder")}
 
 
 @pytest.mark.e2e
@@ -82,8 +97,6 @@ def test_the_running_services_wait_for_and_publish_what_the_dataflow_declares(tm
 
 
 def test_the_loop_lag_is_the_longest_loop_of_waited_for_inputs_and_the_resend_window_covers_it():
-    from phasmid.shared.runtime.lockstep import RESEND_TICKS
-
     # sim -> braitenberg (0) -> control (1) -> patterns (1) -> legs-local (1) -> legs-motor (1) -> sim (1)
     assert D.loop_lag() == 5
-    assert D.loop_lag() <= RESEND_TICKS
+    assert D.loop_lag() <= resend_ticks()

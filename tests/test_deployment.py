@@ -12,7 +12,7 @@ import yaml
 from phasmid.cli.compose import render, role_processes
 from phasmid.cli.main import main
 from phasmid.cli.services import HOST_MODULE, specs
-from phasmid.shared.schema.dataflow import NODES, node, parse_instance
+from phasmid.shared.schema import dataflow
 from phasmid.shared.settings.deployment import (
     Deployment,
     DeploymentError,
@@ -32,7 +32,7 @@ def test_every_shipped_deployment_is_valid_and_names_only_known_nodes(name):
     d = load_deployment(name)
     assert check(d) == []
     assert sum(r.router for r in d.roles.values()) == 1
-    known = {n.name for n in NODES}
+    known = {n.name for n in dataflow.active().nodes}
     for nodes in d.processes.values():
         assert set(nodes) <= known, nodes
 
@@ -48,12 +48,14 @@ def test_packed_puts_the_brain_in_one_process_and_split_legs_splits_it_into_leg_
                                                      "recorder", "experiment"], split_legs=True)}
     assert procs["sim"] == ("sim",) and procs["recorder"] == ("recorder",)
     assert procs["brain"][:12] == tuple(f"legs-local-{i}" for i in range(6)) + tuple(f"legs-motor-{i}" for i in range(6))
-    assert {parse_instance(n)[0].name for n in procs["brain"]} == {"legs-local", "legs-motor", "patterns", "control",
+    assert {dataflow.active().parse_instance(n)[0].name for n in procs["brain"]} == {"legs-local", "legs-motor", "patterns", "control",
                                                                    "experiment"}
-    # a process of several nodes is the node host; a node alone is its service's own entry
+    # every process is the one host entry, with its nodes
     by_name = {s.name: s for s in specs(["sim", "legs-local", "legs-motor", "patterns", "control"], deployment=d)}
-    assert by_name["brain"].module == HOST_MODULE and by_name["brain"].args[0] == "--nodes"
-    assert by_name["sim"].module == node("sim").module and by_name["brain"].stop_order == 20
+    assert by_name["brain"].module == HOST_MODULE and by_name["brain"].args[:2] == ["--nodes", "legs-local,legs-motor,"
+                                                                                    "patterns,control"]
+    assert by_name["sim"].module == HOST_MODULE and by_name["sim"].args == ["--nodes", "sim"]
+    assert by_name["brain"].stop_order == 20
 
 
 def test_a_deployment_that_packs_a_node_twice_or_the_recorder_with_others_is_refused(tmp_path):
@@ -80,7 +82,7 @@ def test_compose_runs_the_deployments_processes_with_their_modules():
         for r in d.roles:
             for p in role_processes(d, r):
                 command = compose["services"][p.name]["command"]
-                assert command[0] == (node(p.name).module if p.alone else HOST_MODULE), (p.name, command)
+                assert command[:3] == [HOST_MODULE, "--nodes", ",".join(p.nodes)], (p.name, command)
                 assert "--router" in command and command[command.index("--router") + 1] == "tcp/router:7447"
 
 
@@ -132,7 +134,7 @@ def test_each_role_image_installs_the_extras_its_nodes_import():
                 installed = set(service["build"]["args"]["EXTRAS"].split(","))
                 assert installed <= set(extras)
                 for instance in p.nodes:
-                    module_dir = root / parse_instance(instance)[0].module.removeprefix("phasmid.").replace(".", "/")
+                    module_dir = root / dataflow.active().parse_instance(instance)[0].module.removeprefix("phasmid.").replace(".", "/")
                     needs = {EXTRA_OF[n] for n in _third_party_imports(module_dir)}
                     assert needs <= installed, f"{instance} imports packages of {needs - installed}, not in its image"
             # only the image of the role that runs the sim renders the camera, so only it carries Mesa

@@ -38,13 +38,10 @@ def test_the_architecture_docs_node_table_is_the_dataflow_s():
     assert doc == with_nodes_table(doc), "docs/architecture.md's nodes table is stale: run scripts/gen_topics_doc.py"
 
 
-def test_a_node_added_to_the_dataflow_without_its_docs_row_fails_the_drift_check(monkeypatch):
-    from phasmid.shared.schema import dataflow
-
+def test_a_node_added_to_the_dataflow_without_its_docs_row_fails_the_drift_check(user_dataflow):
     doc = (ROOT / "docs" / "architecture.md").read_text()
-    extra = dataflow.Node("body-load", "phasmid.services.body_load", (dataflow.Consumes("sim/contacts", 0),), (),
-                          20, "the body's mean leg load")
-    monkeypatch.setattr("phasmid.cli.topics.NODES", (*dataflow.NODES, extra))
+    user_dataflow('extends = "phasmid"\n[nodes.idle]\nmodule = "idle"\noutputs = []\n',
+                  idle="def build(ctx):\n    return None\n")
     assert doc != with_nodes_table(doc)
 
 

@@ -19,8 +19,8 @@ from phasmid.evaluation import figures as F
 from phasmid.evaluation.reader import Recording
 from phasmid.evaluation.report import evaluate
 from phasmid.evaluation.rundata import load
+from phasmid.services.recorder.params import RecorderParams as RecorderConfig
 from phasmid.shared.recording.segments import segments_of
-from phasmid.shared.settings.config import RecorderConfig
 
 pytestmark = pytest.mark.e2e
 

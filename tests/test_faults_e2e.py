@@ -176,8 +176,7 @@ def test_a_run_that_stalls_fails_naming_what_was_waited_for(tmp_path):
     assert not processes_mentioning(str(run_dir)), "a process of the stalled run is left over"
 
 
-WALKING_BRAIN = [("legs-local", "phasmid.services.legs.local"), ("legs-motor", "phasmid.services.legs.motor"),
-                 ("patterns", "phasmid.services.patterns"), ("control", "phasmid.services.control")]
+WALKING_BRAIN = ["legs-local", "legs-motor", "patterns", "control"]
 
 
 def test_a_braitenberg_vehicle_that_joins_a_waiting_lockstep_loop_closes_it(procs):
@@ -188,9 +187,9 @@ def test_a_braitenberg_vehicle_that_joins_a_waiting_lockstep_loop_closes_it(proc
     procs.router()
     bus = BusClient(procs.config())
     try:
-        for name, module in WALKING_BRAIN:
-            procs.start(name, module, overrides=over)
-        procs.start("sim", "phasmid.services.sim", overrides=over)
+        for name in WALKING_BRAIN:
+            procs.start(name, "phasmid.services", "--nodes", name, overrides=over)
+        procs.start("sim", "phasmid.services", "--nodes", "sim", overrides=over)
         # the loop waits for the missing vehicle (control starts with its sources' first command)...
         assert bus.wait_for(lambda: any(e.event == "stall" and "control/drive (tick 0)" in e.message
                                         for e in bus.logs("patterns")), timeout=90), procs.log("sim")[-2000:]
@@ -199,7 +198,7 @@ def test_a_braitenberg_vehicle_that_joins_a_waiting_lockstep_loop_closes_it(proc
         time.sleep(1.0)
         assert bus.last("sim/clock", m.SimClock).tick == stuck
         # ...and goes on once it has joined, from tick 0
-        procs.start("braitenberg", "phasmid.services.braitenberg", overrides=over)
+        procs.start("braitenberg", "phasmid.services", "--nodes", "braitenberg", overrides=over)
         assert bus.wait_for(lambda: bus.last("sim/clock", m.SimClock).tick > stuck + 300, timeout=90), \
             procs.log("braitenberg")[-2000:]
         ticks = [msgspec.json.decode(b, type=m.ControlCommand).tick for b in bus.samples["control/cmd/braitenberg"]]

@@ -10,8 +10,9 @@ from phasmid.services.legs.local.body_posture import LIFT_M, PostureBehaviours
 from phasmid.services.legs.local.footing import Footing, stroke_line
 from phasmid.services.legs.local.kinematics import feet_in_body_frame
 from phasmid.services.legs.local.layer import LocalLayer
+from phasmid.services.legs.local.params import PostureParams as PostureConfig
 from phasmid.shared.schema import messages as m
-from phasmid.shared.settings.config import Config, PostureConfig
+from phasmid.shared.settings.config import Config
 from phasmid.shared.world import robot as R
 
 DT = 0.01
@@ -145,5 +146,4 @@ def test_a_leg_s_posture_height_carries_its_swing_s_anticipation_and_keeps_it_af
     assert p.corrections["body_height"][4] == pytest.approx(0.4, abs=0.02)
     # the layer has it by default, and nothing of it where it is switched off
     assert LocalLayer(tuple(range(R.LEG_COUNT)), Config()).posture.footing is not None
-    off = Config(posture=PostureConfig(footing=False))
-    assert LocalLayer(tuple(range(R.LEG_COUNT)), off).posture.footing is None
+    assert LocalLayer(tuple(range(R.LEG_COUNT)), Config(), PostureConfig(footing=False)).posture.footing is None

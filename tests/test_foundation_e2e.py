@@ -23,10 +23,10 @@ NO_CAMERA = ("sim.camera.enabled=false",)
 def test_robot_stands_at_spec_height_and_every_key_is_recorded_with_a_schema(procs, tmp_path):
     out = tmp_path / "run.mcap"  # the recorder writes the recording under that name
     ticks = 250  # 2.5 s at 10 ms
-    procs.start("recorder", "phasmid.services.recorder", "--out", str(out))
-    procs.start("legs-motor", "phasmid.services.sweep", "--hold")
+    procs.start("recorder", "phasmid.services", "--nodes", "recorder", "--out", str(out))
+    procs.start("legs-motor", "phasmid.services", "--nodes", "sweep", "--hold")
     procs.wait_alive("recorder", "legs-motor")
-    procs.start("sim", "phasmid.services.sim", overrides=(f"time.max_ticks={ticks}",))
+    procs.start("sim", "phasmid.services", "--nodes", "sim", overrides=(f"time.max_ticks={ticks}",))
     assert procs.wait_exit("sim", timeout=90) == 0, procs.log("sim")
     time.sleep(0.5)
     assert procs.stop("recorder") == 0, procs.log("recorder")
@@ -83,7 +83,7 @@ def _lockstep_commander(bus: BusClient, tick: int, legs: range) -> None:
 
 
 def test_sim_waits_for_a_missing_command_and_names_its_publisher(procs):
-    procs.start("sim", "phasmid.services.sim", overrides=(*NO_CAMERA, "time.stall_timeout=1.0"))
+    procs.start("sim", "phasmid.services", "--nodes", "sim", overrides=(*NO_CAMERA, "time.stall_timeout=1.0"))
     procs.wait_alive("sim")
     bus = BusClient(procs.config())
     try:
@@ -106,7 +106,7 @@ def test_a_blocked_lockstep_wait_wakes_itself_without_a_message_on_the_bus_and_s
     every 0.1 s with a nudge meant for this session only, so the sim, with no commander at all,
     keeps re-sending tick 0 and reporting its stall, no other process ever sees a nudge, and a
     SIGTERM ends the blocked wait at once."""
-    procs.start("sim", "phasmid.services.sim", overrides=(*NO_CAMERA, "time.stall_timeout=0.5"))
+    procs.start("sim", "phasmid.services", "--nodes", "sim", overrides=(*NO_CAMERA, "time.stall_timeout=0.5"))
     procs.wait_alive("sim")
     bus = BusClient(procs.config())
     try:
@@ -126,10 +126,10 @@ def test_a_blocked_lockstep_wait_wakes_itself_without_a_message_on_the_bus_and_s
 
 def _record_run(procs, tmp_path, name: str, ticks: int) -> dict[str, list[bytes]]:
     out = tmp_path / f"{name}.mcap"
-    procs.start(f"rec-{name}", "phasmid.services.recorder", "--out", str(out))
-    procs.start("legs-motor", "phasmid.services.sweep", "--stand", "0.5", "--per-leg", "0.5", overrides=NO_CAMERA)
+    procs.start(f"rec-{name}", "phasmid.services", "--nodes", "recorder", "--out", str(out))
+    procs.start("legs-motor", "phasmid.services", "--nodes", "sweep", "--stand", "0.5", "--per-leg", "0.5", overrides=NO_CAMERA)
     procs.wait_alive(f"rec-{name}", "legs-motor")
-    procs.start("sim", "phasmid.services.sim", overrides=(*NO_CAMERA, f"time.max_ticks={ticks}"))
+    procs.start("sim", "phasmid.services", "--nodes", "sim", overrides=(*NO_CAMERA, f"time.max_ticks={ticks}"))
     assert procs.wait_exit("sim", 90) == 0
     procs.stop("legs-motor")
     time.sleep(0.3)
@@ -168,8 +168,8 @@ BAD_COMMANDS = {
 
 def test_bad_leg_commands_are_logged_with_key_path_and_value_and_cost_nothing_else(procs, tmp_path):
     out = tmp_path / "bad.mcap"
-    procs.start("recorder", "phasmid.services.recorder", "--out", str(out))
-    procs.start("sim", "phasmid.services.sim", overrides=NO_CAMERA)
+    procs.start("recorder", "phasmid.services", "--nodes", "recorder", "--out", str(out))
+    procs.start("sim", "phasmid.services", "--nodes", "sim", overrides=NO_CAMERA)
     procs.wait_alive("sim", "recorder")
     bus = BusClient(procs.config())
     try:
@@ -204,7 +204,7 @@ def test_bad_leg_commands_are_logged_with_key_path_and_value_and_cost_nothing_el
 
 
 def test_world_queryable_adds_lists_removes_and_rejects_bad_requests(procs):
-    procs.start("sim", "phasmid.services.sim", overrides=(*NO_CAMERA, "time.mode=realtime", "sim.max_objects=2"))
+    procs.start("sim", "phasmid.services", "--nodes", "sim", overrides=(*NO_CAMERA, "time.mode=realtime", "sim.max_objects=2"))
     procs.wait_alive("sim")
     bus = BusClient(procs.config())
     try:
@@ -232,7 +232,7 @@ def test_world_queryable_adds_lists_removes_and_rejects_bad_requests(procs):
 
 
 def test_a_sim_without_a_tick_limit_ignores_an_end_and_rejects_a_bad_one(procs):
-    procs.start("sim", "phasmid.services.sim", overrides=(*NO_CAMERA, "time.mode=realtime"))
+    procs.start("sim", "phasmid.services", "--nodes", "sim", overrides=(*NO_CAMERA, "time.mode=realtime"))
     procs.wait_alive("sim")
     bus = BusClient(procs.config())
     try:
@@ -252,9 +252,9 @@ def test_every_payload_names_its_schema_in_the_zenoh_encoding(procs):
     with open_session(procs.config().bus) as session:
         sub = session.declare_subscriber("phasmid/lauron/**", lambda s: encodings.setdefault(
             str(s.key_expr).removeprefix("phasmid/lauron/"), str(s.encoding)))
-        procs.start("legs-motor", "phasmid.services.sweep", "--hold")
+        procs.start("legs-motor", "phasmid.services", "--nodes", "sweep", "--hold")
         procs.wait_alive("legs-motor")
-        procs.start("sim", "phasmid.services.sim", overrides=("time.max_ticks=20",))
+        procs.start("sim", "phasmid.services", "--nodes", "sim", overrides=("time.max_ticks=20",))
         assert procs.wait_exit("sim", timeout=90) == 0, procs.log("sim")
         sub.undeclare()
     # per-tick topics travel in bundles (shared/runtime/bundle.py); the rest one sample per message
@@ -270,9 +270,9 @@ def test_with_bundles_off_every_per_tick_payload_names_its_schema_in_the_zenoh_e
     with open_session(procs.config().bus) as session:
         sub = session.declare_subscriber("phasmid/lauron/**", lambda s: encodings.setdefault(
             str(s.key_expr).removeprefix("phasmid/lauron/"), str(s.encoding)))
-        procs.start("legs-motor", "phasmid.services.sweep", "--hold", overrides=off)
+        procs.start("legs-motor", "phasmid.services", "--nodes", "sweep", "--hold", overrides=off)
         procs.wait_alive("legs-motor")
-        procs.start("sim", "phasmid.services.sim", overrides=("time.max_ticks=20", *off))
+        procs.start("sim", "phasmid.services", "--nodes", "sim", overrides=("time.max_ticks=20", *off))
         assert procs.wait_exit("sim", timeout=90) == 0, procs.log("sim")
         sub.undeclare()
     assert not [k for k in encodings if k.startswith("bundle/")], sorted(encodings)
@@ -318,13 +318,13 @@ def test_the_sim_waits_for_the_run_s_recorder_so_the_recording_starts_at_tick_0(
     over = (*NO_CAMERA, 'sim.start_after=["recorder"]', "time.max_ticks=200")
     bus = BusClient(procs.config())
     try:
-        procs.start("legs-motor", "phasmid.services.sweep", "--hold", overrides=over)
-        procs.start("sim", "phasmid.services.sim", overrides=over)
+        procs.start("legs-motor", "phasmid.services", "--nodes", "sweep", "--hold", overrides=over)
+        procs.start("sim", "phasmid.services", "--nodes", "sim", overrides=over)
         procs.wait_alive("sim", "legs-motor")
         time.sleep(2.0)
         assert bus.count("sim/clock") == 0, "the sim ticked before the recorder was up"
         out = tmp_path / "late.mcap"
-        procs.start("recorder", "phasmid.services.recorder", "--out", str(out), overrides=over)
+        procs.start("recorder", "phasmid.services", "--nodes", "recorder", "--out", str(out), overrides=over)
         assert procs.wait_exit("sim", timeout=90) == 0, procs.log("sim")
     finally:
         bus.close()
@@ -342,7 +342,7 @@ def test_the_sim_waits_for_the_run_s_recorder_so_the_recording_starts_at_tick_0(
 def test_a_service_exempts_its_start_up_objects_from_garbage_collection(procs):
     """Once announced, a process's modules and built models are frozen (shared/runtime/service.py,
     freeze_startup): a full collection in the loop no longer walks them. Its status says how many."""
-    procs.start("legs-motor", "phasmid.services.sweep", "--hold")
+    procs.start("legs-motor", "phasmid.services", "--nodes", "sweep", "--hold")
     procs.wait_alive("legs-motor")
     with open_session(procs.config().bus) as session:
         replies = [r.ok for r in session.get("phasmid/lauron/status/legs-motor", timeout=5.0) if r.ok is not None]

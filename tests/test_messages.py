@@ -8,8 +8,8 @@ import msgspec
 import pytest
 
 from phasmid.shared.runtime.codec import Decoder, decode_untyped, encode
+from phasmid.shared.schema import dataflow
 from phasmid.shared.schema import messages as m
-from phasmid.shared.schema.dataflow import publisher_text
 from phasmid.shared.schema.keys import Keys
 from phasmid.shared.schema.topics import ALL_MESSAGES, TOPICS, topic_for
 
@@ -78,9 +78,9 @@ def test_foxglove_types_use_their_well_known_names_and_layout():
 
 
 def test_every_key_below_the_robot_maps_to_one_topic():
-    k = Keys("lauron")
-    assert topic_for(k.suffix(k.leg_command(3))).type is m.LegCommand
-    assert publisher_text(topic_for("legs/3/behaviour")) == "legs-local"
+    assert topic_for("legs/3/command").type is m.LegCommand
+    assert dataflow.active().publisher_text(topic_for("legs/3/behaviour")) == "legs-local"
+    assert topic_for("control/cmd/experiment").per_tick and not topic_for("control/cmd/cli").per_tick
     assert topic_for("nothing/here") is None
     assert len({t.pattern for t in TOPICS}) == len(TOPICS)
 
@@ -97,26 +97,13 @@ def _contains(outer: type, inner: type) -> bool:
     return inner.__name__ in json.dumps(msgspec.json.schema(outer))
 
 
-def test_every_key_builder_names_a_declared_topic_and_every_topic_has_a_builder():
+def test_the_key_builders_name_no_topic_the_topics_are_spelled_once_in_the_table():
     k = Keys("lauron")
-    built = {}
-    for name in dir(Keys):
-        if name.startswith("_") or name in ("key", "suffix", "all", "alive_all"):
-            continue
-        attr = getattr(Keys, name)
-        if isinstance(attr, property):
-            built[name] = attr.fget(k)
-        elif name == "viz":  # one builder for the derived channels
-            built.update({f"viz_{v}": k.viz(v) for v in ("transforms", "robot", "world", "log", "joints")})
-        elif name == "control_cmd":  # one builder for every source, the two machine sources' topics among them
-            built.update({f"control_cmd_{s}": k.control_cmd(s) for s in ("cli", "experiment", "braitenberg")})
-        elif callable(attr):
-            arg = {"bundle": ("brain", ["legs-local"])}.get(name, (3,) if "leg" in name else ("x",))
-            built[name] = attr(k, *arg)
-    infrastructure = {"alive", "status", "run_config", "run_owner", "sim_urdf"}  # liveliness and queryables
-    for name, key in built.items():
-        if name in infrastructure:
-            continue
-        assert topic_for(k.suffix(key)) is not None, f"Keys.{name} builds {key}, which no topic declares"
-    covered = {topic_for(k.suffix(key)).pattern for n, key in built.items() if n not in infrastructure}
-    assert {t.pattern for t in TOPICS} - covered == set(), "topics without a key builder"
+    built = [k.bundle("brain", ["legs-local"]), k.log("sim"), k.alive("sim"), k.status("sim"), k.run_config, k.run_owner,
+             k.viz("transforms"), k.recording_unlisted]
+    assert all(key.startswith("phasmid/lauron/") for key in built)
+    # the process's own keys (liveliness, status, the run's configuration) are no topics of the table;
+    # bundles, logs and the recording's channels are, under the infrastructure's patterns
+    assert [topic_for(k.suffix(key)) is None for key in built] == [False, False, True, True, True, True, False, False]
+    topic_builders = [n for n in dir(Keys) if n.startswith(("sim_", "leg_", "pattern_", "control_", "experiment_"))]
+    assert topic_builders == [], "a topic is named in the table (shared/schema/topics.py) and the dataflow, not by a builder"

@@ -8,7 +8,8 @@ import pytest
 
 from phasmid.services.legs.motor.executor import POPS, FastExecutor, NengoExecutor
 from phasmid.services.legs.motor.network import base_trajectories, describe, ideal_command
-from phasmid.shared.settings.config import GaitConfig, MotorConfig
+from phasmid.services.legs.motor.params import MotorParams as MotorConfig
+from phasmid.shared.settings.config import GaitConfig
 from phasmid.shared.world import robot as R
 
 GAIT = GaitConfig()
@@ -131,23 +132,23 @@ def test_a_cached_network_is_the_one_the_builder_makes_and_a_warm_start_builds_n
     monkeypatch.setenv("PHASMID_CACHE_DIR", str(tmp_path))
     cfg = build_config(overrides=["run.seed=5"])
     said: list[str] = []
-    cold, built = leg_parameters((1, 4), cfg, say=said.append)
+    cold, built = leg_parameters((1, 4), cfg, MOTOR, say=said.append)
     assert built == [1, 4] and "legs [1, 4]" in said[0]  # a cold start says what it builds
-    warm, built = leg_parameters((4,), cfg)
+    warm, built = leg_parameters((4,), cfg, MOTOR)
     assert built == []  # leg 4 of the two-leg build serves a one-leg process too
-    mn = describe((4,), cfg.motor, cfg.gait, 5)
+    mn = describe((4,), MotorConfig(), cfg.gait, 5)
     direct = built_parameters(mn, build_model(mn, cfg.time.snn_dt))
     assert direct.keys() == warm.keys()
     for k in direct:
         assert np.array_equal(direct[k], warm[k]), k
         assert np.array_equal(cold[k][2:], warm[k]), k
     # another configuration is another file, not the stale one
-    _, built = leg_parameters((4,), build_config(overrides=["run.seed=5", "motor.synapse=0.006"]))
+    _, built = leg_parameters((4,), cfg, MotorConfig(synapse=0.006))
     assert built == [4]
     # an unreadable file (a process killed while writing) is built again
     for f in tmp_path.rglob("leg1-*.npz"):
         f.write_bytes(b"truncated")
-    _, built = leg_parameters((1,), cfg)
+    _, built = leg_parameters((1,), cfg, MOTOR)
     assert built == [1]
 
 

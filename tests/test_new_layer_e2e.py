@@ -39,7 +39,7 @@ class BodyLoadNode(TickNode):
         self.keys = ctx.keys
 
     def step(self, tick, stamp, inputs):
-        c = inputs[self.keys.sim_contacts]
+        c = inputs[self.keys.key("sim/contacts")]
         on = [f for f, touching in zip(c.force, c.contact) if touching]
         mean = round(sum(on) / len(on), 6) if on else 0.0
         return [(self.keys.key("body/load"), BodyLoad(tick=tick, stamp=stamp, mean=mean, loaded=len(on)))]
@@ -80,12 +80,12 @@ def test_a_new_layer_runs_from_its_node_module_and_dataflow_entry(procs, body_lo
     svc = Service("loads", cfg, install_signals=False)
     try:
         if "sweep" not in nodes:
-            procs.start("legs-motor", "phasmid.services.sweep", overrides=over)
+            procs.start("legs-motor", "phasmid.services", "--nodes", "sweep", overrides=over)
         with svc:
             host = Host(svc, nodes)
             runner = threading.Thread(target=host.run, daemon=True)
             runner.start()
-            procs.start("sim", "phasmid.services.sim", overrides=over)
+            procs.start("sim", "phasmid.services", "--nodes", "sim", overrides=over)
             assert bus.wait_for(lambda: bus.count("body/load") >= 150, timeout=120), procs.log("sim")[-2000:]
             svc.stop()
             runner.join(timeout=10)

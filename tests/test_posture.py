@@ -13,6 +13,7 @@ import pytest
 from phasmid.services.legs.local.body_posture import LIFT_M, PostureBehaviours
 from phasmid.services.legs.local.kinematics import feet_in_body_frame
 from phasmid.services.legs.local.layer import LocalLayer
+from phasmid.services.legs.local.params import PostureParams as PostureConfig
 from phasmid.services.legs.local.stability import (
     STABLE_MARGIN,
     centre_of_mass_of,
@@ -20,7 +21,7 @@ from phasmid.services.legs.local.stability import (
     static_shares,
 )
 from phasmid.shared.schema import messages as m
-from phasmid.shared.settings.config import Config, GaitConfig, PostureConfig
+from phasmid.shared.settings.config import Config, GaitConfig
 from phasmid.shared.world import robot as R
 
 DT = 0.01

@@ -28,10 +28,10 @@ pytestmark = pytest.mark.e2e
 def test_killed_recorder_loses_at_most_half_a_second_after_recover(procs, tmp_path):
     base = tmp_path / "killed.mcap"
     out = segment_path(base, 0)  # the recorder's first segment
-    procs.start("recorder", "phasmid.services.recorder", "--out", str(base))
-    procs.start("legs-motor", "phasmid.services.sweep", "--hold")
+    procs.start("recorder", "phasmid.services", "--nodes", "recorder", "--out", str(base))
+    procs.start("legs-motor", "phasmid.services", "--nodes", "sweep", "--hold")
     procs.wait_alive("recorder", "legs-motor")
-    procs.start("sim", "phasmid.services.sim", overrides=("sim.camera.enabled=false", "time.max_ticks=0"))
+    procs.start("sim", "phasmid.services", "--nodes", "sim", overrides=("sim.camera.enabled=false", "time.max_ticks=0"))
     procs.wait_alive("sim")
     time.sleep(3.0)
     killed_at = time.time_ns()

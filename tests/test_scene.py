@@ -15,6 +15,7 @@ from phasmid.services.sim.node import WorldRequests, _Pending
 from phasmid.services.sim.scene import Scene
 from phasmid.services.sim.simulation import Simulation
 from phasmid.shared.schema import messages as m
+from phasmid.shared.schema.keys import Keys
 from phasmid.shared.settings.config import Config
 from phasmid.shared.world import robot as R
 from phasmid.shared.world.world import load_world
@@ -100,7 +101,7 @@ def test_the_foot_sensors_weigh_a_standing_robot_at_its_mass_tick_after_tick():
 def test_objects_added_at_runtime_are_capped_beyond_those_the_files_built():
     sim = _sim("rough", max_objects=2)
     cfg = sim.cfg
-    requests = WorldRequests(SimpleNamespace(config=cfg, log=lambda *_a, **_k: None, keys=SimpleNamespace(sim_world="w")))
+    requests = WorldRequests(SimpleNamespace(config=cfg, log=lambda *_a, **_k: None, keys=Keys("lauron")))
     replies = []
     for name in ("crate", "second", "third"):
         box = m.WorldObject(name=name, shape="box", size=[0.2, 0.2, 0.2], position=[-3.0, 0.0, 0.1])

@@ -149,7 +149,7 @@ def test_a_realtime_walk_commanded_from_the_brain_host_is_recorded_on_the_sim_ho
         _read_until(brain, "Ctrl-C stops", seen_brain)
         assert "joining the run of" in "".join(seen_brain)
         # a process with a configuration of its own that is not the run's is refused, in one line
-        refused = subprocess.run(brain_host.command(sys.executable, "-m", "phasmid.services.braitenberg", "--router",
+        refused = subprocess.run(brain_host.command(sys.executable, "-m", "phasmid.services", "--nodes", "braitenberg", "--router",
                                                     endpoint, "--set", "gait.swing_time=0.4", *brain_tls),
                                  capture_output=True, text=True, timeout=60)
         assert refused.returncode == 2

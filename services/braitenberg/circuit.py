@@ -19,8 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from phasmid.shared.settings import seeds
-from phasmid.shared.settings.config import BraitenbergConfig
 
+from .params import BraitenbergParams
 from .vision import Fractions
 
 # Neuron parameters of the reference circuit (NEST units: pF, ms, mV, nS), docs/braitenberg.md
@@ -47,7 +47,7 @@ class BraitenbergCircuit:
     """The network, stepped in slices of simulated time. NEST has one kernel per process, so a
     process runs one circuit at a time (creating another resets the first)."""
 
-    def __init__(self, cfg: BraitenbergConfig, seed: int) -> None:
+    def __init__(self, cfg: BraitenbergParams, seed: int) -> None:
         import nest  # imported here: NEST prints a banner and takes ~1 s to load
 
         self.nest = nest
@@ -96,7 +96,7 @@ class BraitenbergCircuit:
                        spikes=counts.astype(int).tolist(), left=self.left, right=self.right)
 
 
-def command(left: float, right: float, cfg: BraitenbergConfig) -> tuple[str, float, float, float]:
+def command(left: float, right: float, cfg: BraitenbergParams) -> tuple[str, float, float, float]:
     """(direction, turn, forward, turning) from the output rates: forward = min(L, R) and
     turning = R - L, both in units of ``rate_unit`` (docs/braitenberg.md), mapped onto the control
     interface's motions: spin on the spot while red is not in view, walk straight or in an arc

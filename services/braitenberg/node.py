@@ -33,8 +33,8 @@ class BraitenbergNode(TickNode):
         cfg = ctx.config
         self.ctx = ctx
         self.keys = ctx.keys
-        self.cfg = cfg.braitenberg
-        self.circuit = BraitenbergCircuit(cfg.braitenberg, cfg.run.seed)
+        self.cfg = ctx.params
+        self.circuit = BraitenbergCircuit(ctx.params, cfg.run.seed)
         self.every = cfg.sim.camera.every
         self.view: Fractions | None = None
         self.reported, self.reported_at = "", -1e9

@@ -13,6 +13,8 @@ import os
 import sys
 from typing import Any
 
+from .params import RecorderParams as Params
+
 
 def add_options(p: argparse.ArgumentParser) -> None:
     """The recorder's own options."""
@@ -25,7 +27,9 @@ def add_options(p: argparse.ArgumentParser) -> None:
 def own_loop(svc: Any, args: argparse.Namespace) -> int:
     """Record until stopped into the segments of ``--out``."""
     from phasmid.shared.recording.segments import base_path
+    from phasmid.shared.settings.config import node_params
 
     from .loop import default_out_path, run
 
-    return run(svc, base_path(args.out or svc.config.recorder.out or default_out_path()), args.command_line)
+    out = args.out or node_params(svc.config, "recorder", Params).out or default_out_path()
+    return run(svc, base_path(out), args.command_line)

@@ -27,10 +27,11 @@ from phasmid.shared.recording.visualization import SceneDeriver
 from phasmid.shared.runtime.bundle import Unpacker
 from phasmid.shared.runtime.run_identity import foreign_run
 from phasmid.shared.runtime.service import Service
-from phasmid.shared.settings.config import config_to_json
+from phasmid.shared.settings.config import config_to_json, node_params
 from phasmid.shared.settings.run_config import identity
 from phasmid.shared.world import robot as R
 
+from .params import RecorderParams
 from .recording import format_report
 from .segment_writer import SegmentWriter
 
@@ -63,6 +64,7 @@ def default_out_path() -> Path:
 def run(svc: Service, base: Path, command_line: str) -> int:
     """Record until stopped into the segments of ``base``, from its next free one."""
     cfg = svc.config
+    params = node_params(cfg, "recorder", RecorderParams)
     started = datetime.now(UTC).isoformat()
 
     def run_metadata(segment: str) -> dict[str, str]:
@@ -81,20 +83,20 @@ def run(svc: Service, base: Path, command_line: str) -> int:
 
     # The viz/* channels start from this installation's URDF (the sim's is the same code, and
     # the run's version check makes it the same version) and switch to the sim's when it answers.
-    viz = SceneDeriver(R.urdf(), cfg.recorder.viz_every) if cfg.recorder.viz else None
+    viz = SceneDeriver(R.urdf(), params.viz_every) if params.viz else None
     writer = SegmentWriter(cfg, base, run_metadata, svc.log, svc.status, viz, svc.reject)
     # A FIFO handler (no Python callback per sample) drained in batches by this thread: the
     # per-sample callback and thread hand-off cost ~45 µs of CPU per message here, the
     # drain loop ~10 µs (benchmarks: recorder_bus). The thread never waits for the disk
     # (write_behind.py), so the FIFO never fills and holds up the router.
-    sub = svc.raw_subscribe(svc.keys.key(cfg.recorder.keyexpr), zenoh.handlers.FifoChannel(FIFO_CAPACITY))
+    sub = svc.raw_subscribe(svc.keys.key(params.keyexpr), zenoh.handlers.FifoChannel(FIFO_CAPACITY))
     urdf: dict[str, bytes | None] = {}
     # the sim may come up after the recorder: ask until it answers
     urdf_thread = threading.Thread(target=lambda: urdf.update(
         data=svc.first_answer(svc.keys.key("sim/urdf"), URDF_QUERY_EVERY, URDF_QUERY_FOR)), daemon=True)
     urdf_thread.start()
     svc.announce()
-    svc.log("info", "recording", f"recording {svc.keys.key(cfg.recorder.keyexpr)} to {writer.out}")
+    svc.log("info", "recording", f"recording {svc.keys.key(params.keyexpr)} to {writer.out}")
     last_flush = time.monotonic()
     last_sample = time.monotonic()
     clock_key = svc.keys.key("sim/clock")
@@ -134,7 +136,7 @@ def run(svc: Service, base: Path, command_line: str) -> int:
             writer.set_urdf(urdf["data"])  # type: ignore[arg-type]
             attached = True
         now = time.monotonic()
-        if now - last_flush >= cfg.recorder.flush_interval:
+        if now - last_flush >= params.flush_interval:
             with svc.sections.time("flush"):
                 writer.flush()
             last_flush = now

@@ -20,9 +20,10 @@ from phasmid.shared.recording.segments import open_next_segment
 from phasmid.shared.recording.visualization import SceneDeriver
 from phasmid.shared.runtime.service import OTHER_KEYS
 from phasmid.shared.runtime.tick_horizon import horizon_of
-from phasmid.shared.settings.config import Config
+from phasmid.shared.settings.config import Config, node_params
 from phasmid.shared.world import robot as R
 
+from .params import RecorderParams
 from .recording import Recording
 from .write_behind import WriteBehind
 
@@ -37,6 +38,7 @@ class SegmentWriter:
                  log: Callable[..., None], status: dict[str, Any], viz: SceneDeriver | None,
                  on_reject: Callable[..., None]) -> None:
         self.cfg = cfg
+        self.params: RecorderParams = node_params(cfg, "recorder", RecorderParams)
         self.base = base
         self.metadata = metadata  # the `run` metadata of a segment, by its file name
         self.log = log
@@ -52,14 +54,14 @@ class SegmentWriter:
         self.reports: list[dict[str, Any]] = []
         self.urdf: bytes | None = None
         self._retry_at = 0.0
-        self._backlog_limit = int(cfg.recorder.backlog_mb * 1e6)
+        self._backlog_limit = int(self.params.backlog_mb * 1e6)
         self.open()
 
     # --- segments ------------------------------------------------------------------------------
 
     def open(self) -> bool:
         """Start the next segment; False (and closed again) when the disk does not take it."""
-        rc = self.cfg.recorder
+        rc = self.params
         try:
             out, f = open_next_segment(self.base)
         except OSError as e:
@@ -119,9 +121,9 @@ class SegmentWriter:
     def _paused(self, why: str) -> None:
         if not str(self.status.get("recording", "")).startswith("paused"):  # logged once per pause
             self.log("error", "disk_error", f"{why}; the robot keeps running, what comes meanwhile is counted as "
-                     f"lost, and a new segment is tried every {self.cfg.recorder.retry_s:g} s")
+                     f"lost, and a new segment is tried every {self.params.retry_s:g} s")
         self.status.update(recording=f"paused: {why}")
-        self._retry_at = time.monotonic() + self.cfg.recorder.retry_s
+        self._retry_at = time.monotonic() + self.params.retry_s
 
     def _failed(self, e: OSError) -> None:
         """The disk failed under the current segment: close it as far as it goes, pause."""
@@ -177,7 +179,7 @@ class SegmentWriter:
             if now >= self._retry_at:
                 self.open()
             return
-        rc = self.cfg.recorder
+        rc = self.params
         try:
             self.rec.flush()
             assert self.file is not None

@@ -5,9 +5,11 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from .params import SweepParams as Params  # noqa: F401 - the node's parameters (shared/runtime/node.py)
+
 
 def add_options(p: argparse.ArgumentParser) -> None:
-    """The sweep service's own options (``python -m phasmid.services.sweep``)."""
+    """The sweep node's own options."""
     p.add_argument("--stand", type=float, help="seconds of standing before the sweep (sweep.stand)")
     p.add_argument("--per-leg", type=float, help="seconds per leg (sweep.per_leg)")
     p.add_argument("--hold", action="store_true", help="never sweep: stand still (sweep.hold)")

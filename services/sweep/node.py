@@ -39,7 +39,7 @@ class SweepNode(TickNode):
     """Standing, then each leg swept in turn: all six legs' commands every tick."""
 
     def __init__(self, ctx: NodeContext) -> None:
-        s = ctx.config.sweep
+        s = ctx.params
         self.topics = [f"legs/{i}/command" for i in range(R.LEG_COUNT)]
         self.stand = math.inf if s.hold else s.stand
         self.per_leg = s.per_leg

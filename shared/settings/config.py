@@ -170,36 +170,6 @@ class SimConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     max_objects: Annotated[int, Meta(ge=1)] = 64
 
 
-class RecorderConfig(Struct, kw_only=True, forbid_unknown_fields=True):
-    """MCAP recording (docs/recording-and-evaluation.md)."""
-
-    out: str = ""  # the recording X.mcap (X.001.mcap, … after a restart) or a folder; empty: runs/<timestamp>/run.mcap
-    keyexpr: str = "**"  # below phasmid/<robot>/
-    # At least every 0.5 s (docs/recording-and-evaluation.md); half that keeps the loss of a SIGKILL well under.
-    flush_interval: PositiveFloat = 0.25
-    compression: Literal["zstd", "lz4", "none"] = "zstd"
-    chunk_size: PositiveInt = 256 * 1024
-    # Derive Foxglove's viz/* channels (transforms, joints by name, scene, log;
-    # shared/recording/visualization.py) so a recording opens in 3D...
-    viz: bool = True
-    # ...with the transforms and joints on every n-th tick: 2 (50 Hz, smooth in Foxglove's 3D
-    # panel) halves what they cost the loop: every tick took the recorder 1.46 against 1.00 ms of
-    # CPU per tick without them (benchmarks: recorder_viz, 2026-12-17). The live view sends every tick.
-    viz_every: Annotated[int, Meta(ge=1, le=100)] = 2
-    # Keys of one topic pattern with a channel of their own (legs/*/command: six); the keys past
-    # them, and keys of no topic, share the recording/unlisted channel.
-    max_keys_per_topic: Annotated[int, Meta(ge=1)] = 64
-    # A segment ends and the next begins past this size (MB) or age (s); 0: never. A long
-    # `phasmid up` then leaves files of a size one can copy and open.
-    split_mb: NonNegFloat = 0.0
-    split_s: NonNegFloat = 0.0
-    # MB the disk may be behind the recorder (services/recorder/write_behind.py); past it each
-    # message is dropped and counted as lost, so a slow disk never holds up the publishers.
-    backlog_mb: PositiveFloat = 64.0
-    # s between attempts to open a new segment after the disk failed (ENOSPC, EIO).
-    retry_s: PositiveFloat = 2.0
-
-
 class GaitConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     """Step timing and stroke of the leg-local behaviours and motor primitives (docs/behaviours.md, docs/motor-primitives.md).
 
@@ -303,96 +273,6 @@ class GaitConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     disabled_legs: list[Annotated[int, Meta(ge=0, le=5)]] = msgspec.field(default_factory=list)
 
 
-class PostureConfig(Struct, kw_only=True, forbid_unknown_fields=True):
-    """The posture behaviours: body height, levelling and load (services/legs/local/body_posture.py,
-    docs/behaviours.md). Corrections are in lift units (0.12 m at the foot)."""
-
-    enabled: bool = True
-    activity_tau: PositiveFloat = 0.05  # s: the behaviours wake when walking starts, a few ticks
-    # s: the body height's integrator; half a step, so a step up or down is taken up within it
-    height_tau: PositiveFloat = 0.5
-    height_tolerance: PositiveFloat = 0.03  # m of height error the reflection rates as 1 (far from the goal)
-    # s: the levelling's integrator. Slower than the body's sway in a step (~1°, 0.9 s cycle) by
-    # half, so it follows the ground's slope and not each step
-    level_tau: PositiveFloat = 0.4
-    level_tolerance: PositiveFloat = 0.1  # rad of tilt (6°) the reflection rates as 1
-    lever: PositiveFloat = 0.45  # m: the feet's typical distance from the body's centre (rates the tilt)
-    # lift units per s per unit of load error. 0: the load behaviour rates the load (its reflection,
-    # recorded) but corrects nothing, because its corrections pushed five legs sideways: forward,
-    # Cruse, seed 0, leg 5 lost: lateral drift 35 % at 0.3, 19 % at 0.05, 3 % at 0 (leg 3: 21 %, 19 %,
-    # 12 %); stairs, step down and the 12 cm box passed at 0.3.
-    load_rate: NonNegFloat = 0.0
-    load_band: Annotated[float, Meta(ge=0, le=1)] = 0.5  # a foot within ±50 % of its share of the weight is fine
-    # s a foot may be without ground contact, in stance or in the search before it (a missed step),
-    # before it counts as standing in the air: for the Cruse lift-off's support check
-    # (``patterns.cruse_support_needs_ground``) and the reach below. On flat ground a stance
-    # foot's contact flickers for 1-5 ticks, a few times up to 0.2 s (the stiff servo): the wait
-    # passes over most of it.
-    ground_after: NonNegFloat = 0.1
-    # lift units per s a leg whose stance foot stands in the air reaches down (the levelling not
-    # shortening it meanwhile), given back over ``ground_release`` once the foot is down. 0 (off):
-    # at 1.0 the 14 cm box passed on all of seeds 0-5 (5 without), but the 12 cm box stopped the
-    # CPG on seeds 1 and 2, and five legs drifted sideways (11-16 % with a middle leg lost, 2-11 %
-    # without): the lightly loaded feet beside the gap were extended, as the load's corrections did.
-    ground_rate: NonNegFloat = 0.0
-    ground_release: PositiveFloat = 1.0  # s: a foot back on the ground gives its reach back (time constant)
-    load_tolerance: PositiveFloat = 1.0  # load error the reflection rates as 1
-    # lift units the body rises on its supporting legs while a swing's elevator reflex is on
-    # (scaled by its growing extra lift): the hip, and with it the foot, comes higher over what it hit
-    rise: Annotated[float, Meta(ge=0, le=1)] = 0.5
-    # lift units of a swing's search that its leg does not keep at the hand-over: the body height
-    # takes up a touch-down this little lower (the decoding noise and the body's sway in a step)
-    handover_band: Annotated[float, Meta(ge=0, le=0.8)] = 0.0
-    # Where a leg would extend beyond ``max_extend``, every leg shortens by the excess (the body
-    # lower, its attitude kept) instead of the leg being clipped alone. Off: measured with Cruse,
-    # the 12 cm box on seeds 0-3 within ±15° on 3 (2 off), but with the CPG seed 0 pitched 16.5°
-    # (14.5° off); docs/experiments.md, obstacles.
-    level_first: bool = False
-    # Rule 4, as this body allows (services/legs/local/footing.py): a swing lands at the height a
-    # leg in front of it found where it comes down (leg odometry and the touch-downs seen). On:
-    # the 14 cm box with Cruse passed on 12 of seeds 0-11 (7 off); the 12 cm box within ±15° on
-    # 4 of seeds 0-7 with Cruse (3 off) and 3 of 0-4 with the CPG (3 off); `make terrain` 48 of 49
-    # (46 off), the step down with Cruse out (16.3° relative pitch); docs/experiments.md, obstacles, terrain.
-    footing: bool = True
-    footing_window: PositiveFloat = 0.06  # m: a remembered touch-down counts this near a swing's landing (~half a step)
-    # m: a smaller step is the odometry's and the ground's noise (the height odometry drifts up to
-    # 1 cm per step on flat ground, the CPG at speed 1)
-    footing_band: NonNegFloat = 0.03
-    footing_ramp: Annotated[float, Meta(gt=0, le=1)] = 0.5  # of u: the swing takes its anticipation on over its first half
-    # lift units a swing may anticipate up or down: the motor network's lift range (0.144 m)
-    footing_max: Annotated[float, Meta(ge=0, le=1.2)] = 1.2
-    max_extend: Annotated[float, Meta(ge=0, le=1)] = 0.8  # lift units a leg may extend (0.096 m)
-    max_shorten: Annotated[float, Meta(ge=0, le=1)] = 0.8  # ...and shorten
-
-
-class MotorConfig(Struct, kw_only=True, forbid_unknown_fields=True):
-    """The spiking motor primitives (docs/motor-primitives.md)."""
-
-    backend: Literal["fast", "nengo"] = "fast"
-    n_u: PositiveInt = 200
-    n_f: PositiveInt = 200
-    n_fore_aft: PositiveInt = 100  # each of the two squares that make the fore-aft product (network.py)
-    n_lift: PositiveInt = 100
-    tau_rc: PositiveFloat = 0.02
-    tau_ref: PositiveFloat = 0.002
-    max_rate_low: PositiveFloat = 200.0
-    max_rate_high: PositiveFloat = 400.0
-    synapse: PositiveFloat = 0.005
-    # s: the output synapse of both primitives' lift, which carries the posture height (legs/local/
-    # body_posture.py), a signal slower than 0.4 s, besides the swing's lift. At the 5 ms of the
-    # other synapses its spike noise moved a stance foot by 3.7 mm (std per tick; 0.03 s: 0.95 mm),
-    # and on a stiff servo a stance foot had contact in 37-57 % of its stance ticks (0.03 s: 53-77 %;
-    # CPG, speed 0.6, 12 s).
-    # Forward, seed 0, 30 s, 0.005 -> 0.03 s: CPG at speed 0.6 0.83 -> 1.93 m, Cruse at 0.3 0.48 ->
-    # 0.84 m; the 12 cm box, Cruse, rolled 21° -> 12°. 0.05 s lags the swing's lift: the body
-    # dipped 4.9 cm at speed 1 (the forward experiment allows 4).
-    lift_synapse: PositiveFloat = 0.03
-    spike_counts: bool = False  # publish per-neuron spike counts on legs/<i>/spikes
-    # Keep the built network per leg on disk (legs/motor/model_cache.py): a warm start loads it in
-    # ~0.1 s instead of ~9 s of Nengo's builder. False builds every time.
-    cache: bool = True
-
-
 class PatternsConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     """The coordination patterns (docs/patterns.md) and the heading hold of straight walking."""
 
@@ -482,32 +362,6 @@ class ControlConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     max_sources: Annotated[int, Meta(ge=1)] = 32
 
 
-class BraitenbergConfig(Struct, kw_only=True, forbid_unknown_fields=True):
-    """The spiking Braitenberg vehicle (docs/braitenberg.md: the neurorobotics platform's circuit)."""
-
-    # Hz of Poisson input per unit red fraction of a half. The reference gives 1000; the 8 m target
-    # (~2 % of a half) then drives ~20 Hz, too weak to hold the search neuron 5 off (far, seed 1:
-    # 3.0 m away after 120 s). 2000: 15 of 15 runs of all variants, seeds 0-2 (docs/braitenberg.md).
-    red_rate: PositiveFloat = 2000.0
-    # Hz per unit non-red fraction. The reference circuit gives 1000 and a vehicle variant with 75; at 1000 the
-    # bias neuron 4 runs at its refractory limit (100 Hz) and no red input can silence it.
-    non_red_rate: PositiveFloat = 75.0
-    # The reference circuit's variant with 0, 1 -> 4 inhibitory too: red in view silences the bias neuron 4 as
-    # well as 5, so only the red detectors drive the outputs. Without it 4 -> 7 keeps turning the
-    # robot left while the target is small and on the right: from 8 m it never got closer than
-    # 6.2 m in 120 s, spinning round each time the target left the view (braitenberg:far).
-    inhibit_bias: bool = True
-    input_weight: PositiveFloat = 0.15  # nS
-    resolution: PositiveFloat = 0.1  # ms, NEST's integration step
-    output_tau: PositiveFloat = 0.3  # s, leaky integration of the output neurons' spikes
-    # Command mapping: rates in units of this (Hz); both outputs above spin_below -> walk.
-    rate_unit: PositiveFloat = 20.0
-    walk_above: Fraction = 0.25  # min(L, R) / rate_unit above this: walk (else spin on the spot)
-    straight_below: Fraction = 0.2  # |R - L| / rate_unit below this: straight ahead, else an arc
-    turn_unit: PositiveFloat = 100.0  # Hz of |R - L| per unit of arc turn: gentle arcs keep the target in view
-    max_arc_turn: Fraction = 0.5  # the arc's turn amount (inner step width 1 - 2 turn) at most
-
-
 class RunConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     """What identifies a run."""
 
@@ -554,15 +408,6 @@ class SuperviseConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     healthy_after: PositiveFloat = 60.0
 
 
-class SweepConfig(Struct, kw_only=True, forbid_unknown_fields=True):
-    """The joint-sweep commander that stands in for the leg layers (services/sweep: the
-    foundation demo and tests)."""
-
-    stand: NonNegFloat = 2.0  # s of standing before the sweep
-    per_leg: PositiveFloat = 1.0  # s per leg
-    hold: bool = False  # never sweep: stand still
-
-
 class RenderConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     """``phasmid render``: a recording played back into the sim's scene and filmed offscreen
     (services/sim/playback.py, cli/render.py)."""
@@ -594,16 +439,11 @@ class Config(Struct, kw_only=True, forbid_unknown_fields=True):
     bus: BusConfig = msgspec.field(default_factory=BusConfig)
     time: TimeConfig = msgspec.field(default_factory=TimeConfig)
     sim: SimConfig = msgspec.field(default_factory=SimConfig)
-    recorder: RecorderConfig = msgspec.field(default_factory=RecorderConfig)
     gait: GaitConfig = msgspec.field(default_factory=GaitConfig)
-    posture: PostureConfig = msgspec.field(default_factory=PostureConfig)
-    motor: MotorConfig = msgspec.field(default_factory=MotorConfig)
     patterns: PatternsConfig = msgspec.field(default_factory=PatternsConfig)
     control: ControlConfig = msgspec.field(default_factory=ControlConfig)
-    braitenberg: BraitenbergConfig = msgspec.field(default_factory=BraitenbergConfig)
     run: RunConfig = msgspec.field(default_factory=RunConfig)
     supervise: SuperviseConfig = msgspec.field(default_factory=SuperviseConfig)
-    sweep: SweepConfig = msgspec.field(default_factory=SweepConfig)
     render: RenderConfig = msgspec.field(default_factory=RenderConfig)
     # The run's experiment as `phasmid run` resolved it (variant, speed, placed objects, duration):
     # its node runs this schedule, and every process of the run agrees on it (the digest covers it).

@@ -40,11 +40,11 @@ import numpy as np
 
 from phasmid.shared.model.behaviour import Behaviour
 from phasmid.shared.schema import messages as m
-from phasmid.shared.settings.config import PostureConfig
 from phasmid.shared.world import robot as R
 
 from .footing import Footing
 from .kinematics import feet_in_body_frame, levelled
+from .params import PostureParams
 from .stability import centre_of_mass_xy, static_shares
 
 NAMES = ("body_height", "levelling", "load")
@@ -65,7 +65,7 @@ def roll_pitch(q: m.Quaternion) -> tuple[float, float]:
 class PostureBehaviours:
     """The three posture behaviours and each leg's accumulated corrections (lift units)."""
 
-    cfg: PostureConfig
+    cfg: PostureParams
     dt: float
     search_depth: float = 0.0  # lift units of a swing's search at its end (GaitConfig.search_depth)
     # time the feet in the air (``airborne``): only where something asks (the Cruse support check,

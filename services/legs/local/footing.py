@@ -27,11 +27,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from phasmid.shared.schema import messages as m
-from phasmid.shared.settings.config import PostureConfig
 from phasmid.shared.world import robot as R
 
 from .cruse import ANTERIOR
 from .kinematics import feet_in_body_frame, levelled
+from .params import PostureParams
 
 LIFT_M = R.LIFT_UNIT_M  # m of foot height per lift unit
 MEMORY = 12  # touch-downs remembered per leg: the ~4 s its neighbour behind takes to arrive there
@@ -42,7 +42,7 @@ SPEED_TAU = 0.5  # s: the odometry's speed is smoothed over about a step
 class Footing:
     """Leg odometry, the touch-downs seen, and the height each swing anticipates."""
 
-    cfg: PostureConfig
+    cfg: PostureParams
     mid_x: list[float]  # m: each leg's foot ahead of the body's centre at mid-stroke (standing)
     per_stroke_x: list[float]  # m the foot moves forward per stroke unit
     swing_time: float = 0.5  # s of a swing at its nominal pace (GaitConfig.swing_time)

@@ -17,6 +17,7 @@ from .cruse import Neighbours
 from .footing import Footing, stroke_line
 from .kinematics import feet_in_body_frame, sensed_strokes, stroke_scales
 from .leg import LegBehaviours, LegSense, normalised, stroke_of, u_of
+from .params import PostureParams
 from .pattern_behaviours import LegContext, make_pattern_behaviours
 from .posture import gap_centre
 
@@ -36,7 +37,9 @@ class LocalLayer:
     Each leg sees the other legs as their behaviour messages of the previous tick, whether they
     run in this process or another: the one-process and the split runs see the same."""
 
-    def __init__(self, legs: tuple[int, ...], cfg: Config) -> None:
+    def __init__(self, legs: tuple[int, ...], cfg: Config, posture: PostureParams | None = None) -> None:
+        """``posture``: the node's parameters (its defaults when None)."""
+        posture = posture or PostureParams()
         gait, dt = cfg.gait, cfg.time.control_dt
         self.legs = legs
         self.disabled = frozenset(gait.disabled_legs)
@@ -53,10 +56,10 @@ class LocalLayer:
         self.gap_shift, self.gap_shift_hind, self.dt = gait.gap_shift, gait.gap_shift_hind, dt
         self.centre = dict.fromkeys(legs, 0.0)  # each leg's stroke centre (posture.py)
         self.support_needs_ground = cfg.patterns.cruse_support_needs_ground
-        self.posture = PostureBehaviours(cfg.posture, dt, gait.search_depth,
-                                         count_air=self.support_needs_ground or cfg.posture.ground_rate > 0.0)
-        if cfg.posture.footing:
-            self.posture.footing = Footing(cfg.posture, *stroke_line(gait.protraction, gait.straight_stroke),
+        self.posture = PostureBehaviours(posture, dt, gait.search_depth,
+                                         count_air=self.support_needs_ground or posture.ground_rate > 0.0)
+        if posture.footing:
+            self.posture.footing = Footing(posture, *stroke_line(gait.protraction, gait.straight_stroke),
                                            swing_time=gait.swing_time, dt=dt)
         self.previous: dict[int, m.LegBehaviour] = {}
         self.in_use: dict[int, str] = {}  # the pattern that drove each leg last tick

@@ -22,7 +22,7 @@ class LegsLocalNode(TickNode):
 
     def __init__(self, ctx: NodeContext) -> None:
         self.ctx = ctx
-        self.layer = LocalLayer(ctx.legs, ctx.config)
+        self.layer = LocalLayer(ctx.legs, ctx.config, ctx.params)
         self.others = [j for j in range(R.LEG_COUNT) if j not in ctx.legs]
         self.missed = dict.fromkeys(ctx.legs, 0)
         ctx.status.update(legs=list(ctx.legs))

@@ -15,6 +15,7 @@ from phasmid.shared.world import robot as R
 from .executor import POPS, FastExecutor, NengoExecutor
 from .model_cache import leg_parameters
 from .network import KINDS, LIFT_RADIUS, describe
+from .params import MotorParams
 
 STANDING = np.asarray(R.STANDING_POSE)
 
@@ -22,23 +23,26 @@ STANDING = np.asarray(R.STANDING_POSE)
 class MotorLayer:
     """The spiking motor primitives of some legs (no networking)."""
 
-    def __init__(self, legs: tuple[int, ...], cfg: Config, say: Callable[[str], None] = lambda _s: None) -> None:
-        """``say`` hears what a cold start builds."""
+    def __init__(self, legs: tuple[int, ...], cfg: Config, say: Callable[[str], None] = lambda _s: None,
+                 motor: MotorParams | None = None) -> None:
+        """``say`` hears what a cold start builds; ``motor``: the node's parameters (defaults when None)."""
+        motor = motor or MotorParams()
+        self.motor = motor
         self.legs = legs
         self.cfg = cfg
-        self.net = describe(legs, cfg.motor, cfg.gait, cfg.run.seed)
+        self.net = describe(legs, motor, cfg.gait, cfg.run.seed)
         self.built: list[int] = list(legs)  # the legs Nengo's builder ran for (the rest came from the cache)
         dt = cfg.time.snn_dt
         self.steps = max(1, round(cfg.time.control_dt / dt))
-        if cfg.motor.backend == "nengo":
+        if motor.backend == "nengo":
             self.executor: FastExecutor | NengoExecutor = NengoExecutor(self.net, dt)
         else:
-            params, self.built = leg_parameters(legs, cfg, cfg.motor.cache, say)
-            self.executor = FastExecutor(self.net, dt, cfg.motor.tau_rc, cfg.motor.tau_ref, cfg.motor.synapse,
+            params, self.built = leg_parameters(legs, cfg, motor, motor.cache, say)
+            self.executor = FastExecutor(self.net, dt, motor.tau_rc, motor.tau_ref, motor.synapse,
                                          params=params)
             self.executor.run(0)  # compile (or load the cached kernel) before the first tick
         per_pop = {"u": "n_u", "f": "n_f", "plus": "n_fore_aft", "minus": "n_fore_aft", "lift": "n_lift"}
-        self.sizes = {name: getattr(cfg.motor, per_pop[name]) for name in POPS}
+        self.sizes = {name: getattr(motor, per_pop[name]) for name in POPS}
         self._pop_names = [f"{kind}.{name}" for kind in KINDS for name in POPS]  # a leg's, in message order
         # a leg's rest posture moves along its stroke by the centre its behaviour asks for
         # (legs/local/posture.py): these joint offsets per stroke unit, the primitives' own

@@ -28,6 +28,7 @@ from phasmid.shared.world import robot as R
 
 from . import executor, network
 from .executor import Parameters, build_model, built_parameters
+from .params import MotorParams
 
 # The code whose change changes the built network.
 _SOURCES = (network.__file__, executor.__file__, R.__file__)
@@ -49,10 +50,10 @@ def _code_digest() -> bytes:
     return h.digest()
 
 
-def leg_key(leg: int, cfg: Config) -> str:
-    """The digest naming leg ``leg``'s built network under ``cfg``."""
+def leg_key(leg: int, cfg: Config, motor: MotorParams) -> str:
+    """The digest naming leg ``leg``'s built network under ``cfg`` and the node's parameters."""
     h = hashlib.sha256(_code_digest())
-    h.update(msgspec.json.encode([cfg.motor, cfg.gait, cfg.run.seed, cfg.time.snn_dt, leg]))
+    h.update(msgspec.json.encode([motor, cfg.gait, cfg.run.seed, cfg.time.snn_dt, leg]))
     return h.hexdigest()[:24]
 
 
@@ -76,20 +77,20 @@ def _load(path: Path) -> Parameters | None:
         return None  # missing or unreadable (a half-written file from a killed process): build again
 
 
-def leg_parameters(legs: tuple[int, ...], cfg: Config, use_cache: bool = True,
+def leg_parameters(legs: tuple[int, ...], cfg: Config, motor: MotorParams, use_cache: bool = True,
                    say: Callable[[str], None] = lambda _s: None) -> tuple[Parameters, list[int]]:
     """The fast executor's parameters of ``legs`` (primitives in leg order, as ``describe``
     orders them) and the legs that had to be built (not found in the cache).
 
     The missing legs are built together in one network (one Nengo build costs about what one
     leg's does) and split per leg, two primitives each, for the cache."""
-    paths = {leg: cache_dir() / f"leg{leg}-{leg_key(leg, cfg)}.npz" for leg in legs}
+    paths = {leg: cache_dir() / f"leg{leg}-{leg_key(leg, cfg, motor)}.npz" for leg in legs}
     per_leg = {leg: _load(paths[leg]) if use_cache else None for leg in legs}
     missing = tuple(leg for leg in legs if per_leg[leg] is None)
     if missing:
         where = f" (cached in {cache_dir()} for the next start)" if use_cache else ""
         say(f"building the motor network of legs {list(missing)}{where}")
-        mn = network.describe(missing, cfg.motor, cfg.gait, cfg.run.seed)
+        mn = network.describe(missing, motor, cfg.gait, cfg.run.seed)
         params = built_parameters(mn, build_model(mn, cfg.time.snn_dt))
         for i, leg in enumerate(missing):
             per_leg[leg] = {k: v[2 * i:2 * i + 2] for k, v in params.items()}  # swing and stance of this leg

@@ -40,8 +40,10 @@ import nengo
 import numpy as np
 
 from phasmid.shared.settings import seeds
-from phasmid.shared.settings.config import GaitConfig, MotorConfig
+from phasmid.shared.settings.config import GaitConfig
 from phasmid.shared.world import robot as R
+
+from .params import MotorParams
 
 KINDS = ("swing", "stance")
 POPULATIONS = ("u", "f", "plus", "minus", "lift")
@@ -114,7 +116,7 @@ class Primitive:
     plus: nengo.Ensemble
     minus: nengo.Ensemble
     lift: nengo.Ensemble
-    lift_synapse: float  # s: the lift output's synapse (``MotorConfig.lift_synapse``)
+    lift_synapse: float  # s: the lift output's synapse (``MotorParams.lift_synapse``)
     connections: dict[str, nengo.Connection] = field(default_factory=dict)
 
     def population(self, name: str) -> nengo.Ensemble:
@@ -141,7 +143,7 @@ class MotorNetwork:
     inhibition_gain: float
 
 
-def _ensemble(n: int, dims: int, motor: MotorConfig, radius: float = 1.0,
+def _ensemble(n: int, dims: int, motor: MotorParams, radius: float = 1.0,
               eval_points: np.ndarray | None = None, label: str = "") -> nengo.Ensemble:
     kwargs = {}
     if eval_points is not None:
@@ -152,7 +154,7 @@ def _ensemble(n: int, dims: int, motor: MotorConfig, radius: float = 1.0,
         max_rates=nengo.dists.Uniform(motor.max_rate_low, motor.max_rate_high), **kwargs)
 
 
-def describe(legs: tuple[int, ...], motor: MotorConfig, gait: GaitConfig, seed: int) -> MotorNetwork:
+def describe(legs: tuple[int, ...], motor: MotorParams, gait: GaitConfig, seed: int) -> MotorNetwork:
     """The Nengo network of the swing and stance primitives of ``legs``.
 
     Each leg is a sub-network seeded from (seed, leg), so a leg has the same neurons whichever

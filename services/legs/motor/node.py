@@ -26,12 +26,12 @@ class LegsMotorNode(TickNode):
         cfg, legs = ctx.config, ctx.legs
         self.ctx = ctx
         t0 = time.monotonic()
-        self.layer = MotorLayer(legs, cfg, say=lambda s: ctx.log("info", "building", s))
+        self.layer = MotorLayer(legs, cfg, say=lambda s: ctx.log("info", "building", s), motor=ctx.params)
         cached = [i for i in legs if i not in self.layer.built]
         ctx.log("info", "network_built", f"{sum(self.layer.sizes.values()) * 2 * len(legs)} LIF neurons for legs "
-                f"{list(legs)}, {cfg.motor.backend} executor, ready in {time.monotonic() - t0:.1f} s"
+                f"{list(legs)}, {ctx.params.backend} executor, ready in {time.monotonic() - t0:.1f} s"
                 + (f" (legs {cached} from the cache)" if cached else ""))
-        ctx.status.update(legs=list(legs), backend=cfg.motor.backend)
+        ctx.status.update(legs=list(legs), backend=ctx.params.backend)
 
     def step(self, tick: int, stamp: float, inputs: dict[str, Any]) -> Outputs:
         layer, legs = self.layer, self.ctx.legs
@@ -46,5 +46,5 @@ class LegsMotorNode(TickNode):
             out.append((f"legs/{i}/command", m.LegCommand(
                 tick=tick, stamp=stamp, leg=i, q=target,
                 walking=walking, primitive=(b.phase if walking else "none"))))  # type: ignore[arg-type]
-        out += [(f"legs/{msg.leg}/spikes", msg) for msg in layer.spikes(tick, stamp, counts, self.ctx.config.motor.spike_counts)]
+        out += [(f"legs/{msg.leg}/spikes", msg) for msg in layer.spikes(tick, stamp, counts, self.ctx.params.spike_counts)]
         return out

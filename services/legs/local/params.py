@@ -1,0 +1,71 @@
+"""The legs-local node's parameters, its posture behaviours: ``[posture]`` in a run's configuration."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from msgspec import Meta, Struct
+
+from phasmid.shared.settings.config import NonNegFloat, PositiveFloat
+
+
+class PostureParams(Struct, kw_only=True, forbid_unknown_fields=True):
+    """The posture behaviours: body height, levelling and load (services/legs/local/body_posture.py,
+    docs/behaviours.md). Corrections are in lift units (0.12 m at the foot)."""
+
+    enabled: bool = True
+    activity_tau: PositiveFloat = 0.05  # s: the behaviours wake when walking starts, a few ticks
+    # s: the body height's integrator; half a step, so a step up or down is taken up within it
+    height_tau: PositiveFloat = 0.5
+    height_tolerance: PositiveFloat = 0.03  # m of height error the reflection rates as 1 (far from the goal)
+    # s: the levelling's integrator. Slower than the body's sway in a step (~1°, 0.9 s cycle) by
+    # half, so it follows the ground's slope and not each step
+    level_tau: PositiveFloat = 0.4
+    level_tolerance: PositiveFloat = 0.1  # rad of tilt (6°) the reflection rates as 1
+    lever: PositiveFloat = 0.45  # m: the feet's typical distance from the body's centre (rates the tilt)
+    # lift units per s per unit of load error. 0: the load behaviour rates the load (its reflection,
+    # recorded) but corrects nothing, because its corrections pushed five legs sideways: forward,
+    # Cruse, seed 0, leg 5 lost: lateral drift 35 % at 0.3, 19 % at 0.05, 3 % at 0 (leg 3: 21 %, 19 %,
+    # 12 %); stairs, step down and the 12 cm box passed at 0.3.
+    load_rate: NonNegFloat = 0.0
+    load_band: Annotated[float, Meta(ge=0, le=1)] = 0.5  # a foot within ±50 % of its share of the weight is fine
+    # s a foot may be without ground contact, in stance or in the search before it (a missed step),
+    # before it counts as standing in the air: for the Cruse lift-off's support check
+    # (``patterns.cruse_support_needs_ground``) and the reach below. On flat ground a stance
+    # foot's contact flickers for 1-5 ticks, a few times up to 0.2 s (the stiff servo): the wait
+    # passes over most of it.
+    ground_after: NonNegFloat = 0.1
+    # lift units per s a leg whose stance foot stands in the air reaches down (the levelling not
+    # shortening it meanwhile), given back over ``ground_release`` once the foot is down. 0 (off):
+    # at 1.0 the 14 cm box passed on all of seeds 0-5 (5 without), but the 12 cm box stopped the
+    # CPG on seeds 1 and 2, and five legs drifted sideways (11-16 % with a middle leg lost, 2-11 %
+    # without): the lightly loaded feet beside the gap were extended, as the load's corrections did.
+    ground_rate: NonNegFloat = 0.0
+    ground_release: PositiveFloat = 1.0  # s: a foot back on the ground gives its reach back (time constant)
+    load_tolerance: PositiveFloat = 1.0  # load error the reflection rates as 1
+    # lift units the body rises on its supporting legs while a swing's elevator reflex is on
+    # (scaled by its growing extra lift): the hip, and with it the foot, comes higher over what it hit
+    rise: Annotated[float, Meta(ge=0, le=1)] = 0.5
+    # lift units of a swing's search that its leg does not keep at the hand-over: the body height
+    # takes up a touch-down this little lower (the decoding noise and the body's sway in a step)
+    handover_band: Annotated[float, Meta(ge=0, le=0.8)] = 0.0
+    # Where a leg would extend beyond ``max_extend``, every leg shortens by the excess (the body
+    # lower, its attitude kept) instead of the leg being clipped alone. Off: measured with Cruse,
+    # the 12 cm box on seeds 0-3 within ±15° on 3 (2 off), but with the CPG seed 0 pitched 16.5°
+    # (14.5° off); docs/experiments.md, obstacles.
+    level_first: bool = False
+    # Rule 4, as this body allows (services/legs/local/footing.py): a swing lands at the height a
+    # leg in front of it found where it comes down (leg odometry and the touch-downs seen). On:
+    # the 14 cm box with Cruse passed on 12 of seeds 0-11 (7 off); the 12 cm box within ±15° on
+    # 4 of seeds 0-7 with Cruse (3 off) and 3 of 0-4 with the CPG (3 off); `make terrain` 48 of 49
+    # (46 off), the step down with Cruse out (16.3° relative pitch); docs/experiments.md, obstacles, terrain.
+    footing: bool = True
+    footing_window: PositiveFloat = 0.06  # m: a remembered touch-down counts this near a swing's landing (~half a step)
+    # m: a smaller step is the odometry's and the ground's noise (the height odometry drifts up to
+    # 1 cm per step on flat ground, the CPG at speed 1)
+    footing_band: NonNegFloat = 0.03
+    footing_ramp: Annotated[float, Meta(gt=0, le=1)] = 0.5  # of u: the swing takes its anticipation on over its first half
+    # lift units a swing may anticipate up or down: the motor network's lift range (0.144 m)
+    footing_max: Annotated[float, Meta(ge=0, le=1.2)] = 1.2
+    max_extend: Annotated[float, Meta(ge=0, le=1)] = 0.8  # lift units a leg may extend (0.096 m)
+    max_shorten: Annotated[float, Meta(ge=0, le=1)] = 0.8  # ...and shorten
