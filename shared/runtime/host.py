@@ -34,7 +34,7 @@ import zenoh
 from phasmid.shared.runtime.bus import query
 from phasmid.shared.runtime.codec import decode_untyped
 from phasmid.shared.runtime.lockstep import Exchange, Input, node_inputs
-from phasmid.shared.runtime.node import SEND_NOW, NodeBuildError, NodeContext, TickNode
+from phasmid.shared.runtime.node import SEND_NOW, NodeBuildError, NodeContext, TickNode, as_tick_node
 from phasmid.shared.runtime.process_args import ensure_runtime_dir, parse_service_args
 from phasmid.shared.runtime.service import Service
 from phasmid.shared.schema import dataflow
@@ -90,9 +90,9 @@ def build_node(spec: dataflow.Node, ctx: NodeContext) -> TickNode:
     """A node built by its module's ``build(ctx)``; NodeBuildError naming the node for anything it
     raises (a user's module: one line, not a traceback)."""
     try:
-        return spec.source.build(ctx)  # type: ignore[union-attr]
-    except NodeBuildError:
-        raise
+        return as_tick_node(spec.source.build(ctx))  # type: ignore[union-attr]
+    except NodeBuildError as e:
+        raise NodeBuildError(f"node {ctx.name}: {e}") from e
     except Exception as e:
         raise NodeBuildError(f"node {ctx.name}: build(ctx) of {spec.module} failed: {type(e).__name__}: {e}") from e
 

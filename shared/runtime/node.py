@@ -1,16 +1,29 @@
 """What a node is: a layer of the dataflow that computes one step per tick, whatever process hosts it.
 
-A node is *described* by its entry in ``shared/schema/dataflow.py`` (inputs with lags, outputs),
-*built* by its service's ``node.py`` (``build(ctx)`` returns a ``TickNode``) and *run* by the
-process that hosts it (``shared/runtime/host.py``): alone, as the paper's architecture has it,
-or beside other nodes in one process. The node's code is the same either way: it sees its
+A node is *wired* by its entry in a dataflow file (services/dataflow.toml: its module, inputs with
+lags, outputs), *described* by its module, *built* by the module's ``build(ctx)`` and *run* by
+the process that hosts it (``shared/runtime/host.py``): alone, as the paper's architecture has
+it, or beside other nodes in one process. The node's code is the same either way: it sees its
 inputs of a tick, returns its outputs, and talks to the rest of the world through its
-``NodeContext`` only.
+``NodeContext`` only. What its module may hold (phasmid's own layers and a user's alike):
+
+* ``build(ctx)``: the node for this run, an object with ``step`` (a ``TickNode`` or any object
+  with that method); heavy imports belong here, not at the top (the launcher imports every
+  module of the dataflow to check it);
+* ``TOPICS``: the topics the node brings, topic pattern -> message type (or ``topics.topic``);
+* ``Params``: a msgspec Struct of its parameters, in the configuration's section of the node's
+  name (``SECTION`` names another) and in ``ctx.params``;
+* ``PER_LEG = True``: it runs all six legs or a subset (``ctx.legs``); ``CLOCK = True``: it owns
+  simulated time (the sim);
+* ``add_options(parser)``, ``options_settings(args)``: command-line options of its process and the
+  configuration overrides they stand for;
+* ``own_loop(svc, args)`` instead of ``build``: a loop of its own, alone in its process (the recorder).
 
     class Patterns(TickNode):
         def step(self, tick, stamp, inputs):
+            legs = [inputs[f"legs/{i}/behaviour"] for i in range(6)]
             ...
-            return [(keys.pattern_motivation, motivation), (keys.pattern_state, state)]
+            return [("patterns/motivation", motivation), ("patterns/state", state)]
 
 A step may also be a generator; yielding ``SEND_NOW`` sends what it produced so far before it
 goes on (the sim sends a tick's state before it renders the camera).
@@ -26,7 +39,7 @@ from phasmid.shared.runtime.timing import Sections
 from phasmid.shared.schema.keys import Keys
 from phasmid.shared.settings.config import Config
 
-Outputs = Iterable[Any]  # (key, message) pairs, and SEND_NOW markers
+Outputs = Iterable[Any]  # (topic, message) pairs, and SEND_NOW markers
 SEND_NOW: Final = object()  # yielded by a step: send its outputs so far now
 
 
@@ -50,6 +63,16 @@ class NodeContext:
     behind: float = 0.0
     stalls: int = 0  # the process's stall events so far (its host counts them)
     params: Any = None  # the node's own parameters: its module's Params, from the run's configuration
+
+    @property
+    def seed(self) -> int:
+        """The run's seed: every random source of a node takes it (docs/dataflow.md)."""
+        return self.config.run.seed
+
+    @property
+    def dt(self) -> float:
+        """The length of one tick in simulated seconds (the run's control tick)."""
+        return self.config.tick_dt
 
     @property
     def keys(self) -> Keys:
@@ -91,15 +114,15 @@ class TickNode:
         tick is ``tick``, not 0 (the others have reached ``tick - 1``)."""
 
     def step(self, tick: int, stamp: float, inputs: dict[str, Any]) -> Outputs:
-        """The outputs of ``tick`` from its inputs (``inputs[key]``: the message of tick - lag, None
-        where that tick is negative or before the process joined the run)."""
+        """The outputs of ``tick`` as (topic, message) pairs, from its inputs (``inputs[topic]``: the
+        message of tick - lag, None where that tick is negative or before the process joined the run)."""
         raise NotImplementedError
 
-    def receive(self, key: str, msg: Any) -> None:
+    def receive(self, topic: str, msg: Any) -> None:
         """A message on an input taken as it comes (lag None), handed over on the host's thread
-        before the next step."""
+        before the next step, with its topic (``control/cmd/cli``)."""
 
-    def wants(self, key: str, tick: int, inputs: dict[str, Any]) -> bool:
+    def wants(self, topic: str, tick: int, inputs: dict[str, Any]) -> bool:
         """Whether this tick waits for a conditional input (``Consumes.conditional``), asked once
         the other inputs of the tick are there."""
         return True
@@ -111,6 +134,27 @@ class TickNode:
 
     def finish(self) -> None:
         """Once, when the process stops (a summary log event)."""
+
+
+class StepOnly(TickNode):
+    """A node that ``build`` made as any object with a ``step`` method: the methods it has, the
+    ``TickNode`` defaults for the others."""
+
+    def __init__(self, node: Any) -> None:
+        self.node = node
+        self.step = node.step  # type: ignore[method-assign]
+        for name in ("start", "resume", "receive", "wants", "done", "finish"):
+            if callable(getattr(node, name, None)):
+                setattr(self, name, getattr(node, name))
+
+
+def as_tick_node(node: Any) -> TickNode:
+    """What ``build`` returned, as a TickNode; NodeBuildError when it has no ``step``."""
+    if isinstance(node, TickNode):
+        return node
+    if not callable(getattr(node, "step", None)):
+        raise NodeBuildError(f"build(ctx) returned {type(node).__name__}, which has no step(tick, stamp, inputs)")
+    return StepOnly(node)
 
 
 class NodeBuildError(ValueError):

@@ -46,6 +46,7 @@ import msgspec
 
 from phasmid.shared.schema import topics as T
 from phasmid.shared.schema.keys import Keys
+from phasmid.shared.schema.messages import Message
 from phasmid.shared.schema.topics import Topic
 from phasmid.shared.world import robot as R
 
@@ -266,8 +267,8 @@ def _topics_of(module: ModuleType) -> tuple[tuple[Topic, ...], str]:
     out = []
     for pattern, value in declared.items():
         t = value if isinstance(value, Topic) else T.topic(value)
-        if not isinstance(t.type, type) or not issubclass(t.type, msgspec.Struct):
-            return (), f"TOPICS[{pattern!r}] is not a message type (a msgspec Struct, e.g. a subclass of Stamped)"
+        if not isinstance(t.type, type) or not issubclass(t.type, Message):
+            return (), f"TOPICS[{pattern!r}] is not a message type (a subclass of phasmid.api's Stamped or Message)"
         out.append(T.Topic(pattern, t.type, t.per_tick, t.derived, t.rate, t.resent) if t.pattern != pattern else t)
     return tuple(out), ""
 
