@@ -23,10 +23,11 @@ each the message of tick ``tick - lag`` (None before the run's first ticks); it 
 ``(topic, message)`` pairs, the robot's namespace added by the host. The messages of phasmid's
 own topics are importable from here, as are ``TickNode`` (the optional base class: ``start``,
 ``receive``, ``wants``, ``finish``), ``NodeContext`` (``ctx``) and ``topic`` (a topic that comes on
-some ticks only). This module is the contract: it stays stable; phasmid's internals may change.
+some ticks only) and ``make_context`` (a context for a unit test of a step). This module
+is the contract: it stays stable; phasmid's internals may change.
 """
 
-from phasmid.shared.runtime.node import SEND_NOW, NodeBuildError, NodeContext, TickNode
+from phasmid.shared.runtime.node import SEND_NOW, NodeBuildError, NodeContext, TickNode, make_context
 from phasmid.shared.schema.messages import (
     BehaviourTrace,
     BodyPose,
@@ -75,5 +76,6 @@ __all__ = [
     "SimClock",
     "Stamped",
     "TickNode",
+    "make_context",
     "topic",
 ]

@@ -577,6 +577,14 @@ def build_parser() -> argparse.ArgumentParser:
     cp.set_defaults(func=lambda _cfg, a: __import__("phasmid.cli.compose", fromlist=["main_compose"]).main_compose(
         a.deployment, a.out))
 
+    nw = sub.add_parser("new", help="a working start of your own, outside phasmid's package: a node folder (module, "
+                        "message, parameters, dataflow file, test) or a commented experiment file")
+    nw.add_argument("kind", choices=["node", "experiment"])
+    nw.add_argument("name", help="the node's name (lowercase words joined by '-') or the experiment's")
+    nw.add_argument("--dir", help="where to write it (a node: ./NAME; an experiment: the current folder)")
+    nw.set_defaults(func=lambda _cfg, a: __import__("phasmid.cli.new", fromlist=["main_new"]).main_new(
+        a.kind, a.name, a.dir))
+
     d = with_config(sub.add_parser("demo", help="the main job: run, record and evaluate"))
     d.add_argument("--run-dir")
     d.add_argument("--sweep", action="store_true", help="the foundation demo: stand and sweep the joints")
@@ -620,7 +628,7 @@ def main(argv: list[str] | None = None) -> int:
     # a configuration the user asked for, which must agree with a run this process joins
     a.own_config = bool((hasattr(a, "overrides") and has_own_config(a)) or getattr(a, "lockstep", False)
                         or getattr(a, "world", None))
-    if a.command in ("eval", "sweep", "layout", "compose", "secure", "render", "export"):
+    if a.command in ("eval", "sweep", "layout", "compose", "secure", "render", "export", "new"):
         return a.func(None, a)
     if getattr(a, "secure", None):
         from .security import SecureFolder, as_tls

@@ -159,3 +159,16 @@ def as_tick_node(node: Any) -> TickNode:
 
 class NodeBuildError(ValueError):
     """A node cannot be built from this run's configuration (the message says why)."""
+
+
+def make_context(params: Any = None, *, name: str = "node", config: Config | None = None,
+                 legs: Iterable[int] = range(6)) -> NodeContext:
+    """A context for a node outside any process (a unit test of its step): the run's defaults (or
+    ``config``), these parameters; its log events are kept in ``ctx.status["log"]``."""
+    kept: list[tuple[Any, ...]] = []
+    ctx = NodeContext(name=name, node=name, config=config or Config(), legs=tuple(legs),
+                      log_fn=lambda *a, **k: kept.append((*a, k)), reject_fn=lambda key, r: kept.append(("reject", key, r)),
+                      sections=Sections(), queryable_fn=lambda _key, _handler: None,
+                      wait_alive_fn=lambda _names, _timeout: [], stop_requested=lambda: False, params=params)
+    ctx.status["log"] = kept
+    return ctx

@@ -121,13 +121,17 @@ def _read(path: Path) -> DataflowFile:
         raise DataflowError(f"{path}: cannot read it: {e.strerror or e}") from e
     except tomllib.TOMLDecodeError as e:
         raise DataflowError(f"{path}: not TOML: {e}") from e
+    nodes = raw.pop("nodes", {}) if isinstance(raw.get("nodes"), dict) else {}
     try:
-        return msgspec.convert(raw, DataflowFile)
+        f = msgspec.convert(raw, DataflowFile)
     except msgspec.ValidationError as e:
-        where = str(e).rsplit(" - at ", 1)
-        node = re.match(r"\$\.nodes\.([^.\[]+)", where[1]) if len(where) == 2 else None
-        who = f"node {node.group(1)}: " if node else ""
-        raise DataflowError(f"{path}: {who}{e}") from e
+        raise DataflowError(f"{path}: {e}") from e
+    for name, table in nodes.items():  # one by one, so that an error names its node
+        try:
+            f.nodes[name] = msgspec.convert(table, NodeSpec)
+        except msgspec.ValidationError as e:
+            raise DataflowError(f"{path}: node {name}: {e}") from e
+    return f
 
 
 def load(source: str | Path | None = None) -> DataflowSpec:
@@ -564,6 +568,7 @@ class Dataflow:
         problems = list(self.problems)
         if problems:
             return problems  # the rest would only repeat what a missing module hides
+        problems += self._replacements()
         for n in self.nodes:
             where = n.file or self.spec.name
             for c in n.consumes:
@@ -573,17 +578,21 @@ class Dataflow:
                     problems.append(f"{where}: node {n.name}: input {c.topic} is a topic no module declares "
                                     "(add it to the TOPICS of the node that publishes it)")
                 elif c.lag is not None and not c.paced and not self._produced(c.topic, n.name):
-                    removed = [r for r in self.spec.removed if r not in self._by_name]
-                    hint = f" (removed: {', '.join(removed)})" if removed else ""
-                    problems.append(f"{where}: node {n.name}: input {c.topic} (lag {c.lag}) is produced by no node"
-                                    f"{hint}")
+                    gone = [r for r in self.spec.removed if not self.has(r) and shipped_dataflow().has(r)
+                            and any(_reads(c.topic, p) for p in shipped_dataflow().node(r).publishes)]
+                    problems.append(f"{self.spec.name}: node {gone[0]}: removed, but {n.name} waits for its {c.topic}"
+                                    if gone else f"{where}: node {n.name}: input {c.topic} (lag {c.lag}) is produced "
+                                    "by no node")
             for p in n.publishes:
                 if self.topic_for(p) is None:
                     problems.append(f"{where}: node {n.name}: output {p} has no message type: declare it in its "
                                     f"module's TOPICS (TOPICS = {{\"{p}\": MyMessage}})")
+            for t in n.topics:
+                if t.pattern not in n.publishes and not t.derived:
+                    problems.append(f"{where}: node {n.name}: its module brings topic {t.pattern} (TOPICS), which its "
+                                    f"outputs do not list: a node publishes only what its dataflow entry declares")
             if n.per_leg and any(not (p.startswith("legs/*/")) for p in n.publishes):
                 problems.append(f"{where}: node {n.name}: a per-leg node (PER_LEG) publishes per-leg topics only")
-        problems += self._replacements()
         if not any(n.clock for n in self.nodes):
             problems.append(f"{self.spec.name}: no node owns the clock (the sim's module sets CLOCK)")
         if cycle := self._zero_lag_cycle():

@@ -112,12 +112,15 @@ def check(d: Deployment) -> list[str]:
     seen: dict[str, str] = {}
     df = dataflow.active()
     names = {n.name for n in df.nodes}
+    removed = set(df.spec.removed)  # the run's dataflow took them out: a deployment may still name them
     for proc, nodes in d.processes.items():
         if not nodes:
             problems.append(f"process {proc} hosts no node")
         if proc in names and nodes != [proc]:
             problems.append(f"process {proc} has a node's name but hosts {', '.join(nodes)}")
         for n in nodes:
+            if n in removed:
+                continue
             if n not in names:
                 problems.append(f"process {proc}: no node {n!r} (known: {', '.join(sorted(names))})")
             elif n in seen:
@@ -129,7 +132,7 @@ def check(d: Deployment) -> list[str]:
     everywhere: dict[str, str] = {}
     for role_name, r in d.roles.items():
         for proc in r.processes:
-            if proc not in d.processes and proc not in names:
+            if proc not in d.processes and proc not in names and proc not in removed:
                 problems.append(f"role {role_name}: no process or node {proc!r}")
             if proc in everywhere:
                 problems.append(f"process {proc} is in two roles ({everywhere[proc]}, {role_name})")
@@ -148,8 +151,9 @@ def role(deployment: Deployment, name: str) -> Role:
 
 
 def role_nodes(deployment: Deployment, r: Role) -> list[str]:
-    """The nodes a role's processes host."""
-    return [n for proc in r.processes for n in deployment.processes.get(proc, [proc])]
+    """The nodes a role's processes host (those the run's dataflow has)."""
+    df = dataflow.active()
+    return [n for proc in r.processes for n in deployment.processes.get(proc, [proc]) if df.has(n)]
 
 
 def processes(deployment: Deployment, nodes: list[str], split_legs: bool = False) -> list[Process]:

@@ -148,6 +148,9 @@ def load_experiment(name: str, variant: str | None = None) -> Experiment:
         exp = msgspec.convert(tree, Experiment)
     except msgspec.ValidationError as e:
         raise ExperimentError(f"experiment {path}: {e}") from e
+    world = Path(exp.world)
+    if exp.world.endswith(".toml") and not world.is_absolute() and (path.parent / world).is_file():
+        exp = msgspec.structs.replace(exp, world=str((path.parent / world).resolve()))  # a world beside its experiment
     try:  # its own objects and generators; the world file's join them in the sim, which checks the whole
         check_names(World(objects=exp.objects, stairs=exp.stairs, rough=exp.rough), f"experiment {path}")
     except WorldError as e:
