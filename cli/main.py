@@ -17,7 +17,7 @@ import zenoh
 
 from phasmid.shared.model.patterns import PATTERN_NAMES
 from phasmid.shared.recording.segments import SegmentError, base_path, group, resolve, segment_pattern
-from phasmid.shared.runtime.process_args import add_config_arguments, config_from_args, has_own_config
+from phasmid.shared.runtime.process_args import add_config_arguments, add_dataflow_argument, config_from_args, has_own_config
 from phasmid.shared.schema import dataflow
 from phasmid.shared.schema import messages as m
 from phasmid.shared.schema.keys import Keys
@@ -249,7 +249,8 @@ def cmd_replay(cfg: Config, a: argparse.Namespace) -> int:
             print("phasmid replay --check: name the layer to check with --service (e.g. legs-motor)", file=sys.stderr)
             return 2
         run_dir = Path(a.run_dir) if a.run_dir else Path(tempfile.mkdtemp(prefix="phasmid-check-"))
-        return main_check(files, a.service, run_dir, shlex.split(a.service_args))
+        return main_check(files, a.service, run_dir, shlex.split(a.service_args),
+                          str(Path(a.dataflow).resolve()) if a.dataflow else None)
     keyexpr = full_key(Keys(cfg.bus.robot), a.topics) if a.topics else None
     # a bus of its own unless one was named (--router, $PHASMID_ROUTER, --set bus.connect=...)
     named = bool(a.router or os.environ.get("PHASMID_ROUTER") or _sets_bus(a))
@@ -285,9 +286,15 @@ def cmd_sweep(cfg: Config | None, a: argparse.Namespace) -> int:
     from .sweep import SWEEP_DEPLOYMENT, cases, split_list, sweep
 
     places = [p.strip() for p in (a.places or "").split(";") if p.strip()]
+    run_args = shlex.split(a.run_args)
+    if a.dataflow:  # every run of the sweep with it, checked once here first
+        if (why := _check_dataflow_file(a.dataflow)) is not None:
+            print(f"phasmid sweep: {why}", file=sys.stderr)
+            return 2
+        run_args += ["--dataflow", str(Path(a.dataflow).resolve())]
     try:
         todo = cases(a.experiment, split_list(a.variants), split_list(a.patterns), split_list(a.seeds), a.sweep_sets,
-                     places, shlex.split(a.run_args), split_list(a.speeds), a.deployment or SWEEP_DEPLOYMENT)
+                     places, run_args, split_list(a.speeds), a.deployment or SWEEP_DEPLOYMENT)
     except ValueError as e:
         print(f"phasmid sweep: {e}", file=sys.stderr)
         return 2
@@ -533,6 +540,7 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--out", help="sweep folder (default runs/sweep-<experiment>-<time>); the same folder resumes")
     sw.add_argument("--deployment", metavar="NAME|FILE", help="how each run packs its nodes into processes "
                     "(default packed; layers: one process per layer)")
+    add_dataflow_argument(sw)
     sw.set_defaults(func=cmd_sweep)
 
     ev = sub.add_parser("eval", help="metrics.json and report.html from a recording (two: a comparison)")
@@ -574,8 +582,8 @@ def build_parser() -> argparse.ArgumentParser:
     cp = sub.add_parser("compose", help="a Docker Compose file for a deployment (compose.yaml is the default's)")
     add_deployment_argument(cp)
     cp.add_argument("--out", help="write it here instead of printing it")
-    cp.set_defaults(func=lambda _cfg, a: __import__("phasmid.cli.compose", fromlist=["main_compose"]).main_compose(
-        a.deployment, a.out))
+    add_dataflow_argument(cp)
+    cp.set_defaults(func=cmd_compose)
 
     nw = sub.add_parser("new", help="a working start of your own, outside phasmid's package: a node folder (module, "
                         "message, parameters, dataflow file, test) or a commented experiment file")
@@ -594,27 +602,17 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def cmd_view(cfg: Config, a: argparse.Namespace) -> int:
-    """``phasmid view``: the live view beside a running system (it joins the run it serves)."""
-    import os
+    """``phasmid view``: the live view beside a running system, the view node in this process (it
+    joins the run the bus serves)."""
+    from phasmid.shared.runtime.host import host_main
 
-    from phasmid.services.view.__main__ import missing_sdk
-    from phasmid.services.view.__main__ import run as run_view
-    from phasmid.shared.settings.run_config import FETCH_OPTIONAL_WITHIN
-
-    if why := missing_sdk():
-        print(f"phasmid view: {why}", file=sys.stderr)
-        return 2
-    from phasmid.shared.runtime.service import Service
-
-    try:
-        cfg = join(cfg, fetch(cfg.bus, FETCH_OPTIONAL_WITHIN), explicit=a.own_config, who="phasmid view")
-    except ConfigMismatch as e:
-        print(e, file=sys.stderr)
-        return 2
     print(f"layout for Foxglove: {LAYOUT_FILE} (phasmid layout --robot {cfg.bus.robot} writes one for this robot)",
           flush=True)
-    with Service(f"view-{os.getpid()}", cfg) as svc:  # its own name beside `phasmid up --view`'s "view"
-        return run_view(svc, a.host, a.port)
+    argv = ["--nodes", "view", "--name", f"view-{os.getpid()}", "--host", a.host, "--port", str(a.port),
+            "--bus-json", msgspec.json.encode(cfg.bus).decode()]  # its own name beside `phasmid up --view`'s
+    if a.own_config:  # what this command was told must agree with the run it joins
+        argv += [x for o in a.overrides for x in ("--set", o)] + (["--config", a.config] if a.config else [])
+    return host_main(argv)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -664,6 +662,25 @@ def main(argv: list[str] | None = None) -> int:
         print(f"phasmid {a.command}: {why}", file=sys.stderr)
         return 2
     return a.func(cfg, a)
+
+
+def _check_dataflow_file(path: str | None) -> str | None:
+    """Load, check and use the dataflow of a file (None: phasmid's own) for a command that builds
+    no run configuration; what is wrong with it, or None."""
+    try:
+        spec = dataflow.load(Path(path).resolve()) if path else None
+    except dataflow.DataflowError as e:
+        return str(e)
+    return use_dataflow(spec)
+
+
+def cmd_compose(_cfg: None, a: argparse.Namespace) -> int:
+    from .compose import main_compose
+
+    if (why := _check_dataflow_file(a.dataflow)) is not None:
+        print(f"phasmid compose: {why}", file=sys.stderr)
+        return 2
+    return main_compose(a.deployment, a.out)
 
 
 def use_dataflow(spec: dataflow.DataflowSpec | None) -> str | None:

@@ -71,7 +71,7 @@ def read_walk(recording: str | Path | list[Path]) -> Walk:
     drive changes, the world and the experiment's name. RenderError when it cannot be read or
     lacks the body."""
     from phasmid.evaluation.reader import Recording, RecordingError
-    from phasmid.services.sim.playback import BodyFrame
+    from phasmid.services.sim import BodyFrame
 
     joints: dict[int, m.JointState] = {}
     poses: dict[int, m.BodyPose] = {}
@@ -206,7 +206,7 @@ def render(cfg: Config, recording: str | Path | list[Path], out: Path, camera: s
            size: tuple[int, int] | None = None, rate: float | None = None, start: float = 0.0,
            duration: float | None = None, progress: Callable[[int, int], None] | None = None) -> Rendered:
     """Film a recording into ``out`` (.mp4 or .gif); the options default to ``cfg.render``."""
-    from phasmid.services.sim.playback import Playback, RenderUnavailable
+    from phasmid.services.sim import Playback, RenderUnavailable
 
     t_begin = time.monotonic()
     r = cfg.render

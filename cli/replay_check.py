@@ -30,7 +30,7 @@ from phasmid.shared.runtime.bundle import carriers as carriers_of
 from phasmid.shared.runtime.bus import open_session
 from phasmid.shared.schema import dataflow
 from phasmid.shared.schema.keys import Keys
-from phasmid.shared.settings.config import ConfigError, config_from_json
+from phasmid.shared.settings.config import ConfigError, build_config, config_from_json
 from phasmid.shared.settings.deployment import Process
 from phasmid.shared.settings.run_config import config_digest
 
@@ -170,18 +170,10 @@ def _status(session: zenoh.Session, key: str, within: float) -> dict[str, Any]:
 
 
 def check(files: list[Path], service: str, run_dir: Path, service_args: list[str] | None = None,
-          out: Callable[[str], None] = print) -> Difference | None:
-    """Run the check; the first difference, or None when every output is the recorded one."""
-    df = dataflow.active()
-    layers = [n.name for n in df.nodes if not n.clock and not n.own_loop]
-    nodes = [n.strip() for n in service.split(",") if n.strip()]
-    try:
-        bad = [n for n in nodes if df.parse_instance(n)[0].name not in layers]
-    except KeyError:
-        bad = nodes
-    if not nodes or bad:
-        raise CheckError(f"--service must name layers between the sim and the recorder (several, comma-separated: "
-                         f"one process hosting them), of {', '.join(layers)}; got {service!r}")
+          out: Callable[[str], None] = print, dataflow_file: str | None = None) -> Difference | None:
+    """Run the check; the first difference, or None when every output is the recorded one.
+    ``dataflow_file``: the layer comes from this dataflow instead of the recording's (a node of
+    your own, fed the inputs a recorded run gave the one it replaces)."""
     rec = read_run(files)
     try:
         cfg = config_from_json(rec.config_json)
@@ -192,6 +184,24 @@ def check(files: list[Path], service: str, run_dir: Path, service_args: list[str
     if rec.digest and config_digest(cfg) != rec.digest:
         raise CheckError(f"the recorded configuration gives digest {config_digest(cfg)} here, the recording says "
                          f"{rec.digest} (recorded with phasmid {rec.version or '?'})")
+    if dataflow_file:
+        try:
+            cfg = build_config(base=msgspec.to_builtins(cfg), overrides=["dataflow=" + json.dumps(dataflow_file)])
+        except ConfigError as e:
+            raise CheckError(str(e)) from e
+    df = dataflow.from_spec(cfg.dataflow)
+    if problems := df.check():
+        raise CheckError(problems[0])
+    dataflow.use(df)
+    layers = [n.name for n in df.nodes if not n.clock and not n.own_loop]
+    nodes = [n.strip() for n in service.split(",") if n.strip()]
+    try:
+        bad = [n for n in nodes if df.parse_instance(n)[0].name not in layers]
+    except KeyError:
+        bad = nodes
+    if not nodes or bad:
+        raise CheckError(f"--service must name layers between the sim and the recorder (several, comma-separated: "
+                         f"one process hosting them), of {', '.join(layers)}; got {service!r}")
     cfg = own_bus(cfg)
     name = nodes[0] if len(nodes) == 1 else "checked"
     spec = spec_of(Process(name, tuple(nodes)))
@@ -270,10 +280,12 @@ def _feed_and_compare(session: zenoh.Session, flow: dict[str, Any], by_key: dict
     return None
 
 
-def main_check(files: list[Path], service: str, run_dir: Path, service_args: list[str]) -> int:
+def main_check(files: list[Path], service: str, run_dir: Path, service_args: list[str],
+               dataflow_file: str | None = None) -> int:
     """``phasmid replay --check``: exit 0 identical, 1 a difference (named), 2 not checkable."""
     try:
-        diff = check(files, service, run_dir, service_args, out=lambda s: print(s, file=sys.stderr, flush=True))
+        diff = check(files, service, run_dir, service_args, out=lambda s: print(s, file=sys.stderr, flush=True),
+                     dataflow_file=dataflow_file)
     except CheckError as e:
         print(f"phasmid replay --check: {e}", file=sys.stderr)
         return 2

@@ -119,7 +119,7 @@ def print_metrics(metrics: dict[str, Any], rows: list[dict[str, Any]], ok: bool)
 
 def unstable_without(lost: tuple[int, ...]) -> str:
     """Why the legs left after losing ``lost`` cannot stand (statically), or "" when they can."""
-    from phasmid.services.legs.local.stability import STABLE_MARGIN, standing_margin_without
+    from phasmid.shared.world.statics import STABLE_MARGIN, standing_margin_without
 
     margin = standing_margin_without(set(lost))
     if margin >= STABLE_MARGIN:

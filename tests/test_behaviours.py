@@ -14,7 +14,6 @@ from phasmid.services.legs.local.cruse import CruseRules, across_senders, liftin
 from phasmid.services.legs.local.leg import LegBehaviours, LegSense, stroke_of, u_of
 from phasmid.services.legs.local.pattern_behaviours import CruseLegBehaviour, LegContext
 from phasmid.services.legs.local.posture import gap_centre
-from phasmid.services.legs.local.stability import centre_of_mass, convex_hull, standing_feet, support_margin
 from phasmid.services.patterns.coordinator import Coordinator
 from phasmid.services.patterns.cpg import CpgTripod
 from phasmid.services.patterns.odometry import LegOdometry
@@ -25,6 +24,7 @@ from phasmid.shared.model.stroke_rate import approach as approach_one
 from phasmid.shared.schema import messages as m
 from phasmid.shared.settings.config import ControlConfig, GaitConfig, PatternsConfig
 from phasmid.shared.world import robot as R
+from phasmid.shared.world.statics import centre_of_mass, convex_hull, standing_feet, support_margin
 
 DT = 0.01
 GAIT = GaitConfig()

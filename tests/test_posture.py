@@ -14,15 +14,15 @@ from phasmid.services.legs.local.body_posture import LIFT_M, PostureBehaviours
 from phasmid.services.legs.local.kinematics import feet_in_body_frame
 from phasmid.services.legs.local.layer import LocalLayer
 from phasmid.services.legs.local.params import PostureParams as PostureConfig
-from phasmid.services.legs.local.stability import (
+from phasmid.shared.schema import messages as m
+from phasmid.shared.settings.config import Config, GaitConfig
+from phasmid.shared.world import robot as R
+from phasmid.shared.world.statics import (
     STABLE_MARGIN,
     centre_of_mass_of,
     standing_margin_without,
     static_shares,
 )
-from phasmid.shared.schema import messages as m
-from phasmid.shared.settings.config import Config, GaitConfig
-from phasmid.shared.world import robot as R
 
 DT = 0.01
 STANDING = [list(R.STANDING_POSE)] * R.LEG_COUNT

@@ -325,7 +325,7 @@ class PatternsConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     # waiting to lift (pattern_behaviours.CruseLegBehaviour.stance_speed says why).
     cruse_wait_for_legs: bool = False
     # Not a Cruse rule: a lift-off waits while the other standing feet would leave the centre of
-    # mass less than this (m) inside their polygon (services/legs/local/stability.py); None: off.
+    # mass less than this (m) inside their polygon (shared/world/statics.py); None: off.
     cruse_stability_margin: float | None = -0.01
     # ...counting only the stance feet that have not been in the air for posture.ground_after
     # (the search before a missed step included). Off: the 14 cm box passed on 5 of seeds 0-5

@@ -151,9 +151,15 @@ def role(deployment: Deployment, name: str) -> Role:
 
 
 def role_nodes(deployment: Deployment, r: Role) -> list[str]:
-    """The nodes a role's processes host (those the run's dataflow has)."""
+    """The nodes a role's processes host (those the run's dataflow has). The role that runs the router
+    also takes the nodes no role names that start with every robot (a user's new node): they run
+    on the host that owns the run unless the deployment places them."""
     df = dataflow.active()
-    return [n for proc in r.processes for n in deployment.processes.get(proc, [proc]) if df.has(n)]
+    own = [n for proc in r.processes for n in deployment.processes.get(proc, [proc]) if df.has(n)]
+    if r.router:
+        placed = {n for x in deployment.roles.values() for proc in x.processes for n in deployment.processes.get(proc, [proc])}
+        own += [n.name for n in df.nodes if n.start == "always" and n.name not in placed and n.name not in own]
+    return own
 
 
 def processes(deployment: Deployment, nodes: list[str], split_legs: bool = False) -> list[Process]:

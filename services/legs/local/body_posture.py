@@ -41,11 +41,11 @@ import numpy as np
 from phasmid.shared.model.behaviour import Behaviour
 from phasmid.shared.schema import messages as m
 from phasmid.shared.world import robot as R
+from phasmid.shared.world.statics import centre_of_mass_xy, static_shares
 
 from .footing import Footing
 from .kinematics import feet_in_body_frame, levelled
 from .params import PostureParams
-from .stability import centre_of_mass_xy, static_shares
 
 NAMES = ("body_height", "levelling", "load")
 LIFT_M = R.LIFT_UNIT_M  # m of foot height per lift unit

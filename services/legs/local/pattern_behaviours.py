@@ -21,10 +21,10 @@ from phasmid.shared.model.behaviour import Behaviour
 from phasmid.shared.model.patterns import PATTERN_NAMES
 from phasmid.shared.schema.messages import LegMotivation
 from phasmid.shared.settings.config import GaitConfig, PatternsConfig
+from phasmid.shared.world.statics import centre_of_mass, standing_feet, support_margin
 
 from .cruse import CruseRules, Neighbours, lifting_first, ready_to_lift
 from .leg import LegBehaviours
-from .stability import centre_of_mass, standing_feet, support_margin
 
 NO_PEP = -1.0  # what a pattern without a PEP of its own publishes
 

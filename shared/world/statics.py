@@ -140,8 +140,6 @@ STABLE_MARGIN = 0.03
 def standing_margin_without(lost: set[int] | frozenset[int]) -> float:
     """How far (m) the body's centre of mass stands inside the support polygon of the standing
     pose's feet, all legs but ``lost`` down (> 0: statically stable at rest)."""
-    from .kinematics import feet_in_body_frame
-
-    feet = feet_in_body_frame([list(R.STANDING_POSE)] * R.LEG_COUNT)
+    feet = R.feet_in_body_frame([list(R.STANDING_POSE)] * R.LEG_COUNT)
     kept = [(float(feet[i, 0]), float(feet[i, 1])) for i in range(R.LEG_COUNT) if i not in lost]
     return support_margin(kept, (R.BASE_COM[0], R.BASE_COM[1]))
