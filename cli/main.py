@@ -57,6 +57,16 @@ def _new_run_dir(base: str | None, runs: Path = Path("runs")) -> Path:
             n += 1
 
 
+def _run_dir(run_dir: str | None, out: str | None) -> Path:
+    """A run's folder (logs, metrics.json): ``--run-dir``; else, with ``--out DIR/NAME.mcap``, the
+    folder DIR/NAME beside the recording, so a run's results stay together; else runs/<time>."""
+    if run_dir or not out:
+        return _new_run_dir(run_dir)
+    folder = base_path(Path(out)).with_suffix("")
+    folder.mkdir(parents=True, exist_ok=True)
+    return folder
+
+
 def _install_stop() -> threading.Event:
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
@@ -87,7 +97,7 @@ def cmd_up(cfg: Config, a: argparse.Namespace) -> int:
         names.remove("recorder")
     if a.view and "view" not in names:
         names.append("view")
-    run_dir = _new_run_dir(a.run_dir)
+    run_dir = _run_dir(a.run_dir, a.out)
     out = a.out or str(run_dir / "run.mcap")  # then run.001.mcap, …: a restarted recorder writes the next
     try:
         service_specs = specs(names, out, view_port=a.view_port, deployment=deployment, split_legs=a.split_legs)
@@ -274,7 +284,7 @@ def cmd_run(cfg: Config, a: argparse.Namespace) -> int:
         print("phasmid run: name an experiment (phasmid run --list shows them)", file=sys.stderr)
         return 2
     return run_experiment(cfg, a.experiment, variant=a.variant, pattern=a.pattern, seed=a.seed, out=a.out,
-                          run_dir=_new_run_dir(a.run_dir), disable_legs=a.disable_leg or (), duration=a.duration,
+                          run_dir=_run_dir(a.run_dir, a.out), disable_legs=a.disable_leg or (), duration=a.duration,
                           speed=a.speed, random_start=a.random_start, split_legs=a.split_legs, place=a.place,
                           services=_names(a.services) if a.services else None, listen=a.listen,
                           deployment=a.deployment)
@@ -309,16 +319,15 @@ def cmd_eval(cfg: Config, a: argparse.Namespace) -> int:
     from .evaluate import evaluate_recordings
 
     recordings = group(a.recordings)  # segment files of one base are one recording
-    if len(recordings) > 2:
-        print("phasmid eval: one recording, or two to compare", file=sys.stderr)
-        return 2
     first = recordings[0][0]
+    base = base_path(first) if len(recordings[0]) > 1 else first
     if a.out:
         out = Path(a.out)
     elif first.is_dir():
         out = first / "eval"
+    elif (base.parent / base.stem / "metrics.json").is_file():  # phasmid run --out X.mcap: its folder X beside it
+        out = base.parent / base.stem / "eval"
     else:
-        base = base_path(first) if len(recordings[0]) > 1 else first
         out = base.parent / (base.stem + "_eval")
     film = _render_config(a, "eval") if a.video else None
     if a.video and film is None:
@@ -507,8 +516,9 @@ def build_parser() -> argparse.ArgumentParser:
     rn.add_argument("--variant", help="a variant of the experiment")
     rn.add_argument("--pattern", choices=PATTERN_NAMES)
     rn.add_argument("--seed", type=int)
-    rn.add_argument("--out", help="the recording X.mcap (default <run-dir>/run.mcap)")
-    rn.add_argument("--run-dir", help="folder for logs, recording and metrics.json")
+    rn.add_argument("--out", help="the recording X.mcap (default <run-dir>/run.mcap); the run's logs and metrics.json "
+                    "go to the folder X beside it unless --run-dir says otherwise")
+    rn.add_argument("--run-dir", help="folder for logs, recording and metrics.json (default runs/<time>)")
     rn.add_argument("--disable-leg", type=R.leg_list, metavar="LEGS", help="hold these legs lifted: 2, or 0,5 (any set "
                     "that leaves a statically stable stance)")
     rn.add_argument("--duration", type=float, help="override the experiment's duration (s)")
@@ -543,10 +553,13 @@ def build_parser() -> argparse.ArgumentParser:
     add_dataflow_argument(sw)
     sw.set_defaults(func=cmd_sweep)
 
-    ev = sub.add_parser("eval", help="metrics.json and report.html from a recording (two: a comparison)")
+    ev = sub.add_parser("eval", help="metrics.json and report.html from a recording; two or more: side by side in "
+                        "compare.html (criteria and metrics with their differences, trajectories, gaits)")
     ev.add_argument("recordings", nargs="+", metavar="RECORDING",
-                    help="a file (its restart segments X.001.mcap, … follow), a run folder or segment files: one recording")
-    ev.add_argument("--out", help="folder for the report (default: <folder>/eval, or next to the file, <name>_eval)")
+                    help="a file (its restart segments X.001.mcap, … follow), a run folder or segment files; several "
+                    "recordings: a comparison")
+    ev.add_argument("--out", help="folder for the report (default: <folder>/eval; for X.mcap, X/eval when phasmid run "
+                    "left its folder X beside it, else X_eval)")
     ev.add_argument("--leg", type=int, default=0, choices=range(6), help="the leg of the joint and spike plots")
     ev.add_argument("--video", action="store_true", help="also film the walk (phasmid render) into walk.mp4 beside "
                     "the report, which shows it")

@@ -120,6 +120,7 @@ def evaluate(path: str | Path | list[Path], leg: int = 0, workdir: Path | None =
         hl = hb.build(rec)
         meta = rec.metadata().get("run", {})
         info = {k: meta[k] for k in ("git_revision", "command_line", "seed", "started", "host") if k in meta}
+        info["dataflow"] = _dataflow_name(meta.get("config", ""))
     criteria: list[dict[str, Any]] = []
     passed = None
     if data.criteria:
@@ -127,6 +128,15 @@ def evaluate(path: str | Path | list[Path], leg: int = 0, workdir: Path | None =
         passed, criteria = judge(metrics, bounds)
     metrics["real_time_factor"] = hl.get("real_time_factor", 0.0)
     return Evaluation(path, metrics, criteria, passed, hl, data, notes, info)
+
+
+def _dataflow_name(config_json: str) -> str:
+    """The dataflow a run was recorded with: "phasmid", or the user's file."""
+    try:
+        spec = json.loads(config_json).get("dataflow") if config_json else None
+    except (ValueError, AttributeError):
+        return "unknown"
+    return spec.get("name", "unknown") if isinstance(spec, dict) else "phasmid"
 
 
 # --- HTML -----------------------------------------------------------------------------------
@@ -235,38 +245,76 @@ def report_html(ev: Evaluation) -> str:
     return _page(f"phasmid report: {name}", "".join(parts))
 
 
-def compare_html(a: Evaluation, b: Evaluation) -> str:
-    """Two runs side by side: metrics with differences, overlaid trajectories, phases."""
-    na, nb = a.data.experiment or a.path.stem, b.data.experiment or b.path.stem
-    if na == nb:
-        na, nb = f"A: {a.path.name}", f"B: {b.path.name}"
-    keys = sorted(set(a.metrics) | set(b.metrics))
+def labels(evs: list[Evaluation]) -> list[str]:
+    """A name per run for a comparison: its experiment, or its letter and file where they share one."""
+    names = [ev.data.experiment or ev.path.stem for ev in evs]
+    if len(set(names)) < len(names):
+        names = [f"{run_letter(k)}: {_run_name(ev)}" for k, ev in enumerate(evs)]
+    return names
+
+
+def _run_name(ev: Evaluation) -> str:
+    """A recording's name for people: its run folder for ``run.mcap`` files, else the file's."""
+    return ev.path.parent.name if ev.path.stem == "run" else ev.path.name
+
+
+def compare_html(evs: list[Evaluation]) -> str:
+    """Two runs or more side by side: the criteria and metrics with their differences from the
+    first, the trajectories overlaid, the legs' phases and coordination, the footfalls beside each other."""
+    names = labels(evs)
+    first = names[0]
+    head = ["", *names]
+    info = [["recording", *(html.escape(str(ev.path)) for ev in evs)],
+            ["dataflow", *(html.escape(ev.info.get("dataflow", "phasmid")) for ev in evs)],
+            ["verdict", *("-" if ev.passed is None else ("PASS" if ev.passed else "FAIL") for ev in evs)]]
+    body = ["<h2>Runs</h2>", _table(info, head)]
+    criteria = list(dict.fromkeys(c["metric"] for ev in evs for c in ev.criteria))
+    if criteria:
+        by_run = [{c["metric"]: c for c in ev.criteria} for ev in evs]
+        rows = []
+        for k in criteria:
+            cells = []
+            for run in by_run:
+                c = run.get(k)
+                cells.append("-" if c is None else f"{_fmt(c['value'])} ({'pass' if c['pass'] else 'FAIL'})")
+            bound = next(run[k]["bound"] for run in by_run if k in run)
+            rows.append([k, bound, *cells])
+        body += ["<h2>Criteria</h2>", _table(rows, ["metric", "bound", *names])]
+    keys = sorted(set().union(*(ev.metrics for ev in evs)))
     rows = []
     for k in keys:
-        va, vb = a.metrics.get(k), b.metrics.get(k)
-        diff = vb - va if isinstance(va, int | float) and isinstance(vb, int | float) else ""
-        rows.append([k, va if va is not None else "-", vb if vb is not None else "-", diff])
-    body = [_table(rows, ["metric", na, nb, "B - A"]),
-            _figure(F.trajectory([(na, a.data), (nb, b.data)]), "Both trajectories, overlaid."),
-            _figure(F.phases([(na, a.metrics), (nb, b.metrics)]), "Phase of each leg relative to leg 0, per run."),
-            _figure(F.coordination_compare([(na, a.metrics), (nb, b.metrics)]),
-                    "Coordination of both runs side by side: legs in stance, duty factor, tripod and tetrapod.")]
-    if len(a.data.series.phase_t) and len(b.data.series.phase_t):
-        body.append('<div style="display:flex;gap:1em">' + "".join(
-            _figure(F.footfall(ev.data), f"Footfall: {html.escape(n)}") for n, ev in ((na, a), (nb, b))) + "</div>")
-    for ev in (a, b):
+        values = [ev.metrics.get(k) for ev in evs]
+        diffs = [v - values[0] if isinstance(v, int | float) and isinstance(values[0], int | float) else ""
+                 for v in values[1:]]
+        rows.append([k, *("-" if v is None else v for v in values), *diffs])
+    body += ["<h2>Metrics</h2>", _table(rows, ["metric", *names, *(f"{n} − {first}" for n in names[1:])])]
+    body += [_figure(F.trajectory(list(zip(names, (ev.data for ev in evs), strict=True))), "The trajectories, overlaid."),
+             _figure(F.phases(list(zip(names, (ev.metrics for ev in evs), strict=True))),
+                     "Phase of each leg relative to leg 0, per run."),
+             _figure(F.coordination_compare(list(zip(names, (ev.metrics for ev in evs), strict=True))),
+                     "Coordination side by side: legs in stance, duty factor, tripod and tetrapod.")]
+    if all(len(ev.data.series.phase_t) for ev in evs):
+        body.append('<div style="display:flex;flex-wrap:wrap;gap:1em">' + "".join(
+            _figure(F.footfall(ev.data), f"Footfall: {html.escape(n)}") for n, ev in zip(names, evs, strict=True))
+            + "</div>")
+    for ev in evs:
         for n in ev.notes:
             body.insert(0, f'<p class="note">{html.escape(ev.path.name)}: {html.escape(n)}</p>')
-    return _page(f"phasmid comparison: {na} vs {nb}", "".join(body))
+    return _page(f"phasmid comparison: {' vs '.join(names)}", "".join(body))
+
+
+def run_letter(k: int) -> str:
+    """The letter of the ``k``-th run of a comparison: A, B, … Z, then R27, R28, …"""
+    return chr(ord("A") + k) if k < 26 else f"R{k + 1}"
 
 
 def report_folder(out: Path, k: int, n: int) -> Path:
-    """Where the ``k``-th of ``n`` evaluated runs has its report: out/, or out/A and out/B."""
-    return out if n == 1 else out / "AB"[k]
+    """Where the ``k``-th of ``n`` evaluated runs has its report: out/, or out/A, out/B, …"""
+    return out if n == 1 else out / run_letter(k)
 
 
 def write(evs: list[Evaluation], out: Path) -> list[Path]:
-    """metrics.json and report.html per run (in out/, or out/A and out/B), compare.html for two."""
+    """metrics.json and report.html per run (in out/, or out/A, out/B, …), compare.html for two or more."""
     out.mkdir(parents=True, exist_ok=True)
     written = []
     for k, ev in enumerate(evs):
@@ -277,7 +325,7 @@ def write(evs: list[Evaluation], out: Path) -> list[Path]:
                                                    indent=2, default=str) + "\n")
         (d / "report.html").write_text(report_html(ev))
         written += [d / "metrics.json", d / "report.html"]
-    if len(evs) == 2:
-        (out / "compare.html").write_text(compare_html(*evs))
+    if len(evs) >= 2:
+        (out / "compare.html").write_text(compare_html(evs))
         written.append(out / "compare.html")
     return written

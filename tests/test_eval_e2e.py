@@ -107,13 +107,16 @@ def test_eval_metrics_equal_those_phasmid_run_printed(runs, name, tmp_path):
     assert [c["pass"] for c in evaluated["criteria"]] == [c["pass"] for c in run["criteria"]]
 
 
-def test_eval_compares_two_runs_side_by_side(runs, tmp_path):
-    r = phasmid_eval(runs["forward"]["recording"], runs["circle"]["recording"], "--out", str(tmp_path))
+def test_eval_compares_two_runs_or_more_side_by_side(runs, tmp_path):
+    names = ("forward", "circle", "zigzag")
+    r = phasmid_eval(*(runs[n]["recording"] for n in names), "--out", str(tmp_path))
     assert r.returncode == 0, r.stderr
     page = (tmp_path / "compare.html").read_text()
-    assert "forward" in page and "circle" in page and "B - A" in page
-    assert page.count("<img") == 5  # trajectories, phases, coordination, and both footfalls side by side
-    assert (tmp_path / "A" / "report.html").exists() and (tmp_path / "B" / "metrics.json").exists()
+    assert all(n in page for n in names) and "circle − forward" in page and "zigzag − forward" in page
+    assert "<h2>Criteria</h2>" in page and "distance" in page and "turns" in page  # each run's criteria, by metric
+    assert page.count("<img") == 6  # trajectories, phases, coordination, and the three footfalls side by side
+    for letter in "ABC":
+        assert (tmp_path / letter / "report.html").exists() and (tmp_path / letter / "metrics.json").exists()
 
 
 @pytest.mark.parametrize("content, message", [(b"", "empty file"), (b"GIF89a definitely not mcap", "not an MCAP file")])
@@ -248,3 +251,16 @@ def test_a_run_told_to_write_walk_mcap_leaves_walk_mcap_and_eval_reads_it(tmp_pa
     r = phasmid_eval(str(out), "--out", str(tmp_path / "eval"))
     assert r.returncode == 0, r.stderr
     assert json.loads((tmp_path / "eval" / "metrics.json").read_text())["recording"] == str(out)
+
+
+def test_a_run_s_results_stay_beside_its_recording(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "phasmid.cli.main", "run", "forward", "--duration", "1", "--deployment",
+                        "packed", "--set", "sim.camera.enabled=false", "--out", "walk.mcap"],
+                       capture_output=True, text=True, timeout=600, cwd=tmp_path)
+    assert (tmp_path / "walk.mcap").is_file(), r.stdout + r.stderr
+    results = tmp_path / "walk"
+    assert (results / "metrics.json").is_file() and (results / "logs" / "sim.log").is_file()
+    assert not (tmp_path / "runs").exists()  # nothing left in the working directory's runs/
+    r = phasmid_eval(str(tmp_path / "walk.mcap"))
+    assert r.returncode == 0, r.stderr
+    assert (results / "eval" / "report.html").is_file()

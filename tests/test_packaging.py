@@ -3,6 +3,7 @@ by hand, with the data files phasmid reads at run time."""
 
 from __future__ import annotations
 
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -21,10 +22,22 @@ def _tree_packages() -> set[str]:
     return out
 
 
+def _copy_of_the_tree(dest: Path) -> Path:
+    """The tracked files (with what is not committed yet), where a build's folders cannot litter the checkout."""
+    listed = subprocess.run(["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"], cwd=ROOT,
+                            capture_output=True, text=True, check=True).stdout
+    for name in filter(None, listed.split("\0")):
+        if (ROOT / name).is_file():
+            (dest / name).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(ROOT / name, dest / name)
+    return dest
+
+
 def test_the_wheel_holds_every_package_of_the_tree_and_its_data_files(tmp_path):
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", str(tmp_path), str(ROOT)],
+    source = _copy_of_the_tree(tmp_path / "source")
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", str(tmp_path / "wheels"), str(source)],
                    check=True, capture_output=True, timeout=600)
-    wheel = next(tmp_path.glob("phasmid-*.whl"))
+    wheel = next((tmp_path / "wheels").glob("phasmid-*.whl"))
     names = set(zipfile.ZipFile(wheel).namelist())
     packaged = {n.rsplit("/", 1)[0].replace("/", ".") for n in names if n.endswith("/__init__.py")}
     tree = _tree_packages()
