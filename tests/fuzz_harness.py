@@ -57,7 +57,7 @@ MEMORY_GROWTH_MB = 150.0  # most a process's proportional set size may grow whil
 def consumed_keys(robot: Keys) -> list[str]:
     """Every key a node of a walking run consumes (per-leg topics for each leg), as suffixes."""
     out: set[str] = set()
-    for n in dataflow.NODES:
+    for n in dataflow.active().nodes:
         for c in n.consumes:
             if c.topic == "**":
                 continue
