@@ -16,7 +16,7 @@ import multiprocessing as mp
 import random
 import time
 
-from phasmid.cli.launcher import free_port
+from phasmid.cli.orchestration.launcher import free_port
 from phasmid.shared.runtime.bus import open_session
 from phasmid.shared.settings.config import BusConfig
 

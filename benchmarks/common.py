@@ -8,8 +8,8 @@ import sys
 import time
 from pathlib import Path
 
-from phasmid.cli.cpu_latency import CpuLatencyHold
-from phasmid.cli.launcher import _die_with_parent, free_port, wait_listening
+from phasmid.cli.orchestration.cpu_latency import CpuLatencyHold
+from phasmid.cli.orchestration.launcher import _die_with_parent, free_port, wait_listening
 from phasmid.shared.settings.config import Config, build_config
 
 
@@ -24,7 +24,7 @@ class Bench:
         self.port = free_port()
         self.overrides = [f"bus.connect={json.dumps([f'tcp/127.0.0.1:{self.port}'])}", *overrides]
         self.procs: list[subprocess.Popen] = []
-        self.start("router", "phasmid.cli.router")
+        self.start("router", "phasmid.cli.orchestration.router")
         if not wait_listening(f"tcp/127.0.0.1:{self.port}", 10):
             raise RuntimeError("router did not start")
 

@@ -224,11 +224,11 @@ def bench_motor_network(seconds: float = 3.0) -> dict:
 
 def bench_wakeup(n: int = 5000) -> dict:
     """What one cross-process hand-over costs: a pipe ping-pong between two processes on
-    different cores, with the launcher's CPU wake-up latency request (cli/cpu_latency.py) held
+    different cores, with the launcher's CPU wake-up latency request (cli/orchestration/cpu_latency.py) held
     and not, side by side."""
     import os
 
-    from phasmid.cli.cpu_latency import CpuLatencyHold
+    from phasmid.cli.orchestration.cpu_latency import CpuLatencyHold
 
     def ping_pong() -> tuple[float, float]:
         r1, w1 = os.pipe()
@@ -514,7 +514,7 @@ def bench_view_cost(tmp: Path, pairs: int = 2) -> dict:
     alternated in one run: real-time factors, their median ratio, the view's CPU per tick."""
     import subprocess
 
-    from phasmid.cli.launcher import free_port
+    from phasmid.cli.orchestration.launcher import free_port
 
     rtf: dict[str, list[float]] = {"alone": [], "watched": []}
     view_ms: list[float] = []
@@ -572,7 +572,7 @@ def bench_realtime(tmp: Path, seconds: float = 300.0, sets: tuple[str, ...] = ()
     import signal
     import subprocess
 
-    from phasmid.cli.launcher import free_port
+    from phasmid.cli.orchestration.launcher import free_port
 
     port = free_port()
     run_dir = tmp / f"realtime{tag}"

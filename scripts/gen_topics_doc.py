@@ -13,7 +13,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from phasmid.cli.topics import render_markdown, with_nodes_table
+from phasmid.cli.commands.topics import render_markdown, with_nodes_table
 
 DOC = Path(__file__).resolve().parent.parent / "docs" / "topics.md"
 ARCHITECTURE = DOC.parent / "architecture.md"

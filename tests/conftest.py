@@ -14,8 +14,8 @@ from pathlib import Path
 
 import pytest
 
-from phasmid.cli.cpu_latency import CpuLatencyHold
-from phasmid.cli.launcher import _die_with_parent, free_port, wait_listening
+from phasmid.cli.orchestration.cpu_latency import CpuLatencyHold
+from phasmid.cli.orchestration.launcher import _die_with_parent, free_port, wait_listening
 from phasmid.shared.runtime.bus import alive_names, open_session
 from phasmid.shared.schema.keys import Keys
 from phasmid.shared.settings.config import Config, build_config
@@ -49,7 +49,7 @@ class Processes:
         return p
 
     def router(self) -> None:
-        self.start("router", "phasmid.cli.router")
+        self.start("router", "phasmid.cli.orchestration.router")
         assert wait_listening(self.endpoint, 10), self.log("router")
 
     def log(self, name: str) -> str:

@@ -36,7 +36,7 @@ import zenoh
 from hypothesis import HealthCheck, Phase, given, seed, settings
 from hypothesis import strategies as st
 
-from phasmid.cli.launcher import free_port, wait_listening
+from phasmid.cli.orchestration.launcher import free_port, wait_listening
 from phasmid.shared.runtime.bus import open_session
 from phasmid.shared.schema import dataflow
 from phasmid.shared.schema.keys import Keys

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from phasmid.cli.sweep import Case, sweep
+from phasmid.cli.commands.sweep import Case, sweep
 
 BOUND_DEG = 15.0
 TERRAIN = [("stairs", None, "cpg"), ("stairs", None, "cruse"), ("step_down", None, "cpg"), ("step_down", None, "cruse"),

@@ -167,7 +167,7 @@ class _Stream:
 
 @pytest.mark.parametrize("tty", [True, False])
 def test_run_progress_shows_simulated_time_speed_and_distance_in_place_on_a_terminal(tty):
-    from phasmid.cli import headless
+    from phasmid.cli.orchestration import headless
     from phasmid.shared.settings.config import Config
 
     session, stream = _FakeSession(), _Stream(tty)
@@ -187,7 +187,7 @@ def test_run_progress_shows_simulated_time_speed_and_distance_in_place_on_a_term
 
 
 def test_eval_read_progress_counts_bytes_and_says_nothing_for_a_quick_file(capsys):
-    from phasmid.cli.evaluate import ReadProgress
+    from phasmid.cli.commands.evaluate import ReadProgress
 
     quick = ReadProgress()
     quick(10, 100)
@@ -200,7 +200,7 @@ def test_eval_read_progress_counts_bytes_and_says_nothing_for_a_quick_file(capsy
 
 
 def test_two_runs_started_in_one_second_get_folders_of_their_own(tmp_path):
-    from phasmid.cli.main import _new_run_dir
+    from phasmid.cli.options import new_run_dir as _new_run_dir
 
     folders = [_new_run_dir(None, tmp_path / "runs") for _ in range(3)]
     assert len(set(folders)) == 3 and all(f.is_dir() for f in folders)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import struct
 from pathlib import Path
 
-from phasmid.cli.cpu_latency import CpuLatencyHold
+from phasmid.cli.orchestration.cpu_latency import CpuLatencyHold
 
 
 def test_hold_writes_the_requested_latency_and_releases(tmp_path: Path) -> None:

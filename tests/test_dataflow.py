@@ -10,7 +10,7 @@ import time
 import pytest
 from conftest import free_port, phasmid_up, stop_up
 
-from phasmid.cli.services import HOST_MODULE, specs, startable
+from phasmid.cli.orchestration.services import HOST_MODULE, specs, startable
 from phasmid.shared.runtime.bus import open_session
 from phasmid.shared.runtime.lockstep import resend_ticks
 from phasmid.shared.schema import dataflow

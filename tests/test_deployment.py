@@ -9,9 +9,9 @@ from pathlib import Path
 import pytest
 import yaml
 
-from phasmid.cli.compose import render, role_processes
+from phasmid.cli.commands.compose import render, role_processes
 from phasmid.cli.main import main
-from phasmid.cli.services import HOST_MODULE, specs
+from phasmid.cli.orchestration.services import HOST_MODULE, specs
 from phasmid.shared.schema import dataflow
 from phasmid.shared.settings.deployment import (
     Deployment,

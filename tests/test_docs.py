@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from phasmid.cli.topics import render_markdown, with_nodes_table
+from phasmid.cli.commands.topics import render_markdown, with_nodes_table
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -21,7 +21,7 @@ from mcap.writer import Writer as McapWriter
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.rosbag2 import Reader
 
-from phasmid.cli.export_ros2 import (
+from phasmid.cli.commands.export_ros2 import (
     JOINT_STATE,
     TF,
     Ros2Messages,

@@ -16,7 +16,7 @@ import pytest
 from bus_client import BusClient
 from conftest import assert_nothing_left, body_x, command_forward, free_port, phasmid_up, pid_of, processes_mentioning, stop_up
 
-from phasmid.cli.launcher import wait_listening
+from phasmid.cli.orchestration.launcher import wait_listening
 from phasmid.shared.schema import messages as m
 from phasmid.shared.settings.config import build_config
 
@@ -133,7 +133,7 @@ def test_a_killed_router_is_restarted_and_the_pose_reaches_an_outside_subscriber
         assert bus.wait_for(lambda: bus.count("sim/pose") > 20, timeout=30)
         assert bus.wait_for(lambda: sum('"pose"' in x for x in cli_lines) > 20, timeout=30)
         router = [p for p in processes_mentioning(f"127.0.0.1:{port}")
-                  if b"phasmid.cli.router" in Path(f"/proc/{p}/cmdline").read_bytes()]
+                  if b"phasmid.cli.orchestration.router" in Path(f"/proc/{p}/cmdline").read_bytes()]
         assert len(router) == 1
         os.kill(router[0], signal.SIGKILL)
         killed = time.monotonic()

@@ -12,7 +12,7 @@ import time
 import pytest
 from conftest import free_port, phasmid_up, processes_mentioning
 
-from phasmid.cli.launcher import Launcher, wait_listening
+from phasmid.cli.orchestration.launcher import Launcher, wait_listening
 from phasmid.shared.settings.config import build_config
 
 pytestmark = pytest.mark.e2e

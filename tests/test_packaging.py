@@ -43,6 +43,6 @@ def test_the_wheel_holds_every_package_of_the_tree_and_its_data_files(tmp_path):
     tree = _tree_packages()
     assert {"phasmid.services.view", "phasmid.api", "phasmid.services.legs.motor"} <= tree
     assert tree - packaged == set(), "packages of the tree missing from the wheel"
-    for data in ("phasmid/services/dataflow.toml", "phasmid/cli/deployments/packed.toml",
+    for data in ("phasmid/services/dataflow.toml", "phasmid/cli/orchestration/deployments/packed.toml",
                  "phasmid/experiments/forward.toml", "phasmid/experiments/worlds/flat.toml"):
         assert data in names, data

@@ -15,7 +15,7 @@ import av
 import numpy as np
 import pytest
 
-from phasmid.cli.render import frame_ticks, overlay_text, parse_size
+from phasmid.cli.commands.render import frame_ticks, overlay_text, parse_size
 from phasmid.shared.schema import messages as m
 from phasmid.shared.settings.config import RenderConfig
 
@@ -134,7 +134,7 @@ def test_eval_video_puts_the_film_beside_the_report_which_shows_it(experiment_ru
 def test_the_filmed_robot_stands_where_the_recording_says(experiment_runs):
     """Each link of the played-back robot is where the recorded joints and pose put it, as the
     URDF's own kinematics (shared/recording/visualization.py) computes it."""
-    from phasmid.cli.render import read_walk
+    from phasmid.cli.commands.render import read_walk
     from phasmid.evaluation.reader import Recording
     from phasmid.services.sim.playback import Playback
     from phasmid.shared.recording.visualization import UrdfModel, link_transforms

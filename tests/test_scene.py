@@ -10,7 +10,7 @@ import msgspec
 import numpy as np
 import pytest
 
-from phasmid.cli.run import experiment_config, resolve_experiment
+from phasmid.cli.commands.run import experiment_config, resolve_experiment
 from phasmid.services.sim.node import WorldRequests, _Pending
 from phasmid.services.sim.scene import Scene
 from phasmid.services.sim.simulation import Simulation

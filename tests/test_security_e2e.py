@@ -16,7 +16,7 @@ import pytest
 from bus_client import BusClient
 from conftest import assert_nothing_left, free_port, phasmid_up, stop_up
 
-from phasmid.cli.security import SecureFolder, access_control, authority, certificate, client_config, init
+from phasmid.cli.orchestration.security import SecureFolder, access_control, authority, certificate, client_config, init
 from phasmid.shared.runtime.bus import zenoh_config
 from phasmid.shared.schema import messages as m
 from phasmid.shared.settings.config import build_config

@@ -1,9 +1,9 @@
 """The launcher's supervision without a bus: which processes count as hung, and when a dead one
-may start again (cli/supervision.py)."""
+may start again (cli/orchestration/supervision.py)."""
 
 from __future__ import annotations
 
-from phasmid.cli.supervision import RestartBudget, Watchdog
+from phasmid.cli.orchestration.supervision import RestartBudget, Watchdog
 from phasmid.shared.schema.keys import Keys
 from phasmid.shared.settings.config import SuperviseConfig
 

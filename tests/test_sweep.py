@@ -9,7 +9,7 @@ import sys
 
 import pytest
 
-from phasmid.cli.sweep import Case, cases, expand_sets, write_results
+from phasmid.cli.commands.sweep import Case, cases, expand_sets, write_results
 
 
 def test_cases_are_every_combination_in_a_fixed_order():

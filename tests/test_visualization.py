@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from foxglove_schemas import descriptor, parse_path, problems, resolves
 
-from phasmid.cli import layout as L
+from phasmid.cli.commands import layout as L
 from phasmid.services.view.bridge import Bridge
 from phasmid.shared.recording import visualization as V
 from phasmid.shared.schema import messages as m

@@ -42,7 +42,7 @@ from phasmid.shared.schema.messages import MAX_TICK
 from phasmid.shared.settings.config import node_params
 from phasmid.shared.world import robot as R
 
-# set by the launcher for a process it restarts: the run may be under way (cli/launcher.py)
+# set by the launcher for a process it restarts: the run may be under way (cli/orchestration/launcher.py)
 RESTARTED_ENV = "PHASMID_RESTARTED"
 RESUME_QUERY_TIMEOUT = 2.0  # s a restarted pacing node waits for the other processes' status
 REALTIME_GRACE = 0.5  # of a control tick: how long a realtime step waits for its other unlagged inputs
@@ -492,7 +492,7 @@ class Host:
             want = tick - i.lag
             if want >= 0 and self.exchange.newest(i.key) < want and not h.source:
                 h.ctx.late_inputs += 1
-            out[i.key] = self.exchange.latest(i.key)
+            out[i.topic] = self.exchange.latest(i.key)
         return out
 
 

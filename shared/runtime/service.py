@@ -110,7 +110,7 @@ class Service:
 
     def __exit__(self, *exc: object) -> None:
         self.stop_event.set()
-        if self.sections.ticks:  # `phasmid run` and the bench collect these (cli/headless.py)
+        if self.sections.ticks:  # `phasmid run` and the bench collect these (cli/orchestration/headless.py)
             self.log("info", "timing", json.dumps({"ticks": self.sections.ticks, "ms_per_tick": self.sections.per_tick_ms()}))
         for d in reversed(self._declared):
             with contextlib.suppress(zenoh.ZError):
@@ -132,7 +132,7 @@ class Service:
         return self.stop_event.is_set()
 
     def beat(self) -> None:
-        """Say the main loop made a pass: a launcher's watchdog (cli/supervision.py) kills and
+        """Say the main loop made a pass: a launcher's watchdog (cli/orchestration/supervision.py) kills and
         restarts a process whose loop stops passing. Call it from the loop only, where every
         pass takes a bounded time (waits woken at least every 0.1 s)."""
         self._beat = time.monotonic()

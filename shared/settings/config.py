@@ -269,7 +269,7 @@ class GaitConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     done_below: Fraction = 0.02
     # Legs held lifted, out of the gait (``phasmid run --disable-leg 2`` or ``--disable-leg 0,5``):
     # their neighbours bridge them. Any set that leaves a statically stable stance (checked when a
-    # run starts: cli/run.py).
+    # run starts: cli/commands/run.py).
     disabled_legs: list[Annotated[int, Meta(ge=0, le=5)]] = msgspec.field(default_factory=list)
 
 
@@ -372,7 +372,7 @@ class RunConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     # are never read as one recording. Not a random source: nothing computed depends on it.
     id: Annotated[str, Meta(max_length=64)] = ""
     # CPU wake-up latency (µs) the launcher requests from the kernel while it runs (PM QoS); 0
-    # keeps idle cores polling: a cross-core hand-over costs ~9x less CPU on this VM (cli/cpu_latency.py).
+    # keeps idle cores polling: a cross-core hand-over costs ~9x less CPU on this VM (cli/orchestration/cpu_latency.py).
     # -1 leaves the host's setting alone.
     cpu_latency_us: int = 0
     # A headless run (`phasmid run`, `phasmid demo`) starts its own router on a free 127.0.0.1
@@ -393,7 +393,7 @@ class RunConfig(Struct, kw_only=True, forbid_unknown_fields=True):
 
 
 class SuperviseConfig(Struct, kw_only=True, forbid_unknown_fields=True):
-    """How a launcher watches its processes (cli/supervision.py), after systemd's WatchdogSec,
+    """How a launcher watches its processes (cli/orchestration/supervision.py), after systemd's WatchdogSec,
     RestartSec and StartLimitBurst: a hung process is named, killed and restarted like a dead one."""
 
     # s a process may go without answering its status query, or without a pass of its main loop
@@ -410,7 +410,7 @@ class SuperviseConfig(Struct, kw_only=True, forbid_unknown_fields=True):
 
 class RenderConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     """``phasmid render``: a recording played back into the sim's scene and filmed offscreen
-    (services/sim/playback.py, cli/render.py)."""
+    (services/sim/playback.py, cli/commands/render.py)."""
 
     width: PositiveInt = 640
     height: PositiveInt = 360

@@ -12,7 +12,7 @@ processes::
     processes = ["sim", "recorder"]
     router = true
 
-The shipped ones are in ``cli/deployments/``: ``layers`` (the default: one process per layer,
+The shipped ones are in ``cli/orchestration/deployments/``: ``layers`` (the default: one process per layer,
 the paper's architecture) and ``packed``. ``--deployment NAME|FILE`` picks one; compose.yaml is
 generated from the default (``phasmid compose``).
 """
@@ -34,7 +34,7 @@ DEFAULT = "layers"
 
 def deployments_dir() -> Path:
     """The folder of the deployments shipped with the package."""
-    return Path(str(importlib.resources.files("phasmid.cli") / "deployments"))
+    return Path(str(importlib.resources.files("phasmid.cli.orchestration") / "deployments"))
 
 
 def shipped() -> list[str]:

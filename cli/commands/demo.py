@@ -8,19 +8,22 @@ it against the experiment's criteria and films it (``phasmid render``). ``--swee
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 from pathlib import Path
+from typing import Any
 
 from phasmid.evaluation.stand import summarise
 from phasmid.shared.recording.segments import display_name
 from phasmid.shared.settings.config import Config
 from phasmid.shared.settings.deployment import DeploymentError, load_deployment
 
+from ..options import add_deployment_argument, command, new_run_dir
+from ..orchestration.headless import RunFailed, run_headless
+from ..orchestration.services import specs
 from .evaluate import VIDEO_NAME, evaluate_recordings
-from .headless import RunFailed, run_headless
 from .run import run_experiment
-from .services import specs
 
 SWEEP_SECONDS = 12.0
 
@@ -56,3 +59,16 @@ def demo(cfg: Config, run_dir: Path, sweep: bool = False, deployment: str | None
     print(f"recording: {path}")
     return ran.exit_code or (0 if summary.ok else 1)
 
+
+def register(sub: Any) -> None:
+    """The ``demo`` command and its options."""
+    d = command(sub, "demo", cmd_demo, "the main job: run, record and evaluate", owns_run=lambda a: True,
+                named_bus_joins=True)
+    d.add_argument("--run-dir")
+    d.add_argument("--sweep", action="store_true", help="the foundation demo: stand and sweep the joints")
+    add_deployment_argument(d)
+
+
+def cmd_demo(cfg: Config, a: argparse.Namespace) -> int:
+    """The demo in a run folder of its own."""
+    return demo(cfg, new_run_dir(a.run_dir), sweep=a.sweep, deployment=a.deployment)

@@ -34,9 +34,9 @@ from phasmid.shared.settings.config import ConfigError, build_config, config_fro
 from phasmid.shared.settings.deployment import Process
 from phasmid.shared.settings.run_config import config_digest
 
-from .headless import own_bus
-from .launcher import Launcher
-from .services import spec as spec_of
+from ..orchestration.headless import own_bus
+from ..orchestration.launcher import Launcher
+from ..orchestration.services import spec as spec_of
 
 OUTPUT_WITHIN = 20.0  # s for the service's outputs of one tick before the check gives up
 STATUS_WITHIN = 10.0  # s for the service's status (its lockstep inputs and outputs)

@@ -5,6 +5,7 @@ Exit code 0 only if every pass criterion of the experiment holds.
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
 import sys
@@ -16,15 +17,18 @@ import msgspec
 from phasmid.evaluation import metrics as M
 from phasmid.evaluation.health import health
 from phasmid.evaluation.reader import Recording
+from phasmid.shared.model.patterns import PATTERN_NAMES
 from phasmid.shared.recording.segments import display_name
 from phasmid.shared.schema import dataflow
 from phasmid.shared.settings.config import Config
 from phasmid.shared.settings.deployment import Deployment, DeploymentError, load_deployment
 from phasmid.shared.settings.experiment import Experiment, ExperimentError, list_experiments, load_experiment, with_speed
+from phasmid.shared.world import robot as R
 
-from .headless import RunFailed, run_headless
-from .launcher import ServiceSpec
-from .services import default_up, specs
+from ..options import add_deployment_argument, command, names, run_dir
+from ..orchestration.headless import RunFailed, run_headless
+from ..orchestration.launcher import ServiceSpec
+from ..orchestration.services import default_up, specs
 
 
 def placed(exp: Experiment, placements: list[str]) -> Experiment:
@@ -186,3 +190,45 @@ def list_command() -> int:
         variants = f" (variants: {', '.join(exp.variants)})" if exp.variants else ""
         print(f"{name:<14} {exp.description}{variants}")
     return 0
+
+
+def register(sub: Any) -> None:
+    """The ``run`` command and its options."""
+    rn = command(sub, "run", cmd_run, "run an experiment headless in lockstep, record, measure, judge",
+                 owns_run=lambda a: True, named_bus_joins=True)
+    rn.add_argument("experiment", nargs="?", help="experiment name (phasmid run --list) or file")
+    rn.add_argument("--list", action="store_true", help="list the experiments")
+    rn.add_argument("--variant", help="a variant of the experiment")
+    rn.add_argument("--pattern", choices=PATTERN_NAMES)
+    rn.add_argument("--seed", type=int)
+    rn.add_argument("--out", help="the recording X.mcap (default <run-dir>/run.mcap); the run's logs and metrics.json "
+                    "go to the folder X beside it unless --run-dir says otherwise")
+    rn.add_argument("--run-dir", help="folder for logs, recording and metrics.json (default runs/<time>)")
+    rn.add_argument("--disable-leg", type=R.leg_list, metavar="LEGS", help="hold these legs lifted: 2, or 0,5 (any set "
+                    "that leaves a statically stable stance)")
+    rn.add_argument("--duration", type=float, help="override the experiment's duration (s)")
+    rn.add_argument("--speed", type=float, help="walking speed of every command, 0.1 to 1 (default: the schedule's)")
+    rn.add_argument("--random-start", action="store_true", help="each foot at a random (seeded) stroke position first")
+    rn.add_argument("--place", action="append", default=[], metavar="NAME=BEARING@RANGE",
+                    help="move an object of the experiment: bearing (deg from the start heading) and range (m)")
+    rn.add_argument("--services", help="the run's processes to start here (sim, recorder and experiment always "
+                    "are); the others join from other hosts: phasmid up --no-router --router ENDPOINT --services …")
+    rn.add_argument("--listen", action="append", metavar="ENDPOINT",
+                    help="the run's own router listens here (default a free 127.0.0.1 port), e.g. tcp/10.0.0.1:7447")
+    rn.add_argument("--split-legs", action="store_true", help="legs-local and legs-motor as one node per leg (six "
+                    "processes each, or six nodes each in the process the deployment packs them into)")
+    add_deployment_argument(rn)
+
+
+def cmd_run(cfg: Config, a: argparse.Namespace) -> int:
+    """``phasmid run``: list the experiments, or run one."""
+    if a.list:
+        return list_command()
+    if not a.experiment:
+        print("phasmid run: name an experiment (phasmid run --list shows them)", file=sys.stderr)
+        return 2
+    return run_experiment(cfg, a.experiment, variant=a.variant, pattern=a.pattern, seed=a.seed, out=a.out,
+                          run_dir=run_dir(a.run_dir, a.out), disable_legs=a.disable_leg or (), duration=a.duration,
+                          speed=a.speed, random_start=a.random_start, split_legs=a.split_legs, place=a.place,
+                          services=names(a.services) if a.services else None, listen=a.listen,
+                          deployment=a.deployment)

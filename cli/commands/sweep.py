@@ -14,19 +14,25 @@ group and the distribution of each metric).
 
 from __future__ import annotations
 
+import argparse
 import csv
 import html
 import itertools
 import json
 import re
+import shlex
 import subprocess
 import sys
 import time
 from dataclasses import dataclass, field
+from datetime import datetime
 from pathlib import Path
 from typing import Any
 
-from .launcher import _die_with_parent
+from phasmid.shared.runtime.process_args import add_dataflow_argument
+
+from ..options import check_dataflow_file, command
+from ..orchestration.launcher import _die_with_parent
 
 # The metrics shown in the table and the summary (all of metrics.json stays in each run folder).
 TABLE_METRICS = ("distance", "lateral_ratio", "heading_change", "legs_in_stance_mean", "duty_factor_mean",
@@ -228,3 +234,46 @@ def sweep(case_list: list[Case], folder: Path, workers: int, scheduler: str | No
     if cluster is not None:
         cluster.close()
     return rows
+
+
+def register(sub: Any) -> None:
+    """The ``sweep`` command and its options."""
+    sw = command(sub, "sweep", cmd_sweep, "many isolated runs of an experiment as tasks on Dask (a results table)",
+                 config=False)
+    sw.add_argument("experiment")
+    sw.add_argument("--variants", help="comma-separated variants ('default': the experiment without one)")
+    sw.add_argument("--patterns", help="comma-separated patterns")
+    sw.add_argument("--seeds", help="comma-separated seeds")
+    sw.add_argument("--speeds", help="comma-separated walking speeds (phasmid run --speed)")
+    sw.add_argument("--set", dest="sweep_sets", action="append", default=[], metavar="KEY=V1,V2",
+                    help="a configuration value to sweep (repeatable: every combination)")
+    sw.add_argument("--places", help="semicolon-separated NAME=BEARING@RANGE placements (phasmid run --place)")
+    sw.add_argument("--run-args", default="", help="more phasmid run arguments for every case, e.g. '--speed 0.5'")
+    sw.add_argument("--workers", type=int, default=1, help="runs at once on the local cluster")
+    sw.add_argument("--scheduler", help="address of an existing Dask scheduler (default: a local cluster)")
+    sw.add_argument("--out", help="sweep folder (default runs/sweep-<experiment>-<time>); the same folder resumes")
+    sw.add_argument("--deployment", metavar="NAME|FILE", help="how each run packs its nodes into processes "
+                    "(default packed; layers: one process per layer)")
+    add_dataflow_argument(sw)
+
+
+def cmd_sweep(_cfg: None, a: argparse.Namespace) -> int:
+    """The cases of the arguments, run; a results table and a summary page."""
+    places = [p.strip() for p in (a.places or "").split(";") if p.strip()]
+    run_args = shlex.split(a.run_args)
+    if a.dataflow:  # every run of the sweep with it, checked once here first
+        if (why := check_dataflow_file(a.dataflow)) is not None:
+            print(f"phasmid sweep: {why}", file=sys.stderr)
+            return 2
+        run_args += ["--dataflow", str(Path(a.dataflow).resolve())]
+    try:
+        todo = cases(a.experiment, split_list(a.variants), split_list(a.patterns), split_list(a.seeds), a.sweep_sets,
+                     places, run_args, split_list(a.speeds), a.deployment or SWEEP_DEPLOYMENT)
+    except ValueError as e:
+        print(f"phasmid sweep: {e}", file=sys.stderr)
+        return 2
+    folder = Path(a.out) if a.out else Path("runs") / f"sweep-{Path(a.experiment).stem}-{datetime.now():%Y%m%d-%H%M%S}"
+    rows = sweep(todo, folder, a.workers, a.scheduler, out=lambda s: print(s, flush=True))
+    passed = sum(r["pass"] for r in rows)
+    print(f"phasmid sweep: {passed}/{len(rows)} runs pass; {folder / 'results.csv'}, {folder / 'summary.html'}")
+    return 0

@@ -16,9 +16,12 @@ from pathlib import Path
 from typing import Any
 
 from phasmid.shared.schema.keys import ROOT
+from phasmid.shared.settings.config import Config
 from phasmid.shared.world import robot as R
 
-SHIPPED = Path(__file__).resolve().parent.parent / "foxglove" / "phasmid-layout.json"
+from ..options import command
+
+SHIPPED = Path(__file__).resolve().parents[2] / "foxglove" / "phasmid-layout.json"
 PLOTTED_LEG = 0  # the leg whose joints, behaviours and spikes the plots show (edit in Foxglove for others)
 
 
@@ -96,3 +99,11 @@ def main_layout(robot: str, out: str | None) -> int:
     else:
         print(text, end="")
     return 0
+
+
+def register(sub: Any) -> None:
+    """The ``layout`` command and its options."""
+    ly = command(sub, "layout", lambda _cfg, a: main_layout(a.robot or Config().bus.robot, a.out),
+                 "the Foxglove layout for a robot (import it in Foxglove)", config=False)
+    ly.add_argument("--robot", default=None, help="robot id (default: the configuration's, lauron)")
+    ly.add_argument("--out", help="write it here instead of printing it")

@@ -14,21 +14,28 @@ own (this process is the router, on a free loopback port or ``--listen``, and sa
 
 from __future__ import annotations
 
+import argparse
+import os
 import sys
 import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import msgspec
 import zenoh
 from mcap.reader import make_reader
 
+from phasmid.shared.recording.segments import SegmentError, resolve
 from phasmid.shared.runtime.bus import open_session
-from phasmid.shared.schema.keys import ROOT
+from phasmid.shared.schema.keys import ROOT, Keys
 from phasmid.shared.schema.topics import topic_for
 from phasmid.shared.settings.config import Config
+
+from ..options import command, sets_bus
+from .bus_tools import full_key
 
 # Longest a replay sleeps in one go: a stop request (Ctrl-C) is seen within this.
 MAX_SLEEP = 0.1
@@ -96,7 +103,7 @@ class BusServesARun(RuntimeError):
 def own_bus_session(cfg: Config, listen: list[str] | None, tries: int = 3) -> tuple[zenoh.Session, list[str]]:
     """A session in router mode listening on ``listen`` or a free loopback port (another pick
     when a port was taken between choosing and binding it), and its endpoints."""
-    from .launcher import free_port
+    from ..orchestration.launcher import free_port
 
     for attempt in range(tries):
         endpoints = listen or [f"tcp/127.0.0.1:{free_port()}"]
@@ -171,3 +178,49 @@ def main_replay(cfg: Config, files: list[Path], rate: float, loop: bool, keyexpr
     except zenoh.ZError as e:
         print(f"phasmid replay: cannot listen on {', '.join(listen or ['a free loopback port'])}: {e}", file=sys.stderr)
         return 1
+
+
+def register(sub: Any) -> None:
+    """The ``replay`` command (and ``replay --check``) and its options."""
+    rp = command(sub, "replay", cmd_replay, "publish a recording on the bus again with its original timing")
+    rp.add_argument("recording", nargs="+", metavar="RECORDING", help="a file, a run folder or its segments")
+    rp.add_argument("--rate", type=float, default=1.0, help="speed factor (2: twice as fast)")
+    rp.add_argument("--loop", action="store_true", help="start again at the end")
+    rp.add_argument("--listen", action="append", metavar="ENDPOINT", help="the endpoint of the replay's own bus "
+                    "(default: a free 127.0.0.1 port, printed); --router instead: replay on that bus (refused when it "
+                    "serves a run)")
+    rp.add_argument("--topics", metavar="KEYEXPR", help="only these keys, e.g. 'sim/**' (relative to phasmid/<robot>/)")
+    rp.add_argument("--check", action="store_true", help="instead: feed one service (--service) its recorded inputs "
+                    "in lockstep and compare its outputs with the recorded ones, byte for byte")
+    rp.add_argument("--service", help="with --check: the layer to check, e.g. legs-motor, legs-local, patterns")
+    rp.add_argument("--service-args", default="", help="with --check: extra arguments the service ran with, "
+                    "e.g. '--disable-leg 2'")
+    rp.add_argument("--run-dir", help="with --check: folder for the service's log (default: a temporary one)")
+
+
+def cmd_replay(cfg: Config, a: argparse.Namespace) -> int:
+    """Replay the recording, or with ``--check`` feed one layer its recorded inputs."""
+    try:
+        files = [p for f in a.recording for p in resolve(f)]
+    except SegmentError as e:
+        print(f"phasmid replay: {e}", file=sys.stderr)
+        return 1
+    if a.check:
+        import shlex
+        import tempfile
+
+        from .replay_check import main_check
+
+        if not a.service:
+            print("phasmid replay --check: name the layer to check with --service (e.g. legs-motor)", file=sys.stderr)
+            return 2
+        run_dir = Path(a.run_dir) if a.run_dir else Path(tempfile.mkdtemp(prefix="phasmid-check-"))
+        return main_check(files, a.service, run_dir, shlex.split(a.service_args),
+                          str(Path(a.dataflow).resolve()) if a.dataflow else None)
+    keyexpr = full_key(Keys(cfg.bus.robot), a.topics) if a.topics else None
+    # a bus of its own unless one was named (--router, $PHASMID_ROUTER, --set bus.connect=...)
+    named = bool(a.router or os.environ.get("PHASMID_ROUTER") or sets_bus(a))
+    if a.listen and named:
+        print("phasmid replay: --listen is for a bus of its own; leave out --router", file=sys.stderr)
+        return 2
+    return main_replay(cfg, files, a.rate, a.loop, keyexpr, own_bus=not named, listen=a.listen)

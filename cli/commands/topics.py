@@ -7,6 +7,7 @@ disagree with what the services and the recorder use.
 
 from __future__ import annotations
 
+import argparse
 import inspect
 import json
 import re
@@ -23,6 +24,9 @@ from phasmid.shared.schema import messages as m
 from phasmid.shared.schema.dataflow import Node
 from phasmid.shared.schema.keys import ROOT
 from phasmid.shared.schema.topics import Topic, all_topics
+from phasmid.shared.settings.config import Config
+
+from ..options import command
 
 
 def full_pattern(topic: Topic, robot: str) -> str:
@@ -287,3 +291,16 @@ def with_nodes_table(doc: str) -> str:
     """``doc`` with its nodes table (between the markers) replaced by the current one."""
     start, end = doc.index(NODES_BEGIN), doc.index(NODES_END) + len(NODES_END)
     return doc[:start] + render_nodes_table() + doc[end:]
+
+
+def register(sub: Any) -> None:
+    """The ``topics`` command and its options."""
+    tp = command(sub, "topics", cmd_topics, "list the topics: key, message type, schema, publisher")
+    tp.add_argument("keyexpr", nargs="?", help="only the topics this key expression matches, e.g. 'sim/*' or "
+                    "phasmid/lauron/sim/pose (relative to phasmid/<robot>/ unless it starts with phasmid/)")
+    tp.add_argument("--schema", action="store_true", help="print the JSON Schemas instead (one object, key -> schema)")
+
+
+def cmd_topics(cfg: Config, a: argparse.Namespace) -> int:
+    """The topic table (or schemas) of the run's dataflow for the configured robot."""
+    return topics_command(a.keyexpr, cfg.bus.robot, a.schema)

@@ -8,11 +8,15 @@ DIR/dataflow.toml`` runs it with no edit. An experiment is one commented file.
 
 from __future__ import annotations
 
+import argparse
 import re
 import sys
 from pathlib import Path
+from typing import Any
 
 from phasmid.shared.schema.dataflow import NAME_PATTERN
+
+from ..options import command
 
 NODE_MODULE = '''"""{title}: how many feet are on the ground, and how long this node has run (from phasmid new node).
 
@@ -203,3 +207,17 @@ def main_new(kind: str, name: str, folder: str | None) -> int:
         print(f"phasmid new: {e}", file=sys.stderr)
         return 2
     return 0
+
+
+def register(sub: Any) -> None:
+    """The ``new`` command and its options."""
+    nw = command(sub, "new", cmd_new, "a working start of your own, outside phasmid's package: a node folder (module, "
+                 "message, parameters, dataflow file, test) or a commented experiment file", config=False)
+    nw.add_argument("kind", choices=["node", "experiment"])
+    nw.add_argument("name", help="the node's name (lowercase words joined by '-') or the experiment's")
+    nw.add_argument("--dir", help="where to write it (a node: ./NAME; an experiment: the current folder)")
+
+
+def cmd_new(_cfg: None, a: argparse.Namespace) -> int:
+    """``phasmid new`` from its parsed arguments."""
+    return main_new(a.kind, a.name, a.dir)

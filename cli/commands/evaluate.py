@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
+import argparse
 import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
+
+from phasmid.shared.recording.segments import base_path, group
+
+from ..options import command, film_config
 
 if TYPE_CHECKING:
     from phasmid.evaluation.report import Evaluation
@@ -120,3 +125,38 @@ def evaluate_recordings(recordings: list[str | Path | list[Path]], out: Path, le
         if ev.passed is not None:
             print(f"{ev.path.name}: {'PASS' if ev.passed else 'FAIL'}")
     return 0
+
+
+def register(sub: Any) -> None:
+    """The ``eval`` command and its options."""
+    ev = command(sub, "eval", cmd_eval, "metrics.json and report.html from a recording; two or more: side by side in "
+                 "compare.html (criteria and metrics with their differences, trajectories, gaits)", config=False)
+    ev.add_argument("recordings", nargs="+", metavar="RECORDING",
+                    help="a file (its restart segments X.001.mcap, … follow), a run folder or segment files; several "
+                    "recordings: a comparison")
+    ev.add_argument("--out", help="folder for the report (default: <folder>/eval; for X.mcap, X/eval when phasmid run "
+                    "left its folder X beside it, else X_eval)")
+    ev.add_argument("--leg", type=int, default=0, choices=range(6), help="the leg of the joint and spike plots")
+    ev.add_argument("--video", action="store_true", help="also film the walk (phasmid render) into walk.mp4 beside "
+                    "the report, which shows it")
+    ev.add_argument("--set", dest="film_settings", action="append", default=[], metavar="render.KEY=VALUE",
+                    help="with --video: a setting of the film, e.g. render.camera=side (repeatable)")
+
+
+def cmd_eval(_cfg: None, a: argparse.Namespace) -> int:
+    """The report of one recording, or the comparison of several, where the run keeps its results."""
+    recordings = group(a.recordings)  # segment files of one base are one recording
+    first = recordings[0][0]
+    base = base_path(first) if len(recordings[0]) > 1 else first
+    if a.out:
+        out = Path(a.out)
+    elif first.is_dir():
+        out = first / "eval"
+    elif (base.parent / base.stem / "metrics.json").is_file():  # phasmid run --out X.mcap: its folder X beside it
+        out = base.parent / base.stem / "eval"
+    else:
+        out = base.parent / (base.stem + "_eval")
+    film = film_config(a, "eval") if a.video else None
+    if a.video and film is None:
+        return 2
+    return evaluate_recordings([r if len(r) > 1 else r[0] for r in recordings], out, leg=a.leg, film=film)

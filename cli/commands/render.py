@@ -9,6 +9,7 @@ recording, testable without a renderer.
 
 from __future__ import annotations
 
+import argparse
 import bisect
 import io
 import sys
@@ -20,9 +21,11 @@ from typing import Any
 
 import numpy as np
 
+from phasmid.shared.recording.segments import base_path
 from phasmid.shared.schema import messages as m
 from phasmid.shared.settings.config import Config
 
+from ..options import command, film_config, one_recording
 from .evaluate import ReadProgress
 
 FORMATS = (".mp4", ".gif", ".png")  # .png: one still, the frame at --start
@@ -284,3 +287,43 @@ def main_render(cfg: Config, recording: str | Path | list[Path], out: Path, **op
     print(f"rendered {done.frames} frames ({done.walked_s:.1f} s of walking) in {done.wall_s:.1f} s", file=sys.stderr)
     print(done.path)
     return 0
+
+
+def register(sub: Any) -> None:
+    """The ``render`` command and its options."""
+    rd = command(sub, "render", cmd_render, "the walk on video: the recorded joints and pose played back into the "
+                 "sim's scene, filmed offscreen (MP4 or GIF)", config=False)
+    rd.add_argument("recordings", nargs="+", metavar="RECORDING", help="a file, a run folder or segment files: one recording")
+    rd.add_argument("--out", help="the video, .mp4 or .gif, or one still, .png (default: walk.mp4 in a run folder, X.mp4 beside X.mcap)")
+    rd.add_argument("--camera", choices=("chase", "side", "top", "head"),
+                    help="chase (behind, default), side, top, or head (the robot's own camera)")
+    rd.add_argument("--size", metavar="WxH", help="picture size (default 640x360)")
+    rd.add_argument("--rate", type=float, help="frames per second (default 20)")
+    rd.add_argument("--start", type=float, default=0.0, help="s into the walk to begin at (default 0)")
+    rd.add_argument("--duration", type=float, help="s of walk to film (default: to the end)")
+    rd.add_argument("--set", dest="film_settings", action="append", default=[], metavar="render.KEY=VALUE",
+                    help="any other setting of the film, e.g. render.shader=default (repeatable; shared/settings/config.py)")
+
+
+def default_video(recording: str | list[Path]) -> Path:
+    """walk.mp4 beside a recording file, or inside a run folder."""
+    first = Path(recording if isinstance(recording, str) else recording[0])
+    if first.is_dir():
+        return first / "walk.mp4"
+    base = base_path(first) if isinstance(recording, list) else first
+    return base.parent / (base.stem + ".mp4")
+
+
+def cmd_render(_cfg: None, a: argparse.Namespace) -> int:
+    """Film the one recording named."""
+    recording = one_recording(a.recordings, "render")
+    cfg = film_config(a, "render")
+    if recording is None or cfg is None:
+        return 2
+    try:
+        size = parse_size(a.size) if a.size else None
+    except ValueError as e:
+        print(f"phasmid render: {e}", file=sys.stderr)
+        return 2
+    out = Path(a.out) if a.out else default_video(recording)
+    return main_render(cfg, recording, out, camera=a.camera, size=size, rate=a.rate, start=a.start, duration=a.duration)

@@ -14,6 +14,7 @@ missing package is one line from ``main_export``, as ``phasmid layout`` does for
 
 from __future__ import annotations
 
+import argparse
 import math
 import re
 import shutil
@@ -31,6 +32,8 @@ from phasmid.shared.schema import messages as m
 from phasmid.shared.schema.keys import ROOT
 from phasmid.shared.schema.topics import topic_for
 from phasmid.shared.world import robot as R
+
+from ..options import command, one_recording
 
 if TYPE_CHECKING:
     from phasmid.evaluation.reader import Channel
@@ -431,7 +434,7 @@ def _name(recording: RecordingPath) -> str:
 def main_export(recording: RecordingPath, out: str | Path) -> int:
     """``phasmid export RECORDING --ros2 OUT``: 0 with the folder and per-topic counts printed, 1 with
     one line on stderr when the recording or OUT will not do (or rosbags is not installed)."""
-    from phasmid.cli.evaluate import ReadProgress
+    from phasmid.cli.commands.evaluate import ReadProgress
     from phasmid.evaluation.reader import RecordingError
 
     read = ReadProgress()
@@ -457,3 +460,19 @@ def main_export(recording: RecordingPath, out: str | Path) -> int:
         return 1
     print(format_result(result))
     return 0
+
+
+def register(sub: Any) -> None:
+    """The ``export`` command and its options."""
+    ex = command(sub, "export", cmd_export, "a recording for ROS 2 tools: a rosbag2 folder (MCAP, CDR, ROS 2 "
+                 "messages)", config=False)
+    ex.add_argument("recordings", nargs="+", metavar="RECORDING", help="a file, a run folder or segment files: one recording")
+    ex.add_argument("--ros2", required=True, metavar="OUT", help="the rosbag2 folder to write (new, or empty)")
+
+
+def cmd_export(_cfg: None, a: argparse.Namespace) -> int:
+    """Export the one recording named."""
+    recording = one_recording(a.recordings, "export")
+    if recording is None:
+        return 2
+    return main_export(recording, Path(a.ros2))

@@ -140,7 +140,7 @@ class LaunchLog:
             self.session.close()
 
     def hung(self, name: str, why: str) -> None:
-        """A process stopped answering or looping and is being killed (cli/supervision.py)."""
+        """A process stopped answering or looping and is being killed (cli/orchestration/supervision.py)."""
         self._event("error", "hung", f"{name} hung: {why}; killed", name)
 
     def restart(self, name: str, rc: int, n: int) -> None:
@@ -167,7 +167,7 @@ class Launcher:
                  router_zenoh_config: str = "") -> None:
         self.cfg = cfg
         # the router's own zenoh file when it differs from the services' (phasmid up --secure:
-        # its listening certificate and the access list; cli/security.py)
+        # its listening certificate and the access list; cli/orchestration/security.py)
         self.router_zenoh_config = router_zenoh_config
         self.keys = Keys(cfg.bus.robot)
         self.run_dir = run_dir
@@ -195,7 +195,7 @@ class Launcher:
         log_start = log_path.stat().st_size if log_path.exists() else 0
         log_file = open(log_path, "ab")  # noqa: SIM115 - closed in _reap
         cmd = [sys.executable, "-u", "-m", spec.module]
-        if spec.module == "phasmid.cli.router":
+        if spec.module == "phasmid.cli.orchestration.router":
             cmd += ["--config-json", config_to_json(self.cfg), *spec.args,
                     *(["--zenoh-config", self.router_zenoh_config] if self.router_zenoh_config else [])]
         else:  # a service fetches the run's configuration from the bus (shared/settings/run_config.py)
@@ -231,7 +231,7 @@ class Launcher:
         take that for the router. ``other_port_if_taken``: then try another free loopback port
         (a bus of the run's own: ``self.cfg.bus.connect`` follows)."""
         for _attempt in range(3):
-            child = self.spawn(ServiceSpec("router", "phasmid.cli.router", stop_order=100))
+            child = self.spawn(ServiceSpec("router", "phasmid.cli.orchestration.router", stop_order=100))
             ep = self.cfg.bus.connect[0]
             if self._router_says_listening(child) and wait_listening(ep, ROUTER_LISTEN_WITHIN):
                 return True
@@ -310,7 +310,7 @@ class Launcher:
              on_hung: Callable[[str, str], None] | None = None) -> str:
         """Block until ``stop()`` is true, a child dies for good, or all of ``finished`` have exited.
 
-        A child that dies, or hangs (cli/supervision.py: it is killed then), is started again up
+        A child that dies, or hangs (cli/orchestration/supervision.py: it is killed then), is started again up
         to ``restarts`` times in a row, each after a longer delay (``supervise``); a service
         rejoins at the tick the others are at (the lockstep re-sends), and after the router's
         restart every session reconnects to it by itself. Returns why it returned: "stopped",

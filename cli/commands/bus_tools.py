@@ -2,15 +2,18 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import signal
 import sys
 import threading
 import time
+from typing import Any
 
 import msgspec
 import zenoh
 
+from phasmid.shared.model.patterns import PATTERN_NAMES
 from phasmid.shared.runtime import bundle
 from phasmid.shared.runtime.bundle import Unpacker
 from phasmid.shared.runtime.bus import TypedPublisher, alive_names, open_session, query
@@ -19,10 +22,42 @@ from phasmid.shared.schema import messages as m
 from phasmid.shared.schema.keys import ROOT, Keys
 from phasmid.shared.settings.config import Config
 
+from ..options import command
+
 CMD_REPEAT = 0.2  # s between repeats of a held command (the control deadman is longer)
 CMD_KEEPALIVE_HOLD = 1.0  # s each repeated command stays valid: Ctrl-C stops the robot within it
 CMD_FIND_CONTROL_WITHIN = 5.0  # s to wait for a subscriber of the command key before sending
 CMD_ONE_SHOT_COPIES = 3  # copies of a --hold command (each valid for the rest of the hold)
+
+
+def register(sub: Any) -> None:
+    """The ``status``, ``echo`` and ``cmd`` commands and their options."""
+    command(sub, "status", lambda cfg, a: status(cfg), "list the live processes")
+
+    e = command(sub, "echo", lambda cfg, a: echo(cfg, a.keyexpr, a.count, a.timeout),
+                "print the messages on a key expression as JSON lines")
+    e.add_argument("keyexpr", help="e.g. sim/pose, legs/*/command, '**' (relative to phasmid/<robot>/)")
+    e.add_argument("--count", type=int, default=0, help="exit after N messages")
+    e.add_argument("--timeout", type=float, default=0.0, help="exit after S seconds")
+
+    c = command(sub, "cmd", cmd_cmd, "send a motion command (source cli)")
+    c.add_argument("direction", choices=["forward", "backward", "left", "right", "stop"])
+    c.add_argument("--pattern", choices=PATTERN_NAMES)
+    c.add_argument("--speed", type=float, default=1.0)
+    c.add_argument("--turn", type=float, default=1.0, help="1: turn on the spot; less: an arc")
+    c.add_argument("--hold", type=float, help="send once, valid for S seconds (default: repeat until Ctrl-C)")
+    c.add_argument("--source", default="cli")
+
+
+def cmd_cmd(cfg: Config, a: argparse.Namespace) -> int:
+    """``phasmid cmd``: the arguments as a validated motion command, sent."""
+    try:
+        motion = m.ControlCommand(direction=a.direction, pattern=a.pattern, speed=a.speed, turn=a.turn, hold=a.hold)
+        motion = msgspec.convert(msgspec.to_builtins(motion), m.ControlCommand)  # validates ranges
+    except msgspec.ValidationError as e:
+        print(f"phasmid cmd: {e}", file=sys.stderr)
+        return 2
+    return cmd(cfg, motion, a.source)
 
 
 def full_key(keys: Keys, expr: str) -> str:

@@ -7,14 +7,18 @@ command's output for the default deployment; a test fails when the two differ.
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 from pathlib import Path
+from typing import Any
 
+from phasmid.shared.runtime.process_args import add_dataflow_argument
 from phasmid.shared.schema import dataflow
 from phasmid.shared.settings.deployment import Deployment, DeploymentError, Process, load_deployment, processes, role_nodes
 
-from .services import spec
+from ..options import add_deployment_argument, check_dataflow_file, command
+from ..orchestration.services import spec
 
 ROUTER_IMAGE = "eclipse/zenoh:1.10.2"  # the zenoh version of pyproject.toml
 # The extras (pyproject.toml) a node's code needs; the core packages come with every image.
@@ -93,3 +97,20 @@ def main_compose(deployment: str | None, out: str | None) -> int:
     else:
         sys.stdout.write(text)
     return 0
+
+
+def register(sub: Any) -> None:
+    """The ``compose`` command and its options."""
+    cp = command(sub, "compose", cmd_compose, "a Docker Compose file for a deployment (compose.yaml is the default's)",
+                 config=False)
+    add_deployment_argument(cp)
+    cp.add_argument("--out", help="write it here instead of printing it")
+    add_dataflow_argument(cp)
+
+
+def cmd_compose(_cfg: None, a: argparse.Namespace) -> int:
+    """The compose file of the deployment, for the dataflow named (phasmid's by default)."""
+    if (why := check_dataflow_file(a.dataflow)) is not None:
+        print(f"phasmid compose: {why}", file=sys.stderr)
+        return 2
+    return main_compose(a.deployment, a.out)
