@@ -45,7 +45,8 @@ class BusClient:
             payload = msgspec.json.encode(payload)
         key = self.keys.key(suffix)
         if key not in self._pubs:
-            self._pubs[key] = self.session.declare_publisher(key)
+            # blocking, not zenoh's default drop: a test's message after a 5 MB one must still arrive on a busy machine
+            self._pubs[key] = self.session.declare_publisher(key, congestion_control=zenoh.CongestionControl.BLOCK)
             time.sleep(0.2)  # let the declaration reach the subscribers
         self._pubs[key].put(payload)
 
