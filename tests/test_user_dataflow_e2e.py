@@ -196,6 +196,13 @@ def test_both_deployments_record_the_same_payloads_with_the_user_s_nodes(runs, u
     assert "brain" in logs and "body-load" not in logs  # packed with the brain, as the deployment file says
 
 
+
+def test_replay_check_runs_a_node_of_your_own_against_its_recorded_inputs(runs, mine, tmp_path):
+    r = phasmid("replay", str(runs["layers"] / "run.mcap"), "--check", "--service", "body-load", "--dataflow",
+                str(mine / "dataflow.toml"), "--run-dir", str(tmp_path / "check"))
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "identical: every output of body-load is the recorded one" in r.stdout
+
 BAD = {
     "an input nobody produces": ('[nodes.x]\nmodule = "quiet"\ninputs = { "body/none" = 0 }\noutputs = []\n',
                                  "node x: input body/none"),
