@@ -21,15 +21,9 @@ from mcap.writer import Writer as McapWriter
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.rosbag2 import Reader
 
-from phasmid.cli.commands.export_ros2 import (
-    JOINT_STATE,
-    TF,
-    Ros2Messages,
-    main_export,
-    plan_topics,
-    ros_topic_name,
-)
+from phasmid.cli.commands.export_ros2 import main_export, plan_topics
 from phasmid.evaluation.reader import Channel, Recording
+from phasmid.shared.ros2.mapping import JOINT_STATE, TF, Ros2Messages, ros_topic_name
 from phasmid.shared.schema import messages as m
 from phasmid.shared.world import robot as R
 

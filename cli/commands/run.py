@@ -81,16 +81,17 @@ def experiment_config(cfg: Config, exp: Experiment, pattern: str | None, seed: i
     return r(cfg, sim=sim, control=control, run=run, experiment=exp)
 
 
-def experiment_nodes(exp: Experiment) -> list[str]:
+def experiment_nodes(exp: Experiment, extra: tuple[str, ...] = ()) -> list[str]:
     """The nodes of an experiment run: the walking robot and the recorder (every node the dataflow
-    starts always), the experiment runner and, for the Braitenberg experiment, the vehicle."""
-    return [*default_up(), *(["braitenberg"] if exp.kind == "braitenberg" else []), "experiment"]
+    starts always), the experiment runner, for the Braitenberg experiment the vehicle, and the
+    ``extra`` nodes asked for (``--ros2``)."""
+    return [*default_up(), *(["braitenberg"] if exp.kind == "braitenberg" else []), "experiment", *extra]
 
 
-def experiment_services(exp: Experiment, split_legs: bool = False, deployment: Deployment | None = None
-                        ) -> list[ServiceSpec]:
+def experiment_services(exp: Experiment, split_legs: bool = False, deployment: Deployment | None = None,
+                        extra: tuple[str, ...] = ()) -> list[ServiceSpec]:
     """The processes of an experiment run, packed as the deployment says."""
-    return specs(experiment_nodes(exp), deployment=deployment, split_legs=split_legs)
+    return specs(experiment_nodes(exp, extra), deployment=deployment, split_legs=split_legs)
 
 
 # What a run's own host always runs: the run ends with the sim, is judged from the recording, and
@@ -138,7 +139,7 @@ def run_experiment(cfg: Config, name: str, *, variant: str | None = None, patter
                    disable_legs: tuple[int, ...] = (), duration: float | None = None, speed: float | None = None,
                    random_start: bool = False, split_legs: bool = False, place: list[str] | None = None,
                    services: list[str] | None = None, listen: list[str] | None = None,
-                   deployment: str | None = None) -> int:
+                   deployment: str | None = None, extra: tuple[str, ...] = ()) -> int:
     """Run, record, measure, judge. Returns the exit code.
 
     ``services`` limits the processes started here (the others join the run's router, on
@@ -147,7 +148,7 @@ def run_experiment(cfg: Config, name: str, *, variant: str | None = None, patter
     try:
         exp = resolve_experiment(name, variant, place, duration, speed)
         packing = load_deployment(deployment)
-        procs = only_here(experiment_services(exp, split_legs, packing), services)  # a bad name fails now
+        procs = only_here(experiment_services(exp, split_legs, packing, extra), services)  # a bad name fails now
     except (ExperimentError, DeploymentError) as e:
         print(f"phasmid run: {e}", file=sys.stderr)
         return 2
@@ -218,6 +219,8 @@ def register(sub: Any) -> None:
     rn.add_argument("--split-legs", action="store_true", help="legs-local and legs-motor as one node per leg (six "
                     "processes each, or six nodes each in the process the deployment packs them into)")
     add_deployment_argument(rn)
+    rn.add_argument("--ros2", action="store_true", help="also the ros2 node: the robot in ROS 2 on the run's bus "
+                    "(rmw_zenoh's format; --set ros2.domain=N; docs/ros2.md)")
 
 
 def cmd_run(cfg: Config, a: argparse.Namespace) -> int:
@@ -231,4 +234,4 @@ def cmd_run(cfg: Config, a: argparse.Namespace) -> int:
                           run_dir=run_dir(a.run_dir, a.out), disable_legs=a.disable_leg or (), duration=a.duration,
                           speed=a.speed, random_start=a.random_start, split_legs=a.split_legs, place=a.place,
                           services=names(a.services) if a.services else None, listen=a.listen,
-                          deployment=a.deployment)
+                          deployment=a.deployment, extra=("ros2",) if a.ros2 else ())

@@ -41,6 +41,8 @@ def register(sub: Any) -> None:
     up.add_argument("--out", help="the recording X.mcap (X.001.mcap, … after a restart)")
     up.add_argument("--no-record", action="store_true", help="do not start the recorder")
     up.add_argument("--view", action="store_true", help="also serve the live view to Foxglove (phasmid view)")
+    up.add_argument("--ros2", action="store_true", help="also the ros2 node: the robot in ROS 2 on this bus "
+                    "(rmw_zenoh's format; --set ros2.domain=N; docs/ros2.md)")
     up.add_argument("--view-port", type=int, default=VIEW_PORT, help=f"the live view's port (default {VIEW_PORT})")
     up.add_argument("--no-router", action="store_true",
                     help="join a router that is already running (--router ENDPOINT) and the run it serves")
@@ -78,6 +80,8 @@ def cmd_up(cfg: Config, a: argparse.Namespace) -> int:
         nodes.remove("recorder")
     if a.view and "view" not in nodes:
         nodes.append("view")
+    if a.ros2 and "ros2" not in nodes:
+        nodes.append("ros2")
     folder = run_dir(a.run_dir, a.out)
     out = a.out or str(folder / "run.mcap")  # then run.001.mcap, …: a restarted recorder writes the next
     try:

@@ -344,7 +344,7 @@ class ControlConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     # Higher wins. A person at the CLI overrides the Braitenberg vehicle; an experiment's
     # schedule overrides both (it is the experiment).
     priorities: dict[str, int] = msgspec.field(
-        default_factory=lambda: {"experiment": 30, "cli": 20, "gamepad": 20, "braitenberg": 10})
+        default_factory=lambda: {"experiment": 30, "cli": 20, "gamepad": 20, "ros2": 20, "braitenberg": 10})
     default_priority: int = 0
     # Deadman: a command without "hold" stays valid this long (simulated seconds).
     default_hold: PositiveFloat = 1.0
