@@ -66,7 +66,7 @@ def test_the_topic_table_names_publishers_and_consumers_from_the_dataflow():
 def test_the_shipped_nodes_describe_themselves_in_their_modules():
     assert [n.name for n in D.nodes if n.clock] == ["sim"]
     assert {n.name for n in D.nodes if n.per_leg} == {"legs-local", "legs-motor"}
-    assert {n.name for n in D.nodes if n.own_loop} == {"recorder", "view"}
+    assert {n.name for n in D.nodes if n.own_loop} == {"recorder", "view", "ros2"}
     assert {n.name for n in D.nodes if n.start == "always"} == {"sim", "legs-local", "legs-motor", "patterns", "control",
                                                                "recorder"}
     assert {(n.name, n.section) for n in D.nodes if n.params is not None} == {

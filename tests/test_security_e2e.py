@@ -13,10 +13,11 @@ import time
 
 import msgspec
 import pytest
+import zenoh
 from bus_client import BusClient
 from conftest import assert_nothing_left, free_port, phasmid_up, stop_up
 
-from phasmid.cli.orchestration.security import SecureFolder, access_control, authority, certificate, client_config, init
+from phasmid.cli.orchestration.security import ROS2_CMD_VEL, SecureFolder, access_control, authority, certificate, client_config, init
 from phasmid.shared.runtime.bus import zenoh_config
 from phasmid.shared.schema import messages as m
 from phasmid.shared.settings.config import build_config
@@ -161,7 +162,13 @@ def test_the_role_table_denies_by_default_and_binds_commands_to_the_operator():
               if r["id"] in p["rules"] for k in r["key_exprs"] for m_ in r["messages"]}
     puts = {(who, k) for who, k, msg, flow in grants if msg == "put" and flow == "ingress"}
     assert ("viewer", "phasmid/**") not in puts and not [p for p in puts if p[0] == "viewer"]
-    assert {k for who, k in puts if who == "operator"} == {"phasmid/*/control/cmd/cli", "phasmid/*/control/cmd/gamepad"}
+    assert {k for who, k in puts if who == "operator"} == {"phasmid/*/control/cmd/cli", "phasmid/*/control/cmd/gamepad",
+                                                          *ROS2_CMD_VEL}
+    # /cmd_vel, as rmw_zenoh keys it, is the operator's alone: a ROS 2 viewer sees the graph, never drives
+    cmd_vel = "0/cmd_vel/geometry_msgs::msg::dds_::Twist_/RIHS01_9c45"
+    assert any(zenoh.KeyExpr(k).intersects(cmd_vel) for who, k in puts if who == "operator")
+    assert not any(zenoh.KeyExpr(k).intersects(cmd_vel) for who, k in puts if who != "operator" and who != "robot")
+    assert ("viewer", "@ros2_lv/**", "liveliness_query", "ingress") in grants
     queries = {k for who, k, msg, flow in grants if who == "viewer" and msg == "query"}
     assert "phasmid/*/sim/world" not in queries and "phasmid/*/status/**" in queries
 

@@ -9,6 +9,11 @@ role do what ``ROLES`` says; anything else is denied.
   edit the world (``sim/world``).
 - viewer: subscribe, query the processes' status and the run's configuration, watch liveliness.
 
+ROS 2 (the ros2 node, docs/ros2.md): every role may see the ROS 2 graph and its topics (a ROS 2
+client's own liveliness tokens and subscriptions, ``ros2 topic list``); only the operator may
+publish ``/cmd_vel`` (``ROS2_CMD_VEL``), as a ``phasmid cmd``: the node commands as the source
+``ros2``, at the priority of ``cli``.
+
 A command's priority and longest hold belong to its source key (``control.priorities``,
 ``control.max_holds``), so the role bound to a source key here is bound to that priority and
 hold: an operator commands as ``cli`` or ``gamepad`` (priority 20, at most 600 s and 60 s), never
@@ -27,6 +32,11 @@ OPERATOR_SOURCES = ("cli", "gamepad")
 # what every role may receive from the router, and learn of (who subscribes, queries, is alive)
 RECEIVE = ("put", "delete", "reply", "liveliness_token", "declare_subscriber", "declare_queryable")
 WATCH = ("declare_subscriber", "declare_liveliness_subscriber", "liveliness_query")
+# ROS 2 on the same bus (rmw_zenoh): the graph's tokens, and the topics of any domain (a first
+# chunk that is the domain id), the robot's /cmd_vel in the root namespace or any other
+ROS2_GRAPH = "@ros2_lv/**"
+ROS2_TOPICS = "*/**"
+ROS2_CMD_VEL = ("*/cmd_vel/geometry_msgs::msg::dds_::Twist_/*", "*/**/cmd_vel/geometry_msgs::msg::dds_::Twist_/*")
 
 
 @dataclass(frozen=True)
@@ -38,6 +48,11 @@ class Grant:
     key_exprs: tuple[str, ...]
 
 
+ROS2_SEE = (Grant("ingress", (*WATCH, "liveliness_token"), (ROS2_GRAPH,)),
+            Grant("ingress", ("declare_subscriber",), (ROS2_TOPICS,)),
+            Grant("egress", RECEIVE, (ROS2_GRAPH, ROS2_TOPICS)))
+
+
 ROLES: dict[str, tuple[Grant, ...]] = {
     "robot": (Grant("ingress", ("put", "delete", "declare_subscriber", "query", "declare_queryable", "reply",
                                 "liveliness_token", "declare_liveliness_subscriber", "liveliness_query"), ("**",)),
@@ -45,11 +60,12 @@ ROLES: dict[str, tuple[Grant, ...]] = {
                                "liveliness_token", "declare_liveliness_subscriber", "liveliness_query"), ("**",))),
     "viewer": (Grant("ingress", WATCH, (f"{ROOT}/**",)),
                Grant("ingress", ("query",), (f"{ROOT}/*/status/**", f"{ROOT}/*/run/config")),
-               Grant("egress", RECEIVE, (f"{ROOT}/**",))),
+               Grant("egress", RECEIVE, (f"{ROOT}/**",)), *ROS2_SEE),
     "operator": (Grant("ingress", WATCH, (f"{ROOT}/**",)),
                  Grant("ingress", ("query",), (f"{ROOT}/*/status/**", f"{ROOT}/*/run/config", f"{ROOT}/*/sim/world")),
                  Grant("ingress", ("put",), tuple(f"{ROOT}/*/control/cmd/{s}" for s in OPERATOR_SOURCES)),
-                 Grant("egress", RECEIVE, (f"{ROOT}/**",))),
+                 Grant("ingress", ("put",), ROS2_CMD_VEL),
+                 Grant("egress", RECEIVE, (f"{ROOT}/**",)), *ROS2_SEE),
 }
 
 
