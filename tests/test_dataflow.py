@@ -70,7 +70,7 @@ def test_the_shipped_nodes_describe_themselves_in_their_modules():
     assert {n.name for n in D.nodes if n.start == "always"} == {"sim", "legs-local", "legs-motor", "patterns", "control",
                                                                "recorder"}
     assert {(n.name, n.section) for n in D.nodes if n.params is not None} == {
-        ("legs-local", "posture"), ("legs-motor", "motor"), ("braitenberg", "braitenberg"), ("sweep", "sweep"),
+        ("legs-local", "posture"), ("legs-motor", "motor"), ("braitenberg", "braitenberg"), ("sweep", "sweep"), ("ros2", "ros2"),
         ("recorder", "recorder")}
 
 
