@@ -80,6 +80,10 @@ FIGURES: list[tuple[str, str, str, str]] = [
     ("eval_30min", "eval_wall_s", "`phasmid eval` of a 30-minute recording", "s"),
     ("render", "render_wall_median_s", "`phasmid render` of a 30 s walk, 640x360 at 20 frames/s", "s"),
     ("render", "render_vs_walked", "`phasmid render`: its wall time / the 30 s walked", "×"),
+    ("ros2_cost", "ros2_ms_per_tick_on", "the ros2 node's CPU per tick, nobody subscribed (packed walking loop)", "ms"),
+    ("ros2_cost", "ros2_ms_per_tick_subscribed", "the ros2 node's CPU per tick, every topic subscribed", "ms"),
+    ("ros2_cost", "rtf_ratio_on_off", "walking loop with the ros2 node (nobody subscribed) / without", "×"),
+    ("ros2_cost", "rtf_ratio_subscribed_off", "walking loop with the ros2 node, every topic subscribed / without", "×"),
 ]
 
 

@@ -290,7 +290,7 @@ def work_share(usage: dict) -> float:
 
 def bench_walking_loop(tmp: Path, camera: bool, latency_hold: bool = True, tag: str = "",
                        python: str = sys.executable, sets: tuple[str, ...] = (), deployment: str | None = None,
-                       experiment: str = "forward") -> dict:
+                       experiment: str = "forward", extra: tuple[str, ...] = ()) -> dict:
     """The full lockstep walking loop (sim, legs-local, legs-motor, patterns, control, experiment
     runner, recorder): `phasmid run forward`, real-time factor from the sim's own tick count.
     ``python``: the interpreter of the installation to run (a reference revision's);
@@ -303,7 +303,7 @@ def bench_walking_loop(tmp: Path, camera: bool, latency_hold: bool = True, tag: 
                         "--set", f"sim.camera.enabled={'true' if camera else 'false'}",
                         "--set", f"run.cpu_latency_us={0 if latency_hold else -1}",
                         *(["--deployment", deployment] if deployment else []),
-                        *(x for kv in sets for x in ("--set", kv))],
+                        *(x for kv in sets for x in ("--set", kv)), *extra],
                        capture_output=True, text=True, timeout=900)
     command_to_verdict = time.monotonic() - t0
     result = json.loads((run_dir / "metrics.json").read_text())
@@ -467,6 +467,69 @@ def bench_recorder_viz(tmp: Path, pairs: int = 2) -> dict:
     return {"real_time_factors": rtf, "recorder_ms_per_tick": rec_ms, "viz_median": med["viz"],
             "no_viz_median": med["no_viz"], "rtf_ratio": round(med["viz"] / med["no_viz"], 2),
             "recorder_ms_per_tick_viz": ms["viz"], "recorder_ms_per_tick_no_viz": ms["no_viz"]}
+
+
+def _ros2_listener(port: int, stop: threading.Event, counts: dict[str, int]) -> None:
+    """A ROS 2 side subscribed to every topic of domain 0 on the run's router (retried until the
+    run's router is up): counts the samples."""
+    import zenoh
+
+    conf = zenoh.Config()
+    conf.insert_json5("mode", '"client"')
+    conf.insert_json5("connect/endpoints", json.dumps([f"tcp/127.0.0.1:{port}"]))
+    while not stop.is_set():
+        try:
+            session = zenoh.open(conf)
+            break
+        except zenoh.ZError:
+            time.sleep(0.2)
+    else:
+        return
+    sub = session.declare_subscriber("0/**", lambda _s: counts.__setitem__("samples", counts["samples"] + 1))
+    stop.wait()
+    sub.undeclare()
+    session.close()
+
+
+def bench_ros2_cost(tmp: Path, pairs: int = 2) -> dict:
+    """The walking loop packed (camera on) without the ros2 node, with it and nobody subscribed
+    (each topic converted only when a subscriber matches) and with it and a ROS 2 side subscribed
+    to every topic (all converted to CDR and published in rmw_zenoh's format), alternated in one
+    run: real-time factors, the ros2 process's CPU per tick and the whole run's; medians."""
+    from phasmid.cli.orchestration.launcher import free_port
+
+    kinds = ("off", "on", "subscribed")
+    rtf: dict[str, list[float]] = {k: [] for k in kinds}
+    total: dict[str, list[float]] = {k: [] for k in kinds}
+    node_ms: dict[str, list[float]] = {"on": [], "subscribed": []}
+    samples: list[int] = []
+    for i in range(pairs):
+        for kind in kinds:
+            port = free_port()
+            stop, counts = threading.Event(), {"samples": 0}
+            listener = threading.Thread(target=_ros2_listener, args=(port, stop, counts), daemon=True)
+            if kind == "subscribed":
+                listener.start()
+            r = bench_walking_loop(tmp, camera=True, tag=f"_ros2_{kind}{i}", deployment="packed",
+                                   extra=(("--ros2",) if kind != "off" else ()) + ("--listen", f"tcp/127.0.0.1:{port}"))
+            stop.set()
+            if kind == "subscribed":
+                listener.join(timeout=10)
+                samples.append(counts["samples"])
+            rtf[kind].append(r["real_time_factor"])
+            total[kind].append(r["cpu_ms_per_tick"])
+            if kind != "off":
+                node_ms[kind].append(r["cpu_ms_per_tick_by_process"].get("ros2", 0.0))
+    med = {k: statistics.median(v) for k, v in rtf.items()}
+    cpu = {k: statistics.median(v) for k, v in total.items()}
+    return {"real_time_factors": rtf, "cpu_ms_per_tick": total, "ros2_ms_per_tick": node_ms,
+            "ros2_samples_received": samples,
+            "rtf_ratio_on_off": round(med["on"] / med["off"], 2),
+            "rtf_ratio_subscribed_off": round(med["subscribed"] / med["off"], 2),
+            "ros2_ms_per_tick_on": statistics.median(node_ms["on"]),
+            "ros2_ms_per_tick_subscribed": statistics.median(node_ms["subscribed"]),
+            "cpu_ratio_on_off": round(cpu["on"] / cpu["off"], 2),
+            "cpu_ratio_subscribed_off": round(cpu["subscribed"] / cpu["off"], 2)}
 
 
 def _foxglove_client(url: str, topics: set[str], stop: threading.Event, counts: dict[str, int]) -> None:
@@ -826,6 +889,7 @@ BENCH_FUNCTIONS: dict[str, Callable[..., dict]] = {
     "braitenberg": bench_braitenberg, "walking_loop_vs_reference": bench_walking_vs_reference,
     "deployments": bench_deployments, "packed_bus_modes": bench_walking_bus_modes,
     "sweep_throughput": bench_sweep_throughput, "eval_30min": bench_eval_30min, "render": bench_render,
+    "ros2_cost": bench_ros2_cost,
 }
 
 
@@ -862,6 +926,7 @@ def main() -> int:
         "sweep_throughput": lambda: bench_sweep_throughput(tmp),
         "eval_30min": lambda: bench_eval_30min(tmp),
         "render": lambda: bench_render(tmp),
+        "ros2_cost": lambda: bench_ros2_cost(tmp),
     }
     only = set(a.only.split(",")) if a.only else set(benches)
     if not a.reference:

@@ -4,6 +4,7 @@ the same router, and nothing of ROS 2 on the bus without it (docs/ros2.md)."""
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import time
@@ -51,6 +52,13 @@ def test_ros2_lists_the_topics_reads_joints_and_clock_and_drives_the_robot_throu
         keys, tokens = ros2_on_bus(port)
         assert any(k.startswith("0/joint_states/") for k in keys), keys[:5]
         assert any("/NN/%/%/phasmid" in t for t in tokens) and any("/MS/%/%/phasmid/%cmd_vel/" in t for t in tokens)
+        # the SDK's own `ros2 topic list -t`
+        listed = subprocess.run([str(Path(sys.executable).with_name("zenoh-ros2")), "--router", f"127.0.0.1:{port}",
+                                 "--no-daemon", "--timeout", "2", "topic", "list", "-t"], capture_output=True, text=True,
+                                timeout=60, env={**os.environ, "ZENOH_CONFIG_OVERRIDE": 'mode="client"'})
+        for line in ("/clock [rosgraph_msgs/msg/Clock]", "/joint_states [sensor_msgs/msg/JointState]",
+                     "/tf [tf2_msgs/msg/TFMessage]", "/imu [sensor_msgs/msg/Imu]", "/cmd_vel [geometry_msgs/msg/Twist]"):
+            assert line in listed.stdout.splitlines(), listed.stdout + listed.stderr
         side = subprocess.Popen([sys.executable, str(SIDE), str(port), str(tmp_path / "msgs")], stdout=subprocess.PIPE,
                                 stderr=subprocess.PIPE, text=True)
         # where the robot stands when the twists begin (the side lists and listens 3 s first)

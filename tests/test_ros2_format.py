@@ -78,3 +78,13 @@ def test_a_twist_becomes_a_command_of_the_control_interface(vx, wz, direction, s
 def test_a_twist_that_is_not_finite_is_refused():
     with pytest.raises(ValueError):
         twist_command(float("nan"), 0.0, Ros2Params())
+
+
+def test_the_domain_and_namespace_are_set_like_any_node_s_parameters():
+    from phasmid.shared.settings.config import ConfigError, build_config, node_params
+
+    cfg = build_config(overrides=["ros2.domain=3", 'ros2.namespace="/lauron"'])
+    p = node_params(cfg, "ros2", Ros2Params)
+    assert (p.domain, p.namespace) == (3, "/lauron")
+    with pytest.raises(ConfigError, match="domain"):
+        build_config(overrides=["ros2.domain=999"])  # rmw_zenoh's domains are 0 to 232

@@ -52,6 +52,12 @@ class RosPublisher:
     gid: bytes
     sequence: int = 0
 
+    def wanted(self) -> bool:
+        """Whether any subscriber matches (zenoh tells the publisher): nobody listening, nothing is
+        converted; a cached (transient local) publisher always is."""
+        status = getattr(self.publisher, "matching_status", None)
+        return status is None or status.matching
+
     def put(self, payload: bytes | memoryview) -> None:
         """One sample with rmw_zenoh's attachment."""
         self.sequence += 1
@@ -71,7 +77,7 @@ class Ros2Bridge:
         self.tokens: list[Any] = [svc.session.liveliness().declare_token(self.identity.node_token())]
         self.entities = 0
         self.routes = {suffix: r for suffix, r in live_routes().items()
-                       if params.camera or r.msgtype != "sensor_msgs/msg/Image"}
+                       if (params.camera and svc.config.sim.camera.enabled) or r.msgtype != "sensor_msgs/msg/Image"}
         self.publishers: dict[str, RosPublisher] = {}
         for route in self.routes.values():
             self.publishers[route.live] = self._publisher(route.live, route.msgtype, rz.SENSOR)
@@ -123,19 +129,24 @@ class Ros2Bridge:
         self.description.put(self.ros.serialize(self.ros.classes[STRING](data=urdf), STRING))
 
     def forward(self, suffix: str, data: bytes) -> None:
-        """One phasmid message out on its ROS 2 topic (and /tf from the joints)."""
+        """One phasmid message out on its ROS 2 topic when someone subscribes to it (and /tf from
+        the joints and the pose when someone subscribes to /tf)."""
         route = self.routes.get(suffix)
-        if route is None:
+        if route is None or suffix == "viz/transforms":  # /tf is derived here, never read
+            return
+        tf = self.routes.get("viz/transforms")
+        tf_wanted = tf is not None and suffix in ("sim/joints", "sim/pose") and self.publishers[tf.live].wanted()
+        wanted = self.publishers[route.live].wanted()
+        if not (wanted or tf_wanted):
             return
         decoder = self.decoders.get(suffix)
         msg = decoder.decode(data) if decoder is not None and not route.raw else data
         if suffix == "sim/pose":
             self.pose = msg
-        elif suffix == "sim/joints" and "viz/transforms" in self.routes:
+        elif tf_wanted:
             self._tf(msg)
-        if suffix == "viz/transforms":
-            return  # derived here, not read
-        self._put(route, msg)
+        if wanted:
+            self._put(route, msg)
 
     def _put(self, route: Route, msg: Any) -> None:
         self.publishers[route.live].put(self.ros.serialize(route.convert(self.ros, msg), route.msgtype))
