@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import deque
 from dataclasses import dataclass
 from typing import Any
 
@@ -28,7 +29,9 @@ from phasmid.shared.runtime.bundle import Unpacker
 from phasmid.shared.runtime.codec import Rejection
 from phasmid.shared.runtime.run_identity import foreign_run
 from phasmid.shared.runtime.service import Service
+from phasmid.shared.schema import dataflow
 from phasmid.shared.schema import messages as m
+from phasmid.shared.schema.keys import Keys
 from phasmid.shared.schema.topics import topic_for
 from phasmid.shared.world import robot as R
 
@@ -193,10 +196,19 @@ def twist_command(vx: float, wz: float, p: Ros2Params) -> m.ControlCommand:
                             turn=round(min(1.0, turn), 6))
 
 
+def source_keys(keys: Keys, routes: dict[str, Route]) -> list[str]:
+    """What the bridge subscribes to: the live routes' own keys (realtime) and the bundles of the
+    nodes that publish them (lockstep), not every key of the run."""
+    producers = sorted({n for suffix in routes for n in dataflow.active().publishers_of(suffix)})
+    return [*(keys.key(suffix) for suffix in routes), *(keys.key(f"bundle/*/**/{n}/**") for n in producers)]
+
+
 def run(svc: Service, params: Ros2Params) -> int:
     """Bridge until stopped."""
     bridge = Ros2Bridge(svc, params)
-    sub = svc.raw_subscribe(svc.keys.all, zenoh.handlers.RingChannel(RING_CAPACITY))
+    queue: deque[zenoh.Sample] = deque(maxlen=RING_CAPACITY)  # a ring: appended from zenoh's threads
+    for key in source_keys(svc.keys, bridge.routes):
+        svc.raw_subscribe(key, queue.append)
     unpacker = Unpacker(svc.keys, svc.config.bus.max_payload)
     urdf = svc.first_answer(svc.keys.key("sim/urdf"), URDF_QUERY_EVERY, within=5.0)
     bridge.describe(urdf.decode() if urdf else R.urdf())
@@ -205,8 +217,9 @@ def run(svc: Service, params: Ros2Params) -> int:
     try:
         while not svc.stopping:
             svc.beat()
-            sample = sub.try_recv()
-            if sample is None:
+            try:
+                sample = queue.popleft()
+            except IndexError:
                 time.sleep(POLL_INTERVAL)
                 continue
             if (foreign := foreign_run(sample, svc.config.run.id)) is not None:
