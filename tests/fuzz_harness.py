@@ -1,17 +1,19 @@
 """Fuzzing a real run: generated payloads on every key its processes consume (``make fuzz``).
 
 A run's processes are started as users start them (``phasmid run`` in lockstep, ``phasmid up`` in
-realtime) and a fuzzer joins their bus. It learns real payloads from the bus (the corpus) and
-sends, drawn by Hypothesis from the run's seed: garbage bytes, random JSON, deep nesting, real
-messages with a field of the wrong type, huge or non-finite numbers, real messages with an old or
-an unreachable tick, exact duplicates, bundles mixing good and bad items, made-up keys, and
+realtime) and a fuzzer joins their bus. It learns real payloads from the bus, inside the
+processes' bundles too (the corpus), and sends, drawn by Hypothesis from the run's seed: garbage
+bytes, random JSON, deep nesting, real messages with a field of the wrong type, huge or
+non-finite numbers, real messages of an earlier tick of the run, real messages with an
+unreachable tick, real messages sent again byte for byte, bundles mixing good and bad items, made-up keys, and
 queries with bad payloads. What is judged: no process exits, none wedges, memory stays bounded,
 and in lockstep the ``sim/joints`` the sim publishes are byte-identical to an unfuzzed run with
 the same seed (bad input costs nothing).
 
 What it never sends: a well-formed message with a tick the run is about to reach, on a key a
-process consumes. No check can tell that one from the real publisher's; access control (who may
-put on which key) is what keeps it out, not validation.
+process consumes, other than a byte-identical copy of one the run already sent. No check can
+tell that one from the real publisher's; access control (who may put on which key) is what keeps
+it out, not validation.
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ from hypothesis import HealthCheck, Phase, given, seed, settings
 from hypothesis import strategies as st
 
 from phasmid.cli.orchestration.launcher import free_port, wait_listening
+from phasmid.shared.runtime.bundle import Unpacker
 from phasmid.shared.runtime.bus import open_session
 from phasmid.shared.schema import dataflow
 from phasmid.shared.schema.keys import Keys
@@ -45,12 +48,15 @@ from phasmid.shared.schema.topics import topic_for
 from phasmid.shared.settings.config import build_config
 from phasmid.shared.world import robot as R
 
+# the kinds made from a real message of the run (the others are built from nothing)
+REAL_KINDS = ("wrong_type", "extreme", "non_finite", "old_tick", "unreachable_tick", "duplicate")
 KINDS = ("garbage", "json", "deep", "wrong_type", "extreme", "non_finite", "old_tick", "unreachable_tick",
          "duplicate", "bundle_mixed", "unknown_key", "query")
 OLD_BY = 100  # ticks behind the newest one seen: far behind every consumer (they keep 8 to 16)
 UNREACHABLE_TICK = 10**11  # valid for the schema (MAX_TICK 10^12), beyond any run's tick horizon
 QUERIED = ("sim/world", "status/sim", "run/config")  # the queryables a run serves
 WRITABLE_AS_IT_COMES = ("control/cmd/*", "experiment/end")  # taken when they come: only invalid ones are sent
+KEPT_TICKS = 400  # ticks of real messages kept per key: old ticks are real ones of this run
 MEMORY_GROWTH_MB = 150.0  # most a process's proportional set size may grow while fuzzed
 
 
@@ -71,25 +77,31 @@ def consumed_keys(robot: Keys) -> list[str]:
 
 
 class Corpus:
-    """Real payloads seen on the bus, the newest few per key, and the newest tick seen."""
+    """Real payloads seen on the bus, inside bundles too (in lockstep every per-tick output travels
+    in its process's bundle): per key the newest few and, for old ticks, one real message of each of
+    the last ``KEPT_TICKS`` ticks; and the newest tick seen."""
 
-    def __init__(self, session: zenoh.Session, keys: Keys) -> None:
+    def __init__(self, session: zenoh.Session, keys: Keys, max_payload: int = 4_000_000) -> None:
         self.keys = keys
         self.samples: dict[str, list[bytes]] = defaultdict(list)
+        self.by_tick: dict[str, dict[int, bytes]] = defaultdict(dict)
         self.bundle_keys: set[str] = set()
         self.newest_tick = 0
         self._lock = threading.Lock()
+        self._unpacker = Unpacker(keys, max_payload)
         self._sub = session.declare_subscriber(keys.all, self._on)
 
     def _on(self, s: zenoh.Sample) -> None:
-        suffix = self.keys.suffix(str(s.key_expr))
-        data = s.payload.to_bytes()
-        if suffix.startswith("bundle/"):
+        key, data = str(s.key_expr), s.payload.to_bytes()
+        if self.keys.suffix(key).startswith("bundle/"):
             with self._lock:
-                self.bundle_keys.add(suffix)
-            return
+                self.bundle_keys.add(self.keys.suffix(key))
+        for item_key, item in self._unpacker.expand(key, data, lambda _k, _r: None):
+            self._learn(self.keys.suffix(item_key), item)
+
+    def _learn(self, suffix: str, data: bytes) -> None:
         t = _typed(suffix)
-        if t is None or suffix.startswith(("log/", "recording/")) or len(data) > 200_000:
+        if t is None or suffix.startswith(("log/", "recording/", "bundle/")) or len(data) > 200_000:
             return
         try:  # real messages only (what another fuzzer or a test put is not a model)
             tick = getattr(msgspec.json.decode(data, type=t), "tick", None)
@@ -101,11 +113,27 @@ class Corpus:
             del kept[:-4]
             if isinstance(tick, int):
                 self.newest_tick = max(self.newest_tick, tick)
+                ticks = self.by_tick[suffix]
+                ticks.setdefault(tick, data)  # the first copy: the one consumers keep
+                if len(ticks) > KEPT_TICKS:
+                    del ticks[min(ticks)]
 
     def real(self, suffix: str) -> bytes | None:
         with self._lock:
             kept = self.samples.get(suffix)
             return kept[0] if kept else None
+
+    def real_of_tick_before(self, suffix: str, tick: int) -> bytes | None:
+        """A real message of ``suffix`` from a tick at or before ``tick`` (None: none kept)."""
+        with self._lock:
+            ticks = self.by_tick.get(suffix, {})
+            old = [t for t in ticks if t <= tick]
+            return ticks[max(old)] if old else None
+
+    def seen(self, suffix: str, data: bytes) -> bool:
+        """Whether ``data`` is byte for byte a real message of ``suffix`` already on the bus."""
+        with self._lock:
+            return data in self.by_tick.get(suffix, {}).values() or data in self.samples.get(suffix, ())
 
     def close(self) -> None:
         self._sub.undeclare()
@@ -217,6 +245,8 @@ class Sent:
 
     by_key: Counter = field(default_factory=Counter)
     by_kind: Counter = field(default_factory=Counter)
+    # payloads made from a real message of the run (mutated, an earlier tick's, or sent again)
+    real_by_kind: Counter = field(default_factory=Counter)
     errors: int = 0  # sends zenoh refused (the run already stopping)
 
 
@@ -233,7 +263,7 @@ class Fuzzer:
         self._pubs: dict[str, zenoh.Publisher] = {}
         self._next = time.monotonic()
 
-    def _put(self, suffix: str, data: bytes, kind: str) -> None:
+    def _put(self, suffix: str, data: bytes, kind: str, from_real: bool = False) -> None:
         key = self.keys.key(suffix)
         pub = self._pubs.get(key)
         if pub is None:
@@ -258,6 +288,8 @@ class Fuzzer:
             return
         self.sent.by_key[suffix if kind not in ("unknown_key",) else "(made-up keys)"] += 1
         self.sent.by_kind[kind] += 1
+        if from_real:
+            self.sent.real_by_kind[kind] += 1
 
     def one(self, plan: dict[str, Any]) -> None:
         """Build one payload from a drawn ``plan`` (PLAN) and the corpus, and send it."""
@@ -285,20 +317,26 @@ class Fuzzer:
         elif real is None:  # nothing real seen on this key yet: a broken object instead
             data = b'{"tick": ' + kind.encode()
         else:
-            data = self._mutated(plan, kind, real, rng)
-        if kind != "query" and _accepted(suffix, data, self.corpus):
-            data = _spoiled(data)
-        self._put(suffix, data, kind)
+            data = self._mutated(plan, kind, suffix, real, rng)
+        from_real = real is not None and kind in REAL_KINDS
+        # a real message sent again, byte for byte, is harmless in any order: consumers keep one copy
+        if kind != "query" and not self.corpus.seen(suffix, data) and _accepted(suffix, data, self.corpus):
+            data, from_real = _spoiled(data), False
+        self._put(suffix, data, kind, from_real)
 
     def _old_tick(self, plan: dict[str, Any]) -> int:
         if self.corpus.newest_tick < OLD_BY:
             return UNREACHABLE_TICK  # nothing is old yet
         return max(0, self.corpus.newest_tick - OLD_BY - plan["old_by"])
 
-    def _mutated(self, plan: dict[str, Any], kind: str, real: bytes, rng: random.Random) -> bytes:
+    def _mutated(self, plan: dict[str, Any], kind: str, suffix: str, real: bytes, rng: random.Random) -> bytes:
         value = json.loads(real)
         if kind == "duplicate":
-            return real  # the real bytes again (later: an old tick, or the same copy)
+            return real  # the real bytes again
+        if kind == "old_tick":  # a real message of an earlier tick of this run, as it was sent
+            earlier = self.corpus.real_of_tick_before(suffix, self._old_tick(plan))
+            if earlier is not None:
+                return earlier
         if kind in ("old_tick", "unreachable_tick") and isinstance(value, dict) and "tick" in value:
             value["tick"] = self._old_tick(plan) if kind == "old_tick" else plan["far_tick"]
             return json.dumps(value).encode()
@@ -471,6 +509,7 @@ class Verdict:
 
     def as_dict(self) -> dict:
         return {"mode": self.mode, "payloads": sum(self.sent.by_kind.values()), "by_kind": dict(self.sent.by_kind),
+                "from_real_by_kind": dict(self.sent.real_by_kind),
                 "by_key": dict(sorted(self.sent.by_key.items())), "rejected_by_process": self.rejected,
                 "crashes": self.crashes, "wedges": self.wedges, "memory_growth_mb": self.memory_growth_mb,
                 "identical_sim_joints": self.identical, "walked_m": self.walked_m, "passed": self.passed,
@@ -661,11 +700,14 @@ def report(verdicts: list[Verdict]) -> str:
                      f"{v.wedges:>6}  {'-' if v.identical is None else v.identical!s:>9}  "
                      f"{'-' if v.walked_m is None else f'{v.walked_m:.2f} m':>6}  {grow:.1f}")
     kinds = Counter()
+    real = Counter()
     keys = Counter()
     for v in verdicts:
         kinds.update(v.sent.by_kind)
+        real.update(v.sent.real_by_kind)
         keys.update(v.sent.by_key)
     lines.append("by kind: " + ", ".join(f"{k} {n}" for k, n in sorted(kinds.items())))
+    lines.append("of them made from a real message of the run: " + ", ".join(f"{k} {n}" for k, n in sorted(real.items())))
     lines.append("by key:  " + ", ".join(f"{k} {n}" for k, n in sorted(keys.items())))
     return "\n".join(lines)
 

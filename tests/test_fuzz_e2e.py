@@ -4,7 +4,7 @@ payloads on every consumed key of a real run cost nothing, in lockstep and in re
 from __future__ import annotations
 
 import pytest
-from fuzz_harness import fuzz_lockstep, fuzz_realtime, report
+from fuzz_harness import REAL_KINDS, fuzz_lockstep, fuzz_realtime, report
 
 pytestmark = pytest.mark.e2e
 
@@ -14,6 +14,8 @@ def test_fuzzed_lockstep_run_finishes_with_the_same_sim_joints_as_an_unfuzzed_on
     print(report([v]))
     # as many as the run lasted for at the fuzzer's rate (900 to 1,200 here): enough of every kind
     assert sum(v.sent.by_kind.values()) > 300 and len(v.sent.by_kind) == 12, v.sent.by_kind
+    # each kind that mutates a real message did mutate real ones (learnt from inside the bundles)
+    assert all(v.sent.real_by_kind[k] > 0 for k in REAL_KINDS), v.sent.real_by_kind
     assert v.crashes == 0 and v.wedges == 0, v.detail
     assert v.identical, v.detail
     assert sum(v.rejected.values()) > 100, v.rejected  # the consumers saw them and said so
@@ -25,4 +27,5 @@ def test_a_realtime_robot_walks_on_while_fuzzed(tmp_path):
     assert v.crashes == 0, v.detail
     assert v.wedges == 0, f"walked {v.walked_m} m while fuzzed"
     assert sum(v.rejected.values()) > 100, v.rejected
+    assert all(v.sent.real_by_kind[k] > 0 for k in REAL_KINDS), v.sent.real_by_kind
     assert all(g < 150 for g in v.memory_growth_mb.values()), v.memory_growth_mb
