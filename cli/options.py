@@ -12,7 +12,7 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
-from phasmid.shared.recording.segments import base_path, group
+from phasmid.shared.recording.segments import SegmentError, base_path, group, resolve
 from phasmid.shared.runtime.process_args import add_config_arguments
 from phasmid.shared.schema import dataflow
 from phasmid.shared.settings.config import Config, ConfigError
@@ -86,6 +86,16 @@ def names(text: str) -> list[str]:
 def sets_bus(a: argparse.Namespace) -> bool:
     """Whether ``--set`` overrides name the bus to use."""
     return any(o.startswith("bus.connect=") for o in a.overrides)
+
+
+def recording_files(recordings: list[str], command: str) -> list[Path] | None:
+    """The files of the recordings named on a command line (a file, a run folder, a base with its
+    segments), in order, or None after saying why not."""
+    try:
+        return [p for f in recordings for p in resolve(f)]
+    except SegmentError as e:
+        print(f"phasmid {command}: {e}", file=sys.stderr)
+        return None
 
 
 def one_recording(recordings: list[str], command: str) -> str | list[Path] | None:

@@ -7,10 +7,10 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from phasmid.shared.recording.segments import SegmentError, base_path, resolve
+from phasmid.shared.recording.segments import base_path
 from phasmid.shared.settings.config import Config
 
-from ..options import command
+from ..options import command, recording_files
 
 
 def register(sub: Any) -> None:
@@ -25,10 +25,8 @@ def cmd_recover(cfg: Config, a: argparse.Namespace) -> int:
     """Every argument is part of one recording: files, a run folder, a base with segments."""
     from phasmid.shared.recording.recover import RecoverError, recover
 
-    try:
-        srcs = [p for f in a.files for p in resolve(f)]
-    except SegmentError as e:
-        print(f"phasmid recover: {e}", file=sys.stderr)
+    srcs = recording_files(a.files, "recover")
+    if srcs is None:
         return 1
     if a.output:
         dst = Path(a.output)

@@ -28,13 +28,12 @@ import msgspec
 import zenoh
 from mcap.reader import make_reader
 
-from phasmid.shared.recording.segments import SegmentError, resolve
 from phasmid.shared.runtime.bus import open_session
 from phasmid.shared.schema.keys import ROOT, Keys
 from phasmid.shared.schema.topics import topic_for
 from phasmid.shared.settings.config import Config
 
-from ..options import command, sets_bus
+from ..options import command, recording_files, sets_bus
 from .bus_tools import full_key
 
 # Longest a replay sleeps in one go: a stop request (Ctrl-C) is seen within this.
@@ -200,10 +199,8 @@ def register(sub: Any) -> None:
 
 def cmd_replay(cfg: Config, a: argparse.Namespace) -> int:
     """Replay the recording, or with ``--check`` feed one layer its recorded inputs."""
-    try:
-        files = [p for f in a.recording for p in resolve(f)]
-    except SegmentError as e:
-        print(f"phasmid replay: {e}", file=sys.stderr)
+    files = recording_files(a.recording, "replay")
+    if files is None:
         return 1
     if a.check:
         import shlex

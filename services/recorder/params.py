@@ -22,8 +22,8 @@ class RecorderParams(Struct, kw_only=True, forbid_unknown_fields=True):
     # shared/recording/visualization.py) so a recording opens in 3D...
     viz: bool = True
     # ...with the transforms and joints on every n-th tick: 2 (50 Hz, smooth in Foxglove's 3D
-    # panel) halves what they cost the loop: every tick took the recorder 1.46 against 1.00 ms of
-    # CPU per tick without them (benchmarks: recorder_viz, 2026-12-17). The live view sends every tick.
+    # panel) halves what they cost the loop (benchmark recorder_viz, docs/performance.md). The
+    # live view sends every tick.
     viz_every: Annotated[int, Meta(ge=1, le=100)] = 2
     # Keys of one topic pattern with a channel of their own (legs/*/command: six); the keys past
     # them, and keys of no topic, share the recording/unlisted channel.
