@@ -41,7 +41,6 @@ from hypothesis import strategies as st
 from phasmid.cli.orchestration.launcher import free_port, wait_listening
 from phasmid.shared.runtime.bundle import Unpacker
 from phasmid.shared.runtime.bus import open_session
-from phasmid.shared.schema import dataflow
 from phasmid.shared.schema.keys import Keys
 from phasmid.shared.schema.messages import MAX_TICK
 from phasmid.shared.schema.topics import topic_for
@@ -60,20 +59,27 @@ KEPT_TICKS = 400  # ticks of real messages kept per key: old ticks are real ones
 MEMORY_GROWTH_MB = 150.0  # most a process's proportional set size may grow while fuzzed
 
 
-def consumed_keys(robot: Keys) -> list[str]:
-    """Every key a node of a walking run consumes (per-leg topics for each leg), as suffixes."""
-    out: set[str] = set()
-    for n in dataflow.active().nodes:
-        for c in n.consumes:
-            if c.topic == "**":
+CMD_SOURCES = ("cli", "fuzz")  # command sources no run publishes on: control/cmd/* is fuzzed on these
+
+
+def targets_of(statuses: dict[str, dict]) -> dict[str, list[str]]:
+    """The keys a run's processes read from the bus (their status's ``bus_inputs``; what a
+    process's own nodes hand each other in memory is not there), each with the processes that
+    read it; a wildcard stands for its keys: every leg, or the command sources in CMD_SOURCES."""
+    out: dict[str, set[str]] = defaultdict(set)
+    for process, body in statuses.items():
+        for pattern in body.get("bus_inputs", []):
+            if pattern == "**":
                 continue
-            if c.topic.startswith("legs/*/"):
-                out |= {c.topic.replace("*", str(i)) for i in range(R.LEG_COUNT)}
-            elif c.topic == "control/cmd/*":
-                out |= {"control/cmd/experiment", "control/cmd/cli", "control/cmd/fuzz"}
+            if pattern == "control/cmd/*":
+                keys = [f"control/cmd/{s}" for s in CMD_SOURCES]
+            elif "*" in pattern:
+                keys = [pattern.replace("*", str(i)) for i in range(R.LEG_COUNT)]
             else:
-                out.add(c.topic)
-    return sorted(out)
+                keys = [pattern]
+            for k in keys:
+                out[k].add(process)
+    return {k: sorted(v) for k, v in sorted(out.items())}
 
 
 class Corpus:
@@ -241,25 +247,50 @@ class _RunOver(Exception):
 
 @dataclass
 class Sent:
-    """What one fuzzing pass sent, per key and per kind."""
+    """What one fuzzing pass sent, per key and kind, and one payload of each (key, kind) as sent."""
 
-    by_key: Counter = field(default_factory=Counter)
-    by_kind: Counter = field(default_factory=Counter)
-    # payloads made from a real message of the run (mutated, an earlier tick's, or sent again)
-    real_by_kind: Counter = field(default_factory=Counter)
+    by_key_kind: Counter = field(default_factory=Counter)  # (key, kind) -> payloads
+    # (key, kind) -> payloads made from a real message of the run (mutated, an earlier tick's, sent again)
+    real_by_key_kind: Counter = field(default_factory=Counter)
+    samples: dict[tuple[str, str], bytes] = field(default_factory=dict)  # (kind, key) -> the first sent
     errors: int = 0  # sends zenoh refused (the run already stopping)
+
+    @property
+    def by_kind(self) -> Counter:
+        out: Counter = Counter()
+        for (_key, kind), n in self.by_key_kind.items():
+            out[kind] += n
+        return out
+
+    @property
+    def real_by_kind(self) -> Counter:
+        out: Counter = Counter()
+        for (_key, kind), n in self.real_by_key_kind.items():
+            out[kind] += n
+        return out
+
+    @property
+    def total(self) -> int:
+        return sum(self.by_key_kind.values())
+
+
+PER_KEY_KINDS = ("garbage", "json", "deep", "wrong_type", "extreme", "non_finite", "old_tick", "unreachable_tick",
+                 "duplicate")  # sent on the run's consumed keys in turn (the others pick their own keys)
+MADE_UP_KEYS = "(made-up keys)"
 
 
 class Fuzzer:
-    """Sends the generated payloads on a run's bus."""
+    """Sends the generated payloads on a run's bus, on ``targets`` (the keys the run reads from
+    it): each kind of PER_KEY_KINDS goes to the targets in turn, so every key gets every kind."""
 
-    def __init__(self, session: zenoh.Session, keys: Keys, corpus: Corpus, rate: float) -> None:
+    def __init__(self, session: zenoh.Session, keys: Keys, corpus: Corpus, rate: float, targets: list[str]) -> None:
         self.session = session
         self.keys = keys
         self.corpus = corpus
-        self.targets = consumed_keys(keys)
+        self.targets = targets
         self.interval = 1.0 / rate
         self.sent = Sent()
+        self._turn: Counter = Counter()  # kind -> payloads of it sent so far (the next target)
         self._pubs: dict[str, zenoh.Publisher] = {}
         self._next = time.monotonic()
 
@@ -286,15 +317,17 @@ class Fuzzer:
         except zenoh.ZError:
             self.sent.errors += 1
             return
-        self.sent.by_key[suffix if kind not in ("unknown_key",) else "(made-up keys)"] += 1
-        self.sent.by_kind[kind] += 1
+        self.sent.samples.setdefault((kind, suffix), data)
+        counted = MADE_UP_KEYS if kind == "unknown_key" else suffix
+        self.sent.by_key_kind[(counted, kind)] += 1
         if from_real:
-            self.sent.real_by_kind[kind] += 1
+            self.sent.real_by_key_kind[(counted, kind)] += 1
 
     def one(self, plan: dict[str, Any]) -> None:
         """Build one payload from a drawn ``plan`` (PLAN) and the corpus, and send it."""
         kind = plan["kind"]
-        suffix = _pick(self.targets, plan["target"])
+        suffix = _pick(self.targets, self._turn[kind])
+        self._turn[kind] += 1
         real = self.corpus.real(suffix)
         rng = random.Random(plan.get("content", 0))
         if kind == "garbage":
@@ -455,11 +488,13 @@ def pss_mb(pids: list[int]) -> dict[int, float]:
 
 
 class StatusWatch:
-    """The processes' status (rejections, restarts), asked every second."""
+    """The processes' status (per-key inputs taken and rejected, pids), asked every second."""
 
     def __init__(self, session: zenoh.Session, keys: Keys) -> None:
         self.session, self.keys = session, keys
         self.last: dict[str, dict] = {}
+        self.pids: dict[str, set[int]] = defaultdict(set)  # process -> every pid it answered from
+        self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, daemon=True)
         self._thread.start()
@@ -468,9 +503,20 @@ class StatusWatch:
         if reply.ok is not None:
             try:
                 body = json.loads(reply.ok.payload.to_bytes())
-                self.last[body["process"]] = body
+                with self._lock:
+                    self.last[body["process"]] = body
+                    self.pids[body["process"]].add(int(body["pid"]))
             except (ValueError, KeyError, TypeError):
                 pass
+
+    def ask(self) -> dict[str, dict]:
+        """Ask every process now and wait for the answers; the newest status of each."""
+        with contextlib.suppress(zenoh.ZError):
+            for reply in self.session.get(self.keys.key("status/*"), target=zenoh.QueryTarget.ALL,
+                                          consolidation=zenoh.ConsolidationMode.NONE, timeout=2.0):
+                self._on(reply)
+        with self._lock:
+            return {p: dict(b) for p, b in self.last.items()}
 
     def _loop(self) -> None:
         while not self._stop.wait(1.0):
@@ -480,40 +526,89 @@ class StatusWatch:
             except zenoh.ZError:
                 return
 
-    def rejected(self) -> dict[str, int]:
-        return {p: int(b.get("counters", {}).get("rejected", 0)) for p, b in sorted(self.last.items())}
+    def restarted(self) -> dict[str, int]:
+        """Per process, how many times it answered from a new pid (a restart)."""
+        with self._lock:
+            return {p: len(pids) - 1 for p, pids in self.pids.items() if len(pids) > 1}
 
     def close(self) -> None:
         self._stop.set()
         self._thread.join(timeout=3)
 
 
+def consumed(targets: dict[str, list[str]], before: dict[str, dict], after: dict[str, dict]) -> dict[str, dict[str, int]]:
+    """Per target key, what its consumers took and rejected between two status snapshots."""
+    out = {}
+    for key, processes in targets.items():
+        taken = rejected = 0
+        for p in processes:
+            now = after.get(p, {}).get("inputs", {}).get(key, {})
+            then = before.get(p, {}).get("inputs", {}).get(key, {})
+            taken += now.get("taken", 0) - then.get("taken", 0)
+            rejected += now.get("rejected", 0) - then.get("rejected", 0)
+        out[key] = {"taken": taken, "rejected": rejected}
+    return out
+
+
 @dataclass
 class Verdict:
     """One fuzzed run, judged."""
 
+    deployment: str
     mode: str
     sent: Sent
-    rejected: dict[str, int]
-    crashes: int  # processes that exited or were restarted while fuzzed
-    wedges: int  # runs that did not finish (lockstep) or stopped walking (realtime)
+    targets: dict[str, list[str]]  # key -> the processes that read it from the bus
+    inputs: dict[str, dict[str, int]]  # key -> what its consumers took and rejected while fuzzed
+    crashes: dict[str, int]  # per process: exits and restarts while fuzzed
+    wedges: int  # 1 when the run did not finish (lockstep) or stopped walking (realtime)
     memory_growth_mb: dict[str, float]
     identical: bool | None = None  # lockstep: sim/joints byte-identical to the unfuzzed run
     walked_m: float | None = None  # realtime: distance walked while fuzzed
     detail: str = ""
 
     @property
+    def name(self) -> str:
+        return f"{self.deployment}/{self.mode}"
+
+    @property
     def passed(self) -> bool:
         bounded = all(g < MEMORY_GROWTH_MB for g in self.memory_growth_mb.values())
-        return self.crashes == 0 and self.wedges == 0 and bounded and self.identical is not False
+        return not self.crashes and self.wedges == 0 and bounded and self.identical is not False
+
+    def unreached(self) -> list[str]:
+        """Target keys some per-key kind was never sent on, or whose consumers rejected nothing
+        (so no fuzzed payload was read from the bus there)."""
+        return [k for k in self.targets
+                if any(self.sent.by_key_kind[(k, kind)] == 0 for kind in PER_KEY_KINDS)
+                or self.inputs.get(k, {}).get("rejected", 0) == 0]
 
     def as_dict(self) -> dict:
-        return {"mode": self.mode, "payloads": sum(self.sent.by_kind.values()), "by_kind": dict(self.sent.by_kind),
-                "from_real_by_kind": dict(self.sent.real_by_kind),
-                "by_key": dict(sorted(self.sent.by_key.items())), "rejected_by_process": self.rejected,
-                "crashes": self.crashes, "wedges": self.wedges, "memory_growth_mb": self.memory_growth_mb,
-                "identical_sim_joints": self.identical, "walked_m": self.walked_m, "passed": self.passed,
-                "detail": self.detail}
+        keys = {}
+        for k, consumers in self.targets.items():
+            keys[k] = {"consumers": consumers,
+                       "sent": {kind: self.sent.by_key_kind[(k, kind)] for kind in KINDS if self.sent.by_key_kind[(k, kind)]},
+                       "from_real": {kind: n for (key, kind), n in sorted(self.sent.real_by_key_kind.items()) if key == k},
+                       **self.inputs.get(k, {"taken": 0, "rejected": 0})}
+        others = Counter()
+        for (k, kind), n in self.sent.by_key_kind.items():
+            if k not in self.targets:
+                others[f"{kind} {k}" if kind != "unknown_key" else f"{kind}"] += n
+        return {"deployment": self.deployment, "mode": self.mode, "payloads": self.sent.total,
+                "by_kind": dict(sorted(self.sent.by_kind.items())),
+                "from_real_by_kind": dict(sorted(self.sent.real_by_kind.items())),
+                "keys": keys, "other_payloads": dict(sorted(others.items())),
+                "rejected": sum(v["rejected"] for v in self.inputs.values()),
+                "taken": sum(v["taken"] for v in self.inputs.values()),
+                "unreached_keys": self.unreached(), "crashes": self.crashes, "wedges": self.wedges,
+                "memory_growth_mb": self.memory_growth_mb, "identical_sim_joints": self.identical,
+                "walked_m": self.walked_m, "passed": self.passed, "detail": self.detail}
+
+    def write_samples(self, folder: Path) -> None:
+        """One payload of each kind per key, as sent: ``<kind>/<key with / as %>.bin``."""
+        for (kind, key), data in self.sent.samples.items():
+            path = folder / self.deployment / self.mode / kind / (key.replace("/", "%") + ".bin")
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_bytes(data)
 
 
 def _names(pids: list[int]) -> dict[int, str]:
@@ -531,6 +626,28 @@ def _names(pids: list[int]) -> dict[int, str]:
     return out
 
 
+def _exits(pids: list[int], names: dict[int, str]) -> dict[str, int]:
+    """The processes of ``pids`` that are gone, by name."""
+    gone: Counter = Counter()
+    for pid in pids:
+        if not Path(f"/proc/{pid}").exists():
+            gone[names.get(pid, str(pid))] += 1
+    return dict(gone)
+
+
+def _restarts(status: StatusWatch, output: str) -> dict[str, int]:
+    """Per process, its restarts: seen as a new pid in its status, or in the launcher's output
+    ("<name> exited ...; restarting it"), whichever saw more."""
+    said = Counter(line.split()[0] for line in output.splitlines() if "restarting it" in line)
+    return dict(Counter(status.restarted()) | said)
+
+
+def _crashes(exits: dict[str, int], restarts: dict[str, int]) -> dict[str, int]:
+    out = Counter(exits)
+    out.update(restarts)
+    return dict(sorted(out.items()))
+
+
 def sim_joints(recording_dir: Path) -> list[bytes]:
     """The ``sim/joints`` payloads of a run folder's recording, in order."""
     from mcap.reader import make_reader
@@ -543,14 +660,16 @@ def sim_joints(recording_dir: Path) -> list[bytes]:
     return out
 
 
-RUN_ARGS = ("forward", "--deployment", "packed", "--set", "sim.camera.enabled=false")
+DEPLOYMENTS = ("layers", "packed")
+MODES = ("lockstep", "realtime")
+RUN_SETTINGS = ("--set", "sim.camera.enabled=false")
 
 
-def lockstep_run(run_dir: Path, seed_value: int, duration: float, port: int) -> subprocess.Popen:
+def lockstep_run(run_dir: Path, seed_value: int, duration: float, port: int, deployment: str = "packed") -> subprocess.Popen:
     """``phasmid run forward`` on its own router at ``port`` (a fuzzer joins it there)."""
-    return subprocess.Popen([sys.executable, "-m", "phasmid.cli.main", "run", *RUN_ARGS, "--seed", str(seed_value),
-                             "--duration", f"{duration:g}", "--run-dir", str(run_dir),
-                             "--listen", f"tcp/127.0.0.1:{port}"],
+    return subprocess.Popen([sys.executable, "-m", "phasmid.cli.main", "run", "forward", "--deployment", deployment,
+                             *RUN_SETTINGS, "--seed", str(seed_value), "--duration", f"{duration:g}",
+                             "--run-dir", str(run_dir), "--listen", f"tcp/127.0.0.1:{port}"],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
@@ -564,20 +683,26 @@ def _finished(run_dir: Path, output: str, stopped: bool = False) -> bool:
     return (by == "SIGINT" if stopped else by is None) and "verdict:" in output
 
 
+def reference_joints(work: Path, seed_value: int, duration: float) -> list[bytes]:
+    """The sim/joints of an unfuzzed lockstep run (packed; per layer they are the same bytes)."""
+    port = free_port()
+    ref = lockstep_run(work / "reference", seed_value, duration, port)
+    out, _ = ref.communicate(timeout=900)
+    if not _finished(work / "reference", out):
+        raise RuntimeError(f"the unfuzzed run failed:\n{out[-3000:]}")
+    return sim_joints(work / "reference")
+
+
 def fuzz_lockstep(work: Path, count: int, seed_value: int = 3, duration: float = 4.0, rate: float = 1500.0,
-                  reference: list[bytes] | None = None) -> Verdict:
-    """A lockstep run fuzzed with ``count`` payloads, against an unfuzzed one with the same seed
-    (``reference``: its sim/joints, when already at hand)."""
+                  reference: list[bytes] | None = None, deployment: str = "packed") -> Verdict:
+    """A lockstep run fuzzed with ``count`` payloads on the keys it reads from the bus, against an
+    unfuzzed one with the same seed (``reference``: its sim/joints, when already at hand)."""
     if reference is None:
-        port = free_port()
-        ref = lockstep_run(work / "reference", seed_value, duration, port)
-        out, _ = ref.communicate(timeout=900)
-        if not _finished(work / "reference", out):
-            raise RuntimeError(f"the unfuzzed run failed:\n{out[-3000:]}")
-        reference = sim_joints(work / "reference")
+        reference = reference_joints(work, seed_value, duration)
     port = free_port()
     ep = f"tcp/127.0.0.1:{port}"
-    run = lockstep_run(work / "fuzzed", seed_value, duration, port)
+    run_dir = work / deployment / "lockstep"
+    run = lockstep_run(run_dir, seed_value, duration, port, deployment)
     output: list[str] = []
     reader = threading.Thread(target=lambda: output.extend(iter(run.stdout.readline, "")), daemon=True)
     reader.start()
@@ -588,6 +713,7 @@ def fuzz_lockstep(work: Path, count: int, seed_value: int = 3, duration: float =
     keys = Keys(cfg.bus.robot)
     ended = threading.Event()
     threading.Thread(target=lambda: (run.wait(), ended.set()), daemon=True).start()
+    exits: dict[str, int] = {}
     try:
         with open_session(cfg.bus) as session:
             corpus = Corpus(session, keys)
@@ -597,13 +723,17 @@ def fuzz_lockstep(work: Path, count: int, seed_value: int = 3, duration: float =
             pids = processes_on(port)
             names = _names(pids)
             memory = PeakMemory(pids)
-            fuzzer = Fuzzer(session, keys, corpus, rate)
+            before = status.ask()
+            targets = targets_of(before)
+            fuzzer = Fuzzer(session, keys, corpus, rate, list(targets))
             sent = fuzzer.run(count, seed_value, ended)
-            growth = memory.growth(names)
-            fuzzer.close()
             stopped = not ended.is_set()
+            after = status.ask() if stopped else status.last
+            growth = memory.growth(names)
             if stopped:  # every payload sent: the rest of the run would prove nothing more
+                exits = _exits(pids, names)
                 run.send_signal(signal.SIGINT)
+            fuzzer.close()
             ended.wait(900)
             status.close()
             corpus.close()
@@ -616,23 +746,26 @@ def fuzz_lockstep(work: Path, count: int, seed_value: int = 3, duration: float =
                 run.kill()
     reader.join(timeout=5)
     text = "".join(output)
-    finished = _finished(work / "fuzzed", text, stopped)
-    fuzzed = sim_joints(work / "fuzzed") if finished else []
+    finished = _finished(run_dir, text, stopped)
+    fuzzed = sim_joints(run_dir) if finished else []
     wedged = int(not finished and "stalled" in text)
-    crashed = int(not finished and not wedged)
-    return Verdict("lockstep", sent, status.rejected(), crashed, wedged, growth,
+    if not finished and not wedged and not exits:
+        exits = {"phasmid run": 1}
+    return Verdict(deployment, "lockstep", sent, targets, consumed(targets, before, after),
+                   _crashes(exits, _restarts(status, text)), wedged, growth,
                    identical=bool(fuzzed) and fuzzed == reference[:len(fuzzed)],
                    detail=f"{len(fuzzed)} sim/joints payloads, the first of {len(reference)} unfuzzed"
                    f"{' (stopped once every payload was sent)' if stopped else ''}; run exit {run.returncode}"
                    + ("" if finished else "\n" + text[-3000:]))
 
 
-def fuzz_realtime(work: Path, count: int, seed_value: int = 3, rate: float = 400.0) -> Verdict:
-    """``phasmid up`` walking forward in realtime while fuzzed with ``count`` payloads."""
+def fuzz_realtime(work: Path, count: int, seed_value: int = 3, rate: float = 400.0, deployment: str = "packed") -> Verdict:
+    """``phasmid up`` walking forward in realtime while fuzzed with ``count`` payloads on the
+    keys it reads from the bus."""
     port = free_port()
     ep = f"tcp/127.0.0.1:{port}"
-    up = subprocess.Popen([sys.executable, "-m", "phasmid.cli.main", "up", "--deployment", "packed", "--router", ep,
-                           "--run-dir", str(work / "realtime"), "--set", "sim.camera.enabled=false",
+    up = subprocess.Popen([sys.executable, "-m", "phasmid.cli.main", "up", "--deployment", deployment, "--router", ep,
+                           "--run-dir", str(work / deployment / "realtime"), *RUN_SETTINGS,
                            "--set", f"run.seed={seed_value}"],
                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     output: list[str] = []
@@ -663,12 +796,15 @@ def fuzz_realtime(work: Path, count: int, seed_value: int = 3, rate: float = 400
             time.sleep(2.0)  # the gait starts
             x0 = _x(corpus)
             memory = PeakMemory(pids)
-            fuzzer = Fuzzer(session, keys, corpus, rate)
+            before = status.ask()
+            targets = targets_of(before)
+            fuzzer = Fuzzer(session, keys, corpus, rate, list(targets))
             sent = fuzzer.run(count, seed_value, never)
             time.sleep(1.0)
+            after = status.ask()
             walked = _x(corpus) - x0
             growth = memory.growth(names)
-            alive = [pid for pid in pids if Path(f"/proc/{pid}").exists()]
+            exits = _exits(pids, names)
             fuzzer.close()
             status.close()
             corpus.close()
@@ -679,10 +815,10 @@ def fuzz_realtime(work: Path, count: int, seed_value: int = 3, rate: float = 400
         except subprocess.TimeoutExpired:
             up.kill()
     text = "".join(output)
-    crashes = (len(pids) - len(alive)) + text.count("restarting it")
+    crashes = _crashes(exits, _restarts(status, text))
     # walking on: at least a third of the unfuzzed speed (~0.15 m/s forward) on average
     wedged = int(walked < 0.05 * (count / rate))
-    return Verdict("realtime", sent, status.rejected(), crashes, wedged, growth,
+    return Verdict(deployment, "realtime", sent, targets, consumed(targets, before, after), crashes, wedged, growth,
                    walked_m=round(walked, 3), detail=text[-2000:] if crashes else "")
 
 
@@ -692,48 +828,66 @@ def _x(corpus: Corpus) -> float:
 
 
 def report(verdicts: list[Verdict]) -> str:
-    """A table of what was sent and how the run took it."""
-    lines = ["mode      payloads  rejected  crashes  wedges  identical  walked  memory growth (MB, most)"]
+    """A table of what was sent and how the runs took it."""
+    lines = ["run                payloads  keys  unreached  rejected    taken  crashes  wedges  identical  walked  memory (MB, most)"]
     for v in verdicts:
         grow = max(v.memory_growth_mb.values(), default=0.0)
-        lines.append(f"{v.mode:<9} {sum(v.sent.by_kind.values()):>8}  {sum(v.rejected.values()):>8}  {v.crashes:>7}  "
-                     f"{v.wedges:>6}  {'-' if v.identical is None else v.identical!s:>9}  "
+        inputs = v.as_dict()
+        lines.append(f"{v.name:<18} {v.sent.total:>8}  {len(v.targets):>4}  {len(v.unreached()):>9}  "
+                     f"{inputs['rejected']:>8}  {inputs['taken']:>7}  {sum(v.crashes.values()):>7}  {v.wedges:>6}  "
+                     f"{'-' if v.identical is None else v.identical!s:>9}  "
                      f"{'-' if v.walked_m is None else f'{v.walked_m:.2f} m':>6}  {grow:.1f}")
-    kinds = Counter()
-    real = Counter()
-    keys = Counter()
+    kinds: Counter = Counter()
+    real: Counter = Counter()
     for v in verdicts:
         kinds.update(v.sent.by_kind)
         real.update(v.sent.real_by_kind)
-        keys.update(v.sent.by_key)
     lines.append("by kind: " + ", ".join(f"{k} {n}" for k, n in sorted(kinds.items())))
     lines.append("of them made from a real message of the run: " + ", ".join(f"{k} {n}" for k, n in sorted(real.items())))
-    lines.append("by key:  " + ", ".join(f"{k} {n}" for k, n in sorted(keys.items())))
+    for v in verdicts:
+        if v.unreached():
+            lines.append(f"{v.name}: not reached: {', '.join(v.unreached())}")
     return "\n".join(lines)
+
+
+def summary(verdicts: list[Verdict], payloads: int, seed_value: int) -> dict:
+    """``runs/fuzz/summary.json``: every run, and the totals the docs quote."""
+    return {"payloads_asked": payloads, "seed": seed_value,
+            "payloads": sum(v.sent.total for v in verdicts),
+            "passed": all(v.passed for v in verdicts),
+            "runs": [v.as_dict() for v in verdicts]}
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--payloads", type=int, default=100_000, help="in all, split between lockstep and realtime")
+    p.add_argument("--payloads", type=int, default=100_000, help="in all, split between the four runs")
     p.add_argument("--seed", type=int, default=3)
-    p.add_argument("--out", default="runs/fuzz", help="folder for the runs and fuzz.json")
+    p.add_argument("--out", default="runs/fuzz", help="folder for the runs, summary.json and samples/")
     a = p.parse_args(argv)
     work = Path(a.out)
     work.mkdir(parents=True, exist_ok=True)
-    lock_n = a.payloads * 3 // 5
+    lock_n = a.payloads * 3 // 10  # per deployment: lockstep sends faster beside its run
+    real_n = a.payloads // 2 - lock_n
     rate = 1500.0
     # simulated s enough for the payloads (the fuzzer stops the run once it has sent them): a
-    # fuzzed run went 1.3x realtime here, and the fuzzer got ~1,000 a s beside it
+    # fuzzed packed run went 1.3x realtime here, and the fuzzer got ~1,000 a s beside it
     duration = max(20.0, lock_n / 400)
-    verdicts = [fuzz_lockstep(work, lock_n, a.seed, duration=duration, rate=rate),
-                fuzz_realtime(work, a.payloads - lock_n, a.seed)]
-    (work / "fuzz.json").write_text(json.dumps([v.as_dict() for v in verdicts], indent=2))
+    reference = reference_joints(work, a.seed, duration)
+    verdicts = []
+    for deployment in DEPLOYMENTS:
+        verdicts.append(fuzz_lockstep(work, lock_n, a.seed, duration=duration, rate=rate, reference=reference,
+                                      deployment=deployment))
+        verdicts.append(fuzz_realtime(work, real_n, a.seed, deployment=deployment))
+    body = summary(verdicts, a.payloads, a.seed)
+    (work / "summary.json").write_text(json.dumps(body, indent=2) + "\n")
+    for v in verdicts:
+        v.write_samples(work / "samples")
     print(report(verdicts))
     for v in verdicts:
         if not v.passed:
-            print(f"{v.mode}: FAILED\n{v.detail}", file=sys.stderr)
-    print(f"details: {work / 'fuzz.json'}")
-    return 0 if all(v.passed for v in verdicts) else 1
+            print(f"{v.name}: FAILED\n{v.detail}", file=sys.stderr)
+    print(f"details: {work / 'summary.json'}, one payload of each kind per key in {work / 'samples'}")
+    return 0 if body["passed"] else 1
 
 
 if __name__ == "__main__":

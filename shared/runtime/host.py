@@ -157,6 +157,9 @@ class Host:
                 svc.subscribe(key_expr, t, self._from_bus(h))
         flow = svc.status.setdefault("lockstep", {"inputs": [], "outputs": []})
         flow["inputs"] = [{"key": i.key, "lag": i.lag} for i in external.values()]
+        # what this process reads from the bus (the rest its own nodes hand each other in memory)
+        svc.status["bus_inputs"] = sorted({self.keys.suffix(k) for k in external}
+                                          | {self.keys.suffix(str(e)) for e, _h in self._as_it_comes})
         self._dt = self.config.tick_dt
         self.t0: int | None = None  # the tick this process joined the run at
         self._lead_steps = 0
@@ -165,6 +168,7 @@ class Host:
         def on_message(key: str, msg: Any) -> None:
             if key in self.produced:
                 return  # this process's own message, handed over directly already
+            self.svc.inputs.taken(key)
             with self._lock:
                 h.enqueue(key, msg)
 

@@ -30,7 +30,7 @@ from typing import Any
 
 from phasmid.shared.runtime import bundle
 from phasmid.shared.runtime.bus import TypedPublisher
-from phasmid.shared.runtime.codec import encode
+from phasmid.shared.runtime.codec import Rejection, encode
 from phasmid.shared.runtime.inbox import Inbox, InboxGroup
 from phasmid.shared.runtime.service import Service
 from phasmid.shared.runtime.tick_horizon import ahead_of_clock, horizon_of
@@ -136,11 +136,12 @@ class Exchange:
             return  # a key of the same pattern no node here needs (another leg), or one made here
         tick = msg.tick
         if tick is None:  # a lockstep input must say which tick it belongs to
-            self.svc.log("warning", "rejected_input", f"dropped a message without a tick on {key}", key=key, path="$.tick")
+            self.svc.reject(key, Rejection("a lockstep input without a tick", "$.tick"))
             return
         if not self.horizon.take(tick):
             self.svc.reject(key, ahead_of_clock(tick, self.horizon))
             return
+        self.svc.inputs.taken(key)
         self._store(key, tick, msg, notify=self._inbox is None)
 
     def offer(self, key: str, tick: int, msg: Any) -> None:

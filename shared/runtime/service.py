@@ -30,6 +30,7 @@ import zenoh
 
 from phasmid.shared.runtime.bus import AliveWatch, TypedPublisher, open_session, subscribe, subscribe_bundles
 from phasmid.shared.runtime.codec import Decoder, Rejection
+from phasmid.shared.runtime.input_counts import InputCounts
 from phasmid.shared.runtime.timing import Sections
 from phasmid.shared.schema import messages as m
 from phasmid.shared.schema.keys import Keys
@@ -65,6 +66,7 @@ class Service:
         self.stop_event = threading.Event()
         self.status: dict[str, Any] = {}
         self.counters: dict[str, int] = {"rejected": 0}
+        self.inputs = InputCounts(self.keys.prefix)  # per key: taken by a node, rejected (in the status)
         self.sections = Sections()  # where this process's time per tick goes (shared/runtime/timing.py)
         self.started = time.time()
         self._install_signals = install_signals
@@ -243,6 +245,7 @@ class Service:
         now = time.monotonic()
         if len(key) > KEY_SHOWN:  # a made-up key may be long: a log event names at most this much
             key = key[: KEY_SHOWN - 3] + "..."
+        self.inputs.rejected(key)
         with self._lock:
             self.counters["rejected"] += 1
             window = key
@@ -275,6 +278,7 @@ class Service:
             "host": socket.gethostname(),
             "uptime": round(time.time() - self.started, 3),
             "counters": dict(self.counters),
+            "inputs": self.inputs.as_dict(),
             **identity(self.config),
             "ms_per_tick": self.sections.per_tick_ms(),
             # s since the main loop's last pass (None outside the loop: start-up, finishing)
