@@ -563,6 +563,7 @@ class Verdict:
     wedges: int  # 1 when the run did not finish (lockstep) or stopped walking (realtime)
     memory_growth_mb: dict[str, float]
     identical: bool | None = None  # lockstep: sim/joints byte-identical to the unfuzzed run
+    ticks_compared: int | None = None  # lockstep: the fuzzed run's sim/joints payloads compared
     walked_m: float | None = None  # realtime: distance walked while fuzzed
     detail: str = ""
 
@@ -601,6 +602,7 @@ class Verdict:
                 "taken": sum(v["taken"] for v in self.inputs.values()),
                 "unreached_keys": self.unreached(), "crashes": self.crashes, "wedges": self.wedges,
                 "memory_growth_mb": self.memory_growth_mb, "identical_sim_joints": self.identical,
+                "ticks_compared": self.ticks_compared,
                 "walked_m": self.walked_m, "passed": self.passed, "detail": self.detail}
 
     def write_samples(self, folder: Path) -> None:
@@ -753,7 +755,7 @@ def fuzz_lockstep(work: Path, count: int, seed_value: int = 3, duration: float =
         exits = {"phasmid run": 1}
     return Verdict(deployment, "lockstep", sent, targets, consumed(targets, before, after),
                    _crashes(exits, _restarts(status, text)), wedged, growth,
-                   identical=bool(fuzzed) and fuzzed == reference[:len(fuzzed)],
+                   identical=bool(fuzzed) and fuzzed == reference[:len(fuzzed)], ticks_compared=len(fuzzed),
                    detail=f"{len(fuzzed)} sim/joints payloads, the first of {len(reference)} unfuzzed"
                    f"{' (stopped once every payload was sent)' if stopped else ''}; run exit {run.returncode}"
                    + ("" if finished else "\n" + text[-3000:]))
@@ -863,6 +865,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--payloads", type=int, default=100_000, help="in all, split between the four runs")
     p.add_argument("--seed", type=int, default=3)
     p.add_argument("--out", default="runs/fuzz", help="folder for the runs, summary.json and samples/")
+    p.add_argument("--results", help="also write the summary here, less the runs' logs (make fuzz: results/fuzz.json)")
     a = p.parse_args(argv)
     work = Path(a.out)
     work.mkdir(parents=True, exist_ok=True)
@@ -880,6 +883,10 @@ def main(argv: list[str] | None = None) -> int:
         verdicts.append(fuzz_realtime(work, real_n, a.seed, deployment=deployment))
     body = summary(verdicts, a.payloads, a.seed)
     (work / "summary.json").write_text(json.dumps(body, indent=2) + "\n")
+    if a.results:  # what the docs' figures come from (scripts/figures.py): the logs stay in the run folder
+        short = {**body, "runs": [{k: v for k, v in r.items() if k != "detail"} for r in body["runs"]]}
+        Path(a.results).parent.mkdir(parents=True, exist_ok=True)
+        Path(a.results).write_text(json.dumps(short, indent=2) + "\n")
     for v in verdicts:
         v.write_samples(work / "samples")
     print(report(verdicts))

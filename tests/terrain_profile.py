@@ -4,15 +4,18 @@ bounds, as one table.
 
 * terrain: ``stairs``, ``step_down``, ``ramp`` and ``rough`` with both patterns, the 12 cm box
   (``obstacle --variant high``) with both, and the 14 cm one (``tall``) with Cruse: each by its
-  experiment's own criteria, and roll and pitch within ±15° (the ramp's pitch relative to its
-  slope);
+  experiment's own criteria, and roll and pitch within ±15°, the pitch taken relative to the
+  ground under the body in every case (on a ramp its slope, on a step the plane through the
+  ground under the feet; ``pitch_rel_ground_abs_max``), so the body may follow the ground;
 * two legs lost, Cruse, 30 s forward: both middle legs (``2,3``) and a diagonal pair (``0,5``):
-  at least 1 m, roll and pitch within ±15°, heading within ±20°;
+  at least 1 m, roll and pitch (relative, as above) within ±15°, heading within ±20°;
 * five legs, Cruse, 30 s forward: every leg lost in turn, on seeds that no setting was tuned on
   (10-15 by default): at least 1.2 m, lateral drift at most 20 % of the distance, heading within
   ±20°.
 
-Writes ``summary.md`` (and the sweep's own results, one run folder per case) into ``--out``;
+Writes ``summary.md`` and ``summary.json`` (and the sweep's own results, one run folder per
+case) into ``--out``, and with ``--results`` the JSON there too (``make terrain``:
+results/terrain.json, which the docs' terrain figures come from: scripts/figures.py);
 a profile started again in the same folder runs only the cases it has no result for. Exits 1 when
 a case is outside its bounds. Long (~50 runs, 15-20 min on two cores): not part of ``make test``,
 whose tests/test_terrain_e2e.py runs a few of these cases.
@@ -81,13 +84,27 @@ def profile_cases(seeds: list[int], sets: tuple[str, ...] = ()) -> list[ProfileC
     return out
 
 
-def judged(pc: ProfileCase, folder: Path) -> tuple[bool, str]:
-    """Whether the case is within its bounds, and what was measured; a run without metrics fails."""
+def judged(pc: ProfileCase, folder: Path) -> tuple[bool, list[tuple[str, bool]]]:
+    """Whether the case is within its bounds, and its checks (what was measured, within its
+    bound); a run without metrics fails."""
     metrics = folder / "runs" / pc.case.id / "metrics.json"
     if not metrics.exists():
-        return False, "no result (see its run.log)"
+        return False, [("no result (see its run.log)", False)]
     checks = pc.judge(json.loads(metrics.read_text()))
-    return all(ok for _w, ok in checks), ", ".join(w if ok else f"**{w}**" for w, ok in checks)
+    return all(ok for _w, ok in checks), checks
+
+
+def summary(verdicts: list[tuple[ProfileCase, bool, list[tuple[str, bool]]]], five_seeds: list[int],
+            sets: tuple[str, ...]) -> dict[str, Any]:
+    """The profile as data: every case with its seed and checks (what, within its bound)."""
+    from phasmid.shared.settings.config import build_config
+
+    default_seed = build_config().run.seed
+    cases = [{"group": pc.group, "case": pc.case.id, "experiment": pc.case.experiment, "variant": pc.case.variant,
+              "pattern": pc.case.pattern, "seed": default_seed if pc.case.seed is None else pc.case.seed,
+              "checks": checks, "passed": ok} for pc, ok, checks in verdicts]
+    return {"bound_deg": BOUND_DEG, "five_legs_seeds": five_seeds, "terrain_seed": default_seed,
+            "sets": list(sets), "within": sum(c["passed"] for c in cases), "cases": cases}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -97,6 +114,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--workers", type=int, default=2, help="runs at once")
     ap.add_argument("--only", choices=("terrain", "two", "five"), help="one group of cases")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a setting for every run (repeatable)")
+    ap.add_argument("--results", help="also write summary.json here (make terrain: results/terrain.json)")
     a = ap.parse_args(argv)
     folder = Path(a.out)
     pcs = profile_cases([int(s) for s in a.seeds.split(",") if s.strip()], tuple(a.set))
@@ -105,12 +123,17 @@ def main(argv: list[str] | None = None) -> int:
     sweep([pc.case for pc in pcs], folder, a.workers, None)
     verdicts = [(pc, *judged(pc, folder)) for pc in pcs]
     lines = ["| group | case | within bounds | measured |", "|---|---|---|---|"]
-    lines += [f"| {pc.group} | {pc.case.id} | {'yes' if ok else 'NO'} | {what} |" for pc, ok, what in verdicts]
+    lines += [f"| {pc.group} | {pc.case.id} | {'yes' if ok else 'NO'} | "
+              f"{', '.join(w if good else f'**{w}**' for w, good in checks)} |" for pc, ok, checks in verdicts]
     passed = sum(ok for _pc, ok, _w in verdicts)
     groups = dict.fromkeys(pc.group for pc in pcs)
     tally = [f"{g}: {sum(ok for pc, ok, _w in verdicts if pc.group == g)}/{sum(pc.group == g for pc in pcs)}" for g in groups]
     text = "\n".join([f"# terrain profile: {passed}/{len(pcs)} within bounds ({'; '.join(tally)})", "", *lines, ""])
     (folder / "summary.md").write_text(text)
+    body = summary(verdicts, [int(s) for s in a.seeds.split(",") if s.strip()], tuple(a.set))
+    for path in [folder / "summary.json", *([Path(a.results)] if a.results else [])]:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(body, indent=2, ensure_ascii=False) + "\n")
     print(text)
     return 0 if passed == len(pcs) else 1
 

@@ -38,6 +38,34 @@ def test_the_architecture_docs_node_table_is_the_dataflow_s():
     assert doc == with_nodes_table(doc), "docs/architecture.md's nodes table is stale: run scripts/gen_topics_doc.py"
 
 
+def _figures():
+    import sys
+
+    sys.path.insert(0, str(ROOT / "scripts"))
+    import figures  # scripts/figures.py
+
+    return figures
+
+
+def test_every_generated_figure_in_readme_and_docs_is_its_results_files():
+    figures = _figures()
+    stale = [str(p.relative_to(ROOT)) for p in figures.pages() if figures.render(p.read_text(), p.name) != p.read_text()]
+    assert not stale, f"figures out of date in {stale}: run .venv/bin/python scripts/figures.py"
+
+
+def test_a_figure_edited_by_hand_or_naming_a_missing_result_fails_the_check():
+    figures = _figures()
+    readme = (ROOT / "README.md").read_text()
+    m = figures.INLINE.search(readme) or figures.BLOCK.search(readme)
+    assert m, "the README has generated figures"
+    edited = readme[:m.end(1)] + "12345" + readme[m.start(4):]
+    assert figures.render(edited) != edited
+    with pytest.raises(figures.FigureError, match=r"no 'nothing\.here'"):
+        figures.render("<!-- fig:bench:nothing.here -->1<!-- /fig -->")
+    with pytest.raises(figures.FigureError, match="unknown figures block"):
+        figures.render("<!-- figures:nothing -->\n<!-- /figures:nothing -->")
+
+
 def test_a_node_added_to_the_dataflow_without_its_docs_row_fails_the_drift_check(user_dataflow):
     doc = (ROOT / "docs" / "architecture.md").read_text()
     user_dataflow('extends = "phasmid"\n[nodes.idle]\nmodule = "idle"\noutputs = []\n',

@@ -57,12 +57,12 @@ def test_the_terrain_profile_has_every_acceptance_case_and_judges_each_by_its_bo
     assert [sum(pc.group == g for pc in pcs) for g in ("terrain", "two legs lost", "five legs")] == [11, 2, 12]
     five = next(pc for pc in pcs if pc.group == "five legs")
     assert five.case.seed == 10 and five.case.sets == ("gait.disabled_legs=[0]",)
-    assert judged(five, tmp_path) == (False, "no result (see its run.log)")
+    assert judged(five, tmp_path) == (False, [("no result (see its run.log)", False)])
     run = tmp_path / "runs" / five.case.id
     run.mkdir(parents=True)
     metrics = {"distance": 1.5, "lateral_ratio": 0.25, "heading_change": 3.0}
     (run / "metrics.json").write_text(json.dumps({"metrics": metrics}))
-    ok, what = judged(five, tmp_path)
-    assert not ok and "**drift 25 %**" in what and "1.50 m" in what  # the bound it misses, marked
+    ok, checks = judged(five, tmp_path)
+    assert not ok and ("drift 25 %", False) in checks and ("1.50 m", True) in checks  # the bound it misses
     (run / "metrics.json").write_text(json.dumps({"metrics": {**metrics, "lateral_ratio": 0.1}}))
     assert judged(five, tmp_path)[0]
