@@ -185,7 +185,7 @@ def bench_recorder_bus(tmp: Path, n: int = 30_000) -> dict:
 
 
 def bench_motor_network(seconds: float = 3.0) -> dict:
-    """The whole 6-leg motor network (12 primitives, 7,200 LIF neurons), 1 ms steps per second:
+    """The whole 6-leg motor network (12 primitives; its LIF neurons counted on the built model), 1 ms steps per second:
     the fast executor and nengo.Simulator on the same built model, same inputs, one run."""
     import numpy as np
 

@@ -104,7 +104,7 @@ def summary(verdicts: list[tuple[ProfileCase, bool, list[tuple[str, bool]]]], fi
               "pattern": pc.case.pattern, "seed": default_seed if pc.case.seed is None else pc.case.seed,
               "checks": checks, "passed": ok} for pc, ok, checks in verdicts]
     return {"bound_deg": BOUND_DEG, "five_legs_seeds": five_seeds, "terrain_seed": default_seed,
-            "sets": list(sets), "within": sum(c["passed"] for c in cases), "cases": cases}
+            "sets": list(sets), "within": sum(c["passed"] for c in cases), "count": len(cases), "cases": cases}
 
 
 def main(argv: list[str] | None = None) -> int:

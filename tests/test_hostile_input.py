@@ -83,3 +83,19 @@ def test_a_node_takes_at_most_queue_limit_messages_as_they_come_between_two_step
     for i in range(QUEUE_LIMIT + 10):
         h.enqueue("control/cmd/x", i)
     assert len(h.queue) == QUEUE_LIMIT and h.dropped == 10 and h.queue[0] == ("control/cmd/x", 10)
+
+
+def test_a_process_counts_per_key_what_it_took_and_rejected_and_made_up_keys_share_one_row():
+    from phasmid.shared.runtime.input_counts import KEYS_COUNTED, OTHER_KEYS, InputCounts
+
+    counts = InputCounts("phasmid/lauron")
+    counts.taken("phasmid/lauron/sim/joints")
+    counts.taken("phasmid/lauron/sim/joints")
+    counts.rejected("phasmid/lauron/sim/joints")
+    counts.rejected("elsewhere/key")  # not below the robot's prefix: kept as it came
+    for i in range(KEYS_COUNTED + 10):
+        counts.rejected(f"phasmid/lauron/fuzz/{i}")
+    table = counts.as_dict()
+    assert table["sim/joints"] == {"taken": 2, "rejected": 1}
+    assert table["elsewhere/key"] == {"taken": 0, "rejected": 1}
+    assert len(table) == KEYS_COUNTED + 1 and table[OTHER_KEYS]["rejected"] == 12

@@ -4,9 +4,8 @@ Why: a lockstep tick hands data from process to process about fifteen times, and
 wakes a waiting thread, often on the other core. Where an idle core halts (virtual machines with
 the cpuidle ``haltpoll`` driver and polling off, like this project's 2-core VM), waking it costs
 an interrupt through the hypervisor: a pipe round trip between two processes pinned to different
-cores took 107 µs and 32 µs of CPU here, 7.6 µs and 3.4 µs with this request held (``make bench``,
-``wakeup``, 2026-12-14), and ``phasmid run forward`` went from 2.47x to 3.59x real time (the
-same bench, ``walking_loop_latency_hold``, held and not alternated).
+cores is several times slower and costlier in CPU without this request than with it, and the
+walking loop slower (``make bench``: ``wakeup`` and ``walking_loop_latency_hold`` in docs/performance.md).
 
 The request is the kernel's standard interface for this (``cyclictest`` and tuned's
 latency-performance profile use it): it lasts while the file stays open and ends with the

@@ -44,8 +44,7 @@ class BusConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     connect: list[str] = msgspec.field(default_factory=lambda: [DEFAULT_ROUTER])
     # "client" (default): every message goes through the router, so only the router's port must be
     # reachable (hosts, containers, NAT); since zenoh 1.9 peers need direct links between every
-    # pair. Measured side by side (phasmid run forward): client 13.9 ms of CPU per tick in all
-    # processes, peer 13.5 (docs/deployment.md, bus modes; `make bench`: bus_hop).
+    # pair (docs/deployment.md, bus modes; `make bench`: bus_hop).
     mode: Literal["peer", "client"] = "client"
     listen: list[str] = msgspec.field(default_factory=list)
     # A zenoh configuration file (json5) under phasmid's own settings: TLS certificates, user and
@@ -85,8 +84,7 @@ class TimeConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     max_ticks: Annotated[int, Meta(ge=0)] = 0
     # Realtime: past a tick's scheduled start the sim waits up to this share of a control tick
     # for commands still on their way, then steps without them (the next tick keeps its own
-    # schedule). Without it 28 % of the ticks of a 5-minute run with camera and Braitenberg went
-    # without a fresh command, most of them only a few ms late (benchmarks: realtime).
+    # schedule). Most late commands are only a few ms late (benchmarks: realtime; docs/decisions.md).
     realtime_grace: Annotated[float, Meta(ge=0, le=0.9)] = 0.3
 
 
@@ -113,8 +111,8 @@ class CameraConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     hfov: PositiveFloat = 1.047  # docs/robot.md (camera)
     # "trivial": each surface in its flat base colour, no lighting. lavapipe compiles its pipeline
     # in 0.2 s where "minimal" (lit) takes 10 s on this machine before the first frame, and the red
-    # detector (hue, saturation) sees the same objects: the Braitenberg sweep passed 9 of 10 runs
-    # with it, the tenth (far, seed 1) fails with "minimal" too. "minimal"/"default": lit pictures.
+    # detector (hue, saturation) sees the same objects (docs/decisions.md). "minimal"/"default":
+    # lit pictures.
     shader: Literal["minimal", "default", "trivial"] = "trivial"
 
 
@@ -178,18 +176,18 @@ class GaitConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     """
 
     swing_time: PositiveFloat = 0.5  # s for u to run 0 -> 1 in swing (at speed 1)
-    # s for a full stroke in stance at speed 1. 0.4: the stance foot now moves back at a constant
-    # speed and is held within reach of the sensed foot, which made 0.5 s walk the CPG tripod at
-    # 0.067 m/s (forward, seed 0); 0.4 s gives 0.12 m/s.
+    # s for a full stroke in stance at speed 1. 0.4: the CPG tripod's walking speed, with the stance
+    # foot held within reach of the sensed foot (0.5 s: about half; tuned on forward, seed 0;
+    # docs/decisions.md).
     stance_time: PositiveFloat = 0.4
     # Yaw amplitude of the stroke, rad each way (the lab's values: alpha/delta +-0.25 each = +-0.35 rad yaw;
-    # we keep +-0.2 rad yaw: ~0.16 m stroke at the middle legs, and no leg collides with its neighbour).
+    # here +-0.2 rad yaw: ~0.16 m stroke at the middle legs, and no leg collides with its neighbour).
     protraction: Annotated[float, Meta(gt=0, le=0.6)] = 0.2
     # 1: the feet move straight fore-aft, all alike (shared/world/robot.py, fore_aft_joints); 0: each
     # leg only yaws, its foot on an arc about its mount (what the paper's primitives do); between:
-    # a blend. 0.5: with a middle leg lost Cruse drifted sideways 4-6 % of the distance (0 arc:
-    # 45-48 %), and its 60 s circle made 1.39 turns (1: 0.91, below the experiment's 1; 0: 1.74):
-    # the arc's sideways pushes of the outer legs help a turn.
+    # a blend. 0.5: five legs keep their line and the circle keeps its turn (the arc's sideways
+    # pushes of the outer legs help a turn); tuned on Cruse with a middle leg lost and on circle
+    # (docs/decisions.md, five legs).
     straight_stroke: Fraction = 0.5
     lift_beta: Annotated[float, Meta(ge=0, le=0.7)] = 0.6  # rad added to beta at mid-swing (1.5 -> 2.1)
     lift_gamma: Annotated[float, Meta(ge=0, le=0.65)] = 0.6  # rad taken from gamma at mid-swing (-2.0 -> -2.6)
@@ -208,17 +206,13 @@ class GaitConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     search_depth: Annotated[float, Meta(ge=0, le=1)] = 0.8
     search_time: PositiveFloat = 0.3
     # s the search's command leads its foot (the lift's 30 ms synapse and the servo): a touch-down
-    # in the search takes the reach back by this much, to where the foot touched. Held where it
-    # had got to, the command pressed the foot 1.5-2 cm further on flat ground and lifted the
-    # body by as much at every step (CPG, speed 0.6).
+    # in the search takes the reach back by this much, to where the foot touched, so it does not
+    # press the body up at every step (tuned on forward, seed 0; docs/decisions.md).
     search_lag: NonNegFloat = 0.05
     # s a swing at its end waits for contact before it searches: the foot is still coming down
     # when its command has arrived, and its contact flickers as it lands (the servo presses it
-    # onto stiff ground). Forward, seed 0, 30 s, CPG at speed 0.6 / Cruse at 0.3: 0.83 / 0.48 m
-    # without the wait, 1.14 / 0.54 m at 0.05, 1.53 / 0.68 m at 0.1 (0.2 no better). But the
-    # 12 cm box with Cruse, seeds 0-2, stays within its ±25° at 0 (roll 21, 20, 16°) and not at
-    # 0.05 (26°, tipped over, 31°), and at 0.1 Cruse slid off the ramp's side: no wait by default.
-    # (Measured with the lift's 5 ms synapse, whose spike noise bounced the feet; not since.)
+    # onto stiff ground). 0: a wait lengthened the walks but tipped Cruse over the 12 cm box
+    # (seeds 0-2; measured with the lift's 5 ms synapse, docs/decisions.md).
     search_delay: NonNegFloat = 0.0
     # Loss of contact extends a stance (docs/behaviours.md): without ground contact a stance leg carries
     # nothing, so its goal (the body carried through its stroke) advances at this rate only.
@@ -248,13 +242,11 @@ class GaitConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     elevator_first: Annotated[float, Meta(ge=0, le=1)] = 0.5
     # Legs beside a lost one (``--disable-leg``) step around a centre moved this far (stroke
     # units) towards the gap (services/legs/local/posture.py); 0: where they always step.
-    # 0.4: with a front or middle leg lost, 24 of 24 runs (seeds 0-5) within the five-legs
-    # bounds, 22 of 24 without (docs/experiments.md, Results in detail).
+    # 0.4: a front or middle leg lost stays within the five-legs bounds (tuned on seeds 0-5;
+    # docs/decisions.md, five legs).
     gap_shift: Annotated[float, Meta(ge=0, le=0.8)] = 0.4
     # ...and the middle leg in front of a lost hind leg, which carries the rear of the body: 0.8
-    # gave 12 of 12 hind-leg runs within the bounds (seeds 0-5; 1.7-2.6 m), 0.4 gave 7 and 0
-    # (where it always steps) 8. 0.8 for the other legs pushed a middle-leg amputee sideways
-    # (34 % of the distance, middle left lost, seed 0).
+    # keeps a lost hind leg within the bounds (tuned on seeds 0-5; docs/decisions.md, five legs).
     gap_shift_hind: Annotated[float, Meta(ge=0, le=0.8)] = 0.8
     # Random start: before walking, each foot stands at a random stroke position within
     # +-random_start_range (seeded by the run's seed); all legs start in stance.
@@ -306,12 +298,8 @@ class PatternsConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     cruse_rule2_same: float = 0.8  # sender (posterior, same side) just touched down: PEP forward
     cruse_rule2_across: float = 0.2
     # rule 2 acts from this long (s) after the sender's touch-down, for ``cruse_rule2_window``.
-    # Walknet's published timing is 0.37-0.42 s (delay 0.37, window 0.05). Measured against this
-    # default of 0-0.15 s (seed 0 unless said): speed 1 alike (3.77 against 3.78 m, tripod
-    # coordination 0.89 both); speed 0.5 1.89 against 1.24 m; speed 0.3 0.52 against 0.48 m and
-    # less tetrapod-like (0.25 against 0.57); five legs on seeds 10-15, 26 of 36 within the bounds
-    # against 25; but the hind left leg lost on seed 0 drifted 52 % sideways (11 % here), so the
-    # default stays the window that starts at the touch-down.
+    # Walknet's published timing is 0.37-0.42 s (delay 0.37, window 0.05). 0: Walknet's timing let
+    # a lost hind left leg drift sideways (seed 0; docs/decisions.md, five legs).
     cruse_rule2_delay: NonNegFloat = 0.0
     cruse_rule2_window: PositiveFloat = 0.15  # a third of a stance at speed 1
     cruse_rule3_same_front: float = 0.45  # sender (anterior, same side) far back in its stance: PEP forward
@@ -328,8 +316,8 @@ class PatternsConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     # mass less than this (m) inside their polygon (shared/world/statics.py); None: off.
     cruse_stability_margin: float | None = -0.01
     # ...counting only the stance feet that have not been in the air for posture.ground_after
-    # (the search before a missed step included). Off: the 14 cm box passed on 5 of seeds 0-5
-    # with it (2 off), but the stairs failed on seed 0 (pitch 18.0°; docs/experiments.md, obstacles).
+    # (the search before a missed step included). Off: with it the stairs with Cruse pitch past
+    # ±15° on seed 0 (measured on the boxes, seeds 0-5, and the stairs, seeds 0-2; docs/decisions.md).
     cruse_support_needs_ground: bool = False
     cruse_end_wait: NonNegFloat = 0.5  # s a stance leg may stand at its stroke's end held back, then it lifts
     # ...and a swing is faster, up to this many times, the closer the body's centre of mass is to
@@ -380,15 +368,12 @@ class RunConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     # runs can go side by side. False (what `--router` sets) joins bus.connect, starting no router.
     isolated: bool = True
     # The bus mode of such a run's own bus when all its processes are on this host (no --listen).
-    # Client: every message through the router. Peer mode (direct links, the router only for
-    # discovery) was ~10 % faster (walking loop 2.55 against 2.30, benchmarks:
-    # walking_loop_bus_modes, 2026-12-17), but the one CI run that stalled for good did so in peer
-    # mode: two live processes never heard each other (not reproduced since by
-    # benchmarks/bus_pairs.py). Client mode depends on the router's links alone. docs/deployment.md.
+    # Client: every message through the router, so the run depends on the router's links alone;
+    # peer: direct links between every pair (docs/deployment.md, bus modes; docs/decisions.md).
     own_bus_mode: Literal["peer", "client"] = "client"
     # s a headless run waits for the sim's next tick before it gives up and names the stalled
-    # inputs (the processes' stall events). Generous: a sim beside two other runs took over 60 s
-    # to come up, and a stalled run otherwise waits for ever (a CI job hit its 600 s limit).
+    # inputs (the processes' stall events); a stalled run otherwise waits for ever. Generous: a
+    # sim beside two other runs can take over 60 s to come up.
     stall_abort: PositiveFloat = 120.0
 
 

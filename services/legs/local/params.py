@@ -50,15 +50,13 @@ class PostureParams(Struct, kw_only=True, forbid_unknown_fields=True):
     # takes up a touch-down this little lower (the decoding noise and the body's sway in a step)
     handover_band: Annotated[float, Meta(ge=0, le=0.8)] = 0.0
     # Where a leg would extend beyond ``max_extend``, every leg shortens by the excess (the body
-    # lower, its attitude kept) instead of the leg being clipped alone. Off: measured with Cruse,
-    # the 12 cm box on seeds 0-3 within ±15° on 3 (2 off), but with the CPG seed 0 pitched 16.5°
-    # (14.5° off); docs/experiments.md, obstacles.
+    # lower, its attitude kept) instead of the leg being clipped alone. Off: it helped Cruse on
+    # the 12 cm box and cost the CPG pitch there (tuned on seeds 0-3; docs/decisions.md).
     level_first: bool = False
     # Rule 4, as this body allows (services/legs/local/footing.py): a swing lands at the height a
-    # leg in front of it found where it comes down (leg odometry and the touch-downs seen). On:
-    # the 14 cm box with Cruse passed on 12 of seeds 0-11 (7 off); the 12 cm box within ±15° on
-    # 4 of seeds 0-7 with Cruse (3 off) and 3 of 0-4 with the CPG (3 off); `make terrain` 48 of 49
-    # (46 off), the step down with Cruse out (16.3° relative pitch); docs/experiments.md, obstacles, terrain.
+    # leg in front of it found where it comes down (leg odometry and the touch-downs seen). On: the
+    # 14 cm and 12 cm boxes and `make terrain` pass more often with it (tuned on seeds 0-11;
+    # docs/decisions.md has the counts).
     footing: bool = True
     footing_window: PositiveFloat = 0.06  # m: a remembered touch-down counts this near a swing's landing (~half a step)
     # m: a smaller step is the odometry's and the ground's noise (the height odometry drifts up to
