@@ -144,10 +144,30 @@ def paper_table(paper: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def coordination_table(paper: dict[str, Any]) -> str:
+    """``make paper``'s forward runs at three speeds with both patterns: how the legs coordinate."""
+    judged = {(c["pattern"], 1.0): c for c in paper["cases"] if c["experiment"] == "forward" and not c["variant"]}
+    rows = {**judged, **{(r["pattern"], r["speed"]): r for r in paper["reported"].values()
+                         if r["experiment"] == "forward" and r["speed"] is not None}}
+    names = {"cpg": "CPG", "cruse": "Cruse"}
+    lines = [f"`make paper` (forward, 30 s, seed {paper['seed']}; the forward criteria are for speed 1, so the slower "
+             "runs are reported, not judged):", "",
+             "| pattern, speed | distance | legs in stance (mean) | duty factor | tripod coordination | tetrapod coordination |",
+             "|---|---|---|---|---|---|"]
+    for (pattern, speed), r in sorted(rows.items(), key=lambda kv: (kv[0][0] != "cruse", kv[0][1])):
+        mt = r["metrics"]
+        cells = [f"{value(mt['distance'])} m" if "distance" in mt else "—",
+                 *(value(mt[k]) if k in mt else "—" for k in ("legs_in_stance_mean", "duty_factor_mean",
+                                                             "tripod_coordination", "tetrapod_coordination"))]
+        lines.append(f"| {names.get(pattern, pattern)}, {value(float(speed))} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 BLOCKS: dict[str, tuple[str, Callable[[Any], str]]] = {
     "fuzz": ("fuzz", fuzz_table),
     "terrain": ("terrain", terrain_table),
     "paper": ("paper", paper_table),
+    "coordination": ("paper", coordination_table),
 }
 
 

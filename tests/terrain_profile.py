@@ -103,8 +103,14 @@ def summary(verdicts: list[tuple[ProfileCase, bool, list[tuple[str, bool]]]], fi
     cases = [{"group": pc.group, "case": pc.case.id, "experiment": pc.case.experiment, "variant": pc.case.variant,
               "pattern": pc.case.pattern, "seed": default_seed if pc.case.seed is None else pc.case.seed,
               "checks": checks, "passed": ok} for pc, ok, checks in verdicts]
+    groups: dict[str, dict[str, int]] = {}
+    for c in cases:  # per group ("five_legs"): how many within, of how many
+        g = groups.setdefault(c["group"].replace(" ", "_"), {"within": 0, "count": 0})
+        g["within"] += c["passed"]
+        g["count"] += 1
     return {"bound_deg": BOUND_DEG, "five_legs_seeds": five_seeds, "terrain_seed": default_seed,
-            "sets": list(sets), "within": sum(c["passed"] for c in cases), "count": len(cases), "cases": cases}
+            "sets": list(sets), "within": sum(c["passed"] for c in cases), "count": len(cases), "groups": groups,
+            "cases": cases}
 
 
 def main(argv: list[str] | None = None) -> int:

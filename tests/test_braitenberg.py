@@ -70,6 +70,37 @@ def test_searching_turns_from_the_tonic_neuron_without_any_noise():
     assert len(outputs) == 1
 
 
+def test_the_circuit_stepped_in_run_contexts_spikes_as_with_a_simulate_per_tick():
+    rng = np.random.default_rng(1)
+    frames = [Fractions(*map(float, f)) for f in rng.uniform(0, 1, (40, 3))]
+    ticks = 600  # 10 ms each; a new input every 10 ticks, and a stretch without one (a blind camera)
+
+    def view(i: int) -> Fractions:
+        return frames[min(i // 10, 25)]
+
+    c = BraitenbergCircuit(CFG, seed=3)
+    stepped = []
+    for i in range(ticks):
+        c.set_input(view(i))
+        r = c.step(0.01)
+        stepped.append((r.spikes, r.v))
+    c.close()
+    ref = BraitenbergCircuit(CFG, seed=3)  # the same network again, a Simulate per tick
+    nest, first = ref.nest, ref.neurons[0].global_id
+    simulated = []
+    for i in range(ticks):
+        f = view(i)
+        ref.gen_left.rate, ref.gen_right.rate = f.red_left * CFG.red_rate, f.red_right * CFG.red_rate
+        ref.gen_non_red.rate = f.non_red * CFG.non_red_rate
+        nest.Simulate(10.0)
+        senders = np.asarray(ref.recorder.get("events")["senders"], dtype=int)
+        ref.recorder.n_events = 0
+        simulated.append((np.bincount(senders - first, minlength=8)[:8].tolist(),
+                          [float(x) for x in ref.neurons.get("V_m")]))
+    assert sum(sum(s) for s, _v in stepped) > 1000
+    assert stepped == simulated
+
+
 def test_no_red_spins_red_ahead_walks_red_right_turns_right():
     circuit = BraitenbergCircuit(CFG, seed=3)  # NEST has one kernel per process: one circuit at a time
     r = _settle(circuit, Fractions(0.0, 0.0, 1.0))

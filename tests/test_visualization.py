@@ -309,3 +309,82 @@ def test_recent_ticks_know_a_copy_within_the_window_and_anything_older():
     r = RecentTicks(window=4)
     assert [r.seen(t) for t in (0, 1, 1, 3, 2, 0)] == [False, False, True, False, False, True]
     assert [r.seen(t) for t in (8, 4, 5, 9)] == [False, True, False, False]
+
+
+@pytest.mark.parametrize("keep_bytes", [32_000_000, 3_000])  # all kept to the close; derived every few ticks
+def test_viz_derived_at_the_segment_s_close_are_the_ones_derived_live(keep_bytes):
+    import io
+
+    from mcap.reader import make_reader
+
+    from phasmid.services.recorder.recording import Recording
+
+    rng = np.random.default_rng(0)
+    prefix = "phasmid/lauron/"
+    samples = []
+    for tick in range(40):
+        q = np.tile(R.STANDING_POSE, (6, 1)) + rng.normal(0, 0.05, (6, 4))
+        samples.append(("sim/pose", pose(tick, x=0.01 * tick)) if tick % 3 else ("sim/joints", joints(tick, q)))
+        samples.append(("sim/joints", joints(tick, q)) if tick % 3 else ("sim/pose", pose(tick, x=0.01 * tick)))
+        if tick == 17:
+            samples.append(("log/sim", m.LogEvent(process="sim", level="info", event="x", message="a line", wall=1.0)))
+
+    def recorded(viz_at: str) -> dict[str, list[tuple[int, int, bytes]]]:
+        buf = io.BytesIO()
+        rec = Recording(buf, "lauron", viz=V.SceneDeriver(R.urdf(), 2), viz_at=viz_at, viz_keep_bytes=keep_bytes)
+        for i, (suffix, msg) in enumerate(samples):
+            assert rec.add(prefix + suffix, msgspec.json.encode(msg), 1_000 + i)
+        rec.finish()
+        out: dict[str, list[tuple[int, int, bytes]]] = {}
+        for _s, c, msg in make_reader(io.BytesIO(buf.getvalue())).iter_messages(log_time_order=True):
+            if c.topic != prefix + "viz/robot":  # written at the start, with the wall clock
+                out.setdefault(c.topic, []).append((msg.log_time, msg.publish_time, msg.data))
+        return out
+
+    live, later = recorded("live"), recorded("close")
+    assert len(live[prefix + "viz/transforms"]) == 20 and len(live[prefix + "viz/log"]) == 1
+    assert later == live
+
+
+def _viz_samples() -> list[tuple[str, m.Message]]:
+    rng = np.random.default_rng(2)
+    out: list[tuple[str, m.Message]] = []
+    for tick in range(30):
+        q = np.tile(R.STANDING_POSE, (6, 1)) + rng.normal(0, 0.05, (6, 4))
+        out += [("sim/joints", joints(tick, q)), ("sim/pose", pose(tick, x=0.01 * tick))]
+    return out
+
+
+def test_a_killed_recorder_s_segment_gets_its_per_tick_viz_from_recover(tmp_path):
+    import io
+
+    from mcap.reader import make_reader
+
+    from phasmid.services.recorder.recording import Recording
+    from phasmid.shared.recording.recover import recover
+
+    def record(viz_at: str, finish: bool) -> bytes:
+        buf = io.BytesIO()
+        rec = Recording(buf, "lauron", viz=V.SceneDeriver(R.urdf(), 2), viz_at=viz_at)
+        for i, (suffix, msg) in enumerate(_viz_samples()):
+            rec.add(P + suffix, msgspec.json.encode(msg), 1_000 + i)
+        rec.finish() if finish else rec.flush()  # not finished: what a SIGKILL leaves
+        return buf.getvalue()
+
+    def per_tick_viz(data: bytes) -> dict[str, list[tuple[int, int, bytes]]]:
+        out: dict[str, list[tuple[int, int, bytes]]] = {}
+        for _s, c, msg in make_reader(io.BytesIO(data)).iter_messages(log_time_order=True):
+            if c.topic in (P + "viz/transforms", P + "viz/joints"):
+                out.setdefault(c.topic, []).append((msg.log_time, msg.publish_time, msg.data))
+        return out
+
+    killed = tmp_path / "killed.mcap"
+    killed.write_bytes(record("close", finish=False))
+    res = recover(killed, tmp_path / "recovered.mcap")
+    live = per_tick_viz(record("live", finish=True))
+    assert res.derived == 30 and len(live[P + "viz/transforms"]) == 15
+    assert per_tick_viz((tmp_path / "recovered.mcap").read_bytes()) == live
+    # a segment that has its per-tick viz keeps them as they are: nothing derived twice
+    whole = tmp_path / "whole.mcap"
+    whole.write_bytes(record("live", finish=False))
+    assert recover(whole, tmp_path / "again.mcap").derived == 0

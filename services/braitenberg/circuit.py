@@ -32,6 +32,9 @@ SYNAPSES = [  # (pre, post, weight nS; negative = inhibitory)
 ]
 BIAS_INHIBITION = [(0, 4, -1.2), (1, 4, -1.2)]  # the variant: red also silences the bias
 LEFT_OUT, RIGHT_OUT = 6, 7
+# spikes a run context may gather before it is closed and the recorder emptied: reading them
+# copies them all, so the copy stays short even while the input never changes (a blind camera)
+EVENTS_PER_CONTEXT = 5_000
 
 
 @dataclass
@@ -45,7 +48,13 @@ class Reading:
 
 class BraitenbergCircuit:
     """The network, stepped in slices of simulated time. NEST has one kernel per process, so a
-    process runs one circuit at a time (creating another resets the first)."""
+    process runs one circuit at a time (creating another resets the first).
+
+    The slices run inside one of NEST's run contexts (``Prepare``, ``Run`` per slice, ``Cleanup``)
+    instead of a ``Simulate`` each, which pays preparing and cleaning up every time; a context
+    lasts while the input stays the same, since a generator's new rate takes effect at the next
+    ``Prepare``. ``Simulate(t)`` is ``Prepare``, ``Run(t)``, ``Cleanup``, so the spikes are the
+    same as with a ``Simulate`` per slice (tests/test_braitenberg.py)."""
 
     def __init__(self, cfg: BraitenbergParams, seed: int) -> None:
         import nest  # imported here: NEST prints a banner and takes ~1 s to load
@@ -73,19 +82,45 @@ class BraitenbergCircuit:
         nest.Connect(self.neurons, self.recorder)
         self.left = 0.0
         self.right = 0.0
+        self._input: Fractions | None = None
+        self._prepared = False  # inside a run context
+        self._seen = 0  # the recorder's events of this context already read
 
     def set_input(self, f: Fractions) -> None:
-        """Poisson rates from the camera fractions (docs/braitenberg.md)."""
+        """Poisson rates from the camera fractions (docs/braitenberg.md); the same ones again
+        change nothing."""
+        if f == self._input:
+            return
+        self._end_context()
         c = self.cfg
         self.gen_left.rate = f.red_left * c.red_rate
         self.gen_right.rate = f.red_right * c.red_rate
         self.gen_non_red.rate = f.non_red * c.non_red_rate
+        self._input = f
+
+    def _end_context(self) -> None:
+        if self._prepared:
+            self.nest.Cleanup()
+            self._prepared = False
+        if self._seen:
+            self.recorder.n_events = 0  # only outside a context
+            self._seen = 0
+
+    def close(self) -> None:
+        """End the run context (at the node's finish)."""
+        self._end_context()
 
     def step(self, seconds: float) -> Reading:
         """Simulate ``seconds``; the neurons' activity over that slice."""
-        self.nest.Simulate(seconds * 1000.0)
-        senders = np.asarray(self.recorder.get("events")["senders"])
-        self.recorder.n_events = 0
+        if not self._prepared:
+            self.nest.Prepare()
+            self._prepared = True
+        self.nest.Run(seconds * 1000.0)
+        n = self.recorder.n_events
+        senders = np.asarray(self.recorder.get("events")["senders"])[self._seen:] if n > self._seen else np.zeros(0, int)
+        self._seen = n
+        if n > EVENTS_PER_CONTEXT:
+            self._end_context()
         first = self.neurons[0].global_id
         counts = np.bincount(senders - first, minlength=8)[:8] if senders.size else np.zeros(8, dtype=int)
         decay = math.exp(-seconds / self.cfg.output_tau)

@@ -2,9 +2,9 @@
 
 Consumes sim/clock every tick and sim/camera on the ticks that carry a frame (lag 0); publishes
 braitenberg/neurons (rates, membrane potentials, spikes of the 8 neurons) and
-control/cmd/braitenberg every tick. The network runs one control tick (10 ms) per tick in NEST;
-a new frame changes its Poisson inputs. Delays: the frame of tick k drives the network from
-tick k on; its command acts at tick k + 1 (control's lag).
+control/cmd/braitenberg every tick. The network runs one control tick (10 ms) per tick in NEST
+(in one run context per input: circuit.py); a new frame changes its Poisson inputs. Delays: the
+frame of tick k drives the network from tick k on; its command acts at tick k + 1 (control's lag).
 
 Without a camera (the sim found no render device) or with unusable frames the node says so
 in an error log event and sends ``release`` commands — "nothing from me" — never a motion
@@ -81,3 +81,6 @@ class BraitenbergNode(TickNode):
         ctx.status.update(tick=tick, direction=direction if view else "released", left=reading.left,
                           right=reading.right)
         return [("braitenberg/neurons", neurons), ("control/cmd/braitenberg", cmd)]
+
+    def finish(self) -> None:
+        self.circuit.close()

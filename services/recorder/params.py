@@ -25,6 +25,11 @@ class RecorderParams(Struct, kw_only=True, forbid_unknown_fields=True):
     # panel) halves what they cost the loop (benchmark recorder_viz, docs/performance.md). The
     # live view sends every tick.
     viz_every: Annotated[int, Meta(ge=1, le=100)] = 2
+    # When the per-tick ones are derived: "close" (each segment's, from its sim/joints and sim/pose
+    # kept meanwhile: the run's loop does not pay for them) or "live" (as their sources come).
+    viz_at: Literal["close", "live"] = "close"
+    # MB of kept sources at most; past it they are derived at once (a long realtime run's memory)
+    viz_keep_mb: PositiveFloat = 32.0
     # Keys of one topic pattern with a channel of their own (legs/*/command: six); the keys past
     # them, and keys of no topic, share the recording/unlisted channel.
     max_keys_per_topic: Annotated[int, Meta(ge=1)] = 64

@@ -4,6 +4,12 @@ Payloads are written exactly as they came over the wire (JSON by msgspec): the r
 re-encodes. Each payload is validated against its topic's type first; an invalid one is not
 written to the typed channel (Foxglove could not parse it) but reported through ``on_reject``.
 Per-tick topics are checked for duplicates (lockstep re-sends) and tick gaps.
+
+The per-tick ``viz/*`` channels (transforms and joints by name) are derived from ``sim/joints``
+and ``sim/pose`` when the segment closes (``viz_at = "close"``, the default), so deriving them
+costs the run's loop nothing: their sources are kept as they came (at most ``viz_keep_bytes``;
+past that the kept ones are derived at once) and derived in order at ``finish``, each stamped and
+timed like its source, giving the same messages as deriving them live (``viz_at = "live"``).
 """
 
 from __future__ import annotations
@@ -28,6 +34,7 @@ from phasmid.shared.schema.keys import ROOT, Keys
 from phasmid.shared.schema.topics import topic_for
 
 _COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
+VIZ_SOURCES = ("sim/joints", "sim/pose")  # what the per-tick viz/* channels are derived from
 
 
 @dataclass
@@ -70,7 +77,7 @@ class Recording:
     def __init__(self, stream: IO[bytes], robot: str, *, compression: str = "zstd", chunk_size: int = 256 * 1024,
                  max_payload: int = 4_000_000, on_reject: Callable[[str, Rejection], None] | None = None,
                  viz: SceneDeriver | None = None, horizon: TickHorizon | None = None,
-                 max_keys_per_topic: int = 64) -> None:
+                 max_keys_per_topic: int = 64, viz_at: str = "close", viz_keep_bytes: int = 32_000_000) -> None:
         self.stream = stream
         self.prefix = f"{ROOT}/{robot}/"
         self.writer = Writer(stream, chunk_size=chunk_size, compression=_COMPRESSION[compression])
@@ -84,6 +91,10 @@ class Recording:
         self.started = time.time()
         self.messages = 0
         self.viz = viz  # derives the viz/* channels from what is recorded (None: not recorded)
+        self.viz_later = viz_at == "close"  # the per-tick viz/* derived at finish, not as their sources come
+        self.viz_keep_bytes = viz_keep_bytes
+        self._viz_kept: list[tuple[str, bytes, int, int]] = []  # (suffix, payload, receive_ns, publish_ns)
+        self._viz_kept_bytes = 0
         self.horizon = horizon  # the ticks believed (None: every tick is)
         self.lost: dict[str, int] = {}  # per key, messages not recorded (the disk behind or failed)
         self.max_keys_per_topic = max_keys_per_topic
@@ -177,28 +188,63 @@ class Recording:
         stats.count += 1
         self.messages += 1
         if self.viz is not None:
-            try:
-                derived = self.viz.offer(key[len(self.prefix):], msg)
-            except Exception as e:  # what is derived never costs the recording
-                self.viz = None
-                self.on_reject(key, Rejection(f"cannot derive the Foxglove 3D channels from it any more: {e}", "", ""))
-                return True
-            self._write_derived(derived, receive_ns)
+            suffix = key[len(self.prefix):]
+            if self.viz_later and suffix in VIZ_SOURCES:
+                self._keep_for_viz(suffix, msg, data, receive_ns)
+            else:
+                self._derive(key, suffix, msg, receive_ns, self.last_stamp_ns)
         return True
 
-    def _write_derived(self, derived: list[tuple[str, m.Message]], receive_ns: int) -> None:
-        """Write viz/* messages derived from what was just recorded (stamped like their source)."""
+    def _derive(self, key: str, suffix: str, msg: Any, receive_ns: int, publish_ns: int) -> None:
+        """Write what ``msg`` completes of the viz/* channels; a failure ends the derivation, never the recording."""
+        assert self.viz is not None
+        try:
+            derived = self.viz.offer(suffix, msg)
+        except Exception as e:  # what is derived never costs the recording
+            self.viz = None
+            self.on_reject(key, Rejection(f"cannot derive the Foxglove 3D channels from it any more: {e}", "", ""))
+            return
+        self._write_derived(derived, receive_ns, publish_ns)
+
+    def _keep_for_viz(self, suffix: str, msg: Any, data: bytes, receive_ns: int) -> None:
+        """Keep a viz source for the derivation at finish (only the ticks the viz/* channels take)."""
+        assert self.viz is not None
+        if isinstance(msg, m.JointState):  # live: log lines and scenes are stamped with the newest sim time
+            self.viz.note_stamp(msg.stamp)
+        if msg.tick % self.viz.every:
+            return
+        self._viz_kept.append((suffix, data, receive_ns, self.last_stamp_ns))
+        self._viz_kept_bytes += len(data)
+        if self._viz_kept_bytes > self.viz_keep_bytes:
+            self.derive_kept()
+
+    def derive_kept(self) -> None:
+        """Derive the viz/* channels of the sources kept so far, in the order they came."""
+        kept, self._viz_kept, self._viz_kept_bytes = self._viz_kept, [], 0
+        for suffix, data, receive_ns, publish_ns in kept:
+            if self.viz is None:
+                return
+            stats = self.channels[self.prefix + suffix]
+            assert stats.type is not None
+            msg, _rejection = self._decoder(stats.type).decode(data)  # valid: it was recorded
+            self._derive(self.prefix + suffix, suffix, msg, receive_ns, publish_ns)
+
+    def _write_derived(self, derived: list[tuple[str, m.Message]], receive_ns: int, publish_ns: int | None = None) -> None:
+        """Write viz/* messages derived from what was recorded (stamped like their source)."""
         for suffix, out in derived:
             stats = self._channel(self.prefix + suffix)
             if (tick := getattr(out, "tick", None)) is not None:
                 stats.see_tick(tick)
-            self.writer.add_message(stats.channel_id, log_time=receive_ns, publish_time=self.last_stamp_ns,
+            self.writer.add_message(stats.channel_id, log_time=receive_ns,
+                                    publish_time=self.last_stamp_ns if publish_ns is None else publish_ns,
                                     data=self._encoder.encode(out), sequence=stats.count)
             stats.count += 1
             self.messages += 1
 
     def set_urdf(self, urdf_text: str, receive_ns: int) -> None:
         """The sim's URDF arrived: draw the robot from it from now on (if it differs from the one in use)."""
+        if self.viz is not None:
+            self.derive_kept()  # what came before it is drawn with the model it came under
         if self.viz is not None:
             self._write_derived(self.viz.set_urdf(urdf_text), receive_ns)
 
@@ -227,7 +273,9 @@ class Recording:
         }
 
     def finish(self) -> dict[str, Any]:
-        """Write the report as metadata, the summary and the footer; returns the report."""
+        """Derive the kept viz/* sources, write the report as metadata, the summary and the footer;
+        returns the report."""
+        self.derive_kept()
         rep = self.report()
         self.metadata("recording_report", {"json": json.dumps(rep)})
         self.writer.finish()

@@ -71,7 +71,8 @@ class SegmentWriter:
         try:
             rec = Recording(wb, self.cfg.bus.robot, compression=rc.compression, chunk_size=rc.chunk_size,
                             max_payload=self.cfg.bus.max_payload, on_reject=self.on_reject, viz=self.viz,
-                            horizon=self.horizon, max_keys_per_topic=rc.max_keys_per_topic)
+                            horizon=self.horizon, max_keys_per_topic=rc.max_keys_per_topic, viz_at=rc.viz_at,
+                            viz_keep_bytes=int(rc.viz_keep_mb * 1e6))
             rec.metadata("run", self.metadata(out.name))
             if self.lost:
                 rec.lost = dict(self.lost)  # what the pause before this segment cost, in its report

@@ -373,6 +373,10 @@ class SceneDeriver:
         self.model, self.urdf_text = model, urdf_text
         return [("viz/robot", scene)]
 
+    def note_stamp(self, stamp: float) -> None:
+        """The newest sim time seen, from a ``sim/joints`` whose derivation comes later."""
+        self.stamp = max(self.stamp, stamp)
+
     def robot(self) -> m.SceneUpdate:
         """The robot's scene now (the view re-sends it to clients that join later)."""
         assert self.model is not None
