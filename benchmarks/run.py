@@ -450,23 +450,32 @@ def bench_forward_end_to_end(tmp: Path, runs: int = 3) -> dict:
 
 
 def bench_recorder_viz(tmp: Path, pairs: int = 2) -> dict:
-    """The walking loop with the recorder deriving the Foxglove 3D channels (viz/*, the default)
-    and without (recorder.viz=false), alternated in one run: real-time factors and the
-    recorder's CPU per tick (the run's cpu.json, start-up excluded); medians and their ratios."""
-    rtf: dict[str, list[float]] = {"viz": [], "no_viz": []}
-    rec_ms: dict[str, list[float]] = {"viz": [], "no_viz": []}
+    """The walking loop packed (camera on) with the recorder deriving the Foxglove 3D channels
+    (viz/*) at the segment's close (``recorder.viz_at=close``), while they come (``live``) and not
+    at all (``recorder.viz=false``), alternated in one run: real-time factors, the recorder's CPU
+    per tick (the run's cpu.json, start-up excluded) and command to verdict (the close's
+    derivation is in it); medians and their ratios to no viz."""
+    kinds = {"close": ("recorder.viz_at=close",), "live": ("recorder.viz_at=live",), "no_viz": ("recorder.viz=false",)}
+    rtf: dict[str, list[float]] = {k: [] for k in kinds}
+    rec_ms: dict[str, list[float]] = {k: [] for k in kinds}
+    verdict_s: dict[str, list[float]] = {k: [] for k in kinds}
     for i in range(pairs):
-        for kind in rtf:
+        for kind, sets in kinds.items():
             tag = f"_{kind}{i}"
-            r = bench_walking_loop(tmp, camera=True, tag=tag, sets=(f"recorder.viz={'true' if kind == 'viz' else 'false'}",))
+            r = bench_walking_loop(tmp, camera=True, tag=tag, sets=sets, deployment="packed")
             cpu = json.loads((tmp / f"walk_cam{tag}" / "cpu.json").read_text())
             rtf[kind].append(r["real_time_factor"])
             rec_ms[kind].append(round(cpu["cpu_s_by_process"]["recorder"] / cpu["ticks"] * 1e3, 3))
+            verdict_s[kind].append(r["command_to_verdict_s"])
     med = {k: statistics.median(v) for k, v in rtf.items()}
     ms = {k: statistics.median(v) for k, v in rec_ms.items()}
-    return {"real_time_factors": rtf, "recorder_ms_per_tick": rec_ms, "viz_median": med["viz"],
-            "no_viz_median": med["no_viz"], "rtf_ratio": round(med["viz"] / med["no_viz"], 2),
-            "recorder_ms_per_tick_viz": ms["viz"], "recorder_ms_per_tick_no_viz": ms["no_viz"]}
+    cv = {k: statistics.median(v) for k, v in verdict_s.items()}
+    return {"real_time_factors": rtf, "recorder_ms_per_tick": rec_ms, "command_to_verdict_s": verdict_s,
+            "medians": med, "recorder_ms_per_tick_medians": ms, "command_to_verdict_s_medians": cv,
+            "rtf_ratio_close": round(med["close"] / med["no_viz"], 2), "rtf_ratio_live": round(med["live"] / med["no_viz"], 2),
+            "verdict_s_close_minus_live": round(cv["close"] - cv["live"], 2),
+            "recorder_ms_per_tick_close": ms["close"], "recorder_ms_per_tick_live": ms["live"],
+            "recorder_ms_per_tick_no_viz": ms["no_viz"]}
 
 
 def _ros2_listener(port: int, stop: threading.Event, counts: dict[str, int]) -> None:

@@ -34,8 +34,8 @@ SOURCES = {
 }
 PAGES = ("README.md", "docs/*.md")
 
-BLOCK = re.compile(r"(<!-- figures:(?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- /figures:(?P=name) -->)", re.S)
-INLINE = re.compile(r"(<!-- fig:(?P<source>\w+):(?P<path>[\w.\-]+) -->)(?P<value>.*?)(<!-- /fig -->)")
+BLOCK = re.compile(r"(?P<open><!-- figures:(?P<name>[\w-]+) -->\n)(?P<body>.*?)(?P<close><!-- /figures:(?P=name) -->)", re.S)
+INLINE = re.compile(r"(?P<open><!-- fig:(?P<source>\w+):(?P<path>[\w.\-]+) -->)(?P<body>.*?)(?P<close><!-- /fig -->)")
 
 
 class FigureError(ValueError):
@@ -187,11 +187,11 @@ def render(text: str, where: str = "") -> str:
         if name not in BLOCKS:
             raise FigureError(f"{where}: unknown figures block {name!r} (known: {', '.join(BLOCKS)})")
         source, fn = BLOCKS[name]
-        return m.group(1) + fn(data(source)) + m.group(4)
+        return m["open"] + fn(data(source)) + m["close"]
 
     def inline(m: re.Match) -> str:
         try:
-            return m.group(1) + value(lookup(data(m["source"]), m["path"])) + m.group(4)
+            return m["open"] + value(lookup(data(m["source"]), m["path"])) + m["close"]
         except FigureError as e:
             raise FigureError(f"{where}: {e}") from None
 

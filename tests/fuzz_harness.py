@@ -23,6 +23,7 @@ import contextlib
 import json
 import os
 import random
+import shutil
 import signal
 import subprocess
 import sys
@@ -667,8 +668,15 @@ MODES = ("lockstep", "realtime")
 RUN_SETTINGS = ("--set", "sim.camera.enabled=false")
 
 
+def _fresh(run_dir: Path) -> Path:
+    """``run_dir`` emptied: a recording left by an earlier profile would gain a segment, not be replaced."""
+    shutil.rmtree(run_dir, ignore_errors=True)
+    return run_dir
+
+
 def lockstep_run(run_dir: Path, seed_value: int, duration: float, port: int, deployment: str = "packed") -> subprocess.Popen:
-    """``phasmid run forward`` on its own router at ``port`` (a fuzzer joins it there)."""
+    """``phasmid run forward`` on its own router at ``port`` (a fuzzer joins it there), in a fresh ``run_dir``."""
+    _fresh(run_dir)
     return subprocess.Popen([sys.executable, "-m", "phasmid.cli.main", "run", "forward", "--deployment", deployment,
                              *RUN_SETTINGS, "--seed", str(seed_value), "--duration", f"{duration:g}",
                              "--run-dir", str(run_dir), "--listen", f"tcp/127.0.0.1:{port}"],
@@ -767,7 +775,7 @@ def fuzz_realtime(work: Path, count: int, seed_value: int = 3, rate: float = 400
     port = free_port()
     ep = f"tcp/127.0.0.1:{port}"
     up = subprocess.Popen([sys.executable, "-m", "phasmid.cli.main", "up", "--deployment", deployment, "--router", ep,
-                           "--run-dir", str(work / deployment / "realtime"), *RUN_SETTINGS,
+                           "--run-dir", str(_fresh(work / deployment / "realtime")), *RUN_SETTINGS,
                            "--set", f"run.seed={seed_value}"],
                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     output: list[str] = []
@@ -887,6 +895,7 @@ def main(argv: list[str] | None = None) -> int:
         short = {**body, "runs": [{k: v for k, v in r.items() if k != "detail"} for r in body["runs"]]}
         Path(a.results).parent.mkdir(parents=True, exist_ok=True)
         Path(a.results).write_text(json.dumps(short, indent=2) + "\n")
+    _fresh(work / "samples")
     for v in verdicts:
         v.write_samples(work / "samples")
     print(report(verdicts))

@@ -56,10 +56,11 @@ def test_every_generated_figure_in_readme_and_docs_is_its_results_files():
 def test_a_figure_edited_by_hand_or_naming_a_missing_result_fails_the_check():
     figures = _figures()
     readme = (ROOT / "README.md").read_text()
-    m = figures.INLINE.search(readme) or figures.BLOCK.search(readme)
-    assert m, "the README has generated figures"
-    edited = readme[:m.end(1)] + "12345" + readme[m.start(4):]
-    assert figures.render(edited) != edited
+    for pattern in (figures.INLINE, figures.BLOCK):
+        m = pattern.search(readme)
+        assert m, "the README has generated figures of both forms"
+        edited = readme[:m.end("open")] + "12345" + readme[m.start("close"):]
+        assert figures.render(edited) == figures.render(readme) != edited  # written again from its file
     with pytest.raises(figures.FigureError, match=r"no 'nothing\.here'"):
         figures.render("<!-- fig:bench:nothing.here -->1<!-- /fig -->")
     with pytest.raises(figures.FigureError, match="unknown figures block"):
