@@ -11,9 +11,12 @@ and in lockstep the ``sim/joints`` the sim publishes are byte-identical to an un
 the same seed (bad input costs nothing).
 
 What it never sends: a well-formed message with a tick the run is about to reach, on a key a
-process consumes, other than a byte-identical copy of one the run already sent. No check can
-tell that one from the real publisher's; access control (who may put on which key) is what keeps
-it out, not validation.
+process consumes, other than a byte-identical copy of one the run already sent; nor a well-formed
+``experiment/end`` or command of its own (both are taken whatever their tick: an end ends the
+run, a command drives it). No check can tell those from the real publisher's; access control
+(who may put on which key) is what keeps them out, not validation. On a command source that no
+run publishes on (CMD_SOURCES), a release stands for the real message: it changes nothing
+there, whatever its tick, so its old-tick and duplicate copies go out well-formed.
 """
 
 from __future__ import annotations
@@ -43,7 +46,7 @@ from phasmid.cli.orchestration.launcher import free_port, wait_listening
 from phasmid.shared.runtime.bundle import Unpacker
 from phasmid.shared.runtime.bus import open_session
 from phasmid.shared.schema.keys import Keys
-from phasmid.shared.schema.messages import MAX_TICK
+from phasmid.shared.schema.messages import MAX_TICK, ControlCommand
 from phasmid.shared.schema.topics import topic_for
 from phasmid.shared.settings.config import build_config
 from phasmid.shared.world import robot as R
@@ -126,9 +129,11 @@ class Corpus:
                     del ticks[min(ticks)]
 
     def real(self, suffix: str) -> bytes | None:
+        """A real message of ``suffix`` seen on the bus, else a command source's release
+        (``release_for``), else None."""
         with self._lock:
             kept = self.samples.get(suffix)
-            return kept[0] if kept else None
+            return kept[0] if kept else release_for(suffix)
 
     def real_of_tick_before(self, suffix: str, tick: int) -> bytes | None:
         """A real message of ``suffix`` from a tick at or before ``tick`` (None: none kept)."""
@@ -231,6 +236,27 @@ def _accepted(suffix: str, data: bytes, corpus: Corpus) -> bool:
         return True  # taken whatever its tick
     tick = getattr(msg, "tick", None)
     return tick is None or corpus.newest_tick - OLD_BY < tick < UNREACHABLE_TICK
+
+
+RELEASE = msgspec.json.encode(ControlCommand(release=True))
+
+
+def release_for(suffix: str) -> bytes | None:
+    """What stands for a real message on a command source that no run publishes on
+    (CMD_SOURCES): a release, "nothing from me", which changes nothing where the source holds no
+    command, whatever its tick; None for other keys."""
+    return RELEASE if suffix in {f"control/cmd/{s}" for s in CMD_SOURCES} else None
+
+
+def _harmless(suffix: str, data: bytes, corpus: Corpus) -> bool:
+    """A release on a command source that has sent no real command: it gives up what the source
+    never held."""
+    if release_for(suffix) is None or corpus.samples.get(suffix):
+        return False
+    try:
+        return msgspec.json.decode(data, type=ControlCommand).release
+    except (msgspec.ValidationError, msgspec.DecodeError, RecursionError, OverflowError, ValueError):
+        return False
 
 
 def _spoiled(data: bytes) -> bytes:
@@ -352,9 +378,10 @@ class Fuzzer:
             data = b'{"tick": ' + kind.encode()
         else:
             data = self._mutated(plan, kind, suffix, real, rng)
-        from_real = real is not None and kind in REAL_KINDS
+        from_real = real is not None and bool(self.corpus.samples.get(suffix)) and kind in REAL_KINDS
         # a real message sent again, byte for byte, is harmless in any order: consumers keep one copy
-        if kind != "query" and not self.corpus.seen(suffix, data) and _accepted(suffix, data, self.corpus):
+        if (kind != "query" and not self.corpus.seen(suffix, data) and not _harmless(suffix, data, self.corpus)
+                and _accepted(suffix, data, self.corpus)):
             data, from_real = _spoiled(data), False
         self._put(suffix, data, kind, from_real)
 

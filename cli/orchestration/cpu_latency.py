@@ -4,8 +4,9 @@ Why: a lockstep tick hands data from process to process about fifteen times, and
 wakes a waiting thread, often on the other core. Where an idle core halts (virtual machines with
 the cpuidle ``haltpoll`` driver and polling off, like this project's 2-core VM), waking it costs
 an interrupt through the hypervisor: a pipe round trip between two processes pinned to different
-cores is several times slower and costlier in CPU without this request than with it, and the
-walking loop slower (``make bench``: ``wakeup`` and ``walking_loop_latency_hold`` in docs/performance.md).
+cores can take several times longer and more CPU without this request than with it, and the
+walking loop with it; where idle cores do not halt, it changes little (``make bench`` measures
+both on the machine at hand: ``wakeup`` and ``walking_loop_latency_hold`` in docs/performance.md).
 
 The request is the kernel's standard interface for this (``cyclictest`` and tuned's
 latency-performance profile use it): it lasts while the file stays open and ends with the

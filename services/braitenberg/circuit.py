@@ -33,8 +33,9 @@ SYNAPSES = [  # (pre, post, weight nS; negative = inhibitory)
 BIAS_INHIBITION = [(0, 4, -1.2), (1, 4, -1.2)]  # the variant: red also silences the bias
 LEFT_OUT, RIGHT_OUT = 6, 7
 # spikes a run context may gather before it is closed and the recorder emptied: reading them
-# copies them all, so the copy stays short even while the input never changes (a blind camera)
-EVENTS_PER_CONTEXT = 5_000
+# copies them all (asking the recorder anything does), so the copy stays short even while the
+# input never changes (a blind camera); 200 costs the least per tick (measured with a steady input)
+EVENTS_PER_CONTEXT = 200
 
 
 @dataclass
@@ -80,6 +81,7 @@ class BraitenbergCircuit:
         nest.Connect(self.gen_non_red, self.neurons[4], syn_spec=w)
         self.recorder = nest.Create("spike_recorder")
         nest.Connect(self.neurons, self.recorder)
+        self._first = self.neurons[0].global_id  # asking NEST costs tens of µs: once
         self.left = 0.0
         self.right = 0.0
         self._input: Fractions | None = None
@@ -116,12 +118,11 @@ class BraitenbergCircuit:
             self.nest.Prepare()
             self._prepared = True
         self.nest.Run(seconds * 1000.0)
-        n = self.recorder.n_events
-        senders = np.asarray(self.recorder.get("events")["senders"])[self._seen:] if n > self._seen else np.zeros(0, int)
-        self._seen = n
-        if n > EVENTS_PER_CONTEXT:
+        everything = np.asarray(self.recorder.get("events")["senders"])  # this context's, one copy
+        senders, self._seen = everything[self._seen:], len(everything)
+        if self._seen > EVENTS_PER_CONTEXT:
             self._end_context()
-        first = self.neurons[0].global_id
+        first = self._first
         counts = np.bincount(senders - first, minlength=8)[:8] if senders.size else np.zeros(8, dtype=int)
         decay = math.exp(-seconds / self.cfg.output_tau)
         # leaky integration: each spike adds 1/tau, so a steady rate r integrates to r (Hz)
