@@ -142,6 +142,12 @@ class Corpus:
             old = [t for t in ticks if t <= tick]
             return ticks[max(old)] if old else None
 
+    def oldest(self, suffix: str) -> bytes | None:
+        """The oldest real message of ``suffix`` still kept (None: none seen)."""
+        with self._lock:
+            kept = self.samples.get(suffix)
+            return kept[0] if kept else None
+
     def seen(self, suffix: str, data: bytes) -> bool:
         """Whether ``data`` is byte for byte a real message of ``suffix`` already on the bus."""
         with self._lock:
@@ -396,6 +402,9 @@ class Fuzzer:
             return real  # the real bytes again
         if kind == "old_tick":  # a real message of an earlier tick of this run, as it was sent
             earlier = self.corpus.real_of_tick_before(suffix, self._old_tick(plan))
+            untimed = isinstance(value, dict) and value.get("tick") is None
+            if earlier is None and untimed:  # messages without a tick (a person's commands): an earlier one
+                earlier = self.corpus.oldest(suffix)
             if earlier is not None:
                 return earlier
         if kind in ("old_tick", "unreachable_tick") and isinstance(value, dict) and "tick" in value:
@@ -590,6 +599,7 @@ class Verdict:
     crashes: dict[str, int]  # per process: exits and restarts while fuzzed
     wedges: int  # 1 when the run did not finish (lockstep) or stopped walking (realtime)
     memory_growth_mb: dict[str, float]
+    real_keys: set[str] = field(default_factory=set)  # target keys a real message was seen on
     identical: bool | None = None  # lockstep: sim/joints byte-identical to the unfuzzed run
     ticks_compared: int | None = None  # lockstep: the fuzzed run's sim/joints payloads compared
     walked_m: float | None = None  # realtime: distance walked while fuzzed
@@ -617,6 +627,9 @@ class Verdict:
             keys[k] = {"consumers": consumers,
                        "sent": {kind: self.sent.by_key_kind[(k, kind)] for kind in KINDS if self.sent.by_key_kind[(k, kind)]},
                        "from_real": {kind: n for (key, kind), n in sorted(self.sent.real_by_key_kind.items()) if key == k},
+                       # no real message on the key (experiment/end before the run's end): the kinds
+                       # made from one send a broken object there instead
+                       "real_seen": k in self.real_keys or release_for(k) is not None,
                        **self.inputs.get(k, {"taken": 0, "rejected": 0})}
         others = Counter()
         for (k, kind), n in self.sent.by_key_kind.items():
@@ -764,6 +777,7 @@ def fuzz_lockstep(work: Path, count: int, seed_value: int = 3, duration: float =
             targets = targets_of(before)
             fuzzer = Fuzzer(session, keys, corpus, rate, list(targets))
             sent = fuzzer.run(count, seed_value, ended)
+            real_keys = {k for k in targets if corpus.samples.get(k)}
             stopped = not ended.is_set()
             after = status.ask() if stopped else status.last
             growth = memory.growth(names)
@@ -789,7 +803,7 @@ def fuzz_lockstep(work: Path, count: int, seed_value: int = 3, duration: float =
     if not finished and not wedged and not exits:
         exits = {"phasmid run": 1}
     return Verdict(deployment, "lockstep", sent, targets, consumed(targets, before, after),
-                   _crashes(exits, _restarts(status, text)), wedged, growth,
+                   _crashes(exits, _restarts(status, text)), wedged, growth, real_keys=real_keys,
                    identical=bool(fuzzed) and fuzzed == reference[:len(fuzzed)], ticks_compared=len(fuzzed),
                    detail=f"{len(fuzzed)} sim/joints payloads, the first of {len(reference)} unfuzzed"
                    f"{' (stopped once every payload was sent)' if stopped else ''}; run exit {run.returncode}"
@@ -837,6 +851,7 @@ def fuzz_realtime(work: Path, count: int, seed_value: int = 3, rate: float = 400
             targets = targets_of(before)
             fuzzer = Fuzzer(session, keys, corpus, rate, list(targets))
             sent = fuzzer.run(count, seed_value, never)
+            real_keys = {k for k in targets if corpus.samples.get(k)}
             time.sleep(1.0)
             after = status.ask()
             walked = _x(corpus) - x0
@@ -856,7 +871,7 @@ def fuzz_realtime(work: Path, count: int, seed_value: int = 3, rate: float = 400
     # walking on: at least a third of the unfuzzed speed (~0.15 m/s forward) on average
     wedged = int(walked < 0.05 * (count / rate))
     return Verdict(deployment, "realtime", sent, targets, consumed(targets, before, after), crashes, wedged, growth,
-                   walked_m=round(walked, 3), detail=text[-2000:] if crashes else "")
+                   real_keys=real_keys, walked_m=round(walked, 3), detail=text[-2000:] if crashes else "")
 
 
 def _x(corpus: Corpus) -> float:
