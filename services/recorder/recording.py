@@ -6,8 +6,8 @@ written to the typed channel (Foxglove could not parse it) but reported through 
 Per-tick topics are checked for duplicates (lockstep re-sends) and tick gaps.
 
 The per-tick ``viz/*`` channels (transforms and joints by name) are derived from ``sim/joints``
-and ``sim/pose`` when the segment closes (``viz_at = "close"``, the default), so deriving them
-costs the run's loop nothing: their sources are kept as they came (at most ``viz_keep_bytes``;
+and ``sim/pose`` when the segment closes (``viz_at = "close"``, the default), so the run's loop
+pays only for keeping them: their sources are kept as they came (at most ``viz_keep_bytes``;
 past that the kept ones are derived at once) and derived in order at ``finish``, each stamped and
 timed like its source, giving the same messages as deriving them live (``viz_at = "live"``).
 """
