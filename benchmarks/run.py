@@ -702,8 +702,8 @@ def reference_python(rev: str) -> str:
 
 
 def bench_walking_vs_reference(tmp: Path, rev: str, rounds: int = 3) -> dict:
-    """This revision and ``rev`` alternated ``rounds`` times in one run, so drifting machine load
-    hits both alike: the walking loop (camera on, latency hold on; `phasmid run forward`, so also
+    """This revision and ``rev`` alternated ``rounds`` times in one run, each first in every other
+    round, so drifting machine load hits both alike: the walking loop (camera on, latency hold on; `phasmid run forward`, so also
     its command-to-verdict time, memory and CPU per tick, all processes' and the legs-local
     layer's) and the Braitenberg loop (`phasmid run braitenberg`); medians and ratios."""
     ref = reference_python(rev)
@@ -713,7 +713,10 @@ def bench_walking_vs_reference(tmp: Path, rev: str, rounds: int = 3) -> dict:
         runs[side].setdefault(name, []).append(value)
 
     for i in range(rounds):
-        for side, python in (("ref", ref), ("new", sys.executable)):
+        order = (("ref", ref), ("new", sys.executable))
+        # each side first in every other round: a machine slowing (or speeding up) within a round
+        # would otherwise always favour the same side
+        for side, python in (order if i % 2 == 0 else order[::-1]):
             walk = bench_walking_loop(tmp, camera=True, tag=f"_{side}{i}", python=python)
             note(side, "real_time_factor", walk["real_time_factor"])
             note(side, "command_to_verdict_s", walk["command_to_verdict_s"])
