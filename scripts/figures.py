@@ -25,6 +25,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from generated_page import update
+
 ROOT = Path(__file__).resolve().parent.parent
 SOURCES = {
     "bench": (ROOT / "benchmarks" / "results.json", "make bench"),
@@ -208,23 +210,15 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--check", action="store_true", help="do not write; exit 1 if a page's figures are out of date")
     a = p.parse_args(argv)
-    stale = 0
+    stale = False
     for page in pages():
-        text = page.read_text()
         try:
-            new = render(text, str(page.relative_to(ROOT)))
+            new = render(page.read_text(), str(page.relative_to(ROOT)))
         except FigureError as e:
             print(e, file=sys.stderr)
             return 2
-        if new == text:
-            continue
-        if a.check:
-            print(f"{page.relative_to(ROOT)}: figures out of date: run .venv/bin/python scripts/figures.py", file=sys.stderr)
-            stale = 1
-        else:
-            page.write_text(new)
-            print(f"wrote {page.relative_to(ROOT)}")
-    return stale
+        stale |= update(page, new, a.check, ".venv/bin/python scripts/figures.py")
+    return int(stale)
 
 
 if __name__ == "__main__":

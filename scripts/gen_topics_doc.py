@@ -13,6 +13,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from generated_page import update
+
 from phasmid.cli.commands.topics import render_markdown, with_nodes_table
 
 DOC = Path(__file__).resolve().parent.parent / "docs" / "topics.md"
@@ -24,18 +26,9 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--check", action="store_true", help="do not write; exit 1 if a generated doc is out of date")
     a = p.parse_args(argv)
-    stale = 0
-    for path, text in ((DOC, render_markdown()), (ARCHITECTURE, with_nodes_table(ARCHITECTURE.read_text()))):
-        current = path.read_text() if path.exists() else ""
-        if current == text:
-            continue
-        if a.check:
-            print(f"{path} is out of date: run scripts/gen_topics_doc.py", file=sys.stderr)
-            stale = 1
-        else:
-            path.write_text(text)
-            print(f"wrote {path}")
-    return stale
+    pages = ((DOC, render_markdown()), (ARCHITECTURE, with_nodes_table(ARCHITECTURE.read_text())))
+    stale = [update(path, text, a.check, "scripts/gen_topics_doc.py") for path, text in pages]
+    return int(any(stale))
 
 
 if __name__ == "__main__":

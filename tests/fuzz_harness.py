@@ -142,12 +142,6 @@ class Corpus:
             old = [t for t in ticks if t <= tick]
             return ticks[max(old)] if old else None
 
-    def oldest(self, suffix: str) -> bytes | None:
-        """The oldest real message of ``suffix`` still kept (None: none seen)."""
-        with self._lock:
-            kept = self.samples.get(suffix)
-            return kept[0] if kept else None
-
     def seen(self, suffix: str, data: bytes) -> bool:
         """Whether ``data`` is byte for byte a real message of ``suffix`` already on the bus."""
         with self._lock:
@@ -290,21 +284,23 @@ class Sent:
 
     @property
     def by_kind(self) -> Counter:
-        out: Counter = Counter()
-        for (_key, kind), n in self.by_key_kind.items():
-            out[kind] += n
-        return out
+        return _per_kind(self.by_key_kind)
 
     @property
     def real_by_kind(self) -> Counter:
-        out: Counter = Counter()
-        for (_key, kind), n in self.real_by_key_kind.items():
-            out[kind] += n
-        return out
+        return _per_kind(self.real_by_key_kind)
 
     @property
     def total(self) -> int:
         return sum(self.by_key_kind.values())
+
+
+def _per_kind(by_key_kind: Counter) -> Counter:
+    """(key, kind) counts summed per kind."""
+    out: Counter = Counter()
+    for (_key, kind), n in by_key_kind.items():
+        out[kind] += n
+    return out
 
 
 PER_KEY_KINDS = ("garbage", "json", "deep", "wrong_type", "extreme", "non_finite", "old_tick", "unreachable_tick",
@@ -403,8 +399,8 @@ class Fuzzer:
         if kind == "old_tick":  # a real message of an earlier tick of this run, as it was sent
             earlier = self.corpus.real_of_tick_before(suffix, self._old_tick(plan))
             untimed = isinstance(value, dict) and value.get("tick") is None
-            if earlier is None and untimed:  # messages without a tick (a person's commands): an earlier one
-                earlier = self.corpus.oldest(suffix)
+            if earlier is None and untimed and self.corpus.samples.get(suffix):
+                earlier = real  # messages without a tick (a person's commands): the oldest one kept
             if earlier is not None:
                 return earlier
         if kind in ("old_tick", "unreachable_tick") and isinstance(value, dict) and "tick" in value:
