@@ -108,3 +108,8 @@ def test_every_docs_link_to_a_project_file_exists():
             if not (doc.parent / target).exists():
                 missing.append(f"{doc.name}: {target}")
     assert not missing, "broken links:\n" + "\n".join(missing)
+
+
+def test_the_readme_stays_a_front_door_of_at_most_250_lines():
+    lines = (ROOT / "README.md").read_text().count("\n")
+    assert lines <= 250, f"README.md has {lines} lines: move details to docs/"
