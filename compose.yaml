@@ -41,6 +41,10 @@ services:
     command: ["phasmid.services", "--nodes", "recorder", "--name", "recorder", "--router", "tcp/router:7447", "--set", "time.mode=realtime", "--out", "/runs/run.mcap"]
     volumes: ["./runs:/runs"]
 
+  ground:
+    <<: *brain
+    command: ["phasmid.services", "--nodes", "ground", "--name", "ground", "--router", "tcp/router:7447", "--set", "time.mode=realtime"]
+
   legs-local:
     <<: *brain
     command: ["phasmid.services", "--nodes", "legs-local", "--name", "legs-local", "--router", "tcp/router:7447", "--set", "time.mode=realtime"]

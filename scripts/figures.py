@@ -120,7 +120,8 @@ def terrain_table(terrain: dict[str, Any]) -> str:
     within = sum(1 for c in cases if c["passed"])
     lines = [f"`make terrain`: **{within} of {len(cases)} cases within their bounds** (roll and pitch ±"
              f"{value(terrain['bound_deg'])}°, pitch relative to the ground under the body; terrain and two legs lost "
-             f"at seed {terrain['terrain_seed']}, five legs at seeds {value(terrain['five_legs_seeds'])}).",
+             f"at seeds {value(terrain.get('terrain_seeds', [terrain.get('terrain_seed')]))}, five legs at seeds "
+             f"{value(terrain['five_legs_seeds'])}; no setting was tuned on these seeds).",
              "", "| group | case | pattern | seed | checks (✓ within, ✗ out) |", "|---|---|---|---|---|"]
     for c in cases:
         checks = ", ".join(f"{what} {'✓' if ok else '✗'}" for what, ok in c["checks"])

@@ -10,8 +10,11 @@ bounds, as one table.
 * two legs lost, Cruse, 30 s forward: both middle legs (``2,3``) and a diagonal pair (``0,5``):
   at least 1 m, roll and pitch (relative, as above) within ±15°, heading within ±20°;
 * five legs, Cruse, 30 s forward: every leg lost in turn, on seeds that no setting was tuned on
-  (10-15 by default): at least 1.2 m, lateral drift at most 20 % of the distance, heading within
-  ±20°.
+  (12-17 by default): at least 1.2 m, lateral drift at most 20 % of the distance, heading within
+  ±20°, roll within ±15°, pitch within ±20°.
+
+The terrain and two-legs cases run on seeds 20 and 21 by default, which no setting was tuned on
+(the tuning seeds, 0-11, are ``TUNING_SEEDS``); the profile prints the seeds it uses.
 
 Writes ``summary.md`` and ``summary.json`` (and the sweep's own results, one run folder per
 case) into ``--out``, and with ``--results`` the JSON there too (``make terrain``:
@@ -34,10 +37,20 @@ from typing import Any
 from phasmid.cli.commands.sweep import Case, sweep
 
 BOUND_DEG = 15.0
+FIVE_LEGS_PITCH_DEG = 20.0  # a lost leg's side tips the body fore and aft as its neighbours step
 TERRAIN = [("stairs", None, "cpg"), ("stairs", None, "cruse"), ("step_down", None, "cpg"), ("step_down", None, "cruse"),
            ("ramp", None, "cpg"), ("ramp", None, "cruse"), ("rough", None, "cpg"), ("rough", None, "cruse"),
            ("obstacle", "high", "cpg"), ("obstacle", "high", "cruse"), ("obstacle", "tall", "cruse")]
 TWO_LOST = ("2,3", "0,5")
+# The seeds the tuned constants were tuned on (docs/decisions.md names each constant's): the
+# profile judges on others, so a setting that fits its tuning cases and breaks elsewhere shows
+TUNING_SEEDS = tuple(range(12))
+TERRAIN_SEEDS = (20, 21)
+FIVE_LEGS_SEEDS = (12, 13, 14, 15, 16, 17)
+
+
+def _seeds(text: str) -> list[int]:
+    return [int(s) for s in text.split(",") if s.strip()]
 
 
 @dataclass(frozen=True)
@@ -71,14 +84,19 @@ def _five_legs(result: dict[str, Any]) -> list[tuple[str, bool]]:
     mt = result["metrics"]
     return [(f"{mt['distance']:.2f} m", mt["distance"] >= 1.2),
             (f"drift {100 * mt['lateral_ratio']:.0f} %", mt["lateral_ratio"] <= 0.2),
-            (f"heading {mt['heading_change']:+.1f}°", abs(mt["heading_change"]) <= 20)]
+            (f"heading {mt['heading_change']:+.1f}°", abs(mt["heading_change"]) <= 20),
+            (f"roll {mt['roll_abs_max']:.1f}°", mt["roll_abs_max"] <= BOUND_DEG),
+            (f"pitch {mt['pitch_abs_max']:.1f}°", mt["pitch_abs_max"] <= FIVE_LEGS_PITCH_DEG)]
 
 
-def profile_cases(seeds: list[int], sets: tuple[str, ...] = ()) -> list[ProfileCase]:
-    """Every case of the profile, in a fixed order; ``sets``: configuration changes for all."""
-    out = [ProfileCase("terrain", Case(e, v, p, sets=sets), _terrain) for e, v, p in TERRAIN]
-    out += [ProfileCase("two legs lost", Case("forward", None, "cruse", sets=(f"gait.disabled_legs=[{legs}]", *sets)),
-                        _two_lost) for legs in TWO_LOST]
+def profile_cases(seeds: list[int], sets: tuple[str, ...] = (), terrain_seeds: list[int] | None = None
+                  ) -> list[ProfileCase]:
+    """Every case of the profile, in a fixed order; ``sets``: configuration changes for all;
+    ``terrain_seeds``: the terrain and two-legs cases' seeds (None: the run's default seed)."""
+    on: list[int | None] = list(terrain_seeds) if terrain_seeds else [None]
+    out = [ProfileCase("terrain", Case(e, v, p, s, sets=sets), _terrain) for s in on for e, v, p in TERRAIN]
+    out += [ProfileCase("two legs lost", Case("forward", None, "cruse", s, sets=(f"gait.disabled_legs=[{legs}]", *sets)),
+                        _two_lost) for s in on for legs in TWO_LOST]
     out += [ProfileCase("five legs", Case("forward", None, "cruse", s, (f"gait.disabled_legs=[{leg}]", *sets)), _five_legs)
             for s in seeds for leg in range(6)]
     return out
@@ -95,7 +113,7 @@ def judged(pc: ProfileCase, folder: Path) -> tuple[bool, list[tuple[str, bool]]]
 
 
 def summary(verdicts: list[tuple[ProfileCase, bool, list[tuple[str, bool]]]], five_seeds: list[int],
-            sets: tuple[str, ...]) -> dict[str, Any]:
+            sets: tuple[str, ...], terrain_seeds: list[int] | None = None) -> dict[str, Any]:
     """The profile as data: every case with its seed and checks (what, within its bound)."""
     from phasmid.shared.settings.config import build_config
 
@@ -108,7 +126,7 @@ def summary(verdicts: list[tuple[ProfileCase, bool, list[tuple[str, bool]]]], fi
         g = groups.setdefault(c["group"].replace(" ", "_"), {"within": 0, "count": 0})
         g["within"] += c["passed"]
         g["count"] += 1
-    return {"bound_deg": BOUND_DEG, "five_legs_seeds": five_seeds, "terrain_seed": default_seed,
+    return {"bound_deg": BOUND_DEG, "five_legs_seeds": five_seeds, "terrain_seeds": terrain_seeds or [default_seed],
             "sets": list(sets), "within": sum(c["passed"] for c in cases), "count": len(cases), "groups": groups,
             "cases": cases}
 
@@ -116,14 +134,19 @@ def summary(verdicts: list[tuple[ProfileCase, bool, list[tuple[str, bool]]]], fi
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", default="runs/terrain", help="profile folder (the same folder resumes)")
-    ap.add_argument("--seeds", default="10,11,12,13,14,15", help="the five-legs seeds")
+    ap.add_argument("--seeds", default=",".join(map(str, FIVE_LEGS_SEEDS)), help="the five-legs seeds")
+    ap.add_argument("--terrain-seeds", default=",".join(map(str, TERRAIN_SEEDS)),
+                    help="the terrain and two-legs cases' seeds")
     ap.add_argument("--workers", type=int, default=2, help="runs at once")
     ap.add_argument("--only", choices=("terrain", "two", "five"), help="one group of cases")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a setting for every run (repeatable)")
     ap.add_argument("--results", help="also write summary.json here (make terrain: results/terrain.json)")
     a = ap.parse_args(argv)
     folder = Path(a.out)
-    pcs = profile_cases([int(s) for s in a.seeds.split(",") if s.strip()], tuple(a.set))
+    five, terrain = _seeds(a.seeds), _seeds(a.terrain_seeds)
+    print(f"seeds: terrain and two legs lost {terrain}, five legs {five} (no setting was tuned on these: "
+          f"tuning seeds {list(TUNING_SEEDS)})", flush=True)
+    pcs = profile_cases(five, tuple(a.set), terrain)
     if a.only:
         pcs = [pc for pc in pcs if pc.group.startswith(a.only)]
     sweep([pc.case for pc in pcs], folder, a.workers, None)
@@ -136,7 +159,7 @@ def main(argv: list[str] | None = None) -> int:
     tally = [f"{g}: {sum(ok for pc, ok, _w in verdicts if pc.group == g)}/{sum(pc.group == g for pc in pcs)}" for g in groups]
     text = "\n".join([f"# terrain profile: {passed}/{len(pcs)} within bounds ({'; '.join(tally)})", "", *lines, ""])
     (folder / "summary.md").write_text(text)
-    body = summary(verdicts, [int(s) for s in a.seeds.split(",") if s.strip()], tuple(a.set))
+    body = summary(verdicts, five, tuple(a.set), terrain)
     for path in [folder / "summary.json", *([Path(a.results)] if a.results else [])]:
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(body, indent=2, ensure_ascii=False) + "\n")

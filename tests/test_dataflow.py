@@ -44,7 +44,7 @@ def test_leg_inputs_are_expanded_for_the_process_s_own_legs_and_the_others():
     assert {k for k in keys if "/behaviour" in k} == {K.key(f"legs/{i}/behaviour") for i in (1, 2, 4, 5)}
     motor = D.inputs("legs-motor", K, legs=[2])
     assert [(k, t, lag) for k, t, lag, _p, _c in motor] == [(K.key("legs/2/behaviour"), m.LegBehaviour, 1)]
-    assert len(D.inputs("legs-local", K)) == 4  # joints, contacts, IMU, motivation: no neighbours to wait for
+    assert len(D.inputs("legs-local", K)) == 5  # joints, contacts, IMU, motivation, ground profile: no neighbours
 
 
 def test_control_waits_for_its_paced_sources_or_else_for_the_clock():
@@ -67,10 +67,11 @@ def test_the_shipped_nodes_describe_themselves_in_their_modules():
     assert [n.name for n in D.nodes if n.clock] == ["sim"]
     assert {n.name for n in D.nodes if n.per_leg} == {"legs-local", "legs-motor"}
     assert {n.name for n in D.nodes if n.own_loop} == {"recorder", "view", "ros2"}
-    assert {n.name for n in D.nodes if n.start == "always"} == {"sim", "legs-local", "legs-motor", "patterns", "control",
-                                                               "recorder"}
+    assert {n.name for n in D.nodes if n.start == "always"} == {"sim", "ground", "legs-local", "legs-motor", "patterns",
+                                                               "control", "recorder"}
     assert {(n.name, n.section) for n in D.nodes if n.params is not None} == {
-        ("legs-local", "posture"), ("legs-motor", "motor"), ("braitenberg", "braitenberg"), ("sweep", "sweep"), ("ros2", "ros2"),
+        ("ground", "ground"), ("legs-local", "posture"), ("legs-motor", "motor"), ("braitenberg", "braitenberg"),
+        ("sweep", "sweep"), ("ros2", "ros2"),
         ("recorder", "recorder")}
 
 

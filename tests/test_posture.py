@@ -43,7 +43,9 @@ def _imu(roll: float = 0.0, pitch: float = 0.0) -> m.ImuReading:
     cr, sr, cp, sp = math.cos(roll / 2), math.sin(roll / 2), math.cos(pitch / 2), math.sin(pitch / 2)
     q = m.Quaternion(x=cp * sr, y=sp * cr, z=-sp * sr, w=cp * cr)
     zero = m.Vector3(x=0.0, y=0.0, z=0.0)
-    return m.ImuReading(tick=0, stamp=0.0, orientation=q, angular_velocity=zero, linear_acceleration=zero)
+    g = 9.81  # the accelerometer at rest: gravity, turned into the tilted body's frame
+    down = m.Vector3(x=-g * math.sin(pitch), y=g * math.sin(roll) * math.cos(pitch), z=g * math.cos(roll) * math.cos(pitch))
+    return m.ImuReading(tick=0, stamp=0.0, orientation=q, angular_velocity=zero, linear_acceleration=down)
 
 
 def _run(p: PostureBehaviours, seconds: float, **kw) -> np.ndarray:

@@ -1,6 +1,6 @@
 """The sim node: SAPIEN physics and camera, the only owner of the world and of simulation time.
 
-Publishes sim/clock, sim/joints, sim/contacts, sim/pose, sim/imu every tick, sim/camera every N ticks,
+Publishes sim/clock, sim/joints, sim/contacts, sim/pose, sim/imu, sim/antennae every tick, sim/camera every N ticks,
 sim/world at start and on change. Consumes legs/<i>/command, and experiment/end in a run of a
 fixed number of ticks (the experiment has its verdict: stop after that tick).
 Delay: the commands of tick k are applied between tick k and k + 1 (lag 1). It has no input
@@ -163,6 +163,7 @@ class SimNode(TickNode):
         yield "sim/contacts", sim.foot_contacts()
         yield "sim/pose", sim.pose()
         yield "sim/imu", sim.imu_reading()
+        yield "sim/antennae", sim.antenna_ranges()
         yield SEND_NOW  # the per-tick state first: rendering must not delay it
         if sim.camera is not None and sim.tick % self.every == 0:
             with self.ctx.sections.time("camera"):

@@ -14,6 +14,7 @@ from phasmid.shared.settings.config import Config
 from phasmid.shared.world import robot as R
 from phasmid.shared.world.world import World, expand, ground_height, standing_feet
 
+from .antennae import Antennae
 from .imu import Imu
 from .robot_model import RobotModel
 from .scene import Scene, configure_renderer, probe_render_system
@@ -76,6 +77,8 @@ class Simulation:
         self.substeps = cfg.substeps
         self.control_dt = cfg.tick_dt
         self.imu = Imu(cfg.sim.imu, cfg.run.seed, self.control_dt)
+        self.antennae = (Antennae(cfg.sim.antennae, self.scene.scene, set(self.robot.links.values()), cfg.run.seed)
+                         if cfg.sim.antennae.enabled else None)
         self.tick = 0
 
     @property
@@ -135,6 +138,13 @@ class Simulation:
         p = self.robot.root_pose()
         v, w = self.robot.root_twist()
         return self.imu.read(self.tick, self.stamp, p.q, v, w)
+
+    def antenna_ranges(self) -> m.AntennaRanges:
+        """The antennae's ranges (none when ``sim.antennae.enabled`` is off)."""
+        if self.antennae is None:
+            return m.AntennaRanges(tick=self.tick, stamp=self.stamp, range=[])
+        p = self.robot.root_pose()
+        return self.antennae.read(self.tick, self.stamp, p.p, p.q)
 
     def image(self) -> m.CameraImage | None:
         if self.camera is None:

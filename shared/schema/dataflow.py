@@ -37,7 +37,7 @@ import re
 import sys
 import tomllib
 from collections.abc import Iterable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from types import ModuleType
 from typing import Any, Final, Literal
@@ -69,6 +69,8 @@ class InputSpec(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     paced: bool = False  # a wildcard of command sources: waited for from the paced ones only
     unless_paced: bool = False  # only when the run paces no command source
     when: Literal["always", "wanted"] = "always"  # "wanted": on the ticks the node asks (TickNode.wants)
+    # waited for when a node of the run publishes it; without one the node steps without it (None)
+    optional: bool = False
 
 
 class NodeSpec(msgspec.Struct, kw_only=True, forbid_unknown_fields=True, omit_defaults=True):
@@ -200,6 +202,7 @@ class Consumes:
     conditional: bool = False  # waited for only on the ticks the node wants it (TickNode.wants)
     paced: bool = False  # a wildcard expanded to the paced command sources (control.lockstep_sources)
     implicit: bool = False  # the clock a node without waited-for inputs steps by (not its own input)
+    optional: bool = False  # waited for only when a node of the run publishes it
 
 
 @dataclass(frozen=True)
@@ -251,7 +254,9 @@ def _consumes(topic: str, value: int | str | InputSpec) -> list[Consumes] | str:
         return f"input {topic}: paced needs a wildcard of sources (control/cmd/*) and a lag"
     if spec.legs != "all" and not topic.startswith("legs/*/"):
         return f"input {topic}: legs = {spec.legs!r} applies to per-leg topics (legs/*/...) only"
-    base = Consumes(topic, lag, spec.legs, spec.unless_paced, spec.when == "wanted", spec.paced)
+    if spec.optional and lag is None:
+        return f"input {topic}: optional applies to an input with a lag (one taken as it comes is never waited for)"
+    base = Consumes(topic, lag, spec.legs, spec.unless_paced, spec.when == "wanted", spec.paced, optional=spec.optional)
     if spec.paced:  # waited for from the paced sources, and as it comes from the others
         return [base, Consumes(topic, None)]
     return [base]
@@ -299,6 +304,19 @@ class Dataflow:
                 self._exact.setdefault(t.pattern, t)
         self._patterns = [t for t in self.topics if "*" in t.pattern]
         self._publishers: dict[str, list[str]] = {}
+        if any(c.optional for n in self.nodes for c in n.consumes):
+            self.nodes = tuple(self._without_absent(n) for n in self.nodes)
+            self._by_name = {n.name: n for n in self.nodes}
+            self._publishers = {}
+
+    def _without_absent(self, n: Node) -> Node:
+        """The node without its optional inputs that no node of this dataflow publishes."""
+        kept = tuple(c for c in n.consumes if not c.optional or self._produced(c.topic, n.name))
+        if len(kept) == len(n.consumes):
+            return n
+        if not n.own_loop and not n.clock and not any(c.lag is not None for c in kept):
+            kept += (Consumes(T.CLOCK_TOPIC, 0, implicit=True),)
+        return replace(n, consumes=kept)
 
     def _where(self, s: NodeSpec) -> str:
         return s.file or self.spec.name

@@ -278,6 +278,30 @@ class ImuReading(Stamped, kw_only=True):
     linear_acceleration: Annotated[Vector3, Meta(description="m/s^2, specific force (at rest: +9.81 up)")]
 
 
+class AntennaRanges(Stamped, kw_only=True):
+    """``sim/antennae``: what the head's antennae touch, as ranges along their rays (the rays:
+    ``sim.antennae`` of the run's configuration; the left antenna's first, then the right's)."""
+
+    range: Annotated[list[Annotated[float, Meta(ge=-1, le=100)]], Meta(
+        max_length=64, description="m along each ray to what it touches; -1: nothing within reach")]
+
+
+Heights = Annotated[list[Annotated[float, Meta(ge=-10, le=10)]], Meta(max_length=64)]
+Confidences = Annotated[list[Unit], Meta(max_length=64)]
+
+
+class GroundProfile(Stamped, kw_only=True):
+    """``ground/profile``: the ground ahead of the front legs as the robot senses it, per side, in
+    the body's levelled frame (x forward along the heading, z up, the body's centre at 0)."""
+
+    source: ShortText = "antennae"
+    x: Annotated[list[Annotated[float, Meta(ge=-10, le=10)]], Meta(max_length=64, description="m ahead, each bin's centre")]
+    left: Annotated[Heights, Meta(description="m: the ground's height under each bin, left front leg's side")]
+    right: Annotated[Heights, Meta(description="m: ... right front leg's side")]
+    left_confidence: Annotated[Confidences, Meta(description="0: nothing sensed there, 1: sensed and even")]
+    right_confidence: Confidences
+
+
 class CameraImage(Stamped, kw_only=True):
     """``sim/camera``: Foxglove ``RawImage`` (rgb8, row-major, top row first)."""
 

@@ -55,6 +55,8 @@ TOPICS: Final = (
     Topic("sim/contacts", m.FootContacts, True),
     Topic("sim/pose", m.BodyPose, True),
     Topic("sim/imu", m.ImuReading, True),
+    Topic("sim/antennae", m.AntennaRanges, True),
+    Topic("ground/profile", m.GroundProfile, True),
     Topic("sim/camera", m.CameraImage, False, rate="every sim.camera.every ticks (10 Hz)", resent=True),
     Topic("sim/world", m.WorldState, False, rate="at tick 0 and when it changes"),
     Topic("legs/*/command", m.LegCommand, True),

@@ -136,6 +136,23 @@ class ImuConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     orientation_noise: NonNegFloat = 0.001  # rad, standard deviation per sample (roll, pitch, yaw)
 
 
+class AntennaConfig(Struct, kw_only=True, forbid_unknown_fields=True):
+    """The head's two antennae (``sim/antennae``): each samples the ground ahead of its front leg
+    as range readings along fixed rays, the stick insect's touch of what lies in front, as a range
+    sensor gives it. The rays start at the head and point down to the ground a standing body
+    would have at ``ahead`` (m before the body's centre) and ``side`` (m to the side, mirrored
+    left and right): the front feet land 0.46-0.6 m ahead, ±0.36 m to the side. The head camera,
+    level, sees the ground from 1.1 m ahead on (its lower image edge), too far to place a foot by
+    (docs/decisions.md)."""
+
+    enabled: bool = True
+    origin: list[float] = msgspec.field(default_factory=lambda: [0.33, 0.08, 0.2])  # m, body frame (left; mirrored)
+    ahead: list[float] = msgspec.field(default_factory=lambda: [0.45, 0.52, 0.59, 0.66, 0.73, 0.8, 0.87, 0.94])
+    side: float = 0.3  # m
+    reach: PositiveFloat = 1.5  # m along a ray: beyond it the antenna touches nothing (range -1)
+    noise: NonNegFloat = 0.003  # m, standard deviation of a range, seeded by the run
+
+
 class SimConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     """The SAPIEN world and its robot."""
 
@@ -150,6 +167,7 @@ class SimConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     drives: DriveConfig = msgspec.field(default_factory=DriveConfig)
     camera: CameraConfig = msgspec.field(default_factory=CameraConfig)
     imu: ImuConfig = msgspec.field(default_factory=ImuConfig)
+    antennae: AntennaConfig = msgspec.field(default_factory=AntennaConfig)
     solver_position_iterations: PositiveInt = 8
     solver_velocity_iterations: PositiveInt = 2
     # Processes the sim waits for (their liveliness tokens) before its first tick. The launchers

@@ -14,6 +14,7 @@ import numpy as np
 IMU_STREAM = 7  # the IMU's noise
 RANDOM_START_STREAM = 11  # each foot's stroke position before walking (gait.random_start)
 TERRAIN_STREAM = 13  # the blocks of a rough patch (shared/world/terrain.py)
+ANTENNA_STREAM = 17  # the antennae's range noise
 NEST_SEED_RANGE = 2**31 - 1  # NEST takes rng seeds 1 ... 2^31 - 1
 LEG_SEED_FACTOR = 1000  # a leg's motor sub-network: seed x 1000 + leg (one network per leg and seed)
 
@@ -21,6 +22,11 @@ LEG_SEED_FACTOR = 1000  # a leg's motor sub-network: seed x 1000 + leg (one netw
 def imu(seed: int) -> np.random.Generator:
     """The IMU's noise generator (services/sim/imu.py)."""
     return np.random.default_rng([seed, IMU_STREAM])
+
+
+def antennae(seed: int) -> np.random.Generator:
+    """The antennae's range noise (services/sim/antennae.py)."""
+    return np.random.default_rng([seed, ANTENNA_STREAM])
 
 
 def random_start(seed: int, leg: int) -> np.random.Generator:

@@ -9,7 +9,8 @@ the body, the leg shorter; - the leg extended; 1 unit = 0.12 m at the foot, the 
   height of the supporting feet under the body (forward kinematics of the measured joints)
   against the standing pose's, raised while a swing's elevator reflex tries to step onto an
   obstacle (``PostureConfig.rise``);
-* **levelling** turns the body level: roll and pitch from the sensed IMU attitude, each leg
+* **levelling** turns the body level: roll and pitch from the IMU's gyro and accelerometer
+  (a complementary filter, shared/model/attitude.py), each leg
   extended or shortened by its distance along the tilt (the leg on the low side extends);
 * **load** evens the load over the supporting legs: a foot bearing much less than its share of
   the weight (sensed contact force) extends its leg, one bearing much more shortens it. A foot's
@@ -38,6 +39,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from phasmid.shared.model.attitude import AttitudeFilter
 from phasmid.shared.model.behaviour import Behaviour
 from phasmid.shared.schema import messages as m
 from phasmid.shared.world import robot as R
@@ -81,6 +83,12 @@ class PostureBehaviours:
     shift: float = 0.0  # lift units every leg is shortened by, for the legs beyond their range (height)
     # where the legs in front found footing (``cfg.footing``, rule 4): each swing's anticipated height
     footing: Footing | None = None
+    attitude: AttitudeFilter | None = None  # made from ``cfg.attitude`` on the first reading
+
+    @property
+    def sensed_attitude(self) -> tuple[float, float] | None:
+        """The filter's roll and pitch (rad) after this tick's reading; None before any."""
+        return (self.attitude.roll, self.attitude.pitch) if self.attitude is not None and self.attitude.started else None
 
     @property
     def height(self) -> np.ndarray:
@@ -108,21 +116,28 @@ class PostureBehaviours:
 
     def step(self, joints: m.JointState, contacts: m.FootContacts, imu: m.ImuReading | None, walking: bool,
              disabled: frozenset[int] = frozenset(), rise: float = 0.0,
-             previous: Mapping[int, m.LegBehaviour | None] | None = None, feet: np.ndarray | None = None) -> np.ndarray:
+             previous: Mapping[int, m.LegBehaviour | None] | None = None, feet: np.ndarray | None = None,
+             profile: m.GroundProfile | None = None) -> np.ndarray:
         """One tick: update the behaviours from the sensed feet, loads and attitude; the legs' heights.
         ``rise`` (0 … 1): a swing's elevator reflex asks the body to rise by that share of ``cfg.rise``.
         ``previous``: every leg's behaviour message of tick - 1, where a swing that found the ground
         lower than expected hands its search's reach on to the leg's height. ``feet``: the feet
-        in the body frame from ``joints`` where the caller has them already."""
+        in the body frame from ``joints`` where the caller has them already. ``profile``: the
+        sensed ground ahead (ground/profile of tick - 1), where the run senses it."""
         c = self.cfg
         self._take_over_searches(previous or {})
         alpha = min(1.0, self.dt / c.activity_tau)
         feet = feet_in_body_frame(joints.position) if feet is None else feet
-        attitude = roll_pitch(imu.orientation) if imu is not None else None
+        attitude = None
+        if imu is not None:
+            if self.attitude is None:
+                self.attitude = AttitudeFilter(c.attitude, self.dt)
+            attitude = self.attitude.update(imu)
         support = [i for i in range(R.LEG_COUNT) if contacts.contact[i] and i not in disabled]
         enough = len(support) >= 3  # fewer feet on the ground carry no posture worth correcting
         reaching = self._reaching(contacts, disabled, previous or {}, walking) if self.count_air else None
         if self.footing is not None:  # a swing that anticipated its footing keeps it in stance
+            self.footing.profile = profile
             for j, kept in self.footing.step(feet, contacts, attitude, previous or {}, walking, disabled).items():
                 self.corrections["body_height"][j] += kept
         errors = {

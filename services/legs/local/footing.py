@@ -59,6 +59,9 @@ class Footing:
     _phase: dict[int, str] = field(default_factory=dict)
     _contact: list[bool] = field(default_factory=lambda: [False] * R.LEG_COUNT)
     _seeking: set[int] = field(default_factory=set)  # legs whose foot has not found ground since their swing
+    # the ground ahead as the run's sensing node reports it (ground/profile of tick - 1), None
+    # without one: the legs with nobody in front of them anticipate from it
+    profile: m.GroundProfile | None = None
 
     def step(self, feet: np.ndarray, contacts: m.FootContacts, attitude: tuple[float, float] | None,
              previous: Mapping[int, m.LegBehaviour | None], walking: bool, disabled: frozenset[int]) -> dict[int, float]:
@@ -119,21 +122,44 @@ class Footing:
         front = ANTERIOR.get(leg)
         while front is not None and front in disabled:
             front = ANTERIOR.get(front)
-        last = self.found[leg]
-        if front is None or not last:
-            return 0.0
         # the swing's end: the stroke's front (+ the step width) about the leg's centre, where the
         # body will have walked on to by then
         ahead = self.speed * max(0.0, 1.0 - b.u) * self.swing_time
-        lands = self.travel + ahead + self.mid_x[leg] + (b.centre + b.step_width) * self.per_stroke_x[leg]
-        there, here = self._ground_near(front, lands), self._ground_near(front, last[-1][0])
-        if there is None or here is None:
-            return 0.0
-        step = there - here
+        lands = ahead + self.mid_x[leg] + (b.centre + b.step_width) * self.per_stroke_x[leg]  # m ahead of the body now
+        if front is None:  # nobody in front: what the sensing node felt there, if it is sure
+            sensed, here = self._sensed_near(leg, lands), self.ground.get(leg)
+            if sensed is None or here is None:
+                return 0.0
+            step = self.body_z + sensed + R.FOOT_RADIUS - here  # the foot's centre stands a radius above the ground
+        else:
+            last = self.found[leg]
+            if not last:
+                return 0.0
+            there, here = self._ground_near(front, self.travel + lands), self._ground_near(front, last[-1][0])
+            if there is None or here is None:
+                return 0.0
+            step = there - here
         if abs(step) < c.footing_band:  # the ground's and the odometry's noise: no step there
             return 0.0
         share = min(1.0, max(0.0, b.u) / c.footing_ramp)
         return share * max(-c.footing_max, min(c.footing_max, step / LIFT_M))
+
+    def _sensed_near(self, leg: int, ahead: float) -> float | None:
+        """The sensed ground's height (m, levelled, from the body's centre) within
+        ``footing_window`` of ``ahead`` (m ahead of the body) on the leg's side, or None: no
+        profile, a bin there not confident (``sensed_confidence``), or an edge (bins there of
+        heights further apart than ``footing_band``): there the reflexes meet what comes."""
+        p, c = self.profile, self.cfg
+        if p is None:
+            return None
+        heights, confidence = (p.left, p.left_confidence) if R.LEGS[leg].is_left else (p.right, p.right_confidence)
+        near = [i for i, x in enumerate(p.x) if abs(x - ahead) <= c.footing_window]
+        if not near or any(confidence[i] < c.sensed_confidence for i in near):
+            return None
+        zs = [heights[i] for i in near]
+        if max(zs) - min(zs) > c.footing_band:
+            return None
+        return sum(zs) / len(zs)
 
     def _ground_near(self, leg: int, along: float) -> float | None:
         """The ground ``leg`` found within ``footing_window`` of ``along``, or None: nothing

@@ -9,6 +9,7 @@ import math
 import numpy as np
 from numba import njit
 
+from phasmid.shared.model.attitude import levelled  # noqa: F401 - the legs' levelling, shared with ground sensing
 from phasmid.shared.world import robot as R
 
 _AXES = np.array([[R._S, 0.0, -R._S], [R._S, 0.0, R._S], [0.0, -1.0, 0.0], [0.0, -1.0, 0.0]])
@@ -89,16 +90,3 @@ def sensed_strokes(feet: np.ndarray, scales: np.ndarray) -> np.ndarray:
     for c in scales.T:  # Horner's rule over the six legs at once
         out = out * yaw + c
     return out
-
-
-def levelled(points: list[list[float]], attitude: tuple[float, float] | None) -> list[tuple[float, float, float]]:
-    """Body-frame points (x, y, z rows) turned by the sensed (roll, pitch): x forward and z up
-    are then horizontal and vertical (the heading left out; without an IMU, the body frame's).
-    Plain floats: a handful of points per tick, where numpy's per-call cost dominated."""
-    if attitude is None:
-        return [(x, y, z) for x, y, z in points]
-    roll, pitch = attitude
-    cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
-    # Ry(pitch)·Rx(roll)
-    return [(cp * x + sp * sr * y + sp * cr * z, cr * y - sr * z, -sp * x + cp * sr * y + cp * cr * z)
-            for x, y, z in points]

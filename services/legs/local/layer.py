@@ -66,9 +66,10 @@ class LocalLayer:
 
     def step(self, tick: int, stamp: float, joints: m.JointState, contacts: m.FootContacts,
              motivation: m.PatternMotivation | None, others: Neighbours | None = None,
-             imu: m.ImuReading | None = None) -> list[m.LegBehaviour]:
+             imu: m.ImuReading | None = None, profile: m.GroundProfile | None = None) -> list[m.LegBehaviour]:
         """One tick of every leg of this layer; ``others``: the other processes' legs of tick - 1;
-        ``imu``: the body's attitude for the levelling."""
+        ``imu``: the body's rates and specific force for the levelling; ``profile``: the sensed
+        ground ahead of tick - 1 (None in a run without a ground-sensing node)."""
         walking = bool(motivation and motivation.walking)
         starting = walking and not self.walking
         self.walking = walking
@@ -83,7 +84,7 @@ class LocalLayer:
         # the elevator reflexes of tick - 1, of every leg, as every node of this layer sees them
         rise = max((b.elevate for b in neighbours.values() if b is not None and b.phase == "swing"), default=0.0)
         heights = self.posture.step(joints, contacts, imu, walking, self.disabled, max(0.0, rise), neighbours,
-                                    feet=feet_array)
+                                    feet=feet_array, profile=profile)
         posture = self.posture.traces()
         airborne = self.posture.airborne() if self.support_needs_ground else frozenset()
         out = []

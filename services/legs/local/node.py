@@ -1,6 +1,7 @@
 """The legs-local node: the low-level control layer, the leg-local behaviours (docs/behaviours.md).
 
-Consumes sim/joints, sim/contacts and sim/imu (lag 0), patterns/motivation (lag 1) and the
+Consumes sim/joints, sim/contacts and sim/imu (lag 0), patterns/motivation and ground/profile
+(lag 1; the profile where a node of the run senses the ground) and the
 behaviours of the legs other nodes run (lag 1); publishes legs/<i>/behaviour every tick for its legs (all
 six, or a subset: legs-local-0-3-4).
 Delays: the pattern's motivation of tick k - 1 acts at tick k; a leg sees its neighbours' states
@@ -32,7 +33,7 @@ class LegsLocalNode(TickNode):
         seen = {j: inputs[f"legs/{j}/behaviour"] for j in self.others}
         with self.ctx.sections.time("behaviours"):  # forward kinematics, the behaviours, the Cruse rules
             out = self.layer.step(tick, joints.stamp, joints, inputs["sim/contacts"], inputs["patterns/motivation"], seen,
-                                  inputs.get("sim/imu"))
+                                  inputs.get("sim/imu"), inputs.get("ground/profile"))
         for msg in out:
             if msg.missed_steps > self.missed[msg.leg]:  # a swing whose search found no ground
                 self.missed[msg.leg] = msg.missed_steps

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from msgspec import Meta, Struct
+from msgspec import Meta, Struct, field
 
+from phasmid.shared.model.attitude import AttitudeFilterParams
 from phasmid.shared.settings.config import NonNegFloat, PositiveFloat
 
 
@@ -58,6 +59,9 @@ class PostureParams(Struct, kw_only=True, forbid_unknown_fields=True):
     # 14 cm and 12 cm boxes and `make terrain` pass more often with it (tuned on seeds 0-11;
     # docs/decisions.md has the counts).
     footing: bool = True
+    # of 1: a bin of the sensed ground profile counts for a front leg's landing from this
+    # confidence on (ground/profile; below it, or at an edge, the reflexes climb)
+    sensed_confidence: Annotated[float, Meta(ge=0, le=1)] = 0.6
     footing_window: PositiveFloat = 0.06  # m: a remembered touch-down counts this near a swing's landing (~half a step)
     # m: a smaller step is the odometry's and the ground's noise (the height odometry drifts up to
     # 1 cm per step on flat ground, the CPG at speed 1)
@@ -67,3 +71,6 @@ class PostureParams(Struct, kw_only=True, forbid_unknown_fields=True):
     footing_max: Annotated[float, Meta(ge=0, le=1.2)] = 1.2
     max_extend: Annotated[float, Meta(ge=0, le=1)] = 0.8  # lift units a leg may extend (0.096 m)
     max_shorten: Annotated[float, Meta(ge=0, le=1)] = 0.8  # ...and shorten
+    # roll and pitch from the IMU's gyro and accelerometer (shared/model/attitude.py), for the
+    # levelling, the load's balance and the footing's odometry
+    attitude: AttitudeFilterParams = field(default_factory=AttitudeFilterParams)
