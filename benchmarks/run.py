@@ -222,6 +222,53 @@ def bench_motor_network(seconds: float = 3.0) -> dict:
             "nengo_real_time_factor": round(ref / 1000, 2)}
 
 
+def bench_ground_sensors(frames: int = 20, reads: int = 300) -> dict:
+    """The two ways to sense the ground ahead (docs/ground.md): the antennae's rays per tick, and
+    the head camera's depth (its Position picture) per frame; where each sees the ground, from
+    the body's centre, standing on flat ground: the camera level (as the Braitenberg vehicle
+    needs it) and tilted down to its joint limit."""
+    import numpy as np
+
+    from phasmid.services.sim.simulation import Simulation
+    from phasmid.shared.settings.config import build_config
+    from phasmid.shared.world import robot as R
+    from phasmid.shared.world.antennae import antenna_rays
+    from phasmid.shared.world.world import load_world
+
+    cfg = build_config(overrides=["sim.camera.enabled=true"])
+    sim = Simulation(cfg, load_world(cfg.sim.world), lambda *_a: None)
+    for _ in range(50):
+        sim.step()
+    t0 = time.perf_counter()
+    for _ in range(reads):
+        ranges = sim.antenna_ranges().range
+    antennae_ms = (time.perf_counter() - t0) / reads * 1e3
+    origins, directions, _ = antenna_rays(cfg.sim.antennae)
+    touched = [float((o + r * d)[0]) for o, d, r in zip(origins, directions, ranges, strict=True) if r >= 0]
+    out: dict = {"antennae_ms_per_tick": round(antennae_ms, 3), "antennae_rays": len(ranges),
+                 "antennae_ground_from_m": round(min(touched), 2), "antennae_ground_to_m": round(max(touched), 2)}
+    if sim.camera is None:
+        return {**out, "camera": "no render device"}
+    cam, body_x = sim.camera, float(sim.robot.root_pose().p[0])
+    for name, tilt in (("level", 0.0), ("tilted", R.HEAD_LIMITS["head_tilt"][1])):
+        sim.apply([None] * R.LEG_COUNT, head=[0.0, tilt])
+        for _ in range(100):
+            sim.step()
+        t0 = time.perf_counter()
+        for _ in range(frames):
+            sim.scene.scene.update_render()
+            cam.camera.take_picture()
+            pos = cam.camera.get_picture("Position")
+        ms = (time.perf_counter() - t0) / frames * 1e3
+        model = cam.camera.get_model_matrix()
+        pts = pos[..., :3][pos[..., 3] < 1]
+        world = pts @ model[:3, :3].T + model[:3, 3]
+        ground = world[world[:, 2] < 0.02, 0] - body_x
+        out[f"camera_{name}_ms_per_frame"] = round(ms, 2)
+        out[f"camera_{name}_ground_from_m"] = round(float(ground.min()), 2) if len(ground) else None
+    return out
+
+
 def bench_wakeup(n: int = 5000) -> dict:
     """What one cross-process hand-over costs: a pipe ping-pong between two processes on
     different cores, with the launcher's CPU wake-up latency request (cli/orchestration/cpu_latency.py) held
@@ -893,7 +940,7 @@ BENCH_FUNCTIONS: dict[str, Callable[..., dict]] = {
     "stand_loop_camera": bench_stand_loop, "stand_loop_no_camera": bench_stand_loop,
     "zenoh_latency_peer": bench_latency, "zenoh_latency_client": bench_latency,
     "recorder_write": bench_recorder_write, "recorder_compression": bench_recorder_compression,
-    "recorder_bus": bench_recorder_bus, "motor_network": bench_motor_network,
+    "recorder_bus": bench_recorder_bus, "motor_network": bench_motor_network, "ground_sensors": bench_ground_sensors,
     "wakeup": bench_wakeup, "walking_loop_camera": bench_walking_loop, "walking_loop_no_camera": bench_walking_loop,
     "walking_loop_latency_hold": bench_walking_latency_hold, "walking_loop_bus_modes": bench_walking_bus_modes,
     "startup": bench_startup, "forward_end_to_end": bench_forward_end_to_end, "recorder_viz": bench_recorder_viz,
@@ -920,6 +967,7 @@ def main() -> int:
         "recorder_compression": bench_recorder_compression,
         "recorder_bus": lambda: bench_recorder_bus(tmp / "rec_bus"),
         "motor_network": bench_motor_network,
+        "ground_sensors": bench_ground_sensors,
         "wakeup": bench_wakeup,
         "walking_loop_camera": lambda: bench_walking_loop(tmp, camera=True),
         "walking_loop_no_camera": lambda: bench_walking_loop(tmp, camera=False),

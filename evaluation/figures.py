@@ -15,6 +15,7 @@ from matplotlib.patches import Circle, Rectangle
 
 from phasmid.shared.world import robot as R
 
+from .metrics import sensed_ground
 from .rundata import POSTURE_NAMES, RunData
 
 SWING_COLOUR, STANCE_COLOUR = "tab:orange", "tab:blue"
@@ -80,6 +81,24 @@ def trajectory(runs: list[tuple[str, RunData]]) -> Figure:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="best")
     ax.set_title("Body trajectory (from above)")
+    fig.tight_layout()
+    return fig
+
+
+def ground_profile(data: RunData, side_y: float = 0.3) -> Figure:
+    """The ground the sensing node reported (its confident bins, placed in the world by the true
+    pose) over the ground that was there, along the walk: left and right side."""
+    s = data.series
+    xy, sensed, true = sensed_ground(s, side_y)
+    fig, ax = plt.subplots(figsize=(9, 3.4))
+    if len(xy):
+        order = np.argsort(xy[:, 0])
+        ax.plot(xy[order, 0], true[order], color="0.3", lw=1.2, label="ground there (world)")
+        ax.scatter(xy[:, 0], sensed, s=2, alpha=0.25, color="tab:green", label="sensed (confident bins)")
+        ax.legend(loc="upper left", fontsize=8)
+    ax.set_xlabel("world x (m)")
+    ax.set_ylabel("ground height (m)")
+    ax.set_title("Ground sensed ahead (ground/profile) and the ground met")
     fig.tight_layout()
     return fig
 

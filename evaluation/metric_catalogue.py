@@ -19,7 +19,7 @@ class MetricInfo:
     family: str = ""  # "" applies to every run; else only to runs of that kind (see applies)
 
 
-GROUPS = ("progress", "gait and coordination", "stability", "turning", "obstacle", "terrain", "target", "run")
+GROUPS = ("progress", "gait and coordination", "stability", "turning", "obstacle", "terrain", "ground sensing", "target", "run")
 
 CATALOGUE = (
     MetricInfo("duration", "progress", "s", "simulated time the run lasted"),
@@ -80,6 +80,13 @@ CATALOGUE = (
     MetricInfo("roll_rel_ground_abs_max", "terrain", "deg", "largest roll relative to the ground's tilt under the feet",
                "terrain"),
     MetricInfo("ground_pitch_abs_max", "terrain", "deg", "steepest slope of the ground under the feet", "terrain"),
+    MetricInfo("ground_profile_confident_share", "ground sensing", "", "share of the profile's bins sensed with confidence "
+               "(ground/profile)"),
+    MetricInfo("ground_profile_error_median", "ground sensing", "m", "median error of the confident bins' heights "
+               "against the ground they lay over"),
+    MetricInfo("ground_profile_error_p95", "ground sensing", "m", "95th percentile of that error"),
+    MetricInfo("ground_profile_steps_missed", "ground sensing", "", "share of confident bins more than 5 cm off the "
+               "ground (a step seen where there was none, or missed)"),
     MetricInfo("{role}_surface_distance_min", "target", "m", "closest approach of the body's front to the {role}",
                "braitenberg"),
     MetricInfo("{role}_surface_distance_start", "target", "m", "that distance at the start", "braitenberg"),

@@ -28,6 +28,8 @@ SYNC_WINDOW = 10.0  # s per tripod-synchrony window
 # s averaged at the start (after SETTLE) and at the end of a run for its height and final place:
 # about one step cycle (0.9 s), so a step's bob averages out
 FINAL_WINDOW = 1.0
+PROFILE_EVERY = 5  # ground/profile messages kept: every 5th (20 Hz), plenty to compare with the ground
+PROFILE_CONFIDENT = 0.6  # a profile bin counts as sensed from this confidence (the front legs' own bound)
 FRONT_LEGS, HIND_LEGS = (0, 1), (4, 5)  # R.LEG_NAMES: front left, front right, middle ..., hind left, hind right
 
 
@@ -56,6 +58,13 @@ class Series:
     pattern: list[str] = field(default_factory=list)
     first_red: float | None = None  # braitenberg: when red first came into view
     disabled: list[int] = field(default_factory=list)  # legs held up out of the gait
+    # ground/profile, every PROFILE_EVERY-th message: ticks, the bins ahead, heights and
+    # confidences as (n, 2 sides, bins), left first
+    profile_tick: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    profile_x: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    profile_z: np.ndarray = field(default_factory=lambda: np.zeros((0, 2, 0)))
+    profile_confidence: np.ndarray = field(default_factory=lambda: np.zeros((0, 2, 0)))
+    ticks: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))  # the pose's ticks
 
 
 class SeriesBuilder:
@@ -70,11 +79,19 @@ class SeriesBuilder:
         self.pattern_t: list[float] = []
         self.pattern: list[str] = []
         self.first_red: float | None = None
+        self.profiles: list[Any] = []
+        self.profiles_seen = 0
 
     def registrations(self) -> list[tuple[str, Any, bool]]:
         return [("sim/pose", self._pose, False), ("sim/contacts", self._contacts, False),
                 ("legs/*/behaviour", self._behaviour, False), ("sim/world", self._world, False),
-                ("patterns/state", self._pattern, False), ("braitenberg/neurons", self._red, False)]
+                ("patterns/state", self._pattern, False), ("braitenberg/neurons", self._red, False),
+                ("ground/profile", self._profile, False)]
+
+    def _profile(self, _s: str, msg: Any, _r: Any) -> None:
+        self.profiles_seen += 1
+        if (self.profiles_seen - 1) % PROFILE_EVERY == 0:
+            self.profiles.append(msg)
 
     def _pose(self, _s: str, msg: Any, _r: Any) -> None:
         p, q = msg.pose.position, msg.pose.orientation
@@ -113,7 +130,13 @@ class SeriesBuilder:
         body = np.array([body_by_tick.get(k, False) for k in ticks.tolist()], dtype=bool)
         touching = [self.touching.get(k, []) for k in ticks.tolist()]
         s = Series(a[:, 1], a[:, 2:5], rpy, body, touching, objects=self.objects, pattern_t=np.array(self.pattern_t),
-                   pattern=self.pattern, first_red=self.first_red)
+                   pattern=self.pattern, first_red=self.first_red, ticks=ticks)
+        ps = [p for p in self.profiles if len(p.x) == len(self.profiles[0].x)] if self.profiles else []
+        if ps:
+            s.profile_tick = np.array([p.tick for p in ps], dtype=np.int64)
+            s.profile_x = np.array(ps[0].x)
+            s.profile_z = np.array([[p.left, p.right] for p in ps])
+            s.profile_confidence = np.array([[p.left_confidence, p.right_confidence] for p in ps])
         legs = [c.numpy() for c in self.phases]
         if all(len(x) for x in legs):
             common = legs[0][:, 0]
@@ -308,6 +331,47 @@ def terrain(s: Series) -> dict[str, float]:
     }
 
 
+def sensed_ground(s: Series, side_y: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The confident bins of the ground profile against the ground they lay over (ground truth:
+    the recorded pose and world): world (x, y) of each (m, n x 2), its sensed height (m, n) and
+    the true one (m, n). The profile is levelled and relative to the body's centre, so its
+    height in the world is the body's height plus the bin's; ``side_y``: m to the side of each
+    side's bins (the antennae's ``side``)."""
+    empty = (np.zeros((0, 2)), np.zeros(0), np.zeros(0))
+    if not len(s.profile_tick) or not len(s.ticks):
+        return empty
+    at = np.searchsorted(s.ticks, s.profile_tick)
+    ok = (at < len(s.ticks)) & (s.ticks[np.minimum(at, len(s.ticks) - 1)] == s.profile_tick)
+    at, conf, z = at[ok], s.profile_confidence[ok], s.profile_z[ok]
+    xy, sensed = [], []
+    for side, y in ((0, side_y), (1, -side_y)):
+        for b, x in enumerate(s.profile_x):
+            keep = conf[:, side, b] >= PROFILE_CONFIDENT
+            yaw = s.rpy[at[keep], 2]
+            base = s.xyz[at[keep]]
+            xy.append(np.stack([base[:, 0] + x * np.cos(yaw) - y * np.sin(yaw),
+                                base[:, 1] + x * np.sin(yaw) + y * np.cos(yaw)], axis=1))
+            sensed.append(base[:, 2] + z[keep, side, b])
+    points = np.concatenate(xy) if xy else empty[0]
+    if not len(points):
+        return empty
+    return points, np.concatenate(sensed), ground_height(world_objects(s), points)
+
+
+def ground_sensing(s: Series, side_y: float = 0.3) -> dict[str, float]:
+    """How well the sensed ground profile (ground/profile) matched the ground the robot met."""
+    if not len(s.profile_tick):
+        return {}
+    _xy, sensed, true = sensed_ground(s, side_y)
+    bins = s.profile_confidence.size
+    out = {"ground_profile_confident_share": float((s.profile_confidence >= PROFILE_CONFIDENT).sum() / bins) if bins else 0.0}
+    if len(sensed):
+        err = np.abs(sensed - true)
+        out.update(ground_profile_error_median=float(np.median(err)), ground_profile_error_p95=float(np.percentile(err, 95)),
+                   ground_profile_steps_missed=float(np.mean(err > 0.05)))
+    return out
+
+
 def targets(s: Series) -> dict[str, float]:
     """Braitenberg: closest approach of the body's front to the target (and distractor) surface,
     when it got within 1 m, and how far the robot had turned before it first saw red."""
@@ -440,6 +504,7 @@ def compute_series(s: Series) -> dict[str, Any]:
     out.update(terrain(s))
     out.update(gait(s))
     out.update(targets(s))
+    out.update(ground_sensing(s))
     return out
 
 

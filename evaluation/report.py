@@ -207,6 +207,9 @@ def report_html(ev: Evaluation) -> str:
                              "factor per leg, tripod and tetrapod coordination strengths (docs/experiments.md); "
                              "with a leg lost, where the remaining legs of its side lift off relative to each "
                              "other (R = 1: locked in one phase)."))
+    if len(d.series.profile_tick):
+        parts.append(_figure(F.ground_profile(d), "The ground ahead as the ground-sensing node reported it (its "
+                             "confident bins, placed by the true pose) over the ground the robot met."))
     if d.legs:
         parts.append(_figure(F.behaviours(d), f"Leg {d.leg}: motivation, activity and reflection of swing (orange) "
                              "and stance (blue), alternating."))

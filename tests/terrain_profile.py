@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -139,6 +140,7 @@ def main(argv: list[str] | None = None) -> int:
                     help="the terrain and two-legs cases' seeds")
     ap.add_argument("--workers", type=int, default=2, help="runs at once")
     ap.add_argument("--only", choices=("terrain", "two", "five"), help="one group of cases")
+    ap.add_argument("--match", help="only the cases whose id matches this regular expression")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a setting for every run (repeatable)")
     ap.add_argument("--results", help="also write summary.json here (make terrain: results/terrain.json)")
     a = ap.parse_args(argv)
@@ -149,6 +151,8 @@ def main(argv: list[str] | None = None) -> int:
     pcs = profile_cases(five, tuple(a.set), terrain)
     if a.only:
         pcs = [pc for pc in pcs if pc.group.startswith(a.only)]
+    if a.match:
+        pcs = [pc for pc in pcs if re.search(a.match, pc.case.id)]
     sweep([pc.case for pc in pcs], folder, a.workers, None)
     verdicts = [(pc, *judged(pc, folder)) for pc in pcs]
     lines = ["| group | case | within bounds | measured |", "|---|---|---|---|"]

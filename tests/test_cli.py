@@ -51,7 +51,7 @@ def test_topics_lists_every_topic_with_type_schema_publisher_and_rate(capsys):
 
 
 @pytest.mark.parametrize(("expr", "expected"), [
-    ("sim/*", {"sim/clock", "sim/joints", "sim/contacts", "sim/pose", "sim/imu", "sim/camera", "sim/world"}),
+    ("sim/*", {"sim/clock", "sim/joints", "sim/contacts", "sim/pose", "sim/imu", "sim/antennae", "sim/camera", "sim/world"}),
     ("phasmid/lauron/sim/pose", {"sim/pose"}),
     ("legs/3/command", {"legs/*/command"}),  # a concrete leg matches the per-leg pattern
     ("control/**", {"control/drive", "control/cmd/experiment", "control/cmd/braitenberg", "control/cmd/*"}),

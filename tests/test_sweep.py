@@ -53,16 +53,20 @@ def test_sweep_runs_isolated_runs_on_dask_and_resumes(tmp_path):
 def test_the_terrain_profile_has_every_acceptance_case_and_judges_each_by_its_bounds(tmp_path):
     from terrain_profile import judged, profile_cases  # tests/terrain_profile.py (make terrain)
 
-    pcs = profile_cases([10, 11])
-    assert [sum(pc.group == g for pc in pcs) for g in ("terrain", "two legs lost", "five legs")] == [11, 2, 12]
+    pcs = profile_cases([12, 13], terrain_seeds=[20, 21])
+    assert [sum(pc.group == g for pc in pcs) for g in ("terrain", "two legs lost", "five legs")] == [22, 4, 12]
+    assert {pc.case.seed for pc in pcs if pc.group != "five legs"} == {20, 21}  # held out: no setting tuned on them
     five = next(pc for pc in pcs if pc.group == "five legs")
-    assert five.case.seed == 10 and five.case.sets == ("gait.disabled_legs=[0]",)
+    assert five.case.seed == 12 and five.case.sets == ("gait.disabled_legs=[0]",)
     assert judged(five, tmp_path) == (False, [("no result (see its run.log)", False)])
     run = tmp_path / "runs" / five.case.id
     run.mkdir(parents=True)
-    metrics = {"distance": 1.5, "lateral_ratio": 0.25, "heading_change": 3.0}
+    metrics = {"distance": 1.5, "lateral_ratio": 0.25, "heading_change": 3.0, "roll_abs_max": 4.0, "pitch_abs_max": 6.0}
     (run / "metrics.json").write_text(json.dumps({"metrics": metrics}))
     ok, checks = judged(five, tmp_path)
     assert not ok and ("drift 25 %", False) in checks and ("1.50 m", True) in checks  # the bound it misses
     (run / "metrics.json").write_text(json.dumps({"metrics": {**metrics, "lateral_ratio": 0.1}}))
     assert judged(five, tmp_path)[0]
+    (run / "metrics.json").write_text(json.dumps({"metrics": {**metrics, "lateral_ratio": 0.1, "pitch_abs_max": 21.0}}))
+    assert judged(five, tmp_path) == (False, [("1.50 m", True), ("drift 10 %", True), ("heading +3.0°", True),
+                                              ("roll 4.0°", True), ("pitch 21.0°", False)])

@@ -84,6 +84,7 @@ class PostureBehaviours:
     # where the legs in front found footing (``cfg.footing``, rule 4): each swing's anticipated height
     footing: Footing | None = None
     attitude: AttitudeFilter | None = None  # made from ``cfg.attitude`` on the first reading
+    slope: float = 0.0  # rad: the pitch the levelling turns the body to (``_follow_slope``)
 
     @property
     def sensed_attitude(self) -> tuple[float, float] | None:
@@ -142,7 +143,8 @@ class PostureBehaviours:
                 self.corrections["body_height"][j] += kept
         errors = {
             "body_height": self._height_error(feet, support, rise * c.rise) if enough else np.zeros(R.LEG_COUNT),
-            "levelling": self._level_error(feet, attitude) if enough and attitude is not None else np.zeros(R.LEG_COUNT),
+            "levelling": (self._level_error(feet, attitude, self._follow_slope(feet, support, attitude))
+                          if enough and attitude is not None else np.zeros(R.LEG_COUNT)),
             "load": self._load_error(contacts, support, feet, attitude) if enough else np.zeros(R.LEG_COUNT),
         }
         scale = {"body_height": c.height_tolerance / LIFT_M, "levelling": c.level_tolerance * c.lever / LIFT_M,
@@ -214,15 +216,44 @@ class PostureBehaviours:
         above = -sum(z[i] for i in support) / len(support)  # m: the body above its feet on the ground
         return np.full(R.LEG_COUNT, (above - (-STANDING_FOOT_Z + rise * LIFT_M)) / LIFT_M)
 
-    def _level_error(self, feet: np.ndarray, attitude: tuple[float, float]) -> np.ndarray:
-        """Per leg, how far (lift units) its foot stands below where a level body would have it:
-        pitch nose-down lowers the front feet relative to the body, roll left-up the right feet.
+    def _follow_slope(self, feet: np.ndarray, support: list[int], attitude: tuple[float, float]) -> float:
+        """The pitch (rad) the levelling turns the body to: ``cfg.follow_slope`` of the ground's
+        slope along the body, smoothed over ``cfg.slope_tau``. The slope is the line through the
+        supporting feet's heights against how far ahead they stand (levelled), and, with a
+        sensing node, the confident ground ahead of the front legs (``ground/profile``) with
+        them: the body pitches with a ramp or a step as its front legs come to it. 0 rad
+        (gravity's level) with ``follow_slope`` 0."""
+        c = self.cfg
+        if c.follow_slope <= 0.0:
+            return 0.0
+        points = [(x, z) for x, _y, z in levelled([feet[i].tolist() for i in support], attitude)]
+        p = self.footing.profile if self.footing is not None else None
+        if p is not None and c.slope_ahead > 0.0:
+            for heights, confidence in ((p.left, p.left_confidence), (p.right, p.right_confidence)):
+                # the profile's ground is a radius below a foot's centre standing on it
+                points += [(x, z + R.FOOT_RADIUS) for x, z, k in zip(p.x, heights, confidence, strict=True)
+                           if k >= c.sensed_confidence and x <= c.slope_ahead]
+        xs = [x for x, _ in points]
+        spread = max(xs) - min(xs) if xs else 0.0
+        if spread >= c.slope_base:  # feet far enough apart fore and aft for a slope
+            mx, mz = sum(xs) / len(xs), sum(z for _, z in points) / len(points)
+            sxx = sum((x - mx) ** 2 for x in xs)
+            rising = sum((x - mx) * (z - mz) for x, z in points) / sxx  # m of height per m ahead
+            goal = -math.atan(rising) * c.follow_slope  # rising ahead: nose up, a negative pitch
+            goal = max(-c.max_slope, min(c.max_slope, goal))
+            self.slope += (goal - self.slope) * min(1.0, self.dt / c.slope_tau)
+        return self.slope
+
+    def _level_error(self, feet: np.ndarray, attitude: tuple[float, float], pitch_goal: float = 0.0) -> np.ndarray:
+        """Per leg, how far (lift units) its foot stands below where a body level across, and
+        pitched by ``pitch_goal`` (rad, + nose down) along, would have it: pitch nose-down
+        beyond the goal lowers the front feet relative to the body, roll left-up the right feet.
         + shortens the leg (its side comes down)."""
         roll, pitch = attitude
         x, y = feet[:, 0], feet[:, 1]
         # a level body has every foot at the same world height: the body frame's tilt makes a
         # foot at (x, y) stand x·sin(pitch) lower and y·sin(roll) higher than level
-        return (y * math.sin(roll) - x * math.sin(pitch)) / LIFT_M
+        return (y * math.sin(roll) - x * math.sin(pitch - pitch_goal)) / LIFT_M
 
     def _load_error(self, contacts: m.FootContacts, support: list[int], feet: np.ndarray,
                     attitude: tuple[float, float] | None) -> np.ndarray:

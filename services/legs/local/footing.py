@@ -145,21 +145,27 @@ class Footing:
         return share * max(-c.footing_max, min(c.footing_max, step / LIFT_M))
 
     def _sensed_near(self, leg: int, ahead: float) -> float | None:
-        """The sensed ground's height (m, levelled, from the body's centre) within
-        ``footing_window`` of ``ahead`` (m ahead of the body) on the leg's side, or None: no
-        profile, a bin there not confident (``sensed_confidence``), or an edge (bins there of
-        heights further apart than ``footing_band``): there the reflexes meet what comes."""
+        """The sensed ground's height (m, levelled, from the body's centre) at ``ahead`` (m ahead
+        of the body) on the leg's side: the line through the profile's bins within
+        ``footing_window`` of it (three at least), or None: no profile, a bin there not confident
+        (``sensed_confidence``), or an edge (a bin further than half ``footing_band`` off that
+        line: a ramp's bins lie on it, a step's do not): there the reflexes meet what comes."""
         p, c = self.profile, self.cfg
         if p is None:
             return None
         heights, confidence = (p.left, p.left_confidence) if R.LEGS[leg].is_left else (p.right, p.right_confidence)
-        near = [i for i, x in enumerate(p.x) if abs(x - ahead) <= c.footing_window]
-        if not near or any(confidence[i] < c.sensed_confidence for i in near):
+        half_bin = (p.x[1] - p.x[0]) / 2 if len(p.x) > 1 else 0.0
+        # the bins that reach into the window: at least three, so a step shows off their line
+        near = [i for i, x in enumerate(p.x) if abs(x - ahead) <= c.footing_window + half_bin]
+        if len(near) < 3 or any(confidence[i] < c.sensed_confidence for i in near):
             return None
-        zs = [heights[i] for i in near]
-        if max(zs) - min(zs) > c.footing_band:
+        xs, zs = [p.x[i] for i in near], [heights[i] for i in near]
+        mx, mz = sum(xs) / len(xs), sum(zs) / len(zs)
+        sxx = sum((x - mx) ** 2 for x in xs)
+        rising = sum((x - mx) * (z - mz) for x, z in zip(xs, zs, strict=True)) / sxx if sxx > 0 else 0.0
+        if max(abs(mz + rising * (x - mx) - z) for x, z in zip(xs, zs, strict=True)) > c.footing_band / 2:
             return None
-        return sum(zs) / len(zs)
+        return mz + rising * (ahead - mx)
 
     def _ground_near(self, leg: int, along: float) -> float | None:
         """The ground ``leg`` found within ``footing_window`` of ``along``, or None: nothing

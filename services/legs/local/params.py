@@ -23,6 +23,15 @@ class PostureParams(Struct, kw_only=True, forbid_unknown_fields=True):
     # half, so it follows the ground's slope and not each step
     level_tau: PositiveFloat = 0.4
     level_tolerance: PositiveFloat = 0.1  # rad of tilt (6°) the reflection rates as 1
+    # of the ground's slope along the body the levelling pitches the body by (0: level to
+    # gravity, 1: parallel to the ground under its feet). On a 15° ramp a level body needs its
+    # front and hind legs 24 cm apart in length, beyond their range (±9.6 cm): they saturated
+    # and the body tipped (ramp, Cruse, seed 21: 16.8° roll)
+    follow_slope: Annotated[float, Meta(ge=0, le=1)] = 1.0
+    slope_tau: PositiveFloat = 0.5  # s: the slope followed is smoothed over about a step
+    slope_base: PositiveFloat = 0.4  # m fore and aft the points must span for a slope (front to hind feet: 0.9)
+    slope_ahead: NonNegFloat = 0.75  # m: the sensed ground ahead up to here joins the slope (0: the feet's alone)
+    max_slope: Annotated[float, Meta(ge=0, le=0.6)] = 0.35  # rad (20°): the most the body pitches to follow
     lever: PositiveFloat = 0.45  # m: the feet's typical distance from the body's centre (rates the tilt)
     # lift units per s per unit of load error. 0: the load behaviour rates the load (its reflection,
     # recorded) but corrects nothing, because its corrections pushed five legs sideways: forward,
