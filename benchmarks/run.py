@@ -227,7 +227,6 @@ def bench_ground_sensors(frames: int = 20, reads: int = 300) -> dict:
     the head camera's depth (its Position picture) per frame; where each sees the ground, from
     the body's centre, standing on flat ground: the camera level (as the Braitenberg vehicle
     needs it) and tilted down to its joint limit."""
-    import numpy as np
 
     from phasmid.services.sim.simulation import Simulation
     from phasmid.shared.settings.config import build_config
