@@ -4,9 +4,9 @@ bounds, as one table.
 
 * terrain: ``stairs``, ``step_down``, ``ramp`` and ``rough`` with both patterns, the 12 cm box
   (``obstacle --variant high``) with both, and the 14 cm one (``tall``) with Cruse: each by its
-  experiment's own criteria, and roll and pitch within ±15°, the pitch taken relative to the
-  ground under the body in every case (on a ramp its slope, on a step the plane through the
-  ground under the feet; ``pitch_rel_ground_abs_max``), so the body may follow the ground;
+  experiment's own criteria, and roll and pitch within ±15°: on the ramp the pitch relative to
+  its slope (``pitch_rel_ground_abs_max``), so the body may follow it; on steps, boxes and rough
+  ground the body's own pitch;
 * two legs lost, Cruse, 30 s forward: both middle legs (``2,3``) and a diagonal pair (``0,5``):
   at least 1 m, roll and pitch (relative, as above) within ±15°, heading within ±20°;
 * five legs, Cruse, 30 s forward: every leg lost in turn, on seeds that no setting was tuned on
@@ -19,9 +19,12 @@ The terrain and two-legs cases run on seeds 20 and 21 by default, which no setti
 Writes ``summary.md`` and ``summary.json`` (and the sweep's own results, one run folder per
 case) into ``--out``, and with ``--results`` the JSON there too (``make terrain``:
 results/terrain.json, which the docs' terrain figures come from: scripts/figures.py);
-a profile started again in the same folder runs only the cases it has no result for. Exits 1 when
-a case is outside its bounds. Long (~50 runs, 15-20 min on two cores): not part of ``make test``,
-whose tests/test_terrain_e2e.py runs a few of these cases.
+a profile started again in the same folder runs only the cases it has no result for. With
+``--results``, the cases that were within their bounds in the file's last results and are out of
+them now are named as regressions (held-out cases included: a change that moves one out is a
+regression even when the tuning cases improve). Exits 1 when a case is outside its bounds.
+Long (~60 runs, 20-25 min on two cores): not part of ``make test``, whose
+tests/test_terrain_e2e.py runs a few of these cases.
 """
 
 from __future__ import annotations
@@ -43,6 +46,7 @@ TERRAIN = [("stairs", None, "cpg"), ("stairs", None, "cruse"), ("step_down", Non
            ("ramp", None, "cpg"), ("ramp", None, "cruse"), ("rough", None, "cpg"), ("rough", None, "cruse"),
            ("obstacle", "high", "cpg"), ("obstacle", "high", "cruse"), ("obstacle", "tall", "cruse")]
 TWO_LOST = ("2,3", "0,5")
+SLOPES = ("ramp",)  # the pitch judged relative to the ground's slope; on steps and boxes the body's own
 # The seeds the tuned constants were tuned on (docs/decisions.md names each constant's): the
 # profile judges on others, so a setting that fits its tuning cases and breaks elsewhere shows
 TUNING_SEEDS = tuple(range(12))
@@ -63,16 +67,16 @@ class ProfileCase:
     judge: Callable[[dict[str, Any]], list[tuple[str, bool]]]
 
 
-def _tilt(mt: dict[str, Any]) -> list[tuple[str, bool]]:
-    pitch = mt.get("pitch_rel_ground_abs_max", mt["pitch_abs_max"])
+def _tilt(mt: dict[str, Any], relative: bool = True) -> list[tuple[str, bool]]:
+    pitch = mt.get("pitch_rel_ground_abs_max", mt["pitch_abs_max"]) if relative else mt["pitch_abs_max"]
     return [(f"roll {mt['roll_abs_max']:.1f}°", mt["roll_abs_max"] <= BOUND_DEG),
-            (f"pitch {pitch:.1f}°", pitch <= BOUND_DEG)]
+            (f"pitch {pitch:.1f}°{' (relative)' if relative else ''}", pitch <= BOUND_DEG)]
 
 
 def _terrain(result: dict[str, Any]) -> list[tuple[str, bool]]:
     failed = [c["metric"] for c in result.get("criteria", []) if not c["pass"]]
     verdict = ("criteria" if not failed else "failed: " + " ".join(failed), bool(result.get("pass")))
-    return [verdict, *_tilt(result["metrics"])]
+    return [verdict, *_tilt(result["metrics"], relative=result.get("experiment") in SLOPES)]
 
 
 def _two_lost(result: dict[str, Any]) -> list[tuple[str, bool]]:
@@ -162,6 +166,11 @@ def main(argv: list[str] | None = None) -> int:
     groups = dict.fromkeys(pc.group for pc in pcs)
     tally = [f"{g}: {sum(ok for pc, ok, _w in verdicts if pc.group == g)}/{sum(pc.group == g for pc in pcs)}" for g in groups]
     text = "\n".join([f"# terrain profile: {passed}/{len(pcs)} within bounds ({'; '.join(tally)})", "", *lines, ""])
+    if a.results and Path(a.results).exists():  # the last results: a case within its bounds then and out now regressed
+        before = {c["case"]: c["passed"] for c in json.loads(Path(a.results).read_text()).get("cases", [])}
+        regressed = [pc.case.id for pc, ok, _w in verdicts if before.get(pc.case.id) and not ok]
+        text += (f"\nregressions against {a.results}: {', '.join(regressed)}\n" if regressed
+                 else f"\nno case within its bounds in {a.results} is out of them now\n")
     (folder / "summary.md").write_text(text)
     body = summary(verdicts, five, tuple(a.set), terrain)
     for path in [folder / "summary.json", *([Path(a.results)] if a.results else [])]:

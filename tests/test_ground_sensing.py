@@ -145,3 +145,18 @@ def test_a_front_leg_s_swing_follows_a_ramp_its_antenna_felt():
     f = Footing(PostureParams(), *stroke_line(g.protraction, g.straight_stroke))
     lands = f.mid_x[0] + f.per_stroke_x[0]  # the swing's end: stroke +1 (step width 1), the body standing
     assert got == pytest.approx(rise * (lands - 0.3) / LIFT_M, abs=0.03)  # on the line: a ramp is no edge
+
+
+def test_a_profile_whose_bins_and_heights_disagree_is_rejected_by_its_type():
+    import msgspec
+
+    good = msgspec.json.encode(_profile_message([-0.4] * GroundParams().bins))
+    assert msgspec.json.decode(good, type=m.GroundProfile).x
+    short = msgspec.json.decode(good)
+    short["left"] = short["left"][:3]
+    with pytest.raises(msgspec.ValidationError, match="one height and one confidence per side"):
+        msgspec.json.decode(msgspec.json.encode(short), type=m.GroundProfile)
+    backwards = msgspec.json.decode(good)
+    backwards["x"] = backwards["x"][::-1]
+    with pytest.raises(msgspec.ValidationError, match="go forward"):
+        msgspec.json.decode(msgspec.json.encode(backwards), type=m.GroundProfile)

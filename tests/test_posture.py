@@ -211,16 +211,18 @@ def test_every_lost_leg_of_a_set_is_held_up_out_of_the_gait():
     assert all(b.phase == "swing" and b.u == 0.5 for b in out if b.disabled)
 
 
-def test_the_levelling_turns_the_body_parallel_to_a_slope_under_its_feet():
-    rise = math.tan(math.radians(10))  # the feet stand on a 10° slope up ahead, the body level
+def test_the_levelling_pitches_the_body_with_a_slope_beyond_what_the_legs_level():
+    rise = math.tan(math.radians(15))  # the feet stand on a 15° slope up ahead, the body level
     feet = feet_in_body_frame(STANDING)
     feet[:, 2] += rise * feet[:, 0]
     p = PostureBehaviours(PostureConfig(), DT)
     for _ in range(int(3.0 / DT)):
         h = p.step(_joints(), _contacts(), _imu(), True, feet=feet)
-    assert math.degrees(p.slope) == pytest.approx(-10.0, abs=0.3)  # nose up by the slope
+    reach = math.degrees(PostureConfig().level_reach)
+    assert math.degrees(p.slope) == pytest.approx(-(15.0 - reach), abs=0.3)  # nose up by the slope beyond it
     assert max(h[i] for i in (0, 1)) < -0.05 and min(h[i] for i in (4, 5)) > 0.05  # front legs extend, hind shorten
-    level = PostureBehaviours(PostureConfig(follow_slope=0.0), DT)
-    for _ in range(int(3.0 / DT)):
-        level.step(_joints(), _contacts(), _imu(), True, feet=feet)
-    assert level.slope == 0.0  # level to gravity, as the paper's posture
+    for cfg in (PostureConfig(follow_slope=0.0), PostureConfig(level_reach=math.radians(16))):
+        level = PostureBehaviours(cfg, DT)
+        for _ in range(int(3.0 / DT)):
+            level.step(_joints(), _contacts(), _imu(), True, feet=feet)
+        assert level.slope == 0.0  # level to gravity: not following, or the legs level it

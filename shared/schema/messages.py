@@ -301,6 +301,14 @@ class GroundProfile(Stamped, kw_only=True):
     left_confidence: Annotated[Confidences, Meta(description="0: nothing sensed there, 1: sensed and even")]
     right_confidence: Confidences
 
+    def __post_init__(self) -> None:
+        """One height and confidence per bin, the bins in order ahead (a decoder rejects anything else)."""
+        n = len(self.x)
+        if any(len(v) != n for v in (self.left, self.right, self.left_confidence, self.right_confidence)):
+            raise ValueError(f"a profile has one height and one confidence per side for each of its {n} bins")
+        if any(b <= a for a, b in zip(self.x, self.x[1:], strict=False)):
+            raise ValueError("a profile's bins (x) go forward: each further ahead than the one before")
+
 
 class CameraImage(Stamped, kw_only=True):
     """``sim/camera``: Foxglove ``RawImage`` (rgb8, row-major, top row first)."""

@@ -141,6 +141,7 @@ class PostureBehaviours:
             self.footing.profile = profile
             for j, kept in self.footing.step(feet, contacts, attitude, previous or {}, walking, disabled).items():
                 self.corrections["body_height"][j] += kept
+            rise = max(rise, self.footing.rise_ahead)  # a step sensed ahead raises the body as a reflex would
         errors = {
             "body_height": self._height_error(feet, support, rise * c.rise) if enough else np.zeros(R.LEG_COUNT),
             "levelling": (self._level_error(feet, attitude, self._follow_slope(feet, support, attitude))
@@ -218,7 +219,8 @@ class PostureBehaviours:
 
     def _follow_slope(self, feet: np.ndarray, support: list[int], attitude: tuple[float, float]) -> float:
         """The pitch (rad) the levelling turns the body to: ``cfg.follow_slope`` of the ground's
-        slope along the body, smoothed over ``cfg.slope_tau``. The slope is the line through the
+        slope along the body beyond ``cfg.level_reach`` (the slope the legs level by themselves),
+        smoothed over ``cfg.slope_tau``. The slope is the line through the
         supporting feet's heights against how far ahead they stand (levelled), and, with a
         sensing node, the confident ground ahead of the front legs (``ground/profile``) with
         them: the body pitches with a ramp or a step as its front legs come to it. 0 rad
@@ -239,7 +241,10 @@ class PostureBehaviours:
             mx, mz = sum(xs) / len(xs), sum(z for _, z in points) / len(points)
             sxx = sum((x - mx) ** 2 for x in xs)
             rising = sum((x - mx) * (z - mz) for x, z in points) / sxx  # m of height per m ahead
-            goal = -math.atan(rising) * c.follow_slope  # rising ahead: nose up, a negative pitch
+            # rising ahead: nose up, a negative pitch; the legs level up to ``level_reach`` by
+            # themselves, the body pitches by what is beyond it
+            slope = -math.atan(rising)
+            goal = math.copysign(max(0.0, abs(slope) - c.level_reach), slope) * c.follow_slope
             goal = max(-c.max_slope, min(c.max_slope, goal))
             self.slope += (goal - self.slope) * min(1.0, self.dt / c.slope_tau)
         return self.slope

@@ -62,6 +62,9 @@ class Footing:
     # the ground ahead as the run's sensing node reports it (ground/profile of tick - 1), None
     # without one: the legs with nobody in front of them anticipate from it
     profile: m.GroundProfile | None = None
+    # 0 … 1: how far a front leg's swing is about to step up onto sensed ground (of a lift unit):
+    # the body rises for it as for an elevator reflex, before the foot gets there
+    rise_ahead: float = 0.0
 
     def step(self, feet: np.ndarray, contacts: m.FootContacts, attitude: tuple[float, float] | None,
              previous: Mapping[int, m.LegBehaviour | None], walking: bool, disabled: frozenset[int]) -> dict[int, float]:
@@ -84,6 +87,7 @@ class Footing:
         if known:
             self.body_z = sum(self.ground[i] - now[i][2] for i in known) / len(known)
         landed: dict[int, float] = {}
+        self.rise_ahead = 0.0
         for i in range(R.LEG_COUNT):
             b = previous.get(i)
             if b is None or i in disabled:
@@ -131,6 +135,8 @@ class Footing:
             if sensed is None or here is None:
                 return 0.0
             step = self.body_z + sensed + R.FOOT_RADIUS - here  # the foot's centre stands a radius above the ground
+            if step >= c.footing_band:
+                self.rise_ahead = max(self.rise_ahead, min(1.0, step / LIFT_M))
         else:
             last = self.found[leg]
             if not last:

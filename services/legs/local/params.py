@@ -28,6 +28,10 @@ class PostureParams(Struct, kw_only=True, forbid_unknown_fields=True):
     # front and hind legs 24 cm apart in length, beyond their range (±9.6 cm): they saturated
     # and the body tipped (ramp, Cruse, seed 21: 16.8° roll)
     follow_slope: Annotated[float, Meta(ge=0, le=1)] = 1.0
+    # rad (5.7°) of slope the legs level by themselves, the body pitching only by the slope beyond:
+    # half their range (±4.8 cm) over the 0.89 m between front and hind feet, the rest kept for
+    # stepping; stairs (9.5° mean) and boxes keep the body nearly level, as their criteria ask
+    level_reach: Annotated[float, Meta(ge=0, le=0.5)] = 0.1
     slope_tau: PositiveFloat = 0.5  # s: the slope followed is smoothed over about a step
     slope_base: PositiveFloat = 0.4  # m fore and aft the points must span for a slope (front to hind feet: 0.9)
     slope_ahead: NonNegFloat = 0.75  # m: the sensed ground ahead up to here joins the slope (0: the feet's alone)
