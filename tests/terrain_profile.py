@@ -13,8 +13,8 @@ bounds, as one table.
   (12-17 by default): at least 1.2 m, lateral drift at most 20 % of the distance, heading within
   ±20°, roll within ±15°, pitch within ±20°.
 
-The terrain and two-legs cases run on seeds 20 and 21 by default, which no setting was tuned on
-(the tuning seeds, 0-11, are ``TUNING_SEEDS``); the profile prints the seeds it uses.
+The terrain and two-legs cases run on seeds 22 and 23 by default, which no setting was tuned on
+(the tuning seeds are ``TUNING_SEEDS``); the profile prints the seeds it uses.
 
 Writes ``summary.md`` and ``summary.json`` (and the sweep's own results, one run folder per
 case) into ``--out``, and with ``--results`` the JSON there too (``make terrain``:
@@ -49,8 +49,9 @@ TWO_LOST = ("2,3", "0,5")
 SLOPES = ("ramp",)  # the pitch judged relative to the ground's slope; on steps and boxes the body's own
 # The seeds the tuned constants were tuned on (docs/decisions.md names each constant's): the
 # profile judges on others, so a setting that fits its tuning cases and breaks elsewhere shows
-TUNING_SEEDS = tuple(range(12))
-TERRAIN_SEEDS = (20, 21)
+# (0-11: the gait, posture and footing constants; 20, 21, 24-27: the ground sensing's, docs/ground.md)
+TUNING_SEEDS = (*range(12), 20, 21, 24, 25, 26, 27)
+TERRAIN_SEEDS = (22, 23)
 FIVE_LEGS_SEEDS = (12, 13, 14, 15, 16, 17)
 
 
