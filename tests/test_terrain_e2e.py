@@ -1,6 +1,7 @@
 """The body on uneven ground through real processes: stairs climbed and an 8 cm step walked down
 with the posture behaviours (the stairs' report shows them in its behaviour plot; the legs
-behind land at the height the front legs found), and both middle legs lost.
+behind land at the height the front legs found, the front legs at the height their antennae
+felt), and both middle legs lost.
 The rest of the terrain set (ramp, rough, both patterns each) is the longer
 ``make terrain`` profile (tests/terrain_profile.py), measured in docs/experiments.md."""
 
@@ -75,10 +76,23 @@ def test_on_the_stairs_the_legs_behind_land_at_the_height_the_front_legs_found(s
     step = 0.05 / 0.12  # a 5 cm rise in lift units
     # the middle and hind legs' swings took a rise on: they came down higher than they lifted off
     # (seeds 0-2: 9, 6 and 6 swings over 0.6 of a rise; none without the footing, whose swings
-    # rose by 0.14 units at most); the front legs have nobody in front of them and meet each step
-    # with the elevator reflex
+    # rose by 0.14 units at most); the front legs have nobody in front of them (the next test)
     behind = [r for i in (2, 3, 4, 5) for r in rises[i] if r > step * 0.6]
     assert len(behind) >= 4, rises
+
+
+def test_on_the_stairs_the_front_legs_land_on_the_steps_their_antennae_felt(stairs_run):
+    _rc, result, _out = stairs_run
+    with Recording(result["recording"]) as rec:
+        rises = {i: _swing_rises(rec, i) for i in (0, 1)}
+        profiles = sum(1 for _ in rec.messages("ground/profile"))
+    step = 0.05 / 0.12  # a 5 cm rise in lift units
+    # the front legs have nobody in front of them: their swings took steps from the sensed
+    # profile, coming down higher than they lifted off (seed 21: 3 with Cruse, 2 with the CPG; with
+    # antennae that touch nothing, none: a landing near a step's face is left to the reflexes)
+    front = [r for i in (0, 1) for r in rises[i] if r > step * 0.6]
+    assert len(front) >= 1, rises
+    assert profiles > 1000 and result["metrics"]["ground_profile_error_median"] < 0.02
 
 
 def test_the_cpg_walks_off_a_platform_onto_lower_ground(tmp_path):
