@@ -27,7 +27,8 @@ def test_without_the_ground_node_the_legs_do_what_they_do_with_antennae_that_tou
     legs = [k for k in a if "/legs/" in k]
     assert len(legs) == 18 and all(a[k] == b[k] for k in legs)  # behaviours, commands, spikes: the same
     sensing = {k for k in numb["metrics"] if k.startswith("ground_profile")}
-    assert sensing and {k: v for k, v in numb["metrics"].items() if k not in sensing} == removed["metrics"]
+    walked = {k: v for k, v in numb["metrics"].items() if k not in sensing and k != "real_time_factor"}
+    assert sensing and walked == {k: v for k, v in removed["metrics"].items() if k != "real_time_factor"}
 
 
 def test_a_run_s_profile_is_recorded_and_matches_the_ground_it_met(tmp_path):
