@@ -119,7 +119,7 @@ def terrain_table(terrain: dict[str, Any]) -> str:
     cases = terrain["cases"]
     within = sum(1 for c in cases if c["passed"])
     lines = [f"`make terrain`: **{within} of {len(cases)} cases within their bounds** (roll and pitch ±"
-             f"{value(terrain['bound_deg'])}°, pitch relative to the ground under the body; terrain and two legs lost "
+             f"{value(terrain['bound_deg'])}°, on the ramp the pitch relative to its slope; terrain and two legs lost "
              f"at seeds {value(terrain.get('terrain_seeds', [terrain.get('terrain_seed')]))}, five legs at seeds "
              f"{value(terrain['five_legs_seeds'])}; no setting was tuned on these seeds).",
              "", "| group | case | pattern | seed | checks (✓ within, ✗ out) |", "|---|---|---|---|---|"]

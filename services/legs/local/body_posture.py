@@ -41,6 +41,7 @@ import numpy as np
 
 from phasmid.shared.model.attitude import AttitudeFilter
 from phasmid.shared.model.behaviour import Behaviour
+from phasmid.shared.model.line_fit import fit_line
 from phasmid.shared.schema import messages as m
 from phasmid.shared.world import robot as R
 from phasmid.shared.world.statics import centre_of_mass_xy, static_shares
@@ -238,9 +239,7 @@ class PostureBehaviours:
         xs = [x for x, _ in points]
         spread = max(xs) - min(xs) if xs else 0.0
         if spread >= c.slope_base:  # feet far enough apart fore and aft for a slope
-            mx, mz = sum(xs) / len(xs), sum(z for _, z in points) / len(points)
-            sxx = sum((x - mx) ** 2 for x in xs)
-            rising = sum((x - mx) * (z - mz) for x, z in points) / sxx  # m of height per m ahead
+            _mx, _mz, rising = fit_line(xs, [z for _, z in points])  # m of height per m ahead
             # rising ahead: nose up, a negative pitch; the legs level up to ``level_reach`` by
             # themselves, the body pitches by what is beyond it
             slope = -math.atan(rising)

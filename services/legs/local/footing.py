@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from phasmid.shared.model.line_fit import fit_line
 from phasmid.shared.schema import messages as m
 from phasmid.shared.world import robot as R
 
@@ -166,9 +167,7 @@ class Footing:
         if len(near) < 3 or any(confidence[i] < c.sensed_confidence for i in near):
             return None
         xs, zs = [p.x[i] for i in near], [heights[i] for i in near]
-        mx, mz = sum(xs) / len(xs), sum(zs) / len(zs)
-        sxx = sum((x - mx) ** 2 for x in xs)
-        rising = sum((x - mx) * (z - mz) for x, z in zip(xs, zs, strict=True)) / sxx if sxx > 0 else 0.0
+        mx, mz, rising = fit_line(xs, zs)
         if max(abs(mz + rising * (x - mx) - z) for x, z in zip(xs, zs, strict=True)) > c.footing_band / 2:
             return None
         return mz + rising * (ahead - mx)
