@@ -42,8 +42,8 @@ def test_cpg_local_drifts_out_of_sync_while_cpg_stays_locked(tmp_path):
     assert min(cw) > 0.9, out_c  # the tripod re-synchronises every half cycle
     # CPG Local starts as a tripod and drifts out of it: each leg alternates on its own sensed
     # reflections, no leg hears another, so nothing pulls the phases back. Measured over 10 s
-    # windows (seeds 0/1/2): first 0.88/0.54/0.82, lowest 0.33/0.28/0.20, mean 0.66/0.44/0.51;
-    # it wanders back part-way at times (a chance alignment, not a lock).
+    # windows (make paper, seeds 0/1/2): first 0.61/0.57/0.70, mean 0.45/0.40/0.57, seed 0's lowest
+    # 0.25; it wanders back part-way at times (a chance alignment, not a lock).
     assert min(lw[1:]) < lw[0] - 0.2, f"cpg-local synchrony per 10 s: {lw} (no drift from its start)"
     assert min(lw) < min(cw) - 0.3, f"cpg-local synchrony per 10 s: {lw}, cpg: {cw}"
     assert sum(lw) / len(lw) < min(cw) - 0.15, f"cpg-local synchrony per 10 s: {lw}, cpg: {cw}"
