@@ -75,13 +75,13 @@ def test_up_packed_walks_lists_its_nodes_and_a_killed_brain_is_restarted(tmp_pat
     port = free_port()
     ep = f"tcp/127.0.0.1:{port}"
     up, banner = phasmid_up(tmp_path, port, "--deployment", "packed")
-    assert "legs-local, legs-motor, patterns, control" in banner  # the launcher's table: the brain's nodes
+    assert "ground, legs-local, legs-motor, patterns, control" in banner  # the launcher's table: the brain's nodes
     bus = BusClient(build_config(overrides=[f'bus.connect=["{ep}"]']))
     try:
         status = subprocess.run([sys.executable, "-m", "phasmid.cli.main", "status", "--router", ep],
                                 capture_output=True, text=True, timeout=30).stdout
         brain = next(line for line in status.splitlines() if line.startswith("brain "))
-        assert "nodes: legs-local, legs-motor, patterns, control" in brain, status
+        assert "nodes: ground, legs-local, legs-motor, patterns, control" in brain, status
 
 
         assert bus.wait_for(lambda: bus.count("sim/pose") > 10, timeout=30)

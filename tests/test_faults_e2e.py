@@ -176,7 +176,7 @@ def test_a_run_that_stalls_fails_naming_what_was_waited_for(tmp_path):
     assert not processes_mentioning(str(run_dir)), "a process of the stalled run is left over"
 
 
-WALKING_BRAIN = ["legs-local", "legs-motor", "patterns", "control"]
+WALKING_BRAIN = ["ground", "legs-local", "legs-motor", "patterns", "control"]
 
 
 def test_a_braitenberg_vehicle_that_joins_a_waiting_lockstep_loop_closes_it(procs):

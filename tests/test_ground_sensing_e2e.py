@@ -1,17 +1,17 @@
-"""The ground-sensing node through real processes: a run records its profile and the report shows
-it against the ground met; a dataflow that removes the node runs the legs as a run whose antennae
-touch nothing (the front legs climb by their reflexes alone), payload for payload."""
+"""The ground-sensing node through real processes: a dataflow that removes the node runs the legs
+as a run whose antennae touch nothing (the front legs climb by their reflexes alone), payload for
+payload. A run's profile, its accuracy and the report's figure of it: tests/test_terrain_e2e.py
+(the stairs)."""
 
 from __future__ import annotations
 
 import pytest
 from test_deployments_e2e import per_tick_payloads
-from test_eval_e2e import phasmid_eval
 from test_walking_e2e import packed_run
 
 pytestmark = pytest.mark.e2e
 
-STEP = ("obstacle", "--duration", "14", "--seed", "5")  # the 12 cm box's first climb, short
+STEP = ("obstacle", "--duration", "10", "--seed", "5")  # the box's first climb, short
 
 
 def test_without_the_ground_node_the_legs_do_what_they_do_with_antennae_that_touch_nothing(tmp_path):
@@ -29,14 +29,3 @@ def test_without_the_ground_node_the_legs_do_what_they_do_with_antennae_that_tou
     sensing = {k for k in numb["metrics"] if k.startswith("ground_profile")}
     walked = {k: v for k, v in numb["metrics"].items() if k not in sensing and k != "real_time_factor"}
     assert sensing and walked == {k: v for k, v in removed["metrics"].items() if k != "real_time_factor"}
-
-
-def test_a_run_s_profile_is_recorded_and_matches_the_ground_it_met(tmp_path):
-    _rc, result, out = packed_run(tmp_path, *STEP)
-    assert result, out
-    mt = result["metrics"]
-    assert mt["ground_profile_confident_share"] > 0.5
-    assert mt["ground_profile_error_median"] < 0.02 and mt["ground_profile_steps_missed"] < 0.05
-    r = phasmid_eval(result["recording"], "--out", str(tmp_path / "eval"))
-    assert r.returncode == 0, r.stdout + r.stderr
-    assert "The ground ahead as the ground-sensing node reported it" in (tmp_path / "eval" / "report.html").read_text()

@@ -12,6 +12,7 @@ import itertools
 import matplotlib.pyplot as plt
 import numpy as np
 import pytest
+from test_eval_e2e import phasmid_eval
 from test_walking_e2e import packed_run
 
 from phasmid.evaluation import figures as F
@@ -93,6 +94,15 @@ def test_on_the_stairs_the_front_legs_land_on_the_steps_their_antennae_felt(stai
     front = [r for i in (0, 1) for r in rises[i] if r > step * 0.6]
     assert len(front) >= 1, rises
     assert profiles > 1000 and result["metrics"]["ground_profile_error_median"] < 0.02
+
+
+def test_the_stairs_report_shows_the_sensed_ground_against_the_ground_met(stairs_run, tmp_path):
+    _rc, result, _out = stairs_run
+    mt = result["metrics"]
+    assert mt["ground_profile_confident_share"] > 0.5 and mt["ground_profile_steps_missed"] < 0.05
+    r = phasmid_eval(result["recording"], "--out", str(tmp_path / "eval"))
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "The ground ahead as the ground-sensing node reported it" in (tmp_path / "eval" / "report.html").read_text()
 
 
 def test_the_cpg_walks_off_a_platform_onto_lower_ground(tmp_path):

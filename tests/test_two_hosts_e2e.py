@@ -23,7 +23,7 @@ pytestmark = [pytest.mark.e2e,
               pytest.mark.skipif(can_make_namespaces() is not None, reason=str(can_make_namespaces()))]
 
 PORT = 17447  # inside the sim host's own namespace: nothing else listens there
-BRAIN = "legs-local,legs-motor,patterns,control"
+BRAIN = "ground,legs-local,legs-motor,patterns,control"
 PHASMID = [sys.executable, "-m", "phasmid.cli.main"]
 
 EXPERIMENT = """name = "two-hosts"
