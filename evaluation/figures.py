@@ -86,14 +86,14 @@ def trajectory(runs: list[tuple[str, RunData]]) -> Figure:
 
 
 def ground_profile(data: RunData, side_y: float = 0.3) -> Figure:
-    """The ground the sensing node reported (its confident bins, placed in the world by the true
-    pose) over the ground that was there, along the walk: left and right side."""
+    """The ground the sensing node reported (its confident bins of both sides, placed in the world
+    by the true pose) over the ground that was there at the same points, along the walk."""
     s = data.series
     xy, sensed, true = sensed_ground(s, side_y)
     fig, ax = plt.subplots(figsize=(9, 3.4))
     if len(xy):
         order = np.argsort(xy[:, 0])
-        ax.plot(xy[order, 0], true[order], color="0.3", lw=1.2, label="ground there (world)")
+        ax.scatter(xy[order, 0], true[order], s=2, color="0.3", label="ground there (world)")
         ax.scatter(xy[:, 0], sensed, s=2, alpha=0.25, color="tab:green", label="sensed (confident bins)")
         ax.legend(loc="upper left", fontsize=8)
     ax.set_xlabel("world x (m)")

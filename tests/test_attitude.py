@@ -64,3 +64,13 @@ def pytest_approx(v: float):
     import pytest
 
     return pytest.approx(v, abs=0.05)
+
+
+def test_a_wild_gyro_reading_is_clipped_to_the_unit_s_range_and_forgotten():
+    f = AttitudeFilter(AttitudeFilterParams(), DT)
+    f.update(_reading(0.0, 0.0))
+    f.update(_reading(0.0, 0.0, (0.0, 1e9, 0.0)))  # one schema-valid but impossible sample
+    assert abs(f.pitch) <= math.pi / 2
+    for _ in range(int(10.0 / DT)):  # the accelerometer pulls it back within a few tau
+        _roll, pitch = f.update(_reading(0.0, 0.0))
+    assert abs(math.degrees(pitch)) < 1.0

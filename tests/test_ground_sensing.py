@@ -160,3 +160,21 @@ def test_a_profile_whose_bins_and_heights_disagree_is_rejected_by_its_type():
     backwards["x"] = backwards["x"][::-1]
     with pytest.raises(msgspec.ValidationError, match="go forward"):
         msgspec.json.decode(msgspec.json.encode(backwards), type=m.GroundProfile)
+
+
+def test_hostile_ranges_never_make_a_profile_its_own_type_rejects():
+    import msgspec
+
+    p = GroundProfile(GroundParams(), AntennaConfig(), DT)
+    n = 2 * len(AntennaConfig().ahead)
+    for ranges, attitude in (([99.0] * n, (-1.0, 0.22)), ([99.0] * n, (3.1, 0.0)), ([0.0] * n, (0.0, 0.0))):
+        p.update(ranges, attitude)
+        msg = msgspec.json.encode(p.message(0, 0.0))
+        assert msgspec.json.decode(msg, type=m.GroundProfile)  # within its bounds: legs-local takes it
+
+
+def test_an_optional_input_from_a_node_started_only_when_asked_is_not_waited_for(tmp_path):
+    f = tmp_path / "asked.toml"
+    f.write_text('extends = "phasmid"\n[nodes.ground]\nstart = "asked"\n')
+    df = dataflow.from_spec(dataflow.load(f))
+    assert not any(k.endswith("ground/profile") for k, *_ in df.inputs("legs-local", K))

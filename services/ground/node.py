@@ -26,6 +26,7 @@ class GroundNode(TickNode):
         self.attitude = AttitudeFilter(params.attitude, dt)
 
     def step(self, tick: int, stamp: float, inputs: dict[str, Any]) -> Outputs:
+        """This tick's ranges and IMU reading in, the profile out."""
         imu = inputs["sim/imu"]
         attitude = self.attitude.update(imu) if imu is not None else None
         ranges = inputs["sim/antennae"]

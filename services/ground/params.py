@@ -9,6 +9,9 @@ from msgspec import Meta, Struct, field
 from phasmid.shared.model.attitude import AttitudeFilterParams
 from phasmid.shared.settings.config import PositiveFloat
 
+MAX_AHEAD = 10.0  # m: a GroundProfile's x bound
+MIN_BIN_WIDTH = 0.001  # m: bins published to 4 decimals must stay apart
+
 
 class GroundParams(Struct, kw_only=True, forbid_unknown_fields=True):
     """The profile of the ground ahead (services/ground/profile.py)."""
@@ -24,3 +27,10 @@ class GroundParams(Struct, kw_only=True, forbid_unknown_fields=True):
     # m: touches in one bin further apart than this are an edge or a face, not ground to stand on
     even_band: PositiveFloat = 0.02
     attitude: AttitudeFilterParams = field(default_factory=AttitudeFilterParams)
+
+    def __post_init__(self) -> None:
+        """The bins must fit the profile's type: ahead within 10 m, apart by a millimetre at least."""
+        if self.bin_width < MIN_BIN_WIDTH:
+            raise ValueError(f"ground.bin_width {self.bin_width} m: at least {MIN_BIN_WIDTH} m")
+        if abs(self.first) > MAX_AHEAD or abs(self.first + (self.bins - 1) * self.bin_width) > MAX_AHEAD:
+            raise ValueError(f"ground.first and ground.bins put the bins beyond {MAX_AHEAD} m ahead")

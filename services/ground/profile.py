@@ -16,6 +16,7 @@ from phasmid.shared.world.antennae import antenna_rays
 from .params import GroundParams
 
 UNEVEN_CONFIDENCE = 0.2  # what a bin of touches at several heights (an edge, a face) is worth
+HEIGHT_LIMIT = 10.0  # m: GroundProfile's bound; a touch further above or below (a hostile range) is no ground
 
 
 class GroundProfile:
@@ -44,7 +45,7 @@ class GroundProfile:
         touched: dict[tuple[float, int], list[float]] = {}
         for x, _y, z, side in self.points(ranges, attitude):
             b = int(np.floor((x - p.first) / p.bin_width + 0.5))
-            if 0 <= b < p.bins:
+            if 0 <= b < p.bins and abs(z) <= HEIGHT_LIMIT:
                 touched.setdefault((side, b), []).append(z)
         for side in (1.0, -1.0):
             h, c = self.height[side], self.confidence[side]

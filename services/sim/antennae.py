@@ -1,6 +1,8 @@
 """The head's antennae as range sensors: each ray is cast from the head into the world and reports
-how far along it the first thing outside the robot lies (the robot's own legs are passed: an
-antenna reaches round a leg), with the sensor's noise, seeded by the run."""
+how far along it the first thing outside the robot lies, with the sensor's noise, seeded by the
+run. A ray that only grazes one of the robot's own links goes on past it; one that enters a leg
+reads −1, nothing known there (PhysX gives a ray started inside a shape a hit at 0), so the
+profile's bin behind a leg is unsure rather than wrong."""
 
 from __future__ import annotations
 

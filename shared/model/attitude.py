@@ -9,7 +9,9 @@ with a time constant (``tau``), less the further the accelerometer's magnitude i
 it is not measuring gravity alone; ``reject``). The accelerometer is smoothed first
 (``accel_tau``): per tick it scatters by ±3 m/s² while walking (the feet's impacts), and the
 attitude of each noisy sample, weighed by its magnitude, is biased (1.3-2° of pitch). Every node that needs the attitude runs its own
-filter over the same ``sim/imu`` messages, so they agree; nothing of the sim's own attitude is used.
+filter over the same ``sim/imu`` messages, so they agree (a node restarted mid-run starts its
+filter again from the accelerometer and agrees again within ``tau``); nothing of the sim's own
+attitude is used.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from msgspec import Meta, Struct
 from phasmid.shared.schema import messages as m
 
 STANDARD_GRAVITY = 9.81  # m/s^2
+GYRO_RANGE = 35.0  # rad/s (2000 °/s, a MEMS gyro's widest range): a reading beyond it is clipped there
 
 
 class AttitudeFilterParams(Struct, kw_only=True, forbid_unknown_fields=True):
@@ -68,11 +71,12 @@ class AttitudeFilter:
         k = self.alpha_accel
         ax, ay, az = (f + k * (v - f) for f, v in zip(self.accel, (a.x, a.y, a.z), strict=True))
         self.accel = (ax, ay, az)
-        w = imu.angular_velocity
+        wx, wy, wz = (max(-GYRO_RANGE, min(GYRO_RANGE, v)) for v in (imu.angular_velocity.x, imu.angular_velocity.y,
+                                                                       imu.angular_velocity.z))
         sr, cr = math.sin(self.roll), math.cos(self.roll)
         tp = math.tan(max(-1.4, min(1.4, self.pitch)))  # Euler rates are singular at ±90°
-        self.roll += (w.x + (sr * w.y + cr * w.z) * tp) * self.dt
-        self.pitch += (cr * w.y - sr * w.z) * self.dt
+        self.roll += (wx + (sr * wy + cr * wz) * tp) * self.dt
+        self.pitch = max(-math.pi / 2, min(math.pi / 2, self.pitch + (cr * wy - sr * wz) * self.dt))
         magnitude = math.sqrt(ax * ax + ay * ay + az * az)
         trust = max(0.0, 1.0 - abs(magnitude - STANDARD_GRAVITY) / (self.params.reject * STANDARD_GRAVITY))
         gain = trust * min(1.0, self.dt / self.params.tau)

@@ -69,7 +69,8 @@ class InputSpec(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     paced: bool = False  # a wildcard of command sources: waited for from the paced ones only
     unless_paced: bool = False  # only when the run paces no command source
     when: Literal["always", "wanted"] = "always"  # "wanted": on the ticks the node asks (TickNode.wants)
-    # waited for when a node of the run publishes it; without one the node steps without it (None)
+    # waited for when a node that starts with every walking robot publishes it; without one the
+    # node steps without it (None)
     optional: bool = False
 
 
@@ -310,8 +311,12 @@ class Dataflow:
             self._publishers = {}
 
     def _without_absent(self, n: Node) -> Node:
-        """The node without its optional inputs that no node of this dataflow publishes."""
-        kept = tuple(c for c in n.consumes if not c.optional or self._produced(c.topic, n.name))
+        """The node without its optional inputs that no node of this dataflow starts with every
+        walking robot publishes (a node started when asked may be missing from a run, and a
+        lockstep input that does not come stalls it)."""
+        always = {m.name for m in self.nodes if m.start == "always"}
+        kept = tuple(c for c in n.consumes if not c.optional
+                     or any(p in always for p in self.publishers_of(c.topic)))
         if len(kept) == len(n.consumes):
             return n
         if not n.own_loop and not n.clock and not any(c.lag is not None for c in kept):

@@ -139,17 +139,20 @@ class ImuConfig(Struct, kw_only=True, forbid_unknown_fields=True):
 class AntennaConfig(Struct, kw_only=True, forbid_unknown_fields=True):
     """The head's two antennae (``sim/antennae``): each samples the ground ahead of its front leg
     as range readings along fixed rays, the stick insect's touch of what lies in front, as a range
-    sensor gives it. The rays start at the head and point down to the ground a standing body
-    would have at ``ahead`` (m before the body's centre) and ``side`` (m to the side, mirrored
-    left and right): the front feet land 0.46-0.6 m ahead, ±0.36 m to the side. The head camera,
-    level, sees the ground from 1.1 m ahead on (its lower image edge), too far to place a foot by
-    (docs/decisions.md)."""
+    sensor gives it. The rays start at the head's place on the body (fixed to the body: the head's
+    pan and tilt do not move them) and point down to the ground a standing body would have at
+    ``ahead`` (m before the body's centre) and ``side`` (m to the side, mirrored left and right):
+    the front feet land 0.46-0.6 m ahead, ±0.36 m to the side. The head camera, level, sees the
+    ground only beyond where they land (docs/ground.md)."""
 
     enabled: bool = True
-    origin: list[float] = msgspec.field(default_factory=lambda: [0.33, 0.08, 0.2])  # m, body frame (left; mirrored)
-    ahead: list[float] = msgspec.field(default_factory=lambda: [0.45, 0.52, 0.59, 0.66, 0.73, 0.8, 0.87, 0.94])
+    origin: Annotated[list[float], Meta(min_length=3, max_length=3)] = msgspec.field(
+        default_factory=lambda: [0.33, 0.08, 0.2])  # m, body frame (left; mirrored)
+    # m; at most 32 rays an antenna (AntennaRanges carries 64)
+    ahead: Annotated[list[Annotated[float, Meta(gt=0, le=5)]], Meta(min_length=1, max_length=32)] = msgspec.field(
+        default_factory=lambda: [0.45, 0.52, 0.59, 0.66, 0.73, 0.8, 0.87, 0.94])
     side: float = 0.3  # m
-    reach: PositiveFloat = 1.5  # m along a ray: beyond it the antenna touches nothing (range -1)
+    reach: Annotated[float, Meta(gt=0, le=100)] = 1.5  # m along a ray: beyond it the antenna touches nothing (range -1)
     noise: NonNegFloat = 0.003  # m, standard deviation of a range, seeded by the run
 
 

@@ -9,8 +9,9 @@ the body, the leg shorter; - the leg extended; 1 unit = 0.12 m at the foot, the 
   height of the supporting feet under the body (forward kinematics of the measured joints)
   against the standing pose's, raised while a swing's elevator reflex tries to step onto an
   obstacle (``PostureConfig.rise``);
-* **levelling** turns the body level: roll and pitch from the IMU's gyro and accelerometer
-  (a complementary filter, shared/model/attitude.py), each leg
+* **levelling** turns the body level across and, beyond what the legs level by themselves,
+  parallel to the ground's slope along it (``PostureParams.follow_slope``): roll and pitch from
+  the IMU's gyro and accelerometer (a complementary filter, shared/model/attitude.py), each leg
   extended or shortened by its distance along the tilt (the leg on the low side extends);
 * **load** evens the load over the supporting legs: a foot bearing much less than its share of
   the weight (sensed contact force) extends its leg, one bearing much more shortens it. A foot's
@@ -87,10 +88,6 @@ class PostureBehaviours:
     attitude: AttitudeFilter | None = None  # made from ``cfg.attitude`` on the first reading
     slope: float = 0.0  # rad: the pitch the levelling turns the body to (``_follow_slope``)
 
-    @property
-    def sensed_attitude(self) -> tuple[float, float] | None:
-        """The filter's roll and pitch (rad) after this tick's reading; None before any."""
-        return (self.attitude.roll, self.attitude.pitch) if self.attitude is not None and self.attitude.started else None
 
     @property
     def height(self) -> np.ndarray:
@@ -221,11 +218,11 @@ class PostureBehaviours:
     def _follow_slope(self, feet: np.ndarray, support: list[int], attitude: tuple[float, float]) -> float:
         """The pitch (rad) the levelling turns the body to: ``cfg.follow_slope`` of the ground's
         slope along the body beyond ``cfg.level_reach`` (the slope the legs level by themselves),
-        smoothed over ``cfg.slope_tau``. The slope is the line through the
-        supporting feet's heights against how far ahead they stand (levelled), and, with a
-        sensing node, the confident ground ahead of the front legs (``ground/profile``) with
-        them: the body pitches with a ramp or a step as its front legs come to it. 0 rad
-        (gravity's level) with ``follow_slope`` 0."""
+        smoothed over ``cfg.slope_tau``. The slope is the line through the supporting feet's
+        heights against how far ahead they stand (levelled), and, with a sensing node and the
+        footing on (the profile comes through ``self.footing``), the confident ground ahead of
+        the front legs (``ground/profile``) with them: the body pitches with a ramp or a step as
+        its front legs come to it. 0 rad (gravity's level) with ``follow_slope`` 0."""
         c = self.cfg
         if c.follow_slope <= 0.0:
             return 0.0
