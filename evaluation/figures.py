@@ -85,11 +85,11 @@ def trajectory(runs: list[tuple[str, RunData]]) -> Figure:
     return fig
 
 
-def ground_profile(data: RunData, side_y: float = 0.3) -> Figure:
+def ground_profile(data: RunData) -> Figure:
     """The ground the sensing node reported (its confident bins of both sides, placed in the world
     by the true pose) over the ground that was there at the same points, along the walk."""
     s = data.series
-    xy, sensed, true = sensed_ground(s, side_y)
+    xy, sensed, true = sensed_ground(s)
     fig, ax = plt.subplots(figsize=(9, 3.4))
     if len(xy):
         order = np.argsort(xy[:, 0])

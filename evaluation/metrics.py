@@ -17,6 +17,7 @@ import msgspec
 import numpy as np
 
 from phasmid.shared.schema.messages import WorldObject
+from phasmid.shared.settings.config import AntennaConfig
 from phasmid.shared.world import robot as R
 from phasmid.shared.world.world import ground_height, standing_feet
 
@@ -29,6 +30,7 @@ SYNC_WINDOW = 10.0  # s per tripod-synchrony window
 # about one step cycle (0.9 s), so a step's bob averages out
 FINAL_WINDOW = 1.0
 PROFILE_EVERY = 5  # ground/profile messages kept: every 5th (20 Hz), plenty to compare with the ground
+ANTENNA_SIDE = AntennaConfig().side  # m: where the profile's bins lie to each side (the shipped antennae's)
 PROFILE_CONFIDENT = 0.6  # a profile bin counts as sensed from this confidence (the front legs' own bound)
 FRONT_LEGS, HIND_LEGS = (0, 1), (4, 5)  # R.LEG_NAMES: front left, front right, middle ..., hind left, hind right
 
@@ -331,7 +333,7 @@ def terrain(s: Series) -> dict[str, float]:
     }
 
 
-def sensed_ground(s: Series, side_y: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def sensed_ground(s: Series, side_y: float = ANTENNA_SIDE) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The confident bins of the ground profile against the ground they lay over (ground truth:
     the recorded pose and world): world (x, y) of each (m, n x 2), its sensed height (m, n) and
     the true one (m, n). The profile is levelled and relative to the body's centre, so its
@@ -358,7 +360,7 @@ def sensed_ground(s: Series, side_y: float) -> tuple[np.ndarray, np.ndarray, np.
     return points, np.concatenate(sensed), ground_height(world_objects(s), points)
 
 
-def ground_sensing(s: Series, side_y: float = 0.3) -> dict[str, float]:
+def ground_sensing(s: Series, side_y: float = ANTENNA_SIDE) -> dict[str, float]:
     """How well the sensed ground profile (ground/profile) matched the ground the robot met."""
     if not len(s.profile_tick):
         return {}

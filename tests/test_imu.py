@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from phasmid.services.legs.local.body_posture import roll_pitch
+from phasmid.evaluation.metrics import quat_rpy
 from phasmid.services.sim.imu import Imu
 from phasmid.shared.settings.config import ImuConfig
 
@@ -33,7 +33,8 @@ def test_a_resting_unit_reads_gravity_and_small_rates_with_its_stated_noise():
     # white noise as stated, around a bias of the calibration's size
     assert gyro[:, 0].std() == pytest.approx(cfg.gyro_noise, rel=0.15)
     assert np.all(np.abs(gyro.mean(axis=0)) < 5 * cfg.gyro_bias_sigma + 3 * cfg.gyro_bias_walk * math.sqrt(20))
-    roll, pitch = roll_pitch(r[-1].orientation)
+    q = r[-1].orientation
+    roll, pitch, _yaw = quat_rpy(q.x, q.y, q.z, q.w)
     assert abs(roll) < 0.01 and abs(pitch) < 0.01  # the filter's level follows gravity: no drift
 
 

@@ -240,6 +240,14 @@ RESERVED_SECTIONS: Final = ("bus", "time", "sim", "gait", "patterns", "control",
                             "experiment", "dataflow", "params")
 
 
+def _clocked(consumes: tuple[Consumes, ...], own_loop: bool, clock: bool) -> tuple[Consumes, ...]:
+    """A node's inputs, with the run's clock for one that steps per tick but waits for nothing:
+    it steps once per tick of the clock (not an input of its own)."""
+    if own_loop or clock or any(c.lag is not None for c in consumes):
+        return consumes
+    return (*consumes, Consumes(T.CLOCK_TOPIC, 0, implicit=True))
+
+
 def _consumes(topic: str, value: int | str | InputSpec) -> list[Consumes] | str:
     """An input's declaration as Consumes entries, or what is wrong with it."""
     spec = value if isinstance(value, InputSpec) else InputSpec(lag=value)
@@ -319,9 +327,7 @@ class Dataflow:
                      or any(p in always for p in self.publishers_of(c.topic)))
         if len(kept) == len(n.consumes):
             return n
-        if not n.own_loop and not n.clock and not any(c.lag is not None for c in kept):
-            kept += (Consumes(T.CLOCK_TOPIC, 0, implicit=True),)
-        return replace(n, consumes=kept)
+        return replace(n, consumes=_clocked(kept, n.own_loop, n.clock))
 
     def _where(self, s: NodeSpec) -> str:
         return s.file or self.spec.name
@@ -362,9 +368,7 @@ class Dataflow:
                 self.problems.append(f"{where}: node {name}: module {s.module} has no build(ctx)")
         own_loop = module is not None and callable(getattr(module, "own_loop", None))
         clock = bool(module is not None and getattr(module, "CLOCK", False))
-        if not own_loop and not clock and not any(c.lag is not None for c in consumes):
-            consumes.append(Consumes(T.CLOCK_TOPIC, 0, implicit=True))  # steps once per tick of the run's clock
-        return Node(name=name, module=s.module or "", consumes=tuple(consumes), publishes=tuple(s.outputs or ()),
+        return Node(name=name, module=s.module or "", consumes=_clocked(tuple(consumes), own_loop, clock), publishes=tuple(s.outputs or ()),
                     stop_order=20 if s.stop_order is None else s.stop_order, description=s.description or "",
                     start=s.start or "always", per_leg=bool(module is not None and getattr(module, "PER_LEG", False)),
                     own_loop=own_loop, clock=clock, topics=topics, params=params, section=section, path=s.path,

@@ -40,7 +40,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from phasmid.shared.model.attitude import AttitudeFilter
+from phasmid.shared.model.attitude import AttitudeFilter, levelled
 from phasmid.shared.model.behaviour import Behaviour
 from phasmid.shared.model.line_fit import fit_line
 from phasmid.shared.schema import messages as m
@@ -48,21 +48,13 @@ from phasmid.shared.world import robot as R
 from phasmid.shared.world.statics import centre_of_mass_xy, static_shares
 
 from .footing import Footing
-from .kinematics import feet_in_body_frame, levelled
+from .kinematics import feet_in_body_frame
 from .params import PostureParams
 
 NAMES = ("body_height", "levelling", "load")
 LIFT_M = R.LIFT_UNIT_M  # m of foot height per lift unit
 _STANDING_FEET = feet_in_body_frame([list(R.STANDING_POSE)] * R.LEG_COUNT)
 STANDING_FOOT_Z = float(np.mean(_STANDING_FEET[:, 2]))  # m, body frame: the feet's height under the body standing
-
-
-def roll_pitch(q: m.Quaternion) -> tuple[float, float]:
-    """Roll and pitch (rad) of an (x, y, z, w) attitude, Z-Y-X convention (the heading left out)."""
-    x, y, z, w = q.x, q.y, q.z, q.w
-    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
-    return roll, pitch
 
 
 @dataclass
@@ -87,7 +79,6 @@ class PostureBehaviours:
     footing: Footing | None = None
     attitude: AttitudeFilter | None = None  # made from ``cfg.attitude`` on the first reading
     slope: float = 0.0  # rad: the pitch the levelling turns the body to (``_follow_slope``)
-
 
     @property
     def height(self) -> np.ndarray:

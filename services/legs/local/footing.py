@@ -26,12 +26,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from phasmid.shared.model.attitude import levelled
 from phasmid.shared.model.line_fit import fit_line
 from phasmid.shared.schema import messages as m
 from phasmid.shared.world import robot as R
 
 from .cruse import ANTERIOR
-from .kinematics import feet_in_body_frame, levelled
+from .kinematics import feet_in_body_frame
 from .params import PostureParams
 
 LIFT_M = R.LIFT_UNIT_M  # m of foot height per lift unit

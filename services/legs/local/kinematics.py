@@ -9,7 +9,6 @@ import math
 import numpy as np
 from numba import njit
 
-from phasmid.shared.model.attitude import levelled  # noqa: F401 - the legs' levelling, shared with ground sensing
 from phasmid.shared.world import robot as R
 
 _AXES = np.array([[R._S, 0.0, -R._S], [R._S, 0.0, R._S], [0.0, -1.0, 0.0], [0.0, -1.0, 0.0]])
